@@ -1,0 +1,48 @@
+//! One error type for the whole crate.
+//!
+//! Every error that comes from user input (a scene file, an OBJ, a command-line value, an EXR given to a
+//! command) is an [`Error::Input`]: it names the file and the problem and maps to exit code 2. Everything
+//! else (a disk that fills up while writing) is an [`Error::Io`] and maps to exit code 1.
+
+use std::path::{Path, PathBuf};
+
+/// The crate's error.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// Bad input: a file that cannot be read or parsed, or a value that is out of range.
+    #[error("{}: {msg}", file.display())]
+    Input { file: PathBuf, msg: String },
+    /// A bad command-line combination that names no file.
+    #[error("{0}")]
+    Usage(String),
+    /// A failure that is not the user's input, e.g. writing the output.
+    #[error("{}: {source}", file.display())]
+    Io {
+        file: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+impl Error {
+    /// An input error about `file`.
+    pub fn input(file: impl AsRef<Path>, msg: impl Into<String>) -> Self {
+        Error::Input { file: file.as_ref().to_path_buf(), msg: msg.into() }
+    }
+
+    /// An I/O failure on `file`.
+    pub fn io(file: impl AsRef<Path>, source: std::io::Error) -> Self {
+        Error::Io { file: file.as_ref().to_path_buf(), source }
+    }
+
+    /// The process exit code for this error: 2 for bad input, 1 otherwise.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Error::Input { .. } | Error::Usage(_) => 2,
+            Error::Io { .. } => 1,
+        }
+    }
+}
+
+/// The crate's result type.
+pub type Result<T> = std::result::Result<T, Error>;

@@ -1,0 +1,227 @@
+//! Rays, surface points, ray–primitive tests, and the one place where secondary rays are spawned.
+//!
+//! Robustness measures, each tested in `tests/robustness.rs`:
+//! - Triangles use the watertight test of Woop, Benthin & Wald (JCGT 2013): rays through shared edges
+//!   and vertices hit exactly one of the triangles, never neither.
+//! - Hit points come from barycentric interpolation (triangles) or are projected back onto the surface
+//!   (spheres, planes), each with a conservative bound on its rounding error, `p_error`.
+//! - Shadow rays start at `p` moved along the geometric normal by that error bound and rounded away from
+//!   the surface (the method of pbrt-v3/v4 `OffsetRayOrigin`), so the offset scales with the hit point's
+//!   magnitude: no fixed epsilon, no acne at 1e-3 or 1e5 units.
+//! - obvhs rays are built only by [`bvh_ray`], which works around obvhs 0.4 quirks (see there).
+
+use glam::{DVec3, Vec3A};
+
+/// A ray with a unit direction. `t` is a distance in world units.
+#[derive(Clone, Copy, Debug)]
+pub struct Ray {
+    pub origin: Vec3A,
+    pub dir: Vec3A,
+}
+
+impl Ray {
+    pub fn at(&self, t: f32) -> Vec3A {
+        self.origin + self.dir * t
+    }
+}
+
+/// The length of the direction handed to obvhs: 2^-24 (exact in binary floating point).
+///
+/// obvhs 0.4's CWBVH node test clamps the entry distance to a hard-coded 1e-4 *in units of the ray
+/// direction's length*, so with unit directions anything nearer than 1e-4 world units is missed (a contact
+/// shadow at 1e-3 scene scale, say). With this length the blind zone shrinks to 6e-12 world units, and
+/// because the factor is a power of two, `t_bvh = t_world / DIR_SCALE` is exact.
+pub const DIR_SCALE: f32 = 1.0 / 16_777_216.0;
+/// `1 / DIR_SCALE`.
+pub const INV_DIR_SCALE: f32 = 16_777_216.0;
+
+/// The largest reciprocal we hand obvhs; see [`bvh_ray`].
+const MAX_INV_DIR: f32 = 1e30;
+
+/// Builds the obvhs ray for `ray`, searching `(0, t_max)` world units.
+///
+/// Works around three obvhs 0.4 behaviours:
+/// 1. CWBVH picks the child order from `direction < 0` but computes slabs from `1/direction`; for a
+///    `-0.0` component the two disagree and the ray misses everything. Adding `+0.0` turns `-0.0` into `+0.0`.
+/// 2. The direction is scaled by [`DIR_SCALE`] (see there) to move the 1e-4 blind zone out of the way.
+/// 3. `Ray::new` replaces reciprocals of components below `f32::EPSILON` by ±2^23, which is wrong for
+///    scaled directions and too small for near-parallel rays; we compute exact reciprocals, capped at
+///    1e30 so that quantised node extents times the reciprocal stay finite (no inf·0 = NaN).
+#[inline]
+pub fn bvh_ray(ray: &Ray, t_max: f32) -> obvhs::ray::Ray {
+    let direction = ray.dir * DIR_SCALE + Vec3A::ZERO;
+    let inv = |x: f32| {
+        let r = 1.0 / x;
+        if r.abs() > MAX_INV_DIR { MAX_INV_DIR.copysign(x) } else { r }
+    };
+    obvhs::ray::Ray {
+        origin: ray.origin,
+        direction,
+        inv_direction: Vec3A::new(inv(direction.x), inv(direction.y), inv(direction.z)),
+        tmin: 0.0,
+        tmax: t_max * INV_DIR_SCALE,
+    }
+}
+
+/// γ(n) = n·u / (1 − n·u) with u = 2^-24: the classic bound on n rounded f32 operations.
+#[inline]
+pub fn gamma(n: i32) -> f32 {
+    let nu = n as f32 * f32::EPSILON * 0.5;
+    nu / (1.0 - nu)
+}
+
+/// Per-ray precomputation for the watertight ray–triangle test (Woop, Benthin & Wald 2013).
+#[derive(Clone, Copy, Debug)]
+pub struct WatertightRay {
+    origin: Vec3A,
+    kx: usize,
+    ky: usize,
+    kz: usize,
+    sx: f32,
+    sy: f32,
+    sz: f32,
+}
+
+/// A triangle hit: distance and barycentric weights of v0, v1, v2 (they sum to 1).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TriangleHit {
+    pub t: f32,
+    pub b0: f32,
+    pub b1: f32,
+    pub b2: f32,
+}
+
+impl WatertightRay {
+    pub fn new(ray: &Ray) -> Self {
+        let d = ray.dir;
+        let a = d.abs();
+        // The dimension where the direction is largest becomes z.
+        let kz = if a.x > a.y { if a.x > a.z { 0 } else { 2 } } else if a.y > a.z { 1 } else { 2 };
+        let mut kx = (kz + 1) % 3;
+        let mut ky = (kx + 1) % 3;
+        // Keep the winding: swap x and y when the z direction is negative.
+        if d[kz] < 0.0 {
+            std::mem::swap(&mut kx, &mut ky);
+        }
+        WatertightRay { origin: ray.origin, kx, ky, kz, sx: d[kx] / d[kz], sy: d[ky] / d[kz], sz: 1.0 / d[kz] }
+    }
+
+    /// Two-sided intersection with a triangle in `(0, t_max)`.
+    #[inline]
+    pub fn intersect(&self, v0: Vec3A, v1: Vec3A, v2: Vec3A, t_max: f32) -> Option<TriangleHit> {
+        let (kx, ky, kz) = (self.kx, self.ky, self.kz);
+        // 1. Vertices relative to the ray origin.
+        let a = v0 - self.origin;
+        let b = v1 - self.origin;
+        let c = v2 - self.origin;
+        // 2. Shear and scale so that the ray becomes the +z axis.
+        let ax = a[kx] - self.sx * a[kz];
+        let ay = a[ky] - self.sy * a[kz];
+        let bx = b[kx] - self.sx * b[kz];
+        let by = b[ky] - self.sy * b[kz];
+        let cx = c[kx] - self.sx * c[kz];
+        let cy = c[ky] - self.sy * c[kz];
+        // 3. Scaled barycentrics as 2D edge functions.
+        let mut u = cx * by - cy * bx;
+        let mut v = ax * cy - ay * cx;
+        let mut w = bx * ay - by * ax;
+        // 4. On an edge in f32: decide it in f64, where these products are exact.
+        if u == 0.0 || v == 0.0 || w == 0.0 {
+            let (ax, ay, bx, by, cx, cy) = (ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64);
+            u = (cx * by - cy * bx) as f32;
+            v = (ax * cy - ay * cx) as f32;
+            w = (bx * ay - by * ax) as f32;
+        }
+        // 5. Outside unless all three have one sign (two-sided).
+        if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+            return None;
+        }
+        let det = u + v + w;
+        if det == 0.0 {
+            return None; // the ray lies in the triangle's plane, or the triangle is degenerate
+        }
+        // 6. Scaled distance, then the real one.
+        let az = self.sz * a[kz];
+        let bz = self.sz * b[kz];
+        let cz = self.sz * c[kz];
+        let t_scaled = u * az + v * bz + w * cz;
+        let rcp = 1.0 / det;
+        let t = t_scaled * rcp;
+        if !(t > 0.0 && t < t_max) {
+            return None;
+        }
+        Some(TriangleHit { t, b0: u * rcp, b1: v * rcp, b2: w * rcp })
+    }
+}
+
+/// Nearest `t` in `(0, t_max)` where `ray` meets the sphere, or `None`.
+///
+/// Uses the formulation of Haines et al., "Precision Improvements for Ray/Sphere Intersection"
+/// (Ray Tracing Gems, ch. 7): the discriminant from the closest-approach vector, and the smaller root
+/// from c/q to avoid cancellation.
+#[inline]
+pub fn intersect_sphere(ray: &Ray, center: Vec3A, radius: f32, t_max: f32) -> Option<f32> {
+    let f = ray.origin - center;
+    let b = -f.dot(ray.dir); // distance along the ray to the closest approach
+    let closest = f + b * ray.dir;
+    let disc = radius * radius - closest.length_squared();
+    if !(disc >= 0.0) {
+        return None;
+    }
+    let c = f.length_squared() - radius * radius;
+    let q = b + disc.sqrt().copysign(b);
+    if q == 0.0 {
+        return None; // grazing the sphere exactly at the origin
+    }
+    let (t0, t1) = {
+        let (r0, r1) = (c / q, q);
+        if r0 < r1 { (r0, r1) } else { (r1, r0) }
+    };
+    if t0 > 0.0 && t0 < t_max {
+        Some(t0)
+    } else if t1 > 0.0 && t1 < t_max {
+        Some(t1)
+    } else {
+        None
+    }
+}
+
+/// `t` in `(0, t_max)` where `ray` meets the plane through `point` with unit `normal`.
+/// A ray parallel to the plane never hits it (no NaN, no infinity).
+#[inline]
+pub fn intersect_plane(ray: &Ray, point: Vec3A, normal: Vec3A, t_max: f32) -> Option<f32> {
+    let denom = normal.dot(ray.dir);
+    if denom == 0.0 {
+        return None;
+    }
+    let t = normal.dot(point - ray.origin) / denom;
+    (t > 0.0 && t < t_max).then_some(t)
+}
+
+/// Moves `p` off the surface along `n_geom`, to the side of `toward`, by the error bound `p_error`,
+/// and rounds each component away from the surface, so that a ray leaving the result toward `toward`
+/// cannot re-hit the surface it starts on.
+#[inline]
+pub fn offset_ray_origin(p: Vec3A, p_error: Vec3A, n_geom: Vec3A, toward: Vec3A) -> Vec3A {
+    let d = n_geom.abs().dot(p_error);
+    let mut offset = n_geom * d;
+    if toward.dot(n_geom) < 0.0 {
+        offset = -offset;
+    }
+    let po = p + offset;
+    let round = |x: f32, o: f32| {
+        if o > 0.0 {
+            x.next_up()
+        } else if o < 0.0 {
+            x.next_down()
+        } else {
+            x
+        }
+    };
+    Vec3A::new(round(po.x, offset.x), round(po.y, offset.y), round(po.z, offset.z))
+}
+
+/// Widens a vector to f64 (tests evaluate the equation in f64 to check the f32 path).
+pub fn to_dvec3(v: Vec3A) -> DVec3 {
+    DVec3::new(v.x as f64, v.y as f64, v.z as f64)
+}

@@ -1,0 +1,19 @@
+//! phongrt: an offline ray tracer for OpenGL-style Phong local illumination with cast and self
+//! shadows, writing HDR EXR. See README.md for the scene format and the architecture.
+//!
+//! Data flows one way: scene file → description ([`scene_file`]) → compiled scene with BVHs
+//! ([`scene`]) → render loop ([`render`]) → lighting equation ([`shading`], [`lights`]) → film
+//! ([`film`]) → EXR/PNG, with the command line ([`cli`]) on top.
+
+pub mod camera;
+pub mod cli;
+pub mod error;
+pub mod film;
+pub mod geometry;
+pub mod lights;
+pub mod material;
+pub mod mesh;
+pub mod render;
+pub mod scene;
+pub mod scene_file;
+pub mod shading;

@@ -1,0 +1,112 @@
+//! Light sources: the incident-light part of OpenGL's lighting equation, one `match` arm per kind.
+//!
+//! ```toml
+//! [[light]]
+//! kind = "spot"              # "directional" | "point" | "spot" | "headlight" (a point light at the eye)
+//! position = [0, 4, 0]       # point, spot
+//! direction = [0, -1, 0]     # directional: where the light travels; spot: the cone axis
+//! ambient = [0, 0, 0]        # La, default 0
+//! diffuse = [1, 1, 1]        # Ld, default 1
+//! specular = [1, 1, 1]       # Ls, default 1
+//! attenuation = [1, 0, 0]    # [constant, linear, quadratic]: att = 1/(c + l·d + q·d²); not for directional
+//! spot_cutoff = 30           # degrees, (0, 90] or 180 (= no cone); spot only
+//! spot_exponent = 5          # ≥ 0; spot only
+//! shadows = true             # cast shadow rays for this light
+//! ```
+//!
+//! For a point `p`, [`Light::illuminate`] gives `l` (unit, from `p` toward the light), the distance,
+//! `att = 1/(c + l·d + q·d²)` (1 for directional), and `spot = max(−l·s, 0)^e` inside the cone
+//! (`−l·s ≥ cos cutoff`; the boundary counts as inside, as in GL), 0 outside, 1 without a cone.
+//! Where the light sits exactly at `p` (d = 0), `l` is undefined and taken as zero, so only the
+//! light's ambient term remains; if the denominator is 0 there as well, the light contributes nothing.
+
+use glam::Vec3A;
+
+/// Where a light is and how its intensity falls off; derived values (unit vectors, cosines) are cached.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LightKind {
+    /// Light arriving along `-to_light` from infinitely far away.
+    Directional { to_light: Vec3A },
+    /// A point light; a headlight is compiled into one at the eye.
+    Point { position: Vec3A },
+    /// A point light with a cone around `axis` (unit, pointing from the light into the scene).
+    Spot { position: Vec3A, axis: Vec3A, cos_cutoff: f32, exponent: f32, cone: bool },
+}
+
+/// A compiled light.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Light {
+    pub kind: LightKind,
+    pub ambient: Vec3A,
+    pub diffuse: Vec3A,
+    pub specular: Vec3A,
+    /// [constant, linear, quadratic]
+    pub attenuation: [f32; 3],
+    pub shadows: bool,
+}
+
+/// What a light delivers to one point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Incident {
+    /// Unit vector from the point toward the light (zero where the light sits on the point).
+    pub l: Vec3A,
+    /// Distance to the light; `f32::INFINITY` for directional lights.
+    pub distance: f32,
+    /// 1/(c + l·d + q·d²); 1 for directional lights.
+    pub attenuation: f32,
+    /// The spotlight factor; 1 outside spots.
+    pub spot: f32,
+}
+
+impl Light {
+    /// The incident light at `p`.
+    #[inline]
+    pub fn illuminate(&self, p: Vec3A) -> Incident {
+        match self.kind {
+            LightKind::Directional { to_light } => {
+                Incident { l: to_light, distance: f32::INFINITY, attenuation: 1.0, spot: 1.0 }
+            }
+            LightKind::Point { position } => {
+                let (l, d) = toward(p, position);
+                Incident { l, distance: d, attenuation: self.attenuate(d), spot: 1.0 }
+            }
+            LightKind::Spot { position, axis, cos_cutoff, exponent, cone } => {
+                let (l, d) = toward(p, position);
+                let spot = if !cone {
+                    1.0
+                } else {
+                    let cos_angle = -l.dot(axis);
+                    if cos_angle >= cos_cutoff { cos_angle.max(0.0).powf(exponent) } else { 0.0 }
+                };
+                Incident { l, distance: d, attenuation: self.attenuate(d), spot }
+            }
+        }
+    }
+
+    /// 1/(c + l·d + q·d²), or 0 where the denominator is 0 (only possible at d = 0 with c = 0).
+    #[inline]
+    fn attenuate(&self, d: f32) -> f32 {
+        let [c, l, q] = self.attenuation;
+        if c == 1.0 && l == 0.0 && q == 0.0 {
+            return 1.0;
+        }
+        let denom = c + d * (l + d * q);
+        if denom > 0.0 { 1.0 / denom } else { 0.0 }
+    }
+
+    /// World position for lights that have one.
+    pub fn position(&self) -> Option<Vec3A> {
+        match self.kind {
+            LightKind::Directional { .. } => None,
+            LightKind::Point { position } | LightKind::Spot { position, .. } => Some(position),
+        }
+    }
+}
+
+/// Unit vector from `p` to `q` and the distance; zero vector at distance 0.
+#[inline]
+fn toward(p: Vec3A, q: Vec3A) -> (Vec3A, f32) {
+    let v = q - p;
+    let d = v.length();
+    if d > 0.0 { (v / d, d) } else { (Vec3A::ZERO, 0.0) }
+}

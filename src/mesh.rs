@@ -1,0 +1,261 @@
+//! Triangle meshes: OBJ (+MTL) loading via tobj (its only user), vertex normals, and generated meshes.
+//!
+//! ```toml
+//! [[object]]
+//! kind = "mesh"
+//! file = "meshes/torus.obj"   # relative to the scene file; its MTL materials apply unless `material` is set
+//! ```
+//!
+//! Vertex normals: taken from the file where it has them; where it has none, or a normal is zero-length
+//! or not finite, the vertex gets the area-weighted sum of the face normals around its *position* (so
+//! vertices split by texture seams still share one smooth normal).
+
+use glam::Vec3A;
+use std::collections::HashMap;
+use std::path::Path;
+
+use crate::error::{Error, Result};
+use crate::material::Material;
+
+/// An indexed triangle mesh in object space.
+#[derive(Clone, Debug, Default)]
+pub struct TriMesh {
+    pub positions: Vec<Vec3A>,
+    /// One unit normal per position.
+    pub normals: Vec<Vec3A>,
+    pub triangles: Vec<[u32; 3]>,
+    /// Per triangle: an index into `materials`, or `u32::MAX` for "no material from the file".
+    pub material_ids: Vec<u32>,
+    /// Materials from the OBJ's MTL file.
+    pub materials: Vec<Material>,
+}
+
+/// No material given by the file for this triangle.
+pub const NO_MATERIAL: u32 = u32::MAX;
+
+impl TriMesh {
+    /// Loads an OBJ file (and its MTL, if any). Polygons are fan-triangulated.
+    pub fn load_obj(path: &Path) -> Result<TriMesh> {
+        if !path.is_file() {
+            return Err(Error::input(path, "cannot open OBJ file: no such file"));
+        }
+        let (models, materials) = tobj::load_obj(path, &tobj::GPU_LOAD_OPTIONS)
+            .map_err(|e| Error::input(path, format!("cannot parse OBJ: {e}")))?;
+        let materials = match materials {
+            Ok(m) => m.iter().map(material_from_mtl).collect(),
+            Err(e) => {
+                eprintln!("phongrt: warning: {}: material library: {e}; using the default material", path.display());
+                Vec::new()
+            }
+        };
+        let mut mesh = TriMesh { materials, ..TriMesh::default() };
+        let mut given_normals: Vec<Option<Vec3A>> = Vec::new();
+        for model in &models {
+            let m = &model.mesh;
+            if m.indices.is_empty() {
+                continue; // points or lines only
+            }
+            let base = mesh.positions.len() as u32;
+            let nverts = m.positions.len() / 3;
+            for (i, p) in m.positions.chunks_exact(3).enumerate() {
+                let v = Vec3A::new(p[0], p[1], p[2]);
+                if !v.is_finite() {
+                    return Err(Error::input(path, format!("object '{}': vertex {} is not finite", model.name, i + 1)));
+                }
+                mesh.positions.push(v);
+            }
+            let has_normals = m.normals.len() == m.positions.len();
+            for i in 0..nverts {
+                given_normals.push(if has_normals {
+                    Vec3A::new(m.normals[3 * i], m.normals[3 * i + 1], m.normals[3 * i + 2]).try_normalize()
+                } else {
+                    None
+                });
+            }
+            let material = match m.material_id {
+                Some(id) if id < mesh.materials.len() => id as u32,
+                _ => NO_MATERIAL,
+            };
+            for tri in m.indices.chunks_exact(3) {
+                if tri.iter().any(|&i| i as usize >= nverts) {
+                    return Err(Error::input(path, format!("object '{}': face index out of range", model.name)));
+                }
+                mesh.triangles.push([base + tri[0], base + tri[1], base + tri[2]]);
+                mesh.material_ids.push(material);
+            }
+        }
+        if mesh.triangles.is_empty() {
+            return Err(Error::input(path, "OBJ has no triangles"));
+        }
+        let smooth = area_weighted_normals(&mesh.positions, &mesh.triangles);
+        mesh.normals = given_normals.iter().zip(smooth).map(|(g, s)| g.unwrap_or(s)).collect();
+        Ok(mesh)
+    }
+
+    /// The mesh as OBJ text (positions, normals, faces), for shipping generated meshes.
+    pub fn to_obj(&self, comment: &str) -> String {
+        use std::fmt::Write;
+        let mut s = String::new();
+        for line in comment.lines() {
+            let _ = writeln!(s, "# {line}");
+        }
+        for p in &self.positions {
+            let _ = writeln!(s, "v {} {} {}", p.x, p.y, p.z);
+        }
+        for n in &self.normals {
+            let _ = writeln!(s, "vn {} {} {}", n.x, n.y, n.z);
+        }
+        for t in &self.triangles {
+            let [a, b, c] = t.map(|i| i + 1);
+            let _ = writeln!(s, "f {a}//{a} {b}//{b} {c}//{c}");
+        }
+        s
+    }
+
+    /// A UV sphere of unit radius with `stacks` × `slices` segments, outward winding and exact unit normals.
+    pub fn uv_sphere(stacks: u32, slices: u32) -> TriMesh {
+        let stacks = stacks.max(2);
+        let slices = slices.max(3);
+        let mut positions = Vec::new();
+        for i in 0..=stacks {
+            let theta = std::f32::consts::PI * i as f32 / stacks as f32;
+            for j in 0..=slices {
+                let phi = std::f32::consts::TAU * j as f32 / slices as f32;
+                let (st, ct) = theta.sin_cos();
+                let (sp, cp) = phi.sin_cos();
+                positions.push(Vec3A::new(st * cp, ct, -st * sp));
+            }
+        }
+        let row = slices + 1;
+        let mut triangles = Vec::new();
+        for i in 0..stacks {
+            for j in 0..slices {
+                let a = i * row + j;
+                let b = a + row;
+                if i != 0 {
+                    triangles.push([a, b, a + 1]);
+                }
+                if i != stacks - 1 {
+                    triangles.push([a + 1, b, b + 1]);
+                }
+            }
+        }
+        let normals = positions.iter().map(|p| p.normalize()).collect();
+        Self::plain(positions, normals, triangles)
+    }
+
+    /// A torus around the y axis with radii `major` and `minor`.
+    pub fn torus(major: f32, minor: f32, rings: u32, sides: u32) -> TriMesh {
+        let mut positions = Vec::new();
+        let mut normals = Vec::new();
+        for i in 0..=rings {
+            let u = std::f32::consts::TAU * i as f32 / rings as f32;
+            let (su, cu) = u.sin_cos();
+            for j in 0..=sides {
+                let v = std::f32::consts::TAU * j as f32 / sides as f32;
+                let (sv, cv) = v.sin_cos();
+                let n = Vec3A::new(cv * cu, sv, -cv * su);
+                positions.push(Vec3A::new(major * cu, 0.0, -major * su) + n * minor);
+                normals.push(n);
+            }
+        }
+        let row = sides + 1;
+        let mut triangles = Vec::new();
+        for i in 0..rings {
+            for j in 0..sides {
+                let a = i * row + j;
+                let b = a + row;
+                triangles.push([a, b, a + 1]);
+                triangles.push([a + 1, b, b + 1]);
+            }
+        }
+        Self::plain(positions, normals, triangles)
+    }
+
+    /// An axis-aligned cube [-1, 1]³ with each face split into `n` × `n` quads, outward winding,
+    /// and face normals (vertices are not shared between faces).
+    pub fn subdivided_cube(n: u32) -> TriMesh {
+        let n = n.max(1);
+        let mut positions = Vec::new();
+        let mut normals = Vec::new();
+        let mut triangles = Vec::new();
+        for axis in 0..3 {
+            for sign in [-1.0f32, 1.0] {
+                let mut normal = Vec3A::ZERO;
+                normal[axis] = sign;
+                let (ua, va) = ((axis + 1) % 3, (axis + 2) % 3);
+                let base = positions.len() as u32;
+                for i in 0..=n {
+                    for j in 0..=n {
+                        let mut p = normal;
+                        p[ua] = -1.0 + 2.0 * i as f32 / n as f32;
+                        p[va] = -1.0 + 2.0 * j as f32 / n as f32;
+                        positions.push(p);
+                        normals.push(normal);
+                    }
+                }
+                for i in 0..n {
+                    for j in 0..n {
+                        let a = base + i * (n + 1) + j;
+                        let b = a + n + 1;
+                        // (ua × va) = axis direction; flip the winding on the negative face.
+                        if sign > 0.0 {
+                            triangles.push([a, b, b + 1]);
+                            triangles.push([a, b + 1, a + 1]);
+                        } else {
+                            triangles.push([a, b + 1, b]);
+                            triangles.push([a, a + 1, b + 1]);
+                        }
+                    }
+                }
+            }
+        }
+        Self::plain(positions, normals, triangles)
+    }
+
+    fn plain(positions: Vec<Vec3A>, normals: Vec<Vec3A>, triangles: Vec<[u32; 3]>) -> TriMesh {
+        let material_ids = vec![NO_MATERIAL; triangles.len()];
+        TriMesh { positions, normals, triangles, material_ids, materials: Vec::new() }
+    }
+}
+
+/// Area-weighted vertex normals, summed over all vertices that share a position.
+/// A vertex whose face normals cancel gets the normal of its first non-degenerate face, or +y if it has
+/// none, so that every normal is a finite unit vector.
+pub fn area_weighted_normals(positions: &[Vec3A], triangles: &[[u32; 3]]) -> Vec<Vec3A> {
+    let key = |p: Vec3A| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()];
+    let mut weld: HashMap<[u32; 3], usize> = HashMap::with_capacity(positions.len());
+    let slot: Vec<usize> = positions
+        .iter()
+        .map(|&p| {
+            let next = weld.len();
+            *weld.entry(key(p)).or_insert(next)
+        })
+        .collect();
+    let mut sum = vec![Vec3A::ZERO; weld.len()];
+    let mut first = vec![None::<Vec3A>; weld.len()];
+    for t in triangles {
+        let [a, b, c] = t.map(|i| positions[i as usize]);
+        let n = (b - a).cross(c - a); // length = 2 × area
+        for &i in t {
+            let s = slot[i as usize];
+            sum[s] += n;
+            if first[s].is_none() {
+                first[s] = n.try_normalize();
+            }
+        }
+    }
+    slot.iter().map(|&s| sum[s].try_normalize().or(first[s]).unwrap_or(Vec3A::Y)).collect()
+}
+
+fn material_from_mtl(m: &tobj::Material) -> Material {
+    let d = Material::default();
+    let c = |v: Option<[f32; 3]>, def: Vec3A| v.map(Vec3A::from).filter(|v| v.is_finite()).unwrap_or(def);
+    Material {
+        emission: c(m.emissive, d.emission),
+        ambient: c(m.ambient, d.ambient),
+        diffuse: c(m.diffuse, d.diffuse),
+        specular: c(m.specular, d.specular),
+        shininess: m.shininess.filter(|s| s.is_finite() && *s >= 0.0).unwrap_or(d.shininess),
+    }
+}

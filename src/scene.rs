@@ -1,0 +1,698 @@
+//! The compiled render scene: immutable, `Send + Sync`, and the only user of obvhs.
+//!
+//! [`Scene::compile`] turns a [`SceneFile`] into render objects in one fixed order (image, camera,
+//! lighting, lights, materials, objects), checking every value and naming the file, the line of the
+//! table and the key on error. Objects are transformed to world space (scale, then rotate about x, y,
+//! z, then translate); triangles and spheres go into two CWBVHs, infinite planes are tested one by one.
+//!
+//! The BVH's index space never leaves this module: triangles are stored in the order of the BVH's
+//! `primitive_indices`, so the traversal callback indexes them directly.
+//!
+//! Two queries, as in Embree: [`Scene::intersect`] (closest hit) and [`Scene::occluder`] (any hit,
+//! early exit, bounded; says which object blocked).
+
+use glam::{Affine3A, Mat3A, Quat, Vec3, Vec3A};
+use obvhs::{BvhBuildParams, cwbvh::CwBvh, ray::RayHit};
+use std::collections::{HashMap, HashSet};
+use std::time::{Duration, Instant};
+
+use crate::camera::{Camera, Projection};
+use crate::error::{Error, Result};
+use crate::geometry::{self, DIR_SCALE, INV_DIR_SCALE, Ray, WatertightRay, bvh_ray, gamma};
+use crate::lights::{Light, LightKind};
+use crate::material::Material;
+use crate::mesh::{NO_MATERIAL, TriMesh};
+use crate::scene_file::{
+    Finite, LightDesc, LightKindDesc, MaterialDesc, ObjectDesc, ObjectKindDesc, ProjectionDesc, ScaleDesc,
+    SceneFile, SpecularModel, Vec3Desc,
+};
+
+/// Scene-wide lighting settings from `[lighting]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lighting {
+    pub global_ambient: Vec3A,
+    pub specular_model: SpecularModel,
+    pub local_viewer: bool,
+    pub two_sided: bool,
+}
+
+/// Image settings from `[image]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ImageSettings {
+    pub width: u32,
+    pub height: u32,
+    pub samples: u32,
+    pub background: Vec3A,
+    pub output: Option<std::path::PathBuf>,
+}
+
+/// A triangle's vertices, in BVH order.
+#[derive(Clone, Copy, Debug)]
+struct Tri {
+    v0: Vec3A,
+    v1: Vec3A,
+    v2: Vec3A,
+}
+
+/// What the shader needs of a triangle besides its vertices.
+#[derive(Clone, Copy, Debug)]
+struct TriInfo {
+    /// Indices into `Scene::normals`.
+    vertices: [u32; 3],
+    object: u32,
+    material: u32,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Sphere {
+    center: Vec3A,
+    radius: f32,
+    object: u32,
+    material: u32,
+}
+
+impl obvhs::Boundable for Sphere {
+    fn aabb(&self) -> obvhs::aabb::Aabb {
+        obvhs::aabb::Aabb::new(self.center - self.radius, self.center + self.radius)
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Plane {
+    point: Vec3A,
+    normal: Vec3A,
+    object: u32,
+    material: u32,
+}
+
+/// Which primitive a ray hit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Prim {
+    /// A triangle (BVH-order index) with the barycentric weights of its three vertices.
+    Triangle { index: u32, b: [f32; 3] },
+    Sphere { index: u32 },
+    Plane { index: u32 },
+}
+
+/// A closest hit: the distance along the (unit) ray and what was hit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    pub t: f32,
+    pub prim: Prim,
+}
+
+/// A point on a surface, ready for shading and for spawning shadow rays.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfacePoint {
+    pub p: Vec3A,
+    /// Per-axis bound on the rounding error in `p`.
+    pub p_error: Vec3A,
+    /// The true surface normal (unit), turned to the hemisphere of `n_shade`.
+    pub n_geom: Vec3A,
+    /// The shading normal (unit): interpolated vertex normals for meshes, `n_geom` otherwise.
+    pub n_shade: Vec3A,
+    pub object: u32,
+    pub material: u32,
+}
+
+/// What compiling found and how long it took.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SceneStats {
+    pub triangles: usize,
+    pub degenerate_skipped: usize,
+    pub duplicates_skipped: usize,
+    pub spheres: usize,
+    pub planes: usize,
+    pub load_time: Duration,
+    pub build_time: Duration,
+}
+
+/// The compiled scene.
+pub struct Scene {
+    pub image: ImageSettings,
+    pub camera: Camera,
+    pub lighting: Lighting,
+    pub lights: Vec<Light>,
+    /// Index 0 is OpenGL's default material.
+    pub materials: Vec<Material>,
+    /// Object names for messages ("object[3]").
+    pub object_count: usize,
+    pub stats: SceneStats,
+    tris: Vec<Tri>,
+    tri_info: Vec<TriInfo>,
+    normals: Vec<Vec3A>,
+    tri_bvh: Option<CwBvh>,
+    spheres: Vec<Sphere>,
+    sphere_bvh: Option<CwBvh>,
+    planes: Vec<Plane>,
+}
+
+/// Bytes of buffers needed per pixel: the RGBA film, the EXR writer's copy, the PNG preview.
+pub const BYTES_PER_PIXEL: u64 = 16 + 16 + 4;
+
+impl Scene {
+    /// Loads and compiles a scene file.
+    pub fn load(path: &std::path::Path) -> Result<Scene> {
+        let t0 = Instant::now();
+        let file = SceneFile::load(path)?;
+        let mut scene = Scene::compile(&file)?;
+        scene.stats.load_time = t0.elapsed() - scene.stats.build_time;
+        Ok(scene)
+    }
+
+    /// Checks every value of the description and builds the render scene.
+    pub fn compile(file: &SceneFile) -> Result<Scene> {
+        let d = &file.desc;
+        let err_at = |offset: usize, what: &str, msg: String| {
+            Error::input(&file.path, format!("line {}: {what}: {msg}", file.line_of(offset)))
+        };
+
+        // Image.
+        let im = &d.image;
+        if im.width == 0 || im.height == 0 {
+            return Err(Error::input(&file.path, format!("[image]: width and height must be at least 1, got {}x{}", im.width, im.height)));
+        }
+        if im.samples == 0 || im.samples > 65_536 {
+            return Err(Error::input(&file.path, format!("[image]: samples must be in 1..=65536, got {}", im.samples)));
+        }
+        check_memory(&file.path, im.width, im.height)?;
+        let image = ImageSettings {
+            width: im.width,
+            height: im.height,
+            samples: im.samples,
+            background: v3(im.background),
+            output: im.output.as_deref().map(|o| file.resolve(o)),
+        };
+
+        // Camera.
+        let cam = d.camera.get_ref();
+        let cam_err = |msg: String| err_at(d.camera.span().start, "[camera]", msg);
+        let projection = match cam.projection {
+            ProjectionDesc::Perspective => {
+                if cam.height.is_some() {
+                    return Err(cam_err("`height` is for orthographic cameras; use `fov_y` or set projection = \"orthographic\"".into()));
+                }
+                let fov = cam.fov_y.ok_or_else(|| cam_err("missing key `fov_y` (full vertical angle in degrees)".into()))?.0;
+                if !(fov > 0.0 && fov < 180.0) {
+                    return Err(cam_err(format!("fov_y must be in (0, 180) degrees, got {fov}")));
+                }
+                Projection::Perspective { tan_half_fov: (fov.to_radians() * 0.5).tan() }
+            }
+            ProjectionDesc::Orthographic => {
+                if cam.fov_y.is_some() {
+                    return Err(cam_err("`fov_y` is for perspective cameras; orthographic cameras take `height`".into()));
+                }
+                let h = cam.height.ok_or_else(|| cam_err("missing key `height` (world units of the view's height)".into()))?.0;
+                if !(h > 0.0) {
+                    return Err(cam_err(format!("height must be > 0, got {h}")));
+                }
+                Projection::Orthographic { half_height: 0.5 * h }
+            }
+        };
+        let camera = Camera::new(v3(cam.eye), v3(cam.look_at), v3(cam.up), projection, im.width, im.height)
+            .ok_or_else(|| cam_err("eye and look_at must differ, and up must not be parallel to the view direction".into()))?;
+
+        // Lighting.
+        let lighting = Lighting {
+            global_ambient: v3(d.lighting.global_ambient),
+            specular_model: d.lighting.specular_model,
+            local_viewer: d.lighting.local_viewer,
+            two_sided: d.lighting.two_sided,
+        };
+
+        // Lights.
+        let mut lights = Vec::with_capacity(d.lights.len());
+        for (i, l) in d.lights.iter().enumerate() {
+            let what = format!("light[{i}]");
+            lights.push(compile_light(l.get_ref(), camera.eye).map_err(|m| err_at(l.span().start, &what, m))?);
+        }
+
+        // Materials.
+        let mut materials = vec![Material::default()];
+        let mut by_name: HashMap<&str, u32> = HashMap::new();
+        for (i, m) in d.materials.iter().enumerate() {
+            let what = format!("material[{i}]");
+            let desc = m.get_ref();
+            let mat = compile_material(desc).map_err(|msg| err_at(m.span().start, &what, msg))?;
+            if by_name.insert(desc.name.as_str(), materials.len() as u32).is_some() {
+                return Err(err_at(m.span().start, &what, format!("a material named '{}' is defined twice", desc.name)));
+            }
+            materials.push(mat);
+        }
+
+        // Objects.
+        let mut b = Builder::default();
+        let mut stats = SceneStats::default();
+        for (i, o) in d.objects.iter().enumerate() {
+            let what = format!("object[{i}]");
+            let desc = o.get_ref();
+            let e = |m: String| err_at(o.span().start, &what, m);
+            let material = match &desc.material {
+                None => None,
+                Some(name) => Some(*by_name.get(name.as_str()).ok_or_else(|| e(format!("unknown material '{name}'")))?),
+            };
+            let xf = transform(desc).map_err(e)?;
+            match desc.kind {
+                ObjectKindDesc::Sphere => {
+                    only(desc, &["center", "radius"]).map_err(e)?;
+                    let center = v3(desc.center.ok_or_else(|| e("missing key `center`".into()))?);
+                    let radius = desc.radius.ok_or_else(|| e("missing key `radius`".into()))?.0;
+                    if !(radius > 0.0) {
+                        return Err(e(format!("radius must be > 0, got {radius}")));
+                    }
+                    let s = xf.scale.abs();
+                    if s.x != s.y || s.y != s.z {
+                        return Err(e("a sphere takes only a uniform scale".into()));
+                    }
+                    b.spheres.push(Sphere {
+                        center: xf.m.transform_point3a(center),
+                        radius: radius * s.x,
+                        object: i as u32,
+                        material: material.unwrap_or(0),
+                    });
+                }
+                ObjectKindDesc::Plane => {
+                    only(desc, &["point", "normal"]).map_err(e)?;
+                    let point = v3(desc.point.ok_or_else(|| e("missing key `point`".into()))?);
+                    let normal = v3(desc.normal.ok_or_else(|| e("missing key `normal`".into()))?)
+                        .try_normalize()
+                        .ok_or_else(|| e("normal must not be zero-length".into()))?;
+                    let normal = (xf.normal_matrix * normal).try_normalize().ok_or_else(|| e("transformed normal is degenerate".into()))?;
+                    b.planes.push(Plane { point: xf.m.transform_point3a(point), normal, object: i as u32, material: material.unwrap_or(0) });
+                }
+                ObjectKindDesc::Mesh => {
+                    only(desc, &["file"]).map_err(e)?;
+                    let rel = desc.file.as_ref().ok_or_else(|| e("missing key `file` (an OBJ path)".into()))?;
+                    let mesh = TriMesh::load_obj(&file.resolve(rel))?;
+                    let first_mtl = materials.len() as u32;
+                    if material.is_none() {
+                        materials.extend_from_slice(&mesh.materials);
+                    }
+                    let pick = |id: u32| match material {
+                        Some(m) => m,
+                        None if id == NO_MATERIAL => 0,
+                        None => first_mtl + id,
+                    };
+                    b.add_mesh(&mesh, &xf, i as u32, pick, &mut stats);
+                }
+            }
+        }
+
+        // Acceleration structures.
+        let t_build = Instant::now();
+        let mut scene = b.build(image, camera, lighting, lights, materials, d.objects.len(), stats);
+        scene.stats.build_time = t_build.elapsed();
+        Ok(scene)
+    }
+
+    /// Triangles in the BVH (after skipping degenerate and duplicate ones).
+    pub fn triangle_count(&self) -> usize {
+        self.tris.len()
+    }
+
+    /// The closest hit along `ray` (unit direction) in `(0, t_max)`.
+    pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
+        let mut best: Option<Hit> = None;
+        let mut t_best = t_max;
+        // 1. Triangles (watertight test).
+        if let Some(bvh) = &self.tri_bvh {
+            let wr = WatertightRay::new(ray);
+            let mut hit = RayHit::none();
+            let tris = &self.tris;
+            let mut bary = [0.0f32; 3];
+            let mut idx = u32::MAX;
+            bvh.ray_traverse(bvh_ray(ray, t_best), &mut hit, |r, id| {
+                let t = &tris[id];
+                match wr.intersect(t.v0, t.v1, t.v2, r.tmax * DIR_SCALE) {
+                    Some(h) => {
+                        bary = [h.b0, h.b1, h.b2];
+                        idx = id as u32;
+                        h.t * INV_DIR_SCALE
+                    }
+                    None => f32::INFINITY,
+                }
+            });
+            if idx != u32::MAX {
+                t_best = hit.t * DIR_SCALE;
+                best = Some(Hit { t: t_best, prim: Prim::Triangle { index: idx, b: bary } });
+            }
+        }
+        // 2. Spheres.
+        if let Some(bvh) = &self.sphere_bvh {
+            let mut hit = RayHit::none();
+            let spheres = &self.spheres;
+            if bvh.ray_traverse(bvh_ray(ray, t_best), &mut hit, |r, id| {
+                let s = &spheres[id];
+                geometry::intersect_sphere(ray, s.center, s.radius, r.tmax * DIR_SCALE).map_or(f32::INFINITY, |t| t * INV_DIR_SCALE)
+            }) {
+                t_best = hit.t * DIR_SCALE;
+                best = Some(Hit { t: t_best, prim: Prim::Sphere { index: hit.primitive_id } });
+            }
+        }
+        // 3. Planes.
+        for (i, pl) in self.planes.iter().enumerate() {
+            if let Some(t) = geometry::intersect_plane(ray, pl.point, pl.normal, t_best) {
+                t_best = t;
+                best = Some(Hit { t, prim: Prim::Plane { index: i as u32 } });
+            }
+        }
+        best
+    }
+
+    /// Any object that blocks `ray` in `(0, t_max)`: its index in the scene file, or `None` when the
+    /// segment is free. Stops at the first blocker found (which need not be the nearest).
+    pub fn occluder(&self, ray: &Ray, t_max: f32) -> Option<u32> {
+        for pl in &self.planes {
+            if geometry::intersect_plane(ray, pl.point, pl.normal, t_max).is_some() {
+                return Some(pl.object);
+            }
+        }
+        if let Some(bvh) = &self.sphere_bvh {
+            let spheres = &self.spheres;
+            let mut who = None;
+            bvh.ray_traverse_miss(bvh_ray(ray, t_max), |r, id| {
+                let s = &spheres[id];
+                match geometry::intersect_sphere(ray, s.center, s.radius, r.tmax * DIR_SCALE) {
+                    Some(t) => {
+                        who = Some(s.object);
+                        t * INV_DIR_SCALE
+                    }
+                    None => f32::INFINITY,
+                }
+            });
+            if who.is_some() {
+                return who;
+            }
+        }
+        if let Some(bvh) = &self.tri_bvh {
+            let wr = WatertightRay::new(ray);
+            let tris = &self.tris;
+            let info = &self.tri_info;
+            let mut who = None;
+            bvh.ray_traverse_miss(bvh_ray(ray, t_max), |r, id| {
+                let t = &tris[id];
+                match wr.intersect(t.v0, t.v1, t.v2, r.tmax * DIR_SCALE) {
+                    Some(h) => {
+                        who = Some(info[id].object);
+                        h.t * INV_DIR_SCALE
+                    }
+                    None => f32::INFINITY,
+                }
+            });
+            if who.is_some() {
+                return who;
+            }
+        }
+        None
+    }
+
+    /// The surface point of a hit, with its error bound and both normals.
+    pub fn surface(&self, ray: &Ray, hit: &Hit) -> SurfacePoint {
+        match hit.prim {
+            Prim::Triangle { index, b } => {
+                let t = &self.tris[index as usize];
+                let info = &self.tri_info[index as usize];
+                // Barycentric interpolation: error bounded by γ7 Σ|b_i v_i| (pbrt-v4, §6.8).
+                let p = t.v0 * b[0] + t.v1 * b[1] + t.v2 * b[2];
+                let p_error = (t.v0 * b[0]).abs() + (t.v1 * b[1]).abs() + (t.v2 * b[2]).abs();
+                let p_error = p_error * (2.0 * gamma(7));
+                let n_face = (t.v1 - t.v0).cross(t.v2 - t.v0).normalize();
+                let [i0, i1, i2] = info.vertices.map(|i| self.normals[i as usize]);
+                let n_shade = (i0 * b[0] + i1 * b[1] + i2 * b[2]).try_normalize().unwrap_or(n_face);
+                let n_geom = if n_face.dot(n_shade) < 0.0 { -n_face } else { n_face };
+                SurfacePoint { p, p_error, n_geom, n_shade, object: info.object, material: info.material }
+            }
+            Prim::Sphere { index } => {
+                let s = &self.spheres[index as usize];
+                let hit_p = ray.at(hit.t);
+                let n = (hit_p - s.center).try_normalize().unwrap_or(Vec3A::Y);
+                // Re-project onto the sphere; the error is then a few ulps of |c| + r.
+                let p = s.center + n * s.radius;
+                let p_error = (s.center.abs() + (n * s.radius).abs()) * (2.0 * gamma(6));
+                SurfacePoint { p, p_error, n_geom: n, n_shade: n, object: s.object, material: s.material }
+            }
+            Prim::Plane { index } => {
+                let pl = &self.planes[index as usize];
+                let hit_p = ray.at(hit.t);
+                // Re-project onto the plane to drop the error of o + t·d along the normal.
+                let p = hit_p - pl.normal * pl.normal.dot(hit_p - pl.point);
+                let p_error = (p.abs() + pl.point.abs()) * (2.0 * gamma(6));
+                SurfacePoint { p, p_error, n_geom: pl.normal, n_shade: pl.normal, object: pl.object, material: pl.material }
+            }
+        }
+    }
+}
+
+/// Object-to-world transform with its normal matrix.
+struct Transform {
+    m: Affine3A,
+    normal_matrix: Mat3A,
+    scale: Vec3A,
+}
+
+fn transform(o: &ObjectDesc) -> std::result::Result<Transform, String> {
+    let scale = match o.scale {
+        None => Vec3::ONE,
+        Some(ScaleDesc::Uniform(s)) => Vec3::splat(s),
+        Some(ScaleDesc::PerAxis(s)) => Vec3::from(s),
+    };
+    if !scale.is_finite() || scale.cmpeq(Vec3::ZERO).any() {
+        return Err(format!("scale must be finite and non-zero, got {scale}"));
+    }
+    let r = o.rotate.map(v3).unwrap_or(Vec3A::ZERO);
+    let rotation = Quat::from_rotation_z(r.z.to_radians()) * Quat::from_rotation_y(r.y.to_radians()) * Quat::from_rotation_x(r.x.to_radians());
+    let translation = o.translate.map(v3).unwrap_or(Vec3A::ZERO);
+    let m = Affine3A::from_scale_rotation_translation(scale, rotation, translation.into());
+    let normal_matrix = m.matrix3.inverse().transpose();
+    Ok(Transform { m, normal_matrix, scale: scale.into() })
+}
+
+/// Rejects keys that belong to other object kinds.
+fn only(o: &ObjectDesc, allowed: &[&str]) -> std::result::Result<(), String> {
+    let present = [
+        ("center", o.center.is_some()),
+        ("radius", o.radius.is_some()),
+        ("point", o.point.is_some()),
+        ("normal", o.normal.is_some()),
+        ("file", o.file.is_some()),
+    ];
+    for (key, is) in present {
+        if is && !allowed.contains(&key) {
+            return Err(format!("key `{key}` does not apply to kind = \"{}\"", object_kind_name(o.kind)));
+        }
+    }
+    Ok(())
+}
+
+fn object_kind_name(k: ObjectKindDesc) -> &'static str {
+    match k {
+        ObjectKindDesc::Sphere => "sphere",
+        ObjectKindDesc::Plane => "plane",
+        ObjectKindDesc::Mesh => "mesh",
+    }
+}
+
+fn compile_light(l: &LightDesc, eye: Vec3A) -> std::result::Result<Light, String> {
+    let kind_name = match l.kind {
+        LightKindDesc::Directional => "directional",
+        LightKindDesc::Point => "point",
+        LightKindDesc::Spot => "spot",
+        LightKindDesc::Headlight => "headlight",
+    };
+    let allowed: &[&str] = match l.kind {
+        LightKindDesc::Directional => &["direction"],
+        LightKindDesc::Point => &["position", "attenuation"],
+        LightKindDesc::Spot => &["position", "direction", "attenuation", "spot_cutoff", "spot_exponent"],
+        LightKindDesc::Headlight => &["attenuation"],
+    };
+    let present = [
+        ("position", l.position.is_some()),
+        ("direction", l.direction.is_some()),
+        ("attenuation", l.attenuation.is_some()),
+        ("spot_cutoff", l.spot_cutoff.is_some()),
+        ("spot_exponent", l.spot_exponent.is_some()),
+    ];
+    for (key, is) in present {
+        if is && !allowed.contains(&key) {
+            return Err(format!("key `{key}` does not apply to kind = \"{kind_name}\""));
+        }
+    }
+    let need = |v: Option<Vec3Desc>, key: &str| v.map(v3).ok_or_else(|| format!("kind = \"{kind_name}\" needs `{key}`"));
+    let unit = |v: Vec3A, key: &str| v.try_normalize().ok_or_else(|| format!("`{key}` must not be zero-length"));
+    let attenuation = match l.attenuation {
+        None => [1.0, 0.0, 0.0],
+        Some(a) => {
+            let a = [a[0].0, a[1].0, a[2].0];
+            if a.iter().any(|&x| x < 0.0) || a.iter().all(|&x| x == 0.0) {
+                return Err(format!("attenuation [constant, linear, quadratic] must be ≥ 0 and not all 0, got {a:?}"));
+            }
+            a
+        }
+    };
+    let kind = match l.kind {
+        LightKindDesc::Directional => {
+            LightKind::Directional { to_light: -unit(need(l.direction, "direction")?, "direction")? }
+        }
+        LightKindDesc::Point => LightKind::Point { position: need(l.position, "position")? },
+        LightKindDesc::Headlight => LightKind::Point { position: eye },
+        LightKindDesc::Spot => {
+            let cutoff = l.spot_cutoff.unwrap_or(Finite(180.0)).0;
+            if !((cutoff > 0.0 && cutoff <= 90.0) || cutoff == 180.0) {
+                return Err(format!("spot_cutoff must be in (0, 90] degrees or exactly 180, got {cutoff}"));
+            }
+            let exponent = l.spot_exponent.unwrap_or(Finite(0.0)).0;
+            if exponent < 0.0 {
+                return Err(format!("spot_exponent must be ≥ 0, got {exponent}"));
+            }
+            LightKind::Spot {
+                position: need(l.position, "position")?,
+                axis: unit(need(l.direction, "direction")?, "direction")?,
+                cos_cutoff: cutoff.to_radians().cos(),
+                exponent,
+                cone: cutoff != 180.0,
+            }
+        }
+    };
+    Ok(Light {
+        kind,
+        ambient: l.ambient.map(v3).unwrap_or(Vec3A::ZERO),
+        diffuse: l.diffuse.map(v3).unwrap_or(Vec3A::ONE),
+        specular: l.specular.map(v3).unwrap_or(Vec3A::ONE),
+        attenuation,
+        shadows: l.shadows.unwrap_or(true),
+    })
+}
+
+fn compile_material(m: &MaterialDesc) -> std::result::Result<Material, String> {
+    if m.name.is_empty() {
+        return Err("name must not be empty".into());
+    }
+    let d = Material::default();
+    let shininess = m.shininess.map_or(d.shininess, |s| s.0);
+    if shininess < 0.0 {
+        return Err(format!("shininess must be ≥ 0, got {shininess}"));
+    }
+    Ok(Material {
+        emission: m.emission.map_or(d.emission, v3),
+        ambient: m.ambient.map_or(d.ambient, v3),
+        diffuse: m.diffuse.map_or(d.diffuse, v3),
+        specular: m.specular.map_or(d.specular, v3),
+        shininess,
+    })
+}
+
+fn v3(v: Vec3Desc) -> Vec3A {
+    Vec3A::new(v[0].0, v[1].0, v[2].0)
+}
+
+/// Refuses images whose buffers cannot fit in this machine's memory.
+fn check_memory(path: &std::path::Path, w: u32, h: u32) -> Result<()> {
+    let need = (w as u64) * (h as u64) * BYTES_PER_PIXEL;
+    let have = available_memory().unwrap_or(8 << 30);
+    if need > have {
+        return Err(Error::input(
+            path,
+            format!("[image]: {w}x{h} needs {:.1} GiB of image buffers, more than the {:.1} GiB available", gib(need), gib(have)),
+        ));
+    }
+    Ok(())
+}
+
+fn gib(b: u64) -> f64 {
+    b as f64 / (1u64 << 30) as f64
+}
+
+/// `MemAvailable` from /proc/meminfo, in bytes.
+fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// Collects world-space primitives, then builds the BVHs.
+#[derive(Default)]
+struct Builder {
+    tris: Vec<Tri>,
+    tri_info: Vec<TriInfo>,
+    normals: Vec<Vec3A>,
+    seen: HashSet<[[u32; 3]; 3]>,
+    spheres: Vec<Sphere>,
+    planes: Vec<Plane>,
+}
+
+impl Builder {
+    fn add_mesh(&mut self, mesh: &TriMesh, xf: &Transform, object: u32, material: impl Fn(u32) -> u32, stats: &mut SceneStats) {
+        let base = self.normals.len() as u32;
+        let world: Vec<Vec3A> = mesh.positions.iter().map(|&p| xf.m.transform_point3a(p)).collect();
+        self.normals.extend(mesh.normals.iter().map(|&n| (xf.normal_matrix * n).try_normalize().unwrap_or(Vec3A::Y)));
+        for (t, &mat) in mesh.triangles.iter().zip(&mesh.material_ids) {
+            let [v0, v1, v2] = t.map(|i| world[i as usize]);
+            // Zero-area triangles can never be hit; leave them out of the BVH.
+            let n = (v1 - v0).cross(v2 - v0);
+            if !(n.length_squared() > 0.0) || !n.is_finite() {
+                stats.degenerate_skipped += 1;
+                continue;
+            }
+            // Exact duplicates add nothing and make PLOC build a chain (quadratic time).
+            let mut key = [v0, v1, v2].map(|v| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()]);
+            key.sort_unstable();
+            if !self.seen.insert(key) {
+                stats.duplicates_skipped += 1;
+                continue;
+            }
+            self.tris.push(Tri { v0, v1, v2 });
+            self.tri_info.push(TriInfo { vertices: t.map(|i| base + i), object, material: material(mat) });
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn build(
+        self,
+        image: ImageSettings,
+        camera: Camera,
+        lighting: Lighting,
+        lights: Vec<Light>,
+        materials: Vec<Material>,
+        object_count: usize,
+        mut stats: SceneStats,
+    ) -> Scene {
+        let params = BvhBuildParams::medium_build();
+        let (tris, tri_info, tri_bvh) = if self.tris.is_empty() {
+            (Vec::new(), Vec::new(), None)
+        } else {
+            let ob: Vec<obvhs::triangle::Triangle> =
+                self.tris.iter().map(|t| obvhs::triangle::Triangle { v0: t.v0, v1: t.v1, v2: t.v2 }).collect();
+            let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(&ob, params, &mut Duration::default());
+            // Store primitives in BVH order, so traversal ids index them directly.
+            let tris = bvh.primitive_indices.iter().map(|&i| self.tris[i as usize]).collect();
+            let info = bvh.primitive_indices.iter().map(|&i| self.tri_info[i as usize]).collect();
+            (tris, info, Some(bvh))
+        };
+        let (spheres, sphere_bvh) = if self.spheres.is_empty() {
+            (Vec::new(), None)
+        } else {
+            let bvh = obvhs::cwbvh::builder::build_cwbvh(&self.spheres, params, &mut Duration::default());
+            (bvh.primitive_indices.iter().map(|&i| self.spheres[i as usize]).collect(), Some(bvh))
+        };
+        stats.triangles = tris.len();
+        stats.spheres = self.spheres.len();
+        stats.planes = self.planes.len();
+        Scene {
+            image,
+            camera,
+            lighting,
+            lights,
+            materials,
+            object_count,
+            stats,
+            tris,
+            tri_info,
+            normals: self.normals,
+            tri_bvh,
+            spheres,
+            sphere_bvh,
+            planes: self.planes,
+        }
+    }
+}

@@ -1,0 +1,300 @@
+//! The scene description exactly as the user wrote it: TOML, OpenGL's parameter names and defaults,
+//! angles in degrees, paths relative to the scene file.
+//!
+//! ```toml
+//! [image]     width = 320, height = 240, samples = 1, background = [0, 0, 0], output = "out.exr"
+//! [camera]    eye = [0, 1, 5], look_at = [0, 0, 0], up = [0, 1, 0], fov_y = 40
+//!             # or: projection = "orthographic", height = 4
+//! [lighting]  global_ambient = [0.2, 0.2, 0.2], specular_model = "blinn", local_viewer = true, two_sided = true
+//! [[light]]   kind = "point", position = [2, 4, 3], diffuse = [1, 1, 1], attenuation = [1, 0, 0]
+//! [[material]] name = "red", diffuse = [0.8, 0.1, 0.1], specular = [0.5, 0.5, 0.5], shininess = 32
+//! [[object]]  kind = "sphere", center = [0, 0, 0], radius = 1, material = "red"
+//! ```
+//!
+//! Unknown keys are errors. Every number must be finite. Range checks that need more than one value
+//! (a cutoff on a spot, a radius on a sphere) happen in [`crate::scene::Scene::compile`], which reports
+//! the file, the line of the table and the key.
+
+use serde::Deserialize;
+use serde::de::{self, Deserializer, SeqAccess, Visitor};
+use std::fmt;
+use std::path::{Path, PathBuf};
+use toml::Spanned;
+
+use crate::error::{Error, Result};
+
+/// A finite `f32` read from the scene file; NaN and infinities are rejected while parsing.
+#[derive(Clone, Copy, Debug, PartialEq, PartialOrd, Default)]
+pub struct Finite(pub f32);
+
+impl<'de> Deserialize<'de> for Finite {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        let x = f64::deserialize(d)?;
+        if !x.is_finite() {
+            return Err(de::Error::custom(format!("expected a finite number, found {x}")));
+        }
+        let f = x as f32;
+        if !f.is_finite() {
+            return Err(de::Error::custom(format!("{x} is too large for 32-bit floats")));
+        }
+        Ok(Finite(f))
+    }
+}
+
+/// Three finite numbers: a point, a direction or an RGB colour.
+pub type Vec3Desc = [Finite; 3];
+
+/// `scale = 2` or `scale = [1, 2, 1]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ScaleDesc {
+    Uniform(f32),
+    PerAxis([f32; 3]),
+}
+
+impl<'de> Deserialize<'de> for ScaleDesc {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct ScaleVisitor;
+        impl<'de> Visitor<'de> for ScaleVisitor {
+            type Value = ScaleDesc;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number or an array of three numbers")
+            }
+            fn visit_f64<E: de::Error>(self, x: f64) -> std::result::Result<ScaleDesc, E> {
+                if !x.is_finite() {
+                    return Err(E::custom(format!("expected a finite number, found {x}")));
+                }
+                Ok(ScaleDesc::Uniform(x as f32))
+            }
+            fn visit_i64<E: de::Error>(self, x: i64) -> std::result::Result<ScaleDesc, E> {
+                Ok(ScaleDesc::Uniform(x as f32))
+            }
+            fn visit_u64<E: de::Error>(self, x: u64) -> std::result::Result<ScaleDesc, E> {
+                Ok(ScaleDesc::Uniform(x as f32))
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> std::result::Result<ScaleDesc, A::Error> {
+                let v: [Finite; 3] = Deserialize::deserialize(de::value::SeqAccessDeserializer::new(seq))?;
+                Ok(ScaleDesc::PerAxis([v[0].0, v[1].0, v[2].0]))
+            }
+        }
+        d.deserialize_any(ScaleVisitor)
+    }
+}
+
+/// The whole scene file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneDesc {
+    pub image: ImageDesc,
+    pub camera: Spanned<CameraDesc>,
+    #[serde(default)]
+    pub lighting: LightingDesc,
+    #[serde(default, rename = "light")]
+    pub lights: Vec<Spanned<LightDesc>>,
+    #[serde(default, rename = "material")]
+    pub materials: Vec<Spanned<MaterialDesc>>,
+    #[serde(default, rename = "object")]
+    pub objects: Vec<Spanned<ObjectDesc>>,
+}
+
+/// `[image]`
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImageDesc {
+    pub width: u32,
+    pub height: u32,
+    #[serde(default = "one")]
+    pub samples: u32,
+    #[serde(default)]
+    pub background: Vec3Desc,
+    pub output: Option<String>,
+}
+
+fn one() -> u32 {
+    1
+}
+
+/// `projection = "perspective" | "orthographic"`
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ProjectionDesc {
+    #[default]
+    Perspective,
+    Orthographic,
+}
+
+/// `[camera]`
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraDesc {
+    pub eye: Vec3Desc,
+    pub look_at: Vec3Desc,
+    #[serde(default = "y_up")]
+    pub up: Vec3Desc,
+    #[serde(default)]
+    pub projection: ProjectionDesc,
+    /// Full vertical field of view in degrees (perspective only).
+    pub fov_y: Option<Finite>,
+    /// World-space height of the view (orthographic only).
+    pub height: Option<Finite>,
+}
+
+fn y_up() -> Vec3Desc {
+    [Finite(0.0), Finite(1.0), Finite(0.0)]
+}
+
+/// `specular_model = "blinn" | "phong"`
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SpecularModel {
+    /// max(n·h, 0)^α with h = normalize(l + v) (OpenGL's fixed function).
+    #[default]
+    Blinn,
+    /// max(r·v, 0)^α with r = 2(n·l)n − l (Phong 1975).
+    Phong,
+}
+
+/// `[lighting]`
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LightingDesc {
+    #[serde(default = "gl_global_ambient")]
+    pub global_ambient: Vec3Desc,
+    #[serde(default)]
+    pub specular_model: SpecularModel,
+    #[serde(default = "yes")]
+    pub local_viewer: bool,
+    #[serde(default = "yes")]
+    pub two_sided: bool,
+}
+
+impl Default for LightingDesc {
+    fn default() -> Self {
+        LightingDesc {
+            global_ambient: gl_global_ambient(),
+            specular_model: SpecularModel::Blinn,
+            local_viewer: true,
+            two_sided: true,
+        }
+    }
+}
+
+fn gl_global_ambient() -> Vec3Desc {
+    [Finite(0.2); 3]
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// `kind` of a `[[light]]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LightKindDesc {
+    Directional,
+    Point,
+    Spot,
+    Headlight,
+}
+
+/// `[[light]]`. Which keys a kind accepts is checked when the scene is compiled.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LightDesc {
+    pub kind: LightKindDesc,
+    pub position: Option<Vec3Desc>,
+    pub direction: Option<Vec3Desc>,
+    pub ambient: Option<Vec3Desc>,
+    pub diffuse: Option<Vec3Desc>,
+    pub specular: Option<Vec3Desc>,
+    pub attenuation: Option<Vec3Desc>,
+    pub spot_cutoff: Option<Finite>,
+    pub spot_exponent: Option<Finite>,
+    pub shadows: Option<bool>,
+}
+
+/// `[[material]]`
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialDesc {
+    pub name: String,
+    pub emission: Option<Vec3Desc>,
+    pub ambient: Option<Vec3Desc>,
+    pub diffuse: Option<Vec3Desc>,
+    pub specular: Option<Vec3Desc>,
+    pub shininess: Option<Finite>,
+}
+
+/// `kind` of an `[[object]]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ObjectKindDesc {
+    Sphere,
+    Plane,
+    Mesh,
+}
+
+/// `[[object]]`. Which keys a kind accepts is checked when the scene is compiled.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectDesc {
+    pub kind: ObjectKindDesc,
+    pub center: Option<Vec3Desc>,
+    pub radius: Option<Finite>,
+    pub point: Option<Vec3Desc>,
+    pub normal: Option<Vec3Desc>,
+    pub file: Option<String>,
+    pub material: Option<String>,
+    pub scale: Option<ScaleDesc>,
+    pub rotate: Option<Vec3Desc>,
+    pub translate: Option<Vec3Desc>,
+}
+
+/// A parsed scene file together with where it came from.
+#[derive(Debug)]
+pub struct SceneFile {
+    pub path: PathBuf,
+    pub text: String,
+    pub desc: SceneDesc,
+}
+
+impl SceneFile {
+    /// Reads and parses a scene file. Errors name the file and, where TOML knows it, the line.
+    pub fn load(path: &Path) -> Result<SceneFile> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::input(path, format!("cannot read scene file: {e}")))?;
+        Self::parse(path, text)
+    }
+
+    /// Parses scene text; `path` names it in errors and anchors relative paths.
+    pub fn parse(path: &Path, text: String) -> Result<SceneFile> {
+        let desc: SceneDesc = toml::from_str(&text).map_err(|e| Error::input(path, describe_toml_error(&text, &e)))?;
+        Ok(SceneFile { path: path.to_path_buf(), text, desc })
+    }
+
+    /// 1-based line number of a byte offset into the file.
+    pub fn line_of(&self, offset: usize) -> usize {
+        line_of(&self.text, offset)
+    }
+
+    /// Resolves a path written in the scene file against the file's folder.
+    pub fn resolve(&self, rel: &str) -> PathBuf {
+        let p = Path::new(rel);
+        if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            self.path.parent().unwrap_or(Path::new(".")).join(p)
+        }
+    }
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text.as_bytes()[..offset.min(text.len())].iter().filter(|&&b| b == b'\n').count() + 1
+}
+
+/// A TOML error as one or two lines: "line N: message".
+fn describe_toml_error(text: &str, e: &toml::de::Error) -> String {
+    let msg = e.message().trim().to_string();
+    match e.span() {
+        Some(span) => format!("line {}: {msg}", line_of(text, span.start)),
+        None => msg,
+    }
+}
