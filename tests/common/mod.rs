@@ -1,0 +1,391 @@
+//! Shared test helpers: an independent f64 reference of the scene format's camera, analytic shapes and
+//! OpenGL lighting equation, written from the README's definitions (not from phongrt's code), and small
+//! utilities to render TOML text with the library.
+
+#![allow(dead_code)]
+
+use glam::DVec3;
+use phongrt::film::Film;
+use phongrt::render::{RenderOptions, render};
+use phongrt::scene::Scene;
+use phongrt::scene_file::SceneFile;
+use std::fmt::Write;
+use std::path::Path;
+
+/// Parses and compiles scene text (paths resolve against `dir`).
+pub fn compile_in(dir: &Path, toml: &str) -> Scene {
+    let file = SceneFile::parse(&dir.join("test.toml"), toml.to_string()).unwrap_or_else(|e| panic!("{e}\n{toml}"));
+    Scene::compile(&file).unwrap_or_else(|e| panic!("{e}\n{toml}"))
+}
+
+pub fn compile(toml: &str) -> Scene {
+    compile_in(Path::new("."), toml)
+}
+
+/// Renders with a given thread count.
+pub fn render_with(scene: &Scene, threads: usize) -> Film {
+    render(scene, &RenderOptions { threads: Some(threads), progress: false }).unwrap().0
+}
+
+/// A fresh empty folder under the system temp dir.
+pub fn temp_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("phongrt-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+pub fn assert_all_finite(film: &Film) {
+    for (i, p) in film.rgba.iter().enumerate() {
+        assert!(p.iter().all(|c| c.is_finite()), "pixel {i} is not finite: {p:?}");
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct RMat {
+    pub emission: DVec3,
+    pub ambient: DVec3,
+    pub diffuse: DVec3,
+    pub specular: DVec3,
+    pub shininess: f64,
+}
+
+impl Default for RMat {
+    fn default() -> Self {
+        RMat {
+            emission: DVec3::ZERO,
+            ambient: DVec3::splat(0.2),
+            diffuse: DVec3::splat(0.8),
+            specular: DVec3::ZERO,
+            shininess: 0.0,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+pub enum RKind {
+    Directional { direction: DVec3 },
+    Point { position: DVec3 },
+    Spot { position: DVec3, direction: DVec3, cutoff_deg: f64, exponent: f64 },
+    Headlight,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct RLight {
+    pub kind: RKind,
+    pub ambient: DVec3,
+    pub diffuse: DVec3,
+    pub specular: DVec3,
+    pub attenuation: [f64; 3],
+    pub shadows: bool,
+}
+
+impl RLight {
+    pub fn new(kind: RKind) -> RLight {
+        RLight {
+            kind,
+            ambient: DVec3::ZERO,
+            diffuse: DVec3::ONE,
+            specular: DVec3::ONE,
+            attenuation: [1.0, 0.0, 0.0],
+            shadows: true,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+pub enum RShape {
+    Sphere { center: DVec3, radius: f64 },
+    Plane { point: DVec3, normal: DVec3 },
+}
+
+/// A scene both as TOML for phongrt and as data for the f64 reference.
+#[derive(Clone, Debug)]
+pub struct RScene {
+    pub width: u32,
+    pub height: u32,
+    pub eye: DVec3,
+    pub look_at: DVec3,
+    pub up: DVec3,
+    /// Perspective fov_y in degrees, or None for orthographic with `ortho_height`.
+    pub fov_y: Option<f64>,
+    pub ortho_height: f64,
+    pub global_ambient: DVec3,
+    pub blinn: bool,
+    pub local_viewer: bool,
+    pub two_sided: bool,
+    pub background: DVec3,
+    pub lights: Vec<RLight>,
+    pub objects: Vec<(RShape, RMat)>,
+}
+
+fn v(d: DVec3) -> String {
+    format!("[{:?}, {:?}, {:?}]", d.x, d.y, d.z)
+}
+
+/// Where the reference cannot decide a pixel robustly (a silhouette, a shadow edge, a terminator or a
+/// cone edge within a small margin), it returns `Ambiguous`, and the test skips that pixel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RPixel {
+    Miss,
+    Hit(DVec3),
+    Ambiguous,
+}
+
+const MARGIN: f64 = 1e-4;
+
+impl RScene {
+    pub fn to_toml(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(s, "[image]\nwidth = {}\nheight = {}\nbackground = {}\n", self.width, self.height, v(self.background));
+        let _ = writeln!(s, "[camera]\neye = {}\nlook_at = {}\nup = {}", v(self.eye), v(self.look_at), v(self.up));
+        match self.fov_y {
+            Some(f) => {
+                let _ = writeln!(s, "fov_y = {f:?}\n");
+            }
+            None => {
+                let _ = writeln!(s, "projection = \"orthographic\"\nheight = {:?}\n", self.ortho_height);
+            }
+        }
+        let _ = writeln!(
+            s,
+            "[lighting]\nglobal_ambient = {}\nspecular_model = \"{}\"\nlocal_viewer = {}\ntwo_sided = {}\n",
+            v(self.global_ambient),
+            if self.blinn { "blinn" } else { "phong" },
+            self.local_viewer,
+            self.two_sided
+        );
+        for l in &self.lights {
+            s.push_str("[[light]]\n");
+            match l.kind {
+                RKind::Directional { direction } => {
+                    let _ = writeln!(s, "kind = \"directional\"\ndirection = {}", v(direction));
+                }
+                RKind::Point { position } => {
+                    let _ = writeln!(s, "kind = \"point\"\nposition = {}", v(position));
+                }
+                RKind::Spot { position, direction, cutoff_deg, exponent } => {
+                    let _ = writeln!(
+                        s,
+                        "kind = \"spot\"\nposition = {}\ndirection = {}\nspot_cutoff = {cutoff_deg:?}\nspot_exponent = {exponent:?}",
+                        v(position),
+                        v(direction)
+                    );
+                }
+                RKind::Headlight => s.push_str("kind = \"headlight\"\n"),
+            }
+            let _ = writeln!(s, "ambient = {}\ndiffuse = {}\nspecular = {}\nshadows = {}", v(l.ambient), v(l.diffuse), v(l.specular), l.shadows);
+            if !matches!(l.kind, RKind::Directional { .. }) {
+                let a = l.attenuation;
+                let _ = writeln!(s, "attenuation = [{:?}, {:?}, {:?}]", a[0], a[1], a[2]);
+            }
+            s.push('\n');
+        }
+        for (i, (shape, m)) in self.objects.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "[[material]]\nname = \"m{i}\"\nemission = {}\nambient = {}\ndiffuse = {}\nspecular = {}\nshininess = {:?}\n",
+                v(m.emission),
+                v(m.ambient),
+                v(m.diffuse),
+                v(m.specular),
+                m.shininess
+            );
+            match shape {
+                RShape::Sphere { center, radius } => {
+                    let _ = writeln!(s, "[[object]]\nkind = \"sphere\"\ncenter = {}\nradius = {radius:?}\nmaterial = \"m{i}\"\n", v(*center));
+                }
+                RShape::Plane { point, normal } => {
+                    let _ = writeln!(s, "[[object]]\nkind = \"plane\"\npoint = {}\nnormal = {}\nmaterial = \"m{i}\"\n", v(*point), v(*normal));
+                }
+            }
+        }
+        s
+    }
+
+    fn frame(&self) -> (DVec3, DVec3, DVec3) {
+        let f = (self.look_at - self.eye).normalize();
+        let r = f.cross(self.up).normalize();
+        (f, r, r.cross(f))
+    }
+
+    /// The primary ray through film position (fx, fy) pixels from the top-left corner.
+    pub fn ray(&self, fx: f64, fy: f64) -> (DVec3, DVec3) {
+        let (f, r, u) = self.frame();
+        let aspect = self.width as f64 / self.height as f64;
+        let nx = 2.0 * fx / self.width as f64 - 1.0;
+        let ny = 1.0 - 2.0 * fy / self.height as f64;
+        match self.fov_y {
+            Some(fov) => {
+                let t = (fov.to_radians() / 2.0).tan();
+                (self.eye, (f + r * (nx * t * aspect) + u * (ny * t)).normalize())
+            }
+            None => {
+                let hh = self.ortho_height / 2.0;
+                (self.eye + r * (nx * hh * aspect) + u * (ny * hh), f)
+            }
+        }
+    }
+
+    /// Nearest hit in (t_min, t_max): (t, object index, ambiguous?).
+    fn nearest(&self, o: DVec3, d: DVec3, t_min: f64, t_max: f64) -> (Option<(f64, usize)>, bool) {
+        let mut best: Option<(f64, usize)> = None;
+        let mut ambiguous = false;
+        let mut ts: Vec<f64> = Vec::new();
+        for (i, (shape, _)) in self.objects.iter().enumerate() {
+            match *shape {
+                RShape::Sphere { center, radius } => {
+                    let f = o - center;
+                    let b = f.dot(d);
+                    let closest = (f - b * d).length();
+                    if (closest - radius).abs() < MARGIN * radius {
+                        ambiguous = true; // grazing the silhouette
+                    }
+                    let disc = radius * radius - closest * closest;
+                    if disc < 0.0 {
+                        continue;
+                    }
+                    for t in [-b - disc.sqrt(), -b + disc.sqrt()] {
+                        if (t - t_min).abs() < MARGIN * (1.0 + t.abs()) || (t - t_max).abs() < MARGIN * (1.0 + t.abs()) {
+                            ambiguous = true;
+                        }
+                        if t > t_min && t < t_max {
+                            ts.push(t);
+                            if best.is_none_or(|(bt, _)| t < bt) {
+                                best = Some((t, i));
+                            }
+                            break;
+                        }
+                    }
+                }
+                RShape::Plane { point, normal } => {
+                    let n = normal.normalize();
+                    let den = n.dot(d);
+                    if den.abs() < 1e-12 {
+                        continue;
+                    }
+                    let t = n.dot(point - o) / den;
+                    if (t - t_max).abs() < MARGIN * (1.0 + t.abs()) {
+                        ambiguous = true;
+                    }
+                    if t > t_min && t < t_max {
+                        ts.push(t);
+                        if best.is_none_or(|(bt, _)| t < bt) {
+                            best = Some((t, i));
+                        }
+                    }
+                }
+            }
+        }
+        // Two surfaces at almost the same depth.
+        if let Some((bt, _)) = best {
+            if ts.iter().filter(|&&t| (t - bt).abs() < MARGIN * (1.0 + bt.abs())).count() > 1 {
+                ambiguous = true;
+            }
+        }
+        (best, ambiguous)
+    }
+
+    /// The reference value of the pixel whose single sample goes through film position (fx, fy).
+    pub fn shade(&self, fx: f64, fy: f64) -> RPixel {
+        let (o, d) = self.ray(fx, fy);
+        let (hit, amb) = self.nearest(o, d, 0.0, f64::INFINITY);
+        if amb {
+            return RPixel::Ambiguous;
+        }
+        let Some((t, i)) = hit else { return RPixel::Miss };
+        let p = o + d * t;
+        let (shape, m) = &self.objects[i];
+        let mut n = match *shape {
+            RShape::Sphere { center, .. } => (p - center).normalize(),
+            RShape::Plane { normal, .. } => normal.normalize(),
+        };
+        if self.two_sided && n.dot(d) > 0.0 {
+            n = -n;
+        }
+        let view = if self.local_viewer { -d } else { -self.frame().0 };
+        // I = ke + ka·Lag + Σ spot·att·[ka·La + V·(kd·Ld·max(n·l,0) + ks·Ls·S)]
+        let mut c = m.emission + m.ambient * self.global_ambient;
+        for light in &self.lights {
+            let (l, dist, position) = match light.kind {
+                RKind::Directional { direction } => (-direction.normalize(), f64::INFINITY, None),
+                RKind::Point { position } | RKind::Spot { position, .. } => {
+                    ((position - p).normalize(), (position - p).length(), Some(position))
+                }
+                RKind::Headlight => ((self.eye - p).normalize(), (self.eye - p).length(), Some(self.eye)),
+            };
+            let att = if position.is_some() {
+                let [a, b, q] = light.attenuation;
+                1.0 / (a + b * dist + q * dist * dist)
+            } else {
+                1.0
+            };
+            let spot = match light.kind {
+                RKind::Spot { direction, cutoff_deg, exponent, .. } => {
+                    let cos = (-l).dot(direction.normalize());
+                    let cos_cut = cutoff_deg.to_radians().cos();
+                    if (cos - cos_cut).abs() < 1e-5 {
+                        return RPixel::Ambiguous;
+                    }
+                    if cos >= cos_cut { cos.max(0.0).powf(exponent) } else { 0.0 }
+                }
+                _ => 1.0,
+            };
+            c += m.ambient * light.ambient * (spot * att);
+            let ndl = n.dot(l);
+            if ndl.abs() < MARGIN {
+                return RPixel::Ambiguous; // the terminator
+            }
+            if ndl <= 0.0 || spot == 0.0 {
+                continue;
+            }
+            if light.shadows {
+                let (blocker, amb) = self.nearest(p, l, 1e-7 * (1.0 + p.length()), dist);
+                if amb {
+                    return RPixel::Ambiguous;
+                }
+                if blocker.is_some() {
+                    continue;
+                }
+            }
+            let s = if self.blinn {
+                n.dot((l + view).normalize()).max(0.0).powf(m.shininess)
+            } else {
+                (2.0 * ndl * n - l).dot(view).max(0.0).powf(m.shininess)
+            };
+            c += (m.diffuse * light.diffuse * ndl + m.specular * light.specular * s) * (spot * att);
+        }
+        RPixel::Hit(c)
+    }
+}
+
+/// Compares every unambiguous pixel of a one-sample render with the reference; returns
+/// (pixels compared, pixels total, largest relative error).
+pub fn compare_with_reference(scene: &RScene, film: &Film, rel_tol: f64) -> (usize, usize, f64) {
+    let mut compared = 0;
+    let mut worst = 0.0f64;
+    for y in 0..scene.height {
+        for x in 0..scene.width {
+            let got = film.pixel(x, y);
+            match scene.shade(x as f64 + 0.5, y as f64 + 0.5) {
+                RPixel::Ambiguous => continue,
+                RPixel::Miss => {
+                    assert_eq!(got[3], 0.0, "pixel ({x},{y}) should be background");
+                    for c in 0..3 {
+                        assert_eq!(got[c] as f64, scene.background[c] as f32 as f64, "background at ({x},{y})");
+                    }
+                }
+                RPixel::Hit(want) => {
+                    assert_eq!(got[3], 1.0, "pixel ({x},{y}) should be covered");
+                    for c in 0..3 {
+                        let err = (got[c] as f64 - want[c]).abs() / want[c].abs().max(1e-3);
+                        worst = worst.max(err);
+                        assert!(err <= rel_tol, "pixel ({x},{y}) channel {c}: phongrt {} vs f64 reference {} (rel err {err:.2e})", got[c], want[c]);
+                    }
+                }
+            }
+            compared += 1;
+        }
+    }
+    (compared, (scene.width * scene.height) as usize, worst)
+}
