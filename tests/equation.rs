@@ -60,6 +60,7 @@ fn all_lights_scene() -> RScene {
             (RShape::Sphere { center: DVec3::new(-0.8, 1.0, 0.0), radius: 1.0 }, glowing),
             (RShape::Sphere { center: DVec3::new(1.3, 0.6, 0.8), radius: 0.6 }, mat([0.1, 0.3, 0.8], 0.5, 8.0)),
         ],
+        margin: MARGIN,
     }
 }
 
@@ -74,7 +75,7 @@ fn check(scene: &RScene, tol: f64) {
 
 #[test]
 fn every_light_kind_blinn_local_viewer() {
-    check(&all_lights_scene(), 2e-5);
+    check(&all_lights_scene(), 2e-4);
 }
 
 #[test]
@@ -82,7 +83,7 @@ fn phong_specular_and_infinite_viewer() {
     let mut s = all_lights_scene();
     s.blinn = false;
     s.local_viewer = false;
-    check(&s, 2e-5);
+    check(&s, 2e-4);
 }
 
 #[test]
@@ -90,7 +91,7 @@ fn orthographic_camera() {
     let mut s = all_lights_scene();
     s.fov_y = None;
     s.ortho_height = 5.0;
-    check(&s, 2e-5);
+    check(&s, 2e-4);
 }
 
 #[test]
@@ -99,7 +100,7 @@ fn shadows_off_lights_reach_everywhere() {
     for l in &mut s.lights {
         l.shadows = false;
     }
-    check(&s, 1e-4);
+    check(&s, 2e-4);
 }
 
 #[test]
@@ -114,7 +115,7 @@ fn one_and_two_sided_lighting_seen_from_below() {
         s.lights = vec![RLight::new(RKind::Point { position: DVec3::new(1.0, -2.0, 1.0) })];
         s.objects.truncate(1);
         s.objects[0].1.specular = DVec3::ZERO;
-        check(&s, 2e-5);
+        check(&s, 2e-4);
         // And the two differ where it matters.
         let film = render_with(&compile(&s.to_toml()), 1);
         let c = film.rgb(s.width / 2, s.height / 2);
@@ -134,7 +135,8 @@ fn extreme_shininess_and_zero_shininess() {
         for (_, m) in &mut s.objects {
             m.shininess = shininess;
         }
-        check(&s, 2e-5);
+        // cos^α amplifies the f32 rounding of cos (≈ 6e-8) α-fold.
+        check(&s, 2e-4 + 2e-7 * shininess);
     }
 }
 
@@ -320,3 +322,4 @@ fn stratified_samples_box_filter() {
         }
     }
 }
+

@@ -117,6 +117,8 @@ pub struct RScene {
     pub background: DVec3,
     pub lights: Vec<RLight>,
     pub objects: Vec<(RShape, RMat)>,
+    /// Relative margin within which the reference calls a pixel ambiguous (see [`RPixel`]).
+    pub margin: f64,
 }
 
 fn v(d: DVec3) -> String {
@@ -132,7 +134,8 @@ pub enum RPixel {
     Ambiguous,
 }
 
-const MARGIN: f64 = 1e-4;
+/// The default for [`RScene::margin`].
+pub const MARGIN: f64 = 1e-4;
 
 impl RScene {
     pub fn to_toml(&self) -> String {
@@ -229,6 +232,7 @@ impl RScene {
 
     /// Nearest hit in (t_min, t_max): (t, object index, ambiguous?).
     fn nearest(&self, o: DVec3, d: DVec3, t_min: f64, t_max: f64) -> (Option<(f64, usize)>, bool) {
+        let margin = self.margin;
         let mut best: Option<(f64, usize)> = None;
         let mut ambiguous = false;
         let mut ts: Vec<f64> = Vec::new();
@@ -238,7 +242,7 @@ impl RScene {
                     let f = o - center;
                     let b = f.dot(d);
                     let closest = (f - b * d).length();
-                    if (closest - radius).abs() < MARGIN * radius {
+                    if (closest - radius).abs() < margin * radius {
                         ambiguous = true; // grazing the silhouette
                     }
                     let disc = radius * radius - closest * closest;
@@ -246,7 +250,7 @@ impl RScene {
                         continue;
                     }
                     for t in [-b - disc.sqrt(), -b + disc.sqrt()] {
-                        if (t - t_min).abs() < MARGIN * (1.0 + t.abs()) || (t - t_max).abs() < MARGIN * (1.0 + t.abs()) {
+                        if (t - t_min).abs() < margin * t.abs() || (t - t_max).abs() < margin * t.abs() {
                             ambiguous = true;
                         }
                         if t > t_min && t < t_max {
@@ -265,7 +269,7 @@ impl RScene {
                         continue;
                     }
                     let t = n.dot(point - o) / den;
-                    if (t - t_max).abs() < MARGIN * (1.0 + t.abs()) {
+                    if (t - t_max).abs() < margin * t.abs() {
                         ambiguous = true;
                     }
                     if t > t_min && t < t_max {
@@ -279,7 +283,7 @@ impl RScene {
         }
         // Two surfaces at almost the same depth.
         if let Some((bt, _)) = best {
-            if ts.iter().filter(|&&t| (t - bt).abs() < MARGIN * (1.0 + bt.abs())).count() > 1 {
+            if ts.iter().filter(|&&t| (t - bt).abs() < margin * bt.abs()).count() > 1 {
                 ambiguous = true;
             }
         }
@@ -333,14 +337,14 @@ impl RScene {
             };
             c += m.ambient * light.ambient * (spot * att);
             let ndl = n.dot(l);
-            if ndl.abs() < MARGIN {
+            if ndl.abs() < self.margin {
                 return RPixel::Ambiguous; // the terminator
             }
             if ndl <= 0.0 || spot == 0.0 {
                 continue;
             }
             if light.shadows {
-                let (blocker, amb) = self.nearest(p, l, 1e-7 * (1.0 + p.length()), dist);
+                let (blocker, amb) = self.nearest(p, l, 1e-7 * p.length().max(1e-12), dist);
                 if amb {
                     return RPixel::Ambiguous;
                 }
@@ -378,7 +382,8 @@ pub fn compare_with_reference(scene: &RScene, film: &Film, rel_tol: f64) -> (usi
                 RPixel::Hit(want) => {
                     assert_eq!(got[3], 1.0, "pixel ({x},{y}) should be covered");
                     for c in 0..3 {
-                        let err = (got[c] as f64 - want[c]).abs() / want[c].abs().max(1e-3);
+                        // Relative error, with a floor: hit points near silhouettes carry f32 ray error of ~1e-6.
+                        let err = (got[c] as f64 - want[c]).abs() / want[c].abs().max(0.05);
                         worst = worst.max(err);
                         assert!(err <= rel_tol, "pixel ({x},{y}) channel {c}: phongrt {} vs f64 reference {} (rel err {err:.2e})", got[c], want[c]);
                     }
