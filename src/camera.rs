@@ -42,11 +42,26 @@ pub struct Camera {
 
 impl Camera {
     /// Frame from eye, look-at and up. `None` if eye = look_at or up is parallel to the view direction.
-    pub fn new(eye: Vec3A, look_at: Vec3A, up: Vec3A, projection: Projection, width: u32, height: u32) -> Option<Camera> {
+    pub fn new(
+        eye: Vec3A,
+        look_at: Vec3A,
+        up: Vec3A,
+        projection: Projection,
+        width: u32,
+        height: u32,
+    ) -> Option<Camera> {
         let forward = (look_at - eye).try_normalize()?;
         let right = forward.cross(up).try_normalize()?;
         let up = right.cross(forward);
-        Some(Camera { eye, forward, right, up, projection, width, height })
+        Some(Camera {
+            eye,
+            forward,
+            right,
+            up,
+            projection,
+            width,
+            height,
+        })
     }
 
     /// The ray through film position `(fx, fy)`, in pixels from the top-left corner.
@@ -57,12 +72,22 @@ impl Camera {
         let ny = 1.0 - 2.0 * fy / self.height as f32;
         match self.projection {
             Projection::Perspective { tan_half_fov } => {
-                let d = self.forward + self.right * (nx * tan_half_fov * aspect) + self.up * (ny * tan_half_fov);
-                Ray { origin: self.eye, dir: d.normalize() }
+                let d = self.forward
+                    + self.right * (nx * tan_half_fov * aspect)
+                    + self.up * (ny * tan_half_fov);
+                Ray {
+                    origin: self.eye,
+                    dir: d.normalize(),
+                }
             }
             Projection::Orthographic { half_height } => {
-                let o = self.eye + self.right * (nx * half_height * aspect) + self.up * (ny * half_height);
-                Ray { origin: o, dir: self.forward }
+                let o = self.eye
+                    + self.right * (nx * half_height * aspect)
+                    + self.up * (ny * half_height);
+                Ray {
+                    origin: o,
+                    dir: self.forward,
+                }
             }
         }
     }

@@ -27,12 +27,18 @@ pub enum Error {
 impl Error {
     /// An input error about `file`.
     pub fn input(file: impl AsRef<Path>, msg: impl Into<String>) -> Self {
-        Error::Input { file: file.as_ref().to_path_buf(), msg: msg.into() }
+        Error::Input {
+            file: file.as_ref().to_path_buf(),
+            msg: msg.into(),
+        }
     }
 
     /// An I/O failure on `file`.
     pub fn io(file: impl AsRef<Path>, source: std::io::Error) -> Self {
-        Error::Io { file: file.as_ref().to_path_buf(), source }
+        Error::Io {
+            file: file.as_ref().to_path_buf(),
+            source,
+        }
     }
 
     /// The process exit code for this error: 2 for bad input, 1 otherwise.

@@ -1,12 +1,12 @@
 //! Pixel planes and image files: EXR (the only user of `exr`) and PNG (the only user of `image`).
 //!
 //! Every file is written atomically: to a hidden temporary file in the target's folder, flushed, then
-//! renamed over the target. A failed or interrupted write never leaves a truncated file and never
+//! renamed over the target ([`Staged`]). A failed or interrupted write never leaves a truncated file and never
 //! touches an existing one.
 
 use exr::prelude::{
-    AnyChannel, AnyChannels, AttributeValue, Encoding, FlatSamples, Image as ExrImage, Layer, LayerAttributes, Text,
-    WritableImage,
+    AnyChannel, AnyChannels, AttributeValue, Encoding, FlatSamples, Image as ExrImage, Layer,
+    LayerAttributes, Text, WritableImage,
 };
 use glam::Vec3A;
 use std::path::{Path, PathBuf};
@@ -23,7 +23,11 @@ pub struct Film {
 
 impl Film {
     pub fn new(width: u32, height: u32) -> Film {
-        Film { width, height, rgba: vec![[0.0; 4]; width as usize * height as usize] }
+        Film {
+            width,
+            height,
+            rgba: vec![[0.0; 4]; width as usize * height as usize],
+        }
     }
 
     pub fn pixel(&self, x: u32, y: u32) -> [f32; 4] {
@@ -41,7 +45,12 @@ pub type Header = Vec<(String, String)>;
 
 /// Writes `film` as a float32 EXR with channels R, G, B, A, plus the header strings.
 pub fn write_exr(path: &Path, film: &Film, header: &Header) -> Result<()> {
-    atomic_write(path, |tmp| {
+    stage_exr(path, film, header)?.commit()
+}
+
+/// Writes the EXR to a temporary file next to `path`; [`Staged::commit`] moves it into place.
+pub fn stage_exr(path: &Path, film: &Film, header: &Header) -> Result<Staged> {
+    Staged::write(path, |tmp| {
         let plane = |c: usize| FlatSamples::F32(film.rgba.iter().map(|p| p[c]).collect());
         let channels = AnyChannels::sort(smallvec::smallvec![
             AnyChannel::new("R", plane(0)),
@@ -49,54 +58,112 @@ pub fn write_exr(path: &Path, film: &Film, header: &Header) -> Result<()> {
             AnyChannel::new("B", plane(2)),
             AnyChannel::new("A", plane(3)),
         ]);
-        let mut layer =
-            Layer::new((film.width as usize, film.height as usize), LayerAttributes::default(), Encoding::FAST_LOSSLESS, channels);
+        let mut layer = Layer::new(
+            (film.width as usize, film.height as usize),
+            LayerAttributes::default(),
+            Encoding::FAST_LOSSLESS,
+            channels,
+        );
         for (k, v) in header {
-            layer.attributes.other.insert(Text::from(k.as_str()), AttributeValue::Text(Text::from(v.as_str())));
+            layer.attributes.other.insert(
+                Text::from(k.as_str()),
+                AttributeValue::Text(Text::from(v.as_str())),
+            );
         }
-        ExrImage::from_layer(layer).write().to_file(tmp).map_err(|e| std::io::Error::other(e.to_string()))
+        ExrImage::from_layer(layer)
+            .write()
+            .to_file(tmp)
+            .map_err(|e| std::io::Error::other(e.to_string()))
     })
 }
 
 /// Writes an 8-bit sRGB PNG preview of the RGB channels (clamped to [0, 1], alpha ignored).
 pub fn write_png(path: &Path, film: &Film) -> Result<()> {
-    let bytes: Vec<u8> = film.rgba.iter().flat_map(|p| [p[0], p[1], p[2]].map(srgb8)).collect();
-    write_png_rgb8(path, film.width, film.height, &bytes)
+    stage_png(path, film)?.commit()
 }
 
-/// Writes 8-bit RGB bytes as a PNG, atomically.
-pub fn write_png_rgb8(path: &Path, width: u32, height: u32, bytes: &[u8]) -> Result<()> {
-    atomic_write(path, |tmp| {
-        image::save_buffer_with_format(tmp, bytes, width, height, image::ExtendedColorType::Rgb8, image::ImageFormat::Png)
-            .map_err(|e| std::io::Error::other(e.to_string()))
+/// Stages the PNG preview; see [`stage_exr`].
+pub fn stage_png(path: &Path, film: &Film) -> Result<Staged> {
+    let bytes: Vec<u8> = film
+        .rgba
+        .iter()
+        .flat_map(|p| [p[0], p[1], p[2]].map(srgb8))
+        .collect();
+    stage_png_rgb8(path, film.width, film.height, &bytes)
+}
+
+/// Stages 8-bit RGB bytes as a PNG.
+pub fn stage_png_rgb8(path: &Path, width: u32, height: u32, bytes: &[u8]) -> Result<Staged> {
+    Staged::write(path, |tmp| {
+        image::save_buffer_with_format(
+            tmp,
+            bytes,
+            width,
+            height,
+            image::ExtendedColorType::Rgb8,
+            image::ImageFormat::Png,
+        )
+        .map_err(|e| std::io::Error::other(e.to_string()))
     })
+}
+
+/// A complete file written to a hidden temporary path beside its target. `commit` renames it onto the
+/// target; dropping it uncommitted removes it. Staging every output of a run before committing any
+/// means a run that fails leaves all existing outputs untouched.
+#[derive(Debug)]
+pub struct Staged {
+    tmp: PathBuf,
+    path: PathBuf,
+    done: bool,
+}
+
+impl Staged {
+    fn write(path: &Path, write: impl FnOnce(&Path) -> std::io::Result<()>) -> Result<Staged> {
+        let staged = Staged {
+            tmp: temp_path(path),
+            path: path.to_path_buf(),
+            done: false,
+        };
+        write(&staged.tmp)
+            .and_then(|()| std::fs::File::open(&staged.tmp)?.sync_all())
+            .map_err(|e| Error::io(path, e))?;
+        Ok(staged)
+    }
+
+    /// Moves the file into place (atomically on one file system).
+    pub fn commit(mut self) -> Result<()> {
+        std::fs::rename(&self.tmp, &self.path).map_err(|e| Error::io(&self.path, e))?;
+        self.done = true;
+        Ok(())
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if !self.done {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
 }
 
 /// Linear value → 8-bit sRGB code (IEC 61966-2-1 transfer function).
 pub fn srgb8(x: f32) -> u8 {
     let x = if x.is_nan() { 0.0 } else { x.clamp(0.0, 1.0) };
-    let s = if x <= 0.003_130_8 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 };
+    let s = if x <= 0.003_130_8 {
+        12.92 * x
+    } else {
+        1.055 * x.powf(1.0 / 2.4) - 0.055
+    };
     (s * 255.0 + 0.5) as u8
-}
-
-/// Runs `write` on a temporary path next to `path`, then renames it onto `path`.
-fn atomic_write(path: &Path, write: impl FnOnce(&Path) -> std::io::Result<()>) -> Result<()> {
-    let tmp = temp_path(path);
-    let result = write(&tmp).and_then(|()| {
-        std::fs::File::open(&tmp)?.sync_all()?;
-        std::fs::rename(&tmp, path)
-    });
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(Error::io(path, e));
-    }
-    Ok(())
 }
 
 fn temp_path(path: &Path) -> PathBuf {
     use std::sync::atomic::{AtomicU64, Ordering};
     static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
     path.with_file_name(format!(".{name}.{}.{n}.tmp", std::process::id()))
 }
@@ -112,7 +179,10 @@ pub struct ExrData {
 
 impl ExrData {
     pub fn channel(&self, name: &str) -> Option<&[f32]> {
-        self.channels.iter().find(|(n, _)| n == name).map(|(_, v)| v.as_slice())
+        self.channels
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v.as_slice())
     }
 }
 
@@ -137,5 +207,10 @@ pub fn read_exr(path: &Path) -> Result<ExrData> {
             _ => None,
         })
         .collect();
-    Ok(ExrData { width: size.0, height: size.1, channels, attributes })
+    Ok(ExrData {
+        width: size.0,
+        height: size.1,
+        channels,
+        attributes,
+    })
 }

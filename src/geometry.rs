@@ -52,7 +52,11 @@ pub fn bvh_ray(ray: &Ray, t_max: f32) -> obvhs::ray::Ray {
     let direction = ray.dir * DIR_SCALE + Vec3A::ZERO;
     let inv = |x: f32| {
         let r = 1.0 / x;
-        if r.abs() > MAX_INV_DIR { MAX_INV_DIR.copysign(x) } else { r }
+        if r.abs() > MAX_INV_DIR {
+            MAX_INV_DIR.copysign(x)
+        } else {
+            r
+        }
     };
     obvhs::ray::Ray {
         origin: ray.origin,
@@ -96,14 +100,28 @@ impl WatertightRay {
         let d = ray.dir;
         let a = d.abs();
         // The dimension where the direction is largest becomes z.
-        let kz = if a.x > a.y { if a.x > a.z { 0 } else { 2 } } else if a.y > a.z { 1 } else { 2 };
+        let kz = if a.x > a.y {
+            if a.x > a.z { 0 } else { 2 }
+        } else if a.y > a.z {
+            1
+        } else {
+            2
+        };
         let mut kx = (kz + 1) % 3;
         let mut ky = (kx + 1) % 3;
         // Keep the winding: swap x and y when the z direction is negative.
         if d[kz] < 0.0 {
             std::mem::swap(&mut kx, &mut ky);
         }
-        WatertightRay { origin: ray.origin, kx, ky, kz, sx: d[kx] / d[kz], sy: d[ky] / d[kz], sz: 1.0 / d[kz] }
+        WatertightRay {
+            origin: ray.origin,
+            kx,
+            ky,
+            kz,
+            sx: d[kx] / d[kz],
+            sy: d[ky] / d[kz],
+            sz: 1.0 / d[kz],
+        }
     }
 
     /// Two-sided intersection with a triangle in `(0, t_max)`.
@@ -127,7 +145,9 @@ impl WatertightRay {
         let mut w = bx * ay - by * ax;
         // 4. On an edge in f32: decide it in f64, where these products are exact.
         if u == 0.0 || v == 0.0 || w == 0.0 {
-            let (ax, ay, bx, by, cx, cy) = (ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64);
+            let (ax, ay, bx, by, cx, cy) = (
+                ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64,
+            );
             u = (cx * by - cy * bx) as f32;
             v = (ax * cy - ay * cx) as f32;
             w = (bx * ay - by * ax) as f32;
@@ -150,7 +170,12 @@ impl WatertightRay {
         if !(t > 0.0 && t < t_max) {
             return None;
         }
-        Some(TriangleHit { t, b0: u * rcp, b1: v * rcp, b2: w * rcp })
+        Some(TriangleHit {
+            t,
+            b0: u * rcp,
+            b1: v * rcp,
+            b2: w * rcp,
+        })
     }
 }
 
@@ -218,7 +243,11 @@ pub fn offset_ray_origin(p: Vec3A, p_error: Vec3A, n_geom: Vec3A, toward: Vec3A)
             x
         }
     };
-    Vec3A::new(round(po.x, offset.x), round(po.y, offset.y), round(po.z, offset.z))
+    Vec3A::new(
+        round(po.x, offset.x),
+        round(po.y, offset.y),
+        round(po.z, offset.z),
+    )
 }
 
 /// Widens a vector to f64 (tests evaluate the equation in f64 to check the f32 path).

@@ -30,7 +30,13 @@ pub enum LightKind {
     /// A point light; a headlight is compiled into one at the eye.
     Point { position: Vec3A },
     /// A point light with a cone around `axis` (unit, pointing from the light into the scene).
-    Spot { position: Vec3A, axis: Vec3A, cos_cutoff: f32, exponent: f32, cone: bool },
+    Spot {
+        position: Vec3A,
+        axis: Vec3A,
+        cos_cutoff: f32,
+        exponent: f32,
+        cone: bool,
+    },
 }
 
 /// A compiled light.
@@ -63,22 +69,45 @@ impl Light {
     #[inline]
     pub fn illuminate(&self, p: Vec3A) -> Incident {
         match self.kind {
-            LightKind::Directional { to_light } => {
-                Incident { l: to_light, distance: f32::INFINITY, attenuation: 1.0, spot: 1.0 }
-            }
+            LightKind::Directional { to_light } => Incident {
+                l: to_light,
+                distance: f32::INFINITY,
+                attenuation: 1.0,
+                spot: 1.0,
+            },
             LightKind::Point { position } => {
                 let (l, d) = toward(p, position);
-                Incident { l, distance: d, attenuation: self.attenuate(d), spot: 1.0 }
+                Incident {
+                    l,
+                    distance: d,
+                    attenuation: self.attenuate(d),
+                    spot: 1.0,
+                }
             }
-            LightKind::Spot { position, axis, cos_cutoff, exponent, cone } => {
+            LightKind::Spot {
+                position,
+                axis,
+                cos_cutoff,
+                exponent,
+                cone,
+            } => {
                 let (l, d) = toward(p, position);
                 let spot = if !cone {
                     1.0
                 } else {
                     let cos_angle = -l.dot(axis);
-                    if cos_angle >= cos_cutoff { cos_angle.max(0.0).powf(exponent) } else { 0.0 }
+                    if cos_angle >= cos_cutoff {
+                        cos_angle.max(0.0).powf(exponent)
+                    } else {
+                        0.0
+                    }
                 };
-                Incident { l, distance: d, attenuation: self.attenuate(d), spot }
+                Incident {
+                    l,
+                    distance: d,
+                    attenuation: self.attenuate(d),
+                    spot,
+                }
             }
         }
     }
@@ -108,5 +137,9 @@ impl Light {
 fn toward(p: Vec3A, q: Vec3A) -> (Vec3A, f32) {
     let v = q - p;
     let d = v.length();
-    if d > 0.0 { (v / d, d) } else { (Vec3A::ZERO, 0.0) }
+    if d > 0.0 {
+        (v / d, d)
+    } else {
+        (Vec3A::ZERO, 0.0)
+    }
 }

@@ -44,11 +44,17 @@ impl TriMesh {
         let materials = match materials {
             Ok(m) => m.iter().map(material_from_mtl).collect(),
             Err(e) => {
-                eprintln!("phongrt: warning: {}: material library: {e}; using the default material", path.display());
+                eprintln!(
+                    "phongrt: warning: {}: material library: {e}; using the default material",
+                    path.display()
+                );
                 Vec::new()
             }
         };
-        let mut mesh = TriMesh { materials, ..TriMesh::default() };
+        let mut mesh = TriMesh {
+            materials,
+            ..TriMesh::default()
+        };
         let mut given_normals: Vec<Option<Vec3A>> = Vec::new();
         for model in &models {
             let m = &model.mesh;
@@ -60,14 +66,18 @@ impl TriMesh {
             for (i, p) in m.positions.chunks_exact(3).enumerate() {
                 let v = Vec3A::new(p[0], p[1], p[2]);
                 if !v.is_finite() {
-                    return Err(Error::input(path, format!("object '{}': vertex {} is not finite", model.name, i + 1)));
+                    return Err(Error::input(
+                        path,
+                        format!("object '{}': vertex {} is not finite", model.name, i + 1),
+                    ));
                 }
                 mesh.positions.push(v);
             }
             let has_normals = m.normals.len() == m.positions.len();
             for i in 0..nverts {
                 given_normals.push(if has_normals {
-                    Vec3A::new(m.normals[3 * i], m.normals[3 * i + 1], m.normals[3 * i + 2]).try_normalize()
+                    Vec3A::new(m.normals[3 * i], m.normals[3 * i + 1], m.normals[3 * i + 2])
+                        .try_normalize()
                 } else {
                     None
                 });
@@ -78,9 +88,13 @@ impl TriMesh {
             };
             for tri in m.indices.chunks_exact(3) {
                 if tri.iter().any(|&i| i as usize >= nverts) {
-                    return Err(Error::input(path, format!("object '{}': face index out of range", model.name)));
+                    return Err(Error::input(
+                        path,
+                        format!("object '{}': face index out of range", model.name),
+                    ));
                 }
-                mesh.triangles.push([base + tri[0], base + tri[1], base + tri[2]]);
+                mesh.triangles
+                    .push([base + tri[0], base + tri[1], base + tri[2]]);
                 mesh.material_ids.push(material);
             }
         }
@@ -88,7 +102,11 @@ impl TriMesh {
             return Err(Error::input(path, "OBJ has no triangles"));
         }
         let smooth = area_weighted_normals(&mesh.positions, &mesh.triangles);
-        mesh.normals = given_normals.iter().zip(smooth).map(|(g, s)| g.unwrap_or(s)).collect();
+        mesh.normals = given_normals
+            .iter()
+            .zip(smooth)
+            .map(|(g, s)| g.unwrap_or(s))
+            .collect();
         Ok(mesh)
     }
 
@@ -215,7 +233,13 @@ impl TriMesh {
 
     fn plain(positions: Vec<Vec3A>, normals: Vec<Vec3A>, triangles: Vec<[u32; 3]>) -> TriMesh {
         let material_ids = vec![NO_MATERIAL; triangles.len()];
-        TriMesh { positions, normals, triangles, material_ids, materials: Vec::new() }
+        TriMesh {
+            positions,
+            normals,
+            triangles,
+            material_ids,
+            materials: Vec::new(),
+        }
     }
 }
 
@@ -245,17 +269,24 @@ pub fn area_weighted_normals(positions: &[Vec3A], triangles: &[[u32; 3]]) -> Vec
             }
         }
     }
-    slot.iter().map(|&s| sum[s].try_normalize().or(first[s]).unwrap_or(Vec3A::Y)).collect()
+    slot.iter()
+        .map(|&s| sum[s].try_normalize().or(first[s]).unwrap_or(Vec3A::Y))
+        .collect()
 }
 
 fn material_from_mtl(m: &tobj::Material) -> Material {
     let d = Material::default();
-    let c = |v: Option<[f32; 3]>, def: Vec3A| v.map(Vec3A::from).filter(|v| v.is_finite()).unwrap_or(def);
+    let c = |v: Option<[f32; 3]>, def: Vec3A| {
+        v.map(Vec3A::from).filter(|v| v.is_finite()).unwrap_or(def)
+    };
     Material {
         emission: c(m.emissive, d.emission),
         ambient: c(m.ambient, d.ambient),
         diffuse: c(m.diffuse, d.diffuse),
         specular: c(m.specular, d.specular),
-        shininess: m.shininess.filter(|s| s.is_finite() && *s >= 0.0).unwrap_or(d.shininess),
+        shininess: m
+            .shininess
+            .filter(|s| s.is_finite() && *s >= 0.0)
+            .unwrap_or(d.shininess),
     }
 }

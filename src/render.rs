@@ -48,8 +48,13 @@ impl RenderStats {
 }
 
 /// Renders the scene into an RGBA film (A = fraction of samples that hit a surface).
-pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Film, RenderStats), rayon::ThreadPoolBuildError> {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(opts.threads.unwrap_or(0)).build()?;
+pub fn render(
+    scene: &Scene,
+    opts: &RenderOptions,
+) -> Result<(Film, RenderStats), rayon::ThreadPoolBuildError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads.unwrap_or(0))
+        .build()?;
     Ok(pool.install(|| render_in_pool(scene, opts)))
 }
 
@@ -61,15 +66,18 @@ fn render_in_pool(scene: &Scene, opts: &RenderOptions) -> (Film, RenderStats) {
     let primary = AtomicU64::new(0);
     let shadow = AtomicU64::new(0);
     let progress = Progress::new(opts.progress, h as u64, start);
-    film.rgba.par_chunks_mut(w as usize).enumerate().for_each(|(y, row)| {
-        let mut counts = RayCounts::default();
-        for (x, px) in row.iter_mut().enumerate() {
-            *px = render_pixel(scene, &grid, x as u32, y as u32, &mut counts);
-        }
-        primary.fetch_add(counts.primary, Ordering::Relaxed);
-        shadow.fetch_add(counts.shadow, Ordering::Relaxed);
-        progress.row_done();
-    });
+    film.rgba
+        .par_chunks_mut(w as usize)
+        .enumerate()
+        .for_each(|(y, row)| {
+            let mut counts = RayCounts::default();
+            for (x, px) in row.iter_mut().enumerate() {
+                *px = render_pixel(scene, &grid, x as u32, y as u32, &mut counts);
+            }
+            primary.fetch_add(counts.primary, Ordering::Relaxed);
+            shadow.fetch_add(counts.shadow, Ordering::Relaxed);
+            progress.row_done();
+        });
     progress.finish();
     let stats = RenderStats {
         primary_rays: primary.into_inner(),
@@ -87,7 +95,13 @@ pub struct RayCounts {
 }
 
 /// One pixel: the box-filtered average of its samples, and coverage in alpha.
-pub fn render_pixel(scene: &Scene, grid: &SampleGrid, x: u32, y: u32, counts: &mut RayCounts) -> [f32; 4] {
+pub fn render_pixel(
+    scene: &Scene,
+    grid: &SampleGrid,
+    x: u32,
+    y: u32,
+    counts: &mut RayCounts,
+) -> [f32; 4] {
     let mut sum = Vec3A::ZERO;
     let mut covered = 0u32;
     for s in 0..grid.n {
@@ -117,21 +131,42 @@ pub fn shade_ray(scene: &Scene, ray: &Ray, counts: &mut RayCounts) -> Option<Ter
         sp.n_shade = -sp.n_shade;
     }
     // 3. Viewer direction: toward the eye, or OpenGL's infinite viewer.
-    let v = if scene.lighting.local_viewer { -ray.dir } else { scene.camera.backward() };
+    let v = if scene.lighting.local_viewer {
+        -ray.dir
+    } else {
+        scene.camera.backward()
+    };
     // 4. The equation, with one shadow ray per light where it matters.
     let material = &scene.materials[sp.material as usize];
-    let terms = shading::shade(&scene.lighting, &scene.lights, material, sp.p, sp.n_shade, v, |i, inc| {
-        if !scene.lights[i].shadows {
-            return 1.0;
-        }
-        counts.shadow += 1;
-        if shadow_occluder(scene, &sp, scene.lights[i].position(), inc).is_some() { 0.0 } else { 1.0 }
-    });
+    let terms = shading::shade(
+        &scene.lighting,
+        &scene.lights,
+        material,
+        sp.p,
+        sp.n_shade,
+        v,
+        |i, inc| {
+            if !scene.lights[i].shadows {
+                return 1.0;
+            }
+            counts.shadow += 1;
+            if shadow_occluder(scene, &sp, scene.lights[i].position(), inc).is_some() {
+                0.0
+            } else {
+                1.0
+            }
+        },
+    );
     Some(terms)
 }
 
 /// Traces the shadow ray from `sp` toward a light and returns the blocking object, if any.
-pub fn shadow_occluder(scene: &Scene, sp: &SurfacePoint, light_position: Option<Vec3A>, inc: &Incident) -> Option<u32> {
+pub fn shadow_occluder(
+    scene: &Scene,
+    sp: &SurfacePoint,
+    light_position: Option<Vec3A>,
+    inc: &Incident,
+) -> Option<u32> {
     let origin = offset_ray_origin(sp.p, sp.p_error, sp.n_geom, inc.l);
     match light_position {
         // Directional: an unbounded ray along l.
@@ -143,7 +178,13 @@ pub fn shadow_occluder(scene: &Scene, sp: &SurfacePoint, light_position: Option<
             if !(dist > 0.0) {
                 return None;
             }
-            scene.occluder(&Ray { origin, dir: to / dist }, dist * SHADOW_T_MAX_FRACTION)
+            scene.occluder(
+                &Ray {
+                    origin,
+                    dir: to / dist,
+                },
+                dist * SHADOW_T_MAX_FRACTION,
+            )
         }
     }
 }
@@ -168,7 +209,11 @@ impl SampleGrid {
             rows -= 1;
         }
         let rows = rows.max(1);
-        SampleGrid { n, rows, cols: n / rows }
+        SampleGrid {
+            n,
+            rows,
+            cols: n / rows,
+        }
     }
 
     /// Film position (pixels from the top-left corner) of sample `s` of pixel (x, y).
@@ -181,7 +226,10 @@ impl SampleGrid {
         let hsh = hash3(x, y, s);
         let jx = (hsh >> 40) as f32 * (1.0 / 16_777_216.0);
         let jy = ((hsh >> 16) & 0xff_ffff) as f32 * (1.0 / 16_777_216.0);
-        (x as f32 + (cx as f32 + jx) / self.cols as f32, y as f32 + (cy as f32 + jy) / self.rows as f32)
+        (
+            x as f32 + (cx as f32 + jx) / self.cols as f32,
+            y as f32 + (cy as f32 + jy) / self.rows as f32,
+        )
     }
 }
 
@@ -204,19 +252,30 @@ struct Progress {
 impl Progress {
     fn new(enabled: bool, rows: u64, start: Instant) -> Progress {
         let bar = enabled.then(|| {
-            let bar = indicatif::ProgressBar::with_draw_target(Some(rows), indicatif::ProgressDrawTarget::hidden());
-            if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:40} {percent:>3}% rows, ETA {eta}") {
+            let bar = indicatif::ProgressBar::with_draw_target(
+                Some(rows),
+                indicatif::ProgressDrawTarget::hidden(),
+            );
+            if let Ok(style) =
+                indicatif::ProgressStyle::with_template("{bar:40} {percent:>3}% rows, ETA {eta}")
+            {
                 bar.set_style(style);
             }
             bar
         });
-        Progress { bar, shown: AtomicBool::new(false), start }
+        Progress {
+            bar,
+            shown: AtomicBool::new(false),
+            start,
+        }
     }
 
     fn row_done(&self) {
         if let Some(bar) = &self.bar {
             bar.inc(1);
-            if self.start.elapsed() > Duration::from_secs(1) && !self.shown.swap(true, Ordering::Relaxed) {
+            if self.start.elapsed() > Duration::from_secs(1)
+                && !self.shown.swap(true, Ordering::Relaxed)
+            {
                 bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
             }
         }

@@ -23,8 +23,8 @@ use crate::lights::{Light, LightKind};
 use crate::material::Material;
 use crate::mesh::{NO_MATERIAL, TriMesh};
 use crate::scene_file::{
-    Finite, LightDesc, LightKindDesc, MaterialDesc, ObjectDesc, ObjectKindDesc, ProjectionDesc, ScaleDesc,
-    SceneFile, SpecularModel, Vec3Desc,
+    Finite, LightDesc, LightKindDesc, MaterialDesc, ObjectDesc, ObjectKindDesc, ProjectionDesc,
+    ScaleDesc, SceneFile, SpecularModel, Vec3Desc,
 };
 
 /// Scene-wide lighting settings from `[lighting]`.
@@ -89,9 +89,16 @@ struct Plane {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Prim {
     /// A triangle (BVH-order index) with the barycentric weights of its three vertices.
-    Triangle { index: u32, b: [f32; 3] },
-    Sphere { index: u32 },
-    Plane { index: u32 },
+    Triangle {
+        index: u32,
+        b: [f32; 3],
+    },
+    Sphere {
+        index: u32,
+    },
+    Plane {
+        index: u32,
+    },
 }
 
 /// A closest hit: the distance along the (unit) ray and what was hit.
@@ -164,16 +171,28 @@ impl Scene {
     pub fn compile(file: &SceneFile) -> Result<Scene> {
         let d = &file.desc;
         let err_at = |offset: usize, what: &str, msg: String| {
-            Error::input(&file.path, format!("line {}: {what}: {msg}", file.line_of(offset)))
+            Error::input(
+                &file.path,
+                format!("line {}: {what}: {msg}", file.line_of(offset)),
+            )
         };
 
         // Image.
         let im = &d.image;
         if im.width == 0 || im.height == 0 {
-            return Err(Error::input(&file.path, format!("[image]: width and height must be at least 1, got {}x{}", im.width, im.height)));
+            return Err(Error::input(
+                &file.path,
+                format!(
+                    "[image]: width and height must be at least 1, got {}x{}",
+                    im.width, im.height
+                ),
+            ));
         }
         if im.samples == 0 || im.samples > 65_536 {
-            return Err(Error::input(&file.path, format!("[image]: samples must be in 1..=65536, got {}", im.samples)));
+            return Err(Error::input(
+                &file.path,
+                format!("[image]: samples must be in 1..=65536, got {}", im.samples),
+            ));
         }
         check_memory(&file.path, im.width, im.height)?;
         let image = ImageSettings {
@@ -192,25 +211,56 @@ impl Scene {
                 if cam.height.is_some() {
                     return Err(cam_err("`height` is for orthographic cameras; use `fov_y` or set projection = \"orthographic\"".into()));
                 }
-                let fov = cam.fov_y.ok_or_else(|| cam_err("missing key `fov_y` (full vertical angle in degrees)".into()))?.0;
+                let fov = cam
+                    .fov_y
+                    .ok_or_else(|| {
+                        cam_err("missing key `fov_y` (full vertical angle in degrees)".into())
+                    })?
+                    .0;
                 if !(fov > 0.0 && fov < 180.0) {
-                    return Err(cam_err(format!("fov_y must be in (0, 180) degrees, got {fov}")));
+                    return Err(cam_err(format!(
+                        "fov_y must be in (0, 180) degrees, got {fov}"
+                    )));
                 }
-                Projection::Perspective { tan_half_fov: (fov.to_radians() * 0.5).tan() }
+                Projection::Perspective {
+                    tan_half_fov: (fov.to_radians() * 0.5).tan(),
+                }
             }
             ProjectionDesc::Orthographic => {
                 if cam.fov_y.is_some() {
-                    return Err(cam_err("`fov_y` is for perspective cameras; orthographic cameras take `height`".into()));
+                    return Err(cam_err(
+                        "`fov_y` is for perspective cameras; orthographic cameras take `height`"
+                            .into(),
+                    ));
                 }
-                let h = cam.height.ok_or_else(|| cam_err("missing key `height` (world units of the view's height)".into()))?.0;
+                let h = cam
+                    .height
+                    .ok_or_else(|| {
+                        cam_err("missing key `height` (world units of the view's height)".into())
+                    })?
+                    .0;
                 if !(h > 0.0) {
                     return Err(cam_err(format!("height must be > 0, got {h}")));
                 }
-                Projection::Orthographic { half_height: 0.5 * h }
+                Projection::Orthographic {
+                    half_height: 0.5 * h,
+                }
             }
         };
-        let camera = Camera::new(v3(cam.eye), v3(cam.look_at), v3(cam.up), projection, im.width, im.height)
-            .ok_or_else(|| cam_err("eye and look_at must differ, and up must not be parallel to the view direction".into()))?;
+        let camera = Camera::new(
+            v3(cam.eye),
+            v3(cam.look_at),
+            v3(cam.up),
+            projection,
+            im.width,
+            im.height,
+        )
+        .ok_or_else(|| {
+            cam_err(
+                "eye and look_at must differ, and up must not be parallel to the view direction"
+                    .into(),
+            )
+        })?;
 
         // Lighting.
         let lighting = Lighting {
@@ -224,7 +274,10 @@ impl Scene {
         let mut lights = Vec::with_capacity(d.lights.len());
         for (i, l) in d.lights.iter().enumerate() {
             let what = format!("light[{i}]");
-            lights.push(compile_light(l.get_ref(), camera.eye).map_err(|m| err_at(l.span().start, &what, m))?);
+            lights.push(
+                compile_light(l.get_ref(), camera.eye)
+                    .map_err(|m| err_at(l.span().start, &what, m))?,
+            );
         }
 
         // Materials.
@@ -234,8 +287,15 @@ impl Scene {
             let what = format!("material[{i}]");
             let desc = m.get_ref();
             let mat = compile_material(desc).map_err(|msg| err_at(m.span().start, &what, msg))?;
-            if by_name.insert(desc.name.as_str(), materials.len() as u32).is_some() {
-                return Err(err_at(m.span().start, &what, format!("a material named '{}' is defined twice", desc.name)));
+            if by_name
+                .insert(desc.name.as_str(), materials.len() as u32)
+                .is_some()
+            {
+                return Err(err_at(
+                    m.span().start,
+                    &what,
+                    format!("a material named '{}' is defined twice", desc.name),
+                ));
             }
             materials.push(mat);
         }
@@ -249,14 +309,23 @@ impl Scene {
             let e = |m: String| err_at(o.span().start, &what, m);
             let material = match &desc.material {
                 None => None,
-                Some(name) => Some(*by_name.get(name.as_str()).ok_or_else(|| e(format!("unknown material '{name}'")))?),
+                Some(name) => Some(
+                    *by_name
+                        .get(name.as_str())
+                        .ok_or_else(|| e(format!("unknown material '{name}'")))?,
+                ),
             };
             let xf = transform(desc).map_err(e)?;
             match desc.kind {
                 ObjectKindDesc::Sphere => {
                     only(desc, &["center", "radius"]).map_err(e)?;
-                    let center = v3(desc.center.ok_or_else(|| e("missing key `center`".into()))?);
-                    let radius = desc.radius.ok_or_else(|| e("missing key `radius`".into()))?.0;
+                    let center = v3(desc
+                        .center
+                        .ok_or_else(|| e("missing key `center`".into()))?);
+                    let radius = desc
+                        .radius
+                        .ok_or_else(|| e("missing key `radius`".into()))?
+                        .0;
                     if !(radius > 0.0) {
                         return Err(e(format!("radius must be > 0, got {radius}")));
                     }
@@ -274,16 +343,38 @@ impl Scene {
                 ObjectKindDesc::Plane => {
                     only(desc, &["point", "normal"]).map_err(e)?;
                     let point = v3(desc.point.ok_or_else(|| e("missing key `point`".into()))?);
-                    let normal = v3(desc.normal.ok_or_else(|| e("missing key `normal`".into()))?)
+                    let normal = v3(desc
+                        .normal
+                        .ok_or_else(|| e("missing key `normal`".into()))?)
+                    .try_normalize()
+                    .ok_or_else(|| e("normal must not be zero-length".into()))?;
+                    let normal = (xf.normal_matrix * normal)
                         .try_normalize()
-                        .ok_or_else(|| e("normal must not be zero-length".into()))?;
-                    let normal = (xf.normal_matrix * normal).try_normalize().ok_or_else(|| e("transformed normal is degenerate".into()))?;
-                    b.planes.push(Plane { point: xf.m.transform_point3a(point), normal, object: i as u32, material: material.unwrap_or(0) });
+                        .ok_or_else(|| e("transformed normal is degenerate".into()))?;
+                    b.planes.push(Plane {
+                        point: xf.m.transform_point3a(point),
+                        normal,
+                        object: i as u32,
+                        material: material.unwrap_or(0),
+                    });
                 }
                 ObjectKindDesc::Mesh => {
                     only(desc, &["file"]).map_err(e)?;
-                    let rel = desc.file.as_ref().ok_or_else(|| e("missing key `file` (an OBJ path)".into()))?;
-                    let mesh = TriMesh::load_obj(&file.resolve(rel))?;
+                    let rel = desc
+                        .file
+                        .as_ref()
+                        .ok_or_else(|| e("missing key `file` (an OBJ path)".into()))?;
+                    let mesh = TriMesh::load_obj(&file.resolve(rel)).map_err(|err| match err {
+                        Error::Input { file: obj, msg } => Error::input(
+                            obj,
+                            format!(
+                                "{msg} (the mesh of {what}, {} line {})",
+                                file.path.display(),
+                                file.line_of(o.span().start)
+                            ),
+                        ),
+                        other => other,
+                    })?;
                     let first_mtl = materials.len() as u32;
                     if material.is_none() {
                         materials.extend_from_slice(&mesh.materials);
@@ -300,7 +391,15 @@ impl Scene {
 
         // Acceleration structures.
         let t_build = Instant::now();
-        let mut scene = b.build(image, camera, lighting, lights, materials, d.objects.len(), stats);
+        let mut scene = b.build(
+            image,
+            camera,
+            lighting,
+            lights,
+            materials,
+            d.objects.len(),
+            stats,
+        );
         scene.stats.build_time = t_build.elapsed();
         Ok(scene)
     }
@@ -334,7 +433,13 @@ impl Scene {
             });
             if idx != u32::MAX {
                 t_best = hit.t * DIR_SCALE;
-                best = Some(Hit { t: t_best, prim: Prim::Triangle { index: idx, b: bary } });
+                best = Some(Hit {
+                    t: t_best,
+                    prim: Prim::Triangle {
+                        index: idx,
+                        b: bary,
+                    },
+                });
             }
         }
         // 2. Spheres.
@@ -343,17 +448,26 @@ impl Scene {
             let spheres = &self.spheres;
             if bvh.ray_traverse(bvh_ray(ray, t_best), &mut hit, |r, id| {
                 let s = &spheres[id];
-                geometry::intersect_sphere(ray, s.center, s.radius, r.tmax * DIR_SCALE).map_or(f32::INFINITY, |t| t * INV_DIR_SCALE)
+                geometry::intersect_sphere(ray, s.center, s.radius, r.tmax * DIR_SCALE)
+                    .map_or(f32::INFINITY, |t| t * INV_DIR_SCALE)
             }) {
                 t_best = hit.t * DIR_SCALE;
-                best = Some(Hit { t: t_best, prim: Prim::Sphere { index: hit.primitive_id } });
+                best = Some(Hit {
+                    t: t_best,
+                    prim: Prim::Sphere {
+                        index: hit.primitive_id,
+                    },
+                });
             }
         }
         // 3. Planes.
         for (i, pl) in self.planes.iter().enumerate() {
             if let Some(t) = geometry::intersect_plane(ray, pl.point, pl.normal, t_best) {
                 t_best = t;
-                best = Some(Hit { t, prim: Prim::Plane { index: i as u32 } });
+                best = Some(Hit {
+                    t,
+                    prim: Prim::Plane { index: i as u32 },
+                });
             }
         }
         best
@@ -418,9 +532,22 @@ impl Scene {
                 let p_error = p_error * (2.0 * gamma(7));
                 let n_face = (t.v1 - t.v0).cross(t.v2 - t.v0).normalize();
                 let [i0, i1, i2] = info.vertices.map(|i| self.normals[i as usize]);
-                let n_shade = (i0 * b[0] + i1 * b[1] + i2 * b[2]).try_normalize().unwrap_or(n_face);
-                let n_geom = if n_face.dot(n_shade) < 0.0 { -n_face } else { n_face };
-                SurfacePoint { p, p_error, n_geom, n_shade, object: info.object, material: info.material }
+                let n_shade = (i0 * b[0] + i1 * b[1] + i2 * b[2])
+                    .try_normalize()
+                    .unwrap_or(n_face);
+                let n_geom = if n_face.dot(n_shade) < 0.0 {
+                    -n_face
+                } else {
+                    n_face
+                };
+                SurfacePoint {
+                    p,
+                    p_error,
+                    n_geom,
+                    n_shade,
+                    object: info.object,
+                    material: info.material,
+                }
             }
             Prim::Sphere { index } => {
                 let s = &self.spheres[index as usize];
@@ -429,7 +556,14 @@ impl Scene {
                 // Re-project onto the sphere; the error is then a few ulps of |c| + r.
                 let p = s.center + n * s.radius;
                 let p_error = (s.center.abs() + (n * s.radius).abs()) * (2.0 * gamma(6));
-                SurfacePoint { p, p_error, n_geom: n, n_shade: n, object: s.object, material: s.material }
+                SurfacePoint {
+                    p,
+                    p_error,
+                    n_geom: n,
+                    n_shade: n,
+                    object: s.object,
+                    material: s.material,
+                }
             }
             Prim::Plane { index } => {
                 let pl = &self.planes[index as usize];
@@ -437,7 +571,14 @@ impl Scene {
                 // Re-project onto the plane to drop the error of o + t·d along the normal.
                 let p = hit_p - pl.normal * pl.normal.dot(hit_p - pl.point);
                 let p_error = (p.abs() + pl.point.abs()) * (2.0 * gamma(6));
-                SurfacePoint { p, p_error, n_geom: pl.normal, n_shade: pl.normal, object: pl.object, material: pl.material }
+                SurfacePoint {
+                    p,
+                    p_error,
+                    n_geom: pl.normal,
+                    n_shade: pl.normal,
+                    object: pl.object,
+                    material: pl.material,
+                }
             }
         }
     }
@@ -460,11 +601,17 @@ fn transform(o: &ObjectDesc) -> std::result::Result<Transform, String> {
         return Err(format!("scale must be finite and non-zero, got {scale}"));
     }
     let r = o.rotate.map(v3).unwrap_or(Vec3A::ZERO);
-    let rotation = Quat::from_rotation_z(r.z.to_radians()) * Quat::from_rotation_y(r.y.to_radians()) * Quat::from_rotation_x(r.x.to_radians());
+    let rotation = Quat::from_rotation_z(r.z.to_radians())
+        * Quat::from_rotation_y(r.y.to_radians())
+        * Quat::from_rotation_x(r.x.to_radians());
     let translation = o.translate.map(v3).unwrap_or(Vec3A::ZERO);
     let m = Affine3A::from_scale_rotation_translation(scale, rotation, translation.into());
     let normal_matrix = m.matrix3.inverse().transpose();
-    Ok(Transform { m, normal_matrix, scale: scale.into() })
+    Ok(Transform {
+        m,
+        normal_matrix,
+        scale: scale.into(),
+    })
 }
 
 /// Rejects keys that belong to other object kinds.
@@ -478,7 +625,10 @@ fn only(o: &ObjectDesc, allowed: &[&str]) -> std::result::Result<(), String> {
     ];
     for (key, is) in present {
         if is && !allowed.contains(&key) {
-            return Err(format!("key `{key}` does not apply to kind = \"{}\"", object_kind_name(o.kind)));
+            return Err(format!(
+                "key `{key}` does not apply to kind = \"{}\"",
+                object_kind_name(o.kind)
+            ));
         }
     }
     Ok(())
@@ -502,7 +652,13 @@ fn compile_light(l: &LightDesc, eye: Vec3A) -> std::result::Result<Light, String
     let allowed: &[&str] = match l.kind {
         LightKindDesc::Directional => &["direction"],
         LightKindDesc::Point => &["position", "attenuation"],
-        LightKindDesc::Spot => &["position", "direction", "attenuation", "spot_cutoff", "spot_exponent"],
+        LightKindDesc::Spot => &[
+            "position",
+            "direction",
+            "attenuation",
+            "spot_cutoff",
+            "spot_exponent",
+        ],
         LightKindDesc::Headlight => &["attenuation"],
     };
     let present = [
@@ -514,31 +670,45 @@ fn compile_light(l: &LightDesc, eye: Vec3A) -> std::result::Result<Light, String
     ];
     for (key, is) in present {
         if is && !allowed.contains(&key) {
-            return Err(format!("key `{key}` does not apply to kind = \"{kind_name}\""));
+            return Err(format!(
+                "key `{key}` does not apply to kind = \"{kind_name}\""
+            ));
         }
     }
-    let need = |v: Option<Vec3Desc>, key: &str| v.map(v3).ok_or_else(|| format!("kind = \"{kind_name}\" needs `{key}`"));
-    let unit = |v: Vec3A, key: &str| v.try_normalize().ok_or_else(|| format!("`{key}` must not be zero-length"));
+    let need = |v: Option<Vec3Desc>, key: &str| {
+        v.map(v3)
+            .ok_or_else(|| format!("kind = \"{kind_name}\" needs `{key}`"))
+    };
+    let unit = |v: Vec3A, key: &str| {
+        v.try_normalize()
+            .ok_or_else(|| format!("`{key}` must not be zero-length"))
+    };
     let attenuation = match l.attenuation {
         None => [1.0, 0.0, 0.0],
         Some(a) => {
             let a = [a[0].0, a[1].0, a[2].0];
             if a.iter().any(|&x| x < 0.0) || a.iter().all(|&x| x == 0.0) {
-                return Err(format!("attenuation [constant, linear, quadratic] must be ≥ 0 and not all 0, got {a:?}"));
+                return Err(format!(
+                    "attenuation [constant, linear, quadratic] must be ≥ 0 and not all 0, got {a:?}"
+                ));
             }
             a
         }
     };
     let kind = match l.kind {
-        LightKindDesc::Directional => {
-            LightKind::Directional { to_light: -unit(need(l.direction, "direction")?, "direction")? }
-        }
-        LightKindDesc::Point => LightKind::Point { position: need(l.position, "position")? },
+        LightKindDesc::Directional => LightKind::Directional {
+            to_light: -unit(need(l.direction, "direction")?, "direction")?,
+        },
+        LightKindDesc::Point => LightKind::Point {
+            position: need(l.position, "position")?,
+        },
         LightKindDesc::Headlight => LightKind::Point { position: eye },
         LightKindDesc::Spot => {
             let cutoff = l.spot_cutoff.unwrap_or(Finite(180.0)).0;
             if !((cutoff > 0.0 && cutoff <= 90.0) || cutoff == 180.0) {
-                return Err(format!("spot_cutoff must be in (0, 90] degrees or exactly 180, got {cutoff}"));
+                return Err(format!(
+                    "spot_cutoff must be in (0, 90] degrees or exactly 180, got {cutoff}"
+                ));
             }
             let exponent = l.spot_exponent.unwrap_or(Finite(0.0)).0;
             if exponent < 0.0 {
@@ -592,7 +762,11 @@ fn check_memory(path: &std::path::Path, w: u32, h: u32) -> Result<()> {
     if need > have {
         return Err(Error::input(
             path,
-            format!("[image]: {w}x{h} needs {:.1} GiB of image buffers, more than the {:.1} GiB available", gib(need), gib(have)),
+            format!(
+                "[image]: {w}x{h} needs {:.1} GiB of image buffers, more than the {:.1} GiB available",
+                gib(need),
+                gib(have)
+            ),
         ));
     }
     Ok(())
@@ -622,10 +796,25 @@ struct Builder {
 }
 
 impl Builder {
-    fn add_mesh(&mut self, mesh: &TriMesh, xf: &Transform, object: u32, material: impl Fn(u32) -> u32, stats: &mut SceneStats) {
+    fn add_mesh(
+        &mut self,
+        mesh: &TriMesh,
+        xf: &Transform,
+        object: u32,
+        material: impl Fn(u32) -> u32,
+        stats: &mut SceneStats,
+    ) {
         let base = self.normals.len() as u32;
-        let world: Vec<Vec3A> = mesh.positions.iter().map(|&p| xf.m.transform_point3a(p)).collect();
-        self.normals.extend(mesh.normals.iter().map(|&n| (xf.normal_matrix * n).try_normalize().unwrap_or(Vec3A::Y)));
+        let world: Vec<Vec3A> = mesh
+            .positions
+            .iter()
+            .map(|&p| xf.m.transform_point3a(p))
+            .collect();
+        self.normals.extend(
+            mesh.normals
+                .iter()
+                .map(|&n| (xf.normal_matrix * n).try_normalize().unwrap_or(Vec3A::Y)),
+        );
         for (t, &mat) in mesh.triangles.iter().zip(&mesh.material_ids) {
             let [v0, v1, v2] = t.map(|i| world[i as usize]);
             // Zero-area triangles can never be hit; leave them out of the BVH.
@@ -642,7 +831,11 @@ impl Builder {
                 continue;
             }
             self.tris.push(Tri { v0, v1, v2 });
-            self.tri_info.push(TriInfo { vertices: t.map(|i| base + i), object, material: material(mat) });
+            self.tri_info.push(TriInfo {
+                vertices: t.map(|i| base + i),
+                object,
+                material: material(mat),
+            });
         }
     }
 
@@ -661,19 +854,42 @@ impl Builder {
         let (tris, tri_info, tri_bvh) = if self.tris.is_empty() {
             (Vec::new(), Vec::new(), None)
         } else {
-            let ob: Vec<obvhs::triangle::Triangle> =
-                self.tris.iter().map(|t| obvhs::triangle::Triangle { v0: t.v0, v1: t.v1, v2: t.v2 }).collect();
-            let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(&ob, params, &mut Duration::default());
+            let ob: Vec<obvhs::triangle::Triangle> = self
+                .tris
+                .iter()
+                .map(|t| obvhs::triangle::Triangle {
+                    v0: t.v0,
+                    v1: t.v1,
+                    v2: t.v2,
+                })
+                .collect();
+            let bvh =
+                obvhs::cwbvh::builder::build_cwbvh_from_tris(&ob, params, &mut Duration::default());
             // Store primitives in BVH order, so traversal ids index them directly.
-            let tris = bvh.primitive_indices.iter().map(|&i| self.tris[i as usize]).collect();
-            let info = bvh.primitive_indices.iter().map(|&i| self.tri_info[i as usize]).collect();
+            let tris = bvh
+                .primitive_indices
+                .iter()
+                .map(|&i| self.tris[i as usize])
+                .collect();
+            let info = bvh
+                .primitive_indices
+                .iter()
+                .map(|&i| self.tri_info[i as usize])
+                .collect();
             (tris, info, Some(bvh))
         };
         let (spheres, sphere_bvh) = if self.spheres.is_empty() {
             (Vec::new(), None)
         } else {
-            let bvh = obvhs::cwbvh::builder::build_cwbvh(&self.spheres, params, &mut Duration::default());
-            (bvh.primitive_indices.iter().map(|&i| self.spheres[i as usize]).collect(), Some(bvh))
+            let bvh =
+                obvhs::cwbvh::builder::build_cwbvh(&self.spheres, params, &mut Duration::default());
+            (
+                bvh.primitive_indices
+                    .iter()
+                    .map(|&i| self.spheres[i as usize])
+                    .collect(),
+                Some(bvh),
+            )
         };
         stats.triangles = tris.len();
         stats.spheres = self.spheres.len();

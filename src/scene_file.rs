@@ -31,11 +31,15 @@ impl<'de> Deserialize<'de> for Finite {
     fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
         let x = f64::deserialize(d)?;
         if !x.is_finite() {
-            return Err(de::Error::custom(format!("expected a finite number, found {x}")));
+            return Err(de::Error::custom(format!(
+                "expected a finite number, found {x}"
+            )));
         }
         let f = x as f32;
         if !f.is_finite() {
-            return Err(de::Error::custom(format!("{x} is too large for 32-bit floats")));
+            return Err(de::Error::custom(format!(
+                "{x:e} is too large for 32-bit floats"
+            )));
         }
         Ok(Finite(f))
     }
@@ -71,8 +75,12 @@ impl<'de> Deserialize<'de> for ScaleDesc {
             fn visit_u64<E: de::Error>(self, x: u64) -> std::result::Result<ScaleDesc, E> {
                 Ok(ScaleDesc::Uniform(x as f32))
             }
-            fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> std::result::Result<ScaleDesc, A::Error> {
-                let v: [Finite; 3] = Deserialize::deserialize(de::value::SeqAccessDeserializer::new(seq))?;
+            fn visit_seq<A: SeqAccess<'de>>(
+                self,
+                seq: A,
+            ) -> std::result::Result<ScaleDesc, A::Error> {
+                let v: [Finite; 3] =
+                    Deserialize::deserialize(de::value::SeqAccessDeserializer::new(seq))?;
                 Ok(ScaleDesc::PerAxis([v[0].0, v[1].0, v[2].0]))
             }
         }
@@ -260,14 +268,20 @@ pub struct SceneFile {
 impl SceneFile {
     /// Reads and parses a scene file. Errors name the file and, where TOML knows it, the line.
     pub fn load(path: &Path) -> Result<SceneFile> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::input(path, format!("cannot read scene file: {e}")))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| Error::input(path, format!("cannot read scene file: {e}")))?;
         Self::parse(path, text)
     }
 
     /// Parses scene text; `path` names it in errors and anchors relative paths.
     pub fn parse(path: &Path, text: String) -> Result<SceneFile> {
-        let desc: SceneDesc = toml::from_str(&text).map_err(|e| Error::input(path, describe_toml_error(&text, &e)))?;
-        Ok(SceneFile { path: path.to_path_buf(), text, desc })
+        let desc: SceneDesc = toml::from_str(&text)
+            .map_err(|e| Error::input(path, describe_toml_error(&text, &e)))?;
+        Ok(SceneFile {
+            path: path.to_path_buf(),
+            text,
+            desc,
+        })
     }
 
     /// 1-based line number of a byte offset into the file.
@@ -287,7 +301,11 @@ impl SceneFile {
 }
 
 fn line_of(text: &str, offset: usize) -> usize {
-    text.as_bytes()[..offset.min(text.len())].iter().filter(|&&b| b == b'\n').count() + 1
+    text.as_bytes()[..offset.min(text.len())]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
 }
 
 /// A TOML error as one or two lines: "line N: message".

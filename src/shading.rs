@@ -51,7 +51,11 @@ pub fn shade(
     mut visibility: impl FnMut(usize, &Incident) -> f32,
 ) -> Terms {
     // 1. Emission and the global ambient term.
-    let mut terms = Terms { emission: m.emission, ambient: m.ambient * lighting.global_ambient, ..Terms::default() };
+    let mut terms = Terms {
+        emission: m.emission,
+        ambient: m.ambient * lighting.global_ambient,
+        ..Terms::default()
+    };
     let has_specular = m.specular != Vec3A::ZERO;
     for (i, light) in lights.iter().enumerate() {
         // 2. Direction, distance, attenuation and spot factor of this light at p.
@@ -85,7 +89,14 @@ pub fn shade(
 
 /// `S` for a light with `n·l > 0`: Blinn's `max(n·h, 0)^α` or Phong's `max(r·v, 0)^α`.
 #[inline]
-pub fn specular_factor(model: SpecularModel, n: Vec3A, l: Vec3A, v: Vec3A, n_dot_l: f32, shininess: f32) -> f32 {
+pub fn specular_factor(
+    model: SpecularModel,
+    n: Vec3A,
+    l: Vec3A,
+    v: Vec3A,
+    n_dot_l: f32,
+    shininess: f32,
+) -> f32 {
     let cos = match model {
         SpecularModel::Blinn => n.dot((l + v).normalize_or_zero()),
         SpecularModel::Phong => (n * (2.0 * n_dot_l) - l).dot(v),

@@ -34,10 +34,21 @@ impl TestDir {
     fn new(name: &str) -> TestDir {
         static COUNTER: AtomicU32 = AtomicU32::new(0);
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let safe: String = name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' }).collect();
-        let path = std::env::temp_dir().join(format!("phongrt-cli-{}-{n}-{safe}", std::process::id()));
+        let safe: String = name
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '-' {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .collect();
+        let path =
+            std::env::temp_dir().join(format!("phongrt-cli-{}-{n}-{safe}", std::process::id()));
         let _ = std::fs::remove_dir_all(&path);
-        std::fs::create_dir_all(&path).unwrap_or_else(|e| panic!("cannot create {}: {e}", path.display()));
+        std::fs::create_dir_all(&path)
+            .unwrap_or_else(|e| panic!("cannot create {}: {e}", path.display()));
         TestDir { path }
     }
 
@@ -51,7 +62,8 @@ impl TestDir {
         if let Some(parent) = p.parent() {
             std::fs::create_dir_all(parent).unwrap();
         }
-        std::fs::write(&p, contents).unwrap_or_else(|e| panic!("cannot write {}: {e}", p.display()));
+        std::fs::write(&p, contents)
+            .unwrap_or_else(|e| panic!("cannot write {}: {e}", p.display()));
         p
     }
 
@@ -63,7 +75,10 @@ impl TestDir {
 
     /// `out.exr` and `out.png` with known bytes.
     fn known_outputs(&self) -> (PathBuf, PathBuf) {
-        (self.write("out.exr", KNOWN_EXR), self.write("out.png", KNOWN_PNG))
+        (
+            self.write("out.exr", KNOWN_EXR),
+            self.write("out.png", KNOWN_PNG),
+        )
     }
 }
 
@@ -102,7 +117,9 @@ fn snapshot(root: &Path) -> BTreeMap<PathBuf, Entry> {
     let mut out = BTreeMap::new();
     let mut stack = vec![root.to_path_buf()];
     while let Some(dir) = stack.pop() {
-        let Ok(entries) = std::fs::read_dir(&dir) else { continue };
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
         for e in entries {
             let p = e.unwrap().path();
             let rel = p.strip_prefix(root).unwrap().to_path_buf();
@@ -118,10 +135,18 @@ fn snapshot(root: &Path) -> BTreeMap<PathBuf, Entry> {
 }
 
 /// Asserts that nothing under the folder appeared, disappeared or changed.
-fn assert_unchanged(before: &BTreeMap<PathBuf, Entry>, after: &BTreeMap<PathBuf, Entry>, ctx: &str) {
+fn assert_unchanged(
+    before: &BTreeMap<PathBuf, Entry>,
+    after: &BTreeMap<PathBuf, Entry>,
+    ctx: &str,
+) {
     let added: Vec<_> = after.keys().filter(|k| !before.contains_key(*k)).collect();
     let removed: Vec<_> = before.keys().filter(|k| !after.contains_key(*k)).collect();
-    let changed: Vec<_> = before.iter().filter(|(k, v)| after.get(*k).is_some_and(|w| w != *v)).map(|(k, _)| k).collect();
+    let changed: Vec<_> = before
+        .iter()
+        .filter(|(k, v)| after.get(*k).is_some_and(|w| w != *v))
+        .map(|(k, _)| k)
+        .collect();
     assert!(
         added.is_empty() && removed.is_empty() && changed.is_empty(),
         "a failing run must not touch the disk: added {added:?}, removed {removed:?}, changed {changed:?}\n{ctx}"
@@ -135,16 +160,32 @@ fn expect_bad_input(dir: &TestDir, args: &[&str], needles: &[&str]) -> String {
     let out = phongrt(&dir.path, args);
     let after = snapshot(&dir.path);
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    let ctx = format!("command: phongrt {args:?}\nexit: {:?}\nstderr:\n{stderr}", out.status.code());
-    assert_eq!(out.status.code(), Some(2), "bad input must exit with code 2\n{ctx}");
+    let ctx = format!(
+        "command: phongrt {args:?}\nexit: {:?}\nstderr:\n{stderr}",
+        out.status.code()
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "bad input must exit with code 2\n{ctx}"
+    );
     assert!(!stderr.contains("panicked"), "must not panic\n{ctx}");
-    assert!(!stderr.contains("RUST_BACKTRACE"), "must not suggest a backtrace\n{ctx}");
+    assert!(
+        !stderr.contains("RUST_BACKTRACE"),
+        "must not suggest a backtrace\n{ctx}"
+    );
     let lines = stderr.lines().filter(|l| !l.trim().is_empty()).count();
     assert!(lines >= 1, "must explain the error on stderr\n{ctx}");
-    assert!(lines <= 3, "the message must be short, got {lines} lines\n{ctx}");
+    assert!(
+        lines <= 3,
+        "the message must be short, got {lines} lines\n{ctx}"
+    );
     let lower = stderr.to_lowercase();
     for n in needles {
-        assert!(lower.contains(&n.to_lowercase()), "stderr must mention {n:?}\n{ctx}");
+        assert!(
+            lower.contains(&n.to_lowercase()),
+            "stderr must mention {n:?}\n{ctx}"
+        );
     }
     assert_unchanged(&before, &after, &ctx);
     stderr
@@ -160,7 +201,11 @@ fn bad_scene_with(case: &str, text: &str, extra: &[(&str, &[u8])], needles: &[&s
         dir.write(rel, bytes);
     }
     let (exr, png) = dir.known_outputs();
-    expect_bad_input(&dir, &["render", s(&scene), "-o", s(&exr), "--png", s(&png)], needles)
+    expect_bad_input(
+        &dir,
+        &["render", s(&scene), "-o", s(&exr), "--png", s(&png)],
+        needles,
+    )
 }
 
 /// [`bad_scene_with`] for a scene whose error is in the scene file: the message must name it.
@@ -175,7 +220,11 @@ fn bad_scene(case: &str, text: &str, needles: &[&str]) -> String {
 fn expect_ok(cwd: &Path, args: &[&str]) -> String {
     let out = phongrt(cwd, args);
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(out.status.code(), Some(0), "command: phongrt {args:?}\nstderr:\n{stderr}");
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "command: phongrt {args:?}\nstderr:\n{stderr}"
+    );
     assert!(!stderr.contains("panicked"), "{stderr}");
     stderr
 }
@@ -224,19 +273,30 @@ const POINT_LIGHT: &str = "kind = \"point\"\nposition = [2, 4, 3]\n";
 
 /// Replaces the only occurrence of `from` in `text`.
 fn edit(text: &str, from: &str, to: &str) -> String {
-    assert_eq!(text.matches(from).count(), 1, "test bug: {from:?} must occur exactly once in the scene");
+    assert_eq!(
+        text.matches(from).count(),
+        1,
+        "test bug: {from:?} must occur exactly once in the scene"
+    );
     text.replacen(from, to, 1)
 }
 
 /// `"line N:"` for the line holding the only occurrence of `needle`.
 fn line_of(text: &str, needle: &str) -> String {
-    assert_eq!(text.matches(needle).count(), 1, "test bug: {needle:?} must occur exactly once in the scene");
+    assert_eq!(
+        text.matches(needle).count(),
+        1,
+        "test bug: {needle:?} must occur exactly once in the scene"
+    );
     line_of_nth(text, needle, 0)
 }
 
 /// `"line N:"` for the line holding occurrence `k` (0-based) of `needle`.
 fn line_of_nth(text: &str, needle: &str, k: usize) -> String {
-    let (at, _) = text.match_indices(needle).nth(k).expect("test bug: needle not found");
+    let (at, _) = text
+        .match_indices(needle)
+        .nth(k)
+        .expect("test bug: needle not found");
     format!("line {}:", text[..at].matches('\n').count() + 1)
 }
 
@@ -267,7 +327,10 @@ fn read_checked(path: &Path, width: usize, height: usize) -> ExrData {
     assert_eq!(names, ["A", "B", "G", "R"], "EXR channels");
     for (name, values) in &exr.channels {
         assert_eq!(values.len(), width * height, "channel {name} length");
-        assert!(values.iter().all(|v| v.is_finite()), "channel {name} has non-finite values");
+        assert!(
+            values.iter().all(|v| v.is_finite()),
+            "channel {name} has non-finite values"
+        );
     }
     exr
 }
@@ -287,16 +350,35 @@ fn png_size(bytes: &[u8]) -> (u32, u32) {
 /// The one stderr line of a successful render: "... render 0.012 s, 3.45 Mrays/s".
 fn check_stats_line(stderr: &str) {
     let lines: Vec<&str> = stderr.lines().collect();
-    assert_eq!(lines.len(), 1, "exactly one stderr line expected:\n{stderr}");
+    assert_eq!(
+        lines.len(),
+        1,
+        "exactly one stderr line expected:\n{stderr}"
+    );
     let line = lines[0];
-    let i = line.find("render ").unwrap_or_else(|| panic!("no \"render \" in {line:?}"));
+    let i = line
+        .find("render ")
+        .unwrap_or_else(|| panic!("no \"render \" in {line:?}"));
     let rest = &line[i + "render ".len()..];
-    let len = rest.find(|c: char| !(c.is_ascii_digit() || c == '.')).unwrap_or(rest.len());
+    let len = rest
+        .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .unwrap_or(rest.len());
     let num = &rest[..len];
-    let (int, frac) = num.split_once('.').unwrap_or_else(|| panic!("render time {num:?} has no decimals in {line:?}"));
-    assert!(!int.is_empty() && int.bytes().all(|b| b.is_ascii_digit()), "render time {num:?} in {line:?}");
-    assert!(frac.len() == 3 && frac.bytes().all(|b| b.is_ascii_digit()), "render time {num:?} needs 3 decimals in {line:?}");
-    assert!(rest[len..].starts_with(" s"), "render time must be followed by \" s\" in {line:?}");
+    let (int, frac) = num
+        .split_once('.')
+        .unwrap_or_else(|| panic!("render time {num:?} has no decimals in {line:?}"));
+    assert!(
+        !int.is_empty() && int.bytes().all(|b| b.is_ascii_digit()),
+        "render time {num:?} in {line:?}"
+    );
+    assert!(
+        frac.len() == 3 && frac.bytes().all(|b| b.is_ascii_digit()),
+        "render time {num:?} needs 3 decimals in {line:?}"
+    );
+    assert!(
+        rest[len..].starts_with(" s"),
+        "render time must be followed by \" s\" in {line:?}"
+    );
     assert!(line.contains("Mrays/s"), "no Mrays/s in {line:?}");
 }
 
@@ -310,12 +392,29 @@ fn valid_scene_renders_exr_and_png() {
     let scene = dir.write("scene.toml", BASE);
     let exr_path = dir.join("out.exr");
     let png_path = dir.join("preview.png");
-    let stderr = expect_ok(&dir.path, &["render", s(&scene), "-o", s(&exr_path), "--png", s(&png_path)]);
+    let stderr = expect_ok(
+        &dir.path,
+        &[
+            "render",
+            s(&scene),
+            "-o",
+            s(&exr_path),
+            "--png",
+            s(&png_path),
+        ],
+    );
     check_stats_line(&stderr);
 
     // Exactly the two outputs are new: no temp files left behind.
     let names: Vec<PathBuf> = snapshot(&dir.path).into_keys().collect();
-    assert_eq!(names, [PathBuf::from("out.exr"), PathBuf::from("preview.png"), PathBuf::from("scene.toml")]);
+    assert_eq!(
+        names,
+        [
+            PathBuf::from("out.exr"),
+            PathBuf::from("preview.png"),
+            PathBuf::from("scene.toml")
+        ]
+    );
 
     let exr = read_checked(&exr_path, 16, 12);
     // The sphere fills the middle of the image: full coverage there, and red.
@@ -324,13 +423,33 @@ fn valid_scene_renders_exr_and_png() {
             assert_eq!(at(&exr, "A", x, y), 1.0, "A at sphere pixel ({x}, {y})");
         }
     }
-    let (r, g, b) = (at(&exr, "R", 8, 6), at(&exr, "G", 8, 6), at(&exr, "B", 8, 6));
-    assert!(r > g && r > b && r > 0.0, "sphere pixel should be red, got ({r}, {g}, {b})");
+    let (r, g, b) = (
+        at(&exr, "R", 8, 6),
+        at(&exr, "G", 8, 6),
+        at(&exr, "B", 8, 6),
+    );
+    assert!(
+        r > g && r > b && r > 0.0,
+        "sphere pixel should be red, got ({r}, {g}, {b})"
+    );
     // The top-left corner looks above the horizon: background, no coverage.
     assert_eq!(at(&exr, "A", 0, 0), 0.0, "A above the horizon");
-    assert_eq!([at(&exr, "R", 0, 0), at(&exr, "G", 0, 0), at(&exr, "B", 0, 0)], [0.0; 3], "background colour");
+    assert_eq!(
+        [
+            at(&exr, "R", 0, 0),
+            at(&exr, "G", 0, 0),
+            at(&exr, "B", 0, 0)
+        ],
+        [0.0; 3],
+        "background colour"
+    );
     // Every coverage value is a fraction.
-    assert!(exr.channel("A").unwrap().iter().all(|&a| (0.0..=1.0).contains(&a)));
+    assert!(
+        exr.channel("A")
+            .unwrap()
+            .iter()
+            .all(|&a| (0.0..=1.0).contains(&a))
+    );
 
     let png = std::fs::read(&png_path).unwrap();
     assert_eq!(png_size(&png), (16, 12));
@@ -341,22 +460,45 @@ fn render_replaces_existing_outputs() {
     let dir = TestDir::new("overwrite");
     let scene = dir.write("scene.toml", BASE);
     let (exr_path, png_path) = dir.known_outputs();
-    let stderr = expect_ok(&dir.path, &["render", s(&scene), "-o", s(&exr_path), "--png", s(&png_path)]);
+    let stderr = expect_ok(
+        &dir.path,
+        &[
+            "render",
+            s(&scene),
+            "-o",
+            s(&exr_path),
+            "--png",
+            s(&png_path),
+        ],
+    );
     check_stats_line(&stderr);
     read_checked(&exr_path, 16, 12);
     let png = std::fs::read(&png_path).unwrap();
     assert_ne!(png, KNOWN_PNG);
     assert_eq!(png_size(&png), (16, 12));
     let names: Vec<PathBuf> = snapshot(&dir.path).into_keys().collect();
-    assert_eq!(names, [PathBuf::from("out.exr"), PathBuf::from("out.png"), PathBuf::from("scene.toml")]);
+    assert_eq!(
+        names,
+        [
+            PathBuf::from("out.exr"),
+            PathBuf::from("out.png"),
+            PathBuf::from("scene.toml")
+        ]
+    );
 }
 
 #[test]
 fn image_output_is_used_without_dash_o_relative_to_the_scene_folder() {
     let dir = TestDir::new("image-output");
-    let text = edit(BASE, "height = 12\n", "height = 12\noutput = \"renders/from-scene.exr\"\n");
+    let text = edit(
+        BASE,
+        "height = 12\n",
+        "height = 12\noutput = \"renders/from-scene.exr\"\n",
+    );
     // A mesh next to the scene file, to check that its path resolves against the scene folder too.
-    let text = format!("{text}\n[[object]]\nkind = \"mesh\"\nfile = \"tri.obj\"\ntranslate = [2, 0, -2]\n");
+    let text = format!(
+        "{text}\n[[object]]\nkind = \"mesh\"\nfile = \"tri.obj\"\ntranslate = [2, 0, -2]\n"
+    );
     dir.write("scenes/scene.toml", &text);
     dir.write("scenes/tri.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
     dir.mkdir("scenes/renders");
@@ -368,7 +510,10 @@ fn image_output_is_used_without_dash_o_relative_to_the_scene_folder() {
     let stderr = expect_ok(&elsewhere, &["render", s(&scene_abs)]);
     check_stats_line(&stderr);
     read_checked(&expected, 16, 12);
-    assert!(std::fs::read_dir(&elsewhere).unwrap().next().is_none(), "nothing may be written to the working folder");
+    assert!(
+        std::fs::read_dir(&elsewhere).unwrap().next().is_none(),
+        "nothing may be written to the working folder"
+    );
 
     // A relative scene path in a subfolder of the working folder.
     std::fs::remove_file(&expected).unwrap();
@@ -377,22 +522,36 @@ fn image_output_is_used_without_dash_o_relative_to_the_scene_folder() {
     read_checked(&expected, 16, 12);
 
     let names: Vec<PathBuf> = snapshot(&dir.path).into_keys().collect();
-    let want: Vec<PathBuf> = ["elsewhere", "scenes", "scenes/renders", "scenes/renders/from-scene.exr", "scenes/scene.toml", "scenes/tri.obj"]
-        .iter()
-        .map(PathBuf::from)
-        .collect();
+    let want: Vec<PathBuf> = [
+        "elsewhere",
+        "scenes",
+        "scenes/renders",
+        "scenes/renders/from-scene.exr",
+        "scenes/scene.toml",
+        "scenes/tri.obj",
+    ]
+    .iter()
+    .map(PathBuf::from)
+    .collect();
     assert_eq!(names, want);
 }
 
 #[test]
 fn dash_o_overrides_image_output() {
     let dir = TestDir::new("override");
-    let text = edit(BASE, "height = 12\n", "height = 12\noutput = \"from-scene.exr\"\n");
+    let text = edit(
+        BASE,
+        "height = 12\n",
+        "height = 12\noutput = \"from-scene.exr\"\n",
+    );
     let scene = dir.write("scene.toml", &text);
     let out = dir.join("override.exr");
     check_stats_line(&expect_ok(&dir.path, &["render", s(&scene), "-o", s(&out)]));
     read_checked(&out, 16, 12);
-    assert!(!dir.join("from-scene.exr").exists(), "-o must replace [image] output, not add to it");
+    assert!(
+        !dir.join("from-scene.exr").exists(),
+        "-o must replace [image] output, not add to it"
+    );
 }
 
 #[test]
@@ -403,15 +562,30 @@ fn thread_count_does_not_change_the_image() {
     let scene = dir.write("scene.toml", &text);
     let one = dir.join("one.exr");
     let two = dir.join("two.exr");
-    check_stats_line(&expect_ok(&dir.path, &["render", s(&scene), "-o", s(&one), "--threads", "1"]));
-    check_stats_line(&expect_ok(&dir.path, &["render", s(&scene), "-o", s(&two), "--threads", "2"]));
+    check_stats_line(&expect_ok(
+        &dir.path,
+        &["render", s(&scene), "-o", s(&one), "--threads", "1"],
+    ));
+    check_stats_line(&expect_ok(
+        &dir.path,
+        &["render", s(&scene), "-o", s(&two), "--threads", "2"],
+    ));
     let (a, b) = (read_checked(&one, 16, 12), read_checked(&two, 16, 12));
     let bits = |e: &ExrData| -> Vec<(String, Vec<u32>)> {
-        e.channels.iter().map(|(n, v)| (n.clone(), v.iter().map(|x| x.to_bits()).collect())).collect()
+        e.channels
+            .iter()
+            .map(|(n, v)| (n.clone(), v.iter().map(|x| x.to_bits()).collect()))
+            .collect()
     };
-    assert!(bits(&a) == bits(&b), "--threads 1 and --threads 2 must give bit-identical pixels");
+    assert!(
+        bits(&a) == bits(&b),
+        "--threads 1 and --threads 2 must give bit-identical pixels"
+    );
     // Antialiasing really happened: some edge pixel is partly covered.
-    assert!(a.channel("A").unwrap().iter().any(|&x| x > 0.0 && x < 1.0), "expected fractional coverage at edges");
+    assert!(
+        a.channel("A").unwrap().iter().any(|&x| x > 0.0 && x < 1.0),
+        "expected fractional coverage at edges"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -423,7 +597,11 @@ fn missing_scene_file() {
     let dir = TestDir::new("missing-scene");
     let (exr, png) = dir.known_outputs();
     let scene = dir.join("nope.toml");
-    expect_bad_input(&dir, &["render", s(&scene), "-o", s(&exr), "--png", s(&png)], &["nope.toml", "no such file"]);
+    expect_bad_input(
+        &dir,
+        &["render", s(&scene), "-o", s(&exr), "--png", s(&png)],
+        &["nope.toml", "no such file"],
+    );
 }
 
 #[test]
@@ -431,7 +609,11 @@ fn scene_is_a_directory() {
     let dir = TestDir::new("scene-dir");
     let (exr, png) = dir.known_outputs();
     let scene = dir.mkdir("scene-folder.toml");
-    expect_bad_input(&dir, &["render", s(&scene), "-o", s(&exr), "--png", s(&png)], &["scene-folder.toml", "read"]);
+    expect_bad_input(
+        &dir,
+        &["render", s(&scene), "-o", s(&exr), "--png", s(&png)],
+        &["scene-folder.toml", "read"],
+    );
 }
 
 #[test]
@@ -439,7 +621,11 @@ fn scene_is_not_utf8() {
     let dir = TestDir::new("scene-binary");
     let (exr, png) = dir.known_outputs();
     let scene = dir.write("binary.toml", b"\xff\xfe[image]\x00\n");
-    expect_bad_input(&dir, &["render", s(&scene), "-o", s(&exr), "--png", s(&png)], &["binary.toml", "UTF-8"]);
+    expect_bad_input(
+        &dir,
+        &["render", s(&scene), "-o", s(&exr), "--png", s(&png)],
+        &["binary.toml", "UTF-8"],
+    );
 }
 
 #[test]
@@ -453,7 +639,11 @@ fn scene_without_read_permission() {
         // Running as root: permissions do not stop reads, so there is nothing to test here.
         eprintln!("skipped: file permissions are not enforced for this user");
     } else {
-        expect_bad_input(&dir, &["render", s(&scene), "-o", s(&exr), "--png", s(&png)], &["locked.toml", "permission"]);
+        expect_bad_input(
+            &dir,
+            &["render", s(&scene), "-o", s(&exr), "--png", s(&png)],
+            &["locked.toml", "permission"],
+        );
     }
     std::fs::set_permissions(&scene, std::fs::Permissions::from_mode(0o644)).unwrap();
 }
@@ -468,7 +658,11 @@ fn toml_syntax_errors_report_the_right_line() {
     bad_scene("syntax-header", &text, &[&line_of(&text, "[camera\n"), "]"]);
     // A key given twice: the second one is the error.
     let text = edit(BASE, "height = 12\n", "height = 12\nwidth = 3\n");
-    bad_scene("syntax-duplicate", &text, &[&line_of(&text, "width = 3"), "duplicate"]);
+    bad_scene(
+        "syntax-duplicate",
+        &text,
+        &[&line_of(&text, "width = 3"), "duplicate"],
+    );
     // An unterminated string.
     let text = edit(BASE, "name = \"red\"\n", "name = \"red\n");
     bad_scene("syntax-string", &text, &[&line_of(&text, "name = \"red\n")]);
@@ -481,7 +675,11 @@ fn empty_scene_file() {
 
 #[test]
 fn missing_required_table() {
-    let text = edit(BASE, "[camera]\neye = [0, 1, 5]\nlook_at = [0, 0, 0]\nfov_y = 40\n", "");
+    let text = edit(
+        BASE,
+        "[camera]\neye = [0, 1, 5]\nlook_at = [0, 0, 0]\nfov_y = 40\n",
+        "",
+    );
     bad_scene("no-camera", &text, &["camera"]);
 }
 
@@ -494,7 +692,11 @@ fn unknown_key_at_top_level() {
     let text = format!("renderer = \"fast\"\n{BASE}");
     bad_scene("unknown-top", &text, &["renderer", "line 1:"]);
     let text = format!("{BASE}\n[postfx]\nbloom = 1\n");
-    bad_scene("unknown-top-table", &text, &["postfx", &line_of(&text, "[postfx]")]);
+    bad_scene(
+        "unknown-top-table",
+        &text,
+        &["postfx", &line_of(&text, "[postfx]")],
+    );
 }
 
 #[test]
@@ -511,26 +713,50 @@ fn unknown_key_in_camera() {
 
 #[test]
 fn unknown_key_in_lighting() {
-    let text = edit(BASE, "global_ambient = [0.2, 0.2, 0.2]\n", "global_ambient = [0.2, 0.2, 0.2]\nfog = true\n");
+    let text = edit(
+        BASE,
+        "global_ambient = [0.2, 0.2, 0.2]\n",
+        "global_ambient = [0.2, 0.2, 0.2]\nfog = true\n",
+    );
     bad_scene("unknown-lighting", &text, &["fog", &line_of(&text, "fog")]);
 }
 
 #[test]
 fn unknown_key_in_light() {
-    let text = edit(BASE, "diffuse = [1, 1, 1]\n", "diffuse = [1, 1, 1]\nintensity = 5\n");
-    bad_scene("unknown-light", &text, &["intensity", &line_of(&text, "intensity")]);
+    let text = edit(
+        BASE,
+        "diffuse = [1, 1, 1]\n",
+        "diffuse = [1, 1, 1]\nintensity = 5\n",
+    );
+    bad_scene(
+        "unknown-light",
+        &text,
+        &["intensity", &line_of(&text, "intensity")],
+    );
 }
 
 #[test]
 fn unknown_key_in_material() {
-    let text = edit(BASE, "name = \"red\"\n", "name = \"red\"\nroughness = 0.5\n");
-    bad_scene("unknown-material", &text, &["roughness", &line_of(&text, "roughness")]);
+    let text = edit(
+        BASE,
+        "name = \"red\"\n",
+        "name = \"red\"\nroughness = 0.5\n",
+    );
+    bad_scene(
+        "unknown-material",
+        &text,
+        &["roughness", &line_of(&text, "roughness")],
+    );
 }
 
 #[test]
 fn unknown_key_in_object() {
     let text = edit(BASE, "radius = 1\n", "radius = 1\ncolour = [1, 0, 0]\n");
-    bad_scene("unknown-object", &text, &["colour", &line_of(&text, "colour")]);
+    bad_scene(
+        "unknown-object",
+        &text,
+        &["colour", &line_of(&text, "colour")],
+    );
 }
 
 #[test]
@@ -540,25 +766,49 @@ fn wrong_types() {
     let text = edit(BASE, "radius = 1\n", "radius = \"one\"\n");
     bad_scene("type-radius", &text, &["one", &line_of(&text, "radius = ")]);
     let text = edit(BASE, "height = 12\n", "height = 12.5\n");
-    bad_scene("type-height-float", &text, &["12.5", &line_of(&text, "height = 12.5")]);
+    bad_scene(
+        "type-height-float",
+        &text,
+        &["12.5", &line_of(&text, "height = 12.5")],
+    );
     let text = edit(BASE, "width = 16\n", "width = -16\n");
-    bad_scene("type-width-negative", &text, &["-16", &line_of(&text, "width = -16")]);
+    bad_scene(
+        "type-width-negative",
+        &text,
+        &["-16", &line_of(&text, "width = -16")],
+    );
     let text = edit(BASE, "position = [2, 4, 3]\n", "position = [2, 4]\n");
-    bad_scene("type-position-short", &text, &[&line_of(&text, "position = [2, 4]")]);
-    let text = edit(BASE, "diffuse = [1, 1, 1]\n", "diffuse = [1, 1, 1]\nshadows = \"yes\"\n");
+    bad_scene(
+        "type-position-short",
+        &text,
+        &[&line_of(&text, "position = [2, 4]")],
+    );
+    let text = edit(
+        BASE,
+        "diffuse = [1, 1, 1]\n",
+        "diffuse = [1, 1, 1]\nshadows = \"yes\"\n",
+    );
     bad_scene("type-shadows", &text, &["yes", &line_of(&text, "shadows")]);
 }
 
 #[test]
 fn unknown_light_kind() {
     let text = edit(BASE, "kind = \"point\"\n", "kind = \"area\"\n");
-    bad_scene("light-kind", &text, &["area", &line_of(&text, "kind = \"area\"")]);
+    bad_scene(
+        "light-kind",
+        &text,
+        &["area", &line_of(&text, "kind = \"area\"")],
+    );
 }
 
 #[test]
 fn unknown_object_kind() {
     let text = edit(BASE, "kind = \"sphere\"\n", "kind = \"cube\"\n");
-    bad_scene("object-kind", &text, &["cube", &line_of(&text, "kind = \"cube\"")]);
+    bad_scene(
+        "object-kind",
+        &text,
+        &["cube", &line_of(&text, "kind = \"cube\"")],
+    );
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -568,10 +818,22 @@ fn unknown_object_kind() {
 #[test]
 fn non_finite_numbers_in_colours() {
     let cases = [
-        ("diffuse = [0.8, 0.1, 0.1]", "diffuse = [0.8, nan, 0.1]", "nan"),
+        (
+            "diffuse = [0.8, 0.1, 0.1]",
+            "diffuse = [0.8, nan, 0.1]",
+            "nan",
+        ),
         ("diffuse = [1, 1, 1]", "diffuse = [inf, 1, 1]", "inf"),
-        ("background = [0, 0, 0]", "background = [0, 0, -inf]", "-inf"),
-        ("global_ambient = [0.2, 0.2, 0.2]", "global_ambient = [+nan, 0.2, 0.2]", "nan"),
+        (
+            "background = [0, 0, 0]",
+            "background = [0, 0, -inf]",
+            "-inf",
+        ),
+        (
+            "global_ambient = [0.2, 0.2, 0.2]",
+            "global_ambient = [+nan, 0.2, 0.2]",
+            "nan",
+        ),
     ];
     for (i, (from, to, value)) in cases.iter().enumerate() {
         let text = edit(BASE, from, to);
@@ -589,14 +851,22 @@ fn non_finite_numbers_in_positions() {
     ];
     for (i, (from, to, value)) in cases.iter().enumerate() {
         let text = edit(BASE, from, to);
-        bad_scene(&format!("position-{i}"), &text, &[value, &line_of(&text, to)]);
+        bad_scene(
+            &format!("position-{i}"),
+            &text,
+            &[value, &line_of(&text, to)],
+        );
     }
 }
 
 #[test]
 fn non_finite_scalars() {
     let text = edit(BASE, "radius = 1\n", "radius = nan\n");
-    bad_scene("radius-nan", &text, &["nan", &line_of(&text, "radius = nan")]);
+    bad_scene(
+        "radius-nan",
+        &text,
+        &["nan", &line_of(&text, "radius = nan")],
+    );
     let text = edit(BASE, "fov_y = 40\n", "fov_y = inf\n");
     bad_scene("fov-inf", &text, &["inf", &line_of(&text, "fov_y = inf")]);
 }
@@ -605,7 +875,11 @@ fn non_finite_scalars() {
 fn radius_must_be_positive() {
     for r in ["0", "-1"] {
         let text = edit(BASE, "radius = 1\n", &format!("radius = {r}\n"));
-        bad_scene(&format!("radius{r}"), &text, &["radius", &object_line(&text, 0)]);
+        bad_scene(
+            &format!("radius{r}"),
+            &text,
+            &["radius", &object_line(&text, 0)],
+        );
     }
 }
 
@@ -621,20 +895,32 @@ fn width_and_height_must_be_positive() {
 fn fov_y_must_be_inside_0_180() {
     for fov in ["0", "180", "200", "-5"] {
         let text = edit(BASE, "fov_y = 40\n", &format!("fov_y = {fov}\n"));
-        bad_scene(&format!("fov{fov}"), &text, &["fov_y", &line_of(&text, "[camera]")]);
+        bad_scene(
+            &format!("fov{fov}"),
+            &text,
+            &["fov_y", &line_of(&text, "[camera]")],
+        );
     }
 }
 
 #[test]
 fn resolution_too_large_for_memory() {
-    let text = edit(BASE, "width = 16\nheight = 12\n", "width = 2000000\nheight = 2000000\n");
+    let text = edit(
+        BASE,
+        "width = 16\nheight = 12\n",
+        "width = 2000000\nheight = 2000000\n",
+    );
     bad_scene("huge", &text, &["2000000x2000000"]);
 }
 
 #[test]
 fn unknown_material_name() {
     let text = edit(BASE, "material = \"red\"\n", "material = \"blue\"\n");
-    bad_scene("unknown-material-name", &text, &["blue", &object_line(&text, 0)]);
+    bad_scene(
+        "unknown-material-name",
+        &text,
+        &["blue", &object_line(&text, 0)],
+    );
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -644,28 +930,68 @@ fn unknown_material_name() {
 #[test]
 fn obj_garbage_text() {
     let obj: &[u8] = b"this is not an OBJ file\njust some words\n";
-    bad_scene_with("obj-words", &with_mesh("words.obj"), &[("words.obj", obj)], &["words.obj", "obj"]);
+    bad_scene_with(
+        "obj-words",
+        &with_mesh("words.obj"),
+        &[("words.obj", obj)],
+        &["words.obj", "obj"],
+    );
     let obj: &[u8] = b"v one two three\nf 1 2 3\n";
-    bad_scene_with("obj-bad-numbers", &with_mesh("numbers.obj"), &[("numbers.obj", obj)], &["numbers.obj", "parse"]);
+    bad_scene_with(
+        "obj-bad-numbers",
+        &with_mesh("numbers.obj"),
+        &[("numbers.obj", obj)],
+        &["numbers.obj", "parse"],
+    );
     let obj: &[u8] = b"v 0 0 0\nv 1 0 0\nf a b c\n";
-    bad_scene_with("obj-bad-face", &with_mesh("face.obj"), &[("face.obj", obj)], &["face.obj", "parse"]);
+    bad_scene_with(
+        "obj-bad-face",
+        &with_mesh("face.obj"),
+        &[("face.obj", obj)],
+        &["face.obj", "parse"],
+    );
     let obj: &[u8] = b"\xff\xfe\x00\x01binary\x02\x03\nv 1 2\n";
-    bad_scene_with("obj-binary", &with_mesh("binary.obj"), &[("binary.obj", obj)], &["binary.obj", "obj"]);
+    bad_scene_with(
+        "obj-binary",
+        &with_mesh("binary.obj"),
+        &[("binary.obj", obj)],
+        &["binary.obj", "obj"],
+    );
     let obj: &[u8] = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n";
-    bad_scene_with("obj-index", &with_mesh("index.obj"), &[("index.obj", obj)], &["index.obj", "index"]);
+    bad_scene_with(
+        "obj-index",
+        &with_mesh("index.obj"),
+        &[("index.obj", obj)],
+        &["index.obj", "index"],
+    );
     let obj: &[u8] = b"v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n";
-    bad_scene_with("obj-nan", &with_mesh("nan.obj"), &[("nan.obj", obj)], &["nan.obj", "finite"]);
+    bad_scene_with(
+        "obj-nan",
+        &with_mesh("nan.obj"),
+        &[("nan.obj", obj)],
+        &["nan.obj", "finite"],
+    );
 }
 
 #[test]
 fn obj_without_triangles() {
     let obj: &[u8] = b"v 0 0 0\nv 1 0 0\nv 0 1 0\n";
-    bad_scene_with("obj-points", &with_mesh("points.obj"), &[("points.obj", obj)], &["points.obj", "triangles"]);
+    bad_scene_with(
+        "obj-points",
+        &with_mesh("points.obj"),
+        &[("points.obj", obj)],
+        &["points.obj", "triangles"],
+    );
 }
 
 #[test]
 fn obj_file_missing() {
-    bad_scene_with("obj-missing", &with_mesh("missing.obj"), &[], &["missing.obj", "no such file"]);
+    bad_scene_with(
+        "obj-missing",
+        &with_mesh("missing.obj"),
+        &[],
+        &["missing.obj", "no such file"],
+    );
 }
 
 #[test]
@@ -680,9 +1006,17 @@ fn mesh_without_file_key() {
 
 #[test]
 fn zero_length_directions() {
-    let text = edit(BASE, POINT_LIGHT, "kind = \"directional\"\ndirection = [0, 0, 0]\n");
+    let text = edit(
+        BASE,
+        POINT_LIGHT,
+        "kind = \"directional\"\ndirection = [0, 0, 0]\n",
+    );
     bad_scene("dir-directional", &text, &["direction", &light_line(&text)]);
-    let text = edit(BASE, POINT_LIGHT, "kind = \"spot\"\nposition = [2, 4, 3]\ndirection = [0, 0, 0]\nspot_cutoff = 30\n");
+    let text = edit(
+        BASE,
+        POINT_LIGHT,
+        "kind = \"spot\"\nposition = [2, 4, 3]\ndirection = [0, 0, 0]\nspot_cutoff = 30\n",
+    );
     bad_scene("dir-spot", &text, &["direction", &light_line(&text)]);
     let text = edit(BASE, "normal = [0, 1, 0]\n", "normal = [0, 0, 0]\n");
     bad_scene("plane-normal", &text, &["normal", &object_line(&text, 1)]);
@@ -691,9 +1025,15 @@ fn zero_length_directions() {
 #[test]
 fn spot_cutoff_out_of_range() {
     for c in ["95", "0", "-1"] {
-        let light = format!("kind = \"spot\"\nposition = [2, 4, 3]\ndirection = [-2, -4, -3]\nspot_cutoff = {c}\n");
+        let light = format!(
+            "kind = \"spot\"\nposition = [2, 4, 3]\ndirection = [-2, -4, -3]\nspot_cutoff = {c}\n"
+        );
         let text = edit(BASE, POINT_LIGHT, &light);
-        bad_scene(&format!("cutoff{c}"), &text, &["spot_cutoff", &light_line(&text)]);
+        bad_scene(
+            &format!("cutoff{c}"),
+            &text,
+            &["spot_cutoff", &light_line(&text)],
+        );
     }
 }
 
@@ -706,46 +1046,110 @@ fn spot_exponent_negative() {
 
 #[test]
 fn attenuation_negative_or_all_zero() {
-    for (i, a) in ["[1, -1, 0]", "[0, 0, 0]", "[-1, 0, 0.5]"].iter().enumerate() {
-        let text = edit(BASE, "position = [2, 4, 3]\n", &format!("position = [2, 4, 3]\nattenuation = {a}\n"));
-        bad_scene(&format!("attenuation-{i}"), &text, &["attenuation", &light_line(&text)]);
+    for (i, a) in ["[1, -1, 0]", "[0, 0, 0]", "[-1, 0, 0.5]"]
+        .iter()
+        .enumerate()
+    {
+        let text = edit(
+            BASE,
+            "position = [2, 4, 3]\n",
+            &format!("position = [2, 4, 3]\nattenuation = {a}\n"),
+        );
+        bad_scene(
+            &format!("attenuation-{i}"),
+            &text,
+            &["attenuation", &light_line(&text)],
+        );
     }
 }
 
 #[test]
 fn light_key_that_does_not_apply_to_the_kind() {
     // `position` on a directional light.
-    let text = edit(BASE, POINT_LIGHT, "kind = \"directional\"\nposition = [2, 4, 3]\ndirection = [0, -1, 0]\n");
-    bad_scene("position-directional", &text, &["position", "directional", &light_line(&text)]);
+    let text = edit(
+        BASE,
+        POINT_LIGHT,
+        "kind = \"directional\"\nposition = [2, 4, 3]\ndirection = [0, -1, 0]\n",
+    );
+    bad_scene(
+        "position-directional",
+        &text,
+        &["position", "directional", &light_line(&text)],
+    );
     // `attenuation` on a directional light.
-    let text = edit(BASE, POINT_LIGHT, "kind = \"directional\"\ndirection = [0, -1, 0]\nattenuation = [1, 0, 0]\n");
-    bad_scene("attenuation-directional", &text, &["attenuation", "directional", &light_line(&text)]);
+    let text = edit(
+        BASE,
+        POINT_LIGHT,
+        "kind = \"directional\"\ndirection = [0, -1, 0]\nattenuation = [1, 0, 0]\n",
+    );
+    bad_scene(
+        "attenuation-directional",
+        &text,
+        &["attenuation", "directional", &light_line(&text)],
+    );
     // `spot_cutoff` on a point light.
-    let text = edit(BASE, POINT_LIGHT, "kind = \"point\"\nposition = [2, 4, 3]\nspot_cutoff = 30\n");
-    bad_scene("cutoff-point", &text, &["spot_cutoff", "point", &light_line(&text)]);
+    let text = edit(
+        BASE,
+        POINT_LIGHT,
+        "kind = \"point\"\nposition = [2, 4, 3]\nspot_cutoff = 30\n",
+    );
+    bad_scene(
+        "cutoff-point",
+        &text,
+        &["spot_cutoff", "point", &light_line(&text)],
+    );
     // `position` on a headlight (it sits at the eye).
-    let text = edit(BASE, POINT_LIGHT, "kind = \"headlight\"\nposition = [2, 4, 3]\n");
-    bad_scene("position-headlight", &text, &["position", "headlight", &light_line(&text)]);
+    let text = edit(
+        BASE,
+        POINT_LIGHT,
+        "kind = \"headlight\"\nposition = [2, 4, 3]\n",
+    );
+    bad_scene(
+        "position-headlight",
+        &text,
+        &["position", "headlight", &light_line(&text)],
+    );
 }
 
 #[test]
 fn object_key_that_does_not_apply_to_the_kind() {
     // `radius` on a plane.
-    let text = edit(BASE, "normal = [0, 1, 0]\n", "normal = [0, 1, 0]\nradius = 2\n");
-    bad_scene("radius-plane", &text, &["radius", "plane", &object_line(&text, 1)]);
+    let text = edit(
+        BASE,
+        "normal = [0, 1, 0]\n",
+        "normal = [0, 1, 0]\nradius = 2\n",
+    );
+    bad_scene(
+        "radius-plane",
+        &text,
+        &["radius", "plane", &object_line(&text, 1)],
+    );
     // `normal` on a sphere.
     let text = edit(BASE, "radius = 1\n", "radius = 1\nnormal = [0, 1, 0]\n");
-    bad_scene("normal-sphere", &text, &["normal", "sphere", &object_line(&text, 0)]);
+    bad_scene(
+        "normal-sphere",
+        &text,
+        &["normal", "sphere", &object_line(&text, 0)],
+    );
     // `center` on a mesh.
     let text = format!("{}center = [0, 0, 0]\n", with_mesh("tri.obj"));
     let obj: &[u8] = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
-    bad_scene_with("center-mesh", &text, &[("tri.obj", obj)], &["center-mesh.toml", "center", "mesh", &object_line(&text, 2)]);
+    bad_scene_with(
+        "center-mesh",
+        &text,
+        &[("tri.obj", obj)],
+        &["center-mesh.toml", "center", "mesh", &object_line(&text, 2)],
+    );
 }
 
 #[test]
 fn missing_required_light_key() {
     let text = edit(BASE, POINT_LIGHT, "kind = \"directional\"\n");
-    bad_scene("directional-no-direction", &text, &["direction", &light_line(&text)]);
+    bad_scene(
+        "directional-no-direction",
+        &text,
+        &["direction", &light_line(&text)],
+    );
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -758,16 +1162,36 @@ fn output_with_wrong_extension() {
     let scene = dir.write("scene.toml", BASE);
     let (exr, png) = dir.known_outputs();
     // -o must be .exr (an existing PNG is not overwritten by mistake).
-    expect_bad_input(&dir, &["render", s(&scene), "-o", s(&png)], &["out.png", ".exr"]);
+    expect_bad_input(
+        &dir,
+        &["render", s(&scene), "-o", s(&png)],
+        &["out.png", ".exr"],
+    );
     let tiff = dir.join("out.tiff");
-    expect_bad_input(&dir, &["render", s(&scene), "-o", s(&tiff)], &["out.tiff", ".exr"]);
+    expect_bad_input(
+        &dir,
+        &["render", s(&scene), "-o", s(&tiff)],
+        &["out.tiff", ".exr"],
+    );
     let bare = dir.join("out");
-    expect_bad_input(&dir, &["render", s(&scene), "-o", s(&bare)], &["out", ".exr"]);
+    expect_bad_input(
+        &dir,
+        &["render", s(&scene), "-o", s(&bare)],
+        &["out", ".exr"],
+    );
     // --png must be .png.
     let jpg = dir.join("preview.jpg");
-    expect_bad_input(&dir, &["render", s(&scene), "-o", s(&exr), "--png", s(&jpg)], &["preview.jpg", ".png"]);
+    expect_bad_input(
+        &dir,
+        &["render", s(&scene), "-o", s(&exr), "--png", s(&jpg)],
+        &["preview.jpg", ".png"],
+    );
     // [image] output must be .exr too.
-    let text = edit(BASE, "height = 12\n", "height = 12\noutput = \"from-scene.png\"\n");
+    let text = edit(
+        BASE,
+        "height = 12\n",
+        "height = 12\noutput = \"from-scene.png\"\n",
+    );
     let scene2 = dir.write("scene2.toml", &text);
     expect_bad_input(&dir, &["render", s(&scene2)], &["from-scene.png", ".exr"]);
 }
@@ -778,14 +1202,30 @@ fn output_folder_does_not_exist() {
     let scene = dir.write("scene.toml", BASE);
     let (exr, _png) = dir.known_outputs();
     let out = dir.join("nowhere/out.exr");
-    expect_bad_input(&dir, &["render", s(&scene), "-o", s(&out)], &["nowhere", "does not exist"]);
+    expect_bad_input(
+        &dir,
+        &["render", s(&scene), "-o", s(&out)],
+        &["nowhere", "does not exist"],
+    );
     // The EXR folder exists but the PNG folder does not: the EXR must not be written either.
     let png = dir.join("nowhere/preview.png");
-    expect_bad_input(&dir, &["render", s(&scene), "-o", s(&exr), "--png", s(&png)], &["nowhere", "does not exist"]);
+    expect_bad_input(
+        &dir,
+        &["render", s(&scene), "-o", s(&exr), "--png", s(&png)],
+        &["nowhere", "does not exist"],
+    );
     // The same for [image] output.
-    let text = edit(BASE, "height = 12\n", "height = 12\noutput = \"nowhere/from-scene.exr\"\n");
+    let text = edit(
+        BASE,
+        "height = 12\n",
+        "height = 12\noutput = \"nowhere/from-scene.exr\"\n",
+    );
     let scene2 = dir.write("scene2.toml", &text);
-    expect_bad_input(&dir, &["render", s(&scene2)], &["nowhere", "does not exist"]);
+    expect_bad_input(
+        &dir,
+        &["render", s(&scene2)],
+        &["nowhere", "does not exist"],
+    );
 }
 
 #[test]
@@ -793,7 +1233,11 @@ fn output_is_an_existing_folder() {
     let dir = TestDir::new("out-folder");
     let scene = dir.write("scene.toml", BASE);
     let out = dir.mkdir("out.exr");
-    expect_bad_input(&dir, &["render", s(&scene), "-o", s(&out)], &["out.exr", "folder"]);
+    expect_bad_input(
+        &dir,
+        &["render", s(&scene), "-o", s(&out)],
+        &["out.exr", "folder"],
+    );
 }
 
 #[test]
@@ -803,11 +1247,14 @@ fn no_output_given() {
     dir.known_outputs();
     expect_bad_input(&dir, &["render", s(&scene)], &["scene.toml", "output"]);
     // The same when run from the scene's folder with a relative path.
-    expect_bad_input(&dir, &["render", "scene.toml", "--png", "out.png"], &["scene.toml", "output"]);
+    expect_bad_input(
+        &dir,
+        &["render", "scene.toml", "--png", "out.png"],
+        &["scene.toml", "output"],
+    );
 }
 
 #[test]
-#[ignore = "bug: `-o DIR/new.exr/` (trailing slash) passes the output checks, renders, then fails at the rename with exit code 1 instead of being rejected up front with exit code 2"]
 fn output_path_with_trailing_slash() {
     let dir = TestDir::new("trailing-slash-exr");
     let scene = dir.write("scene.toml", BASE);
@@ -816,11 +1263,14 @@ fn output_path_with_trailing_slash() {
 }
 
 #[test]
-#[ignore = "bug: `--png DIR/new.png/` (trailing slash) passes the output checks; the EXR is written (replacing an existing one), then the PNG write fails with exit code 1"]
 fn png_path_with_trailing_slash_leaves_the_exr_alone() {
     let dir = TestDir::new("trailing-slash-png");
     let scene = dir.write("scene.toml", BASE);
     let (exr, _png) = dir.known_outputs();
     let png = format!("{}/", s(&dir.join("new.png")));
-    expect_bad_input(&dir, &["render", s(&scene), "-o", s(&exr), "--png", &png], &["new.png"]);
+    expect_bad_input(
+        &dir,
+        &["render", s(&scene), "-o", s(&exr), "--png", &png],
+        &["new.png"],
+    );
 }

@@ -20,11 +20,15 @@ fn mat(kd: [f64; 3], ks: f64, shininess: f64) -> RMat {
 
 /// Two spheres on a plane, lit by one light of every kind with distinct RGB colours and attenuations.
 fn all_lights_scene() -> RScene {
-    let mut point = RLight::new(RKind::Point { position: DVec3::new(2.0, 4.0, 3.0) });
+    let mut point = RLight::new(RKind::Point {
+        position: DVec3::new(2.0, 4.0, 3.0),
+    });
     point.ambient = DVec3::new(0.05, 0.02, 0.0);
     point.diffuse = DVec3::new(0.9, 0.7, 0.5);
     point.attenuation = [1.0, 0.1, 0.02];
-    let mut dir = RLight::new(RKind::Directional { direction: DVec3::new(-1.0, -2.0, -0.5) });
+    let mut dir = RLight::new(RKind::Directional {
+        direction: DVec3::new(-1.0, -2.0, -0.5),
+    });
     dir.diffuse = DVec3::new(0.2, 0.3, 0.5);
     dir.specular = DVec3::new(0.3, 0.3, 0.3);
     let mut spot = RLight::new(RKind::Spot {
@@ -56,9 +60,27 @@ fn all_lights_scene() -> RScene {
         background: DVec3::new(0.1, 0.2, 0.3),
         lights: vec![point, dir, spot, head],
         objects: vec![
-            (RShape::Plane { point: DVec3::ZERO, normal: DVec3::Y }, mat([0.5, 0.5, 0.5], 0.2, 10.0)),
-            (RShape::Sphere { center: DVec3::new(-0.8, 1.0, 0.0), radius: 1.0 }, glowing),
-            (RShape::Sphere { center: DVec3::new(1.3, 0.6, 0.8), radius: 0.6 }, mat([0.1, 0.3, 0.8], 0.5, 8.0)),
+            (
+                RShape::Plane {
+                    point: DVec3::ZERO,
+                    normal: DVec3::Y,
+                },
+                mat([0.5, 0.5, 0.5], 0.2, 10.0),
+            ),
+            (
+                RShape::Sphere {
+                    center: DVec3::new(-0.8, 1.0, 0.0),
+                    radius: 1.0,
+                },
+                glowing,
+            ),
+            (
+                RShape::Sphere {
+                    center: DVec3::new(1.3, 0.6, 0.8),
+                    radius: 0.6,
+                },
+                mat([0.1, 0.3, 0.8], 0.5, 8.0),
+            ),
         ],
         margin: MARGIN,
     }
@@ -69,8 +91,13 @@ fn check(scene: &RScene, tol: f64) {
     let film = render_with(&compiled, 2);
     assert_all_finite(&film);
     let (n, total, worst) = compare_with_reference(scene, &film, tol);
-    eprintln!("compared {n} of {total} pixels with the f64 reference; largest relative error {worst:.2e}");
-    assert!(n * 10 >= total * 8, "too many ambiguous pixels: {n} of {total}");
+    eprintln!(
+        "compared {n} of {total} pixels with the f64 reference; largest relative error {worst:.2e}"
+    );
+    assert!(
+        n * 10 >= total * 8,
+        "too many ambiguous pixels: {n} of {total}"
+    );
 }
 
 #[test]
@@ -112,7 +139,9 @@ fn one_and_two_sided_lighting_seen_from_below() {
         s.two_sided = two_sided;
         s.eye = DVec3::new(0.0, -3.0, 5.0);
         s.look_at = DVec3::new(0.0, 0.0, 0.0);
-        s.lights = vec![RLight::new(RKind::Point { position: DVec3::new(1.0, -2.0, 1.0) })];
+        s.lights = vec![RLight::new(RKind::Point {
+            position: DVec3::new(1.0, -2.0, 1.0),
+        })];
         s.objects.truncate(1);
         s.objects[0].1.specular = DVec3::ZERO;
         check(&s, 2e-4);
@@ -123,7 +152,10 @@ fn one_and_two_sided_lighting_seen_from_below() {
         if two_sided {
             assert!(c.x > 0.2, "two-sided: lit from below, got {c}");
         } else {
-            assert!((c.x as f64 - ambient).abs() < 1e-6, "one-sided: ambient only, got {c}");
+            assert!(
+                (c.x as f64 - ambient).abs() < 1e-6,
+                "one-sided: ambient only, got {c}"
+            );
         }
     }
 }
@@ -144,7 +176,12 @@ fn extreme_shininess_and_zero_shininess() {
 /// points is the closed form (cosθ₁/cosθ₂)·(c + l·d₂ + q·d₂²)/(c + l·d₁ + q·d₁²).
 #[test]
 fn attenuation_ratios_between_two_points() {
-    for att in [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.3, 0.2, 0.1]] {
+    for att in [
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        [0.3, 0.2, 0.1],
+    ] {
         let toml = format!(
             r#"
             [image]
@@ -186,7 +223,10 @@ fn attenuation_ratios_between_two_points() {
         for k in [10, 25, 40] {
             let want = radiance(x_of(k)) / radiance(0.0);
             let got = value(k) / value(0);
-            assert!((got - want).abs() < 1e-5 * want, "att {att:?}: ratio at k={k}: {got} vs {want}");
+            assert!(
+                (got - want).abs() < 1e-5 * want,
+                "att {att:?}: ratio at k={k}: {got} vs {want}"
+            );
         }
     }
 }
@@ -198,7 +238,13 @@ fn spot_cone_boundary_counts_as_inside() {
     for (cutoff, exponent) in [(30.0f32, 0.0f32), (30.0, 5.0), (60.0, 2.0), (90.0, 1.0)] {
         let cos_cutoff = cutoff.to_radians().cos();
         let light = Light {
-            kind: LightKind::Spot { position: Vec3A::ZERO, axis, cos_cutoff, exponent, cone: true },
+            kind: LightKind::Spot {
+                position: Vec3A::ZERO,
+                axis,
+                cos_cutoff,
+                exponent,
+                cone: true,
+            },
             ambient: Vec3A::ZERO,
             diffuse: Vec3A::ONE,
             specular: Vec3A::ONE,
@@ -211,7 +257,10 @@ fn spot_cone_boundary_counts_as_inside() {
             let spot = light.illuminate(p).spot;
             if delta_deg < 0.0 {
                 let want = a.cos().max(0.0).powf(exponent as f64);
-                assert!((spot as f64 - want).abs() < 1e-5, "inside: {spot} vs {want}");
+                assert!(
+                    (spot as f64 - want).abs() < 1e-5,
+                    "inside: {spot} vs {want}"
+                );
             } else {
                 assert_eq!(spot, 0.0, "outside the {cutoff}° cone");
             }
@@ -219,8 +268,21 @@ fn spot_cone_boundary_counts_as_inside() {
         // A direction whose cosine equals the cached cosine exactly is inside (GL: angle ≤ cutoff).
         let inc = light.illuminate(Vec3A::new(0.0, -1.0, 0.0));
         assert!(inc.spot > 0.0 || exponent > 0.0 && cutoff == 90.0);
-        let on_edge = Light { kind: LightKind::Spot { position: Vec3A::ZERO, axis, cos_cutoff: 1.0, exponent, cone: true }, ..light };
-        assert_eq!(on_edge.illuminate(Vec3A::new(0.0, -2.0, 0.0)).spot, 1.0, "cos = cos_cutoff exactly counts as inside");
+        let on_edge = Light {
+            kind: LightKind::Spot {
+                position: Vec3A::ZERO,
+                axis,
+                cos_cutoff: 1.0,
+                exponent,
+                cone: true,
+            },
+            ..light
+        };
+        assert_eq!(
+            on_edge.illuminate(Vec3A::new(0.0, -2.0, 0.0)).spot,
+            1.0,
+            "cos = cos_cutoff exactly counts as inside"
+        );
     }
 }
 
@@ -264,7 +326,10 @@ fn shadowed_and_unshadowed_pixels() {
     let lit = ambient + Vec3A::new(0.5, 0.5, 0.375);
     // Pixel (8, 8) sees (-3.4375, 0, -3.4375): far from the shadow disc centred at (2, 0, 2).
     let p = film.rgb(8, 8);
-    assert!((p - lit).abs().max_element() < 1e-6, "lit floor {p} vs {lit}");
+    assert!(
+        (p - lit).abs().max_element() < 1e-6,
+        "lit floor {p} vs {lit}"
+    );
     // Straight down, the shadow hides under the sphere; the sphere's top (n ≈ +y) is lit.
     let top = film.rgb(48, 48); // sees (2.0625, ·, 2.0625): the top of the sphere, n ≈ +y
     assert!(top.x > ambient.x + 0.4, "sphere top is lit: {top}");
@@ -274,11 +339,17 @@ fn shadowed_and_unshadowed_pixels() {
     // The shadow of the sphere's centre (2, 3, 2) along (-1, -1, 0) lands at (-1, 0, 2): pixel
     // x = (-1 + 4)/8·64 = 24, y = (2 + 4)/8·64 = 48.
     let shadow = film.rgb(24, 48);
-    assert!((shadow - ambient).abs().max_element() < 1e-6, "cast shadow is ambient only: {shadow} vs {ambient}");
+    assert!(
+        (shadow - ambient).abs().max_element() < 1e-6,
+        "cast shadow is ambient only: {shadow} vs {ambient}"
+    );
     let cos = std::f32::consts::FRAC_1_SQRT_2;
     let lit = ambient + Vec3A::new(0.5, 0.5, 0.375) * cos;
     let open = film.rgb(8, 8);
-    assert!((open - lit).abs().max_element() < 1e-6, "lit at 45°: {open} vs {lit}");
+    assert!(
+        (open - lit).abs().max_element() < 1e-6,
+        "lit at 45°: {open} vs {lit}"
+    );
 }
 
 #[test]
@@ -291,7 +362,11 @@ fn renders_are_identical_for_every_thread_count() {
     let one = render_with(&scene, 1);
     for threads in [2, 3, 8] {
         let other = render_with(&scene, threads);
-        let same = one.rgba.iter().zip(&other.rgba).all(|(a, b)| a.map(f32::to_bits) == b.map(f32::to_bits));
+        let same = one
+            .rgba
+            .iter()
+            .zip(&other.rgba)
+            .all(|(a, b)| a.map(f32::to_bits) == b.map(f32::to_bits));
         assert!(same, "{threads} threads differ from 1 thread");
     }
     // And a second run with the same count is identical too.
@@ -304,7 +379,9 @@ fn renders_are_identical_for_every_thread_count() {
 fn stratified_samples_box_filter() {
     let s = all_lights_scene();
     for samples in [1, 2, 4, 7, 16] {
-        let toml = s.to_toml().replace("[image]\n", &format!("[image]\nsamples = {samples}\n"));
+        let toml = s
+            .to_toml()
+            .replace("[image]\n", &format!("[image]\nsamples = {samples}\n"));
         let film = render_with(&compile(&toml), 2);
         assert_all_finite(&film);
         // Top-left corner pixel sees the background only.
@@ -314,12 +391,17 @@ fn stratified_samples_box_filter() {
         if samples == 1 {
             assert_eq!(fractional, 0);
         } else {
-            assert!(fractional > 0, "{samples} samples: silhouettes should get partial coverage");
+            assert!(
+                fractional > 0,
+                "{samples} samples: silhouettes should get partial coverage"
+            );
             for &c in &a {
                 let k = c * samples as f32;
-                assert!((k - k.round()).abs() < 1e-4, "coverage {c} is not a multiple of 1/{samples}");
+                assert!(
+                    (k - k.round()).abs() < 1e-4,
+                    "coverage {c} is not a multiple of 1/{samples}"
+                );
             }
         }
     }
 }
-

@@ -22,7 +22,11 @@ fn shipped_meshes_match_their_generators() {
             std::fs::write(&path, &text).unwrap();
         }
         let on_disk = std::fs::read_to_string(&path).unwrap();
-        assert!(on_disk == text, "{} differs from its generator; regenerate it", path.display());
+        assert!(
+            on_disk == text,
+            "{} differs from its generator; regenerate it",
+            path.display()
+        );
         // And it loads back with the same topology and unit normals.
         let back = TriMesh::load_obj(&path).unwrap();
         assert_eq!(back.triangles.len(), mesh.triangles.len());
@@ -31,7 +35,12 @@ fn shipped_meshes_match_their_generators() {
             for (&ia, &ib) in ta.iter().zip(tb) {
                 let (ia, ib) = (ia as usize, ib as usize);
                 assert!((back.positions[ia] - mesh.positions[ib]).length() < 1e-6);
-                assert!((back.normals[ia] - mesh.normals[ib]).length() < 1e-6, "{} vs {}", back.normals[ia], mesh.normals[ib]);
+                assert!(
+                    (back.normals[ia] - mesh.normals[ib]).length() < 1e-6,
+                    "{} vs {}",
+                    back.normals[ia],
+                    mesh.normals[ib]
+                );
             }
         }
     }
@@ -51,10 +60,21 @@ fn generated_meshes_are_closed_and_outward() {
     };
     let sphere = TriMesh::uv_sphere(64, 128);
     let v = volume(&sphere);
-    assert!((v - 4.0 / 3.0 * std::f64::consts::PI).abs() < 0.01, "sphere volume {v}");
+    assert!(
+        (v - 4.0 / 3.0 * std::f64::consts::PI).abs() < 0.01,
+        "sphere volume {v}"
+    );
     let torus = TriMesh::torus(1.0, 0.4, 96, 48);
     let exact = 2.0 * std::f64::consts::PI.powi(2) * 1.0 * 0.4f64.powi(2);
-    assert!((volume(&torus) - exact).abs() / exact < 0.01, "torus volume {} vs {exact}", volume(&torus));
+    assert!(
+        (volume(&torus) - exact).abs() / exact < 0.01,
+        "torus volume {} vs {exact}",
+        volume(&torus)
+    );
     let cube = TriMesh::subdivided_cube(5);
-    assert!((volume(&cube) - 8.0).abs() < 1e-5, "cube volume {}", volume(&cube));
+    assert!(
+        (volume(&cube) - 8.0).abs() < 1e-5,
+        "cube volume {}",
+        volume(&cube)
+    );
 }

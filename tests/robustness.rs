@@ -6,7 +6,9 @@ mod common;
 
 use common::*;
 use glam::{DVec3, Vec3A};
-use obvhs::{BvhBuildParams, cwbvh::builder::build_cwbvh_from_tris, ray::RayHit, triangle::Triangle};
+use obvhs::{
+    BvhBuildParams, cwbvh::builder::build_cwbvh_from_tris, ray::RayHit, triangle::Triangle,
+};
 use phongrt::geometry::Ray;
 use phongrt::mesh::TriMesh;
 use phongrt::scene::Scene;
@@ -40,13 +42,25 @@ fn quad(z: f32, half: f32) -> TriMesh {
 }
 
 fn naive_bvh(tris: &[Triangle]) -> obvhs::cwbvh::CwBvh {
-    build_cwbvh_from_tris(tris, BvhBuildParams::medium_build(), &mut Duration::default())
+    build_cwbvh_from_tris(
+        tris,
+        BvhBuildParams::medium_build(),
+        &mut Duration::default(),
+    )
 }
 
 fn naive_closest(bvh: &obvhs::cwbvh::CwBvh, tris: &[Triangle], o: Vec3A, d: Vec3A) -> bool {
     let mut hit = RayHit::none();
-    let ordered: Vec<Triangle> = bvh.primitive_indices.iter().map(|&i| tris[i as usize]).collect();
-    bvh.ray_traverse(obvhs::ray::Ray::new(o, d, 0.0, f32::INFINITY), &mut hit, |r, id| ordered[id].intersect(r))
+    let ordered: Vec<Triangle> = bvh
+        .primitive_indices
+        .iter()
+        .map(|&i| tris[i as usize])
+        .collect();
+    bvh.ray_traverse(
+        obvhs::ray::Ray::new(o, d, 0.0, f32::INFINITY),
+        &mut hit,
+        |r, id| ordered[id].intersect(r),
+    )
 }
 
 /// Pitfall 1: CWBVH misses rays whose direction has a −0.0 component.
@@ -58,13 +72,26 @@ fn negative_zero_direction_components() {
     let d = Vec3A::new(-0.0, -0.0, -1.0);
     let o = Vec3A::new(0.25, 0.25, 5.0);
     // obvhs alone misses it...
-    let tris: Vec<Triangle> = mesh.triangles.iter().map(|t| Triangle { v0: mesh.positions[t[0] as usize], v1: mesh.positions[t[1] as usize], v2: mesh.positions[t[2] as usize] }).collect();
+    let tris: Vec<Triangle> = mesh
+        .triangles
+        .iter()
+        .map(|t| Triangle {
+            v0: mesh.positions[t[0] as usize],
+            v1: mesh.positions[t[1] as usize],
+            v2: mesh.positions[t[2] as usize],
+        })
+        .collect();
     let naive = naive_closest(&naive_bvh(&tris), &tris, o, d);
     eprintln!("obvhs alone with a -0.0 direction: hit = {naive}");
-    assert!(!naive, "obvhs no longer misses -0.0 rays; the workaround may be dropped");
+    assert!(
+        !naive,
+        "obvhs no longer misses -0.0 rays; the workaround may be dropped"
+    );
     // ...phongrt hits it, in both queries.
     let ray = Ray { origin: o, dir: d };
-    let hit = scene.intersect(&ray, f32::INFINITY).expect("closest hit with -0.0 direction");
+    let hit = scene
+        .intersect(&ray, f32::INFINITY)
+        .expect("closest hit with -0.0 direction");
     assert!((hit.t - 5.0).abs() < 1e-6);
     assert_eq!(scene.occluder(&ray, 10.0), Some(0));
 }
@@ -77,15 +104,35 @@ fn hits_nearer_than_1e_4() {
     let scene = mesh_scene(&dir, &mesh, "");
     let o = Vec3A::new(1e-4, 2e-4, 5e-5);
     let d = Vec3A::new(0.0, 0.0, -1.0);
-    let tris: Vec<Triangle> = mesh.triangles.iter().map(|t| Triangle { v0: mesh.positions[t[0] as usize], v1: mesh.positions[t[1] as usize], v2: mesh.positions[t[2] as usize] }).collect();
+    let tris: Vec<Triangle> = mesh
+        .triangles
+        .iter()
+        .map(|t| Triangle {
+            v0: mesh.positions[t[0] as usize],
+            v1: mesh.positions[t[1] as usize],
+            v2: mesh.positions[t[2] as usize],
+        })
+        .collect();
     let naive = naive_closest(&naive_bvh(&tris), &tris, o, d);
     eprintln!("obvhs alone, surface 5e-5 away: hit = {naive}");
     assert!(!naive, "obvhs no longer has the 1e-4 blind zone");
     for gap in [5e-5f32, 1e-7, 1e-9] {
-        let ray = Ray { origin: Vec3A::new(1e-4, 2e-4, gap), dir: d };
-        let hit = scene.intersect(&ray, f32::INFINITY).unwrap_or_else(|| panic!("missed a surface {gap} away"));
-        assert!((hit.t - gap).abs() <= gap * 1e-5, "t = {} for gap {gap}", hit.t);
-        assert!(scene.occluder(&ray, 1.0).is_some(), "occluder {gap} away missed");
+        let ray = Ray {
+            origin: Vec3A::new(1e-4, 2e-4, gap),
+            dir: d,
+        };
+        let hit = scene
+            .intersect(&ray, f32::INFINITY)
+            .unwrap_or_else(|| panic!("missed a surface {gap} away"));
+        assert!(
+            (hit.t - gap).abs() <= gap * 1e-5,
+            "t = {} for gap {gap}",
+            hit.t
+        );
+        assert!(
+            scene.occluder(&ray, 1.0).is_some(),
+            "occluder {gap} away missed"
+        );
     }
 }
 
@@ -97,7 +144,11 @@ fn barycentrics_reproduce_the_hit_point() {
     let mut mesh = quad(0.0, 3.0);
     mesh.normals = vec![Vec3A::X, Vec3A::Y, Vec3A::Z, Vec3A::new(0.0, 0.6, 0.8)];
     let scene = mesh_scene(&dir, &mesh, "");
-    let tri = Triangle { v0: mesh.positions[0], v1: mesh.positions[1], v2: mesh.positions[2] };
+    let tri = Triangle {
+        v0: mesh.positions[0],
+        v1: mesh.positions[1],
+        v2: mesh.positions[2],
+    };
     let o = Vec3A::new(1.0, -1.5, 4.0);
     let d = Vec3A::new(0.1, -0.2, -1.0).normalize();
     let oray = obvhs::ray::Ray::new(o, d, 0.0, f32::INFINITY);
@@ -105,21 +156,42 @@ fn barycentrics_reproduce_the_hit_point() {
     let uv = tri.compute_barycentric(&oray);
     let p_true = o + d * t;
     let p_naive = tri.v0 * (1.0 - uv.x - uv.y) + tri.v1 * uv.x + tri.v2 * uv.y;
-    eprintln!("obvhs Triangle::compute_barycentric puts the point {} away", (p_naive - p_true).length());
-    assert!((p_naive - p_true).length() > 0.1, "compute_barycentric is no longer scaled");
+    eprintln!(
+        "obvhs Triangle::compute_barycentric puts the point {} away",
+        (p_naive - p_true).length()
+    );
+    assert!(
+        (p_naive - p_true).length() > 0.1,
+        "compute_barycentric is no longer scaled"
+    );
     let ray = Ray { origin: o, dir: d };
     let hit = scene.intersect(&ray, f32::INFINITY).unwrap();
     let sp = scene.surface(&ray, &hit);
     assert!((sp.p - p_true).length() < 1e-5, "{} vs {}", sp.p, p_true);
     // The shading normal is the barycentric blend of the vertex normals, in f64.
     let b = |p: DVec3| {
-        let (a, bb, c) = (mesh.positions[0].as_dvec3(), mesh.positions[1].as_dvec3(), mesh.positions[2].as_dvec3());
+        let (a, bb, c) = (
+            mesh.positions[0].as_dvec3(),
+            mesh.positions[1].as_dvec3(),
+            mesh.positions[2].as_dvec3(),
+        );
         let area = (bb - a).cross(c - a).length();
-        [(bb - p).cross(c - p).length() / area, (c - p).cross(a - p).length() / area, (a - p).cross(bb - p).length() / area]
+        [
+            (bb - p).cross(c - p).length() / area,
+            (c - p).cross(a - p).length() / area,
+            (a - p).cross(bb - p).length() / area,
+        ]
     };
     let w = b(p_true.as_dvec3());
-    let n = (mesh.normals[0].as_dvec3() * w[0] + mesh.normals[1].as_dvec3() * w[1] + mesh.normals[2].as_dvec3() * w[2]).normalize();
-    assert!((sp.n_shade.as_dvec3() - n).length() < 1e-5, "{} vs {n}", sp.n_shade);
+    let n = (mesh.normals[0].as_dvec3() * w[0]
+        + mesh.normals[1].as_dvec3() * w[1]
+        + mesh.normals[2].as_dvec3() * w[2])
+        .normalize();
+    assert!(
+        (sp.n_shade.as_dvec3() - n).length() < 1e-5,
+        "{} vs {n}",
+        sp.n_shade
+    );
 }
 
 /// Pitfall 4: obvhs's Möller–Trumbore test is not watertight. Rays aimed exactly at shared vertices and
@@ -129,9 +201,21 @@ fn barycentrics_reproduce_the_hit_point() {
 fn watertight_at_shared_edges_and_vertices() {
     let dir = temp_dir("watertight");
     let meshes: Vec<(&str, TriMesh, Vec3A)> = vec![
-        ("icosphere-like uv sphere 12x24", TriMesh::uv_sphere(12, 24), Vec3A::ZERO),
-        ("subdivided cube 6x6", TriMesh::subdivided_cube(6), Vec3A::ZERO),
-        ("cube far from the origin", TriMesh::subdivided_cube(4), Vec3A::new(1.0e4, -2.0e4, 1.5e4)),
+        (
+            "icosphere-like uv sphere 12x24",
+            TriMesh::uv_sphere(12, 24),
+            Vec3A::ZERO,
+        ),
+        (
+            "subdivided cube 6x6",
+            TriMesh::subdivided_cube(6),
+            Vec3A::ZERO,
+        ),
+        (
+            "cube far from the origin",
+            TriMesh::subdivided_cube(4),
+            Vec3A::new(1.0e4, -2.0e4, 1.5e4),
+        ),
     ];
     let mut total_rays = 0;
     let mut total_naive_leaks = 0;
@@ -140,7 +224,15 @@ fn watertight_at_shared_edges_and_vertices() {
             *p += offset;
         }
         let scene = mesh_scene(&dir, &mesh, "");
-        let tris: Vec<Triangle> = mesh.triangles.iter().map(|t| Triangle { v0: mesh.positions[t[0] as usize], v1: mesh.positions[t[1] as usize], v2: mesh.positions[t[2] as usize] }).collect();
+        let tris: Vec<Triangle> = mesh
+            .triangles
+            .iter()
+            .map(|t| Triangle {
+                v0: mesh.positions[t[0] as usize],
+                v1: mesh.positions[t[1] as usize],
+                v2: mesh.positions[t[2] as usize],
+            })
+            .collect();
         let bvh = naive_bvh(&tris);
         // Targets: every vertex, and points on every edge (midpoints and quarter points).
         let mut targets: Vec<(Vec3A, Vec3A)> = Vec::new();
@@ -186,12 +278,16 @@ fn watertight_at_shared_edges_and_vertices() {
                 }
             }
         }
-        eprintln!("{name}: {rays} rays at shared edges/vertices: phongrt {leaks} leaks, obvhs Möller–Trumbore {naive_leaks} leaks");
+        eprintln!(
+            "{name}: {rays} rays at shared edges/vertices: phongrt {leaks} leaks, obvhs Möller–Trumbore {naive_leaks} leaks"
+        );
         assert_eq!(leaks, 0, "{name}: rays slipped through");
         total_rays += rays;
         total_naive_leaks += naive_leaks;
     }
-    eprintln!("total: {total_rays} rays (closest and any-hit each); naive leaks {total_naive_leaks}");
+    eprintln!(
+        "total: {total_rays} rays (closest and any-hit each); naive leaks {total_naive_leaks}"
+    );
     assert!(total_rays > 20_000);
 }
 
@@ -214,7 +310,8 @@ fn duplicate_triangles_build_fast() {
         let base = mesh.positions.len() as u32;
         mesh.positions.extend_from_slice(&one.positions);
         mesh.normals.extend_from_slice(&one.normals);
-        mesh.triangles.extend(one.triangles.iter().map(|t| t.map(|i| i + base)));
+        mesh.triangles
+            .extend(one.triangles.iter().map(|t| t.map(|i| i + base)));
         mesh.material_ids.extend_from_slice(&one.material_ids);
     }
     let t0 = Instant::now();
@@ -241,7 +338,10 @@ f 5//3 6//3 1//3\nf 1//3 5//3 7//3\nf 2//3 2//3 3//3\n";
         [[light]]\nkind = \"point\"\nposition = [1, 2, 3]\n\
         [[object]]\nkind = \"mesh\"\nfile = \"d.obj\"\n";
     let scene = compile_in(&dir, toml);
-    assert_eq!(scene.stats.degenerate_skipped, 3, "two coincident-vertex and one collinear triangle");
+    assert_eq!(
+        scene.stats.degenerate_skipped, 3,
+        "two coincident-vertex and one collinear triangle"
+    );
     assert_eq!(scene.triangle_count(), 2);
     let film = render_with(&scene, 2);
     assert_all_finite(&film);
@@ -253,10 +353,20 @@ f 5//3 6//3 1//3\nf 1//3 5//3 7//3\nf 2//3 2//3 3//3\n";
 #[test]
 fn rays_parallel_to_surfaces() {
     let dir = temp_dir("parallel");
-    let scene = mesh_scene(&dir, &quad(0.0, 1.0), "[[object]]\nkind = \"plane\"\npoint = [0, 0, -1]\nnormal = [0, 0, 1]\n");
+    let scene = mesh_scene(
+        &dir,
+        &quad(0.0, 1.0),
+        "[[object]]\nkind = \"plane\"\npoint = [0, 0, -1]\nnormal = [0, 0, 1]\n",
+    );
     for o in [Vec3A::new(-2.0, 0.0, 0.0), Vec3A::new(-2.0, 0.5, -1.0)] {
-        let ray = Ray { origin: o, dir: Vec3A::X };
-        assert!(scene.intersect(&ray, f32::INFINITY).is_none(), "in-plane ray from {o} hit something");
+        let ray = Ray {
+            origin: o,
+            dir: Vec3A::X,
+        };
+        assert!(
+            scene.intersect(&ray, f32::INFINITY).is_none(),
+            "in-plane ray from {o} hit something"
+        );
         assert!(scene.occluder(&ray, 10.0).is_none());
     }
 }
@@ -268,10 +378,16 @@ fn rays_parallel_to_surfaces() {
 fn no_acne_or_leaks_at_any_scale() {
     let base = |scale: f64, offset: DVec3, elevation_deg: f64| {
         let e = elevation_deg.to_radians();
-        let mut light = RLight::new(RKind::Directional { direction: DVec3::new(-e.cos(), -e.sin(), -0.3 * e.cos()) });
+        let mut light = RLight::new(RKind::Directional {
+            direction: DVec3::new(-e.cos(), -e.sin(), -0.3 * e.cos()),
+        });
         light.diffuse = DVec3::splat(1.0);
         light.specular = DVec3::ZERO;
-        let m = RMat { ambient: DVec3::splat(0.1), diffuse: DVec3::splat(0.9), ..RMat::default() };
+        let m = RMat {
+            ambient: DVec3::splat(0.1),
+            diffuse: DVec3::splat(0.9),
+            ..RMat::default()
+        };
         RScene {
             width: 96,
             height: 64,
@@ -287,8 +403,20 @@ fn no_acne_or_leaks_at_any_scale() {
             background: DVec3::ZERO,
             lights: vec![light],
             objects: vec![
-                (RShape::Plane { point: offset, normal: DVec3::Y }, m),
-                (RShape::Sphere { center: offset + DVec3::new(0.5, 1.0, 0.0) * scale, radius: scale }, m),
+                (
+                    RShape::Plane {
+                        point: offset,
+                        normal: DVec3::Y,
+                    },
+                    m,
+                ),
+                (
+                    RShape::Sphere {
+                        center: offset + DVec3::new(0.5, 1.0, 0.0) * scale,
+                        radius: scale,
+                    },
+                    m,
+                ),
             ],
             margin: MARGIN,
         }
@@ -298,7 +426,12 @@ fn no_acne_or_leaks_at_any_scale() {
         cases.push((format!("scale {scale:e}"), scale, DVec3::ZERO, MARGIN));
     }
     // f32 positions at 1e5 have ulps of 0.008: the reference needs a margin of that order.
-    cases.push(("unit scene translated by 1e5".into(), 1.0, DVec3::new(1e5, 0.0, -1e5), 0.05));
+    cases.push((
+        "unit scene translated by 1e5".into(),
+        1.0,
+        DVec3::new(1e5, 0.0, -1e5),
+        0.05,
+    ));
     for (name, scale, offset, margin) in cases {
         for elevation in [1.0, 2.0, 5.0] {
             let mut s = base(scale, offset, elevation);
@@ -323,7 +456,9 @@ fn no_acne_or_leaks_at_any_scale() {
                     }
                 }
             }
-            eprintln!("{name}, light {elevation}° above the horizon: {compared} pixels, {wrong_dark} wrongly shadowed, {wrong_lit} wrongly lit");
+            eprintln!(
+                "{name}, light {elevation}° above the horizon: {compared} pixels, {wrong_dark} wrongly shadowed, {wrong_lit} wrongly lit"
+            );
             assert_eq!((wrong_dark, wrong_lit), (0, 0), "{name}, {elevation}°");
         }
     }

@@ -14,7 +14,8 @@ use std::path::Path;
 
 /// Parses and compiles scene text (paths resolve against `dir`).
 pub fn compile_in(dir: &Path, toml: &str) -> Scene {
-    let file = SceneFile::parse(&dir.join("test.toml"), toml.to_string()).unwrap_or_else(|e| panic!("{e}\n{toml}"));
+    let file = SceneFile::parse(&dir.join("test.toml"), toml.to_string())
+        .unwrap_or_else(|e| panic!("{e}\n{toml}"));
     Scene::compile(&file).unwrap_or_else(|e| panic!("{e}\n{toml}"))
 }
 
@@ -24,7 +25,15 @@ pub fn compile(toml: &str) -> Scene {
 
 /// Renders with a given thread count.
 pub fn render_with(scene: &Scene, threads: usize) -> Film {
-    render(scene, &RenderOptions { threads: Some(threads), progress: false }).unwrap().0
+    render(
+        scene,
+        &RenderOptions {
+            threads: Some(threads),
+            progress: false,
+        },
+    )
+    .unwrap()
+    .0
 }
 
 /// A fresh empty folder under the system temp dir.
@@ -37,7 +46,10 @@ pub fn temp_dir(name: &str) -> std::path::PathBuf {
 
 pub fn assert_all_finite(film: &Film) {
     for (i, p) in film.rgba.iter().enumerate() {
-        assert!(p.iter().all(|c| c.is_finite()), "pixel {i} is not finite: {p:?}");
+        assert!(
+            p.iter().all(|c| c.is_finite()),
+            "pixel {i} is not finite: {p:?}"
+        );
     }
 }
 
@@ -64,9 +76,18 @@ impl Default for RMat {
 
 #[derive(Clone, Copy, Debug)]
 pub enum RKind {
-    Directional { direction: DVec3 },
-    Point { position: DVec3 },
-    Spot { position: DVec3, direction: DVec3, cutoff_deg: f64, exponent: f64 },
+    Directional {
+        direction: DVec3,
+    },
+    Point {
+        position: DVec3,
+    },
+    Spot {
+        position: DVec3,
+        direction: DVec3,
+        cutoff_deg: f64,
+        exponent: f64,
+    },
     Headlight,
 }
 
@@ -140,14 +161,30 @@ pub const MARGIN: f64 = 1e-4;
 impl RScene {
     pub fn to_toml(&self) -> String {
         let mut s = String::new();
-        let _ = writeln!(s, "[image]\nwidth = {}\nheight = {}\nbackground = {}\n", self.width, self.height, v(self.background));
-        let _ = writeln!(s, "[camera]\neye = {}\nlook_at = {}\nup = {}", v(self.eye), v(self.look_at), v(self.up));
+        let _ = writeln!(
+            s,
+            "[image]\nwidth = {}\nheight = {}\nbackground = {}\n",
+            self.width,
+            self.height,
+            v(self.background)
+        );
+        let _ = writeln!(
+            s,
+            "[camera]\neye = {}\nlook_at = {}\nup = {}",
+            v(self.eye),
+            v(self.look_at),
+            v(self.up)
+        );
         match self.fov_y {
             Some(f) => {
                 let _ = writeln!(s, "fov_y = {f:?}\n");
             }
             None => {
-                let _ = writeln!(s, "projection = \"orthographic\"\nheight = {:?}\n", self.ortho_height);
+                let _ = writeln!(
+                    s,
+                    "projection = \"orthographic\"\nheight = {:?}\n",
+                    self.ortho_height
+                );
             }
         }
         let _ = writeln!(
@@ -167,7 +204,12 @@ impl RScene {
                 RKind::Point { position } => {
                     let _ = writeln!(s, "kind = \"point\"\nposition = {}", v(position));
                 }
-                RKind::Spot { position, direction, cutoff_deg, exponent } => {
+                RKind::Spot {
+                    position,
+                    direction,
+                    cutoff_deg,
+                    exponent,
+                } => {
                     let _ = writeln!(
                         s,
                         "kind = \"spot\"\nposition = {}\ndirection = {}\nspot_cutoff = {cutoff_deg:?}\nspot_exponent = {exponent:?}",
@@ -177,7 +219,14 @@ impl RScene {
                 }
                 RKind::Headlight => s.push_str("kind = \"headlight\"\n"),
             }
-            let _ = writeln!(s, "ambient = {}\ndiffuse = {}\nspecular = {}\nshadows = {}", v(l.ambient), v(l.diffuse), v(l.specular), l.shadows);
+            let _ = writeln!(
+                s,
+                "ambient = {}\ndiffuse = {}\nspecular = {}\nshadows = {}",
+                v(l.ambient),
+                v(l.diffuse),
+                v(l.specular),
+                l.shadows
+            );
             if !matches!(l.kind, RKind::Directional { .. }) {
                 let a = l.attenuation;
                 let _ = writeln!(s, "attenuation = [{:?}, {:?}, {:?}]", a[0], a[1], a[2]);
@@ -196,10 +245,19 @@ impl RScene {
             );
             match shape {
                 RShape::Sphere { center, radius } => {
-                    let _ = writeln!(s, "[[object]]\nkind = \"sphere\"\ncenter = {}\nradius = {radius:?}\nmaterial = \"m{i}\"\n", v(*center));
+                    let _ = writeln!(
+                        s,
+                        "[[object]]\nkind = \"sphere\"\ncenter = {}\nradius = {radius:?}\nmaterial = \"m{i}\"\n",
+                        v(*center)
+                    );
                 }
                 RShape::Plane { point, normal } => {
-                    let _ = writeln!(s, "[[object]]\nkind = \"plane\"\npoint = {}\nnormal = {}\nmaterial = \"m{i}\"\n", v(*point), v(*normal));
+                    let _ = writeln!(
+                        s,
+                        "[[object]]\nkind = \"plane\"\npoint = {}\nnormal = {}\nmaterial = \"m{i}\"\n",
+                        v(*point),
+                        v(*normal)
+                    );
                 }
             }
         }
@@ -221,7 +279,10 @@ impl RScene {
         match self.fov_y {
             Some(fov) => {
                 let t = (fov.to_radians() / 2.0).tan();
-                (self.eye, (f + r * (nx * t * aspect) + u * (ny * t)).normalize())
+                (
+                    self.eye,
+                    (f + r * (nx * t * aspect) + u * (ny * t)).normalize(),
+                )
             }
             None => {
                 let hh = self.ortho_height / 2.0;
@@ -250,7 +311,9 @@ impl RScene {
                         continue;
                     }
                     for t in [-b - disc.sqrt(), -b + disc.sqrt()] {
-                        if (t - t_min).abs() < margin * t.abs() || (t - t_max).abs() < margin * t.abs() {
+                        if (t - t_min).abs() < margin * t.abs()
+                            || (t - t_max).abs() < margin * t.abs()
+                        {
                             ambiguous = true;
                         }
                         if t > t_min && t < t_max {
@@ -283,7 +346,12 @@ impl RScene {
         }
         // Two surfaces at almost the same depth.
         if let Some((bt, _)) = best {
-            if ts.iter().filter(|&&t| (t - bt).abs() < margin * bt.abs()).count() > 1 {
+            if ts
+                .iter()
+                .filter(|&&t| (t - bt).abs() < margin * bt.abs())
+                .count()
+                > 1
+            {
                 ambiguous = true;
             }
         }
@@ -297,7 +365,9 @@ impl RScene {
         if amb {
             return RPixel::Ambiguous;
         }
-        let Some((t, i)) = hit else { return RPixel::Miss };
+        let Some((t, i)) = hit else {
+            return RPixel::Miss;
+        };
         let p = o + d * t;
         let (shape, m) = &self.objects[i];
         let mut n = match *shape {
@@ -307,16 +377,26 @@ impl RScene {
         if self.two_sided && n.dot(d) > 0.0 {
             n = -n;
         }
-        let view = if self.local_viewer { -d } else { -self.frame().0 };
+        let view = if self.local_viewer {
+            -d
+        } else {
+            -self.frame().0
+        };
         // I = ke + ka·Lag + Σ spot·att·[ka·La + V·(kd·Ld·max(n·l,0) + ks·Ls·S)]
         let mut c = m.emission + m.ambient * self.global_ambient;
         for light in &self.lights {
             let (l, dist, position) = match light.kind {
                 RKind::Directional { direction } => (-direction.normalize(), f64::INFINITY, None),
-                RKind::Point { position } | RKind::Spot { position, .. } => {
-                    ((position - p).normalize(), (position - p).length(), Some(position))
-                }
-                RKind::Headlight => ((self.eye - p).normalize(), (self.eye - p).length(), Some(self.eye)),
+                RKind::Point { position } | RKind::Spot { position, .. } => (
+                    (position - p).normalize(),
+                    (position - p).length(),
+                    Some(position),
+                ),
+                RKind::Headlight => (
+                    (self.eye - p).normalize(),
+                    (self.eye - p).length(),
+                    Some(self.eye),
+                ),
             };
             let att = if position.is_some() {
                 let [a, b, q] = light.attenuation;
@@ -325,13 +405,22 @@ impl RScene {
                 1.0
             };
             let spot = match light.kind {
-                RKind::Spot { direction, cutoff_deg, exponent, .. } => {
+                RKind::Spot {
+                    direction,
+                    cutoff_deg,
+                    exponent,
+                    ..
+                } => {
                     let cos = (-l).dot(direction.normalize());
                     let cos_cut = cutoff_deg.to_radians().cos();
                     if (cos - cos_cut).abs() < 1e-5 {
                         return RPixel::Ambiguous;
                     }
-                    if cos >= cos_cut { cos.max(0.0).powf(exponent) } else { 0.0 }
+                    if cos >= cos_cut {
+                        cos.max(0.0).powf(exponent)
+                    } else {
+                        0.0
+                    }
                 }
                 _ => 1.0,
             };
@@ -376,7 +465,10 @@ pub fn compare_with_reference(scene: &RScene, film: &Film, rel_tol: f64) -> (usi
                 RPixel::Miss => {
                     assert_eq!(got[3], 0.0, "pixel ({x},{y}) should be background");
                     for c in 0..3 {
-                        assert_eq!(got[c] as f64, scene.background[c] as f32 as f64, "background at ({x},{y})");
+                        assert_eq!(
+                            got[c] as f64, scene.background[c] as f32 as f64,
+                            "background at ({x},{y})"
+                        );
                     }
                 }
                 RPixel::Hit(want) => {
@@ -385,7 +477,12 @@ pub fn compare_with_reference(scene: &RScene, film: &Film, rel_tol: f64) -> (usi
                         // Relative error, with a floor: hit points near silhouettes carry f32 ray error of ~1e-6.
                         let err = (got[c] as f64 - want[c]).abs() / want[c].abs().max(0.05);
                         worst = worst.max(err);
-                        assert!(err <= rel_tol, "pixel ({x},{y}) channel {c}: phongrt {} vs f64 reference {} (rel err {err:.2e})", got[c], want[c]);
+                        assert!(
+                            err <= rel_tol,
+                            "pixel ({x},{y}) channel {c}: phongrt {} vs f64 reference {} (rel err {err:.2e})",
+                            got[c],
+                            want[c]
+                        );
                     }
                 }
             }
