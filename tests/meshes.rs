@@ -78,3 +78,35 @@ fn generated_meshes_are_closed_and_outward() {
         volume(&cube)
     );
 }
+
+/// An OBJ without normals gets area-weighted vertex normals, summed over vertices that share a
+/// position; compare with the sum of face cross products computed in f64.
+#[test]
+fn missing_normals_are_area_weighted() {
+    let dir = std::env::temp_dir().join(format!("phongrt-meshes-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // A skewed pyramid: apex (0.3, 1, 0.1) over a square base; the apex appears twice (v 5 and v 6)
+    // so that welding by position is exercised.
+    let obj = "v -1 0 -1\nv 1 0 -1\nv 1 0 1\nv -1 0 1\nv 0.3 1 0.1\nv 0.3 1 0.1\n\
+               f 1 2 5\nf 2 3 5\nf 3 4 6\nf 4 1 6\n";
+    let path = dir.join("pyramid.obj");
+    std::fs::write(&path, obj).unwrap();
+    let mesh = TriMesh::load_obj(&path).unwrap();
+    let p = |v: [f64; 3]| glam::DVec3::from(v);
+    let (a, b, c, d, apex) = (p([-1.0, 0.0, -1.0]), p([1.0, 0.0, -1.0]), p([1.0, 0.0, 1.0]), p([-1.0, 0.0, 1.0]), p([0.3, 1.0, 0.1]));
+    let faces = [(a, b), (b, c), (c, d), (d, a)];
+    let want = faces.iter().map(|&(u, v)| (v - u).cross(apex - u)).sum::<glam::DVec3>().normalize();
+    let mut apex_vertices = 0;
+    for (pos, n) in mesh.positions.iter().zip(&mesh.normals) {
+        if (pos.as_dvec3() - apex).length() < 1e-6 {
+            apex_vertices += 1;
+            assert!((n.as_dvec3() - want).length() < 1e-6, "apex normal {n} vs {want}");
+        }
+    }
+    assert_eq!(apex_vertices, 2, "both copies of the apex were checked");
+    // A base corner touches two faces: weights are the faces' doubled areas.
+    let corner = (a - d).cross(apex - d) + (b - a).cross(apex - a);
+    let got = mesh.normals[mesh.positions.iter().position(|q| (q.as_dvec3() - a).length() < 1e-9).unwrap()];
+    assert!((got.as_dvec3() - corner.normalize()).length() < 1e-6, "corner normal {got} vs {}", corner.normalize());
+    let _ = std::fs::remove_dir_all(&dir);
+}
