@@ -41,6 +41,19 @@ fn quad(z: f32, half: f32) -> TriMesh {
     }
 }
 
+/// The mesh's triangles as obvhs sees them.
+fn obvhs_triangles(mesh: &TriMesh) -> Vec<Triangle> {
+    let v = |i: u32| mesh.positions[i as usize];
+    mesh.triangles
+        .iter()
+        .map(|t| Triangle {
+            v0: v(t[0]),
+            v1: v(t[1]),
+            v2: v(t[2]),
+        })
+        .collect()
+}
+
 fn naive_bvh(tris: &[Triangle]) -> obvhs::cwbvh::CwBvh {
     build_cwbvh_from_tris(
         tris,
@@ -72,15 +85,7 @@ fn negative_zero_direction_components() {
     let d = Vec3A::new(-0.0, -0.0, -1.0);
     let o = Vec3A::new(0.25, 0.25, 5.0);
     // obvhs alone misses it...
-    let tris: Vec<Triangle> = mesh
-        .triangles
-        .iter()
-        .map(|t| Triangle {
-            v0: mesh.positions[t[0] as usize],
-            v1: mesh.positions[t[1] as usize],
-            v2: mesh.positions[t[2] as usize],
-        })
-        .collect();
+    let tris = obvhs_triangles(&mesh);
     let naive = naive_closest(&naive_bvh(&tris), &tris, o, d);
     eprintln!("obvhs alone with a -0.0 direction: hit = {naive}");
     assert!(
@@ -104,15 +109,7 @@ fn hits_nearer_than_1e_4() {
     let scene = mesh_scene(&dir, &mesh, "");
     let o = Vec3A::new(1e-4, 2e-4, 5e-5);
     let d = Vec3A::new(0.0, 0.0, -1.0);
-    let tris: Vec<Triangle> = mesh
-        .triangles
-        .iter()
-        .map(|t| Triangle {
-            v0: mesh.positions[t[0] as usize],
-            v1: mesh.positions[t[1] as usize],
-            v2: mesh.positions[t[2] as usize],
-        })
-        .collect();
+    let tris = obvhs_triangles(&mesh);
     let naive = naive_closest(&naive_bvh(&tris), &tris, o, d);
     eprintln!("obvhs alone, surface 5e-5 away: hit = {naive}");
     assert!(!naive, "obvhs no longer has the 1e-4 blind zone");
@@ -224,15 +221,7 @@ fn watertight_at_shared_edges_and_vertices() {
             *p += offset;
         }
         let scene = mesh_scene(&dir, &mesh, "");
-        let tris: Vec<Triangle> = mesh
-            .triangles
-            .iter()
-            .map(|t| Triangle {
-                v0: mesh.positions[t[0] as usize],
-                v1: mesh.positions[t[1] as usize],
-                v2: mesh.positions[t[2] as usize],
-            })
-            .collect();
+        let tris = obvhs_triangles(&mesh);
         let bvh = naive_bvh(&tris);
         // Targets: every vertex, and points on every edge (midpoints and quarter points).
         let mut targets: Vec<(Vec3A, Vec3A)> = Vec::new();
