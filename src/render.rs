@@ -54,21 +54,84 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Film, RenderStats)
 }
 
 fn render_in_pool(scene: &Scene, opts: &RenderOptions) -> (Film, RenderStats) {
-    let (w, h) = (scene.image.width, scene.image.height);
-    let mut film = Film::new(w, h);
+    let full = Region::full(scene.image.width, scene.image.height);
+    let (film, stats, _complete) = render_rows(scene, opts, full, Hooks::default());
+    (film, stats)
+}
+
+/// A rectangle of the image: pixels `x0..x0 + width` × `y0..y0 + height`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Region {
+    pub x0: u32,
+    pub y0: u32,
+    pub width: u32,
+    pub height: u32,
+}
+
+impl Region {
+    /// The whole `width × height` image.
+    pub fn full(width: u32, height: u32) -> Region {
+        Region { x0: 0, y0: 0, width, height }
+    }
+}
+
+/// Cancellation and progress hooks for [`render_region`].
+#[derive(Clone, Copy, Default)]
+pub struct Hooks<'a> {
+    /// Checked before each row: once it is true, the remaining rows are skipped.
+    pub cancel: Option<&'a AtomicBool>,
+    /// Called (from worker threads) after each finished row.
+    pub on_row: Option<&'a (dyn Fn() + Sync)>,
+}
+
+/// Renders one region of the image into a film of the region's size: film pixel (i, j) is image pixel
+/// (x0 + i, y0 + j), computed by the same [`render_pixel`] as [`render`], so tiles rendered separately
+/// join into exactly the untiled image. Returns `Ok(None)` when `hooks.cancel` stopped it early.
+/// The region must lie inside the image.
+pub fn render_region(
+    scene: &Scene,
+    opts: &RenderOptions,
+    region: Region,
+    hooks: Hooks,
+) -> Result<Option<(Film, RenderStats)>, rayon::ThreadPoolBuildError> {
+    assert!(
+        region.x0 as u64 + region.width as u64 <= scene.image.width as u64
+            && region.y0 as u64 + region.height as u64 <= scene.image.height as u64,
+        "region {region:?} outside the {}x{} image",
+        scene.image.width,
+        scene.image.height
+    );
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(opts.threads.unwrap_or(0)).build()?;
+    let (film, stats, complete) = pool.install(|| render_rows(scene, opts, region, hooks));
+    Ok(complete.then_some((film, stats)))
+}
+
+/// The render loop over the rows of a region; the flag says whether every row was rendered.
+fn render_rows(scene: &Scene, opts: &RenderOptions, region: Region, hooks: Hooks) -> (Film, RenderStats, bool) {
+    let w = region.width;
+    let mut film = Film::new(w, region.height);
     let grid = SampleGrid::new(scene.image.samples);
     let start = Instant::now();
     let primary = AtomicU64::new(0);
     let shadow = AtomicU64::new(0);
-    let progress = Progress::new(opts.progress, h as u64, start);
-    film.rgba.par_chunks_mut(w as usize).enumerate().for_each(|(y, row)| {
+    let skipped = AtomicBool::new(false);
+    let progress = Progress::new(opts.progress, region.height as u64, start);
+    film.rgba.par_chunks_mut(w.max(1) as usize).enumerate().for_each(|(j, row)| {
+        if hooks.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+            skipped.store(true, Ordering::Relaxed);
+            return;
+        }
+        let y = region.y0 + j as u32;
         let mut counts = RayCounts::default();
-        for (x, px) in row.iter_mut().enumerate() {
-            *px = render_pixel(scene, &grid, x as u32, y as u32, &mut counts);
+        for (i, px) in row.iter_mut().enumerate() {
+            *px = render_pixel(scene, &grid, region.x0 + i as u32, y, &mut counts);
         }
         primary.fetch_add(counts.primary, Ordering::Relaxed);
         shadow.fetch_add(counts.shadow, Ordering::Relaxed);
         progress.row_done();
+        if let Some(f) = hooks.on_row {
+            f();
+        }
     });
     progress.finish();
     let stats = RenderStats {
@@ -76,7 +139,7 @@ fn render_in_pool(scene: &Scene, opts: &RenderOptions) -> (Film, RenderStats) {
         shadow_rays: shadow.into_inner(),
         render_time: start.elapsed(),
     };
-    (film, stats)
+    (film, stats, !skipped.into_inner())
 }
 
 /// Rays cast while rendering some pixels.
