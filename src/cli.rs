@@ -1,13 +1,16 @@
-//! The command line: `phongrt render SCENE -o OUT.exr [--png OUT.png]`.
+//! The command line: `phongrt render SCENE -o OUT.exr [--png OUT.png]`, `phongrt batch INPUTS... -o OUTDIR`
+//! and `phongrt merge TILES... -o OUT.exr`.
 
 use clap::{Parser, Subcommand};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
+use crate::batch::{BatchOptions, Shard};
 use crate::error::{Error, Result};
 use crate::film;
 use crate::render::{RenderOptions, render};
 use crate::scene::Scene;
+use crate::tiles::TileGrid;
 
 /// phongrt: OpenGL-style Phong local illumination with cast and self shadows, ray traced, HDR output.
 #[derive(Debug, Parser)]
@@ -33,12 +36,68 @@ pub enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
+    /// Render many scenes into a folder, one after another; resumable and shardable (see README_BATCH.md).
+    ///
+    /// Exit code 0: every scene rendered or skipped; 1: a scene failed (the others still render);
+    /// 2: bad arguments or inputs (nothing rendered); 130: stopped by SIGINT or SIGTERM.
+    Batch {
+        /// Scene files (.toml), folders (searched recursively for .toml) and job lists (any other file:
+        /// one scene per line, then overrides such as `width=320 height=240 samples=4 output=a.exr`).
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// Output folder (created if missing; its parent must exist). Outputs are OUTDIR/<path of the
+        /// scene relative to its input, .toml → .exr>; the summary is OUTDIR/summary.json and .csv.
+        #[arg(short, long, value_name = "OUTDIR")]
+        output: PathBuf,
+        /// Skip items whose output exists, is complete and matches (same hash of scene text, overrides,
+        /// OBJ/MTL bytes and phongrt version in its header).
+        #[arg(long)]
+        skip_existing: bool,
+        /// Render only part K of N (K is 0-based: 0..N-1). Item i of the sorted batch goes to shard i mod N.
+        #[arg(long, value_name = "K/N")]
+        shard: Option<Shard>,
+        /// Split every scene into tiles: RxC (R rows by C columns) or N (N horizontal strips). Each tile is
+        /// an item (OUTDIR/NAME.tile-ROW-COL.exr); join them with `phongrt merge`.
+        #[arg(long, value_name = "RxC|N")]
+        tiles: Option<TileGrid>,
+        /// Worker threads per scene (default: all cores). The images are identical for every count.
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Join tile EXRs written by `phongrt batch --tiles` into the full image (bit-identical to the
+    /// untiled render). The tiles must be of one image, not overlap, and cover it.
+    Merge {
+        /// The tile EXRs (e.g. out/big.tile-*.exr).
+        #[arg(required = true)]
+        tiles: Vec<PathBuf>,
+        /// The merged EXR.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Also write an 8-bit sRGB PNG preview here.
+        #[arg(long)]
+        png: Option<PathBuf>,
+    },
 }
 
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Render { scene, output, png, threads } => render_command(&scene, output, png, threads),
+        Command::Batch { inputs, output, skip_existing, shard, tiles, threads } => crate::batch::run_batch(&BatchOptions {
+            inputs,
+            outdir: output,
+            skip_existing,
+            shard: shard.unwrap_or_default(),
+            tiles,
+            threads,
+        }),
+        Command::Merge { tiles, output, png } => {
+            check_output(&output, "exr")?;
+            if let Some(p) = &png {
+                check_output(p, "png")?;
+            }
+            crate::tiles::merge(&tiles, &output, png.as_deref())
+        }
     }
 }
 

@@ -2,7 +2,8 @@
 //!
 //! Every error that comes from user input (a scene file, an OBJ, a command-line value, an EXR given to a
 //! command) is an [`Error::Input`]: it names the file and the problem and maps to exit code 2. Everything
-//! else (a disk that fills up while writing) is an [`Error::Io`] and maps to exit code 1.
+//! else (a disk that fills up while writing) is an [`Error::Io`] and maps to exit code 1. A batch that
+//! finished with failed scenes, or was interrupted, is an [`Error::Batch`] (exit code 1 or 130).
 
 use std::path::{Path, PathBuf};
 
@@ -22,6 +23,10 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
+    /// A batch that ran to its end or was stopped, but not every scene succeeded: `code` is 1 when a
+    /// scene failed and 130 when a signal (SIGINT, SIGTERM) stopped it.
+    #[error("{msg}")]
+    Batch { msg: String, code: u8 },
 }
 
 impl Error {
@@ -40,6 +45,7 @@ impl Error {
         match self {
             Error::Input { .. } | Error::Usage(_) => 2,
             Error::Io { .. } => 1,
+            Error::Batch { code, .. } => *code,
         }
     }
 }

@@ -80,7 +80,7 @@ pub fn srgb8(x: f32) -> u8 {
 }
 
 /// Runs `write` on a temporary path next to `path`, then renames it onto `path`.
-fn atomic_write(path: &Path, write: impl FnOnce(&Path) -> std::io::Result<()>) -> Result<()> {
+pub fn atomic_write(path: &Path, write: impl FnOnce(&Path) -> std::io::Result<()>) -> Result<()> {
     let tmp = temp_path(path);
     let result = write(&tmp).and_then(|()| {
         std::fs::File::open(&tmp)?.sync_all()?;
@@ -93,7 +93,8 @@ fn atomic_write(path: &Path, write: impl FnOnce(&Path) -> std::io::Result<()>) -
     Ok(())
 }
 
-fn temp_path(path: &Path) -> PathBuf {
+/// The hidden temporary name used while writing `path`: `.NAME.PID.N.tmp` in the same folder.
+pub fn temp_path(path: &Path) -> PathBuf {
     use std::sync::atomic::{AtomicU64, Ordering};
     static COUNTER: AtomicU64 = AtomicU64::new(0);
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();

@@ -5,6 +5,7 @@
 //! ([`scene`]) → render loop ([`render`]) → lighting equation ([`shading`], [`lights`]) → film
 //! ([`film`]) → EXR/PNG, with the command line ([`cli`]) on top.
 
+pub mod batch;
 pub mod camera;
 pub mod cli;
 pub mod error;
@@ -17,3 +18,4 @@ pub mod render;
 pub mod scene;
 pub mod scene_file;
 pub mod shading;
+pub mod tiles;
