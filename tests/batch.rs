@@ -392,7 +392,9 @@ fn interrupted_batch_resumes_to_identical_outputs() {
     assert_eq!(rc, 130, "{log}");
     let rows = summary(&out.join("summary.csv"));
     assert_eq!(status_of(&rows, "s0.exr"), "rendered");
-    assert_eq!(status_of(&rows, "s1.exr"), "interrupted", "{log}");
+    // The signal lands while s1 renders (stopped within a row) or, rarely, just before it starts.
+    let s1 = status_of(&rows, "s1.exr");
+    assert!(s1 == "interrupted" || s1 == "not-started", "{s1}: {log}");
     assert_eq!(status_of(&rows, "s2.exr"), "not-started");
     // Nothing partial: only the finished output, no temporary files.
     assert_eq!(outputs(&out), ["s0.exr".to_string()].into_iter().collect());
@@ -447,7 +449,8 @@ fn sigterm_stops_cleanly() {
     assert_eq!(rc, 130, "{log}");
     assert!(log.contains("interrupted"), "{log}");
     assert_eq!(outputs(&out), ["t0.exr".to_string()].into_iter().collect());
-    assert_eq!(status_of(&summary(&out.join("summary.csv")), "t1.exr"), "interrupted");
+    let t1 = status_of(&summary(&out.join("summary.csv")), "t1.exr");
+    assert!(t1 == "interrupted" || t1 == "not-started", "{t1}: {log}");
 }
 
 #[test]
