@@ -157,7 +157,13 @@ pub fn srgb8(x: f32) -> u8 {
     (s * 255.0 + 0.5) as u8
 }
 
-fn temp_path(path: &Path) -> PathBuf {
+/// Runs `write` on a temporary path next to `path`, then renames it onto `path`.
+pub fn atomic_write(path: &Path, write: impl FnOnce(&Path) -> std::io::Result<()>) -> Result<()> {
+    Staged::write(path, write)?.commit()
+}
+
+/// The hidden temporary name used while writing `path`: `.NAME.PID.N.tmp` in the same folder.
+pub fn temp_path(path: &Path) -> PathBuf {
     use std::sync::atomic::{AtomicU64, Ordering};
     static COUNTER: AtomicU64 = AtomicU64::new(0);
     let name = path
