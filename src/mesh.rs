@@ -101,12 +101,16 @@ impl TriMesh {
         if mesh.triangles.is_empty() {
             return Err(Error::input(path, "OBJ has no triangles"));
         }
-        let smooth = area_weighted_normals(&mesh.positions, &mesh.triangles);
-        mesh.normals = given_normals
-            .iter()
-            .zip(smooth)
-            .map(|(g, s)| g.unwrap_or(s))
-            .collect();
+        mesh.normals = if given_normals.iter().all(Option::is_some) {
+            given_normals.into_iter().flatten().collect()
+        } else {
+            let smooth = area_weighted_normals(&mesh.positions, &mesh.triangles);
+            given_normals
+                .iter()
+                .zip(smooth)
+                .map(|(g, s)| g.unwrap_or(s))
+                .collect()
+        };
         Ok(mesh)
     }
 

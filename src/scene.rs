@@ -804,6 +804,7 @@ impl Builder {
         material: impl Fn(u32) -> u32,
         stats: &mut SceneStats,
     ) {
+        self.seen.reserve(mesh.triangles.len());
         let base = self.normals.len() as u32;
         let world: Vec<Vec3A> = mesh
             .positions
