@@ -29,7 +29,7 @@ use criterion::{
 use glam::Vec3A;
 use phongrt::geometry::Ray;
 use phongrt::lights::Incident;
-use phongrt::mesh::{NO_MATERIAL, TriMesh, area_weighted_normals};
+use phongrt::mesh::{TriMesh, area_weighted_normals};
 use phongrt::render::{RenderOptions, render, shadow_occluder};
 use phongrt::scene::{Scene, SurfacePoint};
 use phongrt::scene_file::SceneFile;
@@ -86,14 +86,7 @@ fn bumpy_sphere(stacks: u32, slices: u32) -> TriMesh {
         triangles.push([ring(stacks - 1, j), south, ring(stacks - 1, j + 1)]);
     }
     let normals = area_weighted_normals(&positions, &triangles);
-    let material_ids = vec![NO_MATERIAL; triangles.len()];
-    TriMesh {
-        positions,
-        normals,
-        triangles,
-        material_ids,
-        materials: Vec::new(),
-    }
+    TriMesh::plain(positions, normals, triangles)
 }
 
 /// The scene around the mesh: the sphere fills most of the view, one point light above and to the left.

@@ -235,7 +235,8 @@ impl TriMesh {
         Self::plain(positions, normals, triangles)
     }
 
-    fn plain(positions: Vec<Vec3A>, normals: Vec<Vec3A>, triangles: Vec<[u32; 3]>) -> TriMesh {
+    /// A mesh from positions, one unit normal per position, and triangles, with no materials.
+    pub fn plain(positions: Vec<Vec3A>, normals: Vec<Vec3A>, triangles: Vec<[u32; 3]>) -> TriMesh {
         let material_ids = vec![NO_MATERIAL; triangles.len()];
         TriMesh {
             positions,
