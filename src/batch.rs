@@ -754,6 +754,7 @@ fn render_item(
     let render_opts = RenderOptions {
         threads: opts.threads,
         progress: false,
+        ..Default::default()
     };
     ui.scene_rows(region.height as u64);
     let on_row = || ui.row_done();

@@ -5,10 +5,11 @@ use clap::{Parser, Subcommand};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
+use crate::aov::Aov;
 use crate::batch::{BatchOptions, Shard};
 use crate::error::{Error, Result};
 use crate::film;
-use crate::render::{RenderOptions, render};
+use crate::render::{Illustrate, RenderOptions, render};
 use crate::scene::Scene;
 use crate::tiles::TileGrid;
 
@@ -35,6 +36,18 @@ pub enum Command {
         /// Worker threads (default: all cores). The image is identical for every count.
         #[arg(long)]
         threads: Option<usize>,
+        /// Extra EXR layers, added to `[image] aovs` (repeat or separate by commas): emission, ambient,
+        /// diffuse, specular, fog, normal, depth, position, light<i>, light<i>.shadow,
+        /// light<i>.visibility, light<i>.occluder.
+        #[arg(long = "aov", value_name = "LAYERS")]
+        aovs: Vec<String>,
+        /// Write an illustration instead of radiance: `shadows` colours lit, self-shadowed and
+        /// cast-shadowed regions (see README).
+        #[arg(long, value_name = "WHAT")]
+        illustrate: Option<IllustrateWhat>,
+        /// With --illustrate: the light to illustrate (default: all lights combined).
+        #[arg(long, value_name = "I", requires = "illustrate")]
+        light: Option<u32>,
     },
     /// Render many scenes into a folder, one after another; resumable and shardable (see README_BATCH.md).
     ///
@@ -87,7 +100,17 @@ pub fn run(cli: Cli) -> Result<()> {
             output,
             png,
             threads,
-        } => render_command(&scene, output, png, threads),
+            aovs,
+            illustrate,
+            light,
+        } => render_command(
+            &scene,
+            output,
+            png,
+            threads,
+            &aovs,
+            illustrate.map(|_| light),
+        ),
         Command::Batch {
             inputs,
             output,
@@ -113,14 +136,36 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
+/// What `--illustrate` can show.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum IllustrateWhat {
+    /// Lit, self-shadowed and cast-shadowed regions in distinct colours.
+    Shadows,
+}
+
 fn render_command(
     scene_path: &Path,
     output: Option<PathBuf>,
     png: Option<PathBuf>,
     threads: Option<usize>,
+    aov_args: &[String],
+    illustrate: Option<Option<u32>>,
 ) -> Result<()> {
     // 1. Load and compile (all input errors surface here, before anything is written).
     let scene = Scene::load(scene_path)?;
+    let aovs = Aov::parse_list(aov_args.iter().map(String::as_str), scene.lights.len())
+        .map_err(|m| Error::Usage(format!("--aov: {m}")))?;
+    if let Some(Some(i)) = illustrate {
+        if i as usize >= scene.lights.len() {
+            return Err(Error::input(
+                scene_path,
+                format!(
+                    "--light {i}: the scene has {} light(s), numbered from 0",
+                    scene.lights.len()
+                ),
+            ));
+        }
+    }
     let output = output
         .or_else(|| scene.image.output.clone())
         .ok_or_else(|| {
@@ -140,6 +185,8 @@ fn render_command(
     let opts = RenderOptions {
         threads,
         progress: std::io::stderr().is_terminal(),
+        aovs,
+        illustrate: illustrate.map(|light| Illustrate { light }),
     };
     let (film, stats) = render(&scene, &opts)
         .map_err(|e| Error::Usage(format!("cannot start worker threads: {e}")))?;

@@ -19,6 +19,8 @@ pub struct Film {
     pub width: u32,
     pub height: u32,
     pub rgba: Vec<[f32; 4]>,
+    /// Extra channels (AOV layers) by EXR channel name, each a row-major plane.
+    pub layers: Vec<(String, Vec<f32>)>,
 }
 
 impl Film {
@@ -27,7 +29,16 @@ impl Film {
             width,
             height,
             rgba: vec![[0.0; 4]; width as usize * height as usize],
+            layers: Vec::new(),
         }
+    }
+
+    /// An extra channel's plane, by EXR channel name.
+    pub fn layer(&self, name: &str) -> Option<&[f32]> {
+        self.layers
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v.as_slice())
     }
 
     pub fn pixel(&self, x: u32, y: u32) -> [f32; 4] {
@@ -52,12 +63,19 @@ pub fn write_exr(path: &Path, film: &Film, header: &Header) -> Result<()> {
 pub fn stage_exr(path: &Path, film: &Film, header: &Header) -> Result<Staged> {
     Staged::write(path, |tmp| {
         let plane = |c: usize| FlatSamples::F32(film.rgba.iter().map(|p| p[c]).collect());
-        let channels = AnyChannels::sort(smallvec::smallvec![
+        let mut list: smallvec::SmallVec<[AnyChannel<FlatSamples>; 4]> = smallvec::smallvec![
             AnyChannel::new("R", plane(0)),
             AnyChannel::new("G", plane(1)),
             AnyChannel::new("B", plane(2)),
             AnyChannel::new("A", plane(3)),
-        ]);
+        ];
+        for (name, data) in &film.layers {
+            list.push(AnyChannel::new(
+                name.as_str(),
+                FlatSamples::F32(data.clone()),
+            ));
+        }
+        let channels = AnyChannels::sort(list);
         let mut layer = Layer::new(
             (film.width as usize, film.height as usize),
             LayerAttributes::default(),

@@ -5,11 +5,13 @@
 //! ([`scene`]) → render loop ([`render`]) → lighting equation ([`shading`], [`lights`]) → film
 //! ([`film`]) → EXR/PNG, with the command line ([`cli`]) on top.
 
+pub mod aov;
 pub mod batch;
 pub mod camera;
 pub mod cli;
 pub mod error;
 pub mod film;
+pub mod fog;
 pub mod geometry;
 pub mod lights;
 pub mod material;
@@ -18,4 +20,6 @@ pub mod render;
 pub mod scene;
 pub mod scene_file;
 pub mod shading;
+pub mod shadows;
 pub mod tiles;
+pub mod vertex_shading;

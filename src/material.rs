@@ -12,6 +12,11 @@
 
 use glam::Vec3A;
 
+/// How a mesh is shaded: `Flat` (the equation once per face, at its centroid, with the face normal),
+/// `Gouraud` (once per vertex, colours interpolated) or `Phong` (normals interpolated, the equation at
+/// every hit). Analytic spheres and planes are always Phong-shaded.
+pub type ShadingMode = crate::scene_file::ShadingDesc;
+
 /// A material with OpenGL's parameter names; colours per RGB channel, unclamped.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Material {

@@ -14,11 +14,15 @@ use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
 
+use crate::aov::Aov;
 use crate::film::Film;
 use crate::geometry::{Ray, offset_ray_origin};
 use crate::lights::Incident;
-use crate::scene::{Scene, SurfacePoint};
+use crate::material::ShadingMode;
+use crate::scene::{Prim, Scene, SurfacePoint};
 use crate::shading::{self, Terms};
+use crate::shadows::{self, ShadowClass};
+use crate::vertex_shading::VertexShading;
 
 /// How to run a render.
 #[derive(Clone, Debug, Default)]
@@ -27,6 +31,10 @@ pub struct RenderOptions {
     pub threads: Option<usize>,
     /// Show a progress bar on stderr (only drawn once the render has taken a second).
     pub progress: bool,
+    /// Layers to add to those in `[image] aovs`.
+    pub aovs: Vec<Aov>,
+    /// Write a shadow illustration instead of radiance into R, G, B.
+    pub illustrate: Option<Illustrate>,
 }
 
 /// What a render did.
@@ -125,26 +133,43 @@ fn render_rows(
     region: Region,
     hooks: Hooks,
 ) -> (Film, RenderStats, bool) {
-    let w = region.width;
-    let mut film = Film::new(w, region.height);
-    let grid = SampleGrid::new(scene.image.samples);
     let start = Instant::now();
+    // 1. Per-render work: flat faces and Gouraud vertices, and the layer layout.
+    let frame = Frame::new(scene, opts);
+    let nch = frame.layout.channels;
+    let w = region.width as usize;
+    let mut film = Film::new(region.width, region.height);
+    // Interleaved layer samples, one chunk per row (at least one element, so rows zip even without layers).
+    let row_stride = (w * nch).max(1);
+    let mut aov = vec![0.0f32; row_stride * region.height as usize];
+    let grid = SampleGrid::new(scene.image.samples);
     let primary = AtomicU64::new(0);
     let shadow = AtomicU64::new(0);
     let skipped = AtomicBool::new(false);
     let progress = Progress::new(opts.progress, region.height as u64, start);
+    // 2. Rows in parallel; every pixel on its own.
     film.rgba
-        .par_chunks_mut(w.max(1) as usize)
+        .par_chunks_mut(w.max(1))
+        .zip(aov.par_chunks_mut(row_stride))
         .enumerate()
-        .for_each(|(j, row)| {
+        .for_each(|(j, (row, aov_row))| {
             if hooks.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
                 skipped.store(true, Ordering::Relaxed);
                 return;
             }
             let y = region.y0 + j as u32;
             let mut counts = RayCounts::default();
+            let mut scratch = PixelScratch::new(scene.lights.len());
             for (i, px) in row.iter_mut().enumerate() {
-                *px = render_pixel(scene, &grid, region.x0 + i as u32, y, &mut counts);
+                let out = &mut aov_row[i * nch..(i + 1) * nch];
+                *px = frame.pixel(
+                    &grid,
+                    region.x0 + i as u32,
+                    y,
+                    &mut counts,
+                    &mut scratch,
+                    out,
+                );
             }
             primary.fetch_add(counts.primary, Ordering::Relaxed);
             shadow.fetch_add(counts.shadow, Ordering::Relaxed);
@@ -154,6 +179,13 @@ fn render_rows(
             }
         });
     progress.finish();
+    // 3. Interleaved layer samples → one plane per EXR channel.
+    for (c, name) in frame.layout.names.iter().enumerate() {
+        film.layers.push((
+            name.clone(),
+            aov.iter().skip(c).step_by(nch).copied().collect(),
+        ));
+    }
     let stats = RenderStats {
         primary_rays: primary.into_inner(),
         shadow_rays: shadow.into_inner(),
@@ -169,7 +201,390 @@ pub struct RayCounts {
     pub shadow: u64,
 }
 
-/// One pixel: the box-filtered average of its samples, and coverage in alpha.
+/// `--illustrate shadows`: the RGB channels show each pixel's shadow class for one light (or for all
+/// lights combined) in fixed colours, modulated by the facing ratio |n·v| so shapes stay readable.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Illustrate {
+    /// `None`: combine all lights (lit if any light reaches the point, else cast if any light is
+    /// blocked, else self if any faces away, else none).
+    pub light: Option<u32>,
+}
+
+/// The illustration colours (linear RGB), by [`ShadowClass`] code: lit, self, cast, none.
+pub const ILLUSTRATION_COLOURS: [[f32; 3]; 4] = [
+    [1.0, 0.82, 0.35],  // lit: warm yellow
+    [0.22, 0.38, 0.85], // self shadow: blue
+    [0.62, 0.08, 0.22], // cast shadow: crimson
+    [0.35, 0.35, 0.35], // none: grey
+];
+
+/// What stays fixed during one render.
+pub struct Frame<'a> {
+    pub scene: &'a Scene,
+    pub vertex: VertexShading,
+    pub layout: Layout,
+    pub illustrate: Option<Illustrate>,
+}
+
+/// Where each requested layer's channels sit in a pixel's interleaved layer samples.
+#[derive(Clone, Debug, Default)]
+pub struct Layout {
+    pub aovs: Vec<(Aov, usize)>,
+    pub names: Vec<String>,
+    pub channels: usize,
+    /// Some layer needs per-light results.
+    pub per_light: bool,
+}
+
+impl Layout {
+    pub fn new(aovs: &[Aov]) -> Layout {
+        let mut l = Layout::default();
+        for &a in aovs {
+            l.aovs.push((a, l.channels));
+            let names = a.channels();
+            l.channels += names.len();
+            l.names.extend(names);
+            l.per_light |= matches!(
+                a,
+                Aov::Light(_)
+                    | Aov::LightShadow(_)
+                    | Aov::LightVisibility(_)
+                    | Aov::LightOccluder(_)
+            );
+        }
+        l
+    }
+}
+
+/// One light at one sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightSample {
+    /// spot·att·(ka·La + V·(diffuse + specular)).
+    pub contribution: Vec3A,
+    pub class: ShadowClass,
+    /// The object that blocked the shadow ray (class `Cast`).
+    pub occluder: Option<u32>,
+}
+
+impl Default for LightSample {
+    fn default() -> Self {
+        LightSample {
+            contribution: Vec3A::ZERO,
+            class: ShadowClass::None,
+            occluder: None,
+        }
+    }
+}
+
+/// One primary sample that hit a surface.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SampleHit {
+    /// The equation's terms, unfogged.
+    pub terms: Terms,
+    pub t: f32,
+    pub p: Vec3A,
+    /// The shading normal, facing the viewer when lighting is two-sided.
+    pub n: Vec3A,
+    pub v: Vec3A,
+}
+
+/// Per-row scratch space, reused from pixel to pixel.
+pub struct PixelScratch {
+    lights: Vec<LightSample>,
+    class_counts: Vec<[u32; 4]>,
+    contributions: Vec<Vec3A>,
+    occluders: Vec<Vec<u32>>,
+}
+
+impl PixelScratch {
+    pub fn new(lights: usize) -> PixelScratch {
+        PixelScratch {
+            lights: vec![LightSample::default(); lights],
+            class_counts: vec![[0; 4]; lights],
+            contributions: vec![Vec3A::ZERO; lights],
+            occluders: vec![Vec::new(); lights],
+        }
+    }
+}
+
+impl<'a> Frame<'a> {
+    /// Prepares a render: evaluates flat faces and Gouraud vertices, lays out the layers.
+    pub fn new(scene: &'a Scene, opts: &RenderOptions) -> Frame<'a> {
+        let mut aovs = scene.image.aovs.clone();
+        aovs.extend_from_slice(&opts.aovs);
+        aovs.sort();
+        aovs.dedup();
+        Frame {
+            scene,
+            vertex: VertexShading::build(scene),
+            layout: Layout::new(&aovs),
+            illustrate: opts.illustrate,
+        }
+    }
+
+    /// One pixel: the box-filtered average of its samples, coverage in alpha, and the requested
+    /// layers written into `out` (interleaved as in `self.layout`).
+    pub fn pixel(
+        &self,
+        grid: &SampleGrid,
+        x: u32,
+        y: u32,
+        counts: &mut RayCounts,
+        scratch: &mut PixelScratch,
+        out: &mut [f32],
+    ) -> [f32; 4] {
+        let scene = self.scene;
+        let fog = scene.fog;
+        let nl = scene.lights.len();
+        let layers = !self.layout.aovs.is_empty();
+        let mut beauty = Vec3A::ZERO;
+        let mut covered = 0u32;
+        let mut acc = Terms::default();
+        let mut fog_sum = Vec3A::ZERO;
+        let mut normal_sum = Vec3A::ZERO;
+        let mut nearest: Option<(f32, Vec3A)> = None;
+        if layers || self.illustrate.is_some() {
+            for i in 0..nl {
+                scratch.class_counts[i] = [0; 4];
+                scratch.contributions[i] = Vec3A::ZERO;
+                scratch.occluders[i].clear();
+            }
+        }
+        for s in 0..grid.n {
+            let (fx, fy) = grid.position(x, y, s);
+            let ray = scene.camera.ray(fx, fy);
+            counts.primary += 1;
+            let Some(hit) = self.sample(&ray, counts, &mut scratch.lights) else {
+                // A miss: the background, fogged as at infinite distance when asked.
+                let (f, bg) = match fog {
+                    Some(fg) if fg.background => (0.0, fg.color),
+                    _ => (1.0, Vec3A::ZERO),
+                };
+                let c = scene.image.background * f + bg;
+                if self.illustrate.is_none() {
+                    beauty += c;
+                }
+                acc.emission += scene.image.background * f;
+                fog_sum += bg;
+                continue;
+            };
+            covered += 1;
+            // Fog by the distance along the primary ray.
+            let f = fog.map_or(1.0, |fg| fg.factor(hit.t));
+            let fog_part = fog.map_or(Vec3A::ZERO, |fg| fg.color * (1.0 - f));
+            match self.illustrate {
+                None => beauty += hit.terms.total() * f + fog_part,
+                Some(ill) => {
+                    let class = illustration_class(&scratch.lights, ill.light);
+                    let shade = 0.55 + 0.45 * hit.n.dot(hit.v).abs();
+                    beauty += Vec3A::from(ILLUSTRATION_COLOURS[class as usize]) * shade;
+                }
+            }
+            if !layers {
+                continue;
+            }
+            acc.emission += hit.terms.emission * f;
+            acc.ambient += hit.terms.ambient * f;
+            acc.diffuse += hit.terms.diffuse * f;
+            acc.specular += hit.terms.specular * f;
+            fog_sum += fog_part;
+            normal_sum += hit.n;
+            if nearest.is_none_or(|(t, _)| hit.t < t) {
+                nearest = Some((hit.t, hit.p));
+            }
+            if self.layout.per_light {
+                for (i, ls) in scratch.lights.iter().enumerate() {
+                    scratch.class_counts[i][ls.class as usize] += 1;
+                    scratch.contributions[i] += ls.contribution * f;
+                    if let Some(o) = ls.occluder {
+                        scratch.occluders[i].push(o);
+                    }
+                }
+            }
+        }
+        let inv = 1.0 / grid.n as f32;
+        if layers {
+            self.write_layers(
+                out, inv, covered, &acc, fog_sum, normal_sum, nearest, scratch,
+            );
+        }
+        [
+            beauty.x * inv,
+            beauty.y * inv,
+            beauty.z * inv,
+            covered as f32 * inv,
+        ]
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn write_layers(
+        &self,
+        out: &mut [f32],
+        inv: f32,
+        covered: u32,
+        acc: &Terms,
+        fog_sum: Vec3A,
+        normal_sum: Vec3A,
+        nearest: Option<(f32, Vec3A)>,
+        scratch: &mut PixelScratch,
+    ) {
+        let put3 = |out: &mut [f32], at: usize, v: Vec3A| {
+            out[at..at + 3].copy_from_slice(&[v.x, v.y, v.z])
+        };
+        for &(aov, at) in &self.layout.aovs {
+            match aov {
+                Aov::Emission => put3(out, at, acc.emission * inv),
+                Aov::Ambient => put3(out, at, acc.ambient * inv),
+                Aov::Diffuse => put3(out, at, acc.diffuse * inv),
+                Aov::Specular => put3(out, at, acc.specular * inv),
+                Aov::Fog => put3(out, at, fog_sum * inv),
+                Aov::Normal => put3(out, at, normal_sum.normalize_or_zero()),
+                Aov::Depth => out[at] = nearest.map_or(0.0, |(t, _)| t),
+                Aov::Position => put3(out, at, nearest.map_or(Vec3A::ZERO, |(_, p)| p)),
+                Aov::Light(i) => put3(out, at, scratch.contributions[i as usize] * inv),
+                Aov::LightShadow(i) => {
+                    out[at] = if covered == 0 {
+                        ShadowClass::None.code()
+                    } else {
+                        majority(&scratch.class_counts[i as usize]).code()
+                    }
+                }
+                Aov::LightVisibility(i) => {
+                    out[at] = if covered == 0 {
+                        0.0
+                    } else {
+                        scratch.class_counts[i as usize][0] as f32 / covered as f32
+                    }
+                }
+                Aov::LightOccluder(i) => {
+                    out[at] =
+                        most_frequent(&mut scratch.occluders[i as usize]).map_or(-1.0, |o| o as f32)
+                }
+            }
+        }
+    }
+
+    /// Shades the first surface along a primary ray, filling `lights` with each light's sample;
+    /// `None` on a miss.
+    pub fn sample(
+        &self,
+        ray: &Ray,
+        counts: &mut RayCounts,
+        lights: &mut [LightSample],
+    ) -> Option<SampleHit> {
+        let scene = self.scene;
+        // 1. Closest hit.
+        let hit = scene.intersect(ray, f32::INFINITY)?;
+        let mut sp = scene.surface(ray, &hit);
+        // 2. Two-sided lighting: turn both normals toward the viewer (the geometric normal decides).
+        let back = scene.lighting.two_sided && sp.n_geom.dot(ray.dir) > 0.0;
+        if back {
+            sp.n_geom = -sp.n_geom;
+            sp.n_shade = -sp.n_shade;
+        }
+        // 3. Viewer direction: toward the eye, or OpenGL's infinite viewer.
+        let v = if scene.lighting.local_viewer {
+            -ray.dir
+        } else {
+            scene.camera.backward()
+        };
+        // 4. Where the light terms come from: the flat/Gouraud tables, or the equation right here.
+        let cached = match sp.prim {
+            Prim::Triangle { index, b } if self.vertex.covers(index) => Some((index, b)),
+            _ => None,
+        };
+        // The normal the shading method lights this point with decides "self".
+        let n_class = match cached {
+            Some((index, _)) if scene.object_shading[sp.object as usize] == ShadingMode::Flat => {
+                let n = scene.triangle(index).n_face;
+                if back { -n } else { n }
+            }
+            _ => sp.n_shade,
+        };
+        let material = &scene.materials[sp.material as usize];
+        let mut terms = shading::base_terms(&scene.lighting, material);
+        for (i, light) in scene.lights.iter().enumerate() {
+            // 5. This light's unshadowed terms and what reaches the point.
+            let (lt, inc, reaches) = match cached {
+                Some((index, b)) => {
+                    let inc = light.illuminate(sp.p);
+                    let lt = self.vertex.terms(index, b, back as usize, i);
+                    let reaches = inc.spot * inc.attenuation != 0.0
+                        && (light.diffuse != Vec3A::ZERO || light.specular != Vec3A::ZERO);
+                    (lt, inc, reaches)
+                }
+                None => {
+                    let e =
+                        shading::eval_light(&scene.lighting, light, material, sp.p, sp.n_shade, v);
+                    (e.terms, e.incident, e.reaches)
+                }
+            };
+            // 6. The class, with a shadow ray only where light can arrive.
+            let mut occluder = None;
+            let class = shadows::classify(reaches, n_class.dot(inc.l), || {
+                if !light.shadows {
+                    return false;
+                }
+                counts.shadow += 1;
+                occluder = shadow_occluder(scene, &sp, light.position(), &inc);
+                occluder.is_some()
+            });
+            let vis = if class == ShadowClass::Cast { 0.0 } else { 1.0 };
+            // 7. Add the light's share: ambient always, diffuse and specular where visible.
+            terms.ambient += lt.ambient;
+            terms.diffuse += lt.diffuse * vis;
+            terms.specular += lt.specular * vis;
+            lights[i] = LightSample {
+                contribution: lt.with_visibility(vis),
+                class,
+                occluder,
+            };
+        }
+        Some(SampleHit {
+            terms,
+            t: hit.t,
+            p: sp.p,
+            n: sp.n_shade,
+            v,
+        })
+    }
+}
+
+/// The class with the most samples; ties go to the lower code.
+fn majority(counts: &[u32; 4]) -> ShadowClass {
+    let mut best = 0;
+    for c in 1..4 {
+        if counts[c] > counts[best] {
+            best = c;
+        }
+    }
+    ShadowClass::ALL[best]
+}
+
+/// The most frequent value (ties: the smallest), or `None` for an empty list.
+fn most_frequent(v: &mut [u32]) -> Option<u32> {
+    v.sort_unstable();
+    let mut best: Option<(u32, usize)> = None;
+    for run in v.chunk_by(|a, b| a == b) {
+        if best.is_none_or(|(_, n)| run.len() > n) {
+            best = Some((run[0], run.len()));
+        }
+    }
+    best.map(|(x, _)| x)
+}
+
+/// The class an illustration shows at a sample.
+fn illustration_class(lights: &[LightSample], light: Option<u32>) -> ShadowClass {
+    match light {
+        Some(i) => lights[i as usize].class,
+        None => [ShadowClass::Lit, ShadowClass::Cast, ShadowClass::SelfShadow]
+            .into_iter()
+            .find(|c| lights.iter().any(|l| l.class == *c))
+            .unwrap_or(ShadowClass::None),
+    }
+}
+
+/// One pixel rendered on its own (the same code as the render loop; for tests and tools).
 pub fn render_pixel(
     scene: &Scene,
     grid: &SampleGrid,
@@ -177,65 +592,19 @@ pub fn render_pixel(
     y: u32,
     counts: &mut RayCounts,
 ) -> [f32; 4] {
-    let mut sum = Vec3A::ZERO;
-    let mut covered = 0u32;
-    for s in 0..grid.n {
-        let (fx, fy) = grid.position(x, y, s);
-        let ray = scene.camera.ray(fx, fy);
-        counts.primary += 1;
-        match shade_ray(scene, &ray, counts) {
-            Some(terms) => {
-                sum += terms.total();
-                covered += 1;
-            }
-            None => sum += scene.image.background,
-        }
-    }
-    let inv = 1.0 / grid.n as f32;
-    [sum.x * inv, sum.y * inv, sum.z * inv, covered as f32 * inv]
-}
-
-/// The terms of the equation for the first surface along a primary ray, or `None` on a miss.
-pub fn shade_ray(scene: &Scene, ray: &Ray, counts: &mut RayCounts) -> Option<Terms> {
-    // 1. Closest hit.
-    let hit = scene.intersect(ray, f32::INFINITY)?;
-    let mut sp = scene.surface(ray, &hit);
-    // 2. Two-sided lighting: turn both normals toward the viewer (the geometric normal decides).
-    if scene.lighting.two_sided && sp.n_geom.dot(ray.dir) > 0.0 {
-        sp.n_geom = -sp.n_geom;
-        sp.n_shade = -sp.n_shade;
-    }
-    // 3. Viewer direction: toward the eye, or OpenGL's infinite viewer.
-    let v = if scene.lighting.local_viewer {
-        -ray.dir
-    } else {
-        scene.camera.backward()
-    };
-    // 4. The equation, with one shadow ray per light where it matters.
-    let material = &scene.materials[sp.material as usize];
-    let terms = shading::shade(
-        &scene.lighting,
-        &scene.lights,
-        material,
-        sp.p,
-        sp.n_shade,
-        v,
-        |i, inc| {
-            if !scene.lights[i].shadows {
-                return 1.0;
-            }
-            counts.shadow += 1;
-            if shadow_occluder(scene, &sp, scene.lights[i].position(), inc).is_some() {
-                0.0
-            } else {
-                1.0
-            }
-        },
-    );
-    Some(terms)
+    let frame = Frame::new(scene, &RenderOptions::default());
+    let mut scratch = PixelScratch::new(scene.lights.len());
+    let mut out = vec![0.0; frame.layout.channels];
+    frame.pixel(grid, x, y, counts, &mut scratch, &mut out)
 }
 
 /// Traces the shadow ray from `sp` toward a light and returns the blocking object, if any.
+///
+/// The ray starts at `sp.p` moved off the surface to the light's side of the geometric normal. In the
+/// terminator band of a smooth mesh (the shading normal faces the light, the facet does not) that side
+/// is behind the facet, inside the object; there the object's own facets count only where the ray
+/// enters it, not where it leaves, so a convex object never shadows itself while a torus still shadows
+/// its own far side (`Scene::occluder_ignoring_exits`).
 pub fn shadow_occluder(
     scene: &Scene,
     sp: &SurfacePoint,
@@ -243,9 +612,13 @@ pub fn shadow_occluder(
     inc: &Incident,
 ) -> Option<u32> {
     let origin = offset_ray_origin(sp.p, sp.p_error, sp.n_geom, inc.l);
+    let band = scene.terminator_fix
+        && matches!(sp.prim, Prim::Triangle { .. })
+        && sp.n_geom.dot(inc.l) <= 0.0;
+    let exits_of = band.then_some(sp.object);
     match light_position {
         // Directional: an unbounded ray along l.
-        None => scene.occluder(&Ray { origin, dir: inc.l }, f32::INFINITY),
+        None => scene.occluder_ignoring_exits(&Ray { origin, dir: inc.l }, f32::INFINITY, exits_of),
         // Point and spot: a segment that stops just short of the light.
         Some(pos) => {
             let to = pos - origin;
@@ -253,12 +626,13 @@ pub fn shadow_occluder(
             if !(dist > 0.0) {
                 return None;
             }
-            scene.occluder(
+            scene.occluder_ignoring_exits(
                 &Ray {
                     origin,
                     dir: to / dist,
                 },
                 dist * SHADOW_T_MAX_FRACTION,
+                exits_of,
             )
         }
     }

@@ -16,15 +16,17 @@ use obvhs::{BvhBuildParams, cwbvh::CwBvh, ray::RayHit};
 use std::collections::{HashMap, HashSet};
 use std::time::{Duration, Instant};
 
+use crate::aov::Aov;
 use crate::camera::{Camera, Projection};
 use crate::error::{Error, Result};
+use crate::fog::Fog;
 use crate::geometry::{self, DIR_SCALE, INV_DIR_SCALE, Ray, WatertightRay, bvh_ray, gamma};
 use crate::lights::{Light, LightKind};
-use crate::material::Material;
+use crate::material::{Material, ShadingMode};
 use crate::mesh::{NO_MATERIAL, TriMesh};
 use crate::scene_file::{
-    Finite, LightDesc, LightKindDesc, MaterialDesc, ObjectDesc, ObjectKindDesc, ProjectionDesc,
-    ScaleDesc, SceneFile, SpecularModel, Vec3Desc,
+    Finite, FogModeDesc, LightDesc, LightKindDesc, MaterialDesc, ObjectDesc, ObjectKindDesc,
+    ProjectionDesc, ScaleDesc, SceneFile, SpecularModel, Vec3Desc,
 };
 
 /// Scene-wide lighting settings from `[lighting]`.
@@ -44,6 +46,10 @@ pub struct ImageSettings {
     pub samples: u32,
     pub background: Vec3A,
     pub output: Option<std::path::PathBuf>,
+    /// The default shading method for meshes.
+    pub shading: ShadingMode,
+    /// Extra layers from `[image] aovs`.
+    pub aovs: Vec<Aov>,
 }
 
 /// A triangle's vertices, in BVH order.
@@ -57,10 +63,12 @@ struct Tri {
 /// What the shader needs of a triangle besides its vertices.
 #[derive(Clone, Copy, Debug)]
 struct TriInfo {
-    /// Indices into `Scene::normals`.
+    /// Indices into `Scene::positions` and `Scene::normals`.
     vertices: [u32; 3],
     object: u32,
     material: u32,
+    /// The winding normal (v1−v0)×(v2−v0) points away from the vertex normals' side.
+    flipped: bool,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -120,6 +128,20 @@ pub struct SurfacePoint {
     pub n_shade: Vec3A,
     pub object: u32,
     pub material: u32,
+    /// What was hit (triangle index and barycentrics for meshes).
+    pub prim: Prim,
+}
+
+/// A triangle's corners (world space) with their vertex indices and normals.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TriangleData {
+    pub positions: [Vec3A; 3],
+    pub vertices: [u32; 3],
+    pub normals: [Vec3A; 3],
+    /// The unit face normal, turned to the side of the vertex normals.
+    pub n_face: Vec3A,
+    pub object: u32,
+    pub material: u32,
 }
 
 /// What compiling found and how long it took.
@@ -145,8 +167,15 @@ pub struct Scene {
     /// Object names for messages ("object[3]").
     pub object_count: usize,
     pub stats: SceneStats,
+    /// Shading method per object (always phong for spheres and planes).
+    pub object_shading: Vec<ShadingMode>,
+    pub fog: Option<Fog>,
+    /// Test switch: false spawns shadow rays the naive way in the terminator band of smooth meshes
+    /// (see `render::shadow_occluder`), to show what the fix does.
+    pub terminator_fix: bool,
     tris: Vec<Tri>,
     tri_info: Vec<TriInfo>,
+    positions: Vec<Vec3A>,
     normals: Vec<Vec3A>,
     tri_bvh: Option<CwBvh>,
     spheres: Vec<Sphere>,
@@ -195,12 +224,14 @@ impl Scene {
             ));
         }
         check_memory(&file.path, im.width, im.height)?;
-        let image = ImageSettings {
+        let mut image = ImageSettings {
             width: im.width,
             height: im.height,
             samples: im.samples,
             background: v3(im.background),
             output: im.output.as_deref().map(|o| file.resolve(o)),
+            shading: im.shading,
+            aovs: Vec::new(),
         };
 
         // Camera.
@@ -280,6 +311,33 @@ impl Scene {
             );
         }
 
+        // Layers asked for in the file (they need the light count).
+        image.aovs = Aov::parse_list(im.aovs.iter().map(String::as_str), lights.len())
+            .map_err(|m| Error::input(&file.path, format!("[image] aovs: {m}")))?;
+
+        // Fog.
+        let fog = match &d.fog {
+            None => None,
+            Some(f) => {
+                let desc = f.get_ref();
+                let e = |m: String| err_at(f.span().start, "[fog]", m);
+                if desc.mode == FogModeDesc::Linear && desc.end.0 == desc.start.0 {
+                    return Err(e("linear fog needs end ≠ start".into()));
+                }
+                if desc.density.0 < 0.0 {
+                    return Err(e(format!("density must be ≥ 0, got {}", desc.density.0)));
+                }
+                Some(Fog {
+                    mode: desc.mode,
+                    color: v3(desc.color),
+                    start: desc.start.0,
+                    end: desc.end.0,
+                    density: desc.density.0,
+                    background: desc.background,
+                })
+            }
+        };
+
         // Materials.
         let mut materials = vec![Material::default()];
         let mut by_name: HashMap<&str, u32> = HashMap::new();
@@ -316,6 +374,16 @@ impl Scene {
                 ),
             };
             let xf = transform(desc).map_err(e)?;
+            if desc.shading.is_some() && desc.kind != ObjectKindDesc::Mesh {
+                return Err(e(
+                    "`shading` applies to meshes only: spheres and planes are always Phong-shaded"
+                        .into(),
+                ));
+            }
+            b.object_shading.push(match desc.kind {
+                ObjectKindDesc::Mesh => desc.shading.unwrap_or(image.shading),
+                _ => ShadingMode::Phong,
+            });
             match desc.kind {
                 ObjectKindDesc::Sphere => {
                     only(desc, &["center", "radius"]).map_err(e)?;
@@ -400,6 +468,7 @@ impl Scene {
             d.objects.len(),
             stats,
         );
+        scene.fog = fog;
         scene.stats.build_time = t_build.elapsed();
         Ok(scene)
     }
@@ -407,6 +476,26 @@ impl Scene {
     /// Triangles in the BVH (after skipping degenerate and duplicate ones).
     pub fn triangle_count(&self) -> usize {
         self.tris.len()
+    }
+
+    /// Triangle `index` (BVH order, as in [`Prim::Triangle`]): its corners and what they carry.
+    pub fn triangle(&self, index: u32) -> TriangleData {
+        let t = &self.tris[index as usize];
+        let info = &self.tri_info[index as usize];
+        let winding = (t.v1 - t.v0).cross(t.v2 - t.v0).normalize();
+        TriangleData {
+            positions: [t.v0, t.v1, t.v2],
+            vertices: info.vertices,
+            normals: info.vertices.map(|i| self.normals[i as usize]),
+            n_face: if info.flipped { -winding } else { winding },
+            object: info.object,
+            material: info.material,
+        }
+    }
+
+    /// World position and unit normal of mesh vertex `i` (indices as in [`TriangleData::vertices`]).
+    pub fn vertex(&self, i: u32) -> (Vec3A, Vec3A) {
+        (self.positions[i as usize], self.normals[i as usize])
     }
 
     /// The closest hit along `ray` (unit direction) in `(0, t_max)`.
@@ -476,6 +565,19 @@ impl Scene {
     /// Any object that blocks `ray` in `(0, t_max)`: its index in the scene file, or `None` when the
     /// segment is free. Stops at the first blocker found (which need not be the nearest).
     pub fn occluder(&self, ray: &Ray, t_max: f32) -> Option<u32> {
+        self.occluder_ignoring_exits(ray, t_max, None)
+    }
+
+    /// Like [`Scene::occluder`], but triangles of mesh object `exits_of` count only where the ray
+    /// enters that object (meets a facet from the side its vertex normals point to); where it leaves
+    /// the object they are ignored. Used for shadow rays that start behind their own facet (the
+    /// terminator band of a smooth mesh), which would otherwise hit their own object's far side.
+    pub fn occluder_ignoring_exits(
+        &self,
+        ray: &Ray,
+        t_max: f32,
+        exits_of: Option<u32>,
+    ) -> Option<u32> {
         for pl in &self.planes {
             if geometry::intersect_plane(ray, pl.point, pl.normal, t_max).is_some() {
                 return Some(pl.object);
@@ -507,7 +609,15 @@ impl Scene {
                 let t = &tris[id];
                 match wr.intersect(t.v0, t.v1, t.v2, r.tmax * DIR_SCALE) {
                     Some(h) => {
-                        who = Some(info[id].object);
+                        let i = &info[id];
+                        if exits_of == Some(i.object) {
+                            let winding = (t.v1 - t.v0).cross(t.v2 - t.v0);
+                            let outward = if i.flipped { -winding } else { winding };
+                            if outward.dot(ray.dir) > 0.0 {
+                                return f32::INFINITY; // leaving the object
+                            }
+                        }
+                        who = Some(i.object);
                         h.t * INV_DIR_SCALE
                     }
                     None => f32::INFINITY,
@@ -547,6 +657,7 @@ impl Scene {
                     n_shade,
                     object: info.object,
                     material: info.material,
+                    prim: hit.prim,
                 }
             }
             Prim::Sphere { index } => {
@@ -563,6 +674,7 @@ impl Scene {
                     n_shade: n,
                     object: s.object,
                     material: s.material,
+                    prim: hit.prim,
                 }
             }
             Prim::Plane { index } => {
@@ -578,6 +690,7 @@ impl Scene {
                     n_shade: pl.normal,
                     object: pl.object,
                     material: pl.material,
+                    prim: hit.prim,
                 }
             }
         }
@@ -789,8 +902,10 @@ fn available_memory() -> Option<u64> {
 struct Builder {
     tris: Vec<Tri>,
     tri_info: Vec<TriInfo>,
+    positions: Vec<Vec3A>,
     normals: Vec<Vec3A>,
     seen: HashSet<[[u32; 3]; 3]>,
+    object_shading: Vec<ShadingMode>,
     spheres: Vec<Sphere>,
     planes: Vec<Plane>,
 }
@@ -816,6 +931,7 @@ impl Builder {
                 .iter()
                 .map(|&n| (xf.normal_matrix * n).try_normalize().unwrap_or(Vec3A::Y)),
         );
+        self.positions.extend_from_slice(&world);
         for (t, &mat) in mesh.triangles.iter().zip(&mesh.material_ids) {
             let [v0, v1, v2] = t.map(|i| world[i as usize]);
             // Zero-area triangles can never be hit; leave them out of the BVH.
@@ -832,10 +948,12 @@ impl Builder {
                 continue;
             }
             self.tris.push(Tri { v0, v1, v2 });
+            let vn = t.map(|i| self.normals[(base + i) as usize]);
             self.tri_info.push(TriInfo {
                 vertices: t.map(|i| base + i),
                 object,
                 material: material(mat),
+                flipped: n.dot(vn[0] + vn[1] + vn[2]) < 0.0,
             });
         }
     }
@@ -903,8 +1021,12 @@ impl Builder {
             materials,
             object_count,
             stats,
+            object_shading: self.object_shading,
+            fog: None,
+            terminator_fix: true,
             tris,
             tri_info,
+            positions: self.positions,
             normals: self.normals,
             tri_bvh,
             spheres,

@@ -102,6 +102,7 @@ pub struct SceneDesc {
     pub materials: Vec<Spanned<MaterialDesc>>,
     #[serde(default, rename = "object")]
     pub objects: Vec<Spanned<ObjectDesc>>,
+    pub fog: Option<Spanned<FogDesc>>,
 }
 
 /// `[image]`
@@ -115,6 +116,59 @@ pub struct ImageDesc {
     #[serde(default)]
     pub background: Vec3Desc,
     pub output: Option<String>,
+    /// Shading method for meshes (default phong); objects may override it.
+    #[serde(default)]
+    pub shading: ShadingDesc,
+    /// Extra EXR layers to write (see `aov.rs`); `--aov` adds to them.
+    #[serde(default)]
+    pub aovs: Vec<String>,
+}
+
+/// `shading = "flat" | "gouraud" | "phong"`
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ShadingDesc {
+    /// One normal per face; the equation once per face, at its centroid.
+    Flat,
+    /// The equation once per vertex; colours interpolated.
+    Gouraud,
+    /// Normals interpolated; the equation at every hit.
+    #[default]
+    Phong,
+}
+
+/// `mode = "linear" | "exp" | "exp2"`
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FogModeDesc {
+    Linear,
+    /// GL's default.
+    #[default]
+    Exp,
+    Exp2,
+}
+
+/// `[fog]`, with OpenGL's names and defaults.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FogDesc {
+    #[serde(default)]
+    pub mode: FogModeDesc,
+    #[serde(default)]
+    pub color: Vec3Desc,
+    #[serde(default)]
+    pub start: Finite,
+    #[serde(default = "one_f")]
+    pub end: Finite,
+    #[serde(default = "one_f")]
+    pub density: Finite,
+    /// Fog the background as if at infinite distance.
+    #[serde(default)]
+    pub background: bool,
+}
+
+fn one_f() -> Finite {
+    Finite(1.0)
 }
 
 fn one() -> u32 {
@@ -255,6 +309,8 @@ pub struct ObjectDesc {
     pub scale: Option<ScaleDesc>,
     pub rotate: Option<Vec3Desc>,
     pub translate: Option<Vec3Desc>,
+    /// Meshes only: overrides `[image] shading`.
+    pub shading: Option<ShadingDesc>,
 }
 
 /// A parsed scene file together with where it came from.

@@ -35,6 +35,104 @@ impl Terms {
     }
 }
 
+/// One light's unshadowed terms at a point, each already multiplied by `spot·att`:
+/// ambient `ka·La`, diffuse `kd·Ld·max(n·l, 0)`, specular `ks·Ls·S`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LightTerms {
+    pub ambient: Vec3A,
+    pub diffuse: Vec3A,
+    pub specular: Vec3A,
+}
+
+impl LightTerms {
+    /// The light's contribution with shadow-ray verdict `vis`: ambient is never shadowed.
+    #[inline]
+    pub fn with_visibility(&self, vis: f32) -> Vec3A {
+        self.ambient + (self.diffuse + self.specular) * vis
+    }
+
+    /// Weighted sum, for interpolating cached vertex values.
+    #[inline]
+    pub fn blend(t: [&LightTerms; 3], b: [f32; 3]) -> LightTerms {
+        LightTerms {
+            ambient: t[0].ambient * b[0] + t[1].ambient * b[1] + t[2].ambient * b[2],
+            diffuse: t[0].diffuse * b[0] + t[1].diffuse * b[1] + t[2].diffuse * b[2],
+            specular: t[0].specular * b[0] + t[1].specular * b[1] + t[2].specular * b[2],
+        }
+    }
+}
+
+/// A light evaluated at a point: what arrives, the cosine, and the unshadowed terms.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightEval {
+    pub incident: Incident,
+    /// `n·l` with the shading normal.
+    pub n_dot_l: f32,
+    /// False where the light sends nothing here (spot·att = 0, or no diffuse and no specular colour).
+    pub reaches: bool,
+    pub terms: LightTerms,
+}
+
+/// Evaluates one light at `p` with unit shading normal `n` and unit viewer direction `v`, unshadowed.
+#[inline]
+pub fn eval_light(
+    lighting: &Lighting,
+    light: &Light,
+    m: &Material,
+    p: Vec3A,
+    n: Vec3A,
+    v: Vec3A,
+) -> LightEval {
+    // 1. Direction, distance, attenuation and spot factor of this light at p.
+    let incident = light.illuminate(p);
+    let k = incident.spot * incident.attenuation;
+    let n_dot_l = n.dot(incident.l);
+    let reaches = k != 0.0 && (light.diffuse != Vec3A::ZERO || light.specular != Vec3A::ZERO);
+    let mut terms = LightTerms::default();
+    if k == 0.0 {
+        return LightEval {
+            incident,
+            n_dot_l,
+            reaches,
+            terms,
+        };
+    }
+    // 2. The light's ambient term, never shadowed.
+    terms.ambient = m.ambient * light.ambient * k;
+    // 3. Lambert's cosine; facing away: no diffuse, no specular (self shadow).
+    if n_dot_l > 0.0 {
+        terms.diffuse = m.diffuse * light.diffuse * (n_dot_l * k);
+        // 4. The specular lobe.
+        if m.specular != Vec3A::ZERO {
+            let s = specular_factor(
+                lighting.specular_model,
+                n,
+                incident.l,
+                v,
+                n_dot_l,
+                m.shininess,
+            );
+            terms.specular = m.specular * light.specular * (s * k);
+        }
+    }
+    LightEval {
+        incident,
+        n_dot_l,
+        reaches,
+        terms,
+    }
+}
+
+/// The light-independent terms: emission `ke` and the global ambient `ka·Lag`.
+#[inline]
+pub fn base_terms(lighting: &Lighting, m: &Material) -> Terms {
+    Terms {
+        emission: m.emission,
+        ambient: m.ambient * lighting.global_ambient,
+        ..Terms::default()
+    }
+}
+
 /// Evaluates the equation at `p` with unit shading normal `n` and unit viewer direction `v`.
 ///
 /// `visibility(i, incident)` is asked for light `i` only where its diffuse or specular term can be
@@ -50,39 +148,16 @@ pub fn shade(
     v: Vec3A,
     mut visibility: impl FnMut(usize, &Incident) -> f32,
 ) -> Terms {
-    // 1. Emission and the global ambient term.
-    let mut terms = Terms {
-        emission: m.emission,
-        ambient: m.ambient * lighting.global_ambient,
-        ..Terms::default()
-    };
-    let has_specular = m.specular != Vec3A::ZERO;
+    let mut terms = base_terms(lighting, m);
     for (i, light) in lights.iter().enumerate() {
-        // 2. Direction, distance, attenuation and spot factor of this light at p.
-        let inc = light.illuminate(p);
-        let k = inc.spot * inc.attenuation;
-        if k == 0.0 {
+        let e = eval_light(lighting, light, m, p, n, v);
+        terms.ambient += e.terms.ambient;
+        if e.n_dot_l <= 0.0 || (e.terms.diffuse == Vec3A::ZERO && e.terms.specular == Vec3A::ZERO) {
             continue;
         }
-        // 3. The light's ambient term, never shadowed.
-        terms.ambient += m.ambient * light.ambient * k;
-        // 4. Lambert's cosine; facing away: no diffuse, no specular (self shadow).
-        let n_dot_l = n.dot(inc.l);
-        if n_dot_l <= 0.0 {
-            continue;
-        }
-        // 5. The shadow ray's verdict.
-        let vis = visibility(i, &inc);
-        if vis == 0.0 {
-            continue;
-        }
-        let kv = k * vis;
-        terms.diffuse += m.diffuse * light.diffuse * (n_dot_l * kv);
-        // 6. The specular lobe.
-        if has_specular {
-            let s = specular_factor(lighting.specular_model, n, inc.l, v, n_dot_l, m.shininess);
-            terms.specular += m.specular * light.specular * (s * kv);
-        }
+        let vis = visibility(i, &e.incident);
+        terms.diffuse += e.terms.diffuse * vis;
+        terms.specular += e.terms.specular * vis;
     }
     terms
 }

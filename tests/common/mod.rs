@@ -30,6 +30,7 @@ pub fn render_with(scene: &Scene, threads: usize) -> Film {
         &RenderOptions {
             threads: Some(threads),
             progress: false,
+            ..Default::default()
         },
     )
     .unwrap()

@@ -1,0 +1,54 @@
+//! The shadow classification of one light at one shaded point, written once.
+//!
+//! | class | code | meaning |
+//! |---|---|---|
+//! | `Lit`  | 0 | the light reaches the point |
+//! | `SelfShadow` | 1 | the surface faces away from the light: `n·l ≤ 0` ("selvskygge", attached shadow) |
+//! | `Cast` | 2 | the surface faces the light but another surface blocks it ("slagskygge") |
+//! | `None` | 3 | the light sends nothing here: outside the spot cone, attenuated to 0, or no diffuse and no specular colour |
+//!
+//! `n` is the normal the shading method lights the point with: the interpolated vertex normal for
+//! Phong and Gouraud shading, the face normal for flat shading. It, not the facet's geometric normal,
+//! decides "self": on a smooth low-poly mesh the two disagree in a band along the terminator, and
+//! letting the facet decide would draw the facets' staircase into the self-shadow boundary, while the
+//! image (which is lit with `n`) shows a smooth one. Shadow rays from that band start behind their own
+//! facet; see `render::shadow_occluder` for how they avoid counting the object's own far side as a
+//! cast shadow.
+
+/// The class of one light at one point.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum ShadowClass {
+    Lit = 0,
+    SelfShadow = 1,
+    Cast = 2,
+    None = 3,
+}
+
+impl ShadowClass {
+    /// The number written to `light<i>.shadow`.
+    pub fn code(self) -> f32 {
+        self as u8 as f32
+    }
+
+    pub const ALL: [ShadowClass; 4] = [
+        ShadowClass::Lit,
+        ShadowClass::SelfShadow,
+        ShadowClass::Cast,
+        ShadowClass::None,
+    ];
+}
+
+/// Classifies from the light's reach (`spot·att` and whether the light has any diffuse or specular
+/// colour), the cosine `n·l`, and, only asked when the first two allow light, the shadow ray.
+#[inline]
+pub fn classify(reaches: bool, n_dot_l: f32, blocked: impl FnOnce() -> bool) -> ShadowClass {
+    if !reaches {
+        ShadowClass::None
+    } else if n_dot_l <= 0.0 {
+        ShadowClass::SelfShadow
+    } else if blocked() {
+        ShadowClass::Cast
+    } else {
+        ShadowClass::Lit
+    }
+}
