@@ -220,3 +220,61 @@ pub fn read_exr(path: &Path) -> Result<ExrData> {
         attributes,
     })
 }
+
+/// Writes channels of any names (e.g. `R`, `diffuse.R`, `depth.Z`) as one float32 EXR layer; each plane
+/// is row-major with `width * height` samples. [`Staged::commit`] moves it into place. Header values that
+/// EXR text cannot hold (characters above U+00FF) are written with `?` in their place.
+pub fn stage_exr_channels(
+    path: &Path,
+    width: usize,
+    height: usize,
+    channels: &[(String, Vec<f32>)],
+    header: &Header,
+) -> Result<Staged> {
+    let text = |s: &str| {
+        Text::new_or_none(s).unwrap_or_else(|| {
+            let lossy: String = s
+                .chars()
+                .map(|c| if (c as u32) < 256 { c } else { '?' })
+                .collect();
+            Text::new_or_panic(lossy)
+        })
+    };
+    let mut list = smallvec::SmallVec::new();
+    for (name, plane) in channels {
+        if plane.len() != width * height {
+            return Err(Error::input(
+                path,
+                format!(
+                    "channel {name} has {} samples, expected {width}x{height}",
+                    plane.len()
+                ),
+            ));
+        }
+        let Some(name) = Text::new_or_none(name) else {
+            return Err(Error::input(
+                path,
+                format!("channel name {name:?} cannot be written to EXR"),
+            ));
+        };
+        list.push(AnyChannel::new(name, FlatSamples::F32(plane.clone())));
+    }
+    Staged::write(path, |tmp| {
+        let mut layer = Layer::new(
+            (width, height),
+            LayerAttributes::default(),
+            Encoding::FAST_LOSSLESS,
+            AnyChannels::sort(list),
+        );
+        for (k, v) in header {
+            layer
+                .attributes
+                .other
+                .insert(text(k), AttributeValue::Text(text(v)));
+        }
+        ExrImage::from_layer(layer)
+            .write()
+            .to_file(tmp)
+            .map_err(|e| std::io::Error::other(e.to_string()))
+    })
+}
