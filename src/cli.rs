@@ -1,5 +1,5 @@
 //! The command line: `phongrt render SCENE -o OUT.exr [--png OUT.png]`, `phongrt batch INPUTS... -o OUTDIR`
-//! and `phongrt merge TILES... -o OUT.exr`.
+//! `phongrt merge TILES... -o OUT.exr` and `phongrt diff A.exr B.exr [-o D.exr] [--png D.png]`.
 
 use clap::{Parser, Subcommand};
 use std::io::IsTerminal;
@@ -77,6 +77,27 @@ pub enum Command {
         #[arg(long)]
         png: Option<PathBuf>,
     },
+    /// Compare two EXRs: per-channel RMSE, max |A-B| (and where) and PSNR on stdout; optionally the
+    /// signed difference A - B as an EXR and a diverging colour map as a PNG (see README.md).
+    ///
+    /// Exit code 0 whenever the comparison ran, however different the images; 2 on bad input (a file
+    /// that cannot be read, different sizes or channel names).
+    Diff {
+        /// The reference image (PSNR's peak is taken from it).
+        a: PathBuf,
+        /// The image compared with it.
+        b: PathBuf,
+        /// Write the signed difference A - B here (float32, A's channel names).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Write a diverging colour map of mean(R,G,B) of A minus that of B here: orange/red where A > B,
+        /// blue where A < B, light grey where equal.
+        #[arg(long)]
+        png: Option<PathBuf>,
+        /// The colour map shows t = k * difference, clamped to [-1, 1] (default: k = 1 / max |difference|).
+        #[arg(long, value_name = "k", allow_negative_numbers = true)]
+        scale: Option<f64>,
+    },
 }
 
 /// Runs a parsed command line.
@@ -109,6 +130,27 @@ pub fn run(cli: Cli) -> Result<()> {
                 check_output(p, "png")?;
             }
             crate::tiles::merge(&tiles, &output, png.as_deref())
+        }
+        Command::Diff {
+            a,
+            b,
+            output,
+            png,
+            scale,
+        } => {
+            if let Some(p) = &output {
+                check_output(p, "exr")?;
+            }
+            if let Some(p) = &png {
+                check_output(p, "png")?;
+            }
+            crate::diff::run(&crate::diff::DiffOptions {
+                a,
+                b,
+                output,
+                png,
+                scale,
+            })
         }
     }
 }

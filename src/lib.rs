@@ -8,6 +8,7 @@
 pub mod batch;
 pub mod camera;
 pub mod cli;
+pub mod diff;
 pub mod error;
 pub mod film;
 pub mod geometry;
