@@ -1,4 +1,4 @@
-//! The command line: `phongrt render SCENE -o OUT.exr [--png OUT.png]`, `phongrt batch INPUTS... -o OUTDIR`
+//! The command line: `phongrt render SCENE -o OUT.exr [--png OUT.png]`, `phongrt batch INPUTS... -o OUTDIR`,
 //! `phongrt merge TILES... -o OUT.exr` and `phongrt diff A.exr B.exr [-o D.exr] [--png D.png]`.
 
 use clap::{Parser, Subcommand};

@@ -490,6 +490,23 @@ mod tests {
     }
 
     #[test]
+    fn a_channel_without_finite_pairs_is_not_available() {
+        let img = |v: f32| ExrData {
+            width: 2,
+            height: 1,
+            channels: vec![("R".into(), vec![v, v]), ("Z".into(), vec![1.0, 2.0])],
+            attributes: vec![],
+        };
+        let c = compare(&img(f32::NAN), &img(f32::INFINITY));
+        assert_eq!((c.channels[0].rmse, c.channels[0].psnr), (None, None));
+        assert_eq!(c.channels[0].non_finite, 2);
+        assert_eq!(c.all.rmse, Some(0.0));
+        let t = table(&c);
+        let r: Vec<&str> = t.lines().nth(1).unwrap().split_whitespace().collect();
+        assert_eq!(r, ["R", "n/a", "n/a", "-", "n/a", "2"]);
+    }
+
+    #[test]
     fn numbers() {
         assert_eq!(fmt_num(0.125), "0.125");
         assert_eq!(fmt_num(0.0698771242), "0.0698771");
