@@ -9,6 +9,7 @@ pub mod aov;
 pub mod batch;
 pub mod camera;
 pub mod cli;
+pub mod diff;
 pub mod error;
 pub mod film;
 pub mod fog;
