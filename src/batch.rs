@@ -43,6 +43,10 @@ pub struct Overrides {
     pub width: Option<u32>,
     pub height: Option<u32>,
     pub samples: Option<u32>,
+    /// Replaces `[image] shading`.
+    pub shading: Option<crate::scene_file::ShadingDesc>,
+    /// Replaces `[image] aovs` (comma-separated in the list).
+    pub aovs: Option<Vec<String>>,
 }
 
 impl Overrides {
@@ -58,7 +62,21 @@ impl Overrides {
                 parts.push(format!("{k}={v}"));
             }
         }
+        if let Some(m) = self.shading {
+            parts.push(format!("shading={}", shading_name(m)));
+        }
+        if let Some(a) = &self.aovs {
+            parts.push(format!("aovs={}", a.join(",")));
+        }
         parts.join(" ")
+    }
+}
+
+fn shading_name(m: crate::scene_file::ShadingDesc) -> &'static str {
+    match m {
+        crate::scene_file::ShadingDesc::Flat => "flat",
+        crate::scene_file::ShadingDesc::Gouraud => "gouraud",
+        crate::scene_file::ShadingDesc::Phong => "phong",
     }
 }
 
@@ -299,14 +317,35 @@ pub fn read_job_list(list: &Path) -> Result<Vec<Job>> {
                             .collect(),
                     );
                 }
-                "shading" | "aovs" => {
-                    return Err(err(format!(
-                        "override `{k}` is not supported: this phongrt has no {k} option yet (supported: width, height, samples, output)"
-                    )));
+                "shading" => {
+                    ov.shading = Some(match v {
+                        "flat" => crate::scene_file::ShadingDesc::Flat,
+                        "gouraud" => crate::scene_file::ShadingDesc::Gouraud,
+                        "phong" => crate::scene_file::ShadingDesc::Phong,
+                        _ => {
+                            return Err(err(format!(
+                                "shading must be flat, gouraud or phong, got '{v}'"
+                            )));
+                        }
+                    })
+                }
+                "aovs" => {
+                    let names: Vec<String> = v
+                        .split(',')
+                        .map(str::trim)
+                        .filter(|n| !n.is_empty())
+                        .map(String::from)
+                        .collect();
+                    // Names are checked against the scene's lights when it is compiled.
+                    for n in &names {
+                        crate::aov::Aov::parse(n, usize::MAX)
+                            .map_err(|m| err(format!("aovs: {m}")))?;
+                    }
+                    ov.aovs = Some(names);
                 }
                 _ => {
                     return Err(err(format!(
-                        "unknown override `{k}` (supported: width, height, samples, output)"
+                        "unknown override `{k}` (supported: width, height, samples, shading, aovs, output)"
                     )));
                 }
             }
@@ -709,6 +748,10 @@ fn render_item(
     im.width = ov.width.unwrap_or(im.width);
     im.height = ov.height.unwrap_or(im.height);
     im.samples = ov.samples.unwrap_or(im.samples);
+    im.shading = ov.shading.unwrap_or(im.shading);
+    if let Some(a) = &ov.aovs {
+        im.aovs = a.clone();
+    }
     let (w, h, spp) = (im.width, im.height, im.samples);
     rec.width = Some(w);
     rec.height = Some(h);

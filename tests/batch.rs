@@ -519,8 +519,8 @@ fn job_lists_apply_overrides_and_reject_bad_lines() {
     assert_eq!(pixels(&out.join("scenes/b c.exr")).0, 24);
 
     let cases = [
-        ("scenes/a.toml shading=flat\n", "shading"),
-        ("scenes/a.toml aovs=depth\n", "aovs"),
+        ("scenes/a.toml shading=smooth\n", "shading"),
+        ("scenes/a.toml aovs=depth,colour\n", "aovs"),
         ("scenes/a.toml colour=red\n", "unknown override"),
         ("scenes/a.toml width=0\n", "width"),
         ("scenes/a.toml samples=2 samples=3\n", "twice"),
@@ -698,4 +698,47 @@ fn skip_existing_rerenders_when_a_mesh_changes() {
         hash
     );
     assert_eq!(run(), "skipped");
+}
+
+/// `shading=` and `aovs=` overrides reach the renderer: the layers appear in the output, the
+/// overrides are part of the hash, and a bad layer for the scene fails that scene alone.
+#[test]
+fn job_list_shading_and_aov_overrides() {
+    let root = common::temp_dir("batch-aovs");
+    write(&root.join("scenes/a.toml"), &scene_text(24, 16, 1, 0));
+    let list = root.join("jobs.txt");
+    write(
+        &list,
+        "scenes/a.toml aovs=depth,light0.shadow shading=flat output=a_layers.exr\nscenes/a.toml output=a_plain.exr\n",
+    );
+    let out = root.join("out");
+    let o = phongrt(&["batch", s(&list), "-o", s(&out)]);
+    assert_eq!(code(&o), 0, "{}", show(&o));
+    let layered = phongrt::film::read_exr(&out.join("a_layers.exr")).unwrap();
+    let plain = phongrt::film::read_exr(&out.join("a_plain.exr")).unwrap();
+    let names = |d: &phongrt::film::ExrData| {
+        d.channels
+            .iter()
+            .map(|(n, _)| n.clone())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        names(&layered),
+        ["A", "B", "G", "R", "depth.Z", "light0.shadow"]
+    );
+    assert_eq!(names(&plain), ["A", "B", "G", "R"]);
+    let depth = layered.channel("depth.Z").unwrap();
+    assert!(depth.iter().any(|&z| z > 0.0), "depth is filled");
+    assert_ne!(
+        header(&out.join("a_layers.exr"), "phongrt.batch.hash"),
+        header(&out.join("a_plain.exr"), "phongrt.batch.hash")
+    );
+    // light5 does not exist in this scene: that scene fails, exit 1.
+    write(
+        &list,
+        "scenes/a.toml aovs=light5 output=bad.exr\nscenes/a.toml output=good.exr\n",
+    );
+    let o = phongrt(&["batch", s(&list), "-o", s(&root.join("out2"))]);
+    assert_eq!(code(&o), 1, "{}", show(&o));
+    assert!(root.join("out2/good.exr").exists() && !root.join("out2/bad.exr").exists());
 }
