@@ -39,8 +39,15 @@ impl TriMesh {
         if !path.is_file() {
             return Err(Error::input(path, "cannot open OBJ file: no such file"));
         }
-        let (models, materials) = tobj::load_obj(path, &tobj::GPU_LOAD_OPTIONS)
-            .map_err(|e| Error::input(path, format!("cannot parse OBJ: {e}")))?;
+        let file = std::fs::File::open(path)
+            .map_err(|e| Error::input(path, format!("cannot open OBJ file: {e}")))?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let (models, materials) = tobj::load_obj_buf(
+            &mut std::io::BufReader::new(file),
+            &tobj::GPU_LOAD_OPTIONS,
+            |mtl| load_mtl(&dir.join(mtl)),
+        )
+        .map_err(|e| Error::input(path, format!("cannot parse OBJ: {e}")))?;
         let materials = match materials {
             Ok(m) => m.iter().map(material_from_mtl).collect(),
             Err(e) => {
@@ -277,6 +284,24 @@ pub fn area_weighted_normals(positions: &[Vec3A], triangles: &[[u32; 3]]) -> Vec
     slot.iter()
         .map(|&s| sum[s].try_normalize().or(first[s]).unwrap_or(Vec3A::Y))
         .collect()
+}
+
+/// `tobj::load_mtl` (which `tobj::load_obj` uses) with two guards found by tests/fuzz.rs: only a
+/// regular file is read (`mtllib /dev/zero` would be one endless line), and a colour line with fewer
+/// than three numbers is a parse error (tobj 4.0.5 panics on `Kd 1 2`: `parse_float3` unwraps).
+fn load_mtl(path: &Path) -> tobj::MTLLoadResult {
+    if !path.is_file() {
+        return Err(tobj::LoadError::OpenFileFailed);
+    }
+    let text = std::fs::read(path).map_err(|_| tobj::LoadError::OpenFileFailed)?;
+    for line in text.split(|&b| b == b'\n') {
+        let line = String::from_utf8_lossy(line);
+        let mut words = line.split_whitespace();
+        if matches!(words.next(), Some("Ka" | "Kd" | "Ks" | "Ke")) && words.count() < 3 {
+            return Err(tobj::LoadError::MaterialParseError);
+        }
+    }
+    tobj::load_mtl_buf(&mut text.as_slice())
 }
 
 fn material_from_mtl(m: &tobj::Material) -> Material {
