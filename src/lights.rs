@@ -97,7 +97,11 @@ impl Light {
                 } else {
                     let cos_angle = -l.dot(axis);
                     if cos_angle >= cos_cutoff {
-                        cos_angle.max(0.0).powf(exponent)
+                        // The value in f64: cos^e amplifies the f32 rounding of cos e-fold
+                        // (1e-5 relative at e = 128); the in/out decision stays the f32 one.
+                        let w = (position - p).as_dvec3();
+                        let cos64 = -w.dot(axis.as_dvec3()) / w.length();
+                        cos64.max(0.0).powf(exponent as f64) as f32
                     } else {
                         0.0
                     }
