@@ -333,9 +333,13 @@ impl Scene {
                     if s.x != s.y || s.y != s.z {
                         return Err(e("a sphere takes only a uniform scale".into()));
                     }
+                    let (center, radius) = (xf.m.transform_point3a(center), radius * s.x);
+                    if !((center.abs() + radius).max_element() <= MAX_COORD) {
+                        return Err(e(out_of_range()));
+                    }
                     b.spheres.push(Sphere {
-                        center: xf.m.transform_point3a(center),
-                        radius: radius * s.x,
+                        center,
+                        radius,
                         object: i as u32,
                         material: material.unwrap_or(0),
                     });
@@ -375,6 +379,13 @@ impl Scene {
                         ),
                         other => other,
                     })?;
+                    if !mesh
+                        .positions
+                        .iter()
+                        .all(|&p| xf.m.transform_point3a(p).abs().max_element() <= MAX_COORD)
+                    {
+                        return Err(e(out_of_range()));
+                    }
                     let first_mtl = materials.len() as u32;
                     if material.is_none() {
                         materials.extend_from_slice(&mesh.materials);
@@ -582,6 +593,14 @@ impl Scene {
             }
         }
     }
+}
+
+/// Largest world coordinate of a sphere's bounds or a mesh vertex: far inside f32's range, so that
+/// extents, differences and squares stay finite (obvhs's CWBVH build panics on infinite bounds).
+const MAX_COORD: f32 = 1e18;
+
+fn out_of_range() -> String {
+    "world-space coordinates must lie within ±1e18 (after scale, rotate, translate)".into()
 }
 
 /// Object-to-world transform with its normal matrix.

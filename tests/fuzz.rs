@@ -1065,3 +1065,30 @@ fn mtllib_naming_an_endless_file_is_not_read() {
     );
     names_file(&o, &obj).unwrap();
 }
+
+/// Geometry whose bounds overflow f32: obvhs 0.4's CWBVH build panics on an infinite AABB
+/// (`bvh2_to_cwbvh.rs`: index out of bounds), and primitives at ±3e38 overflow the scene's extent even
+/// when each box is finite. Found by `scene_mutated_bundled` (a sphere center set to 3.4028235e38).
+/// phongrt refuses world coordinates beyond ±1e18 (so that differences and squares stay finite) with
+/// an error naming the object.
+#[test]
+fn geometry_beyond_f32_range_is_an_error_not_a_panic() {
+    let head = "[image]\nwidth = 4\nheight = 3\n[camera]\neye = [0, 0, 5]\nlook_at = [0, 0, 0]\nfov_y = 40\n";
+    let sphere = |c: &str, r: &str| format!("[[object]]\nkind = \"sphere\"\ncenter = {c}\nradius = {r}\n");
+    let mesh = |extra: &str| format!("[[object]]\nkind = \"mesh\"\nfile = \"meshes/torus.obj\"\n{extra}\n");
+    let cases = [
+        ("sphere at 3.4e38", sphere("[3.4028235e38, 0, 0]", "1")),
+        ("sphere of radius 3e38", sphere("[0, 0, 0]", "3e38")),
+        ("spheres at ±3e38", sphere("[3e38, 0, 0]", "1") + &sphere("[-3e38, 0, 0]", "1")),
+        ("sphere scaled to 1e30", sphere("[0, 0, 0]", "1") + "scale = 1e30\n"),
+        ("mesh translated to 3e38", mesh("translate = [3e38, 0, 0]")),
+        ("meshes at ±3e38", mesh("translate = [3e38, 0, 0]") + &mesh("translate = [-3e38, 0, 0]")),
+        ("mesh scaled by 1e36", mesh("scale = 1e36")),
+    ];
+    for (name, objects) in cases {
+        let o = check_scene_text(format!("{head}{objects}")).unwrap_or_else(|e| panic!("{name}: {e}"));
+        eprintln!("{name}: {:?}", o.result);
+        let msg = o.result.expect_err(name);
+        assert!(msg.contains("object[") && msg.contains("1e18"), "{name}: {msg}");
+    }
+}

@@ -482,7 +482,7 @@ fn shininess_0_and_10000() {
         for i in 0..200 {
             for j in 0..50 {
                 let a = i as f32 * 0.0045; // up to ~0.9 rad from the normal
-                let b = j as f32 * 0.0003 - 0.0075;
+                let b = j as f32 * 0.02 - 0.5; // n·h from 1 down to cos 0.25 (S down to subnormal and 0)
                 let l = Vec3A::new(a.sin(), a.cos(), 0.0);
                 let v = Vec3A::new(-(a + b).sin(), (a + b).cos(), 0.0001 * j as f32).normalize();
                 let t = shading::shade(
@@ -510,6 +510,7 @@ fn shininess_0_and_10000() {
         "shininess 10000: largest S {max_s}, smallest positive S {min_pos:e}, {subnormal} subnormal values, no NaN"
     );
     assert!(max_s <= 1.0 + 1e-6, "S = {max_s} > 1");
+    assert!(subnormal > 0, "the sweep does not reach the underflow range");
     // A rendered sphere at shininess 0 and 10000: every pixel finite.
     for shininess in [0, 10000] {
         for model in ["blinn", "phong"] {
@@ -647,8 +648,8 @@ fn parallel_plates_1e_4_apart_do_not_leak() {
 // Item 4: degenerate geometry, through the binary.
 
 /// An OBJ with two good triangles (with zero-length and NaN vertex normals), two zero-area triangles
-/// (repeated index, duplicate vertex positions), a collinear one, one whose cross product overflows
-/// f32, and an exact duplicate. `phongrt render` loads it, its stats line reports "4 degenerate, 1
+/// (repeated index, duplicate vertex positions), a collinear one, one whose area underflows to 0 in
+/// f32 (edges of 1e-30), and an exact duplicate. `phongrt render` loads it, its stats line reports "4 degenerate, 1
 /// duplicate skipped", and every channel of the EXR is finite. A naive face normal of a collinear
 /// triangle is NaN.
 #[test]
@@ -657,7 +658,7 @@ fn degenerate_triangles_counted_in_the_stats_line() {
     let obj = "\
 v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\n\
 v 0.5 0.5 0.5\nv 0.5 0.5 0.5\nv 0 0 0.5\nv 0.25 0.25 0.5\nv 0.75 0.75 0.5\n\
-v 3e38 0 1\nv -3e38 3e38 1\nv 0 -3e38 1\n\
+v 0 0 1\nv 1e-30 0 1\nv 0 1e-30 1\n\
 vn 0 0 0\nvn nan nan nan\nvn 0 0 1\n\
 f 1//1 2//2 3//3\nf 1//3 3//3 4//1\n\
 f 5//3 5//3 7//3\nf 5//3 6//3 7//3\nf 7//3 8//3 9//3\nf 10//3 11//3 12//3\n\
