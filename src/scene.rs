@@ -384,7 +384,15 @@ impl Scene {
                         .iter()
                         .all(|&p| xf.m.transform_point3a(p).abs().max_element() <= MAX_COORD)
                     {
-                        return Err(e(out_of_range()));
+                        return Err(Error::input(
+                            file.resolve(rel),
+                            format!(
+                                "{} (the mesh of {what}, {} line {})",
+                                out_of_range(),
+                                file.path.display(),
+                                file.line_of(o.span().start)
+                            ),
+                        ));
                     }
                     let first_mtl = materials.len() as u32;
                     if material.is_none() {

@@ -1074,21 +1074,49 @@ fn mtllib_naming_an_endless_file_is_not_read() {
 #[test]
 fn geometry_beyond_f32_range_is_an_error_not_a_panic() {
     let head = "[image]\nwidth = 4\nheight = 3\n[camera]\neye = [0, 0, 5]\nlook_at = [0, 0, 0]\nfov_y = 40\n";
-    let sphere = |c: &str, r: &str| format!("[[object]]\nkind = \"sphere\"\ncenter = {c}\nradius = {r}\n");
-    let mesh = |extra: &str| format!("[[object]]\nkind = \"mesh\"\nfile = \"meshes/torus.obj\"\n{extra}\n");
+    let sphere =
+        |c: &str, r: &str| format!("[[object]]\nkind = \"sphere\"\ncenter = {c}\nradius = {r}\n");
+    let mesh = |extra: &str| {
+        format!("[[object]]\nkind = \"mesh\"\nfile = \"meshes/torus.obj\"\n{extra}\n")
+    };
     let cases = [
         ("sphere at 3.4e38", sphere("[3.4028235e38, 0, 0]", "1")),
         ("sphere of radius 3e38", sphere("[0, 0, 0]", "3e38")),
-        ("spheres at ±3e38", sphere("[3e38, 0, 0]", "1") + &sphere("[-3e38, 0, 0]", "1")),
-        ("sphere scaled to 1e30", sphere("[0, 0, 0]", "1") + "scale = 1e30\n"),
+        (
+            "spheres at ±3e38",
+            sphere("[3e38, 0, 0]", "1") + &sphere("[-3e38, 0, 0]", "1"),
+        ),
+        (
+            "sphere scaled to 1e30",
+            sphere("[0, 0, 0]", "1") + "scale = 1e30\n",
+        ),
         ("mesh translated to 3e38", mesh("translate = [3e38, 0, 0]")),
-        ("meshes at ±3e38", mesh("translate = [3e38, 0, 0]") + &mesh("translate = [-3e38, 0, 0]")),
+        (
+            "meshes at ±3e38",
+            mesh("translate = [3e38, 0, 0]") + &mesh("translate = [-3e38, 0, 0]"),
+        ),
         ("mesh scaled by 1e36", mesh("scale = 1e36")),
     ];
     for (name, objects) in cases {
-        let o = check_scene_text(format!("{head}{objects}")).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let o =
+            check_scene_text(format!("{head}{objects}")).unwrap_or_else(|e| panic!("{name}: {e}"));
         eprintln!("{name}: {:?}", o.result);
         let msg = o.result.expect_err(name);
-        assert!(msg.contains("object[") && msg.contains("1e18"), "{name}: {msg}");
+        assert!(
+            msg.contains("object[") && msg.contains("1e18"),
+            "{name}: {msg}"
+        );
+        if name.contains("mesh") {
+            assert!(
+                msg.starts_with(
+                    &scene_path()
+                        .with_file_name("meshes")
+                        .join("torus.obj")
+                        .display()
+                        .to_string()
+                ),
+                "{name}: {msg}"
+            );
+        }
     }
 }
