@@ -169,7 +169,7 @@ fn point_light_lying_on_a_lit_surface() {
         assert_eq!(wrong, 0, "{name}");
         total_naive += naive_wrong;
     }
-    assert!(SHADOW_T_MAX_FRACTION < 1.0);
+    const { assert!(SHADOW_T_MAX_FRACTION < 1.0) };
     assert!(
         total_naive > 0,
         "the naive segment no longer hits the holding surface; the case is not hard"
@@ -510,7 +510,10 @@ fn shininess_0_and_10000() {
         "shininess 10000: largest S {max_s}, smallest positive S {min_pos:e}, {subnormal} subnormal values, no NaN"
     );
     assert!(max_s <= 1.0 + 1e-6, "S = {max_s} > 1");
-    assert!(subnormal > 0, "the sweep does not reach the underflow range");
+    assert!(
+        subnormal > 0,
+        "the sweep does not reach the underflow range"
+    );
     // A rendered sphere at shininess 0 and 10000: every pixel finite.
     for shininess in [0, 10000] {
         for model in ["blinn", "phong"] {
@@ -762,6 +765,7 @@ fn rays_in_a_triangle_plane_from_the_camera() {
 /// The lighting equation in f64, written from the README, for widened f32 inputs: point p, unit
 /// shading normal n, viewer v, and the shadow verdicts V the f32 path found. Returns None where a
 /// discrete decision (inside the cone, n·l > 0) comes out differently in f64 than in f32.
+#[allow(clippy::too_many_arguments)]
 fn equation_f64(
     scene: &Scene,
     m: &Material,
