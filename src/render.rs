@@ -598,6 +598,14 @@ pub fn render_pixel(
     frame.pixel(grid, x, y, counts, &mut scratch, &mut out)
 }
 
+/// The unfogged terms of the first surface along one primary ray, or `None` on a miss (the same code as
+/// the render loop; for tests and tools: it prepares a [`Frame`] per call).
+pub fn shade_ray(scene: &Scene, ray: &Ray, counts: &mut RayCounts) -> Option<Terms> {
+    let frame = Frame::new(scene, &RenderOptions::default());
+    let mut lights = vec![LightSample::default(); scene.lights.len()];
+    frame.sample(ray, counts, &mut lights).map(|h| h.terms)
+}
+
 /// Traces the shadow ray from `sp` toward a light and returns the blocking object, if any.
 ///
 /// The ray starts at `sp.p` moved off the surface to the light's side of the geometric normal. In the
