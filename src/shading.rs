@@ -172,9 +172,12 @@ pub fn specular_factor(
     n_dot_l: f32,
     shininess: f32,
 ) -> f32 {
+    // In f64: cos^α multiplies the f32 rounding of cos (≈ 6e-8) α-fold, 7e-5 relative at α = 10000;
+    // in f64 the result is within 2e-6 of exact for every bundled and hard scene (tests/hard_cases.rs).
+    let (n, l, v) = (n.as_dvec3(), l.as_dvec3(), v.as_dvec3());
     let cos = match model {
         SpecularModel::Blinn => n.dot((l + v).normalize_or_zero()),
-        SpecularModel::Phong => (n * (2.0 * n_dot_l) - l).dot(v),
+        SpecularModel::Phong => (n * (2.0 * n_dot_l as f64) - l).dot(v),
     };
-    cos.max(0.0).powf(shininess)
+    cos.max(0.0).powf(shininess as f64) as f32
 }

@@ -1002,15 +1002,10 @@ fn precision_of_the_equation_f32_vs_f64() {
         overall = overall.max(*worst);
     }
     eprintln!("precision: largest relative error over all scenes {overall:.2e} (target 1e-5)");
-    // Blinn's cos = n·normalize(l + v) is computed in f32 (shading.rs), and cos^α amplifies its
-    // rounding (≈ 6e-8) α-fold: 7e-5 at α = 10000. Evaluating that cosine in f64 brings it to 2e-6
-    // (see tests/HARD_CASES.md, item 6); until then that one case has the looser bound α·1e-8.
+    // Blinn's and Phong's cosine and its power are evaluated in f64 (shading.rs): in f32, cos^α
+    // amplified the cosine's rounding (≈ 6e-8) α-fold, 7.4e-5 at α = 10000.
     for (name, (_, _, worst, _)) in &rows {
-        let tol = if name == "shininess 10000 blinn" {
-            1e-4
-        } else {
-            1e-5
-        };
+        let tol = 1e-5;
         assert!(*worst <= tol, "{name}: {worst:e}");
     }
 }

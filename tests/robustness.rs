@@ -62,18 +62,32 @@ fn naive_bvh(tris: &[Triangle]) -> obvhs::cwbvh::CwBvh {
     )
 }
 
-fn naive_closest(bvh: &obvhs::cwbvh::CwBvh, tris: &[Triangle], o: Vec3A, d: Vec3A) -> bool {
-    let mut hit = RayHit::none();
-    let ordered: Vec<Triangle> = bvh
-        .primitive_indices
-        .iter()
-        .map(|&i| tris[i as usize])
-        .collect();
-    bvh.ray_traverse(
-        obvhs::ray::Ray::new(o, d, 0.0, f32::INFINITY),
-        &mut hit,
-        |r, id| ordered[id].intersect(r),
-    )
+/// obvhs on its own: its BVH with its Möller–Trumbore test and `Ray::new`.
+struct Naive {
+    bvh: obvhs::cwbvh::CwBvh,
+    /// Triangles in BVH order.
+    ordered: Vec<Triangle>,
+}
+
+impl Naive {
+    fn new(tris: &[Triangle]) -> Naive {
+        let bvh = naive_bvh(tris);
+        let ordered = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| tris[i as usize])
+            .collect();
+        Naive { bvh, ordered }
+    }
+
+    fn closest(&self, o: Vec3A, d: Vec3A) -> bool {
+        let mut hit = RayHit::none();
+        self.bvh.ray_traverse(
+            obvhs::ray::Ray::new(o, d, 0.0, f32::INFINITY),
+            &mut hit,
+            |r, id| self.ordered[id].intersect(r),
+        )
+    }
 }
 
 /// Pitfall 1: CWBVH misses rays whose direction has a −0.0 component.
@@ -86,7 +100,7 @@ fn negative_zero_direction_components() {
     let o = Vec3A::new(0.25, 0.25, 5.0);
     // obvhs alone misses it...
     let tris = obvhs_triangles(&mesh);
-    let naive = naive_closest(&naive_bvh(&tris), &tris, o, d);
+    let naive = Naive::new(&tris).closest(o, d);
     eprintln!("obvhs alone with a -0.0 direction: hit = {naive}");
     assert!(
         !naive,
@@ -110,7 +124,7 @@ fn hits_nearer_than_1e_4() {
     let o = Vec3A::new(1e-4, 2e-4, 5e-5);
     let d = Vec3A::new(0.0, 0.0, -1.0);
     let tris = obvhs_triangles(&mesh);
-    let naive = naive_closest(&naive_bvh(&tris), &tris, o, d);
+    let naive = Naive::new(&tris).closest(o, d);
     eprintln!("obvhs alone, surface 5e-5 away: hit = {naive}");
     assert!(!naive, "obvhs no longer has the 1e-4 blind zone");
     for gap in [5e-5f32, 1e-7, 1e-9] {
@@ -222,7 +236,7 @@ fn watertight_at_shared_edges_and_vertices() {
         }
         let scene = mesh_scene(&dir, &mesh, "");
         let tris = obvhs_triangles(&mesh);
-        let bvh = naive_bvh(&tris);
+        let naive = Naive::new(&tris);
         // Targets: every vertex, and points on every edge (midpoints and quarter points).
         let mut targets: Vec<(Vec3A, Vec3A)> = Vec::new();
         for t in &mesh.triangles {
@@ -244,7 +258,7 @@ fn watertight_at_shared_edges_and_vertices() {
             (rng >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
         };
         for &(target, n) in &targets {
-            for _ in 0..6 {
+            for _ in 0..RAYS_PER_TARGET {
                 // From outside, within 45° of the outward normal, aimed exactly at the target.
                 let jitter = Vec3A::new(rand(), rand(), rand()) * 0.7;
                 let origin = target + (n + jitter - n * n.dot(jitter)).normalize() * 3.0;
@@ -262,7 +276,7 @@ fn watertight_at_shared_edges_and_vertices() {
                 if scene.occluder(&ray, 6.0).is_none() {
                     leaks += 1;
                 }
-                if !naive_closest(&bvh, &tris, origin, d) {
+                if !naive.closest(origin, d) {
                     naive_leaks += 1;
                 }
             }
@@ -277,8 +291,19 @@ fn watertight_at_shared_edges_and_vertices() {
     eprintln!(
         "total: {total_rays} rays (closest and any-hit each); naive leaks {total_naive_leaks}"
     );
-    assert!(total_rays > 20_000);
+    assert!(
+        total_rays >= 1_000_000,
+        "the issue asks for at least 1M rays"
+    );
+    assert!(
+        total_naive_leaks > 0,
+        "the naive test should leak somewhere on these rays"
+    );
 }
+
+/// Rays per target vertex/edge point: about 1.1M rays in all (each traced as a closest hit and as a
+/// shadow ray).
+const RAYS_PER_TARGET: usize = 115;
 
 /// `q` lies inside every face plane of a convex mesh, by a margin.
 fn inside_convex(mesh: &TriMesh, offset: Vec3A, q: Vec3A) -> bool {
