@@ -163,6 +163,13 @@ pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()>
                 }
                 full = Some((img_w, img_h, hash.clone()));
                 film = Film::new(img_w, img_h);
+                // Layers (AOVs) travel with the tiles: every channel besides R, G, B, A.
+                film.layers = data
+                    .channels
+                    .iter()
+                    .filter(|(n, _)| !["R", "G", "B", "A"].contains(&n.as_str()))
+                    .map(|(n, _)| (n.clone(), vec![0.0; img_w as usize * img_h as usize]))
+                    .collect();
                 owner = vec![u32::MAX; img_w as usize * img_h as usize];
                 header = attrs
                     .iter()
@@ -207,6 +214,34 @@ pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()>
                     .ok_or_else(|| Error::input(path, format!("tile has no channel {c}")))
             })
             .collect::<Result<_>>()?;
+        let names = |d: &film::ExrData| -> Vec<String> {
+            let mut v: Vec<String> = d
+                .channels
+                .iter()
+                .map(|(n, _)| n.clone())
+                .filter(|n| !["R", "G", "B", "A"].contains(&n.as_str()))
+                .collect();
+            v.sort();
+            v
+        };
+        let mut want: Vec<String> = film.layers.iter().map(|(n, _)| n.clone()).collect();
+        want.sort();
+        if names(&data) != want {
+            return Err(Error::input(
+                path,
+                format!(
+                    "has layers {:?}, but {} has {:?}",
+                    names(&data),
+                    first_path.display(),
+                    want
+                ),
+            ));
+        }
+        let layer_src: Vec<&[f32]> = film
+            .layers
+            .iter()
+            .map(|(n, _)| data.channel(n).unwrap_or(&[]))
+            .collect();
         for ty in 0..th as usize {
             for tx in 0..tw as usize {
                 let (x, y) = (x0 as usize + tx, y0 as usize + ty);
@@ -228,6 +263,9 @@ pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()>
                     planes[2][src],
                     planes[3][src],
                 ];
+                for (layer, src_plane) in film.layers.iter_mut().zip(&layer_src) {
+                    layer.1[at] = src_plane[src];
+                }
             }
         }
     }

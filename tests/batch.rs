@@ -742,3 +742,59 @@ fn job_list_shading_and_aov_overrides() {
     assert_eq!(code(&o), 1, "{}", show(&o));
     assert!(root.join("out2/good.exr").exists() && !root.join("out2/bad.exr").exists());
 }
+
+/// Layers (AOVs) survive tiling: tiles rendered with `[image] aovs` and merged carry every layer,
+/// bit-identical to the untiled render with the same layers.
+#[test]
+fn merged_tiles_keep_their_layers() {
+    let root = common::temp_dir("batch-tiles-layers");
+    let scene = root.join("big.toml");
+    let text = scene_text(24, 16, 4, 3).replacen(
+        "[image]\n",
+        "[image]\naovs = [\"depth\", \"light0.shadow\", \"normal\"]\n",
+        1,
+    );
+    assert!(text.contains("aovs"), "scene_text starts with [image]");
+    write(&scene, &text);
+    let full = root.join("full.exr");
+    let o = phongrt(&["render", s(&scene), "-o", s(&full)]);
+    assert_eq!(code(&o), 0, "{}", show(&o));
+    let tiles = root.join("tiles");
+    let o = phongrt(&["batch", s(&scene), "-o", s(&tiles), "--tiles", "2x3"]);
+    assert_eq!(code(&o), 0, "{}", show(&o));
+    let mut tile_files: Vec<PathBuf> = std::fs::read_dir(&tiles)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "exr"))
+        .collect();
+    tile_files.sort();
+    assert_eq!(tile_files.len(), 6);
+    let merged = root.join("merged.exr");
+    let o = merge(&tile_files, &merged);
+    assert_eq!(code(&o), 0, "{}", show(&o));
+    let a = phongrt::film::read_exr(&full).unwrap();
+    let b = phongrt::film::read_exr(&merged).unwrap();
+    let names: Vec<&str> = a.channels.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "A",
+            "B",
+            "G",
+            "R",
+            "depth.Z",
+            "light0.shadow",
+            "normal.X",
+            "normal.Y",
+            "normal.Z"
+        ]
+    );
+    for (ca, cb) in a.channels.iter().zip(&b.channels) {
+        assert_eq!(ca.0, cb.0);
+        let same =
+            ca.1.iter()
+                .zip(&cb.1)
+                .all(|(x, y)| x.to_bits() == y.to_bits());
+        assert!(same, "channel {} differs after merging", ca.0);
+    }
+}
