@@ -125,6 +125,11 @@ pub fn stage_png_rgb8(path: &Path, width: u32, height: u32, bytes: &[u8]) -> Res
     })
 }
 
+/// Stages arbitrary bytes (e.g. a Markdown or CSV report) for an atomic write; see [`stage_exr`].
+pub fn stage_bytes(path: &Path, bytes: &[u8]) -> Result<Staged> {
+    Staged::write(path, |tmp| std::fs::write(tmp, bytes))
+}
+
 /// A complete file written to a hidden temporary path beside its target. `commit` renames it onto the
 /// target; dropping it uncommitted removes it. Staging every output of a run before committing any
 /// means a run that fails leaves all existing outputs untouched.
