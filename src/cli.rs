@@ -1,5 +1,6 @@
 //! The command line: `phongrt render SCENE -o OUT.exr [--png OUT.png]`, `phongrt batch INPUTS... -o OUTDIR`,
-//! `phongrt merge TILES... -o OUT.exr` and `phongrt diff A.exr B.exr [-o D.exr] [--png D.png]`.
+//! `phongrt merge TILES... -o OUT.exr`, `phongrt diff A.exr B.exr [-o D.exr] [--png D.png]` and
+//! `phongrt report SCENE [-o DIR] [--reference FILE.exr]`.
 
 use clap::{Parser, Subcommand};
 use std::io::IsTerminal;
@@ -111,6 +112,27 @@ pub enum Command {
         #[arg(long, value_name = "k", allow_negative_numbers = true)]
         scale: Option<f64>,
     },
+    /// Speed against error: render the scene as a sweep (shading flat / gouraud / phong on every mesh ×
+    /// 1, 4, 16, 64 spp, plus phong at 1 spp with shadow rays off), compare each run with a reference and
+    /// write DIR/report.md, DIR/report.csv and DIR/report.png (see README.md, "Speed against error").
+    ///
+    /// Exit code 0 on success; 2 on bad input (scene, reference, output folder); 1 on other failures.
+    Report {
+        /// The scene file (TOML).
+        scene: PathBuf,
+        /// Output folder (created if missing; its parent must exist). Default: ./report-<scene stem>/.
+        #[arg(short, long, value_name = "DIR")]
+        output: Option<PathBuf>,
+        /// Compare with this EXR (R, G, B; the scene's size) instead of rendering phong at 256 spp.
+        #[arg(long, value_name = "FILE.exr")]
+        reference: Option<PathBuf>,
+        /// Worker threads per render (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Also write each run's image as DIR/<run>.exr (e.g. gouraud-16spp.exr).
+        #[arg(long)]
+        keep_images: bool,
+    },
 }
 
 /// Runs a parsed command line.
@@ -154,6 +176,19 @@ pub fn run(cli: Cli) -> Result<()> {
             }
             crate::tiles::merge(&tiles, &output, png.as_deref())
         }
+        Command::Report {
+            scene,
+            output,
+            reference,
+            threads,
+            keep_images,
+        } => crate::report::run(&crate::report::ReportOptions {
+            scene,
+            outdir: output,
+            reference,
+            threads,
+            keep_images,
+        }),
         Command::Diff {
             a,
             b,

@@ -18,6 +18,7 @@ pub mod lights;
 pub mod material;
 pub mod mesh;
 pub mod render;
+pub mod report;
 pub mod scene;
 pub mod scene_file;
 pub mod shading;
