@@ -1,0 +1,353 @@
+//! `phongrt report`: the real binary on a tiny mesh scene (a low-poly UV sphere over a plane, 48x32,
+//! bright background so that antialiasing matters). The expected values are computed here, from the
+//! EXRs the report writes with `--keep-images`, with the README's definitions: RMSE over R, G and B
+//! together = sqrt(Σ(ref − run)² / n), max = max |ref − run|, PSNR = 20·log10(max |ref| / RMSE).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::{AtomicU32, Ordering};
+
+use phongrt::film::{self, Film};
+use phongrt::mesh::TriMesh;
+
+const W: usize = 48;
+const H: usize = 32;
+
+/// A fresh, empty folder, removed when the test passes.
+struct TestDir {
+    path: PathBuf,
+}
+
+impl TestDir {
+    fn new(name: &str) -> TestDir {
+        static COUNTER: AtomicU32 = AtomicU32::new(0);
+        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+        let path =
+            std::env::temp_dir().join(format!("phongrt-report-{}-{n}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&path);
+        std::fs::create_dir_all(&path).unwrap();
+        TestDir { path }
+    }
+
+    fn join(&self, rel: &str) -> PathBuf {
+        self.path.join(rel)
+    }
+}
+
+impl Drop for TestDir {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.path);
+        }
+    }
+}
+
+fn phongrt(cwd: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_phongrt"))
+        .current_dir(cwd)
+        .args(args)
+        .output()
+        .expect("run phongrt")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Writes the mesh and the scene into `dir`; returns the scene's file name.
+fn write_scene(dir: &TestDir) -> &'static str {
+    let mesh = TriMesh::uv_sphere(6, 10);
+    std::fs::write(dir.join("sphere.obj"), mesh.to_obj("report test")).unwrap();
+    let toml = format!(
+        r#"
+[image]
+width = {W}
+height = {H}
+samples = 2
+background = [0.9, 0.9, 1.0]
+
+[camera]
+eye = [0, 0.8, 3.4]
+look_at = [0, 0.3, 0]
+fov_y = 40
+
+[[light]]
+kind = "point"
+position = [2, 4, 3]
+
+[[material]]
+name = "red"
+diffuse = [0.8, 0.2, 0.1]
+specular = [0.8, 0.8, 0.8]
+shininess = 30
+
+[[object]]
+kind = "mesh"
+file = "sphere.obj"
+material = "red"
+translate = [0, 0.5, 0]
+
+[[object]]
+kind = "plane"
+point = [0, -0.5, 0]
+normal = [0, 1, 0]
+"#
+    );
+    std::fs::write(dir.join("tiny.toml"), toml).unwrap();
+    "tiny.toml"
+}
+
+const COLUMNS: [&str; 14] = [
+    "run",
+    "shading",
+    "samples",
+    "shadows",
+    "reference",
+    "render_s",
+    "repeats",
+    "rays",
+    "primary_rays",
+    "shadow_rays",
+    "mrays_per_s",
+    "rmse",
+    "psnr_db",
+    "max_abs_error",
+];
+
+/// The CSV as a header and rows of column → value.
+fn read_csv(path: &Path) -> (Vec<String>, Vec<BTreeMap<String, String>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| {
+            let cells: Vec<&str> = l.split(',').collect();
+            assert_eq!(cells.len(), header.len(), "row {l:?}");
+            header
+                .iter()
+                .cloned()
+                .zip(cells.iter().map(|c| c.to_string()))
+                .collect()
+        })
+        .collect();
+    (header, rows)
+}
+
+fn num(row: &BTreeMap<String, String>, col: &str) -> f64 {
+    row[col]
+        .parse()
+        .unwrap_or_else(|e| panic!("{col} = {:?}: {e}", row[col]))
+}
+
+/// R, G, B of an EXR as f64, channel by channel.
+fn rgb(path: &Path) -> Vec<Vec<f64>> {
+    let d = film::read_exr(path).unwrap();
+    assert_eq!((d.width, d.height), (W, H), "{}", path.display());
+    ["R", "G", "B"]
+        .iter()
+        .map(|c| {
+            d.channel(c)
+                .unwrap()
+                .iter()
+                .map(|&v| f64::from(v))
+                .collect()
+        })
+        .collect()
+}
+
+/// (RMSE, max |a − b|, PSNR) over all three channels, from the definitions.
+fn errors(a: &[Vec<f64>], b: &[Vec<f64>]) -> (f64, f64, f64) {
+    let (mut sum, mut n, mut max, mut peak) = (0.0, 0usize, 0.0f64, 0.0f64);
+    for (pa, pb) in a.iter().zip(b) {
+        for (x, y) in pa.iter().zip(pb) {
+            sum += (x - y) * (x - y);
+            n += 1;
+            max = max.max((x - y).abs());
+            peak = peak.max(x.abs());
+        }
+    }
+    let rmse = (sum / n as f64).sqrt();
+    (rmse, max, 20.0 * (peak / rmse).log10())
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1e-300)
+}
+
+fn expected_names() -> Vec<String> {
+    let mut v = vec!["reference-phong-256spp".to_string()];
+    for s in ["flat", "gouraud", "phong"] {
+        for n in [1, 4, 16, 64] {
+            v.push(format!("{s}-{n}spp"));
+        }
+    }
+    v.push("phong-1spp-noshadows".to_string());
+    v
+}
+
+#[test]
+fn report_rows_errors_and_plot() {
+    let dir = TestDir::new("full");
+    let scene = write_scene(&dir);
+    let o = phongrt(
+        &dir.path,
+        &["report", scene, "-o", "out", "--keep-images", "--threads", "2"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    // One row per run, the right columns, in sweep order.
+    let (header, rows) = read_csv(&dir.join("out/report.csv"));
+    assert_eq!(header, COLUMNS);
+    let names: Vec<String> = rows.iter().map(|r| r["run"].clone()).collect();
+    assert_eq!(names, expected_names());
+
+    let reference = rgb(&dir.join("out/reference-phong-256spp.exr"));
+    let mut phong_rmse = Vec::new();
+    for row in &rows {
+        let name = &row["run"];
+        let spp = num(row, "samples");
+        // Every sample casts one primary ray; shadow rays only where a light can matter.
+        assert_eq!(num(row, "primary_rays"), (W * H) as f64 * spp, "{name}");
+        assert_eq!(
+            num(row, "rays"),
+            num(row, "primary_rays") + num(row, "shadow_rays"),
+            "{name}"
+        );
+        let t = num(row, "render_s");
+        assert!(t > 0.0, "{name}");
+        let mrays = num(row, "mrays_per_s");
+        let expect = num(row, "rays") / t / 1e6;
+        assert!((mrays - expect).abs() <= 1e-9 * expect, "{name}: {mrays} vs {expect}");
+
+        let img = rgb(&dir.join(&format!("out/{name}.exr")));
+        if row["reference"] == "true" {
+            // The reference against itself: exactly 0.
+            assert_eq!(row["rmse"], "0", "{name}");
+            assert_eq!(row["max_abs_error"], "0", "{name}");
+            assert_eq!(row["psnr_db"], "inf", "{name}");
+            assert_eq!(img, reference);
+            continue;
+        }
+        let (rmse, max, psnr) = errors(&reference, &img);
+        assert!(rmse > 0.0, "{name}: the sweep differs from the reference");
+        assert!(close(num(row, "rmse"), rmse), "{name}: csv {} vs {rmse}", row["rmse"]);
+        assert!(close(num(row, "max_abs_error"), max), "{name}: csv {} vs {max}", row["max_abs_error"]);
+        assert!((num(row, "psnr_db") - psnr).abs() < 1e-9, "{name}: csv {} vs {psnr}", row["psnr_db"]);
+        if row["shading"] == "phong" && row["shadows"] == "true" {
+            phong_rmse.push((spp, rmse));
+        }
+        if row["shadows"] == "false" {
+            assert_eq!(num(row, "shadow_rays"), 0.0, "{name}");
+        } else {
+            assert!(num(row, "shadow_rays") > 0.0, "{name}");
+        }
+    }
+    // Antialiasing matters here: the error at phong does not grow with samples 1 → 64.
+    assert_eq!(
+        phong_rmse.iter().map(|p| p.0).collect::<Vec<_>>(),
+        [1.0, 4.0, 16.0, 64.0]
+    );
+    for w in phong_rmse.windows(2) {
+        assert!(w[1].1 <= w[0].1, "phong RMSE grew: {phong_rmse:?}");
+    }
+    assert!(phong_rmse[3].1 < 0.5 * phong_rmse[0].1, "{phong_rmse:?}");
+
+    // The shading override reaches the mesh: flat, Gouraud and Phong images differ at 64 spp.
+    let flat = rgb(&dir.join("out/flat-64spp.exr"));
+    let gouraud = rgb(&dir.join("out/gouraud-64spp.exr"));
+    let phong = rgb(&dir.join("out/phong-64spp.exr"));
+    assert_ne!(flat, phong);
+    assert_ne!(gouraud, phong);
+    // Turning shadows off changes the picture (the sphere shadows the plane).
+    assert_ne!(rgb(&dir.join("out/phong-1spp-noshadows.exr")), rgb(&dir.join("out/phong-1spp.exr")));
+
+    // report.png decodes as a PNG of the documented size, and is not blank.
+    let png = image::open(dir.join("out/report.png")).unwrap().to_rgb8();
+    assert_eq!(png.dimensions(), phongrt::report::PLOT_SIZE);
+    let non_white = png.pixels().filter(|p| p.0 != [255, 255, 255]).count();
+    assert!(non_white > 1000, "{non_white} non-white pixels");
+
+    // report.md: the header names the scene and the size; one table row per run.
+    let md = std::fs::read_to_string(dir.join("out/report.md")).unwrap();
+    assert!(md.contains("tiny.toml") && md.contains("48x32"), "{md}");
+    assert!(md.contains("Left out") && md.contains("reference-phong-256spp"), "{md}");
+    for n in expected_names() {
+        assert_eq!(
+            md.lines().filter(|l| l.starts_with(&format!("| {n} |"))).count(),
+            1,
+            "{n}\n{md}"
+        );
+    }
+    // No temporary files are left behind.
+    for e in std::fs::read_dir(dir.join("out")).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!name.ends_with(".tmp"), "{name}");
+    }
+
+    // --reference with the rendered reference: no reference row, and the same errors (renders are
+    // deterministic).
+    let o = phongrt(
+        &dir.path,
+        &[
+            "report",
+            scene,
+            "-o",
+            "out2",
+            "--reference",
+            "out/reference-phong-256spp.exr",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (_, rows2) = read_csv(&dir.join("out2/report.csv"));
+    assert_eq!(rows2.len(), rows.len() - 1);
+    for (a, b) in rows[1..].iter().zip(&rows2) {
+        assert_eq!(a["run"], b["run"]);
+        assert_eq!(a["rmse"], b["rmse"], "{}", a["run"]);
+        assert_eq!(a["max_abs_error"], b["max_abs_error"], "{}", a["run"]);
+    }
+    assert!(!dir.join("out2/phong-1spp.exr").exists(), "images only with --keep-images");
+}
+
+#[test]
+fn bad_scene_exits_2_and_writes_nothing() {
+    let dir = TestDir::new("bad");
+    std::fs::write(dir.join("bad.toml"), "[image]\nwidth = 4\nheight = 4\nsampels = 2\n").unwrap();
+    let o = phongrt(&dir.path, &["report", "bad.toml", "-o", "out"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("bad.toml"), "{}", stderr(&o));
+    assert!(!dir.join("out").exists());
+
+    // A missing scene file, too.
+    let o = phongrt(&dir.path, &["report", "missing.toml"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("missing.toml"), "{}", stderr(&o));
+    assert!(!dir.join("report-missing").exists());
+}
+
+#[test]
+fn reference_of_wrong_size_exits_2_and_keeps_old_report() {
+    let dir = TestDir::new("refsize");
+    let scene = write_scene(&dir);
+    film::write_exr(&dir.join("small.exr"), &Film::new(10, 7), &Vec::new()).unwrap();
+    std::fs::create_dir(dir.join("out")).unwrap();
+    std::fs::write(dir.join("out/report.md"), b"old report").unwrap();
+    let o = phongrt(
+        &dir.path,
+        &["report", scene, "-o", "out", "--reference", "small.exr"],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("small.exr") && err.contains("10x7") && err.contains("48x32"), "{err}");
+    assert_eq!(std::fs::read(dir.join("out/report.md")).unwrap(), b"old report");
+    assert!(!dir.join("out/report.csv").exists());
+
+    // A reference that is not an EXR.
+    std::fs::write(dir.join("junk.exr"), b"not an exr").unwrap();
+    let o = phongrt(
+        &dir.path,
+        &["report", scene, "-o", "out", "--reference", "junk.exr"],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("junk.exr"), "{}", stderr(&o));
+}
