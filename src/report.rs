@@ -28,11 +28,12 @@ pub const SHADINGS: [ShadingMode; 3] = [ShadingMode::Flat, ShadingMode::Gouraud,
 pub const SAMPLES: [u32; 4] = [1, 4, 16, 64];
 /// Samples per pixel of the rendered reference (Phong shading, shadows as in the scene).
 pub const REFERENCE_SAMPLES: u32 = 256;
-/// Runs that render faster than this are repeated (see [`MAX_REPEATS`]) and the fastest time is kept.
-pub const REPEAT_BELOW: Duration = Duration::from_millis(100);
+/// Runs that render faster than this are repeated (see [`MAX_REPEATS`]) and the fastest time is kept:
+/// on a shared machine the minimum of a few renders is far steadier than one.
+pub const REPEAT_BELOW: Duration = Duration::from_secs(1);
 /// At most this many renders of one run, and no more repeats once they add up to [`REPEAT_BUDGET`].
 pub const MAX_REPEATS: u32 = 5;
-pub const REPEAT_BUDGET: Duration = Duration::from_millis(500);
+pub const REPEAT_BUDGET: Duration = Duration::from_secs(1);
 /// The plot's size in pixels.
 pub const PLOT_SIZE: (u32, u32) = (900, 600);
 
@@ -591,7 +592,7 @@ pub fn markdown(info: &ReportInfo, results: &[RunResult]) -> String {
     let _ = writeln!(
         s,
         "- Render seconds: the render loop alone (as on `phongrt render`'s stats line); runs under {} s are \
-         repeated (at most {MAX_REPEATS} renders, {} s in all) and the fastest is kept. Mrays/s = rays / render seconds.",
+         repeated (at most {MAX_REPEATS} renders, no more once they add up to {} s) and the fastest is kept. Mrays/s = rays / render seconds.",
         REPEAT_BELOW.as_secs_f64(),
         REPEAT_BUDGET.as_secs_f64(),
     );
@@ -800,7 +801,7 @@ pub fn plot(info: &ReportInfo, results: &[RunResult]) -> std::result::Result<Vec
         }
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
+            .position(SeriesLabelPosition::LowerLeft)
             .label_font(("sans-serif", 14))
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(160, 160, 160))
