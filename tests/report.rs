@@ -351,3 +351,48 @@ fn reference_of_wrong_size_exits_2_and_keeps_old_report() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("junk.exr"), "{}", stderr(&o));
 }
+
+#[test]
+fn scene_without_meshes_says_so_and_methods_coincide() {
+    let dir = TestDir::new("nomesh");
+    std::fs::write(
+        dir.join("spheres.toml"),
+        r#"
+[image]
+width = 16
+height = 12
+[camera]
+eye = [0, 0, 4]
+look_at = [0, 0, 0]
+fov_y = 40
+[[light]]
+kind = "directional"
+direction = [-1, -1, -1]
+shadows = false
+[[object]]
+kind = "sphere"
+center = [0, 0, 0]
+radius = 1
+"#,
+    )
+    .unwrap();
+    let o = phongrt(&dir.path, &["report", "spheres.toml", "--threads", "1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // The default folder: ./report-<scene stem>/.
+    let md = std::fs::read_to_string(dir.join("report-spheres/report.md")).unwrap();
+    assert!(md.contains("no meshes"), "{md}");
+    assert!(md.contains("No light casts shadows"), "{md}");
+    let (_, rows) = read_csv(&dir.join("report-spheres/report.csv"));
+    let rmse = |name: &str| {
+        rows.iter()
+            .find(|r| r["run"] == name)
+            .map(|r| r["rmse"].clone())
+            .unwrap()
+    };
+    for n in [1, 4, 16, 64] {
+        let phong = rmse(&format!("phong-{n}spp"));
+        assert_eq!(rmse(&format!("flat-{n}spp")), phong, "{n} spp");
+        assert_eq!(rmse(&format!("gouraud-{n}spp")), phong, "{n} spp");
+    }
+    assert_eq!(rmse("phong-1spp-noshadows"), rmse("phong-1spp"));
+}
