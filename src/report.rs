@@ -23,7 +23,8 @@ use crate::render::{Hooks, Region, RenderOptions, RenderStats, render_region};
 use crate::scene::Scene;
 
 /// The shading methods of the sweep, in plot and table order.
-pub const SHADINGS: [ShadingMode; 3] = [ShadingMode::Flat, ShadingMode::Gouraud, ShadingMode::Phong];
+pub const SHADINGS: [ShadingMode; 3] =
+    [ShadingMode::Flat, ShadingMode::Gouraud, ShadingMode::Phong];
 /// Samples per pixel of the sweep.
 pub const SAMPLES: [u32; 4] = [1, 4, 16, 64];
 /// Samples per pixel of the rendered reference (Phong shading, shadows as in the scene).
@@ -240,7 +241,10 @@ fn prepare_outdir(dir: &Path) -> Result<()> {
         return Ok(());
     }
     if dir.exists() {
-        return Err(Error::input(dir, "output folder exists and is not a folder"));
+        return Err(Error::input(
+            dir,
+            "output folder exists and is not a folder",
+        ));
     }
     let parent = match dir.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
@@ -268,9 +272,9 @@ impl Ui {
     fn new(total: u64) -> Ui {
         let bar = std::io::stderr().is_terminal().then(|| {
             let bar = indicatif::ProgressBar::new(total);
-            if let Ok(style) = indicatif::ProgressStyle::with_template(
-                "{bar:40} {percent:>3}% {msg} (ETA {eta})",
-            ) {
+            if let Ok(style) =
+                indicatif::ProgressStyle::with_template("{bar:40} {percent:>3}% {msg} (ETA {eta})")
+            {
                 bar.set_style(style);
             }
             bar
@@ -387,7 +391,10 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
         specs.push(reference_spec());
     }
     specs.extend(sweep());
-    let total: u64 = specs.iter().map(|s| u64::from(s.samples) * u64::from(height)).sum();
+    let total: u64 = specs
+        .iter()
+        .map(|s| u64::from(s.samples) * u64::from(height))
+        .sum();
     let ui = Ui::new(total);
     let mut staged: Vec<Staged> = Vec::new();
     let mut reference = reference_file;
@@ -455,7 +462,8 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
     let csv_path = outdir.join("report.csv");
     let png_path = outdir.join("report.png");
     let csv_text = csv(&results);
-    let png_bytes = plot(&info, &results).map_err(|m| Error::io(&png_path, std::io::Error::other(m)))?;
+    let png_bytes =
+        plot(&info, &results).map_err(|m| Error::io(&png_path, std::io::Error::other(m)))?;
     staged.push(film::stage_bytes(&md_path, md.as_bytes())?);
     staged.push(film::stage_bytes(&csv_path, csv_text.as_bytes())?);
     staged.push(film::stage_png_rgb8(
@@ -581,7 +589,11 @@ pub fn markdown(info: &ReportInfo, results: &[RunResult]) -> String {
             );
         }
         Some(p) => {
-            let _ = writeln!(s, "- Reference: the image `{}` (`--reference`).", p.display());
+            let _ = writeln!(
+                s,
+                "- Reference: the image `{}` (`--reference`).",
+                p.display()
+            );
         }
     }
     let _ = writeln!(
@@ -662,7 +674,8 @@ static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
 fn register_font() -> std::result::Result<(), String> {
     static ONCE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     let ok = *ONCE.get_or_init(|| {
-        plotters::style::register_font("sans-serif", plotters::style::FontStyle::Normal, FONT).is_ok()
+        plotters::style::register_font("sans-serif", plotters::style::FontStyle::Normal, FONT)
+            .is_ok()
     });
     if ok {
         Ok(())
@@ -715,19 +728,20 @@ pub fn plot(info: &ReportInfo, results: &[RunResult]) -> std::result::Result<Vec
             .collect();
         let xr = log_range(drawable.iter().map(|r| r.render_s)).unwrap_or((1e-3, 1.0));
         let yr = log_range(drawable.iter().filter_map(|r| r.rmse)).unwrap_or((1e-3, 1.0));
-        let name = info
-            .scene
-            .file_name()
-            .map_or_else(|| info.scene.display().to_string(), |n| n.to_string_lossy().into_owned());
+        let name = info.scene.file_name().map_or_else(
+            || info.scene.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
         let caption = format!(
             "{name}, {}x{}: render time against error (reference: {})",
             info.width,
             info.height,
             match &info.reference_file {
                 None => format!("phong, {REFERENCE_SAMPLES} spp"),
-                Some(p) => p
-                    .file_name()
-                    .map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into_owned()),
+                Some(p) => p.file_name().map_or_else(
+                    || p.display().to_string(),
+                    |n| n.to_string_lossy().into_owned()
+                ),
             }
         );
         let mut chart = ChartBuilder::on(&root)

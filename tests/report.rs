@@ -192,7 +192,15 @@ fn report_rows_errors_and_plot() {
     let scene = write_scene(&dir);
     let o = phongrt(
         &dir.path,
-        &["report", scene, "-o", "out", "--keep-images", "--threads", "2"],
+        &[
+            "report",
+            scene,
+            "-o",
+            "out",
+            "--keep-images",
+            "--threads",
+            "2",
+        ],
     );
     assert!(o.status.success(), "{}", stderr(&o));
 
@@ -218,7 +226,10 @@ fn report_rows_errors_and_plot() {
         assert!(t > 0.0, "{name}");
         let mrays = num(row, "mrays_per_s");
         let expect = num(row, "rays") / t / 1e6;
-        assert!((mrays - expect).abs() <= 1e-9 * expect, "{name}: {mrays} vs {expect}");
+        assert!(
+            (mrays - expect).abs() <= 1e-9 * expect,
+            "{name}: {mrays} vs {expect}"
+        );
 
         let img = rgb(&dir.join(&format!("out/{name}.exr")));
         if row["reference"] == "true" {
@@ -231,9 +242,21 @@ fn report_rows_errors_and_plot() {
         }
         let (rmse, max, psnr) = errors(&reference, &img);
         assert!(rmse > 0.0, "{name}: the sweep differs from the reference");
-        assert!(close(num(row, "rmse"), rmse), "{name}: csv {} vs {rmse}", row["rmse"]);
-        assert!(close(num(row, "max_abs_error"), max), "{name}: csv {} vs {max}", row["max_abs_error"]);
-        assert!((num(row, "psnr_db") - psnr).abs() < 1e-9, "{name}: csv {} vs {psnr}", row["psnr_db"]);
+        assert!(
+            close(num(row, "rmse"), rmse),
+            "{name}: csv {} vs {rmse}",
+            row["rmse"]
+        );
+        assert!(
+            close(num(row, "max_abs_error"), max),
+            "{name}: csv {} vs {max}",
+            row["max_abs_error"]
+        );
+        assert!(
+            (num(row, "psnr_db") - psnr).abs() < 1e-9,
+            "{name}: csv {} vs {psnr}",
+            row["psnr_db"]
+        );
         if row["shading"] == "phong" && row["shadows"] == "true" {
             phong_rmse.push((spp, rmse));
         }
@@ -260,7 +283,10 @@ fn report_rows_errors_and_plot() {
     assert_ne!(flat, phong);
     assert_ne!(gouraud, phong);
     // Turning shadows off changes the picture (the sphere shadows the plane).
-    assert_ne!(rgb(&dir.join("out/phong-1spp-noshadows.exr")), rgb(&dir.join("out/phong-1spp.exr")));
+    assert_ne!(
+        rgb(&dir.join("out/phong-1spp-noshadows.exr")),
+        rgb(&dir.join("out/phong-1spp.exr"))
+    );
 
     // report.png decodes as a PNG of the documented size, and is not blank.
     let png = image::open(dir.join("out/report.png")).unwrap().to_rgb8();
@@ -271,10 +297,15 @@ fn report_rows_errors_and_plot() {
     // report.md: the header names the scene and the size; one table row per run.
     let md = std::fs::read_to_string(dir.join("out/report.md")).unwrap();
     assert!(md.contains("tiny.toml") && md.contains("48x32"), "{md}");
-    assert!(md.contains("Left out") && md.contains("reference-phong-256spp"), "{md}");
+    assert!(
+        md.contains("Left out") && md.contains("reference-phong-256spp"),
+        "{md}"
+    );
     for n in expected_names() {
         assert_eq!(
-            md.lines().filter(|l| l.starts_with(&format!("| {n} |"))).count(),
+            md.lines()
+                .filter(|l| l.starts_with(&format!("| {n} |")))
+                .count(),
             1,
             "{n}\n{md}"
         );
@@ -306,13 +337,20 @@ fn report_rows_errors_and_plot() {
         assert_eq!(a["rmse"], b["rmse"], "{}", a["run"]);
         assert_eq!(a["max_abs_error"], b["max_abs_error"], "{}", a["run"]);
     }
-    assert!(!dir.join("out2/phong-1spp.exr").exists(), "images only with --keep-images");
+    assert!(
+        !dir.join("out2/phong-1spp.exr").exists(),
+        "images only with --keep-images"
+    );
 }
 
 #[test]
 fn bad_scene_exits_2_and_writes_nothing() {
     let dir = TestDir::new("bad");
-    std::fs::write(dir.join("bad.toml"), "[image]\nwidth = 4\nheight = 4\nsampels = 2\n").unwrap();
+    std::fs::write(
+        dir.join("bad.toml"),
+        "[image]\nwidth = 4\nheight = 4\nsampels = 2\n",
+    )
+    .unwrap();
     let o = phongrt(&dir.path, &["report", "bad.toml", "-o", "out"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("bad.toml"), "{}", stderr(&o));
@@ -338,8 +376,14 @@ fn reference_of_wrong_size_exits_2_and_keeps_old_report() {
     );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     let err = stderr(&o);
-    assert!(err.contains("small.exr") && err.contains("10x7") && err.contains("48x32"), "{err}");
-    assert_eq!(std::fs::read(dir.join("out/report.md")).unwrap(), b"old report");
+    assert!(
+        err.contains("small.exr") && err.contains("10x7") && err.contains("48x32"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read(dir.join("out/report.md")).unwrap(),
+        b"old report"
+    );
     assert!(!dir.join("out/report.csv").exists());
 
     // A reference that is not an EXR.
