@@ -5,6 +5,9 @@
 //! ([`scene`]) → render loop ([`render`]) → lighting equation ([`shading`], [`lights`]) → film
 //! ([`film`]) → EXR/PNG, with the command line ([`cli`]) on top.
 
+// `!(x > 0.0)` is how this crate says "not positive, or NaN": deliberate, not a style slip.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod aov;
 pub mod batch;
 pub mod camera;
