@@ -254,3 +254,294 @@ pub fn offset_ray_origin(p: Vec3A, p_error: Vec3A, n_geom: Vec3A, toward: Vec3A)
 pub fn to_dvec3(v: Vec3A) -> DVec3 {
     DVec3::new(v.x as f64, v.y as f64, v.z as f64)
 }
+
+/// The axis order of the watertight test as compile-time constants: `Z` is the direction's dominant
+/// axis, `X` and `Y` the other two (swapped when that component is negative, to keep the winding).
+/// With the lanes fixed at compile time the test reads fixed vector lanes instead of branching on a
+/// run-time index for each of its 9 component reads per vertex.
+pub trait Axes {
+    const X: usize;
+    const Y: usize;
+    const Z: usize;
+}
+
+/// One of the six axis orders of [`Axes`].
+pub struct Ax<const X: usize, const Y: usize, const Z: usize>;
+
+impl<const X: usize, const Y: usize, const Z: usize> Axes for Ax<X, Y, Z> {
+    const X: usize = X;
+    const Y: usize = Y;
+    const Z: usize = Z;
+}
+
+/// Calls `$body` with the type alias `$a` set to the [`Ax`] matching `$wr`'s axis order, so the
+/// generic code in `$body` is compiled once per order and picked once per ray.
+#[macro_export]
+#[doc(hidden)]
+macro_rules! with_axes {
+    ($wr:expr, $a:ident => $body:expr) => {{
+        use $crate::geometry::Ax;
+        match $wr.axes() {
+            (1, 2, 0) => { type $a = Ax<1, 2, 0>; $body }
+            (2, 1, 0) => { type $a = Ax<2, 1, 0>; $body }
+            (2, 0, 1) => { type $a = Ax<2, 0, 1>; $body }
+            (0, 2, 1) => { type $a = Ax<0, 2, 1>; $body }
+            (0, 1, 2) => { type $a = Ax<0, 1, 2>; $body }
+            _ => { type $a = Ax<1, 0, 2>; $body }
+        }
+    }};
+}
+
+impl WatertightRay {
+    /// The axis order `(kx, ky, kz)` chosen for this ray.
+    #[inline]
+    pub fn axes(&self) -> (usize, usize, usize) {
+        (self.kx, self.ky, self.kz)
+    }
+
+    /// [`WatertightRay::intersect`] with the axis order fixed at compile time; `A` must be this ray's
+    /// order ([`WatertightRay::axes`], see `with_axes!`). Bit-identical results: the same operations
+    /// on the same values, only the lane selection differs.
+    #[inline(always)]
+    pub fn intersect_axes<A: Axes>(
+        &self,
+        v0: Vec3A,
+        v1: Vec3A,
+        v2: Vec3A,
+        t_max: f32,
+    ) -> Option<TriangleHit> {
+        debug_assert_eq!(self.axes(), (A::X, A::Y, A::Z));
+        let lane = |v: Vec3A, k: usize| match k {
+            0 => v.x,
+            1 => v.y,
+            _ => v.z,
+        };
+        let a = v0 - self.origin;
+        let b = v1 - self.origin;
+        let c = v2 - self.origin;
+        let (az0, bz0, cz0) = (lane(a, A::Z), lane(b, A::Z), lane(c, A::Z));
+        let ax = lane(a, A::X) - self.sx * az0;
+        let ay = lane(a, A::Y) - self.sy * az0;
+        let bx = lane(b, A::X) - self.sx * bz0;
+        let by = lane(b, A::Y) - self.sy * bz0;
+        let cx = lane(c, A::X) - self.sx * cz0;
+        let cy = lane(c, A::Y) - self.sy * cz0;
+        let mut u = cx * by - cy * bx;
+        let mut v = ax * cy - ay * cx;
+        let mut w = bx * ay - by * ax;
+        if u == 0.0 || v == 0.0 || w == 0.0 {
+            let (ax, ay, bx, by, cx, cy) = (
+                ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64,
+            );
+            u = (cx * by - cy * bx) as f32;
+            v = (ax * cy - ay * cx) as f32;
+            w = (bx * ay - by * ax) as f32;
+        }
+        if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+            return None;
+        }
+        let det = u + v + w;
+        if det == 0.0 {
+            return None;
+        }
+        let az = self.sz * az0;
+        let bz = self.sz * bz0;
+        let cz = self.sz * cz0;
+        let t_scaled = u * az + v * bz + w * cz;
+        let rcp = 1.0 / det;
+        let t = t_scaled * rcp;
+        if !(t > 0.0 && t < t_max) {
+            return None;
+        }
+        Some(TriangleHit {
+            t,
+            b0: u * rcp,
+            b1: v * rcp,
+            b2: w * rcp,
+        })
+    }
+}
+
+/// CWBVH traversal with our own node test (the tree, its layout and the traversal order are obvhs's).
+///
+/// obvhs 0.4's SSE node test converts each of the 48 quantised child planes with its own scalar
+/// int→float conversion; this one widens 8 bytes at a time with SSE2 unpacks and tests all 8 children
+/// in two 4-wide halves, and picks the near/far planes of each axis once per ray instead of per node.
+/// The arithmetic is obvhs's, operation for operation (including its 1e-4 entry clamp), so the same
+/// children are visited in the same order and every query returns what obvhs's would.
+pub mod cwbvh_traverse {
+    use glam::{UVec2, Vec3A};
+    use obvhs::cwbvh::{CwBvh, node::CwBvhNode};
+
+    /// obvhs's clamp on a child's entry distance (`cwbvh::node::EPSILON`, which is private).
+    const NODE_EPSILON: f32 = 0.0001;
+
+    /// Byte offsets of the six plane arrays inside a `CwBvhNode` (repr(C), 80 bytes).
+    const MIN_X: usize = 32;
+    const MAX_X: usize = 40;
+    const MIN_Y: usize = 48;
+    const MAX_Y: usize = 56;
+    const MIN_Z: usize = 64;
+    const MAX_Z: usize = 72;
+
+    const _: () = assert!(std::mem::size_of::<CwBvhNode>() == 80);
+
+    /// A ray prepared for node tests.
+    #[derive(Clone, Copy, Debug)]
+    pub struct NodeRay {
+        origin: Vec3A,
+        inv: Vec3A,
+        /// Offsets of the near and far planes of x, y, z (min/max swapped on negative directions).
+        near: [usize; 3],
+        far: [usize; 3],
+    }
+
+    impl NodeRay {
+        #[inline(always)]
+        pub fn new(ray: &obvhs::ray::Ray) -> NodeRay {
+            let d = ray.direction;
+            let pick = |neg: bool, lo: usize, hi: usize| if neg { (hi, lo) } else { (lo, hi) };
+            let (nx, fx) = pick(d.x < 0.0, MIN_X, MAX_X);
+            let (ny, fy) = pick(d.y < 0.0, MIN_Y, MAX_Y);
+            let (nz, fz) = pick(d.z < 0.0, MIN_Z, MAX_Z);
+            NodeRay {
+                origin: ray.origin,
+                inv: ray.inv_direction,
+                near: [nx, ny, nz],
+                far: [fx, fy, fz],
+            }
+        }
+    }
+
+    /// The hit mask of `node`'s children for a ray searching up to `tmax` (obvhs's `intersect_ray`).
+    #[inline(always)]
+    pub fn intersect_node(node: &CwBvhNode, r: &NodeRay, tmax: f32, oct_inv4: u32) -> u32 {
+        let mask = child_mask(node, r, tmax);
+        if mask == 0 {
+            return 0;
+        }
+        let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
+        let mut m = mask;
+        let mut hit_mask = 0u32;
+        while m != 0 {
+            let j = m.trailing_zeros() as u64 * 8;
+            m &= m - 1;
+            let child_bits = ((child_bits8 >> j) as u32) & 0xff;
+            let bit_index = ((bit_index8 >> j) as u32) & 0xff;
+            hit_mask |= child_bits << bit_index;
+        }
+        hit_mask
+    }
+
+    /// Bit `i` set where child slot `i`'s box meets the ray in `[1e-4, tmax]`.
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    #[inline(always)]
+    fn child_mask(node: &CwBvhNode, r: &NodeRay, tmax: f32) -> u32 {
+        use std::arch::x86_64::*;
+        let adj_inv = node.compute_extent() * r.inv;
+        let adj_o = (Vec3A::from(node.p) - r.origin) * r.inv;
+        let base = node as *const CwBvhNode as *const u8;
+        // SAFETY: every offset + 8 ≤ 80 = size_of::<CwBvhNode>(); unaligned 8-byte loads; SSE2 is
+        // enabled at compile time (cfg above).
+        unsafe {
+            let zero = _mm_setzero_si128();
+            let planes = |off: usize| {
+                let bytes = _mm_loadl_epi64(base.add(off) as *const __m128i);
+                let words = _mm_unpacklo_epi8(bytes, zero);
+                (
+                    _mm_cvtepi32_ps(_mm_unpacklo_epi16(words, zero)),
+                    _mm_cvtepi32_ps(_mm_unpackhi_epi16(words, zero)),
+                )
+            };
+            let axis = |k: usize, inv: f32, o: f32| {
+                let (n_lo, n_hi) = planes(r.near[k]);
+                let (f_lo, f_hi) = planes(r.far[k]);
+                let inv = _mm_set1_ps(inv);
+                let o = _mm_set1_ps(o);
+                (
+                    _mm_add_ps(_mm_mul_ps(n_lo, inv), o),
+                    _mm_add_ps(_mm_mul_ps(n_hi, inv), o),
+                    _mm_add_ps(_mm_mul_ps(f_lo, inv), o),
+                    _mm_add_ps(_mm_mul_ps(f_hi, inv), o),
+                )
+            };
+            let (xn0, xn1, xf0, xf1) = axis(0, adj_inv.x, adj_o.x);
+            let (yn0, yn1, yf0, yf1) = axis(1, adj_inv.y, adj_o.y);
+            let (zn0, zn1, zf0, zf1) = axis(2, adj_inv.z, adj_o.z);
+            let eps = _mm_set1_ps(NODE_EPSILON);
+            let tm = _mm_set1_ps(tmax);
+            let half = |xn, yn, zn, xf, yf, zf| {
+                let tmin = _mm_max_ps(xn, _mm_max_ps(yn, zn));
+                let tmx = _mm_min_ps(xf, _mm_min_ps(yf, zf));
+                let tmin = _mm_max_ps(tmin, eps);
+                let tmx = _mm_min_ps(tmx, tm);
+                _mm_movemask_ps(_mm_cmple_ps(tmin, tmx)) as u32
+            };
+            half(xn0, yn0, zn0, xf0, yf0, zf0) | half(xn1, yn1, zn1, xf1, yf1, zf1) << 4
+        }
+    }
+
+    /// Portable fallback: obvhs's own node test.
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    #[inline(always)]
+    fn child_mask(node: &CwBvhNode, r: &NodeRay, tmax: f32) -> u32 {
+        let _ = (node, r, tmax);
+        unreachable!("use obvhs traversal on this target")
+    }
+
+    /// Closest hit: `f(tmax, id)` tests primitive `id` (BVH order) against the current `tmax` and
+    /// returns its distance (∞ on a miss); a distance below `tmax` is kept and shrinks it. Returns the
+    /// id and distance of the closest accepted primitive (`ray_traverse` semantics).
+    #[inline(always)]
+    pub fn closest(
+        bvh: &CwBvh,
+        ray: &obvhs::ray::Ray,
+        mut f: impl FnMut(f32, usize) -> f32,
+    ) -> Option<(u32, f32)> {
+        let r = NodeRay::new(ray);
+        let mut tmax = ray.tmax;
+        let mut best = None;
+        let mut state = bvh.new_traversal(ray.direction);
+        let mut node;
+        obvhs::traverse!(
+            bvh,
+            node,
+            state,
+            intersect_node(node, &r, tmax, state.oct_inv4),
+            {
+                let t = f(tmax, state.primitive_id as usize);
+                if t < tmax {
+                    tmax = t;
+                    best = Some((state.primitive_id, t));
+                }
+            }
+        );
+        best
+    }
+
+    /// Any hit: true when some primitive `f(tmax, id)` returns a distance below the ray's `tmax`
+    /// (`!ray_traverse_miss` semantics); stops at the first.
+    #[inline(always)]
+    pub fn any(bvh: &CwBvh, ray: &obvhs::ray::Ray, mut f: impl FnMut(f32, usize) -> f32) -> bool {
+        let r = NodeRay::new(ray);
+        let tmax = ray.tmax;
+        let mut state = bvh.new_traversal(ray.direction);
+        let mut node;
+        let mut hit = false;
+        'outer: {
+            obvhs::traverse!(
+                bvh,
+                node,
+                state,
+                intersect_node(node, &r, tmax, state.oct_inv4),
+                {
+                    if f(tmax, state.primitive_id as usize) < tmax {
+                        hit = true;
+                        break 'outer;
+                    }
+                }
+            );
+        }
+        hit
+    }
+}

@@ -20,7 +20,9 @@ use crate::aov::Aov;
 use crate::camera::{Camera, Projection};
 use crate::error::{Error, Result};
 use crate::fog::Fog;
-use crate::geometry::{self, DIR_SCALE, INV_DIR_SCALE, Ray, WatertightRay, bvh_ray, gamma};
+use crate::geometry::{
+    self, Axes, DIR_SCALE, INV_DIR_SCALE, Ray, WatertightRay, bvh_ray, cwbvh_traverse, gamma,
+};
 use crate::lights::{Light, LightKind};
 use crate::material::{Material, ShadingMode};
 use crate::mesh::{NO_MATERIAL, TriMesh};
@@ -505,23 +507,10 @@ impl Scene {
         // 1. Triangles (watertight test).
         if let Some(bvh) = &self.tri_bvh {
             let wr = WatertightRay::new(ray);
-            let mut hit = RayHit::none();
-            let tris = &self.tris;
-            let mut bary = [0.0f32; 3];
-            let mut idx = u32::MAX;
-            bvh.ray_traverse(bvh_ray(ray, t_best), &mut hit, |r, id| {
-                let t = &tris[id];
-                match wr.intersect(t.v0, t.v1, t.v2, r.tmax * DIR_SCALE) {
-                    Some(h) => {
-                        bary = [h.b0, h.b1, h.b2];
-                        idx = id as u32;
-                        h.t * INV_DIR_SCALE
-                    }
-                    None => f32::INFINITY,
-                }
-            });
-            if idx != u32::MAX {
-                t_best = hit.t * DIR_SCALE;
+            let br = bvh_ray(ray, t_best);
+            let found = crate::with_axes!(wr, A => self.closest_triangle::<A>(bvh, &wr, &br));
+            if let Some((idx, t_bvh, bary)) = found {
+                t_best = t_bvh * DIR_SCALE;
                 best = Some(Hit {
                     t: t_best,
                     prim: Prim::Triangle {
@@ -602,32 +591,73 @@ impl Scene {
         }
         if let Some(bvh) = &self.tri_bvh {
             let wr = WatertightRay::new(ray);
-            let tris = &self.tris;
-            let info = &self.tri_info;
-            let mut who = None;
-            bvh.ray_traverse_miss(bvh_ray(ray, t_max), |r, id| {
-                let t = &tris[id];
-                match wr.intersect(t.v0, t.v1, t.v2, r.tmax * DIR_SCALE) {
-                    Some(h) => {
-                        let i = &info[id];
-                        if exits_of == Some(i.object) {
-                            let winding = (t.v1 - t.v0).cross(t.v2 - t.v0);
-                            let outward = if i.flipped { -winding } else { winding };
-                            if outward.dot(ray.dir) > 0.0 {
-                                return f32::INFINITY; // leaving the object
-                            }
-                        }
-                        who = Some(i.object);
-                        h.t * INV_DIR_SCALE
-                    }
-                    None => f32::INFINITY,
-                }
-            });
+            let br = bvh_ray(ray, t_max);
+            let who = crate::with_axes!(wr, A => self.any_triangle::<A>(bvh, &wr, &br, ray, exits_of));
             if who.is_some() {
                 return who;
             }
         }
         None
+    }
+
+    /// The closest triangle along `br` (BVH order index, BVH-space distance, barycentrics), with the
+    /// watertight test compiled for axis order `A` (that of `wr`).
+    #[inline(always)]
+    fn closest_triangle<A: Axes>(
+        &self,
+        bvh: &CwBvh,
+        wr: &WatertightRay,
+        br: &obvhs::ray::Ray,
+    ) -> Option<(u32, f32, [f32; 3])> {
+        let tris = &self.tris;
+        let mut bary = [0.0f32; 3];
+        let (idx, t) = cwbvh_traverse::closest(bvh, br, |tmax, id| {
+            let t = &tris[id];
+            match wr.intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
+                Some(h) => {
+                    bary = [h.b0, h.b1, h.b2];
+                    h.t * INV_DIR_SCALE
+                }
+                None => f32::INFINITY,
+            }
+        })?;
+        // `bary` is from the last accepted hit, which is the closest one.
+        Some((idx, t, bary))
+    }
+
+    /// Any triangle blocking `br`, ignoring the exits of object `exits_of` (see
+    /// [`Scene::occluder_ignoring_exits`]), with the watertight test compiled for axis order `A`.
+    #[inline(always)]
+    fn any_triangle<A: Axes>(
+        &self,
+        bvh: &CwBvh,
+        wr: &WatertightRay,
+        br: &obvhs::ray::Ray,
+        ray: &Ray,
+        exits_of: Option<u32>,
+    ) -> Option<u32> {
+        let tris = &self.tris;
+        let info = &self.tri_info;
+        let mut who = None;
+        cwbvh_traverse::any(bvh, br, |tmax, id| {
+            let t = &tris[id];
+            match wr.intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
+                Some(h) => {
+                    let i = &info[id];
+                    if exits_of == Some(i.object) {
+                        let winding = (t.v1 - t.v0).cross(t.v2 - t.v0);
+                        let outward = if i.flipped { -winding } else { winding };
+                        if outward.dot(ray.dir) > 0.0 {
+                            return f32::INFINITY; // leaving the object
+                        }
+                    }
+                    who = Some(i.object);
+                    h.t * INV_DIR_SCALE
+                }
+                None => f32::INFINITY,
+            }
+        });
+        who
     }
 
     /// The surface point of a hit, with its error bound and both normals.
@@ -897,6 +927,21 @@ fn available_memory() -> Option<u64> {
     Some(kb * 1024)
 }
 
+/// The obvhs build preset: `medium_build`, or the one named by the developer switch `PHONGRT_BVH`
+/// (`fastest`, `very_fast`, `fast`, `medium`, `slow`, `very_slow`), for measuring build quality
+/// against traversal speed. An unknown name panics.
+fn bvh_build_params() -> BvhBuildParams {
+    match std::env::var("PHONGRT_BVH").as_deref() {
+        Err(_) | Ok("") | Ok("medium") => BvhBuildParams::medium_build(),
+        Ok("fastest") => BvhBuildParams::fastest_build(),
+        Ok("very_fast") => BvhBuildParams::very_fast_build(),
+        Ok("fast") => BvhBuildParams::fast_build(),
+        Ok("slow") => BvhBuildParams::slow_build(),
+        Ok("very_slow") => BvhBuildParams::very_slow_build(),
+        Ok(other) => panic!("PHONGRT_BVH: unknown preset '{other}'"),
+    }
+}
+
 /// Collects world-space primitives, then builds the BVHs.
 #[derive(Default)]
 struct Builder {
@@ -969,7 +1014,7 @@ impl Builder {
         object_count: usize,
         mut stats: SceneStats,
     ) -> Scene {
-        let params = BvhBuildParams::medium_build();
+        let params = bvh_build_params();
         let (tris, tri_info, tri_bvh) = if self.tris.is_empty() {
             (Vec::new(), Vec::new(), None)
         } else {
