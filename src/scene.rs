@@ -1015,12 +1015,25 @@ impl Builder {
         mut stats: SceneStats,
     ) -> Scene {
         let params = bvh_build_params();
-        let (tris, tri_info, tri_bvh) = if self.tris.is_empty() {
+        // Peak memory (issue 5, section 5): the dedupe set is done with before the BVH build, and
+        // the triangles move into obvhs's input in place and back out in BVH order, so at most one
+        // copy of them is alive next to the builder's own buffers.
+        let Builder {
+            tris: unordered,
+            tri_info: unordered_info,
+            positions,
+            normals,
+            seen,
+            object_shading,
+            spheres: unordered_spheres,
+            planes,
+        } = self;
+        drop(seen);
+        let (tris, tri_info, tri_bvh) = if unordered.is_empty() {
             (Vec::new(), Vec::new(), None)
         } else {
-            let ob: Vec<obvhs::triangle::Triangle> = self
-                .tris
-                .iter()
+            let ob: Vec<obvhs::triangle::Triangle> = unordered
+                .into_iter()
                 .map(|t| obvhs::triangle::Triangle {
                     v0: t.v0,
                     v1: t.v1,
@@ -1033,31 +1046,40 @@ impl Builder {
             let tris = bvh
                 .primitive_indices
                 .iter()
-                .map(|&i| self.tris[i as usize])
+                .map(|&i| {
+                    let t = &ob[i as usize];
+                    Tri {
+                        v0: t.v0,
+                        v1: t.v1,
+                        v2: t.v2,
+                    }
+                })
                 .collect();
+            drop(ob);
             let info = bvh
                 .primitive_indices
                 .iter()
-                .map(|&i| self.tri_info[i as usize])
+                .map(|&i| unordered_info[i as usize])
                 .collect();
+            drop(unordered_info);
             (tris, info, Some(bvh))
         };
-        let (spheres, sphere_bvh) = if self.spheres.is_empty() {
+        let (spheres, sphere_bvh) = if unordered_spheres.is_empty() {
             (Vec::new(), None)
         } else {
             let bvh =
-                obvhs::cwbvh::builder::build_cwbvh(&self.spheres, params, &mut Duration::default());
+                obvhs::cwbvh::builder::build_cwbvh(&unordered_spheres, params, &mut Duration::default());
             (
                 bvh.primitive_indices
                     .iter()
-                    .map(|&i| self.spheres[i as usize])
+                    .map(|&i| unordered_spheres[i as usize])
                     .collect(),
                 Some(bvh),
             )
         };
         stats.triangles = tris.len();
-        stats.spheres = self.spheres.len();
-        stats.planes = self.planes.len();
+        stats.spheres = unordered_spheres.len();
+        stats.planes = planes.len();
         Scene {
             image,
             camera,
@@ -1066,17 +1088,17 @@ impl Builder {
             materials,
             object_count,
             stats,
-            object_shading: self.object_shading,
+            object_shading,
             fog: None,
             terminator_fix: true,
             tris,
             tri_info,
-            positions: self.positions,
-            normals: self.normals,
+            positions,
+            normals,
             tri_bvh,
             spheres,
             sphere_bvh,
-            planes: self.planes,
+            planes,
         }
     }
 }
