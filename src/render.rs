@@ -66,9 +66,26 @@ pub fn render(
     Ok(pool.install(|| render_in_pool(scene, opts)))
 }
 
+/// [`render`] with the per-pixel code chosen explicitly (the general path, or the variant
+/// specialised to the scene), regardless of `PHONGRT_GENERAL_PATH`. Both give identical films.
+pub fn render_with_path(
+    scene: &Scene,
+    opts: &RenderOptions,
+    path: RenderPath,
+) -> Result<(Film, RenderStats), rayon::ThreadPoolBuildError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads.unwrap_or(0))
+        .build()?;
+    let full = Region::full(scene.image.width, scene.image.height);
+    Ok(pool.install(|| {
+        let (film, stats, _complete) = render_rows(scene, opts, full, Hooks::default(), Some(path));
+        (film, stats)
+    }))
+}
+
 fn render_in_pool(scene: &Scene, opts: &RenderOptions) -> (Film, RenderStats) {
     let full = Region::full(scene.image.width, scene.image.height);
-    let (film, stats, _complete) = render_rows(scene, opts, full, Hooks::default());
+    let (film, stats, _complete) = render_rows(scene, opts, full, Hooks::default(), None);
     (film, stats)
 }
 
@@ -122,20 +139,22 @@ pub fn render_region(
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads.unwrap_or(0))
         .build()?;
-    let (film, stats, complete) = pool.install(|| render_rows(scene, opts, region, hooks));
+    let (film, stats, complete) = pool.install(|| render_rows(scene, opts, region, hooks, None));
     Ok(complete.then_some((film, stats)))
 }
 
 /// The render loop over the rows of a region; the flag says whether every row was rendered.
+/// `path`: `None` picks it from the environment ([`RenderPath::from_env`]).
 fn render_rows(
     scene: &Scene,
     opts: &RenderOptions,
     region: Region,
     hooks: Hooks,
+    path: Option<RenderPath>,
 ) -> (Film, RenderStats, bool) {
     let start = Instant::now();
-    // 1. Per-render work: flat faces and Gouraud vertices, and the layer layout.
-    let frame = Frame::new(scene, opts);
+    // 1. Per-render work: flat faces and Gouraud vertices, the layer layout, the feature set.
+    let frame = Frame::with_path(scene, opts, path.unwrap_or_else(RenderPath::from_env));
     let nch = frame.layout.channels;
     let w = region.width as usize;
     let mut film = Film::new(region.width, region.height);
@@ -224,7 +243,91 @@ pub struct Frame<'a> {
     pub vertex: VertexShading,
     pub layout: Layout,
     pub illustrate: Option<Illustrate>,
+    /// What of the model this render evaluates; picks the compiled variant of the per-pixel code.
+    pub features: Features,
 }
+
+/// The parts of the lighting model a render needs, decided once per render from the scene and the
+/// options (issue 5, section 2). Each flag that is off selects a compiled variant of
+/// [`Frame::pixel`] / [`Frame::sample`] that leaves that part out; [`Features::ALL`] is the general
+/// path. Every variant gives bit-identical pixels and layers to the general path: a part is left out
+/// only where the general path computes exact zeros or unused values with it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Features {
+    /// Some material has a non-zero specular colour (else the specular lobe is never evaluated).
+    pub specular: bool,
+    /// `[fog]` is set.
+    pub fog: bool,
+    /// Layers or an illustration are asked for (else no per-sample bookkeeping of terms, normals,
+    /// depth and per-light classes).
+    pub layers: bool,
+    /// Some mesh is flat- or Gouraud-shaded (else no lookup in the per-face/per-vertex tables).
+    pub vertex: bool,
+    /// Some light casts shadows (else no shadow-ray setup at all).
+    pub shadows: bool,
+}
+
+impl Features {
+    /// Everything: the general path.
+    pub const ALL: Features = Features {
+        specular: true,
+        fog: true,
+        layers: true,
+        vertex: true,
+        shadows: true,
+    };
+
+    /// What `scene` rendered with these layers and illustration needs.
+    /// Attenuation `[1, 0, 0]` and lights without a spot cone need no flag: `Light::illuminate`
+    /// already skips both per light.
+    pub fn of(scene: &Scene, layout: &Layout, illustrate: Option<Illustrate>, vertex: &VertexShading) -> Features {
+        Features {
+            specular: scene.materials.iter().any(|m| m.specular != Vec3A::ZERO),
+            fog: scene.fog.is_some(),
+            layers: !layout.aovs.is_empty() || illustrate.is_some(),
+            vertex: vertex.any(),
+            shadows: scene.lights.iter().any(|l| l.shadows),
+        }
+    }
+
+    /// The variant's index: one bit per flag.
+    fn bits(self) -> u8 {
+        self.specular as u8
+            | (self.fog as u8) << 1
+            | (self.layers as u8) << 2
+            | (self.vertex as u8) << 3
+            | (self.shadows as u8) << 4
+    }
+}
+
+/// Which per-pixel code a render runs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum RenderPath {
+    /// The variant specialised to what the scene uses (the default).
+    #[default]
+    Specialised,
+    /// The general path with every part of the model evaluated, as before issue 5 (for A/B timing
+    /// and for the test that both give identical images). The environment variable
+    /// `PHONGRT_GENERAL_PATH=1` selects it for every render.
+    General,
+}
+
+impl RenderPath {
+    /// `General` when `PHONGRT_GENERAL_PATH` is set to anything but "" or "0", else `Specialised`.
+    pub fn from_env() -> RenderPath {
+        match std::env::var_os("PHONGRT_GENERAL_PATH") {
+            Some(v) if !v.is_empty() && v != "0" => RenderPath::General,
+            _ => RenderPath::Specialised,
+        }
+    }
+}
+
+/// Feature-flag bits of the compiled variants (see [`Features::bits`]).
+const F_SPEC: u8 = 1;
+const F_FOG: u8 = 2;
+const F_LAYERS: u8 = 4;
+const F_VERTEX: u8 = 8;
+const F_SHADOWS: u8 = 16;
 
 /// Where each requested layer's channels sit in a pixel's interleaved layer samples.
 #[derive(Clone, Debug, Default)]
@@ -308,17 +411,30 @@ impl PixelScratch {
 }
 
 impl<'a> Frame<'a> {
-    /// Prepares a render: evaluates flat faces and Gouraud vertices, lays out the layers.
+    /// Prepares a render: evaluates flat faces and Gouraud vertices, lays out the layers, and picks
+    /// the variant of the per-pixel code (the general one when `PHONGRT_GENERAL_PATH` is set).
     pub fn new(scene: &'a Scene, opts: &RenderOptions) -> Frame<'a> {
+        Frame::with_path(scene, opts, RenderPath::from_env())
+    }
+
+    /// [`Frame::new`] with the per-pixel code chosen by `path`.
+    pub fn with_path(scene: &'a Scene, opts: &RenderOptions, path: RenderPath) -> Frame<'a> {
         let mut aovs = scene.image.aovs.clone();
         aovs.extend_from_slice(&opts.aovs);
         aovs.sort();
         aovs.dedup();
+        let vertex = VertexShading::build(scene);
+        let layout = Layout::new(&aovs);
+        let features = match path {
+            RenderPath::General => Features::ALL,
+            RenderPath::Specialised => Features::of(scene, &layout, opts.illustrate, &vertex),
+        };
         Frame {
             scene,
-            vertex: VertexShading::build(scene),
-            layout: Layout::new(&aovs),
+            vertex,
+            layout,
             illustrate: opts.illustrate,
+            features,
         }
     }
 
@@ -333,17 +449,42 @@ impl<'a> Frame<'a> {
         scratch: &mut PixelScratch,
         out: &mut [f32],
     ) -> [f32; 4] {
+        macro_rules! variants {
+            ($($b:literal)*) => {
+                match self.features.bits() {
+                    $($b => self.pixel_with::<$b>(grid, x, y, counts, scratch, out),)*
+                    _ => unreachable!(),
+                }
+            };
+        }
+        variants!(0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31)
+    }
+
+    /// [`Frame::pixel`] compiled for the feature bits `F` (see [`Features`]).
+    #[inline(always)]
+    fn pixel_with<const F: u8>(
+        &self,
+        grid: &SampleGrid,
+        x: u32,
+        y: u32,
+        counts: &mut RayCounts,
+        scratch: &mut PixelScratch,
+        out: &mut [f32],
+    ) -> [f32; 4] {
+        let fog_on = F & F_FOG != 0;
+        let layers_on = F & F_LAYERS != 0;
         let scene = self.scene;
-        let fog = scene.fog;
+        let fog = if fog_on { scene.fog } else { None };
         let nl = scene.lights.len();
-        let layers = !self.layout.aovs.is_empty();
+        let layers = layers_on && !self.layout.aovs.is_empty();
+        let illustrate = if layers_on { self.illustrate } else { None };
         let mut beauty = Vec3A::ZERO;
         let mut covered = 0u32;
         let mut acc = Terms::default();
         let mut fog_sum = Vec3A::ZERO;
         let mut normal_sum = Vec3A::ZERO;
         let mut nearest: Option<(f32, Vec3A)> = None;
-        if layers || self.illustrate.is_some() {
+        if layers || illustrate.is_some() {
             for i in 0..nl {
                 scratch.class_counts[i] = [0; 4];
                 scratch.contributions[i] = Vec3A::ZERO;
@@ -354,14 +495,14 @@ impl<'a> Frame<'a> {
             let (fx, fy) = grid.position(x, y, s);
             let ray = scene.camera.ray(fx, fy);
             counts.primary += 1;
-            let Some(hit) = self.sample(&ray, counts, &mut scratch.lights) else {
+            let Some(hit) = self.sample_with::<F>(&ray, counts, &mut scratch.lights) else {
                 // A miss: the background, fogged as at infinite distance when asked.
                 let (f, bg) = match fog {
                     Some(fg) if fg.background => (0.0, fg.color),
                     _ => (1.0, Vec3A::ZERO),
                 };
                 let c = scene.image.background * f + bg;
-                if self.illustrate.is_none() {
+                if illustrate.is_none() {
                     beauty += c;
                 }
                 acc.emission += scene.image.background * f;
@@ -372,7 +513,7 @@ impl<'a> Frame<'a> {
             // Fog by the distance along the primary ray.
             let f = fog.map_or(1.0, |fg| fg.factor(hit.t));
             let fog_part = fog.map_or(Vec3A::ZERO, |fg| fg.color * (1.0 - f));
-            match self.illustrate {
+            match illustrate {
                 None => beauty += hit.terms.total() * f + fog_part,
                 Some(ill) => {
                     let class = illustration_class(&scratch.lights, ill.light);
@@ -472,6 +613,23 @@ impl<'a> Frame<'a> {
         counts: &mut RayCounts,
         lights: &mut [LightSample],
     ) -> Option<SampleHit> {
+        self.sample_with::<{ F_SPEC | F_FOG | F_LAYERS | F_VERTEX | F_SHADOWS }>(ray, counts, lights)
+    }
+
+    /// [`Frame::sample`] compiled for the feature bits `F`: without `F_SPEC` no specular lobe,
+    /// without `F_VERTEX` no flat/Gouraud table lookup, without `F_LAYERS` no per-light samples in
+    /// `lights` (only the beauty is produced), without `F_SHADOWS` no shadow rays.
+    #[inline(always)]
+    fn sample_with<const F: u8>(
+        &self,
+        ray: &Ray,
+        counts: &mut RayCounts,
+        lights: &mut [LightSample],
+    ) -> Option<SampleHit> {
+        let spec_on = F & F_SPEC != 0;
+        let layers_on = F & F_LAYERS != 0;
+        let vertex_on = F & F_VERTEX != 0;
+        let shadows_on = F & F_SHADOWS != 0;
         let scene = self.scene;
         // 1. Closest hit.
         let hit = scene.intersect(ray, f32::INFINITY)?;
@@ -490,7 +648,7 @@ impl<'a> Frame<'a> {
         };
         // 4. Where the light terms come from: the flat/Gouraud tables, or the equation right here.
         let cached = match sp.prim {
-            Prim::Triangle { index, b } if self.vertex.covers(index) => Some((index, b)),
+            Prim::Triangle { index, b } if vertex_on && self.vertex.covers(index) => Some((index, b)),
             _ => None,
         };
         // The normal the shading method lights this point with decides "self".
@@ -514,15 +672,18 @@ impl<'a> Frame<'a> {
                     (lt, inc, reaches)
                 }
                 None => {
-                    let e =
-                        shading::eval_light(&scene.lighting, light, material, sp.p, sp.n_shade, v);
+                    let e = if spec_on {
+                        shading::eval_light(&scene.lighting, light, material, sp.p, sp.n_shade, v)
+                    } else {
+                        shading::eval_light_diffuse(light, material, sp.p, sp.n_shade)
+                    };
                     (e.terms, e.incident, e.reaches)
                 }
             };
             // 6. The class, with a shadow ray only where light can arrive.
             let mut occluder = None;
             let class = shadows::classify(reaches, n_class.dot(inc.l), || {
-                if !light.shadows {
+                if !shadows_on || !light.shadows {
                     return false;
                 }
                 counts.shadow += 1;
@@ -534,11 +695,13 @@ impl<'a> Frame<'a> {
             terms.ambient += lt.ambient;
             terms.diffuse += lt.diffuse * vis;
             terms.specular += lt.specular * vis;
-            lights[i] = LightSample {
-                contribution: lt.with_visibility(vis),
-                class,
-                occluder,
-            };
+            if layers_on {
+                lights[i] = LightSample {
+                    contribution: lt.with_visibility(vis),
+                    class,
+                    occluder,
+                };
+            }
         }
         Some(SampleHit {
             terms,

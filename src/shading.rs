@@ -123,6 +123,30 @@ pub fn eval_light(
     }
 }
 
+/// [`eval_light`] for a material whose specular colour is zero: the same values, without the
+/// specular lobe (which [`eval_light`] skips for such materials as well).
+#[inline]
+pub fn eval_light_diffuse(light: &Light, m: &Material, p: Vec3A, n: Vec3A) -> LightEval {
+    debug_assert!(m.specular == Vec3A::ZERO);
+    let incident = light.illuminate(p);
+    let k = incident.spot * incident.attenuation;
+    let n_dot_l = n.dot(incident.l);
+    let reaches = k != 0.0 && (light.diffuse != Vec3A::ZERO || light.specular != Vec3A::ZERO);
+    let mut terms = LightTerms::default();
+    if k != 0.0 {
+        terms.ambient = m.ambient * light.ambient * k;
+        if n_dot_l > 0.0 {
+            terms.diffuse = m.diffuse * light.diffuse * (n_dot_l * k);
+        }
+    }
+    LightEval {
+        incident,
+        n_dot_l,
+        reaches,
+        terms,
+    }
+}
+
 /// The light-independent terms: emission `ke` and the global ambient `ka·Lag`.
 #[inline]
 pub fn base_terms(lighting: &Lighting, m: &Material) -> Terms {

@@ -135,6 +135,11 @@ impl VertexShading {
         }
     }
 
+    /// Whether any triangle takes its lighting from here.
+    pub fn any(&self) -> bool {
+        !self.corners.is_empty()
+    }
+
     /// Whether triangle `index` takes its lighting from here (flat or Gouraud).
     #[inline]
     pub fn covers(&self, index: u32) -> bool {
