@@ -282,12 +282,30 @@ macro_rules! with_axes {
     ($wr:expr, $a:ident => $body:expr) => {{
         use $crate::geometry::Ax;
         match $wr.axes() {
-            (1, 2, 0) => { type $a = Ax<1, 2, 0>; $body }
-            (2, 1, 0) => { type $a = Ax<2, 1, 0>; $body }
-            (2, 0, 1) => { type $a = Ax<2, 0, 1>; $body }
-            (0, 2, 1) => { type $a = Ax<0, 2, 1>; $body }
-            (0, 1, 2) => { type $a = Ax<0, 1, 2>; $body }
-            _ => { type $a = Ax<1, 0, 2>; $body }
+            (1, 2, 0) => {
+                type $a = Ax<1, 2, 0>;
+                $body
+            }
+            (2, 1, 0) => {
+                type $a = Ax<2, 1, 0>;
+                $body
+            }
+            (2, 0, 1) => {
+                type $a = Ax<2, 0, 1>;
+                $body
+            }
+            (0, 2, 1) => {
+                type $a = Ax<0, 2, 1>;
+                $body
+            }
+            (0, 1, 2) => {
+                type $a = Ax<0, 1, 2>;
+                $body
+            }
+            _ => {
+                type $a = Ax<1, 0, 2>;
+                $body
+            }
         }
     }};
 }

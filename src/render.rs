@@ -280,7 +280,12 @@ impl Features {
     /// What `scene` rendered with these layers and illustration needs.
     /// Attenuation `[1, 0, 0]` and lights without a spot cone need no flag: `Light::illuminate`
     /// already skips both per light.
-    pub fn of(scene: &Scene, layout: &Layout, illustrate: Option<Illustrate>, vertex: &VertexShading) -> Features {
+    pub fn of(
+        scene: &Scene,
+        layout: &Layout,
+        illustrate: Option<Illustrate>,
+        vertex: &VertexShading,
+    ) -> Features {
         Features {
             specular: scene.materials.iter().any(|m| m.specular != Vec3A::ZERO),
             fog: scene.fog.is_some(),
@@ -613,7 +618,9 @@ impl<'a> Frame<'a> {
         counts: &mut RayCounts,
         lights: &mut [LightSample],
     ) -> Option<SampleHit> {
-        self.sample_with::<{ F_SPEC | F_FOG | F_LAYERS | F_VERTEX | F_SHADOWS }>(ray, counts, lights)
+        self.sample_with::<{ F_SPEC | F_FOG | F_LAYERS | F_VERTEX | F_SHADOWS }>(
+            ray, counts, lights,
+        )
     }
 
     /// [`Frame::sample`] compiled for the feature bits `F`: without `F_SPEC` no specular lobe,
@@ -648,7 +655,9 @@ impl<'a> Frame<'a> {
         };
         // 4. Where the light terms come from: the flat/Gouraud tables, or the equation right here.
         let cached = match sp.prim {
-            Prim::Triangle { index, b } if vertex_on && self.vertex.covers(index) => Some((index, b)),
+            Prim::Triangle { index, b } if vertex_on && self.vertex.covers(index) => {
+                Some((index, b))
+            }
             _ => None,
         };
         // The normal the shading method lights this point with decides "self".

@@ -592,7 +592,8 @@ impl Scene {
         if let Some(bvh) = &self.tri_bvh {
             let wr = WatertightRay::new(ray);
             let br = bvh_ray(ray, t_max);
-            let who = crate::with_axes!(wr, A => self.any_triangle::<A>(bvh, &wr, &br, ray, exits_of));
+            let who =
+                crate::with_axes!(wr, A => self.any_triangle::<A>(bvh, &wr, &br, ray, exits_of));
             if who.is_some() {
                 return who;
             }
@@ -1067,8 +1068,11 @@ impl Builder {
         let (spheres, sphere_bvh) = if unordered_spheres.is_empty() {
             (Vec::new(), None)
         } else {
-            let bvh =
-                obvhs::cwbvh::builder::build_cwbvh(&unordered_spheres, params, &mut Duration::default());
+            let bvh = obvhs::cwbvh::builder::build_cwbvh(
+                &unordered_spheres,
+                params,
+                &mut Duration::default(),
+            );
             (
                 bvh.primitive_indices
                     .iter()

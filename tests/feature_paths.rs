@@ -16,7 +16,11 @@ fn bundled_scenes() -> Vec<PathBuf> {
         .filter(|p| p.extension().is_some_and(|e| e == "toml"))
         .collect();
     v.sort();
-    assert!(v.len() >= 10, "expected the bundled scenes in {}", root.display());
+    assert!(
+        v.len() >= 10,
+        "expected the bundled scenes in {}",
+        root.display()
+    );
     v
 }
 
@@ -33,7 +37,10 @@ fn bits(film: &Film) -> (Vec<[u32; 4]>, Vec<(String, Vec<u32>)>) {
 fn both(scene: &Scene, opts: &RenderOptions, what: &str) {
     let (g, gs) = render_with_path(scene, opts, RenderPath::General).unwrap();
     let (s, ss) = render_with_path(scene, opts, RenderPath::Specialised).unwrap();
-    assert!(bits(&g) == bits(&s), "{what}: specialised path differs from the general path");
+    assert!(
+        bits(&g) == bits(&s),
+        "{what}: specialised path differs from the general path"
+    );
     assert_eq!(gs.primary_rays, ss.primary_rays, "{what}");
     assert_eq!(gs.shadow_rays, ss.shadow_rays, "{what}");
 }
@@ -45,21 +52,47 @@ fn specialised_path_is_bit_identical_on_bundled_scenes() {
         let mut scene = Scene::compile(&file).unwrap_or_else(|e| panic!("{e}"));
         let name = path.display().to_string();
         // 1. As bundled (beauty only, the scene's own layers).
-        both(&scene, &RenderOptions { threads: Some(2), ..Default::default() }, &name);
+        both(
+            &scene,
+            &RenderOptions {
+                threads: Some(2),
+                ..Default::default()
+            },
+            &name,
+        );
         // 2. Smaller, with every layer, and as a shadow illustration.
         scene.image.width = 96;
         scene.image.height = 72;
         scene.camera.width = 96;
         scene.camera.height = 72;
-        let mut aovs: Vec<String> = ["emission", "ambient", "diffuse", "specular", "fog", "normal", "depth", "position"]
-            .map(String::from)
-            .to_vec();
+        let mut aovs: Vec<String> = [
+            "emission", "ambient", "diffuse", "specular", "fog", "normal", "depth", "position",
+        ]
+        .map(String::from)
+        .to_vec();
         for i in 0..scene.lights.len() {
-            aovs.extend([format!("light{i}"), format!("light{i}.shadow"), format!("light{i}.visibility"), format!("light{i}.occluder")]);
+            aovs.extend([
+                format!("light{i}"),
+                format!("light{i}.shadow"),
+                format!("light{i}.visibility"),
+                format!("light{i}.occluder"),
+            ]);
         }
         let aovs = Aov::parse_list(aovs.iter().map(String::as_str), scene.lights.len()).unwrap();
-        both(&scene, &RenderOptions { threads: Some(2), aovs, ..Default::default() }, &format!("{name} with layers"));
-        let ill = RenderOptions { threads: Some(1), illustrate: Some(Illustrate { light: None }), ..Default::default() };
+        both(
+            &scene,
+            &RenderOptions {
+                threads: Some(2),
+                aovs,
+                ..Default::default()
+            },
+            &format!("{name} with layers"),
+        );
+        let ill = RenderOptions {
+            threads: Some(1),
+            illustrate: Some(Illustrate { light: None }),
+            ..Default::default()
+        };
         both(&scene, &ill, &format!("{name} illustrated"));
     }
 }
@@ -67,23 +100,43 @@ fn specialised_path_is_bit_identical_on_bundled_scenes() {
 #[test]
 fn feature_set_follows_the_scene() {
     let load = |name: &str| {
-        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name);
+        let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("scenes")
+            .join(name);
         Scene::compile(&SceneFile::load(&p).unwrap()).unwrap()
     };
     let opts = RenderOptions::default();
     // Diffuse-only floor with specular spheres: specular on; no fog; no layers; all Phong.
     let s = load("point.toml");
     let f = Frame::with_path(&s, &opts, RenderPath::Specialised).features;
-    assert!(f.specular && !f.fog && !f.layers && !f.vertex && f.shadows, "{f:?}");
+    assert!(
+        f.specular && !f.fog && !f.layers && !f.vertex && f.shadows,
+        "{f:?}"
+    );
     let f = Frame::with_path(&s, &opts, RenderPath::General).features;
     assert_eq!(f, Features::ALL);
     // Fog scenes turn fog on; flat/Gouraud scenes the vertex tables.
     let s = load("fog_exp.toml");
-    assert!(Frame::with_path(&s, &opts, RenderPath::Specialised).features.fog);
+    assert!(
+        Frame::with_path(&s, &opts, RenderPath::Specialised)
+            .features
+            .fog
+    );
     let s = load("shading_flat.toml");
-    assert!(Frame::with_path(&s, &opts, RenderPath::Specialised).features.vertex);
+    assert!(
+        Frame::with_path(&s, &opts, RenderPath::Specialised)
+            .features
+            .vertex
+    );
     // Asking for a layer turns the bookkeeping on.
     let s = load("point.toml");
-    let with_depth = RenderOptions { aovs: vec![Aov::Depth], ..Default::default() };
-    assert!(Frame::with_path(&s, &with_depth, RenderPath::Specialised).features.layers);
+    let with_depth = RenderOptions {
+        aovs: vec![Aov::Depth],
+        ..Default::default()
+    };
+    assert!(
+        Frame::with_path(&s, &with_depth, RenderPath::Specialised)
+            .features
+            .layers
+    );
 }
