@@ -1,26 +1,30 @@
-//! BVH benchmarks on generated meshes: build, closest-hit primary rays, any-hit shadow rays, and a
-//! whole frame.
+//! Benchmarks (issue 5, section 3): BVH build, closest-hit primary rays, any-hit shadow rays and
+//! whole frames, on generated meshes from 10k to 2M triangles, on "bunny-plane" and on the bundled
+//! scenes; plus how a frame grows with pixels, lights and threads.
 //!
 //! ```text
-//! cargo bench --bench bvh                 # everything, ~100k and ~1M triangles
-//! cargo bench --bench bvh -- primary      # one measurement (criterion filter)
+//! cargo bench --bench bvh                   # everything (a few minutes)
+//! cargo bench --bench bvh -- primary        # one group (criterion filter)
 //! ```
 //!
-//! The mesh is a finely tessellated bumpy sphere (a unit sphere displaced along its normal by a sum of
-//! sines), written as OBJ with a small scene TOML into a folder under `std::env::temp_dir()` and loaded
-//! the way the CLI loads it, so `Scene::compile` runs its whole path (OBJ parse, transform, dedupe, CWBVH
-//! build, reorder). Per mesh size:
+//! The generated mesh is a finely tessellated bumpy sphere (a unit sphere displaced along its normal by
+//! a sum of sines), written as OBJ with a small scene TOML into a folder under `std::env::temp_dir()` and
+//! loaded the way the CLI loads it. Groups (criterion ids `group/size`):
 //!
-//! | id | what is timed | throughput |
+//! | group | what is timed | throughput |
 //! |---|---|---|
-//! | `compile/…` | `Scene::compile` (OBJ parse + dedupe + BVH build) | triangles |
-//! | `bvh_build/…` | `SceneStats::build_time` of the same calls (BVH build + reorder only) | triangles |
-//! | `primary/…` | `Scene::intersect` over one ray per pixel centre, one thread | rays |
-//! | `shadow/…` | `render::shadow_occluder` from those hits toward the point light, one thread | rays |
-//! | `frame/…` | `render::render` with default options (rayon's default thread count) | primary + shadow rays |
+//! | `bvh_build` | obvhs `build_cwbvh_from_tris` with the renderer's preset, on the scene's triangles | triangles |
+//! | `primary_1t`, `primary_2t` | `Scene::intersect` over one ray per pixel centre, 1 or 2 threads | rays |
+//! | `shadow_1t`, `shadow_2t` | `render::shadow_occluder` from those hits toward the point light | rays |
+//! | `frame` | `render::render` on 2 threads (primary rays, shading, shadow rays) | primary + shadow rays |
+//! | `frame_pixels` | the 100k frame at 320×240, 640×480, 1280×960 | rays |
+//! | `frame_lights` | the 100k frame with 1, 2, 4 shadowed point lights | rays |
+//! | `frame_threads` | the 100k frame on 1 and 2 threads | rays |
+//! | `bunny_plane` | primary/shadow batches (1 and 2 threads) and the frame of `scenes/bench/bunny-plane.toml`, or of a 70k generated mesh on the same ground where the model is missing | rays |
+//! | `scenes` | `render::render` of each bundled `scenes/*.toml` as shipped, 2 threads | rays |
 //!
 //! The shadow batch holds exactly the shadow rays the renderer casts: hits where the light is in front
-//! of the shading normal (`shading::shade` asks for visibility only there).
+//! of the shading normal.
 
 use criterion::measurement::WallTime;
 use criterion::{
@@ -28,21 +32,27 @@ use criterion::{
 };
 use glam::Vec3A;
 use phongrt::geometry::Ray;
-use phongrt::lights::Incident;
+use phongrt::lights::{Incident, LightKind};
 use phongrt::mesh::{TriMesh, area_weighted_normals};
 use phongrt::render::{RenderOptions, render, shadow_occluder};
 use phongrt::scene::{Scene, SurfacePoint};
 use phongrt::scene_file::SceneFile;
+use rayon::prelude::*;
 use std::f32::consts::{PI, TAU};
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// Mesh sizes: (benchmark id, stacks). A sphere with `stacks` rings and `2·stacks` slices has
-/// `4·stacks·(stacks − 1)` triangles: 100,488 and 1,002,000.
-const SIZES: [(&str, u32); 2] = [("100k_tris", 159), ("1M_tris", 501)];
+/// `4·stacks·(stacks − 1)` triangles: 9,800, 100,488, 1,002,000 and 2,002,224.
+const SIZES: [(&str, u32); 4] = [
+    ("10k_tris", 50),
+    ("100k_tris", 159),
+    ("1M_tris", 501),
+    ("2M_tris", 708),
+];
 
-/// Film size of the scene: the primary batch is one ray per pixel centre, and the frame renders it.
+/// Film size of the generated scenes: the primary batch is one ray per pixel centre.
 const WIDTH: u32 = 640;
 const HEIGHT: u32 = 480;
 
@@ -122,41 +132,51 @@ material = "clay"
     )
 }
 
-/// One size's scene with its precomputed ray batches; the folder is removed on drop.
+/// A scene with its precomputed ray batches; a generated folder is removed on drop.
 struct Fixture {
-    dir: PathBuf,
-    file: SceneFile,
+    dir: Option<PathBuf>,
     scene: Scene,
+    /// The scene's triangles as obvhs input, for the build benchmark.
+    tris: Vec<obvhs::triangle::Triangle>,
     /// One primary ray per pixel centre.
     rays: Vec<Ray>,
     /// The renderer's shadow rays: surface points with the incident light of light 0.
     shadow_jobs: Vec<(SurfacePoint, Incident)>,
     light_position: Option<Vec3A>,
-    /// Wall time of the first `Scene::compile`.
-    compile_time: Duration,
 }
 
 impl Fixture {
-    fn new(id: &str, stacks: u32) -> Fixture {
-        let t0 = Instant::now();
+    /// A generated bumpy sphere of `stacks` rings.
+    fn generated(id: &str, stacks: u32) -> Fixture {
         let mesh = bumpy_sphere(stacks, 2 * stacks);
-        let dir = std::env::temp_dir().join(format!("phongrt-bench-{}-{id}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("create temp folder");
+        let dir = temp_folder(id);
         write(
             &dir.join("bumpy.obj"),
             &mesh.to_obj("phongrt bench: bumpy sphere"),
         );
         let scene_path = dir.join("scene.toml");
         write(&scene_path, &scene_toml("bumpy.obj"));
-        let t_gen = t0.elapsed();
+        Fixture::load(id, &scene_path, Some(dir))
+    }
 
-        let file = SceneFile::load(&scene_path).unwrap_or_else(|e| panic!("{e}"));
-        let t1 = Instant::now();
+    fn load(id: &str, scene_path: &Path, dir: Option<PathBuf>) -> Fixture {
+        let t0 = Instant::now();
+        let file = SceneFile::load(scene_path).unwrap_or_else(|e| panic!("{e}"));
         let scene = Scene::compile(&file).unwrap_or_else(|e| panic!("{e}"));
-        let t_compile = t1.elapsed();
-
-        let rays: Vec<Ray> = (0..HEIGHT)
-            .flat_map(|y| (0..WIDTH).map(move |x| (x, y)))
+        let t_compile = t0.elapsed();
+        let tris = (0..scene.triangle_count() as u32)
+            .map(|i| {
+                let p = scene.triangle(i).positions;
+                obvhs::triangle::Triangle {
+                    v0: p[0],
+                    v1: p[1],
+                    v2: p[2],
+                }
+            })
+            .collect();
+        let (w, h) = (scene.image.width, scene.image.height);
+        let rays: Vec<Ray> = (0..h)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
             .map(|(x, y)| scene.camera.ray(x as f32 + 0.5, y as f32 + 0.5))
             .collect();
         let light = scene.lights[0];
@@ -165,7 +185,7 @@ impl Fixture {
             .filter_map(|ray| {
                 let hit = scene.intersect(ray, f32::INFINITY)?;
                 let mut sp = scene.surface(ray, &hit);
-                // As in `render::shade_ray`: two-sided lighting turns the normals toward the viewer.
+                // As in `render::Frame::sample`: two-sided lighting turns the normals toward the viewer.
                 if scene.lighting.two_sided && sp.n_geom.dot(ray.dir) > 0.0 {
                     sp.n_geom = -sp.n_geom;
                     sp.n_shade = -sp.n_shade;
@@ -175,37 +195,29 @@ impl Fixture {
                     .then_some((sp, inc))
             })
             .collect();
-        let light_position = light.position();
         let fixture = Fixture {
             dir,
-            file,
             scene,
+            tris,
             rays,
             shadow_jobs,
-            light_position,
-            compile_time: t_compile,
+            light_position: light.position(),
         };
-
         let hits = fixture
             .rays
             .iter()
             .filter(|r| fixture.scene.intersect(r, f32::INFINITY).is_some())
             .count();
-        let blocked = fixture.count_occluded();
+        let blocked = fixture.count_occluded(&fixture.shadow_jobs);
         let st = &fixture.scene.stats;
         eprintln!(
-            "{id}: {} triangles in the BVH ({} in the mesh, {} degenerate, {} duplicate skipped); \
-             generate + write OBJ {:.2} s; compile {:.2} s of which BVH build {:.2} s",
+            "{id}: {} triangles ({} degenerate, {} duplicate skipped); compile {:.2} s of which BVH build {:.2} s; \
+             {} primary rays, {hits} hit ({:.1} %); {} shadow rays, {blocked} occluded ({:.1} %)",
             st.triangles,
-            mesh.triangles.len(),
             st.degenerate_skipped,
             st.duplicates_skipped,
-            t_gen.as_secs_f64(),
             t_compile.as_secs_f64(),
             st.build_time.as_secs_f64(),
-        );
-        eprintln!(
-            "{id}: {} primary rays, {hits} hit ({:.1} %); {} shadow rays, {blocked} occluded ({:.1} %)",
             fixture.rays.len(),
             100.0 * hits as f64 / fixture.rays.len() as f64,
             fixture.shadow_jobs.len(),
@@ -214,21 +226,34 @@ impl Fixture {
         fixture
     }
 
-    /// Casts the whole shadow batch; the number of occluded rays.
-    fn count_occluded(&self) -> usize {
-        self.shadow_jobs
-            .iter()
+    /// Casts a batch of shadow rays; the number of occluded ones.
+    fn count_occluded(&self, jobs: &[(SurfacePoint, Incident)]) -> usize {
+        jobs.iter()
             .filter(|(sp, inc)| {
                 shadow_occluder(&self.scene, sp, self.light_position, inc).is_some()
             })
+            .count()
+    }
+
+    fn count_hits(&self, rays: &[Ray]) -> usize {
+        rays.iter()
+            .filter(|r| self.scene.intersect(black_box(r), f32::INFINITY).is_some())
             .count()
     }
 }
 
 impl Drop for Fixture {
     fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.dir);
+        if let Some(d) = &self.dir {
+            let _ = std::fs::remove_dir_all(d);
+        }
     }
+}
+
+fn temp_folder(id: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("phongrt-bench-{}-{id}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("create temp folder");
+    dir
 }
 
 fn write(path: &Path, text: &str) {
@@ -245,83 +270,226 @@ fn group<'a>(
     let mut g = c.benchmark_group(name);
     g.sampling_mode(SamplingMode::Flat)
         .sample_size(10)
-        .warm_up_time(Duration::from_millis(500))
+        .warm_up_time(Duration::from_millis(300))
         .measurement_time(measurement)
         .throughput(Throughput::Elements(elements));
     g
 }
 
-fn bench_size(c: &mut Criterion, id: &str, stacks: u32) {
-    let fx = Fixture::new(id, stacks);
-    let tris = fx.scene.stats.triangles as u64;
-    // About one call per sample: the 1M-triangle compile takes seconds. (Criterion may warn that
-    // 10 samples overrun the budget; that is intended.)
-    let budget = |routine: Duration| (routine * 5).max(Duration::from_secs(1));
+/// A pool of `n` worker threads.
+fn pool(n: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build()
+        .expect("thread pool")
+}
 
-    // 1. Whole compile: OBJ parse, transform, dedupe, BVH build.
-    let mut g = group(c, "compile", tris, budget(fx.compile_time));
-    g.bench_function(id, |b| {
-        b.iter(|| Scene::compile(&fx.file).unwrap_or_else(|e| panic!("{e}")))
-    });
+/// Ray batches are split into chunks of this many rays for the 2-thread runs.
+const CHUNK: usize = 4096;
+
+/// Primary and shadow batches on 1 and 2 threads, under `prefix` (e.g. "primary_1t/100k_tris").
+fn bench_queries(c: &mut Criterion, fx: &Fixture, id: &str, group_prefix: &str) {
+    let two = pool(2);
+    let nr = fx.rays.len() as u64;
+    let ns = fx.shadow_jobs.len() as u64;
+    let t = Duration::from_secs(2);
+    let mut g = group(c, &format!("{group_prefix}primary_1t"), nr, t);
+    g.bench_function(id, |b| b.iter(|| fx.count_hits(&fx.rays)));
     g.finish();
-
-    // 2. The BVH build alone, as `Scene::compile` reports it.
-    let mut g = group(c, "bvh_build", tris, budget(fx.scene.stats.build_time));
-    g.bench_function(id, |b| {
-        b.iter_custom(|iters| {
-            let mut total = Duration::ZERO;
-            for _ in 0..iters {
-                let scene = Scene::compile(&fx.file).unwrap_or_else(|e| panic!("{e}"));
-                total += scene.stats.build_time;
-                black_box(&scene);
-            }
-            total
-        })
-    });
-    g.finish();
-
-    // 3. Closest hit for every primary ray, one thread.
-    let mut g = group(c, "primary", fx.rays.len() as u64, Duration::from_secs(3));
+    let mut g = group(c, &format!("{group_prefix}primary_2t"), nr, t);
     g.bench_function(id, |b| {
         b.iter(|| {
-            fx.rays
-                .iter()
-                .filter(|r| fx.scene.intersect(black_box(r), f32::INFINITY).is_some())
-                .count()
+            two.install(|| {
+                fx.rays
+                    .par_chunks(CHUNK)
+                    .map(|r| fx.count_hits(r))
+                    .sum::<usize>()
+            })
         })
     });
     g.finish();
-
-    // 4. Any hit for every shadow ray the renderer casts, one thread.
-    let mut g = group(
-        c,
-        "shadow",
-        fx.shadow_jobs.len() as u64,
-        Duration::from_secs(3),
-    );
-    g.bench_function(id, |b| b.iter(|| fx.count_occluded()));
+    let mut g = group(c, &format!("{group_prefix}shadow_1t"), ns, t);
+    g.bench_function(id, |b| b.iter(|| fx.count_occluded(&fx.shadow_jobs)));
     g.finish();
-
-    // 5. A whole frame: primary rays, shading and shadow rays on rayon's default pool.
-    let opts = RenderOptions::default();
-    let (_, stats) = render(&fx.scene, &opts).expect("thread pool");
-    eprintln!(
-        "{id}: frame {WIDTH}x{HEIGHT} on {} threads: {} primary + {} shadow rays",
-        rayon::current_num_threads(),
-        stats.primary_rays,
-        stats.shadow_rays
-    );
-    let mut g = group(c, "frame", stats.rays(), Duration::from_secs(3));
+    let mut g = group(c, &format!("{group_prefix}shadow_2t"), ns, t);
     g.bench_function(id, |b| {
-        b.iter(|| render(&fx.scene, &opts).expect("thread pool"))
+        b.iter(|| {
+            two.install(|| {
+                fx.shadow_jobs
+                    .par_chunks(CHUNK)
+                    .map(|j| fx.count_occluded(j))
+                    .sum::<usize>()
+            })
+        })
     });
     g.finish();
 }
 
+fn opts(threads: usize) -> RenderOptions {
+    RenderOptions {
+        threads: Some(threads),
+        ..Default::default()
+    }
+}
+
+/// A whole frame on `threads` threads, named `group/id`.
+fn bench_frame(c: &mut Criterion, scene: &Scene, name: &str, id: &str, threads: usize) {
+    let o = opts(threads);
+    let (_, stats) = render(scene, &o).expect("thread pool");
+    let budget = (stats.render_time * 12).clamp(Duration::from_secs(1), Duration::from_secs(4));
+    let mut g = group(c, name, stats.rays(), budget);
+    g.bench_function(id, |b| b.iter(|| render(scene, &o).expect("thread pool")));
+    g.finish();
+}
+
+fn bench_size(c: &mut Criterion, id: &str, stacks: u32) {
+    let mut fx = Fixture::generated(id, stacks);
+    // 1. The BVH build alone, with the renderer's preset.
+    let tris = fx.tris.len() as u64;
+    let t0 = Instant::now();
+    black_box(build(&fx.tris));
+    let once = t0.elapsed();
+    let mut g = group(
+        c,
+        "bvh_build",
+        tris,
+        (once * 11).max(Duration::from_secs(1)),
+    );
+    g.bench_function(id, |b| b.iter(|| build(&fx.tris)));
+    g.finish();
+    // 2. The two queries on fixed batches.
+    bench_queries(c, &fx, id, "");
+    // 3. A whole frame.
+    bench_frame(c, &fx.scene, "frame", id, 2);
+    // 4. Growth with pixels, lights and threads, on the 100k mesh.
+    if stacks == 159 {
+        for (w, h) in [(320u32, 240u32), (640, 480), (1280, 960)] {
+            set_size(&mut fx.scene, w, h);
+            bench_frame(
+                c,
+                &fx.scene,
+                "frame_pixels",
+                &format!("100k_tris_{w}x{h}"),
+                2,
+            );
+        }
+        set_size(&mut fx.scene, WIDTH, HEIGHT);
+        let first = fx.scene.lights[0];
+        for n in [1usize, 2, 4] {
+            fx.scene.lights.truncate(1);
+            for k in 1..n {
+                let mut l = first;
+                let a = k as f32 * TAU / n as f32;
+                l.kind = LightKind::Point {
+                    position: Vec3A::new(
+                        -3.0 * a.cos() - 2.5 * a.sin(),
+                        3.5,
+                        2.5 * a.cos() - 3.0 * a.sin(),
+                    ),
+                };
+                fx.scene.lights.push(l);
+            }
+            bench_frame(
+                c,
+                &fx.scene,
+                "frame_lights",
+                &format!("100k_tris_{n}_lights"),
+                2,
+            );
+        }
+        fx.scene.lights.truncate(1);
+        for th in [1usize, 2] {
+            bench_frame(
+                c,
+                &fx.scene,
+                "frame_threads",
+                &format!("100k_tris_{th}_threads"),
+                th,
+            );
+        }
+    }
+}
+
+fn set_size(scene: &mut Scene, w: u32, h: u32) {
+    scene.image.width = w;
+    scene.image.height = h;
+    scene.camera.width = w;
+    scene.camera.height = h;
+}
+
+fn build(tris: &[obvhs::triangle::Triangle]) -> obvhs::cwbvh::CwBvh {
+    obvhs::cwbvh::builder::build_cwbvh_from_tris(
+        tris,
+        obvhs::BvhBuildParams::medium_build(),
+        &mut Duration::default(),
+    )
+}
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// bunny-plane as shipped, or (where ../shared/models is missing) a 70k-triangle bumpy sphere of the
+/// bunny's size on the same ground under the same camera and light.
+fn bench_bunny_plane(c: &mut Criterion) {
+    let shipped = repo().join("scenes/bench/bunny-plane.toml");
+    let text = std::fs::read_to_string(&shipped).expect("scenes/bench/bunny-plane.toml");
+    let model = repo().join("scenes/bench/../../../shared/models/stanford-bunny.obj");
+    let fx = if model.is_file() {
+        Fixture::load("bunny-plane", &shipped, None)
+    } else {
+        eprintln!(
+            "bunny-plane: {} missing; using a generated 70k-triangle mesh",
+            model.display()
+        );
+        let dir = temp_folder("bunny-plane");
+        write(
+            &dir.join("bumpy.obj"),
+            &bumpy_sphere(133, 266).to_obj("phongrt bench: bumpy sphere"),
+        );
+        write(
+            &dir.join("quad.obj"),
+            &std::fs::read_to_string(repo().join("scenes/meshes/quad.obj")).unwrap(),
+        );
+        let text = text
+            .replace("../meshes/quad.obj", "quad.obj")
+            .replace("../../../shared/models/stanford-bunny.obj", "bumpy.obj")
+            .replace("scale = 6.48", "scale = 0.5")
+            .replace(
+                "translate = [0.1091, -0.21375, 0.0100]",
+                "translate = [0, 0.5, 0]",
+            );
+        write(&dir.join("scene.toml"), &text);
+        let p = dir.join("scene.toml");
+        Fixture::load("bunny-plane (generated)", &p, Some(dir))
+    };
+    bench_queries(c, &fx, "bunny-plane", "bunny_plane_");
+    bench_frame(c, &fx.scene, "bunny_plane_frame", "2_threads", 2);
+    bench_frame(c, &fx.scene, "bunny_plane_frame", "1_thread", 1);
+}
+
+/// Every bundled scenes/*.toml as shipped.
+fn bench_scenes(c: &mut Criterion) {
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(repo().join("scenes"))
+        .expect("scenes/")
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    paths.sort();
+    for p in paths {
+        let file = SceneFile::load(&p).unwrap_or_else(|e| panic!("{e}"));
+        let scene = Scene::compile(&file).unwrap_or_else(|e| panic!("{e}"));
+        let id = p.file_stem().unwrap().to_string_lossy().into_owned();
+        bench_frame(c, &scene, "scenes", &id, 2);
+    }
+}
+
 fn benches(c: &mut Criterion) {
+    bench_bunny_plane(c);
     for (id, stacks) in SIZES {
         bench_size(c, id, stacks);
     }
+    bench_scenes(c);
 }
 
 criterion_group!(bvh, benches);
