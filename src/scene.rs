@@ -20,7 +20,9 @@ use crate::aov::Aov;
 use crate::camera::{Camera, Projection};
 use crate::error::{Error, Result};
 use crate::fog::Fog;
-use crate::geometry::{self, DIR_SCALE, INV_DIR_SCALE, Ray, WatertightRay, bvh_ray, gamma};
+use crate::geometry::{
+    self, Axes, DIR_SCALE, INV_DIR_SCALE, Ray, WatertightRay, bvh_ray, cwbvh_traverse, gamma,
+};
 use crate::lights::{Light, LightKind};
 use crate::material::{Material, ShadingMode};
 use crate::mesh::{NO_MATERIAL, TriMesh};
@@ -524,23 +526,10 @@ impl Scene {
         // 1. Triangles (watertight test).
         if let Some(bvh) = &self.tri_bvh {
             let wr = WatertightRay::new(ray);
-            let mut hit = RayHit::none();
-            let tris = &self.tris;
-            let mut bary = [0.0f32; 3];
-            let mut idx = u32::MAX;
-            bvh.ray_traverse(bvh_ray(ray, t_best), &mut hit, |r, id| {
-                let t = &tris[id];
-                match wr.intersect(t.v0, t.v1, t.v2, r.tmax * DIR_SCALE) {
-                    Some(h) => {
-                        bary = [h.b0, h.b1, h.b2];
-                        idx = id as u32;
-                        h.t * INV_DIR_SCALE
-                    }
-                    None => f32::INFINITY,
-                }
-            });
-            if idx != u32::MAX {
-                t_best = hit.t * DIR_SCALE;
+            let br = bvh_ray(ray, t_best);
+            let found = crate::with_axes!(wr, A => self.closest_triangle::<A>(bvh, &wr, &br));
+            if let Some((idx, t_bvh, bary)) = found {
+                t_best = t_bvh * DIR_SCALE;
                 best = Some(Hit {
                     t: t_best,
                     prim: Prim::Triangle {
@@ -621,32 +610,74 @@ impl Scene {
         }
         if let Some(bvh) = &self.tri_bvh {
             let wr = WatertightRay::new(ray);
-            let tris = &self.tris;
-            let info = &self.tri_info;
-            let mut who = None;
-            bvh.ray_traverse_miss(bvh_ray(ray, t_max), |r, id| {
-                let t = &tris[id];
-                match wr.intersect(t.v0, t.v1, t.v2, r.tmax * DIR_SCALE) {
-                    Some(h) => {
-                        let i = &info[id];
-                        if exits_of == Some(i.object) {
-                            let winding = (t.v1 - t.v0).cross(t.v2 - t.v0);
-                            let outward = if i.flipped { -winding } else { winding };
-                            if outward.dot(ray.dir) > 0.0 {
-                                return f32::INFINITY; // leaving the object
-                            }
-                        }
-                        who = Some(i.object);
-                        h.t * INV_DIR_SCALE
-                    }
-                    None => f32::INFINITY,
-                }
-            });
+            let br = bvh_ray(ray, t_max);
+            let who =
+                crate::with_axes!(wr, A => self.any_triangle::<A>(bvh, &wr, &br, ray, exits_of));
             if who.is_some() {
                 return who;
             }
         }
         None
+    }
+
+    /// The closest triangle along `br` (BVH order index, BVH-space distance, barycentrics), with the
+    /// watertight test compiled for axis order `A` (that of `wr`).
+    #[inline(always)]
+    fn closest_triangle<A: Axes>(
+        &self,
+        bvh: &CwBvh,
+        wr: &WatertightRay,
+        br: &obvhs::ray::Ray,
+    ) -> Option<(u32, f32, [f32; 3])> {
+        let tris = &self.tris;
+        let mut bary = [0.0f32; 3];
+        let (idx, t) = cwbvh_traverse::closest(bvh, br, |tmax, id| {
+            let t = &tris[id];
+            match wr.intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
+                Some(h) => {
+                    bary = [h.b0, h.b1, h.b2];
+                    h.t * INV_DIR_SCALE
+                }
+                None => f32::INFINITY,
+            }
+        })?;
+        // `bary` is from the last accepted hit, which is the closest one.
+        Some((idx, t, bary))
+    }
+
+    /// Any triangle blocking `br`, ignoring the exits of object `exits_of` (see
+    /// [`Scene::occluder_ignoring_exits`]), with the watertight test compiled for axis order `A`.
+    #[inline(always)]
+    fn any_triangle<A: Axes>(
+        &self,
+        bvh: &CwBvh,
+        wr: &WatertightRay,
+        br: &obvhs::ray::Ray,
+        ray: &Ray,
+        exits_of: Option<u32>,
+    ) -> Option<u32> {
+        let tris = &self.tris;
+        let info = &self.tri_info;
+        let mut who = None;
+        cwbvh_traverse::any(bvh, br, |tmax, id| {
+            let t = &tris[id];
+            match wr.intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
+                Some(h) => {
+                    let i = &info[id];
+                    if exits_of == Some(i.object) {
+                        let winding = (t.v1 - t.v0).cross(t.v2 - t.v0);
+                        let outward = if i.flipped { -winding } else { winding };
+                        if outward.dot(ray.dir) > 0.0 {
+                            return f32::INFINITY; // leaving the object
+                        }
+                    }
+                    who = Some(i.object);
+                    h.t * INV_DIR_SCALE
+                }
+                None => f32::INFINITY,
+            }
+        });
+        who
     }
 
     /// The surface point of a hit, with its error bound and both normals.
@@ -924,6 +955,21 @@ fn available_memory() -> Option<u64> {
     Some(kb * 1024)
 }
 
+/// The obvhs build preset: `medium_build`, or the one named by the developer switch `PHONGRT_BVH`
+/// (`fastest`, `very_fast`, `fast`, `medium`, `slow`, `very_slow`), for measuring build quality
+/// against traversal speed. An unknown name panics.
+fn bvh_build_params() -> BvhBuildParams {
+    match std::env::var("PHONGRT_BVH").as_deref() {
+        Err(_) | Ok("") | Ok("medium") => BvhBuildParams::medium_build(),
+        Ok("fastest") => BvhBuildParams::fastest_build(),
+        Ok("very_fast") => BvhBuildParams::very_fast_build(),
+        Ok("fast") => BvhBuildParams::fast_build(),
+        Ok("slow") => BvhBuildParams::slow_build(),
+        Ok("very_slow") => BvhBuildParams::very_slow_build(),
+        Ok(other) => panic!("PHONGRT_BVH: unknown preset '{other}'"),
+    }
+}
+
 /// Collects world-space primitives, then builds the BVHs.
 #[derive(Default)]
 struct Builder {
@@ -996,13 +1042,26 @@ impl Builder {
         object_count: usize,
         mut stats: SceneStats,
     ) -> Scene {
-        let params = BvhBuildParams::medium_build();
-        let (tris, tri_info, tri_bvh) = if self.tris.is_empty() {
+        let params = bvh_build_params();
+        // Peak memory (issue 5, section 5): the dedupe set is done with before the BVH build, and
+        // the triangles move into obvhs's input in place and back out in BVH order, so at most one
+        // copy of them is alive next to the builder's own buffers.
+        let Builder {
+            tris: unordered,
+            tri_info: unordered_info,
+            positions,
+            normals,
+            seen,
+            object_shading,
+            spheres: unordered_spheres,
+            planes,
+        } = self;
+        drop(seen);
+        let (tris, tri_info, tri_bvh) = if unordered.is_empty() {
             (Vec::new(), Vec::new(), None)
         } else {
-            let ob: Vec<obvhs::triangle::Triangle> = self
-                .tris
-                .iter()
+            let ob: Vec<obvhs::triangle::Triangle> = unordered
+                .into_iter()
                 .map(|t| obvhs::triangle::Triangle {
                     v0: t.v0,
                     v1: t.v1,
@@ -1015,31 +1074,43 @@ impl Builder {
             let tris = bvh
                 .primitive_indices
                 .iter()
-                .map(|&i| self.tris[i as usize])
+                .map(|&i| {
+                    let t = &ob[i as usize];
+                    Tri {
+                        v0: t.v0,
+                        v1: t.v1,
+                        v2: t.v2,
+                    }
+                })
                 .collect();
+            drop(ob);
             let info = bvh
                 .primitive_indices
                 .iter()
-                .map(|&i| self.tri_info[i as usize])
+                .map(|&i| unordered_info[i as usize])
                 .collect();
+            drop(unordered_info);
             (tris, info, Some(bvh))
         };
-        let (spheres, sphere_bvh) = if self.spheres.is_empty() {
+        let (spheres, sphere_bvh) = if unordered_spheres.is_empty() {
             (Vec::new(), None)
         } else {
-            let bvh =
-                obvhs::cwbvh::builder::build_cwbvh(&self.spheres, params, &mut Duration::default());
+            let bvh = obvhs::cwbvh::builder::build_cwbvh(
+                &unordered_spheres,
+                params,
+                &mut Duration::default(),
+            );
             (
                 bvh.primitive_indices
                     .iter()
-                    .map(|&i| self.spheres[i as usize])
+                    .map(|&i| unordered_spheres[i as usize])
                     .collect(),
                 Some(bvh),
             )
         };
         stats.triangles = tris.len();
-        stats.spheres = self.spheres.len();
-        stats.planes = self.planes.len();
+        stats.spheres = unordered_spheres.len();
+        stats.planes = planes.len();
         Scene {
             image,
             camera,
@@ -1048,17 +1119,17 @@ impl Builder {
             materials,
             object_count,
             stats,
-            object_shading: self.object_shading,
+            object_shading,
             fog: None,
             terminator_fix: true,
             tris,
             tri_info,
-            positions: self.positions,
-            normals: self.normals,
+            positions,
+            normals,
             tri_bvh,
             spheres,
             sphere_bvh,
-            planes: self.planes,
+            planes,
         }
     }
 }
