@@ -166,35 +166,46 @@ fn render_rows(
     let shadow = AtomicU64::new(0);
     let skipped = AtomicBool::new(false);
     let progress = Progress::new(opts.progress, region.height as u64, start);
-    // 2. Rows in parallel; every pixel on its own.
+    // 2. Bands of TILE rows in parallel; inside a band, TILE×TILE tiles, so that neighbouring rays
+    //    (and their shadow rays) run one after another and find the BVH nodes they share in cache.
+    //    Every pixel is still computed on its own: the order changes no bit of the image.
+    let band_h = TILE.min(region.height.max(1) as usize);
     film.rgba
-        .par_chunks_mut(w.max(1))
-        .zip(aov.par_chunks_mut(row_stride))
+        .par_chunks_mut((w * band_h).max(1))
+        .zip(aov.par_chunks_mut(row_stride * band_h))
         .enumerate()
-        .for_each(|(j, (row, aov_row))| {
+        .for_each(|(band, (rows, aov_rows))| {
             if hooks.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
                 skipped.store(true, Ordering::Relaxed);
                 return;
             }
-            let y = region.y0 + j as u32;
+            let rows_here = rows.len() / w.max(1);
             let mut counts = RayCounts::default();
             let mut scratch = PixelScratch::new(scene.lights.len());
-            for (i, px) in row.iter_mut().enumerate() {
-                let out = &mut aov_row[i * nch..(i + 1) * nch];
-                *px = frame.pixel(
-                    &grid,
-                    region.x0 + i as u32,
-                    y,
-                    &mut counts,
-                    &mut scratch,
-                    out,
-                );
+            for x_start in (0..w).step_by(TILE) {
+                for j in 0..rows_here {
+                    let y = region.y0 + (band * band_h + j) as u32;
+                    for i in x_start..(x_start + TILE).min(w) {
+                        let out =
+                            &mut aov_rows[j * row_stride + i * nch..j * row_stride + (i + 1) * nch];
+                        rows[j * w + i] = frame.pixel(
+                            &grid,
+                            region.x0 + i as u32,
+                            y,
+                            &mut counts,
+                            &mut scratch,
+                            out,
+                        );
+                    }
+                }
             }
             primary.fetch_add(counts.primary, Ordering::Relaxed);
             shadow.fetch_add(counts.shadow, Ordering::Relaxed);
-            progress.row_done();
-            if let Some(f) = hooks.on_row {
-                f();
+            for _ in 0..rows_here {
+                progress.row_done();
+                if let Some(f) = hooks.on_row {
+                    f();
+                }
             }
         });
     progress.finish();
@@ -212,6 +223,9 @@ fn render_rows(
     };
     (film, stats, !skipped.into_inner())
 }
+
+/// Side of the square tiles the render loop walks (and the height of the bands it runs in parallel).
+const TILE: usize = 8;
 
 /// Rays cast while rendering some pixels.
 #[derive(Clone, Copy, Debug, Default)]
