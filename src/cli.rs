@@ -232,16 +232,16 @@ fn render_command(
     let scene = Scene::load(scene_path)?;
     let aovs = Aov::parse_list(aov_args.iter().map(String::as_str), scene.lights.len())
         .map_err(|m| Error::Usage(format!("--aov: {m}")))?;
-    if let Some(Some(i)) = illustrate {
-        if i as usize >= scene.lights.len() {
-            return Err(Error::input(
-                scene_path,
-                format!(
-                    "--light {i}: the scene has {} light(s), numbered from 0",
-                    scene.lights.len()
-                ),
-            ));
-        }
+    if let Some(Some(i)) = illustrate
+        && i as usize >= scene.lights.len()
+    {
+        return Err(Error::input(
+            scene_path,
+            format!(
+                "--light {i}: the scene has {} light(s), numbered from 0",
+                scene.lights.len()
+            ),
+        ));
     }
     let output = output
         .or_else(|| scene.image.output.clone())

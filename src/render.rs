@@ -848,7 +848,7 @@ impl SampleGrid {
     pub fn new(n: u32) -> SampleGrid {
         let n = n.max(1);
         let mut rows = (n as f64).sqrt() as u32;
-        while rows > 1 && n % rows != 0 {
+        while rows > 1 && !n.is_multiple_of(rows) {
             rows -= 1;
         }
         let rows = rows.max(1);

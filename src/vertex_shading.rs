@@ -85,18 +85,16 @@ impl VertexShading {
                     *c = [slots.len() as u32 - 1; 3];
                 }
                 ShadingMode::Gouraud => {
-                    for k in 0..3 {
-                        c[k] = *vertex_slot
-                            .entry((t.vertices[k], t.material))
-                            .or_insert_with(|| {
-                                let (p, n) = scene.vertex(t.vertices[k]);
-                                slots.push(Slot {
-                                    p,
-                                    n,
-                                    material: t.material,
-                                });
-                                slots.len() as u32 - 1
+                    for (slot, &vertex) in c.iter_mut().zip(&t.vertices) {
+                        *slot = *vertex_slot.entry((vertex, t.material)).or_insert_with(|| {
+                            let (p, n) = scene.vertex(vertex);
+                            slots.push(Slot {
+                                p,
+                                n,
+                                material: t.material,
                             });
+                            slots.len() as u32 - 1
+                        });
                     }
                 }
             }
