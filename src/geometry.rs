@@ -124,58 +124,13 @@ impl WatertightRay {
         }
     }
 
-    /// Two-sided intersection with a triangle in `(0, t_max)`.
+    /// Two-sided intersection with a triangle in `(0, t_max)`: the steps of Woop, Benthin & Wald —
+    /// vertices relative to the origin, sheared so that the ray is the +z axis, 2D edge functions
+    /// (decided in f64 where one is exactly 0 in f32), one sign for all three, then the distance. The
+    /// code is [`WatertightRay::intersect_axes`], compiled per axis order.
     #[inline]
     pub fn intersect(&self, v0: Vec3A, v1: Vec3A, v2: Vec3A, t_max: f32) -> Option<TriangleHit> {
-        let (kx, ky, kz) = (self.kx, self.ky, self.kz);
-        // 1. Vertices relative to the ray origin.
-        let a = v0 - self.origin;
-        let b = v1 - self.origin;
-        let c = v2 - self.origin;
-        // 2. Shear and scale so that the ray becomes the +z axis.
-        let ax = a[kx] - self.sx * a[kz];
-        let ay = a[ky] - self.sy * a[kz];
-        let bx = b[kx] - self.sx * b[kz];
-        let by = b[ky] - self.sy * b[kz];
-        let cx = c[kx] - self.sx * c[kz];
-        let cy = c[ky] - self.sy * c[kz];
-        // 3. Scaled barycentrics as 2D edge functions.
-        let mut u = cx * by - cy * bx;
-        let mut v = ax * cy - ay * cx;
-        let mut w = bx * ay - by * ax;
-        // 4. On an edge in f32: decide it in f64, where these products are exact.
-        if u == 0.0 || v == 0.0 || w == 0.0 {
-            let (ax, ay, bx, by, cx, cy) = (
-                ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64,
-            );
-            u = (cx * by - cy * bx) as f32;
-            v = (ax * cy - ay * cx) as f32;
-            w = (bx * ay - by * ax) as f32;
-        }
-        // 5. Outside unless all three have one sign (two-sided).
-        if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
-            return None;
-        }
-        let det = u + v + w;
-        if det == 0.0 {
-            return None; // the ray lies in the triangle's plane, or the triangle is degenerate
-        }
-        // 6. Scaled distance, then the real one.
-        let az = self.sz * a[kz];
-        let bz = self.sz * b[kz];
-        let cz = self.sz * c[kz];
-        let t_scaled = u * az + v * bz + w * cz;
-        let rcp = 1.0 / det;
-        let t = t_scaled * rcp;
-        if !(t > 0.0 && t < t_max) {
-            return None;
-        }
-        Some(TriangleHit {
-            t,
-            b0: u * rcp,
-            b1: v * rcp,
-            b2: w * rcp,
-        })
+        crate::with_axes!(self, A => self.intersect_axes::<A>(v0, v1, v2, t_max))
     }
 }
 
@@ -334,9 +289,11 @@ impl WatertightRay {
             1 => v.y,
             _ => v.z,
         };
+        // 1. Vertices relative to the ray origin.
         let a = v0 - self.origin;
         let b = v1 - self.origin;
         let c = v2 - self.origin;
+        // 2. Shear and scale so that the ray becomes the +z axis.
         let (az0, bz0, cz0) = (lane(a, A::Z), lane(b, A::Z), lane(c, A::Z));
         let ax = lane(a, A::X) - self.sx * az0;
         let ay = lane(a, A::Y) - self.sy * az0;
@@ -344,9 +301,11 @@ impl WatertightRay {
         let by = lane(b, A::Y) - self.sy * bz0;
         let cx = lane(c, A::X) - self.sx * cz0;
         let cy = lane(c, A::Y) - self.sy * cz0;
+        // 3. Scaled barycentrics as 2D edge functions.
         let mut u = cx * by - cy * bx;
         let mut v = ax * cy - ay * cx;
         let mut w = bx * ay - by * ax;
+        // 4. On an edge in f32: decide it in f64, where these products are exact.
         if u == 0.0 || v == 0.0 || w == 0.0 {
             let (ax, ay, bx, by, cx, cy) = (
                 ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64,
@@ -355,13 +314,15 @@ impl WatertightRay {
             v = (ax * cy - ay * cx) as f32;
             w = (bx * ay - by * ax) as f32;
         }
+        // 5. Outside unless all three have one sign (two-sided).
         if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
             return None;
         }
         let det = u + v + w;
         if det == 0.0 {
-            return None;
+            return None; // the ray lies in the triangle's plane, or the triangle is degenerate
         }
+        // 6. Scaled distance, then the real one.
         let az = self.sz * az0;
         let bz = self.sz * bz0;
         let cz = self.sz * cz0;
