@@ -50,7 +50,7 @@ pub enum Command {
         #[arg(long, value_name = "I", requires = "illustrate")]
         light: Option<u32>,
     },
-    /// Render many scenes into a folder, one after another; resumable and shardable (see README_BATCH.md).
+    /// Render many scenes into a folder, one after another; resumable and shardable (see README.md, "Batch rendering").
     ///
     /// Exit code 0: every scene rendered or skipped; 1: a scene failed (the others still render);
     /// 2: bad arguments or inputs (nothing rendered); 130: stopped by SIGINT or SIGTERM.
