@@ -562,4 +562,123 @@ pub mod cwbvh_traverse {
         }
         hit
     }
+
+    /// The most rays [`any_packet`] takes at once.
+    pub const MAX_PACKET: usize = 64;
+
+    /// A node's children still to visit in [`any_packet`], with the rays that hit each.
+    #[derive(Clone, Copy)]
+    struct PacketEntry {
+        child_base: u32,
+        imask: u32,
+        /// Child hit bits (bit `c` for obvhs's hit bit `24 + c`) not visited yet.
+        bits: u32,
+        /// Per child hit bit: the rays that hit it.
+        rays: [u64; 8],
+    }
+
+    /// [`any`] for up to [`MAX_PACKET`] rays of one octant (the same `oct_inv4`) at once: each node
+    /// is fetched once and tested against every ray of the packet that reached it. Each ray sees the
+    /// nodes and primitives it would see on its own, in the same order (obvhs orders children by
+    /// octant only, and this walks the union of the rays' trees depth first in that order), so each
+    /// verdict — and the primitive that decides it — is the one [`any`] gives. `f(ray, tmax, id)`
+    /// tests primitive `id` for ray `ray` (an index into `rays`).
+    #[inline(always)]
+    pub fn any_packet(
+        bvh: &CwBvh,
+        rays: &[obvhs::ray::Ray],
+        oct_inv4: u32,
+        mut f: impl FnMut(usize, f32, usize) -> f32,
+    ) {
+        let n = rays.len();
+        debug_assert!(n <= MAX_PACKET);
+        if n == 0 || bvh.nodes.is_empty() {
+            return;
+        }
+        let mut nrs = [NodeRay {
+            origin: Vec3A::ZERO,
+            inv: Vec3A::ZERO,
+            near: [0; 3],
+            far: [0; 3],
+        }; MAX_PACKET];
+        let mut tmax = [0.0f32; MAX_PACKET];
+        for (i, r) in rays.iter().enumerate() {
+            debug_assert_eq!(bvh.new_traversal(r.direction).oct_inv4, oct_inv4);
+            nrs[i] = NodeRay::new(r);
+            tmax[i] = r.tmax;
+        }
+        let all = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
+        let mut done = 0u64;
+        let mut stack: smallvec::SmallVec<[PacketEntry; 32]> = smallvec::SmallVec::new();
+        let mut hm = [0u32; MAX_PACKET];
+        // Visits `node` with the rays `active`: its primitives, then queues its children.
+        let mut visit = |node: &CwBvhNode,
+                         active: u64,
+                         done: &mut u64,
+                         stack: &mut smallvec::SmallVec<[PacketEntry; 32]>| {
+            let mut prims = 0u32;
+            let mut kids = 0u32;
+            let mut kid_rays = [0u64; 8];
+            let mut m = active;
+            while m != 0 {
+                let i = m.trailing_zeros() as usize;
+                m &= m - 1;
+                let h = intersect_node(node, &nrs[i], tmax[i], oct_inv4);
+                hm[i] = h;
+                prims |= h & 0x00ff_ffff;
+                let mut c = h >> 24;
+                kids |= c;
+                while c != 0 {
+                    let b = c.trailing_zeros() as usize;
+                    c &= c - 1;
+                    kid_rays[b] |= 1u64 << i;
+                }
+            }
+            while prims != 0 {
+                let b = obvhs::cwbvh::firstbithigh(prims);
+                prims &= !(1u32 << b);
+                let id = (node.primitive_base_idx + b) as usize;
+                let mut m = active & !*done;
+                while m != 0 {
+                    let i = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    if hm[i] & (1u32 << b) != 0 && f(i, tmax[i], id) < tmax[i] {
+                        *done |= 1u64 << i;
+                    }
+                }
+            }
+            if kids != 0 {
+                stack.push(PacketEntry {
+                    child_base: node.child_base_idx,
+                    imask: node.imask as u32,
+                    bits: kids,
+                    rays: kid_rays,
+                });
+            }
+        };
+        visit(&bvh.nodes[0], all, &mut done, &mut stack);
+        while let Some(top) = stack.last_mut() {
+            if done == all {
+                return;
+            }
+            let c = 31 - top.bits.leading_zeros();
+            top.bits &= !(1u32 << c);
+            let active = top.rays[c as usize] & !done;
+            let (base, imask) = (top.child_base, top.imask);
+            if top.bits == 0 {
+                stack.pop();
+            }
+            if active == 0 {
+                continue;
+            }
+            let slot_index = c ^ (oct_inv4 & 0xff);
+            let relative_index = (imask & !(0xffffffffu32 << slot_index)).count_ones();
+            visit(
+                &bvh.nodes[(base + relative_index) as usize],
+                active,
+                &mut done,
+                &mut stack,
+            );
+        }
+    }
 }

@@ -19,8 +19,9 @@ use crate::film::Film;
 use crate::geometry::{Ray, offset_ray_origin};
 use crate::lights::Incident;
 use crate::material::ShadingMode;
-use crate::scene::{Prim, Scene, SurfacePoint};
-use crate::shading::{self, Terms};
+use crate::scene::{OccluderScratch, Prim, Scene, ShadowQuery, SurfacePoint};
+use crate::shading::{self, LightTerms, Terms};
+use smallvec::SmallVec;
 use crate::shadows::{self, ShadowClass};
 use crate::vertex_shading::VertexShading;
 
@@ -181,21 +182,27 @@ fn render_rows(
             }
             let rows_here = rows.len() / w.max(1);
             let mut counts = RayCounts::default();
-            let mut scratch = PixelScratch::new(scene.lights.len());
+            let mut scratch = TileScratch::new(scene.lights.len());
+            let mut coords = Vec::with_capacity(TILE * TILE);
+            let mut rgba = vec![[0.0f32; 4]; TILE * TILE];
+            let mut layers = vec![0.0f32; TILE * TILE * nch];
             for x_start in (0..w).step_by(TILE) {
+                let x_end = (x_start + TILE).min(w);
+                coords.clear();
                 for j in 0..rows_here {
                     let y = region.y0 + (band * band_h + j) as u32;
-                    for i in x_start..(x_start + TILE).min(w) {
-                        let out =
-                            &mut aov_rows[j * row_stride + i * nch..j * row_stride + (i + 1) * nch];
-                        rows[j * w + i] = frame.pixel(
-                            &grid,
-                            region.x0 + i as u32,
-                            y,
-                            &mut counts,
-                            &mut scratch,
-                            out,
-                        );
+                    for i in x_start..x_end {
+                        coords.push((region.x0 + i as u32, y));
+                    }
+                }
+                frame.pixels(&grid, &coords, &mut counts, &mut scratch, &mut rgba, &mut layers);
+                let tw = x_end - x_start;
+                for j in 0..rows_here {
+                    for i in x_start..x_end {
+                        let p = j * tw + (i - x_start);
+                        rows[j * w + i] = rgba[p];
+                        aov_rows[j * row_stride + i * nch..j * row_stride + (i + 1) * nch]
+                            .copy_from_slice(&layers[p * nch..(p + 1) * nch]);
                     }
                 }
             }
@@ -418,6 +425,52 @@ pub struct PixelScratch {
     occluders: Vec<Vec<u32>>,
 }
 
+/// A primary sample shaded up to its shadow rays ([`Frame::prepare`]).
+#[derive(Clone, Copy, Debug)]
+struct PendingHit {
+    /// The material's own terms; the lights' are added by [`Frame::finish`].
+    terms: Terms,
+    t: f32,
+    p: Vec3A,
+    n: Vec3A,
+    v: Vec3A,
+}
+
+/// One light at a [`PendingHit`].
+#[derive(Clone, Copy, Debug)]
+struct PendingLight {
+    lt: LightTerms,
+    reaches: bool,
+    n_dot_l: f32,
+    /// Index of its shadow ray in the queries, or [`NO_QUERY`].
+    query: u32,
+}
+
+const NO_QUERY: u32 = u32::MAX;
+
+/// Per-thread scratch space of [`Frame::pixels`], reused from tile to tile.
+pub struct TileScratch {
+    pixel: PixelScratch,
+    pending: Vec<Option<PendingHit>>,
+    plights: SmallVec<[PendingLight; 4]>,
+    queries: SmallVec<[ShadowQuery; 4]>,
+    answers: Vec<Option<u32>>,
+    occluders: OccluderScratch,
+}
+
+impl TileScratch {
+    pub fn new(lights: usize) -> TileScratch {
+        TileScratch {
+            pixel: PixelScratch::new(lights),
+            pending: Vec::new(),
+            plights: SmallVec::new(),
+            queries: SmallVec::new(),
+            answers: Vec::new(),
+            occluders: OccluderScratch::default(),
+        }
+    }
+}
+
 impl PixelScratch {
     pub fn new(lights: usize) -> PixelScratch {
         PixelScratch {
@@ -471,7 +524,12 @@ impl<'a> Frame<'a> {
         macro_rules! variants {
             ($($b:literal)*) => {
                 match self.features.bits() {
-                    $($b => self.pixel_with::<$b>(grid, x, y, counts, scratch, out),)*
+                    $($b => self.accumulate_pixel::<$b>(grid.n, scratch, out, |s, lights| {
+                        let (fx, fy) = grid.position(x, y, s);
+                        let ray = self.scene.camera.ray(fx, fy);
+                        counts.primary += 1;
+                        self.sample_with::<$b>(&ray, counts, lights)
+                    }),)*
                     _ => unreachable!(),
                 }
             };
@@ -479,16 +537,15 @@ impl<'a> Frame<'a> {
         variants!(0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31)
     }
 
-    /// [`Frame::pixel`] compiled for the feature bits `F` (see [`Features`]).
+    /// [`Frame::pixel`] compiled for the feature bits `F` (see [`Features`]), with `sample(s,
+    /// lights)` shading sample `s` of the pixel.
     #[inline(always)]
-    fn pixel_with<const F: u8>(
+    fn accumulate_pixel<const F: u8>(
         &self,
-        grid: &SampleGrid,
-        x: u32,
-        y: u32,
-        counts: &mut RayCounts,
+        n: u32,
         scratch: &mut PixelScratch,
         out: &mut [f32],
+        mut sample: impl FnMut(u32, &mut [LightSample]) -> Option<SampleHit>,
     ) -> [f32; 4] {
         let fog_on = F & F_FOG != 0;
         let layers_on = F & F_LAYERS != 0;
@@ -510,11 +567,8 @@ impl<'a> Frame<'a> {
                 scratch.occluders[i].clear();
             }
         }
-        for s in 0..grid.n {
-            let (fx, fy) = grid.position(x, y, s);
-            let ray = scene.camera.ray(fx, fy);
-            counts.primary += 1;
-            let Some(hit) = self.sample_with::<F>(&ray, counts, &mut scratch.lights) else {
+        for s in 0..n {
+            let Some(hit) = sample(s, &mut scratch.lights) else {
                 // A miss: the background, fogged as at infinite distance when asked.
                 let (f, bg) = match fog {
                     Some(fg) if fg.background => (0.0, fg.color),
@@ -562,7 +616,7 @@ impl<'a> Frame<'a> {
                 }
             }
         }
-        let inv = 1.0 / grid.n as f32;
+        let inv = 1.0 / n as f32;
         if layers {
             self.write_layers(
                 out, inv, covered, &acc, fog_sum, normal_sum, nearest, scratch,
@@ -647,9 +701,32 @@ impl<'a> Frame<'a> {
         counts: &mut RayCounts,
         lights: &mut [LightSample],
     ) -> Option<SampleHit> {
+        let mut plights = SmallVec::<[PendingLight; 4]>::new();
+        let mut queries = SmallVec::<[ShadowQuery; 4]>::new();
+        let h = self.prepare::<F>(ray, counts, &mut plights, &mut queries)?;
+        let answers: SmallVec<[Option<u32>; 4]> = queries
+            .iter()
+            .map(|q| {
+                self.scene
+                    .occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of)
+            })
+            .collect();
+        Some(self.finish::<F>(&h, &plights, &answers, lights))
+    }
+
+    /// The first half of [`Frame::sample_with`]: the closest hit and each light's unshadowed terms,
+    /// pushed to `plights` (one per light, in order), and the shadow rays the sample needs, pushed to
+    /// `queries`. [`Frame::finish`] completes the sample once the shadow rays are answered.
+    #[inline(always)]
+    fn prepare<const F: u8>(
+        &self,
+        ray: &Ray,
+        counts: &mut RayCounts,
+        plights: &mut SmallVec<[PendingLight; 4]>,
+        queries: &mut SmallVec<[ShadowQuery; 4]>,
+    ) -> Option<PendingHit> {
         let spec_on = F & F_SPEC != 0;
-        let layers_on = F & F_LAYERS != 0;
-        let vertex_on = F & F_VERTEX != 0;
+                let vertex_on = F & F_VERTEX != 0;
         let shadows_on = F & F_SHADOWS != 0;
         let scene = self.scene;
         // 1. Closest hit.
@@ -683,7 +760,7 @@ impl<'a> Frame<'a> {
             _ => sp.n_shade,
         };
         let material = &scene.materials[sp.material as usize];
-        let mut terms = shading::base_terms(&scene.lighting, material);
+        let terms = shading::base_terms(&scene.lighting, material);
         for (i, light) in scene.lights.iter().enumerate() {
             // 5. This light's unshadowed terms and what reaches the point.
             let (lt, inc, reaches) = match cached {
@@ -703,18 +780,60 @@ impl<'a> Frame<'a> {
                     (e.terms, e.incident, e.reaches)
                 }
             };
-            // 6. The class, with a shadow ray only where light can arrive.
-            let mut occluder = None;
-            let class = shadows::classify(reaches, n_class.dot(inc.l), || {
+            // 6. A shadow ray only where light can arrive (the test `finish` repeats with its verdict).
+            let n_dot_l = n_class.dot(inc.l);
+            let mut query = NO_QUERY;
+            shadows::classify(reaches, n_dot_l, || {
                 if !shadows_on || !light.shadows {
                     return false;
                 }
                 counts.shadow += 1;
-                occluder = shadow_occluder(scene, &sp, light.position(), &inc);
+                if let Some(q) = shadow_query(scene, &sp, light.position(), &inc) {
+                    query = queries.len() as u32;
+                    queries.push(q);
+                }
+                false
+            });
+            plights.push(PendingLight {
+                lt,
+                reaches,
+                n_dot_l,
+                query,
+            });
+        }
+        Some(PendingHit {
+            terms,
+            t: hit.t,
+            p: sp.p,
+            n: sp.n_shade,
+            v,
+        })
+    }
+
+    /// The second half of [`Frame::sample_with`]: classes, visibility and the sum of the lights'
+    /// terms (in light order), with `answers[q]` the occluder of shadow query `q`.
+    #[inline(always)]
+    fn finish<const F: u8>(
+        &self,
+        h: &PendingHit,
+        plights: &[PendingLight],
+        answers: &[Option<u32>],
+        lights: &mut [LightSample],
+    ) -> SampleHit {
+        let layers_on = F & F_LAYERS != 0;
+        let mut terms = h.terms;
+        for (i, pl) in plights.iter().enumerate() {
+            let mut occluder = None;
+            let class = shadows::classify(pl.reaches, pl.n_dot_l, || {
+                if pl.query == NO_QUERY {
+                    return false;
+                }
+                occluder = answers[pl.query as usize];
                 occluder.is_some()
             });
             let vis = if class == ShadowClass::Cast { 0.0 } else { 1.0 };
             // 7. Add the light's share: ambient always, diffuse and specular where visible.
+            let lt = &pl.lt;
             terms.ambient += lt.ambient;
             terms.diffuse += lt.diffuse * vis;
             terms.specular += lt.specular * vis;
@@ -726,14 +845,80 @@ impl<'a> Frame<'a> {
                 };
             }
         }
-        Some(SampleHit {
+        SampleHit {
             terms,
-            t: hit.t,
-            p: sp.p,
-            n: sp.n_shade,
-            v,
-        })
+            t: h.t,
+            p: h.p,
+            n: h.n,
+            v: h.v,
+        }
     }
+
+    /// The pixels `pixels` (x, y), in order, into `rgba` and `layers` (`layout.channels` per pixel):
+    /// the same values as [`Frame::pixel`] for each. All their primary samples are shaded first,
+    /// then their shadow rays are traced together ([`Scene::occluders`]), then the samples are
+    /// finished and summed per pixel in sample order.
+    pub fn pixels(
+        &self,
+        grid: &SampleGrid,
+        pixels: &[(u32, u32)],
+        counts: &mut RayCounts,
+        scratch: &mut TileScratch,
+        rgba: &mut [[f32; 4]],
+        layers: &mut [f32],
+    ) {
+        macro_rules! variants {
+            ($($b:literal)*) => {
+                match self.features.bits() {
+                    $($b => self.pixels_with::<$b>(grid, pixels, counts, scratch, rgba, layers),)*
+                    _ => unreachable!(),
+                }
+            };
+        }
+        variants!(0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31)
+    }
+
+    #[inline(always)]
+    fn pixels_with<const F: u8>(
+        &self,
+        grid: &SampleGrid,
+        pixels: &[(u32, u32)],
+        counts: &mut RayCounts,
+        ts: &mut TileScratch,
+        rgba: &mut [[f32; 4]],
+        layers: &mut [f32],
+    ) {
+        let scene = self.scene;
+        let nl = scene.lights.len();
+        let nch = self.layout.channels;
+        ts.pending.clear();
+        ts.plights.clear();
+        ts.queries.clear();
+        for &(x, y) in pixels {
+            for s in 0..grid.n {
+                let (fx, fy) = grid.position(x, y, s);
+                let ray = scene.camera.ray(fx, fy);
+                counts.primary += 1;
+                let h = self.prepare::<F>(&ray, counts, &mut ts.plights, &mut ts.queries);
+                ts.pending.push(h);
+            }
+        }
+        scene.occluders(&ts.queries, &mut ts.answers, &mut ts.occluders);
+        let mut k = 0;
+        let mut at = 0;
+        for (p, px) in rgba.iter_mut().enumerate().take(pixels.len()) {
+            let out = &mut layers[p * nch..(p + 1) * nch];
+            *px = self.accumulate_pixel::<F>(grid.n, &mut ts.pixel, out, |_, lights| {
+                let h = ts.pending[k].as_ref();
+                k += 1;
+                let h = h?;
+                let pl = &ts.plights[at..at + nl];
+                at += nl;
+                Some(self.finish::<F>(h, pl, &ts.answers, lights))
+            });
+        }
+    }
+
 }
 
 /// The class with the most samples; ties go to the lower code.
@@ -805,6 +990,18 @@ pub fn shadow_occluder(
     light_position: Option<Vec3A>,
     inc: &Incident,
 ) -> Option<u32> {
+    let q = shadow_query(scene, sp, light_position, inc)?;
+    scene.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of)
+}
+
+/// The shadow ray of [`shadow_occluder`], or `None` where the light sits on the point (no ray, not
+/// blocked).
+pub fn shadow_query(
+    scene: &Scene,
+    sp: &SurfacePoint,
+    light_position: Option<Vec3A>,
+    inc: &Incident,
+) -> Option<ShadowQuery> {
     let origin = offset_ray_origin(sp.p, sp.p_error, sp.n_geom, inc.l);
     let band = scene.terminator_fix
         && matches!(sp.prim, Prim::Triangle { .. })
@@ -812,7 +1009,11 @@ pub fn shadow_occluder(
     let exits_of = band.then_some(sp.object);
     match light_position {
         // Directional: an unbounded ray along l.
-        None => scene.occluder_ignoring_exits(&Ray { origin, dir: inc.l }, f32::INFINITY, exits_of),
+        None => Some(ShadowQuery {
+            ray: Ray { origin, dir: inc.l },
+            t_max: f32::INFINITY,
+            exits_of,
+        }),
         // Point and spot: a segment that stops just short of the light.
         Some(pos) => {
             let to = pos - origin;
@@ -820,14 +1021,14 @@ pub fn shadow_occluder(
             if !(dist > 0.0) {
                 return None;
             }
-            scene.occluder_ignoring_exits(
-                &Ray {
+            Some(ShadowQuery {
+                ray: Ray {
                     origin,
                     dir: to / dist,
                 },
-                dist * SHADOW_T_MAX_FRACTION,
+                t_max: dist * SHADOW_T_MAX_FRACTION,
                 exits_of,
-            )
+            })
         }
     }
 }

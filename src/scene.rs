@@ -31,6 +31,35 @@ use crate::scene_file::{
     ProjectionDesc, ScaleDesc, SceneFile, SpecularModel, Vec3Desc,
 };
 
+/// One shadow ray for [`Scene::occluders`]: the arguments of [`Scene::occluder_ignoring_exits`].
+#[derive(Clone, Copy, Debug)]
+pub struct ShadowQuery {
+    pub ray: Ray,
+    pub t_max: f32,
+    pub exits_of: Option<u32>,
+}
+
+/// Rays traversed at once by [`Scene::occluders`] (at most `cwbvh_traverse::MAX_PACKET`).
+const SHADOW_PACKET: usize = 64;
+
+/// Buffers reused by [`Scene::occluders`].
+pub struct OccluderScratch {
+    /// Query indices by axis order × octant.
+    by_key: [Vec<u32>; 48],
+    wrs: Vec<WatertightRay>,
+    brs: Vec<obvhs::ray::Ray>,
+}
+
+impl Default for OccluderScratch {
+    fn default() -> Self {
+        OccluderScratch {
+            by_key: std::array::from_fn(|_| Vec::new()),
+            wrs: Vec::new(),
+            brs: Vec::new(),
+        }
+    }
+}
+
 /// Scene-wide lighting settings from `[lighting]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Lighting {
@@ -618,6 +647,111 @@ impl Scene {
             }
         }
         None
+    }
+
+    /// [`Scene::occluder_ignoring_exits`] for each of `queries`, answers in `out` (cleared first,
+    /// one per query, in order): the same answer for each, including which object blocked. The
+    /// triangle BVH is traversed by packets of up to [`SHADOW_PACKET`] rays
+    /// ([`cwbvh_traverse::any_packet`]) that share an octant and the axis order of their watertight
+    /// test, taken in query order (for a tile's shadow rays toward one light: neighbouring pixels).
+    pub fn occluders(
+        &self,
+        queries: &[ShadowQuery],
+        out: &mut Vec<Option<u32>>,
+        scratch: &mut OccluderScratch,
+    ) {
+        out.clear();
+        out.resize(queries.len(), None);
+        for b in scratch.by_key.iter_mut() {
+            b.clear();
+        }
+        'query: for (k, q) in queries.iter().enumerate() {
+            for pl in &self.planes {
+                if geometry::intersect_plane(&q.ray, pl.point, pl.normal, q.t_max).is_some() {
+                    out[k] = Some(pl.object);
+                    continue 'query;
+                }
+            }
+            if self.sphere_bvh.is_some() {
+                if let Some(o) = self.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of) {
+                    out[k] = Some(o);
+                }
+                continue 'query; // the call above tested the triangles too
+            }
+            if let Some(bvh) = &self.tri_bvh {
+                let wr = WatertightRay::new(&q.ray);
+                let br = bvh_ray(&q.ray, q.t_max);
+                let a = match wr.axes() {
+                    (1, 2, 0) => 0,
+                    (2, 1, 0) => 1,
+                    (2, 0, 1) => 2,
+                    (0, 2, 1) => 3,
+                    (0, 1, 2) => 4,
+                    _ => 5,
+                };
+                let oct = bvh.new_traversal(br.direction).oct_inv4;
+                let key = a * 8 + (oct & 7) as usize;
+                scratch.by_key[key].push(k as u32);
+            }
+        }
+        let Some(bvh) = &self.tri_bvh else { return };
+        for bucket in &scratch.by_key {
+            for ks in bucket.chunks(SHADOW_PACKET) {
+                scratch.wrs.clear();
+                scratch.brs.clear();
+                for &k in ks {
+                    let q = &queries[k as usize];
+                    scratch.wrs.push(WatertightRay::new(&q.ray));
+                    scratch.brs.push(bvh_ray(&q.ray, q.t_max));
+                }
+                let wr0 = scratch.wrs[0];
+                let oct = bvh.new_traversal(scratch.brs[0].direction).oct_inv4;
+                crate::with_axes!(wr0, A => self.any_triangles::<A>(bvh, queries, ks, &scratch.wrs, &scratch.brs, oct, out));
+            }
+        }
+    }
+
+    /// The triangle part of [`Scene::occluders`] for the queries `ks`, whose watertight rays `wrs`
+    /// all have axis order `A`.
+    #[inline(always)]
+    fn any_triangles<A: Axes>(
+        &self,
+        bvh: &CwBvh,
+        queries: &[ShadowQuery],
+        ks: &[u32],
+        wrs: &[WatertightRay],
+        brs: &[obvhs::ray::Ray],
+        oct_inv4: u32,
+        out: &mut [Option<u32>],
+    ) {
+        let tris = &self.tris;
+        let info = &self.tri_info;
+        cwbvh_traverse::any_packet(
+            bvh,
+            brs,
+            oct_inv4,
+            |r, tmax, id| {
+                let wr = &wrs[r];
+                let q = &queries[ks[r] as usize];
+                let t = &tris[id];
+                match wr.intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
+                    Some(h) => {
+                        let i = &info[id];
+                        if q.exits_of == Some(i.object) {
+                            let winding = (t.v1 - t.v0).cross(t.v2 - t.v0);
+                            let outward = if i.flipped { -winding } else { winding };
+                            if outward.dot(q.ray.dir) > 0.0 {
+                                return f32::INFINITY; // leaving the object
+                            }
+                        }
+                        // Set as `any_triangle` sets `who`: on every accepted triangle.
+                        out[ks[r] as usize] = Some(i.object);
+                        h.t * INV_DIR_SCALE
+                    }
+                    None => f32::INFINITY,
+                }
+            },
+        );
     }
 
     /// The closest triangle along `br` (BVH order index, BVH-space distance, barycentrics), with the
