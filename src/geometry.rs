@@ -681,4 +681,99 @@ pub mod cwbvh_traverse {
             );
         }
     }
+
+    /// [`closest`] for up to [`MAX_PACKET`] rays of one octant at once, as [`any_packet`] does for
+    /// [`any`]: each ray meets its nodes and primitives in the order [`closest`] takes them, with the
+    /// same shrinking `tmax`, so it finds the same primitive at the same distance. `f(ray, tmax, id)`
+    /// tests primitive `id` for ray `ray` and returns its distance (∞ on a miss); the result for ray
+    /// `i` is written to `best[i]`.
+    #[inline(always)]
+    pub fn closest_packet(
+        bvh: &CwBvh,
+        rays: &[obvhs::ray::Ray],
+        oct_inv4: u32,
+        best: &mut [Option<(u32, f32)>],
+        mut f: impl FnMut(usize, f32, usize) -> f32,
+    ) {
+        let n = rays.len();
+        debug_assert!(n <= MAX_PACKET);
+        if n == 0 || bvh.nodes.is_empty() {
+            return;
+        }
+        let mut nrs = [NodeRay {
+            origin: Vec3A::ZERO,
+            inv: Vec3A::ZERO,
+            near: [0; 3],
+            far: [0; 3],
+        }; MAX_PACKET];
+        let mut tmax = [0.0f32; MAX_PACKET];
+        for (i, r) in rays.iter().enumerate() {
+            debug_assert_eq!(bvh.new_traversal(r.direction).oct_inv4, oct_inv4);
+            nrs[i] = NodeRay::new(r);
+            tmax[i] = r.tmax;
+        }
+        let all = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
+        let mut stack: smallvec::SmallVec<[PacketEntry; 32]> = smallvec::SmallVec::new();
+        let mut hm = [0u32; MAX_PACKET];
+        let mut visit = |node: &CwBvhNode,
+                         active: u64,
+                         stack: &mut smallvec::SmallVec<[PacketEntry; 32]>| {
+            let mut prims = 0u32;
+            let mut kids = 0u32;
+            let mut kid_rays = [0u64; 8];
+            let mut m = active;
+            while m != 0 {
+                let i = m.trailing_zeros() as usize;
+                m &= m - 1;
+                let h = intersect_node(node, &nrs[i], tmax[i], oct_inv4);
+                hm[i] = h;
+                prims |= h & 0x00ff_ffff;
+                let mut c = h >> 24;
+                kids |= c;
+                while c != 0 {
+                    let b = c.trailing_zeros() as usize;
+                    c &= c - 1;
+                    kid_rays[b] |= 1u64 << i;
+                }
+            }
+            while prims != 0 {
+                let b = obvhs::cwbvh::firstbithigh(prims);
+                prims &= !(1u32 << b);
+                let id = node.primitive_base_idx + b;
+                let mut m = active;
+                while m != 0 {
+                    let i = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    if hm[i] & (1u32 << b) != 0 {
+                        let t = f(i, tmax[i], id as usize);
+                        if t < tmax[i] {
+                            tmax[i] = t;
+                            best[i] = Some((id, t));
+                        }
+                    }
+                }
+            }
+            if kids != 0 {
+                stack.push(PacketEntry {
+                    child_base: node.child_base_idx,
+                    imask: node.imask as u32,
+                    bits: kids,
+                    rays: kid_rays,
+                });
+            }
+        };
+        visit(&bvh.nodes[0], all, &mut stack);
+        while let Some(top) = stack.last_mut() {
+            let c = 31 - top.bits.leading_zeros();
+            top.bits &= !(1u32 << c);
+            let active = top.rays[c as usize];
+            let (base, imask) = (top.child_base, top.imask);
+            if top.bits == 0 {
+                stack.pop();
+            }
+            let slot_index = c ^ (oct_inv4 & 0xff);
+            let relative_index = (imask & !(0xffffffffu32 << slot_index)).count_ones();
+            visit(&bvh.nodes[(base + relative_index) as usize], active, &mut stack);
+        }
+    }
 }

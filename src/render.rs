@@ -19,7 +19,7 @@ use crate::film::Film;
 use crate::geometry::{Ray, offset_ray_origin};
 use crate::lights::Incident;
 use crate::material::ShadingMode;
-use crate::scene::{OccluderScratch, Prim, Scene, ShadowQuery, SurfacePoint};
+use crate::scene::{Hit, OccluderScratch, Prim, Scene, ShadowQuery, SurfacePoint};
 use crate::shading::{self, LightTerms, Terms};
 use smallvec::SmallVec;
 use crate::shadows::{self, ShadowClass};
@@ -456,6 +456,8 @@ pub struct TileScratch {
     queries: SmallVec<[ShadowQuery; 4]>,
     answers: Vec<Option<u32>>,
     occluders: OccluderScratch,
+    rays: Vec<Ray>,
+    hits: Vec<Option<Hit>>,
 }
 
 impl TileScratch {
@@ -467,6 +469,8 @@ impl TileScratch {
             queries: SmallVec::new(),
             answers: Vec::new(),
             occluders: OccluderScratch::default(),
+            rays: Vec::new(),
+            hits: Vec::new(),
         }
     }
 }
@@ -703,7 +707,8 @@ impl<'a> Frame<'a> {
     ) -> Option<SampleHit> {
         let mut plights = SmallVec::<[PendingLight; 4]>::new();
         let mut queries = SmallVec::<[ShadowQuery; 4]>::new();
-        let h = self.prepare::<F>(ray, counts, &mut plights, &mut queries)?;
+        let hit = self.scene.intersect(ray, f32::INFINITY);
+        let h = self.prepare::<F>(ray, hit, counts, &mut plights, &mut queries)?;
         let answers: SmallVec<[Option<u32>; 4]> = queries
             .iter()
             .map(|q| {
@@ -721,6 +726,7 @@ impl<'a> Frame<'a> {
     fn prepare<const F: u8>(
         &self,
         ray: &Ray,
+        hit: Option<Hit>,
         counts: &mut RayCounts,
         plights: &mut SmallVec<[PendingLight; 4]>,
         queries: &mut SmallVec<[ShadowQuery; 4]>,
@@ -729,8 +735,8 @@ impl<'a> Frame<'a> {
                 let vertex_on = F & F_VERTEX != 0;
         let shadows_on = F & F_SHADOWS != 0;
         let scene = self.scene;
-        // 1. Closest hit.
-        let hit = scene.intersect(ray, f32::INFINITY)?;
+        // 1. The closest hit (`scene.intersect(ray, ∞)`).
+        let hit = hit?;
         let mut sp = scene.surface(ray, &hit);
         // 2. Two-sided lighting: turn both normals toward the viewer (the geometric normal decides).
         let back = scene.lighting.two_sided && sp.n_geom.dot(ray.dir) > 0.0;
@@ -855,9 +861,9 @@ impl<'a> Frame<'a> {
     }
 
     /// The pixels `pixels` (x, y), in order, into `rgba` and `layers` (`layout.channels` per pixel):
-    /// the same values as [`Frame::pixel`] for each. All their primary samples are shaded first,
-    /// then their shadow rays are traced together ([`Scene::occluders`]), then the samples are
-    /// finished and summed per pixel in sample order.
+    /// the same values as [`Frame::pixel`] for each. Their primary rays are traced together
+    /// ([`Scene::intersect_all`]) and shaded, then their shadow rays are traced together
+    /// ([`Scene::occluders`]), then the samples are finished and summed per pixel in sample order.
     pub fn pixels(
         &self,
         grid: &SampleGrid,
@@ -894,14 +900,18 @@ impl<'a> Frame<'a> {
         ts.pending.clear();
         ts.plights.clear();
         ts.queries.clear();
+        ts.rays.clear();
         for &(x, y) in pixels {
             for s in 0..grid.n {
                 let (fx, fy) = grid.position(x, y, s);
-                let ray = scene.camera.ray(fx, fy);
-                counts.primary += 1;
-                let h = self.prepare::<F>(&ray, counts, &mut ts.plights, &mut ts.queries);
-                ts.pending.push(h);
+                ts.rays.push(scene.camera.ray(fx, fy));
             }
+        }
+        counts.primary += ts.rays.len() as u64;
+        scene.intersect_all(&ts.rays, &mut ts.hits, &mut ts.occluders);
+        for (ray, &hit) in ts.rays.iter().zip(&ts.hits) {
+            let h = self.prepare::<F>(ray, hit, counts, &mut ts.plights, &mut ts.queries);
+            ts.pending.push(h);
         }
         scene.occluders(&ts.queries, &mut ts.answers, &mut ts.occluders);
         let mut k = 0;

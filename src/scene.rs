@@ -60,6 +60,21 @@ impl Default for OccluderScratch {
     }
 }
 
+/// The packet group of `ray`: its watertight axis order × its octant.
+#[inline]
+fn packet_key(bvh: &CwBvh, ray: &Ray, t_max: f32) -> usize {
+    let a = match WatertightRay::new(ray).axes() {
+        (1, 2, 0) => 0,
+        (2, 1, 0) => 1,
+        (2, 0, 1) => 2,
+        (0, 2, 1) => 3,
+        (0, 1, 2) => 4,
+        _ => 5,
+    };
+    let oct = bvh.new_traversal(bvh_ray(ray, t_max).direction).oct_inv4;
+    a * 8 + (oct & 7) as usize
+}
+
 /// Scene-wide lighting settings from `[lighting]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Lighting {
@@ -548,19 +563,89 @@ impl Scene {
         (self.positions[i as usize], self.normals[i as usize])
     }
 
+    /// [`Scene::intersect`] with `t_max = ∞` for each of `rays`, hits in `out` (cleared first, one
+    /// per ray, in order): the same hit for each. The triangle BVH is traversed by packets of up to
+    /// [`SHADOW_PACKET`] rays ([`cwbvh_traverse::closest_packet`]) grouped as in
+    /// [`Scene::occluders`].
+    pub fn intersect_all(&self, rays: &[Ray], out: &mut Vec<Option<Hit>>, scratch: &mut OccluderScratch) {
+        out.clear();
+        out.resize(rays.len(), None);
+        if let Some(bvh) = &self.tri_bvh {
+            for b in scratch.by_key.iter_mut() {
+                b.clear();
+            }
+            for (k, ray) in rays.iter().enumerate() {
+                scratch.by_key[packet_key(bvh, ray, f32::INFINITY)].push(k as u32);
+            }
+            for bucket in &scratch.by_key {
+                for ks in bucket.chunks(SHADOW_PACKET) {
+                    scratch.wrs.clear();
+                    scratch.brs.clear();
+                    for &k in ks {
+                        let ray = &rays[k as usize];
+                        scratch.wrs.push(WatertightRay::new(ray));
+                        scratch.brs.push(bvh_ray(ray, f32::INFINITY));
+                    }
+                    let wr0 = scratch.wrs[0];
+                    let oct = bvh.new_traversal(scratch.brs[0].direction).oct_inv4;
+                    crate::with_axes!(wr0, A => self.closest_triangles::<A>(bvh, ks, &scratch.wrs, &scratch.brs, oct, out));
+                }
+            }
+        }
+        for (ray, best) in rays.iter().zip(out.iter_mut()) {
+            self.intersect_rest(ray, f32::INFINITY, best);
+        }
+    }
+
+    /// The triangle part of [`Scene::intersect_all`] for the rays `ks`, whose watertight rays `wrs`
+    /// all have axis order `A`.
+    #[inline(always)]
+    fn closest_triangles<A: Axes>(
+        &self,
+        bvh: &CwBvh,
+        ks: &[u32],
+        wrs: &[WatertightRay],
+        brs: &[obvhs::ray::Ray],
+        oct_inv4: u32,
+        out: &mut [Option<Hit>],
+    ) {
+        let tris = &self.tris;
+        let mut bary = [[0.0f32; 3]; cwbvh_traverse::MAX_PACKET];
+        let mut best = [None; cwbvh_traverse::MAX_PACKET];
+        cwbvh_traverse::closest_packet(bvh, brs, oct_inv4, &mut best, |r, tmax, id| {
+            let t = &tris[id];
+            match wrs[r].intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
+                Some(h) => {
+                    bary[r] = [h.b0, h.b1, h.b2];
+                    h.t * INV_DIR_SCALE
+                }
+                None => f32::INFINITY,
+            }
+        });
+        for (r, &k) in ks.iter().enumerate() {
+            if let Some((idx, t_bvh)) = best[r] {
+                out[k as usize] = Some(Hit {
+                    t: t_bvh * DIR_SCALE,
+                    prim: Prim::Triangle {
+                        index: idx,
+                        b: bary[r],
+                    },
+                });
+            }
+        }
+    }
+
     /// The closest hit along `ray` (unit direction) in `(0, t_max)`.
     pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
         let mut best: Option<Hit> = None;
-        let mut t_best = t_max;
         // 1. Triangles (watertight test).
         if let Some(bvh) = &self.tri_bvh {
             let wr = WatertightRay::new(ray);
-            let br = bvh_ray(ray, t_best);
+            let br = bvh_ray(ray, t_max);
             let found = crate::with_axes!(wr, A => self.closest_triangle::<A>(bvh, &wr, &br));
             if let Some((idx, t_bvh, bary)) = found {
-                t_best = t_bvh * DIR_SCALE;
                 best = Some(Hit {
-                    t: t_best,
+                    t: t_bvh * DIR_SCALE,
                     prim: Prim::Triangle {
                         index: idx,
                         b: bary,
@@ -568,6 +653,15 @@ impl Scene {
                 });
             }
         }
+        self.intersect_rest(ray, t_max, &mut best);
+        best
+    }
+
+    /// Spheres and planes of [`Scene::intersect`], after the triangles found `best` (searching up to
+    /// `t_max` when they found nothing).
+    #[inline]
+    fn intersect_rest(&self, ray: &Ray, t_max: f32, best: &mut Option<Hit>) {
+        let mut t_best = best.map_or(t_max, |h| h.t);
         // 2. Spheres.
         if let Some(bvh) = &self.sphere_bvh {
             let mut hit = RayHit::none();
@@ -578,7 +672,7 @@ impl Scene {
                     .map_or(f32::INFINITY, |t| t * INV_DIR_SCALE)
             }) {
                 t_best = hit.t * DIR_SCALE;
-                best = Some(Hit {
+                *best = Some(Hit {
                     t: t_best,
                     prim: Prim::Sphere {
                         index: hit.primitive_id,
@@ -590,13 +684,12 @@ impl Scene {
         for (i, pl) in self.planes.iter().enumerate() {
             if let Some(t) = geometry::intersect_plane(ray, pl.point, pl.normal, t_best) {
                 t_best = t;
-                best = Some(Hit {
+                *best = Some(Hit {
                     t,
                     prim: Prim::Plane { index: i as u32 },
                 });
             }
         }
-        best
     }
 
     /// Any object that blocks `ray` in `(0, t_max)`: its index in the scene file, or `None` when the
@@ -679,19 +772,7 @@ impl Scene {
                 continue 'query; // the call above tested the triangles too
             }
             if let Some(bvh) = &self.tri_bvh {
-                let wr = WatertightRay::new(&q.ray);
-                let br = bvh_ray(&q.ray, q.t_max);
-                let a = match wr.axes() {
-                    (1, 2, 0) => 0,
-                    (2, 1, 0) => 1,
-                    (2, 0, 1) => 2,
-                    (0, 2, 1) => 3,
-                    (0, 1, 2) => 4,
-                    _ => 5,
-                };
-                let oct = bvh.new_traversal(br.direction).oct_inv4;
-                let key = a * 8 + (oct & 7) as usize;
-                scratch.by_key[key].push(k as u32);
+                scratch.by_key[packet_key(bvh, &q.ray, q.t_max)].push(k as u32);
             }
         }
         let Some(bvh) = &self.tri_bvh else { return };
