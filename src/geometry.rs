@@ -499,6 +499,112 @@ pub mod cwbvh_traverse {
         }
     }
 
+    /// What [`child_mask`] reads of a node that is the same for every ray of one octant: the six
+    /// planes of each axis, converted to f32, in near/far order, and the node's origin and extent.
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    #[derive(Clone, Copy)]
+    pub struct NodePlanes {
+        near: [[std::arch::x86_64::__m128; 2]; 3],
+        far: [[std::arch::x86_64::__m128; 2]; 3],
+        extent: Vec3A,
+        p: Vec3A,
+        child_bits8: u64,
+        bit_index8: u64,
+    }
+
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    impl NodePlanes {
+        /// `node` seen by rays with the plane order of `r` and octant `oct_inv4`.
+        #[inline(always)]
+        pub fn new(node: &CwBvhNode, r: &NodeRay, oct_inv4: u32) -> NodePlanes {
+            use std::arch::x86_64::*;
+            let base = node as *const CwBvhNode as *const u8;
+            // SAFETY: as in `child_mask`.
+            let planes = |off: usize| unsafe {
+                let zero = _mm_setzero_si128();
+                let bytes = _mm_loadl_epi64(base.add(off) as *const __m128i);
+                let words = _mm_unpacklo_epi8(bytes, zero);
+                [
+                    _mm_cvtepi32_ps(_mm_unpacklo_epi16(words, zero)),
+                    _mm_cvtepi32_ps(_mm_unpackhi_epi16(words, zero)),
+                ]
+            };
+            let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
+            NodePlanes {
+                near: [planes(r.near[0]), planes(r.near[1]), planes(r.near[2])],
+                far: [planes(r.far[0]), planes(r.far[1]), planes(r.far[2])],
+                extent: node.compute_extent(),
+                p: Vec3A::from(node.p),
+                child_bits8,
+                bit_index8,
+            }
+        }
+    }
+
+    /// [`intersect_node`] for a ray of the octant and plane order `planes` was made for: the same
+    /// operations on the same values, with the per-node part done once.
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    #[inline(always)]
+    pub fn intersect_planes(np: &NodePlanes, r: &NodeRay, tmax: f32) -> u32 {
+        use std::arch::x86_64::*;
+        let adj_inv = np.extent * r.inv;
+        let adj_o = (np.p - r.origin) * r.inv;
+        // SAFETY: SSE2 is enabled at compile time (cfg above).
+        let mask = unsafe {
+            let axis = |k: usize, inv: f32, o: f32| {
+                let inv = _mm_set1_ps(inv);
+                let o = _mm_set1_ps(o);
+                (
+                    _mm_add_ps(_mm_mul_ps(np.near[k][0], inv), o),
+                    _mm_add_ps(_mm_mul_ps(np.near[k][1], inv), o),
+                    _mm_add_ps(_mm_mul_ps(np.far[k][0], inv), o),
+                    _mm_add_ps(_mm_mul_ps(np.far[k][1], inv), o),
+                )
+            };
+            let (xn0, xn1, xf0, xf1) = axis(0, adj_inv.x, adj_o.x);
+            let (yn0, yn1, yf0, yf1) = axis(1, adj_inv.y, adj_o.y);
+            let (zn0, zn1, zf0, zf1) = axis(2, adj_inv.z, adj_o.z);
+            let eps = _mm_set1_ps(NODE_EPSILON);
+            let tm = _mm_set1_ps(tmax);
+            let half = |xn, yn, zn, xf, yf, zf| {
+                let tmin = _mm_max_ps(xn, _mm_max_ps(yn, zn));
+                let tmx = _mm_min_ps(xf, _mm_min_ps(yf, zf));
+                let tmin = _mm_max_ps(tmin, eps);
+                let tmx = _mm_min_ps(tmx, tm);
+                _mm_movemask_ps(_mm_cmple_ps(tmin, tmx)) as u32
+            };
+            half(xn0, yn0, zn0, xf0, yf0, zf0) | half(xn1, yn1, zn1, xf1, yf1, zf1) << 4
+        };
+        let mut m = mask;
+        let mut hit_mask = 0u32;
+        while m != 0 {
+            let j = m.trailing_zeros() as u64 * 8;
+            m &= m - 1;
+            let child_bits = ((np.child_bits8 >> j) as u32) & 0xff;
+            let bit_index = ((np.bit_index8 >> j) as u32) & 0xff;
+            hit_mask |= child_bits << bit_index;
+        }
+        hit_mask
+    }
+
+    /// Portable fallback: the node itself.
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    pub struct NodePlanes<'a>(&'a CwBvhNode, u32);
+
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    impl<'a> NodePlanes<'a> {
+        #[inline(always)]
+        pub fn new(node: &'a CwBvhNode, _r: &NodeRay, oct_inv4: u32) -> NodePlanes<'a> {
+            NodePlanes(node, oct_inv4)
+        }
+    }
+
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    #[inline(always)]
+    pub fn intersect_planes(np: &NodePlanes, r: &NodeRay, tmax: f32) -> u32 {
+        intersect_node(np.0, r, tmax, np.1)
+    }
+
     /// Portable fallback: obvhs's own node test.
     #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
     #[inline(always)]
@@ -619,11 +725,12 @@ pub mod cwbvh_traverse {
             let mut prims = 0u32;
             let mut kids = 0u32;
             let mut kid_rays = [0u64; 8];
+            let np = NodePlanes::new(node, &nrs[0], oct_inv4);
             let mut m = active;
             while m != 0 {
                 let i = m.trailing_zeros() as usize;
                 m &= m - 1;
-                let h = intersect_node(node, &nrs[i], tmax[i], oct_inv4);
+                let h = intersect_planes(&np, &nrs[i], tmax[i]);
                 hm[i] = h;
                 prims |= h & 0x00ff_ffff;
                 let mut c = h >> 24;
@@ -721,11 +828,12 @@ pub mod cwbvh_traverse {
             let mut prims = 0u32;
             let mut kids = 0u32;
             let mut kid_rays = [0u64; 8];
+            let np = NodePlanes::new(node, &nrs[0], oct_inv4);
             let mut m = active;
             while m != 0 {
                 let i = m.trailing_zeros() as usize;
                 m &= m - 1;
-                let h = intersect_node(node, &nrs[i], tmax[i], oct_inv4);
+                let h = intersect_planes(&np, &nrs[i], tmax[i]);
                 hm[i] = h;
                 prims |= h & 0x00ff_ffff;
                 let mut c = h >> 24;
