@@ -545,10 +545,10 @@ pub mod cwbvh_traverse {
     /// operations on the same values, with the per-node part done once.
     #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
     #[inline(always)]
-    pub fn intersect_planes(np: &NodePlanes, r: &NodeRay, tmax: f32) -> u32 {
+    pub fn intersect_planes(np: &NodePlanes, r: &obvhs::ray::Ray, tmax: f32) -> u32 {
         use std::arch::x86_64::*;
-        let adj_inv = np.extent * r.inv;
-        let adj_o = (np.p - r.origin) * r.inv;
+        let adj_inv = np.extent * r.inv_direction;
+        let adj_o = (np.p - r.origin) * r.inv_direction;
         // SAFETY: SSE2 is enabled at compile time (cfg above).
         let mask = unsafe {
             let axis = |k: usize, inv: f32, o: f32| {
@@ -601,8 +601,8 @@ pub mod cwbvh_traverse {
 
     #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
     #[inline(always)]
-    pub fn intersect_planes(np: &NodePlanes, r: &NodeRay, tmax: f32) -> u32 {
-        intersect_node(np.0, r, tmax, np.1)
+    pub fn intersect_planes(np: &NodePlanes, r: &obvhs::ray::Ray, tmax: f32) -> u32 {
+        intersect_node(np.0, &NodeRay::new(r), tmax, np.1)
     }
 
     /// Portable fallback: obvhs's own node test.
@@ -701,16 +701,11 @@ pub mod cwbvh_traverse {
         if n == 0 || bvh.nodes.is_empty() {
             return;
         }
-        let mut nrs = [NodeRay {
-            origin: Vec3A::ZERO,
-            inv: Vec3A::ZERO,
-            near: [0; 3],
-            far: [0; 3],
-        }; MAX_PACKET];
+        // The plane order depends on the direction's signs only: the same for the whole packet.
+        let order = NodeRay::new(&rays[0]);
         let mut tmax = [0.0f32; MAX_PACKET];
         for (i, r) in rays.iter().enumerate() {
             debug_assert_eq!(bvh.new_traversal(r.direction).oct_inv4, oct_inv4);
-            nrs[i] = NodeRay::new(r);
             tmax[i] = r.tmax;
         }
         let all = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
@@ -725,12 +720,12 @@ pub mod cwbvh_traverse {
             let mut prims = 0u32;
             let mut kids = 0u32;
             let mut kid_rays = [0u64; 8];
-            let np = NodePlanes::new(node, &nrs[0], oct_inv4);
+            let np = NodePlanes::new(node, &order, oct_inv4);
             let mut m = active;
             while m != 0 {
                 let i = m.trailing_zeros() as usize;
                 m &= m - 1;
-                let h = intersect_planes(&np, &nrs[i], tmax[i]);
+                let h = intersect_planes(&np, &rays[i], tmax[i]);
                 hm[i] = h;
                 prims |= h & 0x00ff_ffff;
                 let mut c = h >> 24;
@@ -807,16 +802,11 @@ pub mod cwbvh_traverse {
         if n == 0 || bvh.nodes.is_empty() {
             return;
         }
-        let mut nrs = [NodeRay {
-            origin: Vec3A::ZERO,
-            inv: Vec3A::ZERO,
-            near: [0; 3],
-            far: [0; 3],
-        }; MAX_PACKET];
+        // The plane order depends on the direction's signs only: the same for the whole packet.
+        let order = NodeRay::new(&rays[0]);
         let mut tmax = [0.0f32; MAX_PACKET];
         for (i, r) in rays.iter().enumerate() {
             debug_assert_eq!(bvh.new_traversal(r.direction).oct_inv4, oct_inv4);
-            nrs[i] = NodeRay::new(r);
             tmax[i] = r.tmax;
         }
         let all = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
@@ -828,12 +818,12 @@ pub mod cwbvh_traverse {
             let mut prims = 0u32;
             let mut kids = 0u32;
             let mut kid_rays = [0u64; 8];
-            let np = NodePlanes::new(node, &nrs[0], oct_inv4);
+            let np = NodePlanes::new(node, &order, oct_inv4);
             let mut m = active;
             while m != 0 {
                 let i = m.trailing_zeros() as usize;
                 m &= m - 1;
-                let h = intersect_planes(&np, &nrs[i], tmax[i]);
+                let h = intersect_planes(&np, &rays[i], tmax[i]);
                 hm[i] = h;
                 prims |= h & 0x00ff_ffff;
                 let mut c = h >> 24;
