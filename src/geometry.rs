@@ -713,51 +713,52 @@ pub mod cwbvh_traverse {
         let mut stack: smallvec::SmallVec<[PacketEntry; 32]> = smallvec::SmallVec::new();
         let mut hm = [0u32; MAX_PACKET];
         // Visits `node` with the rays `active`: its primitives, then queues its children.
-        let mut visit = |node: &CwBvhNode,
-                         active: u64,
-                         done: &mut u64,
-                         stack: &mut smallvec::SmallVec<[PacketEntry; 32]>| {
-            let mut prims = 0u32;
-            let mut kids = 0u32;
-            let mut kid_rays = [0u64; 8];
-            let np = NodePlanes::new(node, &order, oct_inv4);
-            let mut m = active;
-            while m != 0 {
-                let i = m.trailing_zeros() as usize;
-                m &= m - 1;
-                let h = intersect_planes(&np, &rays[i], tmax[i]);
-                hm[i] = h;
-                prims |= h & 0x00ff_ffff;
-                let mut c = h >> 24;
-                kids |= c;
-                while c != 0 {
-                    let b = c.trailing_zeros() as usize;
-                    c &= c - 1;
-                    kid_rays[b] |= 1u64 << i;
-                }
-            }
-            while prims != 0 {
-                let b = obvhs::cwbvh::firstbithigh(prims);
-                prims &= !(1u32 << b);
-                let id = (node.primitive_base_idx + b) as usize;
-                let mut m = active & !*done;
+        let mut visit =
+            |node: &CwBvhNode,
+             active: u64,
+             done: &mut u64,
+             stack: &mut smallvec::SmallVec<[PacketEntry; 32]>| {
+                let mut prims = 0u32;
+                let mut kids = 0u32;
+                let mut kid_rays = [0u64; 8];
+                let np = NodePlanes::new(node, &order, oct_inv4);
+                let mut m = active;
                 while m != 0 {
                     let i = m.trailing_zeros() as usize;
                     m &= m - 1;
-                    if hm[i] & (1u32 << b) != 0 && f(i, tmax[i], id) < tmax[i] {
-                        *done |= 1u64 << i;
+                    let h = intersect_planes(&np, &rays[i], tmax[i]);
+                    hm[i] = h;
+                    prims |= h & 0x00ff_ffff;
+                    let mut c = h >> 24;
+                    kids |= c;
+                    while c != 0 {
+                        let b = c.trailing_zeros() as usize;
+                        c &= c - 1;
+                        kid_rays[b] |= 1u64 << i;
                     }
                 }
-            }
-            if kids != 0 {
-                stack.push(PacketEntry {
-                    child_base: node.child_base_idx,
-                    imask: node.imask as u32,
-                    bits: kids,
-                    rays: kid_rays,
-                });
-            }
-        };
+                while prims != 0 {
+                    let b = obvhs::cwbvh::firstbithigh(prims);
+                    prims &= !(1u32 << b);
+                    let id = (node.primitive_base_idx + b) as usize;
+                    let mut m = active & !*done;
+                    while m != 0 {
+                        let i = m.trailing_zeros() as usize;
+                        m &= m - 1;
+                        if hm[i] & (1u32 << b) != 0 && f(i, tmax[i], id) < tmax[i] {
+                            *done |= 1u64 << i;
+                        }
+                    }
+                }
+                if kids != 0 {
+                    stack.push(PacketEntry {
+                        child_base: node.child_base_idx,
+                        imask: node.imask as u32,
+                        bits: kids,
+                        rays: kid_rays,
+                    });
+                }
+            };
         visit(&bvh.nodes[0], all, &mut done, &mut stack);
         while let Some(top) = stack.last_mut() {
             if done == all {
@@ -812,54 +813,53 @@ pub mod cwbvh_traverse {
         let all = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
         let mut stack: smallvec::SmallVec<[PacketEntry; 32]> = smallvec::SmallVec::new();
         let mut hm = [0u32; MAX_PACKET];
-        let mut visit = |node: &CwBvhNode,
-                         active: u64,
-                         stack: &mut smallvec::SmallVec<[PacketEntry; 32]>| {
-            let mut prims = 0u32;
-            let mut kids = 0u32;
-            let mut kid_rays = [0u64; 8];
-            let np = NodePlanes::new(node, &order, oct_inv4);
-            let mut m = active;
-            while m != 0 {
-                let i = m.trailing_zeros() as usize;
-                m &= m - 1;
-                let h = intersect_planes(&np, &rays[i], tmax[i]);
-                hm[i] = h;
-                prims |= h & 0x00ff_ffff;
-                let mut c = h >> 24;
-                kids |= c;
-                while c != 0 {
-                    let b = c.trailing_zeros() as usize;
-                    c &= c - 1;
-                    kid_rays[b] |= 1u64 << i;
-                }
-            }
-            while prims != 0 {
-                let b = obvhs::cwbvh::firstbithigh(prims);
-                prims &= !(1u32 << b);
-                let id = node.primitive_base_idx + b;
+        let mut visit =
+            |node: &CwBvhNode, active: u64, stack: &mut smallvec::SmallVec<[PacketEntry; 32]>| {
+                let mut prims = 0u32;
+                let mut kids = 0u32;
+                let mut kid_rays = [0u64; 8];
+                let np = NodePlanes::new(node, &order, oct_inv4);
                 let mut m = active;
                 while m != 0 {
                     let i = m.trailing_zeros() as usize;
                     m &= m - 1;
-                    if hm[i] & (1u32 << b) != 0 {
-                        let t = f(i, tmax[i], id as usize);
-                        if t < tmax[i] {
-                            tmax[i] = t;
-                            best[i] = Some((id, t));
+                    let h = intersect_planes(&np, &rays[i], tmax[i]);
+                    hm[i] = h;
+                    prims |= h & 0x00ff_ffff;
+                    let mut c = h >> 24;
+                    kids |= c;
+                    while c != 0 {
+                        let b = c.trailing_zeros() as usize;
+                        c &= c - 1;
+                        kid_rays[b] |= 1u64 << i;
+                    }
+                }
+                while prims != 0 {
+                    let b = obvhs::cwbvh::firstbithigh(prims);
+                    prims &= !(1u32 << b);
+                    let id = node.primitive_base_idx + b;
+                    let mut m = active;
+                    while m != 0 {
+                        let i = m.trailing_zeros() as usize;
+                        m &= m - 1;
+                        if hm[i] & (1u32 << b) != 0 {
+                            let t = f(i, tmax[i], id as usize);
+                            if t < tmax[i] {
+                                tmax[i] = t;
+                                best[i] = Some((id, t));
+                            }
                         }
                     }
                 }
-            }
-            if kids != 0 {
-                stack.push(PacketEntry {
-                    child_base: node.child_base_idx,
-                    imask: node.imask as u32,
-                    bits: kids,
-                    rays: kid_rays,
-                });
-            }
-        };
+                if kids != 0 {
+                    stack.push(PacketEntry {
+                        child_base: node.child_base_idx,
+                        imask: node.imask as u32,
+                        bits: kids,
+                        rays: kid_rays,
+                    });
+                }
+            };
         visit(&bvh.nodes[0], all, &mut stack);
         while let Some(top) = stack.last_mut() {
             let c = 31 - top.bits.leading_zeros();
@@ -871,7 +871,11 @@ pub mod cwbvh_traverse {
             }
             let slot_index = c ^ (oct_inv4 & 0xff);
             let relative_index = (imask & !(0xffffffffu32 << slot_index)).count_ones();
-            visit(&bvh.nodes[(base + relative_index) as usize], active, &mut stack);
+            visit(
+                &bvh.nodes[(base + relative_index) as usize],
+                active,
+                &mut stack,
+            );
         }
     }
 }

@@ -21,9 +21,9 @@ use crate::lights::Incident;
 use crate::material::ShadingMode;
 use crate::scene::{Hit, OccluderScratch, Prim, Scene, ShadowQuery, SurfacePoint};
 use crate::shading::{self, LightTerms, Terms};
-use smallvec::SmallVec;
 use crate::shadows::{self, ShadowClass};
 use crate::vertex_shading::VertexShading;
+use smallvec::SmallVec;
 
 /// How to run a render.
 #[derive(Clone, Debug, Default)]
@@ -195,7 +195,14 @@ fn render_rows(
                         coords.push((region.x0 + i as u32, y));
                     }
                 }
-                frame.pixels(&grid, &coords, &mut counts, &mut scratch, &mut rgba, &mut layers);
+                frame.pixels(
+                    &grid,
+                    &coords,
+                    &mut counts,
+                    &mut scratch,
+                    &mut rgba,
+                    &mut layers,
+                );
                 let tw = x_end - x_start;
                 for j in 0..rows_here {
                     for i in x_start..x_end {
@@ -732,7 +739,7 @@ impl<'a> Frame<'a> {
         queries: &mut SmallVec<[ShadowQuery; 4]>,
     ) -> Option<PendingHit> {
         let spec_on = F & F_SPEC != 0;
-                let vertex_on = F & F_VERTEX != 0;
+        let vertex_on = F & F_VERTEX != 0;
         let shadows_on = F & F_SHADOWS != 0;
         let scene = self.scene;
         // 1. The closest hit (`scene.intersect(ray, ∞)`).
@@ -928,7 +935,6 @@ impl<'a> Frame<'a> {
             });
         }
     }
-
 }
 
 /// The class with the most samples; ties go to the lower code.

@@ -567,7 +567,12 @@ impl Scene {
     /// per ray, in order): the same hit for each. The triangle BVH is traversed by packets of up to
     /// [`SHADOW_PACKET`] rays ([`cwbvh_traverse::closest_packet`]) grouped as in
     /// [`Scene::occluders`].
-    pub fn intersect_all(&self, rays: &[Ray], out: &mut Vec<Option<Hit>>, scratch: &mut OccluderScratch) {
+    pub fn intersect_all(
+        &self,
+        rays: &[Ray],
+        out: &mut Vec<Option<Hit>>,
+        scratch: &mut OccluderScratch,
+    ) {
         out.clear();
         out.resize(rays.len(), None);
         if let Some(bvh) = &self.tri_bvh {
@@ -795,6 +800,7 @@ impl Scene {
     /// The triangle part of [`Scene::occluders`] for the queries `ks`, whose watertight rays `wrs`
     /// all have axis order `A`.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn any_triangles<A: Axes>(
         &self,
         bvh: &CwBvh,
@@ -807,32 +813,27 @@ impl Scene {
     ) {
         let tris = &self.tris;
         let info = &self.tri_info;
-        cwbvh_traverse::any_packet(
-            bvh,
-            brs,
-            oct_inv4,
-            |r, tmax, id| {
-                let wr = &wrs[r];
-                let q = &queries[ks[r] as usize];
-                let t = &tris[id];
-                match wr.intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
-                    Some(h) => {
-                        let i = &info[id];
-                        if q.exits_of == Some(i.object) {
-                            let winding = (t.v1 - t.v0).cross(t.v2 - t.v0);
-                            let outward = if i.flipped { -winding } else { winding };
-                            if outward.dot(q.ray.dir) > 0.0 {
-                                return f32::INFINITY; // leaving the object
-                            }
+        cwbvh_traverse::any_packet(bvh, brs, oct_inv4, |r, tmax, id| {
+            let wr = &wrs[r];
+            let q = &queries[ks[r] as usize];
+            let t = &tris[id];
+            match wr.intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
+                Some(h) => {
+                    let i = &info[id];
+                    if q.exits_of == Some(i.object) {
+                        let winding = (t.v1 - t.v0).cross(t.v2 - t.v0);
+                        let outward = if i.flipped { -winding } else { winding };
+                        if outward.dot(q.ray.dir) > 0.0 {
+                            return f32::INFINITY; // leaving the object
                         }
-                        // Set as `any_triangle` sets `who`: on every accepted triangle.
-                        out[ks[r] as usize] = Some(i.object);
-                        h.t * INV_DIR_SCALE
                     }
-                    None => f32::INFINITY,
+                    // Set as `any_triangle` sets `who`: on every accepted triangle.
+                    out[ks[r] as usize] = Some(i.object);
+                    h.t * INV_DIR_SCALE
                 }
-            },
-        );
+                None => f32::INFINITY,
+            }
+        });
     }
 
     /// The closest triangle along `br` (BVH order index, BVH-space distance, barycentrics), with the
