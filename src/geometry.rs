@@ -460,6 +460,112 @@ pub mod cwbvh_traverse {
         }
     }
 
+    /// What [`child_mask`] reads of a node that is the same for every ray of one octant: the six
+    /// planes of each axis, converted to f32, in near/far order, and the node's origin and extent.
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    #[derive(Clone, Copy)]
+    pub struct NodePlanes {
+        near: [[std::arch::x86_64::__m128; 2]; 3],
+        far: [[std::arch::x86_64::__m128; 2]; 3],
+        extent: Vec3A,
+        p: Vec3A,
+        child_bits8: u64,
+        bit_index8: u64,
+    }
+
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    impl NodePlanes {
+        /// `node` seen by rays with the plane order of `r` and octant `oct_inv4`.
+        #[inline(always)]
+        pub fn new(node: &CwBvhNode, r: &NodeRay, oct_inv4: u32) -> NodePlanes {
+            use std::arch::x86_64::*;
+            let base = node as *const CwBvhNode as *const u8;
+            // SAFETY: as in `child_mask`.
+            let planes = |off: usize| unsafe {
+                let zero = _mm_setzero_si128();
+                let bytes = _mm_loadl_epi64(base.add(off) as *const __m128i);
+                let words = _mm_unpacklo_epi8(bytes, zero);
+                [
+                    _mm_cvtepi32_ps(_mm_unpacklo_epi16(words, zero)),
+                    _mm_cvtepi32_ps(_mm_unpackhi_epi16(words, zero)),
+                ]
+            };
+            let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
+            NodePlanes {
+                near: [planes(r.near[0]), planes(r.near[1]), planes(r.near[2])],
+                far: [planes(r.far[0]), planes(r.far[1]), planes(r.far[2])],
+                extent: node.compute_extent(),
+                p: Vec3A::from(node.p),
+                child_bits8,
+                bit_index8,
+            }
+        }
+    }
+
+    /// [`intersect_node`] for a ray of the octant and plane order `planes` was made for: the same
+    /// operations on the same values, with the per-node part done once.
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    #[inline(always)]
+    pub fn intersect_planes(np: &NodePlanes, r: &obvhs::ray::Ray, tmax: f32) -> u32 {
+        use std::arch::x86_64::*;
+        let adj_inv = np.extent * r.inv_direction;
+        let adj_o = (np.p - r.origin) * r.inv_direction;
+        // SAFETY: SSE2 is enabled at compile time (cfg above).
+        let mask = unsafe {
+            let axis = |k: usize, inv: f32, o: f32| {
+                let inv = _mm_set1_ps(inv);
+                let o = _mm_set1_ps(o);
+                (
+                    _mm_add_ps(_mm_mul_ps(np.near[k][0], inv), o),
+                    _mm_add_ps(_mm_mul_ps(np.near[k][1], inv), o),
+                    _mm_add_ps(_mm_mul_ps(np.far[k][0], inv), o),
+                    _mm_add_ps(_mm_mul_ps(np.far[k][1], inv), o),
+                )
+            };
+            let (xn0, xn1, xf0, xf1) = axis(0, adj_inv.x, adj_o.x);
+            let (yn0, yn1, yf0, yf1) = axis(1, adj_inv.y, adj_o.y);
+            let (zn0, zn1, zf0, zf1) = axis(2, adj_inv.z, adj_o.z);
+            let eps = _mm_set1_ps(NODE_EPSILON);
+            let tm = _mm_set1_ps(tmax);
+            let half = |xn, yn, zn, xf, yf, zf| {
+                let tmin = _mm_max_ps(xn, _mm_max_ps(yn, zn));
+                let tmx = _mm_min_ps(xf, _mm_min_ps(yf, zf));
+                let tmin = _mm_max_ps(tmin, eps);
+                let tmx = _mm_min_ps(tmx, tm);
+                _mm_movemask_ps(_mm_cmple_ps(tmin, tmx)) as u32
+            };
+            half(xn0, yn0, zn0, xf0, yf0, zf0) | half(xn1, yn1, zn1, xf1, yf1, zf1) << 4
+        };
+        let mut m = mask;
+        let mut hit_mask = 0u32;
+        while m != 0 {
+            let j = m.trailing_zeros() as u64 * 8;
+            m &= m - 1;
+            let child_bits = ((np.child_bits8 >> j) as u32) & 0xff;
+            let bit_index = ((np.bit_index8 >> j) as u32) & 0xff;
+            hit_mask |= child_bits << bit_index;
+        }
+        hit_mask
+    }
+
+    /// Portable fallback: the node itself.
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    pub struct NodePlanes<'a>(&'a CwBvhNode, u32);
+
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    impl<'a> NodePlanes<'a> {
+        #[inline(always)]
+        pub fn new(node: &'a CwBvhNode, _r: &NodeRay, oct_inv4: u32) -> NodePlanes<'a> {
+            NodePlanes(node, oct_inv4)
+        }
+    }
+
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    #[inline(always)]
+    pub fn intersect_planes(np: &NodePlanes, r: &obvhs::ray::Ray, tmax: f32) -> u32 {
+        intersect_node(np.0, &NodeRay::new(r), tmax, np.1)
+    }
+
     /// Portable fallback: obvhs's own node test.
     #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
     #[inline(always)]
@@ -522,5 +628,215 @@ pub mod cwbvh_traverse {
             );
         }
         hit
+    }
+
+    /// The most rays [`any_packet`] takes at once.
+    pub const MAX_PACKET: usize = 64;
+
+    /// A node's children still to visit in [`any_packet`], with the rays that hit each.
+    #[derive(Clone, Copy)]
+    struct PacketEntry {
+        child_base: u32,
+        imask: u32,
+        /// Child hit bits (bit `c` for obvhs's hit bit `24 + c`) not visited yet.
+        bits: u32,
+        /// Per child hit bit: the rays that hit it.
+        rays: [u64; 8],
+    }
+
+    /// [`any`] for up to [`MAX_PACKET`] rays of one octant (the same `oct_inv4`) at once: each node
+    /// is fetched once and tested against every ray of the packet that reached it. Each ray sees the
+    /// nodes and primitives it would see on its own, in the same order (obvhs orders children by
+    /// octant only, and this walks the union of the rays' trees depth first in that order), so each
+    /// verdict — and the primitive that decides it — is the one [`any`] gives. `f(ray, tmax, id)`
+    /// tests primitive `id` for ray `ray` (an index into `rays`).
+    #[inline(always)]
+    pub fn any_packet(
+        bvh: &CwBvh,
+        rays: &[obvhs::ray::Ray],
+        oct_inv4: u32,
+        mut f: impl FnMut(usize, f32, usize) -> f32,
+    ) {
+        let n = rays.len();
+        debug_assert!(n <= MAX_PACKET);
+        if n == 0 || bvh.nodes.is_empty() {
+            return;
+        }
+        // The plane order depends on the direction's signs only: the same for the whole packet.
+        let order = NodeRay::new(&rays[0]);
+        let mut tmax = [0.0f32; MAX_PACKET];
+        for (i, r) in rays.iter().enumerate() {
+            debug_assert_eq!(bvh.new_traversal(r.direction).oct_inv4, oct_inv4);
+            tmax[i] = r.tmax;
+        }
+        let all = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
+        let mut done = 0u64;
+        let mut stack: smallvec::SmallVec<[PacketEntry; 32]> = smallvec::SmallVec::new();
+        let mut hm = [0u32; MAX_PACKET];
+        // Visits `node` with the rays `active`: its primitives, then queues its children.
+        let mut visit =
+            |node: &CwBvhNode,
+             active: u64,
+             done: &mut u64,
+             stack: &mut smallvec::SmallVec<[PacketEntry; 32]>| {
+                let mut prims = 0u32;
+                let mut kids = 0u32;
+                let mut kid_rays = [0u64; 8];
+                let np = NodePlanes::new(node, &order, oct_inv4);
+                let mut m = active;
+                while m != 0 {
+                    let i = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    let h = intersect_planes(&np, &rays[i], tmax[i]);
+                    hm[i] = h;
+                    prims |= h & 0x00ff_ffff;
+                    let mut c = h >> 24;
+                    kids |= c;
+                    while c != 0 {
+                        let b = c.trailing_zeros() as usize;
+                        c &= c - 1;
+                        kid_rays[b] |= 1u64 << i;
+                    }
+                }
+                while prims != 0 {
+                    let b = obvhs::cwbvh::firstbithigh(prims);
+                    prims &= !(1u32 << b);
+                    let id = (node.primitive_base_idx + b) as usize;
+                    let mut m = active & !*done;
+                    while m != 0 {
+                        let i = m.trailing_zeros() as usize;
+                        m &= m - 1;
+                        if hm[i] & (1u32 << b) != 0 && f(i, tmax[i], id) < tmax[i] {
+                            *done |= 1u64 << i;
+                        }
+                    }
+                }
+                if kids != 0 {
+                    stack.push(PacketEntry {
+                        child_base: node.child_base_idx,
+                        imask: node.imask as u32,
+                        bits: kids,
+                        rays: kid_rays,
+                    });
+                }
+            };
+        visit(&bvh.nodes[0], all, &mut done, &mut stack);
+        while let Some(top) = stack.last_mut() {
+            if done == all {
+                return;
+            }
+            let c = 31 - top.bits.leading_zeros();
+            top.bits &= !(1u32 << c);
+            let active = top.rays[c as usize] & !done;
+            let (base, imask) = (top.child_base, top.imask);
+            if top.bits == 0 {
+                stack.pop();
+            }
+            if active == 0 {
+                continue;
+            }
+            let slot_index = c ^ (oct_inv4 & 0xff);
+            let relative_index = (imask & !(0xffffffffu32 << slot_index)).count_ones();
+            visit(
+                &bvh.nodes[(base + relative_index) as usize],
+                active,
+                &mut done,
+                &mut stack,
+            );
+        }
+    }
+
+    /// [`closest`] for up to [`MAX_PACKET`] rays of one octant at once, as [`any_packet`] does for
+    /// [`any`]: each ray meets its nodes and primitives in the order [`closest`] takes them, with the
+    /// same shrinking `tmax`, so it finds the same primitive at the same distance. `f(ray, tmax, id)`
+    /// tests primitive `id` for ray `ray` and returns its distance (∞ on a miss); the result for ray
+    /// `i` is written to `best[i]`.
+    #[inline(always)]
+    pub fn closest_packet(
+        bvh: &CwBvh,
+        rays: &[obvhs::ray::Ray],
+        oct_inv4: u32,
+        best: &mut [Option<(u32, f32)>],
+        mut f: impl FnMut(usize, f32, usize) -> f32,
+    ) {
+        let n = rays.len();
+        debug_assert!(n <= MAX_PACKET);
+        if n == 0 || bvh.nodes.is_empty() {
+            return;
+        }
+        // The plane order depends on the direction's signs only: the same for the whole packet.
+        let order = NodeRay::new(&rays[0]);
+        let mut tmax = [0.0f32; MAX_PACKET];
+        for (i, r) in rays.iter().enumerate() {
+            debug_assert_eq!(bvh.new_traversal(r.direction).oct_inv4, oct_inv4);
+            tmax[i] = r.tmax;
+        }
+        let all = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
+        let mut stack: smallvec::SmallVec<[PacketEntry; 32]> = smallvec::SmallVec::new();
+        let mut hm = [0u32; MAX_PACKET];
+        let mut visit =
+            |node: &CwBvhNode, active: u64, stack: &mut smallvec::SmallVec<[PacketEntry; 32]>| {
+                let mut prims = 0u32;
+                let mut kids = 0u32;
+                let mut kid_rays = [0u64; 8];
+                let np = NodePlanes::new(node, &order, oct_inv4);
+                let mut m = active;
+                while m != 0 {
+                    let i = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    let h = intersect_planes(&np, &rays[i], tmax[i]);
+                    hm[i] = h;
+                    prims |= h & 0x00ff_ffff;
+                    let mut c = h >> 24;
+                    kids |= c;
+                    while c != 0 {
+                        let b = c.trailing_zeros() as usize;
+                        c &= c - 1;
+                        kid_rays[b] |= 1u64 << i;
+                    }
+                }
+                while prims != 0 {
+                    let b = obvhs::cwbvh::firstbithigh(prims);
+                    prims &= !(1u32 << b);
+                    let id = node.primitive_base_idx + b;
+                    let mut m = active;
+                    while m != 0 {
+                        let i = m.trailing_zeros() as usize;
+                        m &= m - 1;
+                        if hm[i] & (1u32 << b) != 0 {
+                            let t = f(i, tmax[i], id as usize);
+                            if t < tmax[i] {
+                                tmax[i] = t;
+                                best[i] = Some((id, t));
+                            }
+                        }
+                    }
+                }
+                if kids != 0 {
+                    stack.push(PacketEntry {
+                        child_base: node.child_base_idx,
+                        imask: node.imask as u32,
+                        bits: kids,
+                        rays: kid_rays,
+                    });
+                }
+            };
+        visit(&bvh.nodes[0], all, &mut stack);
+        while let Some(top) = stack.last_mut() {
+            let c = 31 - top.bits.leading_zeros();
+            top.bits &= !(1u32 << c);
+            let active = top.rays[c as usize];
+            let (base, imask) = (top.child_base, top.imask);
+            if top.bits == 0 {
+                stack.pop();
+            }
+            let slot_index = c ^ (oct_inv4 & 0xff);
+            let relative_index = (imask & !(0xffffffffu32 << slot_index)).count_ones();
+            visit(
+                &bvh.nodes[(base + relative_index) as usize],
+                active,
+                &mut stack,
+            );
+        }
     }
 }

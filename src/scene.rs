@@ -31,6 +31,50 @@ use crate::scene_file::{
     ProjectionDesc, ScaleDesc, SceneFile, SpecularModel, Vec3Desc,
 };
 
+/// One shadow ray for [`Scene::occluders`]: the arguments of [`Scene::occluder_ignoring_exits`].
+#[derive(Clone, Copy, Debug)]
+pub struct ShadowQuery {
+    pub ray: Ray,
+    pub t_max: f32,
+    pub exits_of: Option<u32>,
+}
+
+/// Rays traversed at once by [`Scene::occluders`] (at most `cwbvh_traverse::MAX_PACKET`).
+const SHADOW_PACKET: usize = 64;
+
+/// Buffers reused by [`Scene::occluders`].
+pub struct OccluderScratch {
+    /// Query indices by axis order × octant.
+    by_key: [Vec<u32>; 48],
+    wrs: Vec<WatertightRay>,
+    brs: Vec<obvhs::ray::Ray>,
+}
+
+impl Default for OccluderScratch {
+    fn default() -> Self {
+        OccluderScratch {
+            by_key: std::array::from_fn(|_| Vec::new()),
+            wrs: Vec::new(),
+            brs: Vec::new(),
+        }
+    }
+}
+
+/// The packet group of `ray`: its watertight axis order × its octant.
+#[inline]
+fn packet_key(bvh: &CwBvh, ray: &Ray, t_max: f32) -> usize {
+    let a = match WatertightRay::new(ray).axes() {
+        (1, 2, 0) => 0,
+        (2, 1, 0) => 1,
+        (2, 0, 1) => 2,
+        (0, 2, 1) => 3,
+        (0, 1, 2) => 4,
+        _ => 5,
+    };
+    let oct = bvh.new_traversal(bvh_ray(ray, t_max).direction).oct_inv4;
+    a * 8 + (oct & 7) as usize
+}
+
 /// Scene-wide lighting settings from `[lighting]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Lighting {
@@ -519,19 +563,94 @@ impl Scene {
         (self.positions[i as usize], self.normals[i as usize])
     }
 
+    /// [`Scene::intersect`] with `t_max = ∞` for each of `rays`, hits in `out` (cleared first, one
+    /// per ray, in order): the same hit for each. The triangle BVH is traversed by packets of up to
+    /// [`SHADOW_PACKET`] rays ([`cwbvh_traverse::closest_packet`]) grouped as in
+    /// [`Scene::occluders`].
+    pub fn intersect_all(
+        &self,
+        rays: &[Ray],
+        out: &mut Vec<Option<Hit>>,
+        scratch: &mut OccluderScratch,
+    ) {
+        out.clear();
+        out.resize(rays.len(), None);
+        if let Some(bvh) = &self.tri_bvh {
+            for b in scratch.by_key.iter_mut() {
+                b.clear();
+            }
+            for (k, ray) in rays.iter().enumerate() {
+                scratch.by_key[packet_key(bvh, ray, f32::INFINITY)].push(k as u32);
+            }
+            for bucket in &scratch.by_key {
+                for ks in bucket.chunks(SHADOW_PACKET) {
+                    scratch.wrs.clear();
+                    scratch.brs.clear();
+                    for &k in ks {
+                        let ray = &rays[k as usize];
+                        scratch.wrs.push(WatertightRay::new(ray));
+                        scratch.brs.push(bvh_ray(ray, f32::INFINITY));
+                    }
+                    let wr0 = scratch.wrs[0];
+                    let oct = bvh.new_traversal(scratch.brs[0].direction).oct_inv4;
+                    crate::with_axes!(wr0, A => self.closest_triangles::<A>(bvh, ks, &scratch.wrs, &scratch.brs, oct, out));
+                }
+            }
+        }
+        for (ray, best) in rays.iter().zip(out.iter_mut()) {
+            self.intersect_rest(ray, f32::INFINITY, best);
+        }
+    }
+
+    /// The triangle part of [`Scene::intersect_all`] for the rays `ks`, whose watertight rays `wrs`
+    /// all have axis order `A`.
+    #[inline(always)]
+    fn closest_triangles<A: Axes>(
+        &self,
+        bvh: &CwBvh,
+        ks: &[u32],
+        wrs: &[WatertightRay],
+        brs: &[obvhs::ray::Ray],
+        oct_inv4: u32,
+        out: &mut [Option<Hit>],
+    ) {
+        let tris = &self.tris;
+        let mut bary = [[0.0f32; 3]; cwbvh_traverse::MAX_PACKET];
+        let mut best = [None; cwbvh_traverse::MAX_PACKET];
+        cwbvh_traverse::closest_packet(bvh, brs, oct_inv4, &mut best, |r, tmax, id| {
+            let t = &tris[id];
+            match wrs[r].intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
+                Some(h) => {
+                    bary[r] = [h.b0, h.b1, h.b2];
+                    h.t * INV_DIR_SCALE
+                }
+                None => f32::INFINITY,
+            }
+        });
+        for (r, &k) in ks.iter().enumerate() {
+            if let Some((idx, t_bvh)) = best[r] {
+                out[k as usize] = Some(Hit {
+                    t: t_bvh * DIR_SCALE,
+                    prim: Prim::Triangle {
+                        index: idx,
+                        b: bary[r],
+                    },
+                });
+            }
+        }
+    }
+
     /// The closest hit along `ray` (unit direction) in `(0, t_max)`.
     pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
         let mut best: Option<Hit> = None;
-        let mut t_best = t_max;
         // 1. Triangles (watertight test).
         if let Some(bvh) = &self.tri_bvh {
             let wr = WatertightRay::new(ray);
-            let br = bvh_ray(ray, t_best);
+            let br = bvh_ray(ray, t_max);
             let found = crate::with_axes!(wr, A => self.closest_triangle::<A>(bvh, &wr, &br));
             if let Some((idx, t_bvh, bary)) = found {
-                t_best = t_bvh * DIR_SCALE;
                 best = Some(Hit {
-                    t: t_best,
+                    t: t_bvh * DIR_SCALE,
                     prim: Prim::Triangle {
                         index: idx,
                         b: bary,
@@ -539,6 +658,15 @@ impl Scene {
                 });
             }
         }
+        self.intersect_rest(ray, t_max, &mut best);
+        best
+    }
+
+    /// Spheres and planes of [`Scene::intersect`], after the triangles found `best` (searching up to
+    /// `t_max` when they found nothing).
+    #[inline]
+    fn intersect_rest(&self, ray: &Ray, t_max: f32, best: &mut Option<Hit>) {
+        let mut t_best = best.map_or(t_max, |h| h.t);
         // 2. Spheres.
         if let Some(bvh) = &self.sphere_bvh {
             let mut hit = RayHit::none();
@@ -549,7 +677,7 @@ impl Scene {
                     .map_or(f32::INFINITY, |t| t * INV_DIR_SCALE)
             }) {
                 t_best = hit.t * DIR_SCALE;
-                best = Some(Hit {
+                *best = Some(Hit {
                     t: t_best,
                     prim: Prim::Sphere {
                         index: hit.primitive_id,
@@ -561,13 +689,12 @@ impl Scene {
         for (i, pl) in self.planes.iter().enumerate() {
             if let Some(t) = geometry::intersect_plane(ray, pl.point, pl.normal, t_best) {
                 t_best = t;
-                best = Some(Hit {
+                *best = Some(Hit {
                     t,
                     prim: Prim::Plane { index: i as u32 },
                 });
             }
         }
-        best
     }
 
     /// Any object that blocks `ray` in `(0, t_max)`: its index in the scene file, or `None` when the
@@ -618,6 +745,95 @@ impl Scene {
             }
         }
         None
+    }
+
+    /// [`Scene::occluder_ignoring_exits`] for each of `queries`, answers in `out` (cleared first,
+    /// one per query, in order): the same answer for each, including which object blocked. The
+    /// triangle BVH is traversed by packets of up to [`SHADOW_PACKET`] rays
+    /// ([`cwbvh_traverse::any_packet`]) that share an octant and the axis order of their watertight
+    /// test, taken in query order (for a tile's shadow rays toward one light: neighbouring pixels).
+    pub fn occluders(
+        &self,
+        queries: &[ShadowQuery],
+        out: &mut Vec<Option<u32>>,
+        scratch: &mut OccluderScratch,
+    ) {
+        out.clear();
+        out.resize(queries.len(), None);
+        for b in scratch.by_key.iter_mut() {
+            b.clear();
+        }
+        'query: for (k, q) in queries.iter().enumerate() {
+            for pl in &self.planes {
+                if geometry::intersect_plane(&q.ray, pl.point, pl.normal, q.t_max).is_some() {
+                    out[k] = Some(pl.object);
+                    continue 'query;
+                }
+            }
+            if self.sphere_bvh.is_some() {
+                if let Some(o) = self.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of) {
+                    out[k] = Some(o);
+                }
+                continue 'query; // the call above tested the triangles too
+            }
+            if let Some(bvh) = &self.tri_bvh {
+                scratch.by_key[packet_key(bvh, &q.ray, q.t_max)].push(k as u32);
+            }
+        }
+        let Some(bvh) = &self.tri_bvh else { return };
+        for bucket in &scratch.by_key {
+            for ks in bucket.chunks(SHADOW_PACKET) {
+                scratch.wrs.clear();
+                scratch.brs.clear();
+                for &k in ks {
+                    let q = &queries[k as usize];
+                    scratch.wrs.push(WatertightRay::new(&q.ray));
+                    scratch.brs.push(bvh_ray(&q.ray, q.t_max));
+                }
+                let wr0 = scratch.wrs[0];
+                let oct = bvh.new_traversal(scratch.brs[0].direction).oct_inv4;
+                crate::with_axes!(wr0, A => self.any_triangles::<A>(bvh, queries, ks, &scratch.wrs, &scratch.brs, oct, out));
+            }
+        }
+    }
+
+    /// The triangle part of [`Scene::occluders`] for the queries `ks`, whose watertight rays `wrs`
+    /// all have axis order `A`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn any_triangles<A: Axes>(
+        &self,
+        bvh: &CwBvh,
+        queries: &[ShadowQuery],
+        ks: &[u32],
+        wrs: &[WatertightRay],
+        brs: &[obvhs::ray::Ray],
+        oct_inv4: u32,
+        out: &mut [Option<u32>],
+    ) {
+        let tris = &self.tris;
+        let info = &self.tri_info;
+        cwbvh_traverse::any_packet(bvh, brs, oct_inv4, |r, tmax, id| {
+            let wr = &wrs[r];
+            let q = &queries[ks[r] as usize];
+            let t = &tris[id];
+            match wr.intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
+                Some(h) => {
+                    let i = &info[id];
+                    if q.exits_of == Some(i.object) {
+                        let winding = (t.v1 - t.v0).cross(t.v2 - t.v0);
+                        let outward = if i.flipped { -winding } else { winding };
+                        if outward.dot(q.ray.dir) > 0.0 {
+                            return f32::INFINITY; // leaving the object
+                        }
+                    }
+                    // Set as `any_triangle` sets `who`: on every accepted triangle.
+                    out[ks[r] as usize] = Some(i.object);
+                    h.t * INV_DIR_SCALE
+                }
+                None => f32::INFINITY,
+            }
+        });
     }
 
     /// The closest triangle along `br` (BVH order index, BVH-space distance, barycentrics), with the
