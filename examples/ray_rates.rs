@@ -47,7 +47,9 @@ fn main() {
                         sp.n_shade = -sp.n_shade;
                     }
                     let inc = light.illuminate(sp.p);
-                    (sp.n_shade.dot(inc.l) > 0.0).then(|| shadow_query(&scene, &sp, light.position(), &inc)).flatten()
+                    (sp.n_shade.dot(inc.l) > 0.0)
+                        .then(|| shadow_query(&scene, &sp, light.position(), &inc))
+                        .flatten()
                 })
                 .collect()
         })
@@ -55,7 +57,10 @@ fn main() {
     let n_primary: usize = tiles.iter().map(Vec::len).sum();
     let n_shadow: usize = queries.iter().map(Vec::len).sum();
     let time = |threads: usize, f: &(dyn Fn() + Sync)| -> f64 {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
         let mut t: Vec<f64> = (0..runs)
             .map(|_| {
                 let t0 = Instant::now();
