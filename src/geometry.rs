@@ -644,6 +644,38 @@ pub mod cwbvh_traverse {
         rays: [u64; 8],
     }
 
+    /// Tests the rays `active` (bits into `rays`) against one node's children: `hm[i]` gets ray i's
+    /// hit mask; returns the union of the primitive bits, the union of the child bits, and per child
+    /// bit the rays that reached that child. Shared by [`any_packet`] and [`closest_packet`].
+    #[inline(always)]
+    fn packet_node_hits(
+        np: &NodePlanes,
+        active: u64,
+        rays: &[obvhs::ray::Ray],
+        tmax: &[f32; MAX_PACKET],
+        hm: &mut [u32; MAX_PACKET],
+    ) -> (u32, u32, [u64; 8]) {
+        let mut prims = 0u32;
+        let mut kids = 0u32;
+        let mut kid_rays = [0u64; 8];
+        let mut m = active;
+        while m != 0 {
+            let i = m.trailing_zeros() as usize;
+            m &= m - 1;
+            let h = intersect_planes(np, &rays[i], tmax[i]);
+            hm[i] = h;
+            prims |= h & 0x00ff_ffff;
+            let mut c = h >> 24;
+            kids |= c;
+            while c != 0 {
+                let b = c.trailing_zeros() as usize;
+                c &= c - 1;
+                kid_rays[b] |= 1u64 << i;
+            }
+        }
+        (prims, kids, kid_rays)
+    }
+
     /// [`any`] for up to [`MAX_PACKET`] rays of one octant (the same `oct_inv4`) at once: each node
     /// is fetched once and tested against every ray of the packet that reached it. Each ray sees the
     /// nodes and primitives it would see on its own, in the same order (obvhs orders children by
@@ -679,25 +711,9 @@ pub mod cwbvh_traverse {
              active: u64,
              done: &mut u64,
              stack: &mut smallvec::SmallVec<[PacketEntry; 32]>| {
-                let mut prims = 0u32;
-                let mut kids = 0u32;
-                let mut kid_rays = [0u64; 8];
                 let np = NodePlanes::new(node, &order, oct_inv4);
-                let mut m = active;
-                while m != 0 {
-                    let i = m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    let h = intersect_planes(&np, &rays[i], tmax[i]);
-                    hm[i] = h;
-                    prims |= h & 0x00ff_ffff;
-                    let mut c = h >> 24;
-                    kids |= c;
-                    while c != 0 {
-                        let b = c.trailing_zeros() as usize;
-                        c &= c - 1;
-                        kid_rays[b] |= 1u64 << i;
-                    }
-                }
+                let (mut prims, kids, kid_rays) =
+                    packet_node_hits(&np, active, rays, &tmax, &mut hm);
                 while prims != 0 {
                     let b = obvhs::cwbvh::firstbithigh(prims);
                     prims &= !(1u32 << b);
@@ -776,25 +792,9 @@ pub mod cwbvh_traverse {
         let mut hm = [0u32; MAX_PACKET];
         let mut visit =
             |node: &CwBvhNode, active: u64, stack: &mut smallvec::SmallVec<[PacketEntry; 32]>| {
-                let mut prims = 0u32;
-                let mut kids = 0u32;
-                let mut kid_rays = [0u64; 8];
                 let np = NodePlanes::new(node, &order, oct_inv4);
-                let mut m = active;
-                while m != 0 {
-                    let i = m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    let h = intersect_planes(&np, &rays[i], tmax[i]);
-                    hm[i] = h;
-                    prims |= h & 0x00ff_ffff;
-                    let mut c = h >> 24;
-                    kids |= c;
-                    while c != 0 {
-                        let b = c.trailing_zeros() as usize;
-                        c &= c - 1;
-                        kid_rays[b] |= 1u64 << i;
-                    }
-                }
+                let (mut prims, kids, kid_rays) =
+                    packet_node_hits(&np, active, rays, &tmax, &mut hm);
                 while prims != 0 {
                     let b = obvhs::cwbvh::firstbithigh(prims);
                     prims &= !(1u32 << b);
