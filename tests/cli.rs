@@ -10,10 +10,12 @@
 //! Successful runs write the EXR (and PNG), may replace existing outputs, and print one line of
 //! statistics on stderr.
 
+mod common;
+
+use common::TestDir;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use std::sync::atomic::{AtomicU32, Ordering};
 
 use phongrt::film::{ExrData, read_exr};
 
@@ -25,69 +27,12 @@ use phongrt::film::{ExrData, read_exr};
 const KNOWN_EXR: &[u8] = b"known bytes: this is not an EXR and must not be touched\n";
 const KNOWN_PNG: &[u8] = b"known bytes: this is not a PNG and must not be touched\n";
 
-/// A fresh, empty folder, removed when the test passes (kept for inspection when it fails).
-struct TestDir {
-    path: PathBuf,
-}
-
-impl TestDir {
-    fn new(name: &str) -> TestDir {
-        static COUNTER: AtomicU32 = AtomicU32::new(0);
-        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let safe: String = name
-            .chars()
-            .map(|c| {
-                if c.is_ascii_alphanumeric() || c == '-' {
-                    c
-                } else {
-                    '_'
-                }
-            })
-            .collect();
-        let path =
-            std::env::temp_dir().join(format!("phongrt-cli-{}-{n}-{safe}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&path);
-        std::fs::create_dir_all(&path)
-            .unwrap_or_else(|e| panic!("cannot create {}: {e}", path.display()));
-        TestDir { path }
-    }
-
-    fn join(&self, rel: &str) -> PathBuf {
-        self.path.join(rel)
-    }
-
-    /// Writes a file (creating its folders) and returns its path.
-    fn write(&self, rel: &str, contents: impl AsRef<[u8]>) -> PathBuf {
-        let p = self.join(rel);
-        if let Some(parent) = p.parent() {
-            std::fs::create_dir_all(parent).unwrap();
-        }
-        std::fs::write(&p, contents)
-            .unwrap_or_else(|e| panic!("cannot write {}: {e}", p.display()));
-        p
-    }
-
-    fn mkdir(&self, rel: &str) -> PathBuf {
-        let p = self.join(rel);
-        std::fs::create_dir_all(&p).unwrap();
-        p
-    }
-
-    /// `out.exr` and `out.png` with known bytes.
-    fn known_outputs(&self) -> (PathBuf, PathBuf) {
-        (
-            self.write("out.exr", KNOWN_EXR),
-            self.write("out.png", KNOWN_PNG),
-        )
-    }
-}
-
-impl Drop for TestDir {
-    fn drop(&mut self) {
-        if !std::thread::panicking() {
-            let _ = std::fs::remove_dir_all(&self.path);
-        }
-    }
+/// `out.exr` and `out.png` with known bytes.
+fn known_outputs(dir: &TestDir) -> (PathBuf, PathBuf) {
+    (
+        dir.write("out.exr", KNOWN_EXR),
+        dir.write("out.png", KNOWN_PNG),
+    )
 }
 
 fn s(p: &Path) -> &str {
@@ -200,7 +145,7 @@ fn bad_scene_with(case: &str, text: &str, extra: &[(&str, &[u8])], needles: &[&s
     for (rel, bytes) in extra {
         dir.write(rel, bytes);
     }
-    let (exr, png) = dir.known_outputs();
+    let (exr, png) = known_outputs(&dir);
     expect_bad_input(
         &dir,
         &["render", s(&scene), "-o", s(&exr), "--png", s(&png)],
@@ -459,7 +404,7 @@ fn valid_scene_renders_exr_and_png() {
 fn render_replaces_existing_outputs() {
     let dir = TestDir::new("overwrite");
     let scene = dir.write("scene.toml", BASE);
-    let (exr_path, png_path) = dir.known_outputs();
+    let (exr_path, png_path) = known_outputs(&dir);
     let stderr = expect_ok(
         &dir.path,
         &[
@@ -595,7 +540,7 @@ fn thread_count_does_not_change_the_image() {
 #[test]
 fn missing_scene_file() {
     let dir = TestDir::new("missing-scene");
-    let (exr, png) = dir.known_outputs();
+    let (exr, png) = known_outputs(&dir);
     let scene = dir.join("nope.toml");
     expect_bad_input(
         &dir,
@@ -607,7 +552,7 @@ fn missing_scene_file() {
 #[test]
 fn scene_is_a_directory() {
     let dir = TestDir::new("scene-dir");
-    let (exr, png) = dir.known_outputs();
+    let (exr, png) = known_outputs(&dir);
     let scene = dir.mkdir("scene-folder.toml");
     expect_bad_input(
         &dir,
@@ -619,7 +564,7 @@ fn scene_is_a_directory() {
 #[test]
 fn scene_is_not_utf8() {
     let dir = TestDir::new("scene-binary");
-    let (exr, png) = dir.known_outputs();
+    let (exr, png) = known_outputs(&dir);
     let scene = dir.write("binary.toml", b"\xff\xfe[image]\x00\n");
     expect_bad_input(
         &dir,
@@ -632,7 +577,7 @@ fn scene_is_not_utf8() {
 fn scene_without_read_permission() {
     use std::os::unix::fs::PermissionsExt;
     let dir = TestDir::new("scene-noperm");
-    let (exr, png) = dir.known_outputs();
+    let (exr, png) = known_outputs(&dir);
     let scene = dir.write("locked.toml", BASE);
     std::fs::set_permissions(&scene, std::fs::Permissions::from_mode(0o000)).unwrap();
     if std::fs::read(&scene).is_ok() {
@@ -1160,7 +1105,7 @@ fn missing_required_light_key() {
 fn output_with_wrong_extension() {
     let dir = TestDir::new("wrong-ext");
     let scene = dir.write("scene.toml", BASE);
-    let (exr, png) = dir.known_outputs();
+    let (exr, png) = known_outputs(&dir);
     // -o must be .exr (an existing PNG is not overwritten by mistake).
     expect_bad_input(
         &dir,
@@ -1200,7 +1145,7 @@ fn output_with_wrong_extension() {
 fn output_folder_does_not_exist() {
     let dir = TestDir::new("no-folder");
     let scene = dir.write("scene.toml", BASE);
-    let (exr, _png) = dir.known_outputs();
+    let (exr, _png) = known_outputs(&dir);
     let out = dir.join("nowhere/out.exr");
     expect_bad_input(
         &dir,
@@ -1244,7 +1189,7 @@ fn output_is_an_existing_folder() {
 fn no_output_given() {
     let dir = TestDir::new("no-output");
     let scene = dir.write("scene.toml", BASE);
-    dir.known_outputs();
+    known_outputs(&dir);
     expect_bad_input(&dir, &["render", s(&scene)], &["scene.toml", "output"]);
     // The same when run from the scene's folder with a relative path.
     expect_bad_input(
@@ -1266,7 +1211,7 @@ fn output_path_with_trailing_slash() {
 fn png_path_with_trailing_slash_leaves_the_exr_alone() {
     let dir = TestDir::new("trailing-slash-png");
     let scene = dir.write("scene.toml", BASE);
-    let (exr, _png) = dir.known_outputs();
+    let (exr, _png) = known_outputs(&dir);
     let png = format!("{}/", s(&dir.join("new.png")));
     expect_bad_input(
         &dir,

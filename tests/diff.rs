@@ -3,10 +3,12 @@
 //! RMSE = sqrt(Σ(a−b)²/n) over finite pairs; max |a−b| at the first such pixel in row-major order;
 //! PSNR = 20·log10(peak/RMSE) with peak = max |a| over A's channel (1 when 0), "inf" when RMSE = 0.
 
+mod common;
+
+use common::TestDir;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use std::sync::atomic::{AtomicU32, Ordering};
 
 use phongrt::film::{self, Film, read_exr};
 
@@ -16,35 +18,6 @@ use phongrt::film::{self, Film, read_exr};
 
 const KNOWN_EXR: &[u8] = b"known bytes: this is not an EXR and must not be touched\n";
 const KNOWN_PNG: &[u8] = b"known bytes: this is not a PNG and must not be touched\n";
-
-/// A fresh, empty folder, removed when the test passes.
-struct TestDir {
-    path: PathBuf,
-}
-
-impl TestDir {
-    fn new(name: &str) -> TestDir {
-        static COUNTER: AtomicU32 = AtomicU32::new(0);
-        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let path =
-            std::env::temp_dir().join(format!("phongrt-diff-{}-{n}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&path);
-        std::fs::create_dir_all(&path).unwrap();
-        TestDir { path }
-    }
-
-    fn join(&self, rel: &str) -> PathBuf {
-        self.path.join(rel)
-    }
-}
-
-impl Drop for TestDir {
-    fn drop(&mut self) {
-        if !std::thread::panicking() {
-            let _ = std::fs::remove_dir_all(&self.path);
-        }
-    }
-}
 
 fn phongrt(cwd: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_phongrt"))

@@ -3,45 +3,18 @@
 //! EXRs the report writes with `--keep-images`, with the README's definitions: RMSE over R, G and B
 //! together = sqrt(Σ(ref − run)² / n), max = max |ref − run|, PSNR = 20·log10(max |ref| / RMSE).
 
+mod common;
+
+use common::TestDir;
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
-use std::sync::atomic::{AtomicU32, Ordering};
 
 use phongrt::film::{self, Film};
 use phongrt::mesh::TriMesh;
 
 const W: usize = 48;
 const H: usize = 32;
-
-/// A fresh, empty folder, removed when the test passes.
-struct TestDir {
-    path: PathBuf,
-}
-
-impl TestDir {
-    fn new(name: &str) -> TestDir {
-        static COUNTER: AtomicU32 = AtomicU32::new(0);
-        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let path =
-            std::env::temp_dir().join(format!("phongrt-report-{}-{n}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&path);
-        std::fs::create_dir_all(&path).unwrap();
-        TestDir { path }
-    }
-
-    fn join(&self, rel: &str) -> PathBuf {
-        self.path.join(rel)
-    }
-}
-
-impl Drop for TestDir {
-    fn drop(&mut self) {
-        if !std::thread::panicking() {
-            let _ = std::fs::remove_dir_all(&self.path);
-        }
-    }
-}
 
 fn phongrt(cwd: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_phongrt"))
