@@ -644,6 +644,30 @@ pub mod cwbvh_traverse {
         rays: [u64; 8],
     }
 
+    /// What both packet traversals start from: the packet's plane order (it depends on the
+    /// direction's signs only, the same for every ray of one octant), each ray's `tmax`, and the mask
+    /// of all its rays; `None` for an empty packet or an empty BVH.
+    #[inline(always)]
+    fn packet_start(
+        bvh: &CwBvh,
+        rays: &[obvhs::ray::Ray],
+        oct_inv4: u32,
+    ) -> Option<(NodeRay, [f32; MAX_PACKET], u64)> {
+        let n = rays.len();
+        debug_assert!(n <= MAX_PACKET);
+        if n == 0 || bvh.nodes.is_empty() {
+            return None;
+        }
+        let order = NodeRay::new(&rays[0]);
+        let mut tmax = [0.0f32; MAX_PACKET];
+        for (i, r) in rays.iter().enumerate() {
+            debug_assert_eq!(bvh.new_traversal(r.direction).oct_inv4, oct_inv4);
+            tmax[i] = r.tmax;
+        }
+        let all = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
+        Some((order, tmax, all))
+    }
+
     /// Tests the rays `active` (bits into `rays`) against one node's children: `hm[i]` gets ray i's
     /// hit mask; returns the union of the primitive bits, the union of the child bits, and per child
     /// bit the rays that reached that child. Shared by [`any_packet`] and [`closest_packet`].
@@ -689,19 +713,9 @@ pub mod cwbvh_traverse {
         oct_inv4: u32,
         mut f: impl FnMut(usize, f32, usize) -> f32,
     ) {
-        let n = rays.len();
-        debug_assert!(n <= MAX_PACKET);
-        if n == 0 || bvh.nodes.is_empty() {
+        let Some((order, tmax, all)) = packet_start(bvh, rays, oct_inv4) else {
             return;
-        }
-        // The plane order depends on the direction's signs only: the same for the whole packet.
-        let order = NodeRay::new(&rays[0]);
-        let mut tmax = [0.0f32; MAX_PACKET];
-        for (i, r) in rays.iter().enumerate() {
-            debug_assert_eq!(bvh.new_traversal(r.direction).oct_inv4, oct_inv4);
-            tmax[i] = r.tmax;
-        }
-        let all = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
+        };
         let mut done = 0u64;
         let mut stack: smallvec::SmallVec<[PacketEntry; 32]> = smallvec::SmallVec::new();
         let mut hm = [0u32; MAX_PACKET];
@@ -775,19 +789,9 @@ pub mod cwbvh_traverse {
         best: &mut [Option<(u32, f32)>],
         mut f: impl FnMut(usize, f32, usize) -> f32,
     ) {
-        let n = rays.len();
-        debug_assert!(n <= MAX_PACKET);
-        if n == 0 || bvh.nodes.is_empty() {
+        let Some((order, mut tmax, all)) = packet_start(bvh, rays, oct_inv4) else {
             return;
-        }
-        // The plane order depends on the direction's signs only: the same for the whole packet.
-        let order = NodeRay::new(&rays[0]);
-        let mut tmax = [0.0f32; MAX_PACKET];
-        for (i, r) in rays.iter().enumerate() {
-            debug_assert_eq!(bvh.new_traversal(r.direction).oct_inv4, oct_inv4);
-            tmax[i] = r.tmax;
-        }
-        let all = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
+        };
         let mut stack: smallvec::SmallVec<[PacketEntry; 32]> = smallvec::SmallVec::new();
         let mut hm = [0u32; MAX_PACKET];
         let mut visit =
