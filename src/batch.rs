@@ -27,7 +27,6 @@ use std::collections::HashMap;
 use std::io::IsTerminal;
 use std::path::{Component, Path, PathBuf};
 use std::str::FromStr;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use crate::error::{Error, Result};
@@ -263,8 +262,7 @@ fn words(line: &str) -> std::result::Result<Vec<String>, String> {
 
 /// Reads a job list (see the module docs).
 pub fn read_job_list(list: &Path) -> Result<Vec<Job>> {
-    let text = std::fs::read_to_string(list)
-        .map_err(|e| Error::input(list, format!("cannot read job list: {e}")))?;
+    let text = crate::limits::read_regular_text(list, crate::limits::Kind::JobList)?;
     let base = list.parent().unwrap_or(Path::new(""));
     let mut jobs = Vec::new();
     for (i, line) in text.lines().enumerate() {
@@ -470,10 +468,11 @@ pub fn job_hash(file: &SceneFile, overrides: &Overrides) -> String {
     h.field(env!("CARGO_PKG_VERSION").as_bytes());
     h.field(file.text.as_bytes());
     h.field(overrides.canonical().as_bytes());
-    let mut hash_file = |tag: &[u8], name: &str, path: &Path| -> Option<Vec<u8>> {
+    use crate::limits::{Kind, read_regular};
+    let mut hash_file = |tag: &[u8], name: &str, path: &Path, kind: Kind| -> Option<Vec<u8>> {
         h.field(tag);
         h.field(name.as_bytes());
-        match std::fs::read(path) {
+        match read_regular(path, kind) {
             Ok(bytes) => {
                 h.field(b"present");
                 h.field(&bytes);
@@ -491,7 +490,7 @@ pub fn job_hash(file: &SceneFile, overrides: &Overrides) -> String {
             continue;
         };
         let obj_path = file.resolve(rel);
-        let Some(bytes) = hash_file(b"obj", rel, &obj_path) else {
+        let Some(bytes) = hash_file(b"obj", rel, &obj_path, Kind::Obj) else {
             continue;
         };
         // MTL libraries named by the OBJ, resolved against the OBJ's folder.
@@ -510,7 +509,7 @@ pub fn job_hash(file: &SceneFile, overrides: &Overrides) -> String {
             for n in names {
                 let p = obj_dir.join(n);
                 if p.is_file() {
-                    hash_file(b"mtl", n, &p);
+                    hash_file(b"mtl", n, &p, Kind::Mtl);
                 }
             }
         }
@@ -555,25 +554,16 @@ pub struct Record {
     pub rays: u64,
     /// Rays per second of the render itself (not load or write), in millions.
     pub mrays_per_s: Option<f64>,
+    /// Pixels whose R, G, B or A came out infinite or NaN.
+    pub nonfinite_pixels: u64,
     pub status: Status,
     pub error: Option<String>,
     pub hash: Option<String>,
 }
 
-/// Set by the SIGINT/SIGTERM handler.
-static CANCEL: AtomicBool = AtomicBool::new(false);
-
-fn install_signal_handler() {
-    // SIGINT, SIGTERM and SIGHUP (ctrlc's "termination" feature). Installing twice in one process
-    // fails harmlessly: the first handler sets the same flag.
-    let _ = ctrlc::set_handler(|| CANCEL.store(true, Ordering::SeqCst));
-}
-
 /// Runs a batch. `Ok(())` when every item was rendered or skipped.
 pub fn run_batch(opts: &BatchOptions) -> Result<()> {
-    if opts.threads == Some(0) {
-        return Err(Error::Usage("--threads must be at least 1".into()));
-    }
+    crate::cli::check_threads(opts.threads)?;
     // 1. Everything that can be checked before rendering (exit code 2 on error).
     prepare_outdir(&opts.outdir)?;
     let jobs = collect_jobs(&opts.inputs)?;
@@ -585,9 +575,12 @@ pub fn run_batch(opts: &BatchOptions) -> Result<()> {
     let all = expand(&jobs, opts.tiles)?;
     let total = all.len();
     let items = select_shard(all, opts.shard);
-    install_signal_handler();
+    crate::interrupt::install();
     for item in &items {
         remove_stale_temps(&opts.outdir.join(&item.output));
+    }
+    for summary in summary_names(opts.shard) {
+        remove_stale_temps(&opts.outdir.join(summary));
     }
 
     // 2. Render, one item after another.
@@ -603,7 +596,7 @@ pub fn run_batch(opts: &BatchOptions) -> Result<()> {
     let mut records = Vec::with_capacity(items.len());
     for (n, item) in items.iter().enumerate() {
         let job = &jobs[item.job];
-        if CANCEL.load(Ordering::SeqCst) {
+        if crate::interrupt::requested() {
             records.push(blank_record(job, item, Status::NotStarted));
             continue;
         }
@@ -614,20 +607,16 @@ pub fn run_batch(opts: &BatchOptions) -> Result<()> {
         records.push(rec);
     }
     ui.finish();
-    let interrupted = CANCEL.load(Ordering::SeqCst);
+    let interrupted = crate::interrupt::requested();
     if interrupted {
         ui.line("interrupted: stopped cleanly; finished outputs are complete, nothing partial was written");
     }
 
     // 3. Summary.
     print!("{}", table(&records));
-    let stem = if opts.shard.count > 1 {
-        format!("summary.shard-{}-of-{}", opts.shard.index, opts.shard.count)
-    } else {
-        "summary".to_string()
-    };
-    let json_path = opts.outdir.join(format!("{stem}.json"));
-    let csv_path = opts.outdir.join(format!("{stem}.csv"));
+    let [json_name, csv_name] = summary_names(opts.shard);
+    let json_path = opts.outdir.join(json_name);
+    let csv_path = opts.outdir.join(csv_name);
     let json = summary_json(&records, opts, interrupted);
     film::atomic_write(&json_path, |tmp| std::fs::write(tmp, json.as_bytes()))?;
     let csv = summary_csv(&records);
@@ -659,6 +648,17 @@ pub fn run_batch(opts: &BatchOptions) -> Result<()> {
     Ok(())
 }
 
+/// The summary's file names in OUTDIR: `summary.json` and `.csv`, or per shard of N > 1
+/// `summary.shard-K-of-N.json` and `.csv`.
+fn summary_names(shard: Shard) -> [String; 2] {
+    let stem = if shard.count > 1 {
+        format!("summary.shard-{}-of-{}", shard.index, shard.count)
+    } else {
+        "summary".to_string()
+    };
+    [format!("{stem}.json"), format!("{stem}.csv")]
+}
+
 /// OUTDIR may exist (a folder) or be created, but its parent must exist.
 fn prepare_outdir(outdir: &Path) -> Result<()> {
     if outdir.is_dir() {
@@ -680,22 +680,24 @@ fn prepare_outdir(outdir: &Path) -> Result<()> {
             ),
         ));
     }
-    std::fs::create_dir(outdir)
-        .map_err(|e| Error::input(outdir, format!("cannot create output folder: {e}")))
+    // The path is fine (its parent is a folder): failing now is the file system's doing (read-only,
+    // no permission, full), an I/O error.
+    std::fs::create_dir(outdir).map_err(|e| Error::io(outdir, e))
 }
 
-/// Removes temporary files `.NAME.*.tmp` that a killed run left next to `output`.
+/// Removes the temporary files `.NAME.*.tmp` next to `output` that a killed run left behind, and only
+/// those proven dead ([`film::temp_is_dead`]): another live run's files are left alone.
 fn remove_stale_temps(output: &Path) {
     let (Some(dir), Some(name)) = (output.parent(), output.file_name()) else {
         return;
     };
-    let prefix = format!(".{}.", name.to_string_lossy());
+    let name = name.to_string_lossy();
     let Ok(entries) = std::fs::read_dir(dir) else {
         return;
     };
     for e in entries.flatten() {
         let n = e.file_name().to_string_lossy().into_owned();
-        if n.starts_with(&prefix) && n.ends_with(".tmp") {
+        if film::temp_is_dead(&n, &name) {
             let _ = std::fs::remove_file(e.path());
         }
     }
@@ -712,6 +714,7 @@ fn blank_record(job: &Job, item: &Item, status: Status) -> Record {
         seconds: 0.0,
         rays: 0,
         mrays_per_s: None,
+        nonfinite_pixels: 0,
         status,
         error: None,
         hash: None,
@@ -802,7 +805,7 @@ fn render_item(
     ui.scene_rows(region.height as u64);
     let on_row = || ui.row_done();
     let hooks = Hooks {
-        cancel: Some(&CANCEL),
+        cancel: Some(&crate::interrupt::CANCEL),
         on_row: Some(&on_row),
     };
     let rendered = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
@@ -821,6 +824,7 @@ fn render_item(
     };
     rec.rays = stats.rays();
     rec.mrays_per_s = Some(stats.mrays_per_s());
+    rec.nonfinite_pixels = film_out.nonfinite_pixels() as u64;
     if let Some(dir) = out_path.parent() {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }
@@ -879,6 +883,12 @@ fn describe(r: &Record) -> String {
             s += &format!(", {m:.2} Mrays/s");
         }
         s += ")";
+        if r.nonfinite_pixels > 0 {
+            s += &format!(
+                "; warning: {} pixels are infinite or NaN",
+                r.nonfinite_pixels
+            );
+        }
     }
     s
 }
@@ -1026,7 +1036,7 @@ pub fn summary_json(records: &[Record], opts: &BatchOptions, interrupted: bool) 
             )
         });
         s += &format!(
-            "    {{\"scene\": {}, \"output\": {}, \"status\": {}, \"width\": {}, \"height\": {}, \"samples\": {}, \"tile\": {tile}, \"seconds\": {}, \"rays\": {}, \"mrays_per_s\": {}, \"hash\": {}, \"error\": {}}}",
+            "    {{\"scene\": {}, \"output\": {}, \"status\": {}, \"width\": {}, \"height\": {}, \"samples\": {}, \"tile\": {tile}, \"seconds\": {}, \"rays\": {}, \"mrays_per_s\": {}, \"nonfinite_pixels\": {}, \"hash\": {}, \"error\": {}}}",
             json_str(&r.scene),
             json_str(&r.output),
             json_str(r.status.name()),
@@ -1036,6 +1046,7 @@ pub fn summary_json(records: &[Record], opts: &BatchOptions, interrupted: bool) 
             json_f64(r.seconds),
             r.rays,
             r.mrays_per_s.map_or("null".to_string(), json_f64),
+            r.nonfinite_pixels,
             r.hash.as_deref().map_or("null".to_string(), json_str),
             r.error.as_deref().map_or("null".to_string(), json_str),
         );
@@ -1060,7 +1071,7 @@ pub fn csv_field(s: &str) -> String {
 /// `summary.csv`: one row per item.
 pub fn summary_csv(records: &[Record]) -> String {
     let mut s = String::from(
-        "scene,output,status,width,height,samples,tile_x,tile_y,tile_width,tile_height,seconds,rays,mrays_per_s,hash,error\n",
+        "scene,output,status,width,height,samples,tile_x,tile_y,tile_width,tile_height,seconds,rays,mrays_per_s,hash,error,nonfinite_pixels\n",
     );
     let opt = |v: Option<u32>| v.map_or(String::new(), |v| v.to_string());
     for r in records {
@@ -1080,6 +1091,7 @@ pub fn summary_csv(records: &[Record]) -> String {
             r.mrays_per_s.map_or(String::new(), |m| format!("{m:.6}")),
             r.hash.clone().unwrap_or_default(),
             csv_field(r.error.as_deref().unwrap_or("")),
+            r.nonfinite_pixels.to_string(),
         ];
         s += &cells.join(",");
         s.push('\n');

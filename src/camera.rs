@@ -18,6 +18,10 @@ use glam::Vec3A;
 
 use crate::geometry::Ray;
 
+/// The least sine of the angle between `up` and the view direction (about 0.057°): nearer, the
+/// rounding error of the cross product (≈ 1e-7) would turn the image by more than 1e-4 rad.
+pub const MIN_UP_ANGLE_SIN: f32 = 1e-3;
+
 /// Projection with its cached half extents.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Projection {
@@ -41,7 +45,8 @@ pub struct Camera {
 }
 
 impl Camera {
-    /// Frame from eye, look-at and up. `None` if eye = look_at or up is parallel to the view direction.
+    /// Frame from eye, look-at and up. An error if eye = look_at, up is zero, or up lies within
+    /// [`MIN_UP_ANGLE_SIN`] of the view direction.
     pub fn new(
         eye: Vec3A,
         look_at: Vec3A,
@@ -49,11 +54,27 @@ impl Camera {
         projection: Projection,
         width: u32,
         height: u32,
-    ) -> Option<Camera> {
-        let forward = (look_at - eye).try_normalize()?;
-        let right = forward.cross(up).try_normalize()?;
+    ) -> Result<Camera, String> {
+        let forward = (look_at - eye)
+            .try_normalize()
+            .ok_or("eye and look_at must differ (the view direction would be zero)")?;
+        let up_unit = up
+            .try_normalize()
+            .ok_or("up must not be zero-length")?;
+        // |forward × up| = sin of the angle between them. Rounding leaves a tiny non-zero cross
+        // product for an up exactly along the view, whose direction (the image's roll) is noise.
+        let side = forward.cross(up_unit);
+        let sin = side.length();
+        if !(sin >= MIN_UP_ANGLE_SIN) {
+            return Err(format!(
+                "up must not be parallel to the view direction (look_at − eye): the angle between them is {:.2e}°, at least {:.3}° is needed",
+                sin.min(1.0).asin().to_degrees(),
+                MIN_UP_ANGLE_SIN.asin().to_degrees()
+            ));
+        }
+        let right = side / sin;
         let up = right.cross(forward);
-        Some(Camera {
+        Ok(Camera {
             eye,
             forward,
             right,

@@ -10,7 +10,7 @@ use crate::aov::Aov;
 use crate::batch::{BatchOptions, Shard};
 use crate::error::{Error, Result};
 use crate::film;
-use crate::render::{Illustrate, RenderOptions, render};
+use crate::render::{Hooks, Illustrate, Region, RenderOptions, render_region};
 use crate::scene::Scene;
 use crate::tiles::TileGrid;
 
@@ -174,6 +174,9 @@ pub fn run(cli: Cli) -> Result<()> {
             if let Some(p) = &png {
                 check_output(p, "png")?;
             }
+            for out in std::iter::once(&output).chain(&png) {
+                refuse_input_as_output(out, &tiles)?;
+            }
             crate::tiles::merge(&tiles, &output, png.as_deref())
         }
         Command::Report {
@@ -182,13 +185,16 @@ pub fn run(cli: Cli) -> Result<()> {
             reference,
             threads,
             keep_images,
-        } => crate::report::run(&crate::report::ReportOptions {
+        } => {
+            check_threads(threads)?;
+            crate::report::run(&crate::report::ReportOptions {
             scene,
             outdir: output,
             reference,
-            threads,
-            keep_images,
-        }),
+                threads,
+                keep_images,
+            })
+        }
         Command::Diff {
             a,
             b,
@@ -201,6 +207,10 @@ pub fn run(cli: Cli) -> Result<()> {
             }
             if let Some(p) = &png {
                 check_output(p, "png")?;
+            }
+            let inputs = [a.clone(), b.clone()];
+            for out in output.iter().chain(&png) {
+                refuse_input_as_output(out, &inputs)?;
             }
             crate::diff::run(&crate::diff::DiffOptions {
                 a,
@@ -228,7 +238,10 @@ fn render_command(
     aov_args: &[String],
     illustrate: Option<Option<u32>>,
 ) -> Result<()> {
+    // SIGINT, SIGTERM and SIGHUP stop the render between rows and before any output is committed.
+    crate::interrupt::install();
     // 1. Load and compile (all input errors surface here, before anything is written).
+    let mut skipped = String::new();
     let scene = Scene::load(scene_path)?;
     let aovs = Aov::parse_list(aov_args.iter().map(String::as_str), scene.lights.len())
         .map_err(|m| Error::Usage(format!("--aov: {m}")))?;
@@ -255,9 +268,30 @@ fn render_command(
     if let Some(p) = &png {
         check_output(p, "png")?;
     }
-    if threads == Some(0) {
-        return Err(Error::Usage("--threads must be at least 1".into()));
+    check_threads(threads)?;
+    if output.exists() && png.as_deref().is_some_and(|p| same_file(p, &output)) {
+        return Err(Error::input(&output, "--png names the same file as the EXR output"));
     }
+    let layer_channels: usize = scene
+        .image
+        .aovs
+        .iter()
+        .chain(&aovs)
+        .map(|a| a.channels().len())
+        .sum();
+    crate::limits::check_memory(
+        scene_path,
+        &format!(
+            "rendering {}x{} with {layer_channels} layer channels",
+            scene.image.width, scene.image.height
+        ),
+        crate::limits::image_bytes(
+            scene.image.width,
+            scene.image.height,
+            layer_channels,
+            png.is_some(),
+        ),
+    )?;
     // 2. Render.
     let opts = RenderOptions {
         threads,
@@ -265,9 +299,16 @@ fn render_command(
         aovs,
         illustrate: illustrate.map(|light| Illustrate { light }),
     };
-    let (film, stats) = render(&scene, &opts)
-        .map_err(|e| Error::Usage(format!("cannot start worker threads: {e}")))?;
-    // 3. Write.
+    let full = Region::full(scene.image.width, scene.image.height);
+    let hooks = Hooks {
+        cancel: Some(&crate::interrupt::CANCEL),
+        on_row: None,
+    };
+    let interrupted = || Error::Interrupted("interrupted: nothing was written".into());
+    let (film, stats) = render_region(&scene, &opts, full, hooks)
+        .map_err(|e| Error::Usage(format!("cannot start worker threads: {e}")))?
+        .ok_or_else(interrupted)?;
+    // 3. Write: both files are staged; a signal until then removes them (dropping a Staged does).
     let header = vec![
         (
             "phongrt.version".to_string(),
@@ -287,16 +328,27 @@ fn render_command(
         .as_deref()
         .map(|p| film::stage_png(p, &film))
         .transpose()?;
+    if crate::interrupt::requested() {
+        return Err(interrupted());
+    }
     staged_exr.commit()?;
     if let Some(p) = staged_png {
         p.commit()?;
     }
-    // 4. One line of statistics.
+    // 4. One line of statistics, with a warning when some pixels came out infinite or NaN.
+    let nonfinite = film.nonfinite_pixels();
+    if nonfinite > 0 {
+        skipped += &format!(", {nonfinite} non-finite pixels");
+        eprintln!(
+            "phongrt: warning: {}: {nonfinite} pixels are infinite or NaN (values beyond f32's range); see {}",
+            scene_path.display(),
+            output.display()
+        );
+    }
     let s = &scene.stats;
-    let mut skipped = String::new();
     if s.degenerate_skipped + s.duplicates_skipped > 0 {
         skipped = format!(
-            " ({} degenerate, {} duplicate skipped)",
+            " ({} degenerate, {} duplicate skipped){skipped}",
             s.degenerate_skipped, s.duplicates_skipped
         );
     }
@@ -314,6 +366,44 @@ fn render_command(
         stats.render_time.as_secs_f64(),
         stats.mrays_per_s(),
     );
+    Ok(())
+}
+
+/// The most worker threads a command accepts: far beyond any machine's cores, low enough that a typo
+/// (`--threads 20000`) cannot spend minutes starting threads that have no rows to render.
+pub const MAX_THREADS: usize = 1024;
+
+/// `--threads` must be in 1..=[`MAX_THREADS`].
+pub fn check_threads(threads: Option<usize>) -> Result<()> {
+    match threads {
+        Some(0) => Err(Error::Usage("--threads must be at least 1".into())),
+        Some(n) if n > MAX_THREADS => Err(Error::Usage(format!(
+            "--threads must be at most {MAX_THREADS}, got {n}"
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// Whether two paths name one existing file (same device and inode), however they are spelled.
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (std::fs::metadata(a), std::fs::metadata(b)) {
+        (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
+        _ => false,
+    }
+}
+
+/// An output must not be one of the command's own inputs: the run would replace what it reads.
+fn refuse_input_as_output(output: &Path, inputs: &[PathBuf]) -> Result<()> {
+    if let Some(i) = inputs.iter().find(|i| same_file(i, output)) {
+        return Err(Error::input(
+            output,
+            format!(
+                "output is also an input ({}); write to another file",
+                i.display()
+            ),
+        ));
+    }
     Ok(())
 }
 

@@ -2,7 +2,9 @@
 //!
 //! Every error that comes from user input (a scene file, an OBJ, a command-line value, an EXR given to a
 //! command) is an [`Error::Input`]: it names the file and the problem and maps to exit code 2. Everything
-//! else (a disk that fills up while writing) is an [`Error::Io`] and maps to exit code 1. A batch that
+//! else (a disk that fills up while writing, a job too large for the memory the process may use) is an
+//! [`Error::Io`] or an [`Error::Limit`] and maps to exit code 1; a render stopped by a signal is
+//! [`Error::Interrupted`] (exit code 130). A batch that
 //! finished with failed scenes, or was interrupted, is an [`Error::Batch`] (exit code 1 or 130).
 
 use std::path::{Path, PathBuf};
@@ -23,6 +25,12 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
+    /// A limit of the machine or the process (memory), not of the input: exit code 1.
+    #[error("{}: {msg}", file.display())]
+    Limit { file: PathBuf, msg: String },
+    /// Stopped by SIGINT, SIGTERM or SIGHUP before anything was written: exit code 130.
+    #[error("{0}")]
+    Interrupted(String),
     /// A batch that ran to its end or was stopped, but not every scene succeeded: `code` is 1 when a
     /// scene failed and 130 when a signal (SIGINT, SIGTERM) stopped it.
     #[error("{msg}")]
@@ -50,7 +58,8 @@ impl Error {
     pub fn exit_code(&self) -> u8 {
         match self {
             Error::Input { .. } | Error::Usage(_) => 2,
-            Error::Io { .. } => 1,
+            Error::Io { .. } | Error::Limit { .. } => 1,
+            Error::Interrupted(_) => 130,
             Error::Batch { code, .. } => *code,
         }
     }

@@ -4,7 +4,7 @@
 //! renamed over the target ([`Staged`]). A failed or interrupted write never leaves a truncated file and never
 //! touches an existing one.
 
-use exr::prelude::{
+use exr::prelude::{ReadChannels, ReadLayers, 
     AnyChannel, AnyChannels, AttributeValue, Encoding, FlatSamples, Image as ExrImage, Layer,
     LayerAttributes, Text, WritableImage,
 };
@@ -41,6 +41,15 @@ impl Film {
             .map(|(_, v)| v.as_slice())
     }
 
+    /// Pixels with an infinite or NaN value in R, G, B or A. (Layers are not counted: `depth` is
+    /// infinite where nothing was hit, by definition.)
+    pub fn nonfinite_pixels(&self) -> usize {
+        self.rgba
+            .iter()
+            .filter(|p| p.iter().any(|c| !c.is_finite()))
+            .count()
+    }
+
     pub fn pixel(&self, x: u32, y: u32) -> [f32; 4] {
         self.rgba[(y * self.width + x) as usize]
     }
@@ -61,38 +70,140 @@ pub fn write_exr(path: &Path, film: &Film, header: &Header) -> Result<()> {
 
 /// Writes the EXR to a temporary file next to `path`; [`Staged::commit`] moves it into place.
 pub fn stage_exr(path: &Path, film: &Film, header: &Header) -> Result<Staged> {
+    let n = film.rgba.len();
+    let plane = |c: usize| -> Result<FlatSamples> {
+        let mut v = try_vec(path, n)?;
+        v.extend(film.rgba.iter().map(|p| p[c]));
+        Ok(FlatSamples::F32(v))
+    };
+    let mut list: smallvec::SmallVec<[AnyChannel<FlatSamples>; 4]> = smallvec::smallvec![
+        AnyChannel::new("R", plane(0)?),
+        AnyChannel::new("G", plane(1)?),
+        AnyChannel::new("B", plane(2)?),
+        AnyChannel::new("A", plane(3)?),
+    ];
+    for (name, data) in &film.layers {
+        let mut v = try_vec(path, data.len())?;
+        v.extend_from_slice(data);
+        list.push(AnyChannel::new(name.as_str(), FlatSamples::F32(v)));
+    }
+    write_layer(path, film.width as usize, film.height as usize, list, header)
+}
+
+/// A `Vec` with room for `n` samples, or an out-of-memory error naming the output.
+fn try_vec(path: &Path, n: usize) -> Result<Vec<f32>> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(n).map_err(|_| Error::Limit {
+        file: path.to_path_buf(),
+        msg: format!(
+            "out of memory: cannot allocate {} for an image plane",
+            crate::limits::human(n as u64 * 4)
+        ),
+    })?;
+    Ok(v)
+}
+
+/// RLE in 64×64 tiles (fast, lossless), written in increasing order: with `LineOrder::Unspecified`
+/// exr writes blocks in the order its threads finish them, so two runs would differ in their bytes.
+const ENCODING: Encoding = Encoding {
+    line_order: exr::meta::attribute::LineOrder::Increasing,
+    ..Encoding::FAST_LOSSLESS
+};
+
+/// An EXR text attribute holding any string: its UTF-8 bytes (EXR text is a byte string; OpenEXR reads
+/// it as UTF-8). exr's own `Text::from` takes Latin-1 only and panics on anything else.
+fn exr_text(s: &str) -> Text {
+    Text::from_slice_unchecked(s.as_bytes())
+}
+
+/// An EXR text attribute read back: UTF-8 if its bytes are, else Latin-1 (byte = code point), so text
+/// written by other tools still reads.
+fn text_string(t: &Text) -> String {
+    match std::str::from_utf8(t.bytes()) {
+        Ok(s) => s.to_string(),
+        Err(_) => t.bytes().iter().map(|&b| b as char).collect(),
+    }
+}
+
+/// Writes one layer with the header strings, then puts the header's attributes in name order
+/// ([`sort_header_attributes`]): exr keeps custom attributes in a `HashMap`, whose order changes from
+/// run to run.
+fn write_layer(
+    path: &Path,
+    width: usize,
+    height: usize,
+    list: smallvec::SmallVec<[AnyChannel<FlatSamples>; 4]>,
+    header: &Header,
+) -> Result<Staged> {
+    let mut layer = Layer::new(
+        (width, height),
+        LayerAttributes::default(),
+        ENCODING,
+        AnyChannels::sort(list),
+    );
+    for (k, v) in header {
+        layer
+            .attributes
+            .other
+            .insert(exr_text(k), AttributeValue::Text(exr_text(v)));
+    }
     Staged::write(path, |tmp| {
-        let plane = |c: usize| FlatSamples::F32(film.rgba.iter().map(|p| p[c]).collect());
-        let mut list: smallvec::SmallVec<[AnyChannel<FlatSamples>; 4]> = smallvec::smallvec![
-            AnyChannel::new("R", plane(0)),
-            AnyChannel::new("G", plane(1)),
-            AnyChannel::new("B", plane(2)),
-            AnyChannel::new("A", plane(3)),
-        ];
-        for (name, data) in &film.layers {
-            list.push(AnyChannel::new(
-                name.as_str(),
-                FlatSamples::F32(data.clone()),
-            ));
-        }
-        let channels = AnyChannels::sort(list);
-        let mut layer = Layer::new(
-            (film.width as usize, film.height as usize),
-            LayerAttributes::default(),
-            Encoding::FAST_LOSSLESS,
-            channels,
-        );
-        for (k, v) in header {
-            layer.attributes.other.insert(
-                Text::from(k.as_str()),
-                AttributeValue::Text(Text::from(v.as_str())),
-            );
-        }
         ExrImage::from_layer(layer)
             .write()
             .to_file(tmp)
-            .map_err(|e| std::io::Error::other(e.to_string()))
+            .map_err(|e| std::io::Error::other(e.to_string()))?;
+        sort_header_attributes(tmp)
     })
+}
+
+/// Rewrites the attributes of a single-part EXR header in byte order of their names, in place: the
+/// header keeps its length, so the offset table that follows stays valid.
+pub fn sort_header_attributes(path: &Path) -> std::io::Result<()> {
+    use std::io::{Read, Seek, SeekFrom, Write};
+    let mut f = std::fs::OpenOptions::new().read(true).write(true).open(path)?;
+    let len = f.metadata()?.len();
+    let mut head = vec![0u8; len.min(1 << 20) as usize];
+    f.read_exact(&mut head)?;
+    let bad = || std::io::Error::other("EXR header could not be put in order");
+    if head.len() < 8 || head[..4] != [0x76, 0x2f, 0x31, 0x01] {
+        return Err(bad());
+    }
+    let flags = u32::from_le_bytes([head[4], head[5], head[6], head[7]]);
+    if flags & 0x1000 != 0 {
+        return Ok(()); // multi-part: phongrt writes none
+    }
+    // Each attribute: name NUL, type NUL, i32 size, value; a lone NUL ends the header.
+    let mut attrs: Vec<(usize, usize, usize)> = Vec::new(); // start, name end, end
+    let mut pos = 8;
+    let nul = |from: usize| head[from..].iter().position(|&b| b == 0).map(|i| from + i);
+    loop {
+        if *head.get(pos).ok_or_else(bad)? == 0 {
+            break;
+        }
+        let name_end = nul(pos).ok_or_else(bad)?;
+        let type_end = nul(name_end + 1).ok_or_else(bad)?;
+        let size_at = type_end + 1;
+        let size = head.get(size_at..size_at + 4).ok_or_else(bad)?;
+        let size = i32::from_le_bytes([size[0], size[1], size[2], size[3]]);
+        let end = size_at + 4 + usize::try_from(size).map_err(|_| bad())?;
+        if end > head.len() {
+            return Err(bad());
+        }
+        attrs.push((pos, name_end, end));
+        pos = end;
+    }
+    let mut sorted = attrs.clone();
+    sorted.sort_by(|a, b| head[a.0..a.1].cmp(&head[b.0..b.1]));
+    if sorted == attrs {
+        return Ok(());
+    }
+    let mut out = Vec::with_capacity(pos - 8);
+    for &(start, _, end) in &sorted {
+        out.extend_from_slice(&head[start..end]);
+    }
+    f.seek(SeekFrom::Start(8))?;
+    f.write_all(&out)?;
+    Ok(())
 }
 
 /// Writes an 8-bit sRGB PNG preview of the RGB channels (clamped to [0, 1], alpha ignored).
@@ -185,7 +296,10 @@ pub fn atomic_write(path: &Path, write: impl FnOnce(&Path) -> std::io::Result<()
     Staged::write(path, write)?.commit()
 }
 
-/// The hidden temporary name used while writing `path`: `.NAME.PID.N.tmp` in the same folder.
+/// The hidden temporary name used while writing `path`: `.NAME.HOST.PID.START.N.tmp` in the same
+/// folder, where HOST is this machine's host name (characters other than letters, digits and `-` as
+/// `_`), PID this process's id, START its start time (clock ticks since boot, from /proc/self/stat)
+/// and N a counter. Host, pid and start time say whose file it is: see [`temp_is_dead`].
 pub fn temp_path(path: &Path) -> PathBuf {
     use std::sync::atomic::{AtomicU64, Ordering};
     static COUNTER: AtomicU64 = AtomicU64::new(0);
@@ -194,7 +308,89 @@ pub fn temp_path(path: &Path) -> PathBuf {
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    path.with_file_name(format!(".{name}.{}.{n}.tmp", std::process::id()))
+    let me = process_id();
+    path.with_file_name(format!(
+        ".{name}.{}.{}.{}.{n}.tmp",
+        me.host, me.pid, me.start
+    ))
+}
+
+/// Who wrote a temporary file.
+#[derive(Clone, Debug, PartialEq, Eq)]
+struct ProcessId {
+    host: String,
+    pid: u32,
+    start: u64,
+}
+
+fn process_id() -> &'static ProcessId {
+    static ME: std::sync::OnceLock<ProcessId> = std::sync::OnceLock::new();
+    ME.get_or_init(|| ProcessId {
+        host: host_name(),
+        pid: std::process::id(),
+        start: start_time("self").unwrap_or(0),
+    })
+}
+
+/// This machine's host name, reduced to `[A-Za-z0-9-_]` (so that it never holds the `.` that
+/// separates the fields of a temporary name).
+fn host_name() -> String {
+    let raw = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default();
+    let host: String = raw
+        .trim()
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if host.is_empty() {
+        "localhost".into()
+    } else {
+        host
+    }
+}
+
+/// Start time of a process (field 22 of /proc/PID/stat, after the parenthesised command name).
+fn start_time(pid: &str) -> Option<u64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let after = &stat[stat.rfind(')')? + 1..];
+    after.split_whitespace().nth(19)?.parse().ok()
+}
+
+/// Whether `temp` (a file name in the folder of `target`) is a temporary file that a writer of
+/// `target` left behind and that is provably dead: named as by [`temp_path`], written on this host,
+/// and its process is gone (no /proc/PID) or is another process (another start time). Anything else
+/// (another host, an unknown pattern, a live writer, this process) is not proven dead.
+pub fn temp_is_dead(temp: &str, target: &str) -> bool {
+    let Some(rest) = temp
+        .strip_prefix(&format!(".{target}."))
+        .and_then(|r| r.strip_suffix(".tmp"))
+    else {
+        return false;
+    };
+    let parts: Vec<&str> = rest.split('.').collect();
+    let [host, pid, start, n] = parts.as_slice() else {
+        return false;
+    };
+    let (Ok(pid), Ok(start), Ok(_)) = (pid.parse::<u32>(), start.parse::<u64>(), n.parse::<u64>())
+    else {
+        return false;
+    };
+    let me = process_id();
+    if *host != me.host || me.start == 0 {
+        return false; // another machine, or no /proc to ask
+    }
+    if pid == me.pid {
+        return start != me.start;
+    }
+    match start_time(&pid.to_string()) {
+        None => !Path::new(&format!("/proc/{pid}")).exists(),
+        Some(s) => s != start,
+    }
 }
 
 /// An EXR read back: its size, its channels by name (row-major f32 planes) and its string attributes.
@@ -215,10 +411,32 @@ impl ExrData {
     }
 }
 
-/// Reads the first layer of an EXR file, every channel as f32.
+/// Reads the first layer of an EXR file, every channel as f32. Only a regular file is read (see
+/// [`crate::limits`]), and only when the planes its header declares fit in memory.
 pub fn read_exr(path: &Path) -> Result<ExrData> {
-    let image = exr::prelude::read_first_flat_layer_from_file(path)
-        .map_err(|e| Error::input(path, format!("cannot read EXR: {e}")))?;
+    use std::io::{Seek, SeekFrom};
+    let (file, _) = crate::limits::open_regular(path, crate::limits::Kind::Exr)?;
+    let mut reader = std::io::BufReader::new(file);
+    let bad = |e: exr::error::Error| Error::input(path, format!("cannot read EXR: {e}"));
+    let meta = exr::meta::MetaData::read_from_buffered(&mut reader, false).map_err(bad)?;
+    // Every channel is read as f32: 4 bytes a sample, plus the decoder's copy of the file's blocks.
+    let samples: u64 = meta
+        .headers
+        .iter()
+        .map(|h| h.layer_size.area() as u64 * h.channels.list.len() as u64)
+        .sum();
+    crate::limits::check_memory(path, "reading this EXR", samples.saturating_mul(8))?;
+    reader
+        .seek(SeekFrom::Start(0))
+        .map_err(|e| Error::io(path, e))?;
+    let image = exr::prelude::read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .first_valid_layer()
+        .all_attributes()
+        .from_buffered(reader)
+        .map_err(bad)?;
     let layer = image.layer_data;
     let size = layer.size;
     let channels = layer
@@ -227,15 +445,16 @@ pub fn read_exr(path: &Path) -> Result<ExrData> {
         .iter()
         .map(|c| (c.name.to_string(), c.sample_data.values_as_f32().collect()))
         .collect();
-    let attributes = layer
+    let mut attributes = layer
         .attributes
         .other
         .iter()
         .filter_map(|(k, v)| match v {
-            AttributeValue::Text(t) => Some((k.to_string(), t.to_string())),
+            AttributeValue::Text(t) => Some((text_string(k), text_string(&t))),
             _ => None,
         })
-        .collect();
+        .collect::<Vec<_>>();
+    attributes.sort();
     Ok(ExrData {
         width: size.0,
         height: size.1,
@@ -245,8 +464,8 @@ pub fn read_exr(path: &Path) -> Result<ExrData> {
 }
 
 /// Writes channels of any names (e.g. `R`, `diffuse.R`, `depth.Z`) as one float32 EXR layer; each plane
-/// is row-major with `width * height` samples. [`Staged::commit`] moves it into place. Header values that
-/// EXR text cannot hold (characters above U+00FF) are written with `?` in their place.
+/// is row-major with `width * height` samples. [`Staged::commit`] moves it into place. Header values
+/// are written as UTF-8, whatever characters they hold.
 pub fn stage_exr_channels(
     path: &Path,
     width: usize,
@@ -254,15 +473,6 @@ pub fn stage_exr_channels(
     channels: &[(String, Vec<f32>)],
     header: &Header,
 ) -> Result<Staged> {
-    let text = |s: &str| {
-        Text::new_or_none(s).unwrap_or_else(|| {
-            let lossy: String = s
-                .chars()
-                .map(|c| if (c as u32) < 256 { c } else { '?' })
-                .collect();
-            Text::new_or_panic(lossy)
-        })
-    };
     let mut list = smallvec::SmallVec::new();
     for (name, plane) in channels {
         if plane.len() != width * height {
@@ -280,24 +490,9 @@ pub fn stage_exr_channels(
                 format!("channel name {name:?} cannot be written to EXR"),
             ));
         };
-        list.push(AnyChannel::new(name, FlatSamples::F32(plane.clone())));
+        let mut v = try_vec(path, plane.len())?;
+        v.extend_from_slice(plane);
+        list.push(AnyChannel::new(name, FlatSamples::F32(v)));
     }
-    Staged::write(path, |tmp| {
-        let mut layer = Layer::new(
-            (width, height),
-            LayerAttributes::default(),
-            Encoding::FAST_LOSSLESS,
-            AnyChannels::sort(list),
-        );
-        for (k, v) in header {
-            layer
-                .attributes
-                .other
-                .insert(text(k), AttributeValue::Text(text(v)));
-        }
-        ExrImage::from_layer(layer)
-            .write()
-            .to_file(tmp)
-            .map_err(|e| std::io::Error::other(e.to_string()))
-    })
+    write_layer(path, width, height, list, header)
 }

@@ -10,11 +10,13 @@
 //! background = false    # true: the background is fogged as at infinite distance (f = 0)
 //! ```
 //!
-//! The fogged colour is `f·C + (1 − f)·fog_color` (GL 1.x spec §3.10).
+//! The fogged colour is `f·C + (1 − f)·fog_color` (GL 1.x spec §3.10). `start` and `end` are for linear
+//! fog only, `density` for exp and exp2 only: a key that the chosen mode ignores is an error, since it
+//! means the file does not do what its writer thought.
 
 use glam::Vec3A;
 
-use crate::scene_file::FogModeDesc;
+use crate::scene_file::{FogDesc, FogModeDesc};
 
 /// Compiled fog settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -28,6 +30,49 @@ pub struct Fog {
 }
 
 impl Fog {
+    /// Checks `[fog]` and caches its values; the message names the offending key.
+    pub fn compile(desc: &FogDesc) -> Result<Fog, String> {
+        let mode_name = match desc.mode {
+            FogModeDesc::Linear => "linear",
+            FogModeDesc::Exp => "exp",
+            FogModeDesc::Exp2 => "exp2",
+        };
+        let foreign: &[(&str, bool)] = match desc.mode {
+            FogModeDesc::Linear => &[("density", desc.density.is_some())],
+            FogModeDesc::Exp | FogModeDesc::Exp2 => &[
+                ("start", desc.start.is_some()),
+                ("end", desc.end.is_some()),
+            ],
+        };
+        if let Some((key, _)) = foreign.iter().find(|(_, given)| *given) {
+            let hint = if *key == "density" {
+                "density is for mode = \"exp\" or \"exp2\""
+            } else {
+                "start and end are for mode = \"linear\" (the default mode is \"exp\")"
+            };
+            return Err(format!(
+                "key `{key}` does not apply to mode = \"{mode_name}\" ({hint})"
+            ));
+        }
+        let start = desc.start.map_or(0.0, |x| x.0);
+        let end = desc.end.map_or(1.0, |x| x.0);
+        let density = desc.density.map_or(1.0, |x| x.0);
+        if desc.mode == FogModeDesc::Linear && end == start {
+            return Err("linear fog needs end ≠ start".into());
+        }
+        if density < 0.0 {
+            return Err(format!("density must be ≥ 0, got {density}"));
+        }
+        Ok(Fog {
+            mode: desc.mode,
+            color: Vec3A::new(desc.color[0].0, desc.color[1].0, desc.color[2].0),
+            start,
+            end,
+            density,
+            background: desc.background,
+        })
+    }
+
     /// The blend factor f ∈ [0, 1] at distance `z` (f = 1: no fog); `z = ∞` gives 0.
     #[inline]
     pub fn factor(&self, z: f32) -> f32 {

@@ -36,20 +36,35 @@ pub const NO_MATERIAL: u32 = u32::MAX;
 impl TriMesh {
     /// Loads an OBJ file (and its MTL, if any). Polygons are fan-triangulated.
     pub fn load_obj(path: &Path) -> Result<TriMesh> {
-        if !path.is_file() {
-            return Err(Error::input(path, "cannot open OBJ file: no such file"));
-        }
-        let file = std::fs::File::open(path)
-            .map_err(|e| Error::input(path, format!("cannot open OBJ file: {e}")))?;
+        use std::io::Read;
+        let (file, len) = crate::limits::open_regular(path, crate::limits::Kind::Obj)?;
         let dir = path.parent().unwrap_or(Path::new("."));
+        let mut reader = UsemtlNames::new(std::io::BufReader::new(file.take(len)));
+        // A bad value inside an MTL file is an error; tobj's loader callback can only say "parse
+        // error", so the message travels beside it.
+        let mtl_error: std::cell::RefCell<Option<String>> = std::cell::RefCell::new(None);
         let (models, materials) = tobj::load_obj_buf(
-            &mut std::io::BufReader::new(file),
+            &mut std::io::BufReader::new(&mut reader),
             &tobj::GPU_LOAD_OPTIONS,
-            |mtl| load_mtl(&dir.join(mtl)),
+            |mtl| load_mtl(&dir.join(mtl), &mtl_error),
         )
         .map_err(|e| Error::input(path, format!("cannot parse OBJ: {e}")))?;
+        if let Some(m) = mtl_error.into_inner() {
+            return Err(Error::input(path, m));
+        }
         let materials = match materials {
-            Ok(m) => m.iter().map(material_from_mtl).collect(),
+            Ok(m) => {
+                // A usemtl that names no material of the libraries: said once per name.
+                for name in &reader.names {
+                    if !m.iter().any(|mat| mat.name == *name) {
+                        eprintln!(
+                            "phongrt: warning: {}: usemtl '{name}': no material of that name in the material libraries; its faces get the default material",
+                            path.display()
+                        );
+                    }
+                }
+                m.iter().map(material_from_mtl).collect()
+            }
             Err(e) => {
                 eprintln!(
                     "phongrt: warning: {}: material library: {e}; using the default material",
@@ -286,37 +301,136 @@ pub fn area_weighted_normals(positions: &[Vec3A], triangles: &[[u32; 3]]) -> Vec
         .collect()
 }
 
-/// `tobj::load_mtl` (which `tobj::load_obj` uses) with two guards found by tests/fuzz.rs: only a
-/// regular file is read (`mtllib /dev/zero` would be one endless line), and a colour line with fewer
-/// than three numbers is a parse error (tobj 4.0.5 panics on `Kd 1 2`: `parse_float3` unwraps).
-fn load_mtl(path: &Path) -> tobj::MTLLoadResult {
-    if !path.is_file() {
-        return Err(tobj::LoadError::OpenFileFailed);
-    }
-    let text = std::fs::read(path).map_err(|_| tobj::LoadError::OpenFileFailed)?;
-    for line in text.split(|&b| b == b'\n') {
+/// `tobj::load_mtl` (which `tobj::load_obj` uses) with guards found by tests/fuzz.rs and by hand: only
+/// a regular file of capped size is read (`mtllib /dev/zero` would be one endless line), and every value
+/// phongrt uses is checked first ([`check_mtl_line`]; tobj 4.0.5 panics on `Kd 1 2`, and takes `Kd nan`
+/// or `Ns -5` without a word). A file that cannot be read (missing, not a regular file, too large) is
+/// `OpenFileFailed`: a warning, and the default material. A wrong value is an error: its message,
+/// naming the file, line and key, goes to `value_error`.
+fn load_mtl(path: &Path, value_error: &std::cell::RefCell<Option<String>>) -> tobj::MTLLoadResult {
+    let text = crate::limits::read_regular(path, crate::limits::Kind::Mtl)
+        .map_err(|_| tobj::LoadError::OpenFileFailed)?;
+    for (i, line) in text.split(|&b| b == b'\n').enumerate() {
         let line = String::from_utf8_lossy(line);
-        let mut words = line.split_whitespace();
-        if matches!(words.next(), Some("Ka" | "Kd" | "Ks" | "Ke")) && words.count() < 3 {
+        if let Err(m) = check_mtl_line(&line) {
+            value_error.borrow_mut().get_or_insert(format!(
+                "material library {} line {}: {m}",
+                path.display(),
+                i + 1
+            ));
             return Err(tobj::LoadError::MaterialParseError);
         }
     }
     tobj::load_mtl_buf(&mut text.as_slice())
 }
 
-fn material_from_mtl(m: &tobj::Material) -> Material {
-    let d = Material::default();
-    let c = |v: Option<[f32; 3]>, def: Vec3A| {
-        v.map(Vec3A::from).filter(|v| v.is_finite()).unwrap_or(def)
+/// One MTL line: a colour (`Ka`, `Kd`, `Ks`, `Ke`) needs three numbers, each finite and within f32's
+/// range; `Ns` one such number ≥ 0. Other keys are not used by phongrt and pass unread.
+fn check_mtl_line(line: &str) -> std::result::Result<(), String> {
+    let mut words = line.split_whitespace();
+    let Some(key) = words.next() else {
+        return Ok(());
     };
+    let count = match key {
+        "Ka" | "Kd" | "Ks" | "Ke" => 3,
+        "Ns" => 1,
+        _ => return Ok(()),
+    };
+    let values: Vec<&str> = words.collect();
+    if values.len() < count {
+        return Err(format!(
+            "{key} needs {count} number(s), got {}",
+            values.len()
+        ));
+    }
+    for v in &values[..count] {
+        let x: f64 = v
+            .parse()
+            .map_err(|_| format!("{key}: '{v}' is not a number"))?;
+        if !x.is_finite() || x.abs() > f32::MAX as f64 {
+            return Err(format!(
+                "{key}: {v} is not a finite 32-bit number"
+            ));
+        }
+        if key == "Ns" && x < 0.0 {
+            return Err(format!("Ns (shininess) must be ≥ 0, got {v}"));
+        }
+    }
+    Ok(())
+}
+
+/// Passes an OBJ through to tobj while noting the names its `usemtl` lines ask for (tobj drops a name
+/// it cannot find without a word).
+struct UsemtlNames<R> {
+    inner: R,
+    names: Vec<String>,
+    /// The current line, while it may still be a `usemtl` line (at most 4 KiB of it).
+    line: Vec<u8>,
+    collecting: bool,
+}
+
+impl<R: std::io::Read> UsemtlNames<R> {
+    fn new(inner: R) -> Self {
+        UsemtlNames {
+            inner,
+            names: Vec::new(),
+            line: Vec::new(),
+            collecting: true,
+        }
+    }
+
+    fn end_line(&mut self) {
+        let text = String::from_utf8_lossy(&self.line);
+        if let Some(rest) = text.trim_start().strip_prefix("usemtl")
+            && rest.starts_with(char::is_whitespace)
+        {
+            let name = rest.trim().to_string();
+            if !name.is_empty() && !self.names.contains(&name) {
+                self.names.push(name);
+            }
+        }
+        self.line.clear();
+        self.collecting = true;
+    }
+}
+
+impl<R: std::io::Read> std::io::Read for UsemtlNames<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        for &b in &buf[..n] {
+            if b == b'\n' {
+                self.end_line();
+            } else if self.collecting {
+                // Only lines that can still become "usemtl ..." are kept.
+                let keep = self.line.len() < 4096
+                    && (self.line.len() >= 6 || b"usemtl".get(self.line.len()) == Some(&b)
+                        || (self.line.is_empty() && b.is_ascii_whitespace()));
+                if keep {
+                    if !(self.line.is_empty() && b.is_ascii_whitespace()) {
+                        self.line.push(b);
+                    }
+                } else {
+                    self.collecting = false;
+                    self.line.clear();
+                }
+            }
+        }
+        if n == 0 && !self.line.is_empty() {
+            self.end_line();
+        }
+        Ok(n)
+    }
+}
+
+fn material_from_mtl(m: &tobj::Material) -> Material {
+    // Every value was checked in `check_mtl_line`.
+    let d = Material::default();
+    let c = |v: Option<[f32; 3]>, def: Vec3A| v.map(Vec3A::from).unwrap_or(def);
     Material {
         emission: c(m.emissive, d.emission),
         ambient: c(m.ambient, d.ambient),
         diffuse: c(m.diffuse, d.diffuse),
         specular: c(m.specular, d.specular),
-        shininess: m
-            .shininess
-            .filter(|s| s.is_finite() && *s >= 0.0)
-            .unwrap_or(d.shininess),
+        shininess: m.shininess.unwrap_or(d.shininess),
     }
 }

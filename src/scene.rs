@@ -27,7 +27,7 @@ use crate::lights::{Light, LightKind};
 use crate::material::{Material, ShadingMode};
 use crate::mesh::{NO_MATERIAL, TriMesh};
 use crate::scene_file::{
-    Finite, FogModeDesc, LightDesc, LightKindDesc, MaterialDesc, ObjectDesc, ObjectKindDesc,
+    Finite, LightDesc, LightKindDesc, MaterialDesc, ObjectDesc, ObjectKindDesc,
     ProjectionDesc, ScaleDesc, SceneFile, SpecularModel, Vec3Desc,
 };
 
@@ -229,9 +229,6 @@ pub struct Scene {
     planes: Vec<Plane>,
 }
 
-/// Bytes of buffers needed per pixel: the RGBA film, the EXR writer's copy, the PNG preview.
-pub const BYTES_PER_PIXEL: u64 = 16 + 16 + 4;
-
 impl Scene {
     /// Loads and compiles a scene file.
     pub fn load(path: &std::path::Path) -> Result<Scene> {
@@ -269,7 +266,7 @@ impl Scene {
                 format!("[image]: samples must be in 1..=65536, got {}", im.samples),
             ));
         }
-        check_memory(&file.path, im.width, im.height)?;
+        crate::limits::check_scene_memory(file)?;
         let mut image = ImageSettings {
             width: im.width,
             height: im.height,
@@ -332,12 +329,7 @@ impl Scene {
             im.width,
             im.height,
         )
-        .ok_or_else(|| {
-            cam_err(
-                "eye and look_at must differ, and up must not be parallel to the view direction"
-                    .into(),
-            )
-        })?;
+        .map_err(cam_err)?;
 
         // Lighting.
         let lighting = Lighting {
@@ -364,24 +356,9 @@ impl Scene {
         // Fog.
         let fog = match &d.fog {
             None => None,
-            Some(f) => {
-                let desc = f.get_ref();
-                let e = |m: String| err_at(f.span().start, "[fog]", m);
-                if desc.mode == FogModeDesc::Linear && desc.end.0 == desc.start.0 {
-                    return Err(e("linear fog needs end ≠ start".into()));
-                }
-                if desc.density.0 < 0.0 {
-                    return Err(e(format!("density must be ≥ 0, got {}", desc.density.0)));
-                }
-                Some(Fog {
-                    mode: desc.mode,
-                    color: v3(desc.color),
-                    start: desc.start.0,
-                    end: desc.end.0,
-                    density: desc.density.0,
-                    background: desc.background,
-                })
-            }
+            Some(f) => Some(
+                Fog::compile(f.get_ref()).map_err(|m| err_at(f.span().start, "[fog]", m))?,
+            ),
         };
 
         // Materials.
@@ -521,6 +498,15 @@ impl Scene {
                 }
             }
         }
+
+        // Values whose products leave f32's range (refused before the expensive build).
+        crate::limits::check_radiance(
+            &file.path,
+            &lights,
+            &materials,
+            lighting.global_ambient,
+            image.samples,
+        )?;
 
         // Acceleration structures.
         let t_build = Instant::now();
@@ -1140,35 +1126,6 @@ fn compile_material(m: &MaterialDesc) -> std::result::Result<Material, String> {
 
 fn v3(v: Vec3Desc) -> Vec3A {
     Vec3A::new(v[0].0, v[1].0, v[2].0)
-}
-
-/// Refuses images whose buffers cannot fit in this machine's memory.
-fn check_memory(path: &std::path::Path, w: u32, h: u32) -> Result<()> {
-    let need = (w as u64) * (h as u64) * BYTES_PER_PIXEL;
-    let have = available_memory().unwrap_or(8 << 30);
-    if need > have {
-        return Err(Error::input(
-            path,
-            format!(
-                "[image]: {w}x{h} needs {:.1} GiB of image buffers, more than the {:.1} GiB available",
-                gib(need),
-                gib(have)
-            ),
-        ));
-    }
-    Ok(())
-}
-
-fn gib(b: u64) -> f64 {
-    b as f64 / (1u64 << 30) as f64
-}
-
-/// `MemAvailable` from /proc/meminfo, in bytes.
-fn available_memory() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024)
 }
 
 /// The obvhs build preset: `medium_build`, or the one named by the developer switch `PHONGRT_BVH`

@@ -148,7 +148,8 @@ pub enum FogModeDesc {
     Exp2,
 }
 
-/// `[fog]`, with OpenGL's names and defaults.
+/// `[fog]`, with OpenGL's names and defaults. `start` and `end` belong to linear fog, `density` to
+/// exp and exp2; a key of the other mode is refused when the scene is compiled.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FogDesc {
@@ -156,19 +157,15 @@ pub struct FogDesc {
     pub mode: FogModeDesc,
     #[serde(default)]
     pub color: Vec3Desc,
-    #[serde(default)]
-    pub start: Finite,
-    #[serde(default = "one_f")]
-    pub end: Finite,
-    #[serde(default = "one_f")]
-    pub density: Finite,
+    /// Default 0.
+    pub start: Option<Finite>,
+    /// Default 1.
+    pub end: Option<Finite>,
+    /// Default 1.
+    pub density: Option<Finite>,
     /// Fog the background as if at infinite distance.
     #[serde(default)]
     pub background: bool,
-}
-
-fn one_f() -> Finite {
-    Finite(1.0)
 }
 
 fn one() -> u32 {
@@ -324,8 +321,7 @@ pub struct SceneFile {
 impl SceneFile {
     /// Reads and parses a scene file. Errors name the file and, where TOML knows it, the line.
     pub fn load(path: &Path) -> Result<SceneFile> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| Error::input(path, format!("cannot read scene file: {e}")))?;
+        let text = crate::limits::read_regular_text(path, crate::limits::Kind::Scene)?;
         Self::parse(path, text)
     }
 

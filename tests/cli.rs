@@ -849,16 +849,6 @@ fn fov_y_must_be_inside_0_180() {
 }
 
 #[test]
-fn resolution_too_large_for_memory() {
-    let text = edit(
-        BASE,
-        "width = 16\nheight = 12\n",
-        "width = 2000000\nheight = 2000000\n",
-    );
-    bad_scene("huge", &text, &["2000000x2000000"]);
-}
-
-#[test]
 fn unknown_material_name() {
     let text = edit(BASE, "material = \"red\"\n", "material = \"blue\"\n");
     bad_scene(

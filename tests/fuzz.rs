@@ -18,7 +18,7 @@
 //! PHONGRT_FUZZ_CASES=20000 cargo test --release --test fuzz
 //! ```
 //!
-//! (7 properties × 20,000 = 140,000 cases; `PROPTEST_CASES` is honoured too).
+//! (8 properties × 20,000 = 160,000 cases; `PROPTEST_CASES` is honoured too).
 
 use proptest::prelude::*;
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -951,6 +951,79 @@ fn obj_random_bytes() {
     });
 }
 
+/// File names of arbitrary Unicode (any scalar value but `/` and NUL, up to 60 characters, cut to the
+/// file system's 255 bytes): a scene at that path loads, renders, and its EXR carries the path in
+/// `phongrt.scene` exactly (EXR text attributes are written as UTF-8), and OBJ files so named load.
+#[test]
+fn unicode_file_paths() {
+    let name = prop::collection::vec(any::<char>(), 1..60).prop_map(|chars| {
+        let mut s = String::new();
+        for c in chars.into_iter().filter(|&c| c != '/' && c != '\0') {
+            if s.len() + c.len_utf8() + ".toml".len() > 255 {
+                break;
+            }
+            s.push(c);
+        }
+        s
+    });
+    property("unicode_file_paths", name, |name, out| {
+        if name.is_empty() || name == "." || name == ".." {
+            return Ok(());
+        }
+        let dir = Scratch::new();
+        let obj = dir.0.join(format!("{name}.obj"));
+        std::fs::write(&obj, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+        let scene = dir.0.join(format!("{name}.toml"));
+        let obj_rel = toml_basic_string(&format!("{name}.obj"));
+        std::fs::write(
+            &scene,
+            format!(
+                "[image]\nwidth = 4\nheight = 3\n[camera]\neye = [0, 0, 5]\nlook_at = [0, 0, 0]\nfov_y = 40\n\
+                 [[object]]\nkind = \"mesh\"\nfile = {obj_rel}\n"
+            ),
+        )
+        .unwrap();
+        let exr = dir.0.join(format!("{name}.exr"));
+        let (sp, ep) = (scene.clone(), exr.clone());
+        let outcome = bounded(move || {
+            let scene = Scene::load(&sp).map_err(|e| e.to_string())?;
+            let (film, _) = phongrt::render::render(
+                &scene,
+                &phongrt::render::RenderOptions {
+                    threads: Some(1),
+                    ..Default::default()
+                },
+            )
+            .map_err(|e| e.to_string())?;
+            let label = sp.display().to_string();
+            phongrt::film::write_exr(&ep, &film, &vec![("phongrt.scene".into(), label.clone())])
+                .map_err(|e| e.to_string())?;
+            let back = phongrt::film::read_exr(&ep).map_err(|e| e.to_string())?;
+            let got = back.attributes.iter().find(|(k, _)| k == "phongrt.scene");
+            assert_eq!(got.map(|(_, v)| v.as_str()), Some(label.as_str()));
+            Ok(())
+        })?;
+        prop_assert!(outcome.result.is_ok(), "{name:?}: {:?}", outcome.result);
+        out.push(outcome);
+        Ok(())
+    });
+}
+
+/// `s` as a TOML basic string (quotes, backslashes and control characters escaped).
+fn toml_basic_string(s: &str) -> String {
+    let mut out = String::from("\"");
+    for c in s.chars() {
+        match c {
+            '"' => out.push_str("\\\""),
+            '\\' => out.push_str("\\\\"),
+            c if (c as u32) < 0x20 || c == '\u{7f}' => out.push_str(&format!("\\u{:04X}", c as u32)),
+            c => out.push(c),
+        }
+    }
+    out.push('"');
+    out
+}
+
 // ---------------------------------------------------------------------------------------------
 // Fixed cases: the inputs the issue names, each checked once with the same properties.
 
@@ -1020,8 +1093,8 @@ fn huge_face_indices_allocate_nothing() {
 }
 
 /// An MTL with fewer than three numbers on a colour line (`Kd 1 2`): tobj 4.0.5 panics on it
-/// (`parse_float3` unwraps a `try_into`). phongrt treats it like any broken material library: a
-/// warning naming the OBJ, and the default material. Found by `obj_with_random_mtl`.
+/// (`parse_float3` unwraps a `try_into`). phongrt treats it like any wrong value in a material
+/// library: an error naming the OBJ and the MTL line. Found by `obj_with_random_mtl`.
 #[test]
 fn mtl_with_short_colour_line_is_not_a_panic() {
     let dir = Scratch::new();

@@ -373,6 +373,11 @@ fn gouraud_cast_shadow_removes_one_lights_share() {
 #[test]
 fn layers_add_up_to_the_beauty_image() {
     for mode in ["linear", "exp", "exp2"] {
+        let fog_keys = if mode == "linear" {
+            "start = 2\n            end = 12"
+        } else {
+            "density = 0.12"
+        };
         let toml = format!(
             r#"
             [image]
@@ -387,9 +392,7 @@ fn layers_add_up_to_the_beauty_image() {
             [fog]
             mode = "{mode}"
             color = [0.5, 0.5, 0.6]
-            start = 2
-            end = 12
-            density = 0.12
+            {fog_keys}
             background = true
             [[light]]
             kind = "point"
@@ -507,10 +510,15 @@ fn fog_formulas() {
         ("exp", (-0.2f32 * z).exp()),
         ("exp2", (-(0.2f32 * z).powi(2)).exp()),
     ] {
+        let keys = if mode == "linear" {
+            "start = 1\nend = 10"
+        } else {
+            "density = 0.2"
+        };
         let toml = format!(
             "[image]\nwidth = 8\nheight = 8\n[camera]\neye = [0, {z}, 0]\nlook_at = [0, 0, 0]\nup = [0, 0, -1]\n\
              projection = \"orthographic\"\nheight = 2\n[lighting]\nglobal_ambient = [1, 1, 1]\n\
-             [fog]\nmode = \"{mode}\"\ncolor = [0, 0.5, 1]\nstart = 1\nend = 10\ndensity = 0.2\n\
+             [fog]\nmode = \"{mode}\"\ncolor = [0, 0.5, 1]\n{keys}\n\
              [[object]]\nkind = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 1, 0]\n"
         );
         let film = render_opts(&compile(&toml), &[], None);
