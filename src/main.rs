@@ -1,9 +1,11 @@
-//! The `phongrt` binary: parse arguments, run, map errors to exit codes (2 = bad input, 1 = other).
+//! The `phongrt` binary: parse arguments, run, map errors to exit codes (2 = bad input, 1 = other,
+//! 130 = stopped by a signal).
 
 use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    exit_1_on_abort();
     let cli = phongrt::cli::Cli::parse();
     match phongrt::cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
@@ -11,5 +13,27 @@ fn main() -> ExitCode {
             eprintln!("phongrt: error: {e}");
             ExitCode::from(e.exit_code())
         }
+    }
+}
+
+/// The last line of defence behind the up-front memory estimates (`limits.rs`): an allocation that
+/// still fails makes Rust print "memory allocation of N bytes failed" and abort (SIGABRT, exit 134,
+/// a core dump). This handler turns that into exit code 1 with a message, as for any other failure
+/// that is not the input's fault. It only writes and exits (both async-signal-safe).
+fn exit_1_on_abort() {
+    extern "C" fn on_abort(_: libc::c_int) {
+        const MSG: &[u8] = b"phongrt: error: out of memory or an internal failure (see above); stopped without writing\n";
+        // SAFETY: write(2) and _exit(2) may be called from a signal handler.
+        unsafe {
+            libc::write(2, MSG.as_ptr().cast(), MSG.len());
+            libc::_exit(1);
+        }
+    }
+    // SAFETY: installs a handler that calls only async-signal-safe functions.
+    unsafe {
+        libc::signal(
+            libc::SIGABRT,
+            on_abort as extern "C" fn(libc::c_int) as libc::sighandler_t,
+        );
     }
 }
