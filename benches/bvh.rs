@@ -20,7 +20,7 @@
 //! | `frame_pixels` | the 100k frame at 320×240, 640×480, 1280×960 | rays |
 //! | `frame_lights` | the 100k frame with 1, 2, 4 shadowed point lights | rays |
 //! | `frame_threads` | the 100k frame on 1 and 2 threads | rays |
-//! | `bunny_plane` | primary/shadow batches (1 and 2 threads) and the frame of `scenes/bench/bunny-plane.toml`, or of a 70k generated mesh on the same ground where the model is missing | rays |
+//! | `bunny_plane` | primary/shadow batches (1 and 2 threads) and the frame of `scenes/bench/bunny-plane.toml` | rays |
 //! | `scenes` | `render::render` of each bundled `scenes/*.toml` as shipped, 2 threads | rays |
 //!
 //! The shadow batch holds exactly the shadow rays the renderer casts: hits where the light is in front
@@ -429,40 +429,10 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// bunny-plane as shipped, or (where ../shared/models is missing) a 70k-triangle bumpy sphere of the
-/// bunny's size on the same ground under the same camera and light.
+/// bunny-plane as shipped (its model, scenes/bench/models/stanford-bunny.obj.gz, ships with the repo).
 fn bench_bunny_plane(c: &mut Criterion) {
     let shipped = repo().join("scenes/bench/bunny-plane.toml");
-    let text = std::fs::read_to_string(&shipped).expect("scenes/bench/bunny-plane.toml");
-    let model = repo().join("scenes/bench/../../../shared/models/stanford-bunny.obj");
-    let fx = if model.is_file() {
-        Fixture::load("bunny-plane", &shipped, None)
-    } else {
-        eprintln!(
-            "bunny-plane: {} missing; using a generated 70k-triangle mesh",
-            model.display()
-        );
-        let dir = temp_folder("bunny-plane");
-        write(
-            &dir.join("bumpy.obj"),
-            &bumpy_sphere(133, 266).to_obj("phongrt bench: bumpy sphere"),
-        );
-        write(
-            &dir.join("quad.obj"),
-            &std::fs::read_to_string(repo().join("scenes/meshes/quad.obj")).unwrap(),
-        );
-        let text = text
-            .replace("../meshes/quad.obj", "quad.obj")
-            .replace("../../../shared/models/stanford-bunny.obj", "bumpy.obj")
-            .replace("scale = 6.48", "scale = 0.5")
-            .replace(
-                "translate = [0.1091, -0.21375, 0.0100]",
-                "translate = [0, 0.5, 0]",
-            );
-        write(&dir.join("scene.toml"), &text);
-        let p = dir.join("scene.toml");
-        Fixture::load("bunny-plane (generated)", &p, Some(dir))
-    };
+    let fx = Fixture::load("bunny-plane", &shipped, None);
     bench_queries(c, &fx, "bunny-plane", "bunny_plane_");
     bench_frame(c, &fx.scene, "bunny_plane_frame", "2_threads", 2);
     bench_frame(c, &fx.scene, "bunny_plane_frame", "1_thread", 1);

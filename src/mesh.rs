@@ -6,6 +6,9 @@
 //! file = "meshes/torus.obj"   # relative to the scene file; its MTL materials apply unless `material` is set
 //! ```
 //!
+//! A file whose name ends in `.gz` (e.g. `models/stanford-dragon.obj.gz`) is gunzipped first; its MTL,
+//! if any, is read uncompressed from beside it.
+//!
 //! Vertex normals: taken from the file where it has them; where it has none, or a normal is zero-length
 //! or not finite, the vertex gets the area-weighted sum of the face normals around its *position* (so
 //! vertices split by texture seams still share one smooth normal).
@@ -42,11 +45,22 @@ impl TriMesh {
         let file = std::fs::File::open(path)
             .map_err(|e| Error::input(path, format!("cannot open OBJ file: {e}")))?;
         let dir = path.parent().unwrap_or(Path::new("."));
-        let (models, materials) = tobj::load_obj_buf(
-            &mut std::io::BufReader::new(file),
-            &tobj::GPU_LOAD_OPTIONS,
-            |mtl| load_mtl(&dir.join(mtl)),
-        )
+        let load_mtl_beside = |mtl: &Path| load_mtl(&dir.join(mtl));
+        let (models, materials) = if is_gzip_name(path) {
+            let text = gunzip_capped(file, MAX_GUNZIPPED_OBJ_BYTES)
+                .map_err(|msg| Error::input(path, msg))?;
+            tobj::load_obj_buf(
+                &mut text.as_slice(),
+                &tobj::GPU_LOAD_OPTIONS,
+                load_mtl_beside,
+            )
+        } else {
+            tobj::load_obj_buf(
+                &mut std::io::BufReader::new(file),
+                &tobj::GPU_LOAD_OPTIONS,
+                load_mtl_beside,
+            )
+        }
         .map_err(|e| Error::input(path, format!("cannot parse OBJ: {e}")))?;
         let materials = match materials {
             Ok(m) => m.iter().map(material_from_mtl).collect(),
@@ -286,6 +300,35 @@ pub fn area_weighted_normals(positions: &[Vec3A], triangles: &[[u32; 3]]) -> Vec
         .collect()
 }
 
+/// The most bytes a gzipped OBJ may expand to. A corrupt or hostile `.obj.gz` of a few kilobytes can
+/// claim gigabytes; 2 GiB of OBJ text is some 50 million triangles, far past the shipped dragon
+/// (871k triangles, 34 MB of text).
+pub const MAX_GUNZIPPED_OBJ_BYTES: u64 = 2 << 30;
+
+/// Whether `path` names a gzip file by its extension (`.gz`, any case), e.g. `dragon.obj.gz`.
+fn is_gzip_name(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("gz"))
+}
+
+/// Decompresses a whole gzip stream (all members, as `gzip -d` does) into memory, refusing to go past
+/// `cap` bytes. Errors are messages for [`Error::input`].
+fn gunzip_capped(file: std::fs::File, cap: u64) -> std::result::Result<Vec<u8>, String> {
+    use std::io::Read;
+    let mut text = Vec::new();
+    flate2::read::MultiGzDecoder::new(std::io::BufReader::new(file))
+        .take(cap + 1)
+        .read_to_end(&mut text)
+        .map_err(|e| format!("cannot decompress gzipped OBJ: {e}"))?;
+    if text.len() as u64 > cap {
+        return Err(format!(
+            "gzipped OBJ expands to more than {} MiB; refusing to read it",
+            cap >> 20
+        ));
+    }
+    Ok(text)
+}
+
 /// `tobj::load_mtl` (which `tobj::load_obj` uses) with two guards found by tests/fuzz.rs: only a
 /// regular file is read (`mtllib /dev/zero` would be one endless line), and a colour line with fewer
 /// than three numbers is a parse error (tobj 4.0.5 panics on `Kd 1 2`: `parse_float3` unwraps).
@@ -318,5 +361,36 @@ fn material_from_mtl(m: &tobj::Material) -> Material {
             .shininess
             .filter(|s| s.is_finite() && *s >= 0.0)
             .unwrap_or(d.shininess),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Write;
+
+    fn gzip_file(dir: &Path, name: &str, bytes: &[u8]) -> std::fs::File {
+        let p = dir.join(name);
+        let mut gz =
+            flate2::write::GzEncoder::new(std::fs::File::create(&p).unwrap(), Default::default());
+        gz.write_all(bytes).unwrap();
+        gz.finish().unwrap();
+        std::fs::File::open(&p).unwrap()
+    }
+
+    /// The cap is inclusive: a stream of exactly `cap` bytes is read whole, one byte more is refused
+    /// with a message giving the cap.
+    #[test]
+    fn gunzip_stops_at_the_cap() {
+        let dir = std::env::temp_dir().join(format!("phongrt-gunzip-cap-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let cap = 3u64 << 20;
+        let exact = vec![b'v'; cap as usize];
+        let text = gunzip_capped(gzip_file(&dir, "exact.gz", &exact), cap).unwrap();
+        assert_eq!(text.len() as u64, cap);
+        let over = vec![b'v'; cap as usize + 1];
+        let err = gunzip_capped(gzip_file(&dir, "over.gz", &over), cap).unwrap_err();
+        assert!(err.contains("more than 3 MiB"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

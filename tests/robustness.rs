@@ -1,4 +1,4 @@
-//! Each obvhs 0.4 pitfall (../shared/notes/crates.md) reproduced with obvhs alone, next to phongrt's
+//! Each obvhs 0.4 pitfall reproduced with obvhs alone, next to phongrt's
 //! query on the same data showing the workaround holds; plus scale-independence of shadow rays and
 //! degenerate input.
 
