@@ -167,24 +167,27 @@ pub fn read_regular_text(path: &Path, kind: Kind) -> Result<String> {
 }
 
 /// Bytes a render of `width × height` pixels with `layer_channels` extra float channels holds at its
-/// peak: the RGBA film (16 B a pixel) and the layer planes (4 B a channel) exist three times while the
-/// EXR is written (the film, the writer's planes, its compressed blocks), and the render loop's
-/// interleaved layer buffer while it runs; a PNG preview adds its 8-bit RGB bytes and the encoder's row
-/// buffer. Measured peak (2048² with 39 layer channels): see the README's robustness section.
+/// peak, with a quarter more for what the estimate leaves out, plus 64 MiB for the program itself.
+/// While rendering: the RGBA film (16 B a pixel) and, per layer channel, the render loop's interleaved
+/// buffer and the film's plane (8 B); while writing the EXR: the film and the writer's copy of every
+/// plane (2 × (16 + 4 B a channel)); a PNG preview adds its 8-bit RGB bytes and the encoder's rows.
+/// Measured peak resident size (`/usr/bin/time -v`, 2048², 40 layer channels): 1.46 GB, estimate
+/// (without the quarter) 1.48 GB.
 pub fn image_bytes(width: u32, height: u32, layer_channels: usize, png: bool) -> u64 {
     let pixels = width as u64 * height as u64;
-    let film = 16 + 4 * layer_channels as u64;
-    let render_phase = film + 4 * layer_channels as u64;
-    let write_phase = 3 * film;
+    let ch = layer_channels as u64;
+    let render_phase = 16 + 8 * ch;
+    let write_phase = 2 * (16 + 4 * ch);
     let png_bytes = if png { 6 } else { 0 };
-    pixels * (render_phase.max(write_phase) + png_bytes)
+    let per_pixel = render_phase.max(write_phase) + png_bytes;
+    (pixels.saturating_mul(per_pixel)).saturating_mul(5) / 4 + (64 << 20)
 }
 
-/// Bytes a mesh read from an OBJ of `obj_bytes` bytes may take while it is parsed and its BVH built:
-/// tobj's arrays, phongrt's world-space copies and the BVH (measured about 5 bytes per OBJ byte; 8 are
-/// allowed for).
+/// Bytes a mesh read from `obj_bytes` of OBJ text may take while it is parsed and its BVH built:
+/// tobj's arrays, phongrt's world-space copies and the BVH. Measured: the dragon (33.7 MB of text,
+/// 871k triangles) peaks at 274 MB resident, 8.1 bytes per byte of text; 10 are allowed for.
 pub fn mesh_bytes(obj_bytes: u64) -> u64 {
-    obj_bytes.saturating_mul(8)
+    obj_bytes.saturating_mul(10)
 }
 
 /// Refuses a scene whose image buffers (with the layers the file asks for) and meshes (by the size of
@@ -203,7 +206,11 @@ pub fn check_scene_memory(file: &crate::scene_file::SceneFile) -> Result<()> {
             && let Ok(meta) = std::fs::metadata(file.resolve(rel))
             && meta.is_file()
         {
-            obj_bytes = obj_bytes.saturating_add(meta.len());
+            // A gzipped OBJ is read as text of about 3–5 times its size (the shipped models: 2.9×
+            // and 4.8×).
+            let gz = rel.to_ascii_lowercase().ends_with(".gz");
+            let text = if gz { meta.len().saturating_mul(5) } else { meta.len() };
+            obj_bytes = obj_bytes.saturating_add(text);
         }
     }
     let need = image_bytes(im.width, im.height, layer_channels, false)

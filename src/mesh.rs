@@ -6,6 +6,9 @@
 //! file = "meshes/torus.obj"   # relative to the scene file; its MTL materials apply unless `material` is set
 //! ```
 //!
+//! A file whose name ends in `.gz` (e.g. `models/stanford-dragon.obj.gz`) is gunzipped first; its MTL,
+//! if any, is read uncompressed from beside it.
+//!
 //! Vertex normals: taken from the file where it has them; where it has none, or a normal is zero-length
 //! or not finite, the vertex gets the area-weighted sum of the face normals around its *position* (so
 //! vertices split by texture seams still share one smooth normal).
@@ -39,15 +42,30 @@ impl TriMesh {
         use std::io::Read;
         let (file, len) = crate::limits::open_regular(path, crate::limits::Kind::Obj)?;
         let dir = path.parent().unwrap_or(Path::new("."));
-        let mut reader = UsemtlNames::new(std::io::BufReader::new(file.take(len)));
         // A bad value inside an MTL file is an error; tobj's loader callback can only say "parse
         // error", so the message travels beside it.
         let mtl_error: std::cell::RefCell<Option<String>> = std::cell::RefCell::new(None);
-        let (models, materials) = tobj::load_obj_buf(
-            &mut std::io::BufReader::new(&mut reader),
-            &tobj::GPU_LOAD_OPTIONS,
-            |mtl| load_mtl(&dir.join(mtl), &mtl_error),
-        )
+        let load_mtl_beside = |mtl: &Path| load_mtl(&dir.join(mtl), &mtl_error);
+        let (parsed, usemtl_names) = if is_gzip_name(path) {
+            let text = gunzip_capped(file, MAX_GUNZIPPED_OBJ_BYTES)
+                .map_err(|msg| Error::input(path, msg))?;
+            let mut reader = UsemtlNames::new(text.as_slice());
+            let parsed = tobj::load_obj_buf(
+                &mut std::io::BufReader::new(&mut reader),
+                &tobj::GPU_LOAD_OPTIONS,
+                |m| load_mtl_beside(m),
+            );
+            (parsed, reader.names)
+        } else {
+            let mut reader = UsemtlNames::new(std::io::BufReader::new(file.take(len)));
+            let parsed = tobj::load_obj_buf(
+                &mut std::io::BufReader::new(&mut reader),
+                &tobj::GPU_LOAD_OPTIONS,
+                |m| load_mtl_beside(m),
+            );
+            (parsed, reader.names)
+        };
+        let (models, materials) = parsed
         .map_err(|e| Error::input(path, format!("cannot parse OBJ: {e}")))?;
         if let Some(m) = mtl_error.into_inner() {
             return Err(Error::input(path, m));
@@ -55,7 +73,7 @@ impl TriMesh {
         let materials = match materials {
             Ok(m) => {
                 // A usemtl that names no material of the libraries: said once per name.
-                for name in &reader.names {
+                for name in &usemtl_names {
                     if !m.iter().any(|mat| mat.name == *name) {
                         eprintln!(
                             "phongrt: warning: {}: usemtl '{name}': no material of that name in the material libraries; its faces get the default material",
@@ -301,6 +319,35 @@ pub fn area_weighted_normals(positions: &[Vec3A], triangles: &[[u32; 3]]) -> Vec
         .collect()
 }
 
+/// The most bytes a gzipped OBJ may expand to. A corrupt or hostile `.obj.gz` of a few kilobytes can
+/// claim gigabytes; 2 GiB of OBJ text is some 50 million triangles, far past the shipped dragon
+/// (871k triangles, 34 MB of text).
+pub const MAX_GUNZIPPED_OBJ_BYTES: u64 = 2 << 30;
+
+/// Whether `path` names a gzip file by its extension (`.gz`, any case), e.g. `dragon.obj.gz`.
+fn is_gzip_name(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("gz"))
+}
+
+/// Decompresses a whole gzip stream (all members, as `gzip -d` does) into memory, refusing to go past
+/// `cap` bytes. Errors are messages for [`Error::input`].
+fn gunzip_capped(file: std::fs::File, cap: u64) -> std::result::Result<Vec<u8>, String> {
+    use std::io::Read;
+    let mut text = Vec::new();
+    flate2::read::MultiGzDecoder::new(std::io::BufReader::new(file))
+        .take(cap + 1)
+        .read_to_end(&mut text)
+        .map_err(|e| format!("cannot decompress gzipped OBJ: {e}"))?;
+    if text.len() as u64 > cap {
+        return Err(format!(
+            "gzipped OBJ expands to more than {} MiB; refusing to read it",
+            cap >> 20
+        ));
+    }
+    Ok(text)
+}
+
 /// `tobj::load_mtl` (which `tobj::load_obj` uses) with guards found by tests/fuzz.rs and by hand: only
 /// a regular file of capped size is read (`mtllib /dev/zero` would be one endless line), and every value
 /// phongrt uses is checked first ([`check_mtl_line`]; tobj 4.0.5 panics on `Kd 1 2`, and takes `Kd nan`
@@ -432,5 +479,36 @@ fn material_from_mtl(m: &tobj::Material) -> Material {
         diffuse: c(m.diffuse, d.diffuse),
         specular: c(m.specular, d.specular),
         shininess: m.shininess.unwrap_or(d.shininess),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Write;
+
+    fn gzip_file(dir: &Path, name: &str, bytes: &[u8]) -> std::fs::File {
+        let p = dir.join(name);
+        let mut gz =
+            flate2::write::GzEncoder::new(std::fs::File::create(&p).unwrap(), Default::default());
+        gz.write_all(bytes).unwrap();
+        gz.finish().unwrap();
+        std::fs::File::open(&p).unwrap()
+    }
+
+    /// The cap is inclusive: a stream of exactly `cap` bytes is read whole, one byte more is refused
+    /// with a message giving the cap.
+    #[test]
+    fn gunzip_stops_at_the_cap() {
+        let dir = std::env::temp_dir().join(format!("phongrt-gunzip-cap-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let cap = 3u64 << 20;
+        let exact = vec![b'v'; cap as usize];
+        let text = gunzip_capped(gzip_file(&dir, "exact.gz", &exact), cap).unwrap();
+        assert_eq!(text.len() as u64, cap);
+        let over = vec![b'v'; cap as usize + 1];
+        let err = gunzip_capped(gzip_file(&dir, "over.gz", &over), cap).unwrap_err();
+        assert!(err.contains("more than 3 MiB"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
