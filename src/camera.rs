@@ -58,9 +58,7 @@ impl Camera {
         let forward = (look_at - eye)
             .try_normalize()
             .ok_or("eye and look_at must differ (the view direction would be zero)")?;
-        let up_unit = up
-            .try_normalize()
-            .ok_or("up must not be zero-length")?;
+        let up_unit = up.try_normalize().ok_or("up must not be zero-length")?;
         // |forward × up| = sin of the angle between them. Rounding leaves a tiny non-zero cross
         // product for an up exactly along the view, whose direction (the image's roll) is noise.
         let side = forward.cross(up_unit);

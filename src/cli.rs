@@ -188,9 +188,9 @@ pub fn run(cli: Cli) -> Result<()> {
         } => {
             check_threads(threads)?;
             crate::report::run(&crate::report::ReportOptions {
-            scene,
-            outdir: output,
-            reference,
+                scene,
+                outdir: output,
+                reference,
                 threads,
                 keep_images,
             })
@@ -241,7 +241,6 @@ fn render_command(
     // SIGINT, SIGTERM and SIGHUP stop the render between rows and before any output is committed.
     crate::interrupt::install();
     // 1. Load and compile (all input errors surface here, before anything is written).
-    let mut skipped = String::new();
     let scene = Scene::load(scene_path)?;
     let aovs = Aov::parse_list(aov_args.iter().map(String::as_str), scene.lights.len())
         .map_err(|m| Error::Usage(format!("--aov: {m}")))?;
@@ -269,9 +268,6 @@ fn render_command(
         check_output(p, "png")?;
     }
     check_threads(threads)?;
-    if output.exists() && png.as_deref().is_some_and(|p| same_file(p, &output)) {
-        return Err(Error::input(&output, "--png names the same file as the EXR output"));
-    }
     let layer_channels: usize = scene
         .image
         .aovs
@@ -338,7 +334,6 @@ fn render_command(
     // 4. One line of statistics, with a warning when some pixels came out infinite or NaN.
     let nonfinite = film.nonfinite_pixels();
     if nonfinite > 0 {
-        skipped += &format!(", {nonfinite} non-finite pixels");
         eprintln!(
             "phongrt: warning: {}: {nonfinite} pixels are infinite or NaN (values beyond f32's range); see {}",
             scene_path.display(),
@@ -346,11 +341,15 @@ fn render_command(
         );
     }
     let s = &scene.stats;
+    let mut skipped = String::new();
     if s.degenerate_skipped + s.duplicates_skipped > 0 {
         skipped = format!(
-            " ({} degenerate, {} duplicate skipped){skipped}",
+            " ({} degenerate, {} duplicate skipped)",
             s.degenerate_skipped, s.duplicates_skipped
         );
+    }
+    if nonfinite > 0 {
+        skipped += &format!(", {nonfinite} non-finite pixels");
     }
     eprintln!(
         "phongrt: {}x{}, {} spp, {} rays ({} primary, {} shadow), {} triangles{skipped}, load {:.3} s, build {:.3} s, render {:.3} s, {:.2} Mrays/s",

@@ -2,11 +2,16 @@
 //!
 //! Every file is written atomically: to a hidden temporary file in the target's folder, flushed, then
 //! renamed over the target ([`Staged`]). A failed or interrupted write never leaves a truncated file and never
-//! touches an existing one.
+//! touches an existing one. Temporary names say which process on which host wrote them
+//! ([`temp_path`]), so that a cleanup can tell a dead writer's files from a live one's
+//! ([`temp_is_dead`]).
+//!
+//! EXR files are byte-reproducible: header attributes in name order, pixel blocks in increasing order,
+//! text attributes as UTF-8 (any string, not only Latin-1).
 
-use exr::prelude::{ReadChannels, ReadLayers, 
+use exr::prelude::{
     AnyChannel, AnyChannels, AttributeValue, Encoding, FlatSamples, Image as ExrImage, Layer,
-    LayerAttributes, Text, WritableImage,
+    LayerAttributes, ReadChannels, ReadLayers, Text, WritableImage,
 };
 use glam::Vec3A;
 use std::path::{Path, PathBuf};
@@ -87,7 +92,13 @@ pub fn stage_exr(path: &Path, film: &Film, header: &Header) -> Result<Staged> {
         v.extend_from_slice(data);
         list.push(AnyChannel::new(name.as_str(), FlatSamples::F32(v)));
     }
-    write_layer(path, film.width as usize, film.height as usize, list, header)
+    write_layer(
+        path,
+        film.width as usize,
+        film.height as usize,
+        list,
+        header,
+    )
 }
 
 /// A `Vec` with room for `n` samples, or an out-of-memory error naming the output.
@@ -160,7 +171,10 @@ fn write_layer(
 /// header keeps its length, so the offset table that follows stays valid.
 pub fn sort_header_attributes(path: &Path) -> std::io::Result<()> {
     use std::io::{Read, Seek, SeekFrom, Write};
-    let mut f = std::fs::OpenOptions::new().read(true).write(true).open(path)?;
+    let mut f = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(path)?;
     let len = f.metadata()?.len();
     let mut head = vec![0u8; len.min(1 << 20) as usize];
     f.read_exact(&mut head)?;
@@ -450,7 +464,7 @@ pub fn read_exr(path: &Path) -> Result<ExrData> {
         .other
         .iter()
         .filter_map(|(k, v)| match v {
-            AttributeValue::Text(t) => Some((text_string(k), text_string(&t))),
+            AttributeValue::Text(t) => Some((text_string(k), text_string(t))),
             _ => None,
         })
         .collect::<Vec<_>>();

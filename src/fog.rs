@@ -39,10 +39,9 @@ impl Fog {
         };
         let foreign: &[(&str, bool)] = match desc.mode {
             FogModeDesc::Linear => &[("density", desc.density.is_some())],
-            FogModeDesc::Exp | FogModeDesc::Exp2 => &[
-                ("start", desc.start.is_some()),
-                ("end", desc.end.is_some()),
-            ],
+            FogModeDesc::Exp | FogModeDesc::Exp2 => {
+                &[("start", desc.start.is_some()), ("end", desc.end.is_some())]
+            }
         };
         if let Some((key, _)) = foreign.iter().find(|(_, given)| *given) {
             let hint = if *key == "density" {

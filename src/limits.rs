@@ -68,7 +68,11 @@ fn describe_file_type(ft: std::fs::FileType) -> &'static str {
             return "a socket";
         }
     }
-    if ft.is_dir() { "a folder" } else { "not a file" }
+    if ft.is_dir() {
+        "a folder"
+    } else {
+        "not a file"
+    }
 }
 
 /// Opens `path` for reading if it is a regular file no larger than `kind`'s cap; returns the file and
@@ -136,15 +140,12 @@ fn open_nonblocking(path: &Path) -> std::io::Result<std::fs::File> {
 pub fn read_regular(path: &Path, kind: Kind) -> Result<Vec<u8>> {
     let (file, len) = open_regular(path, kind)?;
     let mut bytes = Vec::new();
-    bytes.try_reserve_exact(len as usize).map_err(|_| {
-        Error::Limit {
+    bytes
+        .try_reserve_exact(len as usize)
+        .map_err(|_| Error::Limit {
             file: path.to_path_buf(),
-            msg: format!(
-                "out of memory reading {} ({len} bytes)",
-                kind.name()
-            ),
-        }
-    })?;
+            msg: format!("out of memory reading {} ({len} bytes)", kind.name()),
+        })?;
     file.take(len)
         .read_to_end(&mut bytes)
         .map_err(|e| Error::input(path, format!("cannot read {}: {e}", kind.name())))?;
@@ -209,7 +210,11 @@ pub fn check_scene_memory(file: &crate::scene_file::SceneFile) -> Result<()> {
             // A gzipped OBJ is read as text of about 3–5 times its size (the shipped models: 2.9×
             // and 4.8×).
             let gz = rel.to_ascii_lowercase().ends_with(".gz");
-            let text = if gz { meta.len().saturating_mul(5) } else { meta.len() };
+            let text = if gz {
+                meta.len().saturating_mul(5)
+            } else {
+                meta.len()
+            };
             obj_bytes = obj_bytes.saturating_add(text);
         }
     }
@@ -424,9 +429,8 @@ fn rlimit_headroom(resource: Resource, used: u64) -> Option<u64> {
         rlim_max: 0,
     };
     // SAFETY: getrlimit writes into the struct it is given.
-    if unsafe { libc::getrlimit(resource, &mut lim) } != 0 || lim.rlim_cur == libc::RLIM_INFINITY
-    {
+    if unsafe { libc::getrlimit(resource, &mut lim) } != 0 || lim.rlim_cur == libc::RLIM_INFINITY {
         return None;
     }
-    Some((lim.rlim_cur as u64).saturating_sub(used))
+    Some(lim.rlim_cur.saturating_sub(used))
 }

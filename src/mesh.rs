@@ -65,8 +65,8 @@ impl TriMesh {
             );
             (parsed, reader.names)
         };
-        let (models, materials) = parsed
-        .map_err(|e| Error::input(path, format!("cannot parse OBJ: {e}")))?;
+        let (models, materials) =
+            parsed.map_err(|e| Error::input(path, format!("cannot parse OBJ: {e}")))?;
         if let Some(m) = mtl_error.into_inner() {
             return Err(Error::input(path, m));
         }
@@ -395,9 +395,7 @@ fn check_mtl_line(line: &str) -> std::result::Result<(), String> {
             .parse()
             .map_err(|_| format!("{key}: '{v}' is not a number"))?;
         if !x.is_finite() || x.abs() > f32::MAX as f64 {
-            return Err(format!(
-                "{key}: {v} is not a finite 32-bit number"
-            ));
+            return Err(format!("{key}: {v} is not a finite 32-bit number"));
         }
         if key == "Ns" && x < 0.0 {
             return Err(format!("Ns (shininess) must be ≥ 0, got {v}"));
@@ -450,7 +448,8 @@ impl<R: std::io::Read> std::io::Read for UsemtlNames<R> {
             } else if self.collecting {
                 // Only lines that can still become "usemtl ..." are kept.
                 let keep = self.line.len() < 4096
-                    && (self.line.len() >= 6 || b"usemtl".get(self.line.len()) == Some(&b)
+                    && (self.line.len() >= 6
+                        || b"usemtl".get(self.line.len()) == Some(&b)
                         || (self.line.is_empty() && b.is_ascii_whitespace()));
                 if keep {
                     if !(self.line.is_empty() && b.is_ascii_whitespace()) {

@@ -27,8 +27,8 @@ use crate::lights::{Light, LightKind};
 use crate::material::{Material, ShadingMode};
 use crate::mesh::{NO_MATERIAL, TriMesh};
 use crate::scene_file::{
-    Finite, LightDesc, LightKindDesc, MaterialDesc, ObjectDesc, ObjectKindDesc,
-    ProjectionDesc, ScaleDesc, SceneFile, SpecularModel, Vec3Desc,
+    Finite, LightDesc, LightKindDesc, MaterialDesc, ObjectDesc, ObjectKindDesc, ProjectionDesc,
+    ScaleDesc, SceneFile, SpecularModel, Vec3Desc,
 };
 
 /// One shadow ray for [`Scene::occluders`]: the arguments of [`Scene::occluder_ignoring_exits`].
@@ -356,9 +356,9 @@ impl Scene {
         // Fog.
         let fog = match &d.fog {
             None => None,
-            Some(f) => Some(
-                Fog::compile(f.get_ref()).map_err(|m| err_at(f.span().start, "[fog]", m))?,
-            ),
+            Some(f) => {
+                Some(Fog::compile(f.get_ref()).map_err(|m| err_at(f.span().start, "[fog]", m))?)
+            }
         };
 
         // Materials.

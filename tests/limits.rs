@@ -242,7 +242,10 @@ fn batch_removes_only_provably_dead_temps() {
             format!(".summary.csv.{host}.{}.{live_start}.2.tmp", live.id()),
             false,
         ),
-        (format!(".b.exr.{host}.{gone_pid}.{gone_start}.0.tmp"), false),
+        (
+            format!(".b.exr.{host}.{gone_pid}.{gone_start}.0.tmp"),
+            false,
+        ),
     ];
     for (name, _) in &cases {
         std::fs::write(outdir.join(name), b"partial").unwrap();
@@ -301,13 +304,28 @@ fn memory_limits_are_exit_1_with_a_message() {
     let dir = TestDir::new("memory");
     let gib: u64 = 1 << 30;
     let with_size = |w: u32, h: u32, aovs: &str| {
-        SCENE.replace("width = 16\nheight = 12\n", &format!("width = {w}\nheight = {h}\naovs = [{aovs}]\n"))
+        SCENE.replace(
+            "width = 16\nheight = 12\n",
+            &format!("width = {w}\nheight = {h}\naovs = [{aovs}]\n"),
+        )
     };
-    let cases: [(&str, String, &[&str], Option<u64>, &str); 3] = [
-        ("2000000² for the machine", with_size(2_000_000, 2_000_000, ""), &[], None, "available"),
+    // (case, scene text, extra arguments, RLIMIT_AS, the limit the message must name)
+    type Case<'a> = (&'a str, String, &'a [&'a str], Option<u64>, &'a str);
+    let cases: [Case; 3] = [
+        (
+            "2000000² for the machine",
+            with_size(2_000_000, 2_000_000, ""),
+            &[],
+            None,
+            "available",
+        ),
         (
             "8192² with 17 layer channels under ulimit -v 1 GiB",
-            with_size(8192, 8192, "\"diffuse\", \"specular\", \"normal\", \"depth\", \"position\", \"light0\", \"light0.shadow\""),
+            with_size(
+                8192,
+                8192,
+                "\"diffuse\", \"specular\", \"normal\", \"depth\", \"position\", \"light0\", \"light0.shadow\"",
+            ),
             &[],
             Some(gib),
             "RLIMIT_AS",
@@ -335,7 +353,10 @@ fn memory_limits_are_exit_1_with_a_message() {
             err.contains("memory") && err.contains(source) && err.contains("big.toml"),
             "{name}: {err}"
         );
-        assert!(!err.contains("panicked") && !err.contains("backtrace"), "{name}: {err}");
+        assert!(
+            !err.contains("panicked") && !err.contains("backtrace"),
+            "{name}: {err}"
+        );
         assert_eq!(files(&dir.path), before, "{name}: no file may appear");
     }
     // The same limit leaves room for a small render.
@@ -426,7 +447,10 @@ fn special_files_are_refused_without_blocking() {
         .set_len((64 << 20) + 1)
         .unwrap();
     let good = dir.write("good.toml", SCENE);
-    let o = run(&dir.path, &[os("render"), good.as_os_str(), os("-o"), os("good.exr")]);
+    let o = run(
+        &dir.path,
+        &[os("render"), good.as_os_str(), os("-o"), os("good.exr")],
+    );
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let good_exr = dir.join("good.exr");
     for (name, target) in [
@@ -438,13 +462,25 @@ fn special_files_are_refused_without_blocking() {
     }
     let s = |p: &Path| p.as_os_str().to_owned();
     let cases: Vec<(&str, Vec<std::ffi::OsString>, &str)> = vec![
-        ("scene /dev/zero", vec![s(Path::new("/dev/zero"))], "character device"),
+        (
+            "scene /dev/zero",
+            vec![s(Path::new("/dev/zero"))],
+            "character device",
+        ),
         ("scene FIFO", vec![s(&fifo)], "FIFO"),
         ("scene folder", vec![s(&folder)], "folder"),
         ("scene over 64 MiB", vec![s(&huge)], "bytes"),
         ("OBJ FIFO", vec![s(&dir.join("fifo-obj.toml"))], "FIFO"),
-        ("OBJ folder", vec![s(&dir.join("folder-obj.toml"))], "folder"),
-        ("OBJ /dev/zero", vec![s(&dir.join("zero-obj.toml"))], "character device"),
+        (
+            "OBJ folder",
+            vec![s(&dir.join("folder-obj.toml"))],
+            "folder",
+        ),
+        (
+            "OBJ /dev/zero",
+            vec![s(&dir.join("zero-obj.toml"))],
+            "character device",
+        ),
     ];
     for (name, scene, needle) in cases {
         let mut args = vec![os("render")];
@@ -453,26 +489,51 @@ fn special_files_are_refused_without_blocking() {
         let o = run_bounded(cmd(&dir.path, &args), Duration::from_secs(10));
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{name}: {err}");
-        assert!(err.contains(needle), "{name}: expected '{needle}' in: {err}");
+        assert!(
+            err.contains(needle),
+            "{name}: expected '{needle}' in: {err}"
+        );
     }
     // diff, merge and batch inputs.
     let cases: Vec<(&str, Vec<&OsStr>, &str)> = vec![
-        ("diff FIFO", vec![os("diff"), fifo.as_os_str(), good_exr.as_os_str()], "FIFO"),
-        ("diff /dev/zero", vec![os("diff"), good_exr.as_os_str(), os("/dev/zero")], "character device"),
-        ("merge FIFO", vec![os("merge"), fifo.as_os_str(), os("-o"), os("m.exr")], "FIFO"),
-        ("batch job list /dev/zero", vec![os("batch"), os("/dev/zero"), os("-o"), os("bo")], "/dev/zero"),
+        (
+            "diff FIFO",
+            vec![os("diff"), fifo.as_os_str(), good_exr.as_os_str()],
+            "FIFO",
+        ),
+        (
+            "diff /dev/zero",
+            vec![os("diff"), good_exr.as_os_str(), os("/dev/zero")],
+            "character device",
+        ),
+        (
+            "merge FIFO",
+            vec![os("merge"), fifo.as_os_str(), os("-o"), os("m.exr")],
+            "FIFO",
+        ),
+        (
+            "batch job list /dev/zero",
+            vec![os("batch"), os("/dev/zero"), os("-o"), os("bo")],
+            "/dev/zero",
+        ),
     ];
     for (name, args, needle) in cases {
         let o = run_bounded(cmd(&dir.path, &args), Duration::from_secs(10));
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{name}: {err}");
-        assert!(err.contains(needle), "{name}: expected '{needle}' in: {err}");
+        assert!(
+            err.contains(needle),
+            "{name}: expected '{needle}' in: {err}"
+        );
     }
     // An MTL library that is a FIFO: a warning, the default material, no hang.
     dir.write("m.obj", format!("mtllib fifo\nusemtl a\n{TRIANGLE_OBJ}"));
     let scene = dir.write("mtl-fifo.toml", mesh_scene("m.obj"));
     let o = run_bounded(
-        cmd(&dir.path, &[os("render"), scene.as_os_str(), os("-o"), os("m.exr")]),
+        cmd(
+            &dir.path,
+            &[os("render"), scene.as_os_str(), os("-o"), os("m.exr")],
+        ),
         Duration::from_secs(10),
     );
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
@@ -521,7 +582,14 @@ fn render_interrupted_leaves_nothing_behind() {
             let out = dir.join(&format!("o{i}-{signal}.exr"));
             let mut c = cmd(
                 &dir.path,
-                &[os("render"), scene.as_os_str(), os("-o"), out.as_os_str(), os("--png"), os("p.png")],
+                &[
+                    os("render"),
+                    scene.as_os_str(),
+                    os("-o"),
+                    out.as_os_str(),
+                    os("--png"),
+                    os("p.png"),
+                ],
             );
             c.stdout(Stdio::null()).stderr(Stdio::piped());
             let child = c.spawn().unwrap();
@@ -538,16 +606,27 @@ fn render_interrupted_leaves_nothing_behind() {
                 o.status,
                 stderr(&o)
             );
-            assert!(temps(&dir.path).is_empty(), "temporary files left: {:?}", temps(&dir.path));
+            assert!(
+                temps(&dir.path).is_empty(),
+                "temporary files left: {:?}",
+                temps(&dir.path)
+            );
             if code == Some(130) {
-                assert!(!out.exists(), "an interrupted render wrote {}", out.display());
+                assert!(
+                    !out.exists(),
+                    "an interrupted render wrote {}",
+                    out.display()
+                );
             } else {
                 read_exr(&out).unwrap();
             }
             seen.insert(code);
         }
     }
-    assert!(seen.contains(&Some(130)), "no run was interrupted: {seen:?}");
+    assert!(
+        seen.contains(&Some(130)),
+        "no run was interrupted: {seen:?}"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -587,7 +666,10 @@ fn up_parallel_to_view_is_refused_with_a_tolerance() {
             Err(e) => {
                 let msg = e.to_string();
                 assert!(!ok, "{name}: refused: {msg}");
-                assert!(msg.contains("[camera]") && msg.contains("parallel"), "{name}: {msg}");
+                assert!(
+                    msg.contains("[camera]") && msg.contains("parallel"),
+                    "{name}: {msg}"
+                );
                 assert_eq!(e.exit_code(), 2);
             }
         }
@@ -608,13 +690,18 @@ fn non_finite_results_are_refused_or_reported() {
     let refused = [
         (
             "attenuation constant 1e-45",
-            SCENE.replace("position = [2, 4, 3]\n", "position = [2, 4, 3]\nattenuation = [1e-45, 0, 0]\n"),
+            SCENE.replace(
+                "position = [2, 4, 3]\n",
+                "position = [2, 4, 3]\nattenuation = [1e-45, 0, 0]\n",
+            ),
             "light[0]",
         ),
         (
             "material diffuse 3e38 under a light of 3e38",
-            SCENE.replace("position = [2, 4, 3]\n", "position = [2, 4, 3]\ndiffuse = [3e38, 3e38, 3e38]\n")
-                + "[[material]]\nname = \"hot\"\ndiffuse = [3e38, 1, 1]\n"
+            SCENE.replace(
+                "position = [2, 4, 3]\n",
+                "position = [2, 4, 3]\ndiffuse = [3e38, 3e38, 3e38]\n",
+            ) + "[[material]]\nname = \"hot\"\ndiffuse = [3e38, 1, 1]\n"
                 + "[[object]]\nkind = \"sphere\"\ncenter = [3, 0, 0]\nradius = 1\nmaterial = \"hot\"\n",
             "material 1",
         ),
@@ -628,7 +715,10 @@ fn non_finite_results_are_refused_or_reported() {
     ];
     for (name, text, needle) in refused {
         let scene = dir.write("bad.toml", &text);
-        let o = run(&dir.path, &[os("render"), scene.as_os_str(), os("-o"), os("bad.exr")]);
+        let o = run(
+            &dir.path,
+            &[os("render"), scene.as_os_str(), os("-o"), os("bad.exr")],
+        );
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{name}: {err}");
         assert!(err.contains(needle) && err.contains("f32"), "{name}: {err}");
@@ -641,7 +731,10 @@ fn non_finite_results_are_refused_or_reported() {
         "position = [2, 4, 3]\nattenuation = [0, 0, 1e-30]\ndiffuse = [1e10, 1e10, 1e10]\n",
     );
     let scene = dir.write("inf.toml", &text);
-    let o = run(&dir.path, &[os("render"), scene.as_os_str(), os("-o"), os("inf.exr")]);
+    let o = run(
+        &dir.path,
+        &[os("render"), scene.as_os_str(), os("-o"), os("inf.exr")],
+    );
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(0), "{err}");
     let data = read_exr(&dir.join("inf.exr")).unwrap();
@@ -654,14 +747,29 @@ fn non_finite_results_are_refused_or_reported() {
         })
         .count();
     assert!(count > 0, "the scene was meant to overflow");
-    assert!(err.contains(&format!("{count} non-finite pixels")), "{count}: {err}");
-    let o = run(&dir.path, &[os("batch"), scene.as_os_str(), os("-o"), os("bout")]);
+    assert!(
+        err.contains(&format!("{count} non-finite pixels")),
+        "{count}: {err}"
+    );
+    let o = run(
+        &dir.path,
+        &[os("batch"), scene.as_os_str(), os("-o"), os("bout")],
+    );
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let json = std::fs::read_to_string(dir.join("bout/summary.json")).unwrap();
-    assert!(json.contains(&format!("\"nonfinite_pixels\": {count}")), "{json}");
+    assert!(
+        json.contains(&format!("\"nonfinite_pixels\": {count}")),
+        "{json}"
+    );
     let csv = std::fs::read_to_string(dir.join("bout/summary.csv")).unwrap();
-    assert!(csv.lines().next().unwrap().ends_with(",nonfinite_pixels"), "{csv}");
-    assert!(csv.lines().nth(1).unwrap().ends_with(&format!(",{count}")), "{csv}");
+    assert!(
+        csv.lines().next().unwrap().ends_with(",nonfinite_pixels"),
+        "{csv}"
+    );
+    assert!(
+        csv.lines().nth(1).unwrap().ends_with(&format!(",{count}")),
+        "{csv}"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -685,24 +793,42 @@ fn bad_mtl_values_are_errors_and_unknown_names_warnings() {
     let scene = dir.write("s.toml", mesh_scene("m.obj"));
     for (name, mtl, line) in cases {
         dir.write("m.mtl", mtl);
-        let o = run(&dir.path, &[os("render"), scene.as_os_str(), os("-o"), os("o.exr")]);
+        let o = run(
+            &dir.path,
+            &[os("render"), scene.as_os_str(), os("-o"), os("o.exr")],
+        );
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{name}: {err}");
         let key = name.split(' ').next().unwrap();
         assert!(
-            err.contains("m.mtl") && err.contains(line) && err.contains(key) && err.contains("m.obj"),
+            err.contains("m.mtl")
+                && err.contains(line)
+                && err.contains(key)
+                && err.contains("m.obj"),
             "{name}: {err}"
         );
     }
     dir.write("m.mtl", "newmtl a\nKd 0.5 0.5 0.5\nNs 10\n");
-    dir.write("m.obj", format!("mtllib m.mtl\nusemtl nowhere\n{TRIANGLE_OBJ}"));
-    let o = run(&dir.path, &[os("render"), scene.as_os_str(), os("-o"), os("o.exr")]);
+    dir.write(
+        "m.obj",
+        format!("mtllib m.mtl\nusemtl nowhere\n{TRIANGLE_OBJ}"),
+    );
+    let o = run(
+        &dir.path,
+        &[os("render"), scene.as_os_str(), os("-o"), os("o.exr")],
+    );
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(0), "{err}");
-    assert!(err.contains("warning") && err.contains("usemtl 'nowhere'"), "{err}");
+    assert!(
+        err.contains("warning") && err.contains("usemtl 'nowhere'"),
+        "{err}"
+    );
     // A defined one gives no warning.
     dir.write("m.obj", format!("mtllib m.mtl\nusemtl a\n{TRIANGLE_OBJ}"));
-    let o = run(&dir.path, &[os("render"), scene.as_os_str(), os("-o"), os("o.exr")]);
+    let o = run(
+        &dir.path,
+        &[os("render"), scene.as_os_str(), os("-o"), os("o.exr")],
+    );
     assert_eq!(o.status.code(), Some(0));
     assert!(!stderr(&o).contains("warning"), "{}", stderr(&o));
 }
@@ -720,7 +846,12 @@ fn outdir_that_cannot_be_created_is_exit_1() {
     // /proc refuses new folders for everyone, root included.
     let o = run(
         &dir.path,
-        &[os("batch"), scene.as_os_str(), os("-o"), os("/proc/phongrt-test-outdir")],
+        &[
+            os("batch"),
+            scene.as_os_str(),
+            os("-o"),
+            os("/proc/phongrt-test-outdir"),
+        ],
     );
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
@@ -734,15 +865,48 @@ fn threads_have_an_upper_bound() {
     let scene = dir.write("a.toml", SCENE);
     let s = scene.as_os_str();
     let cases: [(&str, Vec<&OsStr>); 3] = [
-        ("render", vec![os("render"), s, os("-o"), os("o.exr"), os("--threads"), os("20000")]),
-        ("batch", vec![os("batch"), s, os("-o"), os("out"), os("--threads"), os("1025")]),
-        ("report", vec![os("report"), s, os("-o"), os("rep"), os("--threads"), os("20000")]),
+        (
+            "render",
+            vec![
+                os("render"),
+                s,
+                os("-o"),
+                os("o.exr"),
+                os("--threads"),
+                os("20000"),
+            ],
+        ),
+        (
+            "batch",
+            vec![
+                os("batch"),
+                s,
+                os("-o"),
+                os("out"),
+                os("--threads"),
+                os("1025"),
+            ],
+        ),
+        (
+            "report",
+            vec![
+                os("report"),
+                s,
+                os("-o"),
+                os("rep"),
+                os("--threads"),
+                os("20000"),
+            ],
+        ),
     ];
     for (name, args) in cases {
         let o = run_bounded(cmd(&dir.path, &args), Duration::from_secs(10));
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{name}: {err}");
-        assert!(err.contains("--threads") && err.contains("1024"), "{name}: {err}");
+        assert!(
+            err.contains("--threads") && err.contains("1024"),
+            "{name}: {err}"
+        );
     }
     assert_eq!(files(&dir.path), BTreeSet::from([PathBuf::from("a.toml")]));
 }
@@ -751,7 +915,10 @@ fn threads_have_an_upper_bound() {
 #[test]
 fn fog_keys_must_apply_to_the_mode() {
     let cases = [
-        ("mode = \"linear\"\nstart = 1\nend = 5\ndensity = 0.3\n", Some("density")),
+        (
+            "mode = \"linear\"\nstart = 1\nend = 5\ndensity = 0.3\n",
+            Some("density"),
+        ),
         ("mode = \"exp\"\nstart = 1\n", Some("start")),
         ("mode = \"exp2\"\nend = 5\ndensity = 0.3\n", Some("end")),
         ("start = 1\nend = 5\n", Some("start")),
@@ -767,7 +934,9 @@ fn fog_keys_must_apply_to_the_mode() {
             (Err(e), Some(key)) => {
                 let msg = e.to_string();
                 assert!(
-                    msg.contains("[fog]") && msg.contains(&format!("`{key}`")) && msg.contains("mode"),
+                    msg.contains("[fog]")
+                        && msg.contains(&format!("`{key}`"))
+                        && msg.contains("mode"),
                     "{keys:?}: {msg}"
                 );
             }
@@ -784,7 +953,14 @@ fn outputs_that_are_inputs_are_refused() {
     let scene = dir.write("a.toml", SCENE);
     let o = run(
         &dir.path,
-        &[os("batch"), scene.as_os_str(), os("-o"), os("out"), os("--tiles"), os("2")],
+        &[
+            os("batch"),
+            scene.as_os_str(),
+            os("-o"),
+            os("out"),
+            os("--tiles"),
+            os("2"),
+        ],
     );
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let t0 = dir.join("out/a.tile-0-0.exr");
@@ -793,15 +969,33 @@ fn outputs_that_are_inputs_are_refused() {
     let cases: [(&str, Vec<&OsStr>); 3] = [
         (
             "merge -o a tile",
-            vec![os("merge"), t0.as_os_str(), t1.as_os_str(), os("-o"), os("out/./a.tile-1-0.exr")],
+            vec![
+                os("merge"),
+                t0.as_os_str(),
+                t1.as_os_str(),
+                os("-o"),
+                os("out/./a.tile-1-0.exr"),
+            ],
         ),
         (
             "diff -o A",
-            vec![os("diff"), t0.as_os_str(), t1.as_os_str(), os("-o"), t0.as_os_str()],
+            vec![
+                os("diff"),
+                t0.as_os_str(),
+                t1.as_os_str(),
+                os("-o"),
+                t0.as_os_str(),
+            ],
         ),
         (
             "diff -o B by another path",
-            vec![os("diff"), t0.as_os_str(), t1.as_os_str(), os("-o"), os("out/../out/a.tile-1-0.exr")],
+            vec![
+                os("diff"),
+                t0.as_os_str(),
+                t1.as_os_str(),
+                os("-o"),
+                os("out/../out/a.tile-1-0.exr"),
+            ],
         ),
     ];
     for (name, args) in cases {
