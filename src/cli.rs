@@ -25,6 +25,9 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Render a scene file to a float32 EXR (and optionally an sRGB PNG preview).
+    ///
+    /// Exit code 0 on success; 2 on bad input (nothing written); 1 on other failures (I/O, not enough
+    /// memory for the job); 130 when stopped by SIGINT, SIGTERM or SIGHUP (nothing written).
     Render {
         /// The scene file (TOML).
         scene: PathBuf,
@@ -385,10 +388,17 @@ pub fn check_threads(threads: Option<usize>) -> Result<()> {
 
 /// Whether two paths name one existing file (same device and inode), however they are spelled.
 pub fn same_file(a: &Path, b: &Path) -> bool {
-    use std::os::unix::fs::MetadataExt;
-    match (std::fs::metadata(a), std::fs::metadata(b)) {
-        (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
-        _ => false,
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        match (std::fs::metadata(a), std::fs::metadata(b)) {
+            (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
+            _ => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y)
     }
 }
 

@@ -402,7 +402,9 @@ pub fn temp_is_dead(temp: &str, target: &str) -> bool {
         return start != me.start;
     }
     match start_time(&pid.to_string()) {
-        None => !Path::new(&format!("/proc/{pid}")).exists(),
+        // A missing /proc/PID proves nothing where /proc hides other users' processes (hidepid=2):
+        // then even pid 1 is invisible.
+        None => !Path::new(&format!("/proc/{pid}")).exists() && Path::new("/proc/1").exists(),
         Some(s) => s != start,
     }
 }
