@@ -35,7 +35,7 @@ use crate::film;
 use crate::render::{Hooks, Region, RenderOptions, render_region};
 use crate::scene::Scene;
 use crate::scene_file::{ObjectKindDesc, SceneFile};
-use crate::tiles::{HASH_KEY, TILE_GRID, TileGrid, tile_name};
+use crate::tiles::{HASH_KEY, TileGrid, tile_name};
 
 /// Per-scene overrides from a job list.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -772,23 +772,22 @@ fn render_item(
     if !ov.canonical().is_empty() {
         header.push(("phongrt.batch.overrides".to_string(), ov.canonical()));
     }
-    let (region, tile_header) = match (item.tile, opts.tiles) {
+    let (region, place) = match (item.tile, opts.tiles) {
         (Some((r, c)), Some(grid)) => {
             if w > 0 && h > 0 {
                 grid.check(w, h).map_err(|m| Error::input(&job.scene, m))?;
             }
-            (grid.region(r, c, w, h), grid.header(r, c, w, h))
+            (grid.region(r, c, w, h), grid.placement(r, c, w, h))
         }
-        _ => (Region::full(w, h), Vec::new()),
+        _ => (Region::full(w, h), film::Placement::default()),
     };
     if item.tile.is_some() {
         rec.tile = Some(region);
     }
-    header.extend(tile_header.iter().cloned());
     let out_path = opts.outdir.join(&item.output);
 
     // Up to date?
-    if opts.skip_existing && up_to_date(&out_path, &hash, region, &tile_header) {
+    if opts.skip_existing && up_to_date(&out_path, &hash, region, &place) {
         return Ok(Status::Skipped);
     }
 
@@ -824,13 +823,13 @@ fn render_item(
     if let Some(dir) = out_path.parent() {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }
-    film::write_exr(&out_path, &film_out, &header)?;
+    film::stage_exr_placed(&out_path, &film_out, &header, &place)?.commit()?;
     Ok(Status::Rendered)
 }
 
 /// Whether `path` is a complete output of this item: it decodes, has the item's size, R, G, B and A,
-/// the same hash, and the same tile placement (or none).
-fn up_to_date(path: &Path, hash: &str, region: Region, tile_header: &[(String, String)]) -> bool {
+/// the same hash, and the same tile placement (data and display windows, tile attributes) or none.
+fn up_to_date(path: &Path, hash: &str, region: Region, place: &film::Placement) -> bool {
     if !path.is_file() {
         return false;
     }
@@ -850,8 +849,8 @@ fn up_to_date(path: &Path, hash: &str, region: Region, tile_header: &[(String, S
             .iter()
             .all(|c| data.channel(c).is_some_and(|v| v.len() == n))
         && get(HASH_KEY) == Some(hash)
-        && (tile_header.is_empty() == get(TILE_GRID).is_none())
-        && tile_header.iter().all(|(k, v)| get(k) == Some(v.as_str()))
+        && crate::tiles::read_place(path)
+            .is_ok_and(|p| p.matches(place, region.width, region.height))
 }
 
 fn resolution(r: &Record) -> String {

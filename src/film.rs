@@ -5,8 +5,8 @@
 //! touches an existing one.
 
 use exr::prelude::{
-    AnyChannel, AnyChannels, AttributeValue, Encoding, FlatSamples, Image as ExrImage, Layer,
-    LayerAttributes, Text, WritableImage,
+    AnyChannel, AnyChannels, AttributeValue, Encoding, FlatSamples, Image as ExrImage,
+    ImageAttributes, IntegerBounds, Layer, LayerAttributes, Text, WritableImage,
 };
 use glam::Vec3A;
 use std::path::{Path, PathBuf};
@@ -61,6 +61,29 @@ pub fn write_exr(path: &Path, film: &Film, header: &Header) -> Result<()> {
 
 /// Writes the EXR to a temporary file next to `path`; [`Staged::commit`] moves it into place.
 pub fn stage_exr(path: &Path, film: &Film, header: &Header) -> Result<Staged> {
+    stage_exr_placed(path, film, header, &Placement::default())
+}
+
+/// Where an EXR's pixels lie in a larger image, as standard EXR windows, plus header numbers written as
+/// typed `int` attributes: a tile's data window is its rectangle and its display window the full image,
+/// so OpenEXR's tools, oiiotool and compositors place it without knowing phongrt's keys.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Placement {
+    /// The data window's top-left pixel in the full image.
+    pub origin: (u32, u32),
+    /// The display window's size (the full image); `None`: the display window is the data window.
+    pub full: Option<(u32, u32)>,
+    /// Header attributes of EXR type `int`.
+    pub ints: Vec<(String, i32)>,
+}
+
+/// [`stage_exr`] with the film placed in a larger image (see [`Placement`]).
+pub fn stage_exr_placed(
+    path: &Path,
+    film: &Film,
+    header: &Header,
+    place: &Placement,
+) -> Result<Staged> {
     Staged::write(path, |tmp| {
         let plane = |c: usize| FlatSamples::F32(film.rgba.iter().map(|p| p[c]).collect());
         let mut list: smallvec::SmallVec<[AnyChannel<FlatSamples>; 4]> = smallvec::smallvec![
@@ -76,9 +99,13 @@ pub fn stage_exr(path: &Path, film: &Film, header: &Header) -> Result<Staged> {
             ));
         }
         let channels = AnyChannels::sort(list);
+        let origin = exr::math::Vec2(place.origin.0 as i32, place.origin.1 as i32);
         let mut layer = Layer::new(
             (film.width as usize, film.height as usize),
-            LayerAttributes::default(),
+            LayerAttributes {
+                layer_position: origin,
+                ..LayerAttributes::default()
+            },
             Encoding::FAST_LOSSLESS,
             channels,
         );
@@ -88,7 +115,17 @@ pub fn stage_exr(path: &Path, film: &Film, header: &Header) -> Result<Staged> {
                 AttributeValue::Text(Text::from(v.as_str())),
             );
         }
-        ExrImage::from_layer(layer)
+        for (k, v) in &place.ints {
+            layer
+                .attributes
+                .other
+                .insert(Text::from(k.as_str()), AttributeValue::I32(*v));
+        }
+        let display = match place.full {
+            Some((w, h)) => IntegerBounds::from_dimensions((w as usize, h as usize)),
+            None => IntegerBounds::new(origin, layer.size),
+        };
+        ExrImage::new(ImageAttributes::new(display), layer)
             .write()
             .to_file(tmp)
             .map_err(|e| std::io::Error::other(e.to_string()))

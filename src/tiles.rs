@@ -1,26 +1,30 @@
 //! Tiles of one image: the `--tiles` grid of `phongrt batch` and `phongrt merge`, which joins tile EXRs
 //! back into the full image.
 //!
-//! A tile EXR is an ordinary RGBA EXR of the tile's size whose header says where it belongs:
-//! `phongrt.tile.x` / `phongrt.tile.y` (pixel offset of its top-left corner), `phongrt.image.width` /
-//! `phongrt.image.height` (the full image), `phongrt.tile.grid` ("RxC") and `phongrt.tile.index`
-//! ("row,col"), next to the batch's `phongrt.batch.hash`, which identifies the image (scene, overrides,
-//! meshes, phongrt version). Every pixel of a tile comes from [`crate::render::render_pixel`] with its
-//! image coordinates, so the merged image is bit-identical to the untiled render.
+//! A tile EXR is a standard EXR placed in its image: its data window is the tile's rectangle and its
+//! display window the full image (so `exrheader`, `oiiotool` and compositors put it in place), and its
+//! header has the grid as typed `int` attributes `phongrt.tile.rows`, `phongrt.tile.cols`,
+//! `phongrt.tile.row`, `phongrt.tile.col`, next to the batch's text attribute `phongrt.batch.hash`,
+//! which identifies the image (scene, overrides, meshes, phongrt version). Every pixel of a tile comes
+//! from [`crate::render::render_pixel`] with its image coordinates, so the merged image is
+//! bit-identical to the untiled render.
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
+use exr::meta::attribute::AttributeValue;
+
 use crate::error::{Error, Result};
-use crate::film::{self, Film, Header};
+use crate::film::{self, Film, Header, Placement};
 use crate::render::Region;
 
-pub const TILE_X: &str = "phongrt.tile.x";
-pub const TILE_Y: &str = "phongrt.tile.y";
-pub const TILE_GRID: &str = "phongrt.tile.grid";
-pub const TILE_INDEX: &str = "phongrt.tile.index";
-pub const IMAGE_WIDTH: &str = "phongrt.image.width";
-pub const IMAGE_HEIGHT: &str = "phongrt.image.height";
+/// Header keys (EXR `int`) of a tile: the grid's rows and columns, and the tile's row and column.
+pub const TILE_ROWS: &str = "phongrt.tile.rows";
+pub const TILE_COLS: &str = "phongrt.tile.cols";
+pub const TILE_ROW: &str = "phongrt.tile.row";
+pub const TILE_COL: &str = "phongrt.tile.col";
+/// Header key (EXR `int`) of a merged image: how many tiles it was joined from.
+pub const MERGED_TILES: &str = "phongrt.merged.tiles";
 /// The header key of the batch hash (see [`crate::batch`]).
 pub const HASH_KEY: &str = "phongrt.batch.hash";
 
@@ -92,17 +96,20 @@ impl TileGrid {
         }
     }
 
-    /// The header entries that place tile (row, col) in its image.
-    pub fn header(&self, row: u32, col: u32, width: u32, height: u32) -> Header {
+    /// How tile (row, col) of a `width × height` image is placed in its EXR: data window = its region,
+    /// display window = the image, the grid and its index as `int` attributes.
+    pub fn placement(&self, row: u32, col: u32, width: u32, height: u32) -> Placement {
         let r = self.region(row, col, width, height);
-        vec![
-            (TILE_GRID.to_string(), self.to_string()),
-            (TILE_INDEX.to_string(), format!("{row},{col}")),
-            (TILE_X.to_string(), r.x0.to_string()),
-            (TILE_Y.to_string(), r.y0.to_string()),
-            (IMAGE_WIDTH.to_string(), width.to_string()),
-            (IMAGE_HEIGHT.to_string(), height.to_string()),
-        ]
+        Placement {
+            origin: (r.x0, r.y0),
+            full: Some((width, height)),
+            ints: vec![
+                (TILE_ROWS.to_string(), self.rows as i32),
+                (TILE_COLS.to_string(), self.cols as i32),
+                (TILE_ROW.to_string(), row as i32),
+                (TILE_COL.to_string(), col as i32),
+            ],
+        }
     }
 }
 
@@ -115,53 +122,161 @@ pub fn tile_name(name: &Path, row: u32, col: u32) -> PathBuf {
     name.with_file_name(format!("{stem}.tile-{row}-{col}.exr"))
 }
 
-fn attr<'a>(attrs: &'a [(String, String)], key: &str) -> Option<&'a str> {
-    attrs
-        .iter()
-        .find(|(k, _)| k == key)
-        .map(|(_, v)| v.as_str())
+/// An EXR's windows and attributes, read from its header alone.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExrPlace {
+    /// Data window: top-left pixel and size.
+    pub data_origin: (i32, i32),
+    pub data_size: (usize, usize),
+    /// Display window: top-left pixel and size.
+    pub display_origin: (i32, i32),
+    pub display_size: (usize, usize),
+    /// The `int` attributes of the (first) layer.
+    pub ints: Vec<(String, i32)>,
+    /// The text attributes of the (first) layer.
+    pub texts: Vec<(String, String)>,
 }
 
-/// Joins tile EXRs into the full image. The tiles must all belong to one image (same full size, same
-/// batch hash), lie inside it, not overlap, and cover every pixel; otherwise nothing is written.
+impl ExrPlace {
+    pub fn int(&self, key: &str) -> Option<i32> {
+        self.ints.iter().find(|(k, _)| k == key).map(|&(_, v)| v)
+    }
+
+    pub fn text(&self, key: &str) -> Option<&str> {
+        self.texts
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+    }
+
+    /// Whether the file is placed as `place` says (same data window origin and size, same display
+    /// window, the same tile attributes, and none where `place` has none).
+    pub fn matches(&self, place: &Placement, width: u32, height: u32) -> bool {
+        let o = (place.origin.0 as i32, place.origin.1 as i32);
+        let display = match place.full {
+            Some((w, h)) => ((0, 0), (w as usize, h as usize)),
+            None => (o, (width as usize, height as usize)),
+        };
+        let tile_keys = [TILE_ROWS, TILE_COLS, TILE_ROW, TILE_COL];
+        self.data_origin == o
+            && self.data_size == (width as usize, height as usize)
+            && (self.display_origin, self.display_size) == display
+            && tile_keys
+                .iter()
+                .all(|k| self.int(k) == place.ints.iter().find(|(pk, _)| pk == k).map(|&(_, v)| v))
+    }
+}
+
+/// Reads the header of an EXR: windows and typed attributes.
+pub fn read_place(path: &Path) -> Result<ExrPlace> {
+    let meta = exr::meta::MetaData::read_from_file(path, false)
+        .map_err(|e| Error::input(path, format!("cannot read EXR header: {e}")))?;
+    let h = meta
+        .headers
+        .first()
+        .ok_or_else(|| Error::input(path, "EXR has no header"))?;
+    let data = h.data_window();
+    let display = h.shared_attributes.display_window;
+    let mut ints = Vec::new();
+    let mut texts = Vec::new();
+    for (k, v) in &h.own_attributes.other {
+        match v {
+            AttributeValue::I32(i) => ints.push((k.to_string(), *i)),
+            AttributeValue::Text(t) => texts.push((k.to_string(), t.to_string())),
+            _ => {}
+        }
+    }
+    ints.sort();
+    texts.sort();
+    Ok(ExrPlace {
+        data_origin: (data.position.0, data.position.1),
+        data_size: (data.size.0, data.size.1),
+        display_origin: (display.position.0, display.position.1),
+        display_size: (display.size.0, display.size.1),
+        ints,
+        texts,
+    })
+}
+
+/// A tile file's grid, its index in it, and the image (display window) it belongs to.
+struct TileOf {
+    grid: TileGrid,
+    row: u32,
+    col: u32,
+    width: u32,
+    height: u32,
+}
+
+fn tile_of(path: &Path, place: &ExrPlace) -> Result<TileOf> {
+    let int = |key: &str| -> Result<u32> {
+        let v = place.int(key).ok_or_else(|| {
+            Error::input(
+                path,
+                format!(
+                    "not a phongrt tile: int attribute `{key}` is missing (was it rendered with --tiles?)"
+                ),
+            )
+        })?;
+        u32::try_from(v)
+            .map_err(|_| Error::input(path, format!("header attribute `{key}` = {v} is negative")))
+    };
+    let (rows, cols, row, col) = (
+        int(TILE_ROWS)?,
+        int(TILE_COLS)?,
+        int(TILE_ROW)?,
+        int(TILE_COL)?,
+    );
+    if rows == 0 || cols == 0 || row >= rows || col >= cols {
+        return Err(Error::input(
+            path,
+            format!("tile ({row}, {col}) is not in a {rows}x{cols} grid"),
+        ));
+    }
+    let (w, h) = place.display_size;
+    if place.display_origin != (0, 0)
+        || w == 0
+        || h == 0
+        || w > u32::MAX as usize
+        || h > u32::MAX as usize
+    {
+        return Err(Error::input(
+            path,
+            format!(
+                "display window {}x{} at ({}, {}) is not an image with its corner at (0, 0)",
+                w, h, place.display_origin.0, place.display_origin.1
+            ),
+        ));
+    }
+    Ok(TileOf {
+        grid: TileGrid { rows, cols },
+        row,
+        col,
+        width: w as u32,
+        height: h as u32,
+    })
+}
+
+/// Joins tile EXRs into the full image. The tiles must all belong to one image (same display window,
+/// grid and batch hash), each must be the tile of the grid its header names (data window = that
+/// tile's rectangle), they must not overlap, and together cover every pixel; otherwise nothing is
+/// written.
 pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()> {
     let first_path = tiles
         .first()
         .ok_or_else(|| Error::Usage("merge: no tile files given".into()))?;
-    let mut full: Option<(u32, u32, Option<String>)> = None;
+    let mut full: Option<(u32, u32, TileGrid, Option<String>)> = None;
     let mut header: Header = Vec::new();
     let mut film = Film::new(0, 0);
     let mut owner: Vec<u32> = Vec::new();
     for (i, path) in tiles.iter().enumerate() {
+        let place = read_place(path)?;
+        let tile = tile_of(path, &place)?;
+        let (img_w, img_h) = (tile.width, tile.height);
         let data = film::read_exr(path)?;
-        let attrs = &data.attributes;
-        let num = |key: &str| -> Result<u32> {
-            let v = attr(attrs, key).ok_or_else(|| {
-                Error::input(path, format!("not a phongrt tile: header attribute `{key}` is missing (was it rendered with --tiles?)"))
-            })?;
-            v.parse::<u32>().map_err(|_| {
-                Error::input(
-                    path,
-                    format!("header attribute `{key}` = '{v}' is not a pixel count"),
-                )
-            })
-        };
-        let (img_w, img_h, x0, y0) = (
-            num(IMAGE_WIDTH)?,
-            num(IMAGE_HEIGHT)?,
-            num(TILE_X)?,
-            num(TILE_Y)?,
-        );
-        let hash = attr(attrs, HASH_KEY).map(str::to_string);
+        let hash = place.text(HASH_KEY).map(str::to_string);
         match &full {
             None => {
-                if img_w == 0 || img_h == 0 {
-                    return Err(Error::input(
-                        path,
-                        format!("image size {img_w}x{img_h} in the header is empty"),
-                    ));
-                }
-                full = Some((img_w, img_h, hash.clone()));
+                full = Some((img_w, img_h, tile.grid, hash.clone()));
                 film = Film::new(img_w, img_h);
                 // Layers (AOVs) travel with the tiles: every channel besides R, G, B, A.
                 film.layers = data
@@ -171,18 +286,29 @@ pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()>
                     .map(|(n, _)| (n.clone(), vec![0.0; img_w as usize * img_h as usize]))
                     .collect();
                 owner = vec![u32::MAX; img_w as usize * img_h as usize];
-                header = attrs
+                header = place
+                    .texts
                     .iter()
                     .filter(|(k, _)| !k.starts_with("phongrt.tile."))
                     .cloned()
                     .collect();
             }
-            Some((w, h, first_hash)) => {
+            Some((w, h, grid, first_hash)) => {
                 if (img_w, img_h) != (*w, *h) {
                     return Err(Error::input(
                         path,
                         format!(
                             "belongs to a {img_w}x{img_h} image, but {} belongs to a {w}x{h} image",
+                            first_path.display()
+                        ),
+                    ));
+                }
+                if tile.grid != *grid {
+                    return Err(Error::input(
+                        path,
+                        format!(
+                            "is a tile of a {} grid, but {} is one of a {grid} grid",
+                            tile.grid,
                             first_path.display()
                         ),
                     ));
@@ -200,11 +326,24 @@ pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()>
                 }
             }
         }
-        let (tw, th) = (data.width as u64, data.height as u64);
-        if x0 as u64 + tw > img_w as u64 || y0 as u64 + th > img_h as u64 {
+        let want = tile.grid.region(tile.row, tile.col, img_w, img_h);
+        let (x0, y0) = (want.x0, want.y0);
+        let (tw, th) = (data.width, data.height);
+        if place.data_origin != (x0 as i32, y0 as i32)
+            || (tw, th) != (want.width as usize, want.height as usize)
+        {
             return Err(Error::input(
                 path,
-                format!("a {tw}x{th} tile at ({x0}, {y0}) does not fit the {img_w}x{img_h} image"),
+                format!(
+                    "tile ({}, {}) of a {} grid over {img_w}x{img_h} is {}x{} at ({x0}, {y0}), but its data window is {tw}x{th} at ({}, {})",
+                    tile.row,
+                    tile.col,
+                    tile.grid,
+                    want.width,
+                    want.height,
+                    place.data_origin.0,
+                    place.data_origin.1
+                ),
             ));
         }
         let planes: Vec<&[f32]> = ["R", "G", "B", "A"]
@@ -242,8 +381,8 @@ pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()>
             .iter()
             .map(|(n, _)| data.channel(n).unwrap_or(&[]))
             .collect();
-        for ty in 0..th as usize {
-            for tx in 0..tw as usize {
+        for ty in 0..th {
+            for tx in 0..tw {
                 let (x, y) = (x0 as usize + tx, y0 as usize + ty);
                 let at = y * img_w as usize + x;
                 if owner[at] != u32::MAX {
@@ -256,7 +395,7 @@ pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()>
                     ));
                 }
                 owner[at] = i as u32;
-                let src = ty * tw as usize + tx;
+                let src = ty * tw + tx;
                 film.rgba[at] = [
                     planes[0][src],
                     planes[1][src],
@@ -281,8 +420,14 @@ pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()>
             first / w
         )));
     }
-    header.push(("phongrt.merged.tiles".to_string(), tiles.len().to_string()));
-    film::write_exr(output, &film, &header)?;
+    let place = Placement {
+        ints: vec![(
+            MERGED_TILES.to_string(),
+            tiles.len().min(i32::MAX as usize) as i32,
+        )],
+        ..Placement::default()
+    };
+    film::stage_exr_placed(output, &film, &header, &place)?.commit()?;
     if let Some(p) = png {
         film::write_png(p, &film)?;
     }

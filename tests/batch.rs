@@ -337,15 +337,18 @@ fn merged_tiles_equal_the_untiled_render() {
                 "{}",
                 p.display()
             );
+            // Placed as a standard EXR: data window = the tile, display window = the image.
+            let place = phongrt::tiles::read_place(&p).unwrap();
             assert_eq!(
-                header(&p, "phongrt.tile.x").unwrap(),
-                (24 * c / 5).to_string()
+                place.data_origin,
+                ((24 * c / 5) as i32, (16 * r / 3) as i32)
             );
             assert_eq!(
-                header(&p, "phongrt.tile.y").unwrap(),
-                (16 * r / 3).to_string()
+                (place.display_origin, place.display_size),
+                ((0, 0), (24, 16))
             );
-            assert_eq!(header(&p, "phongrt.image.width").unwrap(), "24");
+            assert_eq!(place.int("phongrt.tile.row"), Some(r as i32));
+            assert_eq!(place.int("phongrt.tile.col"), Some(c as i32));
             tile_files.push(p);
         }
     }
