@@ -628,7 +628,7 @@ pub fn run_batch(opts: &BatchOptions) -> Result<()> {
     };
     let json_path = opts.outdir.join(format!("{stem}.json"));
     let csv_path = opts.outdir.join(format!("{stem}.csv"));
-    let json = summary_json(&records, opts, interrupted);
+    let json = summary_json(&records, opts, interrupted, total);
     film::atomic_write(&json_path, |tmp| std::fs::write(tmp, json.as_bytes()))?;
     let csv = summary_csv(&records);
     film::atomic_write(&csv_path, |tmp| std::fs::write(tmp, csv.as_bytes()))?;
@@ -981,7 +981,14 @@ fn json_f64(x: f64) -> String {
 }
 
 /// `summary.json`: the batch options, counts by status and one object per item.
-pub fn summary_json(records: &[Record], opts: &BatchOptions, interrupted: bool) -> String {
+/// `batch_items` is the number of items of the whole batch (all shards), so that joining the shards'
+/// summaries can tell a complete set.
+pub fn summary_json(
+    records: &[Record],
+    opts: &BatchOptions,
+    interrupted: bool,
+    batch_items: usize,
+) -> String {
     let mut s = String::from("{\n");
     s += &format!(
         "  \"phongrt_version\": {},\n",
@@ -991,6 +998,7 @@ pub fn summary_json(records: &[Record], opts: &BatchOptions, interrupted: bool) 
         "  \"shard\": {{\"index\": {}, \"count\": {}}},\n",
         opts.shard.index, opts.shard.count
     );
+    s += &format!("  \"batch_items\": {batch_items},\n");
     s += &format!(
         "  \"tiles\": {},\n",
         opts.tiles
@@ -1162,6 +1170,297 @@ impl Ui {
             batch.finish_and_clear();
             let _ = multi.clear();
         }
+    }
+}
+
+/// What [`join_summaries`] found: the shards present, missing and incomplete, and the joined JSON.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Joined {
+    pub shard_count: u32,
+    pub present: Vec<u32>,
+    pub missing: Vec<u32>,
+    /// Shards with a failed item.
+    pub failed: Vec<u32>,
+    /// Shards stopped by a signal (interrupted or not-started items).
+    pub interrupted: Vec<u32>,
+    /// Items of the whole batch, as the shards' summaries state it, and items found.
+    pub batch_items: Option<u64>,
+    pub items: u64,
+    /// Items by status name, in [`Status`] order.
+    pub counts: Vec<(&'static str, u64)>,
+    pub json: String,
+}
+
+impl Joined {
+    /// Every shard present and every item rendered or skipped.
+    pub fn complete(&self) -> bool {
+        self.missing.is_empty()
+            && self.failed.is_empty()
+            && self.interrupted.is_empty()
+            && self.batch_items.is_none_or(|n| n == self.items)
+    }
+
+    /// One paragraph for the terminal.
+    pub fn describe(&self) -> String {
+        let list = |v: &[u32]| {
+            v.iter()
+                .map(|k| k.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let counts: Vec<String> = self
+            .counts
+            .iter()
+            .filter(|(_, n)| *n > 0)
+            .map(|(name, n)| format!("{n} {name}"))
+            .collect();
+        let mut s = format!(
+            "{} of {} shards, {} items ({})",
+            self.present.len(),
+            self.shard_count,
+            self.items,
+            if counts.is_empty() {
+                "none".to_string()
+            } else {
+                counts.join(", ")
+            }
+        );
+        if let Some(n) = self.batch_items.filter(|&n| n != self.items) {
+            s += &format!("; the batch has {n} items");
+        }
+        for (what, v) in [
+            ("missing shards", &self.missing),
+            ("shards with failed items", &self.failed),
+            ("interrupted shards", &self.interrupted),
+        ] {
+            if !v.is_empty() {
+                s += &format!("; {what}: {}", list(v));
+            }
+        }
+        s
+    }
+}
+
+/// Joins the `summary.json` files of a batch's shards (`summary.shard-K-of-N.json`, or one unsharded
+/// `summary.json`) into one summary: every item with its shard, counts over all of them, and the
+/// shards that are missing, have failed items or were interrupted. The files must be of one batch
+/// (same shard count, tiles and phongrt version) and name each shard once; otherwise it is an input
+/// error.
+pub fn join_summaries(inputs: &[PathBuf]) -> Result<Joined> {
+    use serde_json::Value;
+    if inputs.is_empty() {
+        return Err(Error::Usage("summary: no summary.json files given".into()));
+    }
+    struct Shard {
+        index: u32,
+        interrupted: bool,
+        items: Vec<serde_json::Map<String, Value>>,
+    }
+    let mut shards: Vec<Shard> = Vec::new();
+    let mut first: Option<(PathBuf, u32, Value, Value, Option<u64>)> = None;
+    for path in inputs {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| Error::input(path, format!("cannot read summary: {e}")))?;
+        let v: Value = serde_json::from_str(&text)
+            .map_err(|e| Error::input(path, format!("not a JSON summary: {e}")))?;
+        let bad = |what: &str| Error::input(path, format!("not a phongrt batch summary: {what}"));
+        let u32_at = |ptr: &str| {
+            v.pointer(ptr)
+                .and_then(Value::as_u64)
+                .and_then(|n| u32::try_from(n).ok())
+        };
+        let index = u32_at("/shard/index").ok_or_else(|| bad("no shard.index"))?;
+        let count = u32_at("/shard/count")
+            .filter(|&c| c >= 1 && index < c)
+            .ok_or_else(|| bad("no shard.count above shard.index"))?;
+        let tiles = v.get("tiles").cloned().unwrap_or(Value::Null);
+        let version = v.get("phongrt_version").cloned().unwrap_or(Value::Null);
+        let batch_items = v.get("batch_items").and_then(Value::as_u64);
+        let items = v
+            .get("items")
+            .and_then(Value::as_array)
+            .ok_or_else(|| bad("no items list"))?
+            .iter()
+            .map(|it| {
+                it.as_object()
+                    .cloned()
+                    .ok_or_else(|| bad("an item is not an object"))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        match &first {
+            None => first = Some((path.clone(), count, tiles, version, batch_items)),
+            Some((p0, c0, t0, v0, n0)) => {
+                let differs = |what: &str, a: String, b: String| {
+                    Error::input(
+                        path,
+                        format!(
+                            "is a summary of another batch than {}: {what} {a} vs {b}",
+                            p0.display()
+                        ),
+                    )
+                };
+                if count != *c0 {
+                    return Err(differs("shard count", count.to_string(), c0.to_string()));
+                }
+                if tiles != *t0 {
+                    return Err(differs("tiles", tiles.to_string(), t0.to_string()));
+                }
+                if version != *v0 {
+                    return Err(differs(
+                        "phongrt version",
+                        version.to_string(),
+                        v0.to_string(),
+                    ));
+                }
+                if batch_items.is_some() && n0.is_some() && batch_items != *n0 {
+                    return Err(differs("batch items", json_opt(batch_items), json_opt(*n0)));
+                }
+            }
+        }
+        if let Some(k) = shards.iter().position(|s| s.index == index) {
+            return Err(Error::input(
+                path,
+                format!(
+                    "shard {index} is given twice (also {})",
+                    inputs[k].display()
+                ),
+            ));
+        }
+        shards.push(Shard {
+            index,
+            interrupted: v.get("interrupted").and_then(Value::as_bool) == Some(true),
+            items,
+        });
+    }
+    let (_, count, tiles, version, batch_items) = first.expect("one input at least");
+    let status_of = |it: &serde_json::Map<String, Value>| {
+        it.get("status")
+            .and_then(Value::as_str)
+            .unwrap_or("")
+            .to_string()
+    };
+    let mut present: Vec<u32> = shards.iter().map(|s| s.index).collect();
+    present.sort_unstable();
+    let missing: Vec<u32> = (0..count).filter(|k| !present.contains(k)).collect();
+    let shard_with = |names: &[&str]| -> Vec<u32> {
+        let mut v: Vec<u32> = shards
+            .iter()
+            .filter(|s| {
+                s.items
+                    .iter()
+                    .any(|it| names.contains(&status_of(it).as_str()))
+            })
+            .map(|s| s.index)
+            .collect();
+        v.sort_unstable();
+        v
+    };
+    let failed = shard_with(&[Status::Failed.name()]);
+    let mut interrupted = shard_with(&[Status::Interrupted.name(), Status::NotStarted.name()]);
+    for s in &shards {
+        if s.interrupted && !interrupted.contains(&s.index) {
+            interrupted.push(s.index);
+        }
+    }
+    interrupted.sort_unstable();
+    let mut items: Vec<(u32, serde_json::Map<String, Value>)> = shards
+        .iter()
+        .flat_map(|s| s.items.iter().map(move |it| (s.index, it.clone())))
+        .collect();
+    let output_of = |it: &serde_json::Map<String, Value>| {
+        it.get("output")
+            .and_then(Value::as_str)
+            .unwrap_or("")
+            .to_string()
+    };
+    items.sort_by_key(|(k, it)| (output_of(it), *k));
+    let statuses = [
+        Status::Rendered,
+        Status::Skipped,
+        Status::Failed,
+        Status::Interrupted,
+        Status::NotStarted,
+    ];
+    let counts: Vec<(&'static str, u64)> = statuses
+        .iter()
+        .map(|st| {
+            (
+                st.name(),
+                items
+                    .iter()
+                    .filter(|(_, it)| status_of(it) == st.name())
+                    .count() as u64,
+            )
+        })
+        .collect();
+
+    let ints = |v: &[u32]| Value::from(v.iter().map(|&k| Value::from(k)).collect::<Vec<_>>());
+    let mut out = serde_json::Map::new();
+    out.insert("phongrt_version".into(), version);
+    out.insert(
+        "shards".into(),
+        serde_json::json!({
+            "count": count,
+            "present": ints(&present),
+            "missing": ints(&missing),
+            "failed": ints(&failed),
+            "interrupted": ints(&interrupted),
+        }),
+    );
+    out.insert("tiles".into(), tiles);
+    out.insert(
+        "batch_items".into(),
+        batch_items.map_or(Value::Null, Value::from),
+    );
+    let mut counts_obj = serde_json::Map::new();
+    for (name, n) in &counts {
+        counts_obj.insert((*name).into(), Value::from(*n));
+    }
+    out.insert("counts".into(), Value::Object(counts_obj));
+    let joined_items: Vec<Value> = items
+        .iter()
+        .map(|(k, it)| {
+            let mut it = it.clone();
+            it.insert("shard".into(), Value::from(*k));
+            Value::Object(it)
+        })
+        .collect();
+    let n_items = joined_items.len() as u64;
+    out.insert("items".into(), Value::from(joined_items));
+    let mut joined = Joined {
+        shard_count: count,
+        present,
+        missing,
+        failed,
+        interrupted,
+        batch_items,
+        items: n_items,
+        counts,
+        json: String::new(),
+    };
+    out.insert("complete".into(), Value::from(joined.complete()));
+    joined.json =
+        serde_json::to_string_pretty(&Value::Object(out)).expect("JSON of JSON values") + "\n";
+    Ok(joined)
+}
+
+/// `phongrt summary`: joins the shards' summaries into `output` (written atomically), prints what it
+/// found, and fails (exit code 1) when a shard is missing, failed or was interrupted.
+pub fn run_summary(inputs: &[PathBuf], output: &Path) -> Result<()> {
+    let joined = join_summaries(inputs)?;
+    film::atomic_write(output, |tmp| std::fs::write(tmp, joined.json.as_bytes()))?;
+    println!("{}", joined.describe());
+    if joined.complete() {
+        Ok(())
+    } else {
+        Err(Error::Batch {
+            msg: format!(
+                "the batch is incomplete: {}; see {}",
+                joined.describe(),
+                output.display()
+            ),
+            code: 1,
+        })
     }
 }
 

@@ -91,6 +91,20 @@ pub enum Command {
         #[arg(long)]
         png: Option<PathBuf>,
     },
+    /// Join the summary.json files of a batch's shards into one, naming missing, failed and
+    /// interrupted shards (see README.md, "Beyond one machine").
+    ///
+    /// Exit code 0: every shard present and every item rendered or skipped; 1: the batch is incomplete
+    /// (the joined summary is written all the same); 2: bad input (a file that is not a summary, shards
+    /// of different batches, a shard given twice).
+    Summary {
+        /// The shards' summaries (e.g. out/summary.shard-*.json).
+        #[arg(required = true)]
+        summaries: Vec<PathBuf>,
+        /// The joined summary (JSON).
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// Compare two EXRs: per-channel RMSE, max |A-B| (and where) and PSNR on stdout; optionally the
     /// signed difference A - B as an EXR and a diverging colour map as a PNG (see README.md).
     ///
@@ -175,6 +189,10 @@ pub fn run(cli: Cli) -> Result<()> {
                 check_output(p, "png")?;
             }
             crate::tiles::merge(&tiles, &output, png.as_deref())
+        }
+        Command::Summary { summaries, output } => {
+            check_output(&output, "json")?;
+            crate::batch::run_summary(&summaries, &output)
         }
         Command::Report {
             scene,
