@@ -1,0 +1,623 @@
+//! The cluster path, run for real where it can be:
+//!
+//! - `slurm_array_equals_local_batch_and_resumes_after_scancel`: starts the one-node Slurm cluster of
+//!   deploy/slurm/local-cluster.sh, submits deploy/slurm/phongrt-array.sbatch over scenes/ and over
+//!   one large tiled scene, and checks every output against a single-machine batch pixel for pixel;
+//!   then cancels one array task mid-render, resubmits, and checks that `--skip-existing` finishes the
+//!   rest (and the merge job the tiles) with identical outputs. It needs root and Debian's slurm-wlm
+//!   and munge; without them it is skipped with the reason printed, unless PHONGRT_REQUIRE_SLURM is set
+//!   (`.ci/run` sets it after installing them), when it fails instead.
+//! - `phongrt summary` joins shards' summaries and names missing, failed and interrupted shards.
+//! - deploy/k8s/indexed-job.yaml is consistent: completions = shards, the shard from
+//!   JOB_COMPLETION_INDEX, threads = CPU limit, memory request ≥ phongrt's memory estimate for the
+//!   scenes the image carries.
+
+mod common;
+
+use common::TestDir;
+use phongrt::film::read_exr;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_phongrt")
+}
+
+fn run(cmd: &mut Command) -> Output {
+    cmd.output()
+        .unwrap_or_else(|e| panic!("cannot run {cmd:?}: {e}"))
+}
+
+fn show(o: &Output) -> String {
+    format!(
+        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn ok(o: Output) -> Output {
+    assert!(o.status.success(), "{}", show(&o));
+    o
+}
+
+/// Every `.exr` below `dir` (relative paths), with its channels as raw bits.
+fn exrs(dir: &Path) -> BTreeMap<String, Vec<(String, Vec<u32>)>> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_some_and(|x| x == "exr") {
+                let data = read_exr(&p).unwrap_or_else(|e| panic!("{e}"));
+                let mut ch: Vec<(String, Vec<u32>)> = data
+                    .channels
+                    .iter()
+                    .map(|(n, v)| (n.clone(), v.iter().map(|x| x.to_bits()).collect()))
+                    .collect();
+                ch.sort();
+                let rel = p.strip_prefix(dir).unwrap().to_string_lossy().into_owned();
+                out.insert(rel, ch);
+            }
+        }
+    }
+    out
+}
+
+fn assert_same_images(
+    want: &BTreeMap<String, Vec<(String, Vec<u32>)>>,
+    got: &BTreeMap<String, Vec<(String, Vec<u32>)>>,
+    what: &str,
+) {
+    assert_eq!(
+        want.keys().collect::<Vec<_>>(),
+        got.keys().collect::<Vec<_>>(),
+        "{what}: the sets of outputs differ"
+    );
+    for (name, w) in want {
+        let g = &got[name];
+        assert_eq!(w.len(), g.len(), "{what}: {name}: channels");
+        for ((wn, wv), (gn, gv)) in w.iter().zip(g) {
+            assert_eq!(wn, gn, "{what}: {name}: channel names");
+            let differ = wv.iter().zip(gv).filter(|(a, b)| a != b).count();
+            assert!(
+                wv.len() == gv.len() && differ == 0,
+                "{what}: {name}: channel {wn}: {differ} of {} samples differ from the local batch",
+                wv.len()
+            );
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Slurm
+// ---------------------------------------------------------------------------------------------------
+
+/// Starts the local cluster, or says why it cannot (then the test is skipped, or fails where
+/// PHONGRT_REQUIRE_SLURM is set).
+fn start_slurm() -> Result<(), String> {
+    let uid = Command::new("id")
+        .arg("-u")
+        .output()
+        .map_err(|e| format!("cannot run id: {e}"))?;
+    if String::from_utf8_lossy(&uid.stdout).trim() != "0" {
+        return Err(
+            "not root: local-cluster.sh starts munged, slurmctld and slurmd as root".into(),
+        );
+    }
+    for tool in [
+        "sbatch",
+        "scancel",
+        "squeue",
+        "slurmctld",
+        "slurmd",
+        "munged",
+    ] {
+        let found = Command::new("sh")
+            .args(["-c", &format!("command -v {tool}")])
+            .output()
+            .is_ok_and(|o| o.status.success());
+        if !found {
+            return Err(format!(
+                "{tool} not installed (Debian: apt-get install slurm-wlm munge)"
+            ));
+        }
+    }
+    let o = Command::new(repo().join("deploy/slurm/local-cluster.sh"))
+        .env("LOCAL_SLURM_INSTALL", "0")
+        .output()
+        .map_err(|e| format!("cannot run local-cluster.sh: {e}"))?;
+    if !o.status.success() {
+        return Err(format!("local-cluster.sh failed: {}", show(&o)));
+    }
+    Ok(())
+}
+
+/// sbatch with the array script's environment; logs go to `dir`.
+fn sbatch(dir: &Path, env: &[(&str, String)], args: &[&str]) -> Command {
+    let mut c = Command::new("sbatch");
+    c.current_dir(dir)
+        .env("PHONGRT", bin())
+        .envs(env.iter().map(|(k, v)| (*k, v.as_str())))
+        .args(args)
+        .arg(repo().join("deploy/slurm/phongrt-array.sbatch"));
+    c
+}
+
+/// Waits until squeue lists no job matching `args` (e.g. `-j 12` or `-n name`).
+fn wait_gone(args: &[&str], limit: Duration) {
+    let start = Instant::now();
+    loop {
+        let o = run(Command::new("squeue").arg("-h").args(args));
+        if o.status.success() && o.stdout.iter().all(u8::is_ascii_whitespace) {
+            return;
+        }
+        assert!(
+            start.elapsed() < limit,
+            "squeue {args:?} still lists jobs after {limit:?}:\n{}",
+            show(&o)
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
+fn summary(out: &Path, join: &Path) -> (Output, serde_json::Value) {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(out)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            let n = p.file_name().unwrap().to_string_lossy();
+            n.starts_with("summary.shard-") && n.ends_with(".json")
+        })
+        .collect();
+    files.sort();
+    let o = run(Command::new(bin())
+        .arg("summary")
+        .args(&files)
+        .arg("-o")
+        .arg(join));
+    let v = serde_json::from_str(&std::fs::read_to_string(join).unwrap_or_default())
+        .unwrap_or(serde_json::Value::Null);
+    (o, v)
+}
+
+#[test]
+fn slurm_array_equals_local_batch_and_resumes_after_scancel() {
+    if let Err(why) = start_slurm() {
+        assert!(
+            std::env::var_os("PHONGRT_REQUIRE_SLURM").is_none(),
+            "PHONGRT_REQUIRE_SLURM is set but the local Slurm cluster cannot start: {why}"
+        );
+        eprintln!("skipped: {why}");
+        return;
+    }
+    let dir = TestDir::new("slurm");
+    let name = format!("phongrt-test-{}", std::process::id());
+    let scenes = repo().join("scenes");
+    // The large tiled scene: bunny-plane (1920x1080, 69k triangles) with 4 samples per pixel.
+    let big = dir.write(
+        "big.jobs",
+        format!(
+            "{} samples=4 output=big.exr\n",
+            scenes.join("bench/bunny-plane.toml").display()
+        ),
+    );
+
+    // 1. Single-machine reference batches.
+    ok(run(Command::new(bin())
+        .args(["batch", scenes.to_str().unwrap(), "-o"])
+        .arg(dir.join("ref-scenes"))));
+    ok(run(Command::new(bin())
+        .args(["batch", big.to_str().unwrap(), "-o"])
+        .arg(dir.join("ref-big"))));
+    let ref_scenes = exrs(&dir.join("ref-scenes"));
+    let ref_big = exrs(&dir.join("ref-big"));
+    assert_eq!(ref_scenes.len(), 26, "{:?}", ref_scenes.keys());
+
+    // 2. The array over scenes/, exactly as the README shows it, with sbatch --wait.
+    let out_scenes = dir.join("out-scenes");
+    let env = [
+        ("INPUTS", scenes.display().to_string()),
+        ("OUTDIR", out_scenes.display().to_string()),
+    ];
+    ok(run(&mut sbatch(
+        &dir.path,
+        &env,
+        &[
+            "--wait",
+            "--array=0-2",
+            &format!("--job-name={name}-scenes"),
+        ],
+    )));
+    assert_same_images(&ref_scenes, &exrs(&out_scenes), "array over scenes/");
+    let (o, joined) = summary(&out_scenes, &dir.join("scenes-all.json"));
+    assert!(o.status.success(), "{}", show(&o));
+    assert_eq!(joined["counts"]["rendered"], 26, "{joined}");
+    assert_eq!(joined["shards"]["present"], serde_json::json!([0, 1, 2]));
+
+    // 3. The tiled scene: 4x4 tiles over 3 tasks; task 1 (tiles 1, 4, 7, 10, 13 in row-major order)
+    //    is cancelled once its first tile is written.
+    let out_big = dir.join("out-big");
+    let env = [
+        ("INPUTS", big.display().to_string()),
+        ("OUTDIR", out_big.display().to_string()),
+        ("TILES", "4x4".to_string()),
+    ];
+    let job = format!("{name}-big");
+    let o = ok(run(&mut sbatch(
+        &dir.path,
+        &env,
+        &["--parsable", "--array=0-2", &format!("--job-name={job}")],
+    )));
+    let id = String::from_utf8_lossy(&o.stdout)
+        .trim()
+        .split(';')
+        .next()
+        .unwrap()
+        .to_string();
+    let first = out_big.join("big.tile-0-1.exr");
+    let start = Instant::now();
+    while !first.exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(180),
+            "task 1 wrote no tile in 180 s"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    ok(run(Command::new("scancel").arg(format!("{id}_1"))));
+    wait_gone(&["-j", &id], Duration::from_secs(300));
+    // The merge job depends on every task succeeding: Slurm cancels it (kill-on-invalid-dep).
+    wait_gone(&["-n", &format!("{job}-merge")], Duration::from_secs(60));
+    assert!(
+        !out_big.join("big.exr").exists(),
+        "merged despite the cancel"
+    );
+    let shard1 = ["0-1", "1-0", "1-3", "2-2", "3-1"];
+    let before: BTreeMap<String, Vec<u8>> = std::fs::read_dir(&out_big)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.to_string_lossy().ends_with(".exr"))
+        .map(|p| {
+            (
+                p.file_name().unwrap().to_string_lossy().into_owned(),
+                std::fs::read(&p).unwrap(),
+            )
+        })
+        .collect();
+    let missing: Vec<&str> = shard1
+        .iter()
+        .filter(|t| !before.contains_key(&format!("big.tile-{t}.exr")))
+        .copied()
+        .collect();
+    assert!(
+        !missing.is_empty(),
+        "task 1 finished all its tiles before scancel took effect"
+    );
+    assert_eq!(before.len(), 16 - missing.len(), "{:?}", before.keys());
+    let (o, joined) = summary(&out_big, &dir.join("big-cancelled.json"));
+    assert_eq!(o.status.code(), Some(1), "{}", show(&o));
+    assert_eq!(joined["shards"]["interrupted"], serde_json::json!([1]));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("interrupted shards: 1"),
+        "{}",
+        show(&o)
+    );
+
+    // 4. Resubmitted as is: --skip-existing renders only the missing tiles, the merge job joins them.
+    ok(run(&mut sbatch(
+        &dir.path,
+        &env,
+        &["--wait", "--array=0-2", &format!("--job-name={job}")],
+    )));
+    wait_gone(&["-n", &format!("{job}-merge")], Duration::from_secs(120));
+    let (o, joined) = summary(&out_big, &dir.join("big-all.json"));
+    assert!(o.status.success(), "{}", show(&o));
+    assert_eq!(
+        joined["counts"]["rendered"],
+        missing.len(),
+        "only the cancelled task's missing tiles are rendered again: {joined}"
+    );
+    assert_eq!(joined["counts"]["skipped"], 16 - missing.len());
+    for (file, bytes) in &before {
+        assert!(
+            std::fs::read(out_big.join(file)).unwrap() == *bytes,
+            "{file} was rewritten"
+        );
+    }
+    let merged: BTreeMap<_, _> = exrs(&out_big)
+        .into_iter()
+        .filter(|(k, _)| k == "big.exr")
+        .collect();
+    assert_same_images(
+        &ref_big,
+        &merged,
+        "tiled array, cancelled and resumed, merged",
+    );
+}
+
+// ---------------------------------------------------------------------------------------------------
+// phongrt summary
+// ---------------------------------------------------------------------------------------------------
+
+fn tiny_scene(variant: u32) -> String {
+    format!(
+        "[image]\nwidth = 12\nheight = 8\nsamples = 1\n[camera]\neye = [0, 1, 4]\nlook_at = [0, 0.5, 0]\nfov_y = 40\n[[light]]\nkind = \"point\"\nposition = [{}, 3, 2]\n[[object]]\nkind = \"sphere\"\ncenter = [0, 0.5, 0]\nradius = 0.5\n",
+        variant as f32 * 0.5
+    )
+}
+
+#[test]
+fn summary_joins_shards_and_names_missing_and_failed_ones() {
+    let dir = TestDir::new("summary-join");
+    for k in 0..5 {
+        dir.write(&format!("scenes/s{k}.toml"), tiny_scene(k));
+    }
+    // s3 fails at render time: its mesh is missing.
+    dir.write(
+        "scenes/s3.toml",
+        tiny_scene(3) + "[[object]]\nkind = \"mesh\"\nfile = \"missing.obj\"\n",
+    );
+    let batch = |k: u32| {
+        run(Command::new(bin())
+            .args(["batch", "scenes", "-o", "out", "--shard", &format!("{k}/3")])
+            .current_dir(&dir.path))
+    };
+    // Items sorted by output: s0..s4; shard k has items k, k+3: {s0, s3}, {s1, s4}, {s2}.
+    assert_eq!(batch(0).status.code(), Some(1));
+    assert_eq!(batch(1).status.code(), Some(0));
+    let shard = |k: u32| format!("out/summary.shard-{k}-of-3.json");
+    let join = |files: &[String], out: &str| {
+        run(Command::new(bin())
+            .arg("summary")
+            .args(files)
+            .args(["-o", out])
+            .current_dir(&dir.path))
+    };
+
+    // Shard 2 not run yet: missing; shard 0 has a failed item.
+    let o = join(&[shard(0), shard(1)], "part.json");
+    assert_eq!(o.status.code(), Some(1), "{}", show(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("part.json")).unwrap()).unwrap();
+    assert_eq!(v["shards"]["missing"], serde_json::json!([2]));
+    assert_eq!(v["shards"]["failed"], serde_json::json!([0]));
+    assert_eq!(v["complete"], false);
+    assert_eq!(v["batch_items"], 5);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("missing shards: 2") && stderr.contains("shards with failed items: 0"),
+        "{stderr}"
+    );
+
+    // All three: every item once, with its shard (item i of the sorted batch is in shard i mod 3).
+    assert_eq!(batch(2).status.code(), Some(0));
+    let o = join(&[shard(2), shard(0), shard(1)], "all.json");
+    assert_eq!(o.status.code(), Some(1), "s3 still failed: {}", show(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("all.json")).unwrap()).unwrap();
+    let items = v["items"].as_array().unwrap();
+    let got: Vec<(String, u64, String)> = items
+        .iter()
+        .map(|it| {
+            (
+                it["output"].as_str().unwrap().to_string(),
+                it["shard"].as_u64().unwrap(),
+                it["status"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect();
+    let want: Vec<(String, u64, String)> = (0..5u64)
+        .map(|i| {
+            let status = if i == 3 { "failed" } else { "rendered" };
+            (format!("s{i}.exr"), i % 3, status.to_string())
+        })
+        .collect();
+    assert_eq!(got, want);
+    assert_eq!(v["counts"]["rendered"], 4);
+    assert_eq!(v["counts"]["failed"], 1);
+    assert_eq!(v["shards"]["missing"], serde_json::json!([]));
+
+    // Fix s3, rerun shard 0 with --skip-existing: complete, exit 0.
+    dir.write("scenes/s3.toml", tiny_scene(3));
+    let o = run(Command::new(bin())
+        .args([
+            "batch",
+            "scenes",
+            "-o",
+            "out",
+            "--shard",
+            "0/3",
+            "--skip-existing",
+        ])
+        .current_dir(&dir.path));
+    assert!(o.status.success(), "{}", show(&o));
+    let o = join(&[shard(0), shard(1), shard(2)], "all.json");
+    assert!(o.status.success(), "{}", show(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stdout)
+            .contains("3 of 3 shards, 5 items (4 skipped, 1 rendered)")
+            || String::from_utf8_lossy(&o.stdout)
+                .contains("3 of 3 shards, 5 items (4 rendered, 1 skipped)"),
+        "{}",
+        show(&o)
+    );
+
+    // Not one batch: a shard of a 2-way split, or the same shard twice: exit 2, nothing written.
+    assert!(
+        run(Command::new(bin())
+            .args(["batch", "scenes", "-o", "out2", "--shard", "1/2"])
+            .current_dir(&dir.path))
+        .status
+        .success()
+    );
+    for (files, expect) in [
+        (
+            vec![shard(0), "out2/summary.shard-1-of-2.json".to_string()],
+            "shard count",
+        ),
+        (vec![shard(0), shard(0)], "given twice"),
+        (vec!["scenes/s0.toml".to_string()], "not a JSON summary"),
+    ] {
+        let o = join(&files, "bad.json");
+        assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+        assert!(
+            String::from_utf8_lossy(&o.stderr).contains(expect),
+            "{}",
+            show(&o)
+        );
+        assert!(!dir.join("bad.json").exists());
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Kubernetes
+// ---------------------------------------------------------------------------------------------------
+
+/// A Kubernetes quantity ("2Gi", "512Mi", "1G", "1500000") in bytes.
+fn bytes(q: &str) -> u64 {
+    let units = [
+        ("Ki", 1u64 << 10),
+        ("Mi", 1 << 20),
+        ("Gi", 1 << 30),
+        ("Ti", 1 << 40),
+        ("k", 1000),
+        ("M", 1_000_000),
+        ("G", 1_000_000_000),
+        ("T", 1_000_000_000_000),
+    ];
+    for (suffix, scale) in units {
+        if let Some(n) = q.strip_suffix(suffix) {
+            return n.parse::<u64>().unwrap_or_else(|_| panic!("quantity {q}")) * scale;
+        }
+    }
+    q.parse().unwrap_or_else(|_| panic!("quantity {q}"))
+}
+
+#[test]
+fn k8s_indexed_job_is_consistent() {
+    use yaml_rust2::{Yaml, YamlLoader};
+    let path = repo().join("deploy/k8s/indexed-job.yaml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let docs = YamlLoader::load_from_str(&text).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(docs.len(), 1);
+    let job = &docs[0];
+    assert_eq!(job["apiVersion"].as_str(), Some("batch/v1"));
+    assert_eq!(job["kind"].as_str(), Some("Job"));
+    let spec = &job["spec"];
+    assert_eq!(spec["completionMode"].as_str(), Some("Indexed"));
+    let completions = spec["completions"].as_i64().expect("spec.completions");
+    assert!(completions >= 1);
+    let pod = &spec["template"]["spec"];
+    assert_eq!(pod["restartPolicy"].as_str(), Some("Never"));
+    let containers = pod["containers"].as_vec().expect("containers");
+    assert_eq!(containers.len(), 1);
+    let c = &containers[0];
+    // Bad input (exit 2) fails the Job instead of retrying: podFailurePolicy names this container.
+    let rules = spec["podFailurePolicy"]["rules"]
+        .as_vec()
+        .expect("podFailurePolicy");
+    assert!(rules.iter().any(|r| {
+        r["action"].as_str() == Some("FailJob")
+            && r["onExitCodes"]["containerName"] == c["name"]
+            && r["onExitCodes"]["values"]
+                .as_vec()
+                .is_some_and(|v| v.contains(&Yaml::Integer(2)))
+    }));
+
+    // The command line: sh -c "exec phongrt batch INPUT -o OUT --shard ${JOB_COMPLETION_INDEX}/N ...".
+    let cmd: Vec<&str> = c["command"]
+        .as_vec()
+        .unwrap()
+        .iter()
+        .chain(c["args"].as_vec().unwrap())
+        .map(|y| y.as_str().unwrap())
+        .collect();
+    assert_eq!(&cmd[..2], ["sh", "-c"]);
+    let words: Vec<String> = cmd[2]
+        .split_whitespace()
+        .map(|w| w.trim_matches('"').to_string())
+        .collect();
+    assert_eq!(&words[..3], ["exec", "phongrt", "batch"], "{words:?}");
+    let after = |flag: &str| -> &str {
+        let i = words
+            .iter()
+            .position(|w| w == flag)
+            .unwrap_or_else(|| panic!("{flag} missing: {words:?}"));
+        &words[i + 1]
+    };
+    assert_eq!(
+        after("--shard"),
+        format!("${{JOB_COMPLETION_INDEX}}/{completions}"),
+        "the shard count must equal spec.completions"
+    );
+    assert!(
+        words.iter().any(|w| w == "--skip-existing"),
+        "retries resume"
+    );
+    let res = &c["resources"];
+    assert_eq!(
+        after("--threads"),
+        res["limits"]["cpu"].as_str().unwrap(),
+        "threads = CPU limit"
+    );
+    let request = bytes(res["requests"]["memory"].as_str().unwrap());
+    let limit = bytes(res["limits"]["memory"].as_str().unwrap());
+    assert!(limit >= request);
+
+    // The input is the image's copy of scenes/ (deploy/Dockerfile copies scenes to /opt/phongrt/scenes).
+    let dockerfile = std::fs::read_to_string(repo().join("deploy/Dockerfile")).unwrap();
+    assert!(dockerfile.contains("COPY scenes /opt/phongrt/scenes"));
+    assert_eq!(words[3], "/opt/phongrt/scenes");
+
+    // Memory: phongrt's own estimate of the image buffers (scene::BYTES_PER_PIXEL per pixel, the check
+    // `Scene::compile` makes) for the largest scene, plus what loading the scenes takes, measured: the
+    // peak resident size of this process (VmHWM) after compiling each scene (meshes, BVHs).
+    let mut worst = (0u64, String::new());
+    let mut stack = vec![repo().join("scenes")];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_some_and(|x| x == "toml") {
+                let file = phongrt::scene_file::SceneFile::load(&p).unwrap();
+                let scene = phongrt::scene::Scene::compile(&file).unwrap();
+                let (w, h) = (scene.image.width as u64, scene.image.height as u64);
+                let image = w * h * phongrt::scene::BYTES_PER_PIXEL;
+                if image > worst.0 {
+                    worst = (image, p.display().to_string());
+                }
+            }
+        }
+    }
+    let peak_load = std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            let line = s.lines().find(|l| l.starts_with("VmHWM:"))?.to_string();
+            line.split_whitespace().nth(1)?.parse::<u64>().ok()
+        })
+        .map_or(0, |kib| kib * 1024);
+    eprintln!(
+        "memory: image buffers {} MiB ({}), peak while loading the scenes {} MiB, request {} MiB",
+        worst.0 >> 20,
+        worst.1,
+        peak_load >> 20,
+        request >> 20
+    );
+    worst.0 += peak_load;
+    assert!(
+        request >= worst.0,
+        "memory request {request} B is below the estimate {} B for {}",
+        worst.0,
+        worst.1
+    );
+}
