@@ -578,9 +578,48 @@ fn k8s_indexed_job_is_consistent() {
     assert!(dockerfile.contains("COPY scenes /opt/phongrt/scenes"));
     assert_eq!(words[3], "/opt/phongrt/scenes");
 
-    // Memory: phongrt's own estimate of the image buffers (scene::BYTES_PER_PIXEL per pixel, the check
-    // `Scene::compile` makes) for the largest scene, plus what loading the scenes takes, measured: the
-    // peak resident size of this process (VmHWM) after compiling each scene (meshes, BVHs).
+    // Memory: phongrt's own estimate of the image buffers for the largest scene, plus the peak memory
+    // of loading every scene, measured in a process of its own (`scene_memory_probe`).
+    let probe = run(Command::new(std::env::current_exe().unwrap()).args([
+        "--ignored",
+        "--exact",
+        "scene_memory_probe",
+        "--nocapture",
+        "--test-threads=1",
+    ]));
+    assert!(probe.status.success(), "{}", show(&probe));
+    let text = String::from_utf8_lossy(&probe.stdout).into_owned();
+    let field = |key: &str| -> String {
+        text.lines()
+            // libtest prints "test NAME ... " before the probe's first line, on the same line.
+            .find_map(|l| l.split_once(key).map(|(_, v)| v))
+            .unwrap_or_else(|| panic!("{key} missing from the probe's output:\n{text}"))
+            .to_string()
+    };
+    let image: u64 = field("image_bytes=").parse().unwrap();
+    let peak: u64 = field("load_peak_bytes=").parse().unwrap();
+    let worst = (image + peak, field("largest_image="));
+    eprintln!(
+        "memory: image buffers {} MiB ({}), peak while loading the scenes {} MiB, request {} MiB",
+        image >> 20,
+        worst.1,
+        peak >> 20,
+        request >> 20
+    );
+    assert!(
+        request >= worst.0,
+        "memory request {request} B is below the estimate {} B for {}",
+        worst.0,
+        worst.1
+    );
+}
+
+/// Run by `k8s_indexed_job_is_consistent` in its own process: phongrt's estimate of the image buffers
+/// (`scene::BYTES_PER_PIXEL` per pixel, the check `Scene::compile` makes) of the largest bundled scene,
+/// and this process's peak resident size (VmHWM) after compiling every bundled scene (meshes, BVHs).
+#[test]
+#[ignore = "a probe run in a process of its own by k8s_indexed_job_is_consistent"]
+fn scene_memory_probe() {
     let mut worst = (0u64, String::new());
     let mut stack = vec![repo().join("scenes")];
     while let Some(d) = stack.pop() {
@@ -599,25 +638,13 @@ fn k8s_indexed_job_is_consistent() {
             }
         }
     }
-    let peak_load = std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            let line = s.lines().find(|l| l.starts_with("VmHWM:"))?.to_string();
-            line.split_whitespace().nth(1)?.parse::<u64>().ok()
-        })
-        .map_or(0, |kib| kib * 1024);
-    eprintln!(
-        "memory: image buffers {} MiB ({}), peak while loading the scenes {} MiB, request {} MiB",
-        worst.0 >> 20,
-        worst.1,
-        peak_load >> 20,
-        request >> 20
-    );
-    worst.0 += peak_load;
-    assert!(
-        request >= worst.0,
-        "memory request {request} B is below the estimate {} B for {}",
-        worst.0,
-        worst.1
-    );
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let peak_kib: u64 = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.split_whitespace().next()?.parse().ok())
+        .unwrap_or(0);
+    println!("image_bytes={}", worst.0);
+    println!("largest_image={}", worst.1);
+    println!("load_peak_bytes={}", peak_kib * 1024);
 }
