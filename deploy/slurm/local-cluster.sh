@@ -96,11 +96,12 @@ fi
 # 3. slurm.conf for this host (rewritten, and the daemons restarted, only when it changes).
 host=$(hostname -s)
 node=$(slurmd -C | head -1)                  # NodeName=HOST CPUs=... RealMemory=...
-node=${node/NodeName=* CPUs=/NodeName=$host CPUs=}
+# The loopback address, so that nothing depends on this host's name resolving.
+node=${node/NodeName=* CPUs=/NodeName=$host NodeAddr=127.0.0.1 CPUs=}
 want=$(cat <<EOF
 # One-node cluster written by phongrt's deploy/slurm/local-cluster.sh.
 ClusterName=phongrt-local
-SlurmctldHost=$host
+SlurmctldHost=$host(127.0.0.1)
 SlurmUser=root
 SlurmdUser=root
 AuthType=auth/munge
