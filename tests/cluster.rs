@@ -442,11 +442,10 @@ fn summary_joins_shards_and_names_missing_and_failed_ones() {
     assert!(o.status.success(), "{}", show(&o));
     let o = join(&[shard(0), shard(1), shard(2)], "all.json");
     assert!(o.status.success(), "{}", show(&o));
-    assert!(
-        String::from_utf8_lossy(&o.stdout)
-            .contains("3 of 3 shards, 5 items (4 skipped, 1 rendered)")
-            || String::from_utf8_lossy(&o.stdout)
-                .contains("3 of 3 shards, 5 items (4 rendered, 1 skipped)"),
+    // s1, s2, s4 rendered by shards 1 and 2; shard 0 now skips s0 and renders the fixed s3.
+    assert_eq!(
+        String::from_utf8_lossy(&o.stdout).trim(),
+        "3 of 3 shards, 5 items (4 rendered, 1 skipped)",
         "{}",
         show(&o)
     );
