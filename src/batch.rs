@@ -141,6 +141,8 @@ pub struct BatchOptions {
     pub shard: Shard,
     pub tiles: Option<TileGrid>,
     pub threads: Option<usize>,
+    /// `--size`, `--samples` and `--set`, applied to every scene before its job-list overrides.
+    pub overrides: crate::scene_file::Overrides,
 }
 
 /// One unit of work: a scene, or one tile of it.
@@ -470,6 +472,10 @@ pub fn job_hash(file: &SceneFile, overrides: &Overrides) -> String {
     h.field(env!("CARGO_PKG_VERSION").as_bytes());
     h.field(file.text.as_bytes());
     h.field(overrides.canonical().as_bytes());
+    if !file.overrides.is_empty() {
+        h.field(b"set");
+        h.field(file.overrides.canonical().as_bytes());
+    }
     let mut hash_file = |tag: &[u8], name: &str, path: &Path| -> Option<Vec<u8>> {
         h.field(tag);
         h.field(name.as_bytes());
@@ -742,7 +748,7 @@ fn render_item(
     rec: &mut Record,
 ) -> Result<Status> {
     // Read, apply overrides, hash.
-    let mut file = SceneFile::load(&job.scene)?;
+    let mut file = SceneFile::load_with(&job.scene, &opts.overrides)?;
     let ov = &job.overrides;
     let im = &mut file.desc.image;
     im.width = ov.width.unwrap_or(im.width);

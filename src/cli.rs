@@ -12,6 +12,7 @@ use crate::error::{Error, Result};
 use crate::film;
 use crate::render::{Illustrate, RenderOptions, render};
 use crate::scene::Scene;
+use crate::scene_file::Overrides;
 use crate::tiles::TileGrid;
 
 /// phongrt: OpenGL-style Phong local illumination with cast and self shadows, ray traced, HDR output.
@@ -49,6 +50,18 @@ pub enum Command {
         /// With --illustrate: the light to illustrate (default: all lights combined).
         #[arg(long, value_name = "I", requires = "illustrate")]
         light: Option<u32>,
+        #[command(flatten)]
+        overrides: OverrideArgs,
+        /// Exposure of the PNG preview in stops: the preview shows 2^EV × radiance (the EXR is not
+        /// changed).
+        #[arg(
+            long,
+            value_name = "EV",
+            default_value_t = 0.0,
+            allow_negative_numbers = true,
+            requires = "png"
+        )]
+        exposure: f32,
     },
     /// Render many scenes into a folder, one after another; resumable and shardable (see README.md, "Batch rendering").
     ///
@@ -77,6 +90,8 @@ pub enum Command {
         /// Worker threads per scene (default: all cores). The images are identical for every count.
         #[arg(long)]
         threads: Option<usize>,
+        #[command(flatten)]
+        overrides: OverrideArgs,
     },
     /// Join tile EXRs written by `phongrt batch --tiles` into the full image (bit-identical to the
     /// untiled render). The tiles must be of one image, not overlap, and cover it.
@@ -146,10 +161,13 @@ pub fn run(cli: Cli) -> Result<()> {
             aovs,
             illustrate,
             light,
+            overrides,
+            exposure,
         } => render_command(
             &scene,
+            &overrides.overrides()?,
             output,
-            png,
+            png.map(|p| (p, exposure)),
             threads,
             &aovs,
             illustrate.map(|_| light),
@@ -161,6 +179,7 @@ pub fn run(cli: Cli) -> Result<()> {
             shard,
             tiles,
             threads,
+            overrides,
         } => crate::batch::run_batch(&BatchOptions {
             inputs,
             outdir: output,
@@ -168,6 +187,7 @@ pub fn run(cli: Cli) -> Result<()> {
             shard: shard.unwrap_or_default(),
             tiles,
             threads,
+            overrides: overrides.overrides()?,
         }),
         Command::Merge { tiles, output, png } => {
             check_output(&output, "exr")?;
@@ -220,16 +240,64 @@ pub enum IllustrateWhat {
     Shadows,
 }
 
+/// Changes to the scene description, for `render` and `batch` (see `overrides.rs`).
+#[derive(Debug, Default, clap::Args)]
+pub struct OverrideArgs {
+    /// Samples per pixel; replaces `[image] samples`.
+    #[arg(long, value_name = "N")]
+    samples: Option<u32>,
+    /// Image size; replaces `[image] width` and `height` (e.g. --size 64x48 for a quick preview).
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    size: Option<(u32, u32)>,
+    /// Set any key of the scene description: a TOML key path and a TOML value, e.g.
+    /// camera.fov_y=20, image.shading=gouraud, 'light[1].diffuse=[1,0,0]', 'object[2].material="red"'
+    /// ([[table]] entries are numbered from 0 in file order). Repeatable; applied in order, after
+    /// --size and --samples, and checked like the file itself.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+}
+
+impl OverrideArgs {
+    /// The overrides in the order they apply: --size, --samples, then each --set.
+    pub fn overrides(&self) -> Result<Overrides> {
+        let mut ov = Overrides::default();
+        if let Some((w, h)) = self.size {
+            ov.size(w, h);
+        }
+        if let Some(n) = self.samples {
+            ov.samples(n);
+        }
+        for s in &self.set {
+            ov.set(s).map_err(Error::Usage)?;
+        }
+        Ok(ov)
+    }
+}
+
+/// `64x48` → (64, 48).
+fn parse_size(s: &str) -> std::result::Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("`{s}`: expected WIDTHxHEIGHT, e.g. 64x48"))?;
+    let dim = |t: &str| {
+        t.trim()
+            .parse::<u32>()
+            .map_err(|_| format!("`{s}`: expected WIDTHxHEIGHT with whole numbers, e.g. 64x48"))
+    };
+    Ok((dim(w)?, dim(h)?))
+}
+
 fn render_command(
     scene_path: &Path,
+    overrides: &Overrides,
     output: Option<PathBuf>,
-    png: Option<PathBuf>,
+    png: Option<(PathBuf, f32)>,
     threads: Option<usize>,
     aov_args: &[String],
     illustrate: Option<Option<u32>>,
 ) -> Result<()> {
     // 1. Load and compile (all input errors surface here, before anything is written).
-    let scene = Scene::load(scene_path)?;
+    let scene = Scene::load_with(scene_path, overrides)?;
     let aovs = Aov::parse_list(aov_args.iter().map(String::as_str), scene.lights.len())
         .map_err(|m| Error::Usage(format!("--aov: {m}")))?;
     if let Some(Some(i)) = illustrate
@@ -252,7 +320,7 @@ fn render_command(
             )
         })?;
     check_output(&output, "exr")?;
-    if let Some(p) = &png {
+    if let Some((p, _)) = &png {
         check_output(p, "png")?;
     }
     if threads == Some(0) {
@@ -268,7 +336,7 @@ fn render_command(
     let (film, stats) = render(&scene, &opts)
         .map_err(|e| Error::Usage(format!("cannot start worker threads: {e}")))?;
     // 3. Write.
-    let header = vec![
+    let mut header = vec![
         (
             "phongrt.version".to_string(),
             format!("phongrt {}", env!("CARGO_PKG_VERSION")),
@@ -282,10 +350,13 @@ fn render_command(
             scene.image.samples.to_string(),
         ),
     ];
+    if !overrides.is_empty() {
+        header.push(("phongrt.overrides".to_string(), overrides.canonical()));
+    }
     let staged_exr = film::stage_exr(&output, &film, &header)?;
     let staged_png = png
-        .as_deref()
-        .map(|p| film::stage_png(p, &film))
+        .as_ref()
+        .map(|(p, ev)| film::stage_png_exposed(p, &film, *ev))
         .transpose()?;
     staged_exr.commit()?;
     if let Some(p) = staged_png {

@@ -102,10 +102,16 @@ pub fn write_png(path: &Path, film: &Film) -> Result<()> {
 
 /// Stages the PNG preview; see [`stage_exr`].
 pub fn stage_png(path: &Path, film: &Film) -> Result<Staged> {
+    stage_png_exposed(path, film, 0.0)
+}
+
+/// Stages the PNG preview of 2^`ev` × the film's radiance (an exposure in stops; 0 is the film as is).
+pub fn stage_png_exposed(path: &Path, film: &Film, ev: f32) -> Result<Staged> {
+    let gain = ev.exp2();
     let bytes: Vec<u8> = film
         .rgba
         .iter()
-        .flat_map(|p| [p[0], p[1], p[2]].map(srgb8))
+        .flat_map(|p| [p[0] * gain, p[1] * gain, p[2] * gain].map(srgb8))
         .collect();
     stage_png_rgb8(path, film.width, film.height, &bytes)
 }

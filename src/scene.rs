@@ -235,8 +235,16 @@ pub const BYTES_PER_PIXEL: u64 = 16 + 16 + 4;
 impl Scene {
     /// Loads and compiles a scene file.
     pub fn load(path: &std::path::Path) -> Result<Scene> {
+        Scene::load_with(path, &crate::scene_file::Overrides::default())
+    }
+
+    /// Loads a scene file, applies `overrides` to its description, and compiles it.
+    pub fn load_with(
+        path: &std::path::Path,
+        overrides: &crate::scene_file::Overrides,
+    ) -> Result<Scene> {
         let t0 = Instant::now();
-        let file = SceneFile::load(path)?;
+        let file = SceneFile::load_with(path, overrides)?;
         let mut scene = Scene::compile(&file)?;
         scene.stats.load_time = t0.elapsed() - scene.stats.build_time;
         Ok(scene)
@@ -248,25 +256,27 @@ impl Scene {
         let err_at = |offset: usize, what: &str, msg: String| {
             Error::input(
                 &file.path,
-                format!("line {}: {what}: {msg}", file.line_of(offset)),
+                format!("{}: {what}: {msg}", file.place_in_table(offset, &msg)),
             )
         };
 
         // Image.
         let im = &d.image;
-        if im.width == 0 || im.height == 0 {
-            return Err(Error::input(
-                &file.path,
-                format!(
-                    "[image]: width and height must be at least 1, got {}x{}",
-                    im.width, im.height
-                ),
-            ));
+        let image_err = |key: &str, msg: String| {
+            let place = file
+                .key_place(&format!("image.{key}"))
+                .unwrap_or_else(|| "[image]".to_string());
+            Error::input(&file.path, format!("{place}: `image.{key}`: {msg}"))
+        };
+        for (key, v) in [("width", im.width), ("height", im.height)] {
+            if v == 0 {
+                return Err(image_err(key, format!("must be at least 1, got {v}")));
+            }
         }
         if im.samples == 0 || im.samples > 65_536 {
-            return Err(Error::input(
-                &file.path,
-                format!("[image]: samples must be in 1..=65536, got {}", im.samples),
+            return Err(image_err(
+                "samples",
+                format!("must be in 1..=65536, got {}", im.samples),
             ));
         }
         check_memory(&file.path, im.width, im.height)?;

@@ -20,8 +20,11 @@ use serde::de::{self, Deserializer, SeqAccess, Visitor};
 use std::fmt;
 use std::path::{Path, PathBuf};
 use toml::Spanned;
+use toml::de::DeTable;
 
+use crate::diagnostics::{self, KeyIndex};
 use crate::error::{Error, Result};
+pub use crate::overrides::Overrides;
 
 /// A finite `f32` read from the scene file; NaN and infinities are rejected while parsing.
 #[derive(Clone, Copy, Debug, PartialEq, PartialOrd, Default)]
@@ -317,32 +320,105 @@ pub struct ObjectDesc {
 #[derive(Debug)]
 pub struct SceneFile {
     pub path: PathBuf,
+    /// The file's text as written (overrides are not in it; see `overrides`).
     pub text: String,
     pub desc: SceneDesc,
+    /// The command-line overrides applied to the description (empty for a plain load).
+    pub overrides: Overrides,
+    keys: KeyIndex,
 }
 
 impl SceneFile {
     /// Reads and parses a scene file. Errors name the file and, where TOML knows it, the line.
     pub fn load(path: &Path) -> Result<SceneFile> {
+        Self::load_with(path, &Overrides::default())
+    }
+
+    /// [`SceneFile::load`] with `overrides` applied to the description before it is read.
+    pub fn load_with(path: &Path, overrides: &Overrides) -> Result<SceneFile> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| Error::input(path, format!("cannot read scene file: {e}")))?;
-        Self::parse(path, text)
+        Self::parse_with(path, text, overrides)
     }
 
     /// Parses scene text; `path` names it in errors and anchors relative paths.
     pub fn parse(path: &Path, text: String) -> Result<SceneFile> {
-        let desc: SceneDesc = toml::from_str(&text)
-            .map_err(|e| Error::input(path, describe_toml_error(&text, &e)))?;
+        Self::parse_with(path, text, &Overrides::default())
+    }
+
+    /// [`SceneFile::parse`] with `overrides` applied to the parsed TOML before it is read as a scene,
+    /// so that every rule and message applies to them as to the file.
+    pub fn parse_with(path: &Path, text: String, overrides: &Overrides) -> Result<SceneFile> {
+        let base = text.len() + 1;
+        let (desc, keys) = {
+            let mut root = DeTable::parse(&text)
+                .map_err(|e| Error::input(path, describe_syntax_error(&text, &e)))?;
+            overrides
+                .apply(root.get_mut(), base)
+                .map_err(|m| Error::input(path, m))?;
+            let keys = KeyIndex::new(root.get_ref());
+            let desc = SceneDesc::deserialize(toml::de::Deserializer::from(root)).map_err(|e| {
+                let path_at = e.span().and_then(|s| keys.path_at(s.start));
+                let msg = diagnostics::describe(e.message(), path_at);
+                let place = e.span().map(|s| place(&text, overrides, s.start));
+                Error::input(path, prefix_place(place, msg))
+            })?;
+            (desc, keys)
+        };
         Ok(SceneFile {
             path: path.to_path_buf(),
             text,
             desc,
+            overrides: overrides.clone(),
+            keys,
         })
     }
 
     /// 1-based line number of a byte offset into the file.
     pub fn line_of(&self, offset: usize) -> usize {
         line_of(&self.text, offset)
+    }
+
+    /// Where byte `offset` of the description came from: `line N`, or the override (`--set K=V`)
+    /// whose value it is.
+    pub fn place(&self, offset: usize) -> String {
+        place(&self.text, &self.overrides, offset)
+    }
+
+    /// [`SceneFile::place`] of key `path` (e.g. `image.samples`, `light[1].spot_cutoff`): the key's
+    /// own line; `None` where the description does not have that key.
+    pub fn key_place(&self, path: &str) -> Option<String> {
+        let (key, value) = self.keys.spans(path)?;
+        // An overridden value keeps the file's key but names the override.
+        let from_override = value.start > self.text.len();
+        Some(self.place(if from_override {
+            value.start
+        } else {
+            key.start
+        }))
+    }
+
+    /// The place of a problem that `msg` describes in the table starting at `table_offset`: the line
+    /// of the key the message is about — its first `quoted` name (`` key `radius` does not apply ``),
+    /// or else its first word (`spot_exponent must be ≥ 0`) — when the table has that key, else the
+    /// table's own line (a missing key: `` kind = "spot" needs `position` ``).
+    pub fn place_in_table(&self, table_offset: usize, msg: &str) -> String {
+        let word = |s: &str| {
+            s.split(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+                .next()
+                .unwrap_or("")
+                .to_string()
+        };
+        // The first `quoted` name if the message has one, else its first word.
+        let key = match msg.split('`').nth(1) {
+            Some(quoted) => word(quoted),
+            None => word(msg),
+        };
+        self.keys
+            .table_at(table_offset)
+            .filter(|_| !key.is_empty())
+            .and_then(|table| self.key_place(&format!("{table}.{key}")))
+            .unwrap_or_else(|| self.place(table_offset))
     }
 
     /// Resolves a path written in the scene file against the file's folder.
@@ -364,11 +440,41 @@ fn line_of(text: &str, offset: usize) -> usize {
         + 1
 }
 
-/// A TOML error as one or two lines: "line N: message".
-fn describe_toml_error(text: &str, e: &toml::de::Error) -> String {
-    let msg = e.message().trim().to_string();
-    match e.span() {
-        Some(span) => format!("line {}: {msg}", line_of(text, span.start)),
+/// `line N` for an offset into `text`; the override's origin for an offset past its end (see
+/// [`Overrides::apply`]).
+fn place(text: &str, overrides: &Overrides, offset: usize) -> String {
+    match offset.checked_sub(text.len() + 1) {
+        Some(i) => overrides
+            .origin(i)
+            .map_or_else(|| "an override".to_string(), str::to_string),
+        None => format!("line {}", line_of(text, offset)),
+    }
+}
+
+fn prefix_place(place: Option<String>, msg: String) -> String {
+    match place {
+        Some(p) => format!("{p}: {msg}"),
         None => msg,
     }
+}
+
+/// A TOML syntax error as "line N: message"; a duplicate key is named, with the table it is in.
+fn describe_syntax_error(text: &str, e: &toml::de::Error) -> String {
+    let msg = e.message().trim().to_string();
+    let Some(span) = e.span() else { return msg };
+    let line = line_of(text, span.start);
+    if msg == "duplicate key" {
+        let key = text.get(span.clone()).unwrap_or("").trim();
+        let table = text[..span.start.min(text.len())]
+            .lines()
+            .rev()
+            .map(str::trim)
+            .find(|l| l.starts_with('['))
+            .map(|l| l.split('#').next().unwrap_or(l).trim().to_string());
+        return match table {
+            Some(t) => format!("line {line}: duplicate key `{key}` in {t}"),
+            None => format!("line {line}: duplicate key `{key}`"),
+        };
+    }
+    format!("line {line}: {msg}")
 }

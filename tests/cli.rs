@@ -245,7 +245,7 @@ fn line_of_nth(text: &str, needle: &str, k: usize) -> String {
     format!("line {}:", text[..at].matches('\n').count() + 1)
 }
 
-/// The `[[light]]` header line (the light table that compile errors point to).
+/// The `[[light]]` header line (where errors about a missing light key point).
 fn light_line(text: &str) -> String {
     line_of(text, "[[light]]")
 }
@@ -823,7 +823,7 @@ fn radius_must_be_positive() {
         bad_scene(
             &format!("radius{r}"),
             &text,
-            &["radius", &object_line(&text, 0)],
+            &["radius", &line_of(&text, &format!("radius = {r}\n"))],
         );
     }
 }
@@ -843,7 +843,7 @@ fn fov_y_must_be_inside_0_180() {
         bad_scene(
             &format!("fov{fov}"),
             &text,
-            &["fov_y", &line_of(&text, "[camera]")],
+            &["fov_y", &line_of(&text, &format!("fov_y = {fov}\n"))],
         );
     }
 }
@@ -956,15 +956,18 @@ fn zero_length_directions() {
         POINT_LIGHT,
         "kind = \"directional\"\ndirection = [0, 0, 0]\n",
     );
-    bad_scene("dir-directional", &text, &["direction", &light_line(&text)]);
+    let at = line_of(&text, "direction = [0, 0, 0]");
+    bad_scene("dir-directional", &text, &["direction", &at]);
     let text = edit(
         BASE,
         POINT_LIGHT,
         "kind = \"spot\"\nposition = [2, 4, 3]\ndirection = [0, 0, 0]\nspot_cutoff = 30\n",
     );
-    bad_scene("dir-spot", &text, &["direction", &light_line(&text)]);
+    let at = line_of(&text, "direction = [0, 0, 0]");
+    bad_scene("dir-spot", &text, &["direction", &at]);
     let text = edit(BASE, "normal = [0, 1, 0]\n", "normal = [0, 0, 0]\n");
-    bad_scene("plane-normal", &text, &["normal", &object_line(&text, 1)]);
+    let at = line_of(&text, "normal = [0, 0, 0]");
+    bad_scene("plane-normal", &text, &["normal", &at]);
 }
 
 #[test]
@@ -977,7 +980,10 @@ fn spot_cutoff_out_of_range() {
         bad_scene(
             &format!("cutoff{c}"),
             &text,
-            &["spot_cutoff", &light_line(&text)],
+            &[
+                "spot_cutoff",
+                &line_of(&text, &format!("spot_cutoff = {c}\n")),
+            ],
         );
     }
 }
@@ -986,7 +992,8 @@ fn spot_cutoff_out_of_range() {
 fn spot_exponent_negative() {
     let light = "kind = \"spot\"\nposition = [2, 4, 3]\ndirection = [-2, -4, -3]\nspot_cutoff = 30\nspot_exponent = -1\n";
     let text = edit(BASE, POINT_LIGHT, light);
-    bad_scene("exponent", &text, &["spot_exponent", &light_line(&text)]);
+    let at = line_of(&text, "spot_exponent = -1");
+    bad_scene("exponent", &text, &["spot_exponent", &at]);
 }
 
 #[test]
@@ -1003,7 +1010,10 @@ fn attenuation_negative_or_all_zero() {
         bad_scene(
             &format!("attenuation-{i}"),
             &text,
-            &["attenuation", &light_line(&text)],
+            &[
+                "attenuation",
+                &line_of(&text, &format!("attenuation = {a}")),
+            ],
         );
     }
 }
@@ -1019,7 +1029,11 @@ fn light_key_that_does_not_apply_to_the_kind() {
     bad_scene(
         "position-directional",
         &text,
-        &["position", "directional", &light_line(&text)],
+        &[
+            "position",
+            "directional",
+            &line_of(&text, "position = [2, 4, 3]"),
+        ],
     );
     // `attenuation` on a directional light.
     let text = edit(
@@ -1030,7 +1044,11 @@ fn light_key_that_does_not_apply_to_the_kind() {
     bad_scene(
         "attenuation-directional",
         &text,
-        &["attenuation", "directional", &light_line(&text)],
+        &[
+            "attenuation",
+            "directional",
+            &line_of(&text, "attenuation = [1, 0, 0]"),
+        ],
     );
     // `spot_cutoff` on a point light.
     let text = edit(
@@ -1041,7 +1059,7 @@ fn light_key_that_does_not_apply_to_the_kind() {
     bad_scene(
         "cutoff-point",
         &text,
-        &["spot_cutoff", "point", &light_line(&text)],
+        &["spot_cutoff", "point", &line_of(&text, "spot_cutoff = 30")],
     );
     // `position` on a headlight (it sits at the eye).
     let text = edit(
@@ -1052,7 +1070,11 @@ fn light_key_that_does_not_apply_to_the_kind() {
     bad_scene(
         "position-headlight",
         &text,
-        &["position", "headlight", &light_line(&text)],
+        &[
+            "position",
+            "headlight",
+            &line_of(&text, "position = [2, 4, 3]"),
+        ],
     );
 }
 
@@ -1067,14 +1089,18 @@ fn object_key_that_does_not_apply_to_the_kind() {
     bad_scene(
         "radius-plane",
         &text,
-        &["radius", "plane", &object_line(&text, 1)],
+        &["radius", "plane", &line_of(&text, "radius = 2")],
     );
     // `normal` on a sphere.
     let text = edit(BASE, "radius = 1\n", "radius = 1\nnormal = [0, 1, 0]\n");
     bad_scene(
         "normal-sphere",
         &text,
-        &["normal", "sphere", &object_line(&text, 0)],
+        &[
+            "normal",
+            "sphere",
+            &line_of_nth(&text, "normal = [0, 1, 0]", 0),
+        ],
     );
     // `center` on a mesh.
     let text = format!("{}center = [0, 0, 0]\n", with_mesh("tri.obj"));
@@ -1083,7 +1109,12 @@ fn object_key_that_does_not_apply_to_the_kind() {
         "center-mesh",
         &text,
         &[("tri.obj", obj)],
-        &["center-mesh.toml", "center", "mesh", &object_line(&text, 2)],
+        &[
+            "center-mesh.toml",
+            "center",
+            "mesh",
+            &line_of_nth(&text, "center = [0, 0, 0]", 1),
+        ],
     );
 }
 
