@@ -800,6 +800,9 @@ fn render_item(
 
     // Compile, render (a panic in the renderer fails this scene only), write.
     let scene = Scene::compile(&file)?;
+    for w in crate::lint::warnings(&scene, &[]) {
+        ui.line(&format!("warning: {}: {w}", job.scene.display()));
+    }
     let render_opts = RenderOptions {
         threads: opts.threads,
         progress: false,

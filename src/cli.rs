@@ -300,6 +300,9 @@ fn render_command(
     let scene = Scene::load_with(scene_path, overrides)?;
     let aovs = Aov::parse_list(aov_args.iter().map(String::as_str), scene.lights.len())
         .map_err(|m| Error::Usage(format!("--aov: {m}")))?;
+    for w in crate::lint::warnings(&scene, &aovs) {
+        eprintln!("phongrt: warning: {}: {w}", scene_path.display());
+    }
     if let Some(Some(i)) = illustrate
         && i as usize >= scene.lights.len()
     {

@@ -19,6 +19,7 @@ pub mod film;
 pub mod fog;
 pub mod geometry;
 pub mod lights;
+pub mod lint;
 pub mod material;
 pub mod mesh;
 pub mod overrides;

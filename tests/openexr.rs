@@ -1,6 +1,8 @@
 //! The EXR that `phongrt render` writes, read by OpenEXR's own `exrheader` (Debian package openexr).
-//! `.ci/run` installs it and sets PHONGRT_REQUIRE_OPENEXR=1; elsewhere the test is skipped with a
-//! note when the tool is missing.
+//! `.ci/run` installs it and sets PHONGRT_REQUIRE_OPENEXR=1, so CI fails rather than skip; elsewhere
+//! the test says "SKIPPED" (past the test harness's output capture) when the tool is missing.
+
+mod common;
 
 use std::process::Command;
 
@@ -9,9 +11,12 @@ fn openexr_reads_our_files() {
     let Ok(probe) = Command::new("exrheader").arg("--help").output() else {
         assert!(
             std::env::var_os("PHONGRT_REQUIRE_OPENEXR").is_none(),
-            "exrheader is required but missing"
+            "exrheader is required (PHONGRT_REQUIRE_OPENEXR is set) but missing"
         );
-        eprintln!("exrheader not installed (apt-get install openexr); skipping");
+        common::skip(
+            "openexr_reads_our_files",
+            "exrheader not installed (apt-get install openexr)",
+        );
         return;
     };
     let _ = probe;

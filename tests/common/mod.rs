@@ -551,3 +551,11 @@ pub fn compare_with_reference(scene: &RScene, film: &Film, rel_tol: f64) -> (usi
     }
     (compared, (scene.width * scene.height) as usize, worst)
 }
+
+/// Reports a skipped test where a person sees it: straight to the process's stderr, which the test
+/// harness does not capture (an `eprintln!` would vanish behind the harness's `ok`).
+#[allow(dead_code)]
+pub fn skip(test: &str, reason: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr().lock(), "SKIPPED {test}: {reason}");
+}
