@@ -26,6 +26,9 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Render a scene file to a float32 EXR (and optionally an sRGB PNG preview).
+    ///
+    /// Exit code 0 on success; 2 on bad input (scene, OBJ, arguments: nothing is written); 1 on other
+    /// failures (e.g. the disk fills up while writing; existing outputs are left as they were).
     Render {
         /// The scene file (TOML).
         scene: PathBuf,
@@ -95,6 +98,9 @@ pub enum Command {
     },
     /// Join tile EXRs written by `phongrt batch --tiles` into the full image (bit-identical to the
     /// untiled render). The tiles must be of one image, not overlap, and cover it.
+    ///
+    /// Exit code 0 on success; 2 on bad input (a tile missing, overlapping or of another image); 1 on
+    /// other failures.
     Merge {
         /// The tile EXRs (e.g. out/big.tile-*.exr).
         #[arg(required = true)]
@@ -148,6 +154,14 @@ pub enum Command {
         #[arg(long)]
         keep_images: bool,
     },
+    /// Print a shell completion script to stdout, e.g.
+    /// `phongrt completions bash > ~/.local/share/bash-completion/completions/phongrt`.
+    Completions {
+        /// The shell.
+        shell: CompletionShell,
+    },
+    /// Print the manual page (roff) to stdout, e.g. `phongrt man > phongrt.1 && man ./phongrt.1`.
+    Man,
 }
 
 /// Runs a parsed command line.
@@ -209,6 +223,8 @@ pub fn run(cli: Cli) -> Result<()> {
             threads,
             keep_images,
         }),
+        Command::Completions { shell } => print_help_file(Some(shell)),
+        Command::Man => print_help_file(None),
         Command::Diff {
             a,
             b,
@@ -231,6 +247,40 @@ pub fn run(cli: Cli) -> Result<()> {
             })
         }
     }
+}
+
+/// The shells `phongrt completions` writes for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum CompletionShell {
+    Bash,
+    Zsh,
+    Fish,
+}
+
+/// Writes the completion script for `shell` or the man page to stdout.
+fn print_help_file(what: Option<CompletionShell>) -> Result<()> {
+    use clap::CommandFactory;
+    use std::io::Write;
+    let mut cmd = Cli::command();
+    // Generated into memory first: the generators panic on a failed write (a closed pipe).
+    let mut text = Vec::new();
+    match what {
+        Some(shell) => {
+            let shell = match shell {
+                CompletionShell::Bash => clap_complete::Shell::Bash,
+                CompletionShell::Zsh => clap_complete::Shell::Zsh,
+                CompletionShell::Fish => clap_complete::Shell::Fish,
+            };
+            clap_complete::generate(shell, &mut cmd, "phongrt", &mut text);
+        }
+        None => clap_mangen::Man::new(cmd)
+            .render(&mut text)
+            .map_err(|e| Error::io("<stdout>", e))?,
+    }
+    let mut out = std::io::stdout().lock();
+    out.write_all(&text)
+        .and_then(|()| out.flush())
+        .map_err(|e| Error::io("<stdout>", e))
 }
 
 /// What `--illustrate` can show.
