@@ -153,6 +153,12 @@ pub enum Command {
         /// Also write each run's image as DIR/<run>.exr (e.g. gouraud-16spp.exr).
         #[arg(long)]
         keep_images: bool,
+        /// Image size; replaces `[image] width` and `height` (the sweep sets samples and shading).
+        #[arg(long, value_name = "WxH", value_parser = parse_size)]
+        size: Option<(u32, u32)>,
+        /// Set any key of the scene description before the sweep, as for `render`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
     /// Print a shell completion script to stdout, e.g.
     /// `phongrt completions bash > ~/.local/share/bash-completion/completions/phongrt`.
@@ -216,7 +222,15 @@ pub fn run(cli: Cli) -> Result<()> {
             reference,
             threads,
             keep_images,
+            size,
+            set,
         } => crate::report::run(&crate::report::ReportOptions {
+            overrides: OverrideArgs {
+                samples: None,
+                size,
+                set,
+            }
+            .overrides()?,
             scene,
             outdir: output,
             reference,

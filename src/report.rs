@@ -42,6 +42,8 @@ pub const PLOT_SIZE: (u32, u32) = (900, 600);
 #[derive(Clone, Debug)]
 pub struct ReportOptions {
     pub scene: PathBuf,
+    /// `--size` and `--set` (applied before the sweep's own samples and shading).
+    pub overrides: crate::scene_file::Overrides,
     /// The output folder; default `./report-<scene file stem>/`.
     pub outdir: Option<PathBuf>,
     /// A reference image to compare with instead of rendering Phong at 256 spp.
@@ -347,7 +349,7 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
         return Err(Error::Usage("--threads must be at least 1".into()));
     }
     // 1. Inputs: the scene, the reference file, the output folder (all checked before rendering).
-    let mut scene = Scene::load(&opts.scene)?;
+    let mut scene = Scene::load_with(&opts.scene, &opts.overrides)?;
     let (width, height) = (scene.image.width, scene.image.height);
     let reference_file = opts
         .reference
