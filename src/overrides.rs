@@ -65,6 +65,11 @@ impl Overrides {
             .expect("a fixed key path");
     }
 
+    /// Adds `key = value` from somewhere other than the command line; `origin` names it in messages.
+    pub fn add(&mut self, origin: &str, key: &str, value: &str) -> Result<(), String> {
+        self.push(origin.to_string(), key, value)
+    }
+
     fn push(&mut self, origin: String, key: &str, value: &str) -> Result<(), String> {
         let path = parse_path(key).map_err(|m| format!("{origin}: {m}"))?;
         if value.is_empty() {

@@ -21,6 +21,7 @@ use crate::film::{self, ExrData, Film, Staged};
 use crate::material::ShadingMode;
 use crate::render::{Hooks, Region, RenderOptions, RenderStats, render_region};
 use crate::scene::Scene;
+use crate::scene_file::{ObjectKindDesc, Overrides, SceneFile};
 
 /// The shading methods of the sweep, in plot and table order.
 pub const SHADINGS: [ShadingMode; 3] =
@@ -310,16 +311,34 @@ impl Ui {
     }
 }
 
-/// Applies a run's settings to the compiled scene.
-fn configure(scene: &mut Scene, spec: &RunSpec, meshes: &[usize], shadows: &[bool]) {
-    scene.image.samples = spec.samples;
-    scene.image.shading = spec.shading;
+/// The scene of one run: the user's overrides, then the run's settings, applied to the description
+/// (samples; shading of `[image]` and of every mesh object; every light's shadows when they are off;
+/// no layers), and compiled.
+fn configure(
+    file: &SceneFile,
+    base: &Overrides,
+    spec: &RunSpec,
+    meshes: &[usize],
+) -> Result<Scene> {
+    let mut ov = base.clone();
+    let origin = format!("report run {}", spec.name());
+    let shading = shading_name(spec.shading);
+    let mut add = |key: String, value: &str| {
+        ov.add(&origin, &key, value)
+            .map_err(|m| Error::input(&file.path, m))
+    };
+    add("image.samples".into(), &spec.samples.to_string())?;
+    add("image.shading".into(), &format!("\"{shading}\""))?;
+    add("image.aovs".into(), "[]")?;
     for &o in meshes {
-        scene.object_shading[o] = spec.shading;
+        add(format!("object[{o}].shading"), &format!("\"{shading}\""))?;
     }
-    for (light, &on) in scene.lights.iter_mut().zip(shadows) {
-        light.shadows = on && spec.shadows;
+    if !spec.shadows {
+        for i in 0..file.desc.lights.len() {
+            add(format!("light[{i}].shadows"), "false")?;
+        }
     }
+    Scene::compile(&SceneFile::parse_with(&file.path, file.text.clone(), &ov)?)
 }
 
 /// Renders the scene as configured, reporting finished rows to `on_row`.
@@ -349,7 +368,8 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
         return Err(Error::Usage("--threads must be at least 1".into()));
     }
     // 1. Inputs: the scene, the reference file, the output folder (all checked before rendering).
-    let mut scene = Scene::load_with(&opts.scene, &opts.overrides)?;
+    let file = SceneFile::load_with(&opts.scene, &opts.overrides)?;
+    let scene = Scene::compile(&file)?;
     let (width, height) = (scene.image.width, scene.image.height);
     let reference_file = opts
         .reference
@@ -362,12 +382,11 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
         .unwrap_or_else(|| default_outdir(&opts.scene));
     prepare_outdir(&outdir)?;
 
-    // Mesh objects are those with triangles; spheres and planes keep Phong shading.
-    let mut meshes: Vec<usize> = (0..scene.triangle_count() as u32)
-        .map(|i| scene.triangle(i).object as usize)
+    // Mesh objects take the run's shading; spheres and planes keep Phong shading.
+    let meshes: Vec<usize> = (file.desc.objects.iter().enumerate())
+        .filter(|(_, o)| o.get_ref().kind == ObjectKindDesc::Mesh)
+        .map(|(i, _)| i)
         .collect();
-    meshes.sort_unstable();
-    meshes.dedup();
     let shadows: Vec<bool> = scene.lights.iter().map(|l| l.shadows).collect();
     let machine_threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let info = ReportInfo {
@@ -384,9 +403,6 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
         threads: opts.threads.unwrap_or(machine_threads),
         reference_file: opts.reference.clone(),
     };
-    // Layers are not part of the comparison: render radiance only.
-    scene.image.aovs.clear();
-
     // 2. Renders: the reference first (when rendered), then the sweep.
     let mut specs = Vec::new();
     if reference_file.is_none() {
@@ -402,7 +418,7 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
     let mut reference = reference_file;
     let mut results = Vec::with_capacity(specs.len());
     for (k, spec) in specs.iter().enumerate() {
-        configure(&mut scene, spec, &meshes, &shadows);
+        let scene = configure(&file, &opts.overrides, spec, &meshes)?;
         ui.start(spec.name());
         let samples = u64::from(spec.samples);
         let on_row = || ui.inc(samples);
