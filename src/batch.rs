@@ -72,6 +72,41 @@ impl Overrides {
     }
 }
 
+impl Overrides {
+    /// Appends these job-list overrides to `set` (after the command line's), as the description
+    /// keys they stand for; `origin` ("list.txt line 3") names them in messages.
+    pub fn add_to(
+        &self,
+        set: &mut crate::scene_file::Overrides,
+        origin: &str,
+    ) -> std::result::Result<(), String> {
+        let mut add = |key: &str, value: String| {
+            set.add(
+                &format!("{origin}: {}={value}", key.trim_start_matches("image.")),
+                key,
+                &value,
+            )
+        };
+        if let Some(w) = self.width {
+            add("image.width", w.to_string())?;
+        }
+        if let Some(h) = self.height {
+            add("image.height", h.to_string())?;
+        }
+        if let Some(n) = self.samples {
+            add("image.samples", n.to_string())?;
+        }
+        if let Some(m) = self.shading {
+            add("image.shading", format!("\"{}\"", shading_name(m)))?;
+        }
+        if let Some(a) = &self.aovs {
+            let quoted: Vec<String> = a.iter().map(|n| format!("{n:?}")).collect();
+            add("image.aovs", format!("[{}]", quoted.join(", ")))?;
+        }
+        Ok(())
+    }
+}
+
 fn shading_name(m: crate::scene_file::ShadingDesc) -> &'static str {
     match m {
         crate::scene_file::ShadingDesc::Flat => "flat",
@@ -466,15 +501,19 @@ impl Fnv1a64 {
 }
 
 /// The hash that identifies a scene's output (see the module docs), as 16 hex digits.
-pub fn job_hash(file: &SceneFile, overrides: &Overrides) -> String {
+pub fn job_hash(
+    file: &SceneFile,
+    overrides: &Overrides,
+    set: &crate::scene_file::Overrides,
+) -> String {
     let mut h = Fnv1a64::default();
     h.field(b"phongrt-batch-v1");
     h.field(env!("CARGO_PKG_VERSION").as_bytes());
     h.field(file.text.as_bytes());
     h.field(overrides.canonical().as_bytes());
-    if !file.overrides.is_empty() {
+    if !set.is_empty() {
         h.field(b"set");
-        h.field(file.overrides.canonical().as_bytes());
+        h.field(set.canonical().as_bytes());
     }
     let mut hash_file = |tag: &[u8], name: &str, path: &Path| -> Option<Vec<u8>> {
         h.field(tag);
@@ -748,21 +787,17 @@ fn render_item(
     rec: &mut Record,
 ) -> Result<Status> {
     // Read, apply overrides, hash.
-    let mut file = SceneFile::load_with(&job.scene, &opts.overrides)?;
     let ov = &job.overrides;
-    let im = &mut file.desc.image;
-    im.width = ov.width.unwrap_or(im.width);
-    im.height = ov.height.unwrap_or(im.height);
-    im.samples = ov.samples.unwrap_or(im.samples);
-    im.shading = ov.shading.unwrap_or(im.shading);
-    if let Some(a) = &ov.aovs {
-        im.aovs = a.clone();
-    }
+    let mut set = opts.overrides.clone();
+    ov.add_to(&mut set, &job.origin)
+        .map_err(|m| Error::input(&job.scene, m))?;
+    let file = SceneFile::load_with(&job.scene, &set)?;
+    let im = &file.desc.image;
     let (w, h, spp) = (im.width, im.height, im.samples);
     rec.width = Some(w);
     rec.height = Some(h);
     rec.samples = Some(spp);
-    let hash = job_hash(&file, ov);
+    let hash = job_hash(&file, ov, &opts.overrides);
     rec.hash = Some(hash.clone());
 
     // The region and the header.
