@@ -12,6 +12,7 @@ use crate::error::{Error, Result};
 use crate::film;
 use crate::render::{Illustrate, RenderOptions, render};
 use crate::scene::Scene;
+use crate::scene_file::Overrides;
 use crate::tiles::TileGrid;
 
 /// phongrt: OpenGL-style Phong local illumination with cast and self shadows, ray traced, HDR output.
@@ -25,6 +26,9 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Render a scene file to a float32 EXR (and optionally an sRGB PNG preview).
+    ///
+    /// Exit code 0 on success; 2 on bad input (scene, OBJ, arguments: nothing is written); 1 on other
+    /// failures (e.g. the disk fills up while writing; existing outputs are left as they were).
     Render {
         /// The scene file (TOML).
         scene: PathBuf,
@@ -49,6 +53,18 @@ pub enum Command {
         /// With --illustrate: the light to illustrate (default: all lights combined).
         #[arg(long, value_name = "I", requires = "illustrate")]
         light: Option<u32>,
+        #[command(flatten)]
+        overrides: OverrideArgs,
+        /// Exposure of the PNG preview in stops: the preview shows 2^EV × radiance (the EXR is not
+        /// changed).
+        #[arg(
+            long,
+            value_name = "EV",
+            default_value_t = 0.0,
+            allow_negative_numbers = true,
+            requires = "png"
+        )]
+        exposure: f32,
     },
     /// Render many scenes into a folder, one after another; resumable and shardable (see README.md, "Batch rendering").
     ///
@@ -77,9 +93,14 @@ pub enum Command {
         /// Worker threads per scene (default: all cores). The images are identical for every count.
         #[arg(long)]
         threads: Option<usize>,
+        #[command(flatten)]
+        overrides: OverrideArgs,
     },
     /// Join tile EXRs written by `phongrt batch --tiles` into the full image (bit-identical to the
     /// untiled render). The tiles must be of one image, not overlap, and cover it.
+    ///
+    /// Exit code 0 on success; 2 on bad input (a tile missing, overlapping or of another image); 1 on
+    /// other failures.
     Merge {
         /// The tile EXRs (e.g. out/big.tile-*.exr).
         #[arg(required = true)]
@@ -146,7 +167,21 @@ pub enum Command {
         /// Also write each run's image as DIR/<run>.exr (e.g. gouraud-16spp.exr).
         #[arg(long)]
         keep_images: bool,
+        /// Image size; replaces `[image] width` and `height` (the sweep sets samples and shading).
+        #[arg(long, value_name = "WxH", value_parser = parse_size)]
+        size: Option<(u32, u32)>,
+        /// Set any key of the scene description before the sweep, as for `render`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
+    /// Print a shell completion script to stdout, e.g.
+    /// `phongrt completions bash > ~/.local/share/bash-completion/completions/phongrt`.
+    Completions {
+        /// The shell.
+        shell: CompletionShell,
+    },
+    /// Print the manual page (roff) to stdout, e.g. `phongrt man > phongrt.1 && man ./phongrt.1`.
+    Man,
 }
 
 /// Runs a parsed command line.
@@ -160,10 +195,13 @@ pub fn run(cli: Cli) -> Result<()> {
             aovs,
             illustrate,
             light,
+            overrides,
+            exposure,
         } => render_command(
             &scene,
+            &overrides.overrides()?,
             output,
-            png,
+            png.map(|p| (p, exposure)),
             threads,
             &aovs,
             illustrate.map(|_| light),
@@ -175,6 +213,7 @@ pub fn run(cli: Cli) -> Result<()> {
             shard,
             tiles,
             threads,
+            overrides,
         } => crate::batch::run_batch(&BatchOptions {
             inputs,
             outdir: output,
@@ -182,6 +221,7 @@ pub fn run(cli: Cli) -> Result<()> {
             shard: shard.unwrap_or_default(),
             tiles,
             threads,
+            overrides: overrides.overrides()?,
         }),
         Command::Merge { tiles, output, png } => {
             check_output(&output, "exr")?;
@@ -200,13 +240,23 @@ pub fn run(cli: Cli) -> Result<()> {
             reference,
             threads,
             keep_images,
+            size,
+            set,
         } => crate::report::run(&crate::report::ReportOptions {
+            overrides: OverrideArgs {
+                samples: None,
+                size,
+                set,
+            }
+            .overrides()?,
             scene,
             outdir: output,
             reference,
             threads,
             keep_images,
         }),
+        Command::Completions { shell } => print_help_file(Some(shell)),
+        Command::Man => print_help_file(None),
         Command::Diff {
             a,
             b,
@@ -231,6 +281,40 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
+/// The shells `phongrt completions` writes for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum CompletionShell {
+    Bash,
+    Zsh,
+    Fish,
+}
+
+/// Writes the completion script for `shell` or the man page to stdout.
+fn print_help_file(what: Option<CompletionShell>) -> Result<()> {
+    use clap::CommandFactory;
+    use std::io::Write;
+    let mut cmd = Cli::command();
+    // Generated into memory first: the generators panic on a failed write (a closed pipe).
+    let mut text = Vec::new();
+    match what {
+        Some(shell) => {
+            let shell = match shell {
+                CompletionShell::Bash => clap_complete::Shell::Bash,
+                CompletionShell::Zsh => clap_complete::Shell::Zsh,
+                CompletionShell::Fish => clap_complete::Shell::Fish,
+            };
+            clap_complete::generate(shell, &mut cmd, "phongrt", &mut text);
+        }
+        None => clap_mangen::Man::new(cmd)
+            .render(&mut text)
+            .map_err(|e| Error::io("<stdout>", e))?,
+    }
+    let mut out = std::io::stdout().lock();
+    out.write_all(&text)
+        .and_then(|()| out.flush())
+        .map_err(|e| Error::io("<stdout>", e))
+}
+
 /// What `--illustrate` can show.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum IllustrateWhat {
@@ -238,18 +322,69 @@ pub enum IllustrateWhat {
     Shadows,
 }
 
+/// Changes to the scene description, for `render` and `batch` (see `overrides.rs`).
+#[derive(Debug, Default, clap::Args)]
+pub struct OverrideArgs {
+    /// Samples per pixel; replaces `[image] samples`.
+    #[arg(long, value_name = "N")]
+    samples: Option<u32>,
+    /// Image size; replaces `[image] width` and `height` (e.g. --size 64x48 for a quick preview).
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    size: Option<(u32, u32)>,
+    /// Set any key of the scene description: a TOML key path and a TOML value, e.g.
+    /// camera.fov_y=20, image.shading=gouraud, 'light[1].diffuse=[1,0,0]', 'object[2].material="red"'
+    /// ([[table]] entries are numbered from 0 in file order). Repeatable; applied in order, after
+    /// --size and --samples, and checked like the file itself.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+}
+
+impl OverrideArgs {
+    /// The overrides in the order they apply: --size, --samples, then each --set.
+    pub fn overrides(&self) -> Result<Overrides> {
+        let mut ov = Overrides::default();
+        if let Some((w, h)) = self.size {
+            ov.size(w, h);
+        }
+        if let Some(n) = self.samples {
+            ov.samples(n);
+        }
+        for s in &self.set {
+            ov.set(s).map_err(Error::Usage)?;
+        }
+        Ok(ov)
+    }
+}
+
+/// `64x48` → (64, 48).
+fn parse_size(s: &str) -> std::result::Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("`{s}`: expected WIDTHxHEIGHT, e.g. 64x48"))?;
+    let dim = |t: &str| {
+        t.trim()
+            .parse::<u32>()
+            .map_err(|_| format!("`{s}`: expected WIDTHxHEIGHT with whole numbers, e.g. 64x48"))
+    };
+    Ok((dim(w)?, dim(h)?))
+}
+
 fn render_command(
     scene_path: &Path,
+    overrides: &Overrides,
     output: Option<PathBuf>,
-    png: Option<PathBuf>,
+    png: Option<(PathBuf, f32)>,
     threads: Option<usize>,
     aov_args: &[String],
     illustrate: Option<Option<u32>>,
 ) -> Result<()> {
     // 1. Load and compile (all input errors surface here, before anything is written).
-    let scene = Scene::load(scene_path)?;
+    let scene = Scene::load_with(scene_path, overrides)?;
     let aovs = Aov::parse_list(aov_args.iter().map(String::as_str), scene.lights.len())
         .map_err(|m| Error::Usage(format!("--aov: {m}")))?;
+    for w in crate::lint::warnings(&scene, &aovs) {
+        eprintln!("phongrt: warning: {}: {w}", scene_path.display());
+    }
     if let Some(Some(i)) = illustrate
         && i as usize >= scene.lights.len()
     {
@@ -270,7 +405,7 @@ fn render_command(
             )
         })?;
     check_output(&output, "exr")?;
-    if let Some(p) = &png {
+    if let Some((p, _)) = &png {
         check_output(p, "png")?;
     }
     if threads == Some(0) {
@@ -286,7 +421,7 @@ fn render_command(
     let (film, stats) = render(&scene, &opts)
         .map_err(|e| Error::Usage(format!("cannot start worker threads: {e}")))?;
     // 3. Write.
-    let header = vec![
+    let mut header = vec![
         (
             "phongrt.version".to_string(),
             format!("phongrt {}", env!("CARGO_PKG_VERSION")),
@@ -300,10 +435,13 @@ fn render_command(
             scene.image.samples.to_string(),
         ),
     ];
+    if !overrides.is_empty() {
+        header.push(("phongrt.overrides".to_string(), overrides.canonical()));
+    }
     let staged_exr = film::stage_exr(&output, &film, &header)?;
     let staged_png = png
-        .as_deref()
-        .map(|p| film::stage_png(p, &film))
+        .as_ref()
+        .map(|(p, ev)| film::stage_png_exposed(p, &film, *ev))
         .transpose()?;
     staged_exr.commit()?;
     if let Some(p) = staged_png {
