@@ -10,8 +10,9 @@
 //! text attributes as UTF-8 (any string, not only Latin-1).
 
 use exr::prelude::{
-    AnyChannel, AnyChannels, AttributeValue, Encoding, FlatSamples, Image as ExrImage, Layer,
-    LayerAttributes, ReadChannels, ReadLayers, Text, WritableImage,
+    AnyChannel, AnyChannels, AttributeValue, Encoding, FlatSamples, Image as ExrImage,
+    ImageAttributes, IntegerBounds, Layer, LayerAttributes, ReadChannels, ReadLayers, Text,
+    WritableImage,
 };
 use glam::Vec3A;
 use std::path::{Path, PathBuf};
@@ -75,6 +76,29 @@ pub fn write_exr(path: &Path, film: &Film, header: &Header) -> Result<()> {
 
 /// Writes the EXR to a temporary file next to `path`; [`Staged::commit`] moves it into place.
 pub fn stage_exr(path: &Path, film: &Film, header: &Header) -> Result<Staged> {
+    stage_exr_placed(path, film, header, &Placement::default())
+}
+
+/// Where an EXR's pixels lie in a larger image, as standard EXR windows, plus header numbers written as
+/// typed `int` attributes: a tile's data window is its rectangle and its display window the full image,
+/// so OpenEXR's tools, oiiotool and compositors place it without knowing phongrt's keys.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Placement {
+    /// The data window's top-left pixel in the full image.
+    pub origin: (u32, u32),
+    /// The display window's size (the full image); `None`: the display window is the data window.
+    pub full: Option<(u32, u32)>,
+    /// Header attributes of EXR type `int`.
+    pub ints: Vec<(String, i32)>,
+}
+
+/// [`stage_exr`] with the film placed in a larger image (see [`Placement`]).
+pub fn stage_exr_placed(
+    path: &Path,
+    film: &Film,
+    header: &Header,
+    place: &Placement,
+) -> Result<Staged> {
     let n = film.rgba.len();
     let plane = |c: usize| -> Result<FlatSamples> {
         let mut v = try_vec(path, n)?;
@@ -98,6 +122,7 @@ pub fn stage_exr(path: &Path, film: &Film, header: &Header) -> Result<Staged> {
         film.height as usize,
         list,
         header,
+        place,
     )
 }
 
@@ -129,26 +154,31 @@ fn exr_text(s: &str) -> Text {
 
 /// An EXR text attribute read back: UTF-8 if its bytes are, else Latin-1 (byte = code point), so text
 /// written by other tools still reads.
-fn text_string(t: &Text) -> String {
+pub fn text_string(t: &Text) -> String {
     match std::str::from_utf8(t.bytes()) {
         Ok(s) => s.to_string(),
         Err(_) => t.bytes().iter().map(|&b| b as char).collect(),
     }
 }
 
-/// Writes one layer with the header strings, then puts the header's attributes in name order
-/// ([`sort_header_attributes`]): exr keeps custom attributes in a `HashMap`, whose order changes from
-/// run to run.
+/// Writes one layer with the header strings and numbers, placed as `place` says, then puts the
+/// header's attributes in name order ([`sort_header_attributes`]): exr keeps custom attributes in a
+/// `HashMap`, whose order changes from run to run.
 fn write_layer(
     path: &Path,
     width: usize,
     height: usize,
     list: smallvec::SmallVec<[AnyChannel<FlatSamples>; 4]>,
     header: &Header,
+    place: &Placement,
 ) -> Result<Staged> {
+    let origin = exr::math::Vec2(place.origin.0 as i32, place.origin.1 as i32);
     let mut layer = Layer::new(
         (width, height),
-        LayerAttributes::default(),
+        LayerAttributes {
+            layer_position: origin,
+            ..LayerAttributes::default()
+        },
         ENCODING,
         AnyChannels::sort(list),
     );
@@ -158,8 +188,18 @@ fn write_layer(
             .other
             .insert(exr_text(k), AttributeValue::Text(exr_text(v)));
     }
+    for (k, v) in &place.ints {
+        layer
+            .attributes
+            .other
+            .insert(exr_text(k), AttributeValue::I32(*v));
+    }
+    let display = match place.full {
+        Some((w, h)) => IntegerBounds::from_dimensions((w as usize, h as usize)),
+        None => IntegerBounds::new(origin, layer.size),
+    };
     Staged::write(path, |tmp| {
-        ExrImage::from_layer(layer)
+        ExrImage::new(ImageAttributes::new(display), layer)
             .write()
             .to_file(tmp)
             .map_err(|e| std::io::Error::other(e.to_string()))?;
@@ -227,10 +267,16 @@ pub fn write_png(path: &Path, film: &Film) -> Result<()> {
 
 /// Stages the PNG preview; see [`stage_exr`].
 pub fn stage_png(path: &Path, film: &Film) -> Result<Staged> {
+    stage_png_exposed(path, film, 0.0)
+}
+
+/// Stages the PNG preview of 2^`ev` × the film's radiance (an exposure in stops; 0 is the film as is).
+pub fn stage_png_exposed(path: &Path, film: &Film, ev: f32) -> Result<Staged> {
+    let gain = ev.exp2();
     let bytes: Vec<u8> = film
         .rgba
         .iter()
-        .flat_map(|p| [p[0], p[1], p[2]].map(srgb8))
+        .flat_map(|p| [p[0] * gain, p[1] * gain, p[2] * gain].map(srgb8))
         .collect();
     stage_png_rgb8(path, film.width, film.height, &bytes)
 }
@@ -510,5 +556,5 @@ pub fn stage_exr_channels(
         v.extend_from_slice(plane);
         list.push(AnyChannel::new(name, FlatSamples::F32(v)));
     }
-    write_layer(path, width, height, list, header)
+    write_layer(path, width, height, list, header, &Placement::default())
 }

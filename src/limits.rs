@@ -1,7 +1,7 @@
 //! What phongrt will read and allocate: regular files only, each kind with a size cap, and memory
 //! estimated up front against the process's real limit.
 //!
-//! Reads: every scene, job list, OBJ, MTL and EXR is opened without blocking (`O_NONBLOCK`, so a FIFO
+//! Reads: every scene, job list, OBJ, MTL, EXR and batch summary is opened without blocking (`O_NONBLOCK`, so a FIFO
 //! cannot hang the open), then refused unless `fstat` says it is a regular file (a folder, FIFO, device or
 //! socket is named as such), and refused when larger than its kind's cap ([`Kind::cap`]). Reading stops
 //! at the size `fstat` reported, so a file that grows while it is read cannot make the read endless.
@@ -25,6 +25,8 @@ pub enum Kind {
     Obj,
     Mtl,
     Exr,
+    /// A batch's `summary.json`, read by `phongrt summary`.
+    Summary,
 }
 
 impl Kind {
@@ -35,6 +37,7 @@ impl Kind {
             Kind::Scene | Kind::JobList | Kind::Mtl => 64 << 20,
             Kind::Obj => 8 << 30,
             Kind::Exr => 16 << 30,
+            Kind::Summary => 1 << 30,
         }
     }
 
@@ -46,6 +49,7 @@ impl Kind {
             Kind::Obj => "OBJ file",
             Kind::Mtl => "MTL file",
             Kind::Exr => "EXR file",
+            Kind::Summary => "batch summary",
         }
     }
 }
