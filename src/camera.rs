@@ -58,11 +58,14 @@ impl Camera {
         let forward = (look_at - eye)
             .try_normalize()
             .ok_or("eye and look_at must differ (the view direction would be zero)")?;
-        let up_unit = up.try_normalize().ok_or("up must not be zero-length")?;
-        // |forward × up| = sin of the angle between them. Rounding leaves a tiny non-zero cross
+        let up_length = up.length();
+        if !(up_length > 0.0) {
+            return Err("up must not be zero-length".into());
+        }
+        // |forward × up| / |up| = sin of the angle between them. Rounding leaves a tiny non-zero cross
         // product for an up exactly along the view, whose direction (the image's roll) is noise.
-        let side = forward.cross(up_unit);
-        let sin = side.length();
+        let side = forward.cross(up);
+        let sin = side.length() / up_length;
         if !(sin >= MIN_UP_ANGLE_SIN) {
             return Err(format!(
                 "up must not be parallel to the view direction (look_at − eye): the angle between them is {:.2e}°, at least {:.3}° is needed",
@@ -70,7 +73,9 @@ impl Camera {
                 MIN_UP_ANGLE_SIN.asin().to_degrees()
             ));
         }
-        let right = side / sin;
+        let right = side
+            .try_normalize()
+            .ok_or("up must not be parallel to the view direction")?;
         let up = right.cross(forward);
         Ok(Camera {
             eye,
