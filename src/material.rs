@@ -8,9 +8,16 @@
 //! diffuse = [0.8, 0.8, 0.8]   # kd, default 0.8
 //! specular = [0, 0, 0]        # ks, default 0
 //! shininess = 0               # α ≥ 0, default 0 (no upper limit, unlike GL's 128)
+//! specular_weight = "constant" # or "schlick": k_s(θ) = ks + (1 − ks)(1 − cos θ)^5, default "constant"
 //! ```
+//!
+//! `specular_weight = "schlick"` is Watt & Watt's W(θ) (the specular reflectance rising toward grazing
+//! incidence) in Schlick's approximation, per RGB channel, with θ the angle of incidence,
+//! `cos θ = max(n·l, 0)`. With `ks = 0` it still reflects near grazing incidence: W(θ) = (1 − cos θ)^5.
 
 use glam::Vec3A;
+
+pub use crate::scene_file::SpecularWeight;
 
 /// How a mesh is shaded: `Flat` (the equation once per face, at its centroid, with the face normal),
 /// `Gouraud` (once per vertex, colours interpolated) or `Phong` (normals interpolated, the equation at
@@ -25,6 +32,30 @@ pub struct Material {
     pub diffuse: Vec3A,
     pub specular: Vec3A,
     pub shininess: f32,
+    /// Whether k_s is constant or W(θ).
+    pub specular_weight: SpecularWeight,
+}
+
+impl Material {
+    /// The specular reflectance for incidence cosine `cos_theta` (n·l, clamped at 0 here): `ks`, or
+    /// Schlick's `ks + (1 − ks)(1 − cos θ)^5` per channel.
+    #[inline]
+    pub fn specular_at(&self, cos_theta: f32) -> Vec3A {
+        match self.specular_weight {
+            SpecularWeight::Constant => self.specular,
+            SpecularWeight::Schlick => {
+                let x = 1.0 - cos_theta.clamp(0.0, 1.0);
+                let x2 = x * x;
+                self.specular + (Vec3A::ONE - self.specular) * (x2 * x2 * x)
+            }
+        }
+    }
+
+    /// Whether the specular lobe can be non-zero for some angle of incidence.
+    #[inline]
+    pub fn has_specular(&self) -> bool {
+        self.specular != Vec3A::ZERO || self.specular_weight == SpecularWeight::Schlick
+    }
 }
 
 impl Default for Material {
@@ -36,6 +67,7 @@ impl Default for Material {
             diffuse: Vec3A::splat(0.8),
             specular: Vec3A::ZERO,
             shininess: 0.0,
+            specular_weight: SpecularWeight::Constant,
         }
     }
 }

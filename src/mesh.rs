@@ -318,5 +318,6 @@ fn material_from_mtl(m: &tobj::Material) -> Material {
             .shininess
             .filter(|s| s.is_finite() && *s >= 0.0)
             .unwrap_or(d.shininess),
+        specular_weight: d.specular_weight,
     }
 }

@@ -315,7 +315,7 @@ impl Features {
         vertex: &VertexShading,
     ) -> Features {
         Features {
-            specular: scene.materials.iter().any(|m| m.specular != Vec3A::ZERO),
+            specular: scene.materials.iter().any(|m| m.has_specular()),
             fog: scene.fog.is_some(),
             layers: !layout.aovs.is_empty() || illustrate.is_some(),
             vertex: vertex.any(),

@@ -1135,6 +1135,7 @@ fn compile_material(m: &MaterialDesc) -> std::result::Result<Material, String> {
         diffuse: m.diffuse.map_or(d.diffuse, v3),
         specular: m.specular.map_or(d.specular, v3),
         shininess,
+        specular_weight: m.specular_weight,
     })
 }
 

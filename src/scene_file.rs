@@ -215,6 +215,18 @@ pub enum SpecularModel {
     Phong,
 }
 
+/// `specular_weight = "constant" | "schlick"` in `[[material]]`: how k_s depends on the angle of
+/// incidence θ (`cos θ = max(n·l, 0)`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SpecularWeight {
+    /// k_s as given (OpenGL).
+    #[default]
+    Constant,
+    /// Watt & Watt's W(θ) in Schlick's approximation: per channel `ks + (1 − ks)(1 − cos θ)^5`.
+    Schlick,
+}
+
 /// `[lighting]`
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -284,6 +296,8 @@ pub struct MaterialDesc {
     pub diffuse: Option<Vec3Desc>,
     pub specular: Option<Vec3Desc>,
     pub shininess: Option<Finite>,
+    #[serde(default)]
+    pub specular_weight: SpecularWeight,
 }
 
 /// `kind` of an `[[object]]`.

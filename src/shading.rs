@@ -8,6 +8,7 @@
 //! S_i = max(n·h_i, 0)^α, h_i = normalize(l_i + v)      (specular_model = "blinn", GL's choice)
 //! S_i = max(r_i·v, 0)^α, r_i = 2(n·l_i)n − l_i         (specular_model = "phong")
 //! S_i = 0 where n·l_i ≤ 0;  0^0 = 1 (shininess 0 gives S = 1 wherever n·l > 0)
+//! ks = ks(θ_i) = ks + (1 − ks)(1 − n·l_i)^5           (specular_weight = "schlick"; else constant)
 //! ```
 //!
 //! The terms are returned apart — emission (ke), ambient (ka·Lag + Σ spot·att·ka·La), diffuse and
@@ -36,7 +37,7 @@ impl Terms {
 }
 
 /// One light's unshadowed terms at a point, each already multiplied by `spot·att`:
-/// ambient `ka·La`, diffuse `kd·Ld·max(n·l, 0)`, specular `ks·Ls·S`.
+/// ambient `ka·La`, diffuse `kd·Ld·max(n·l, 0)`, specular `ks(θ)·Ls·S`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct LightTerms {
     pub ambient: Vec3A,
@@ -102,8 +103,8 @@ pub fn eval_light(
     // 3. Lambert's cosine; facing away: no diffuse, no specular (self shadow).
     if n_dot_l > 0.0 {
         terms.diffuse = m.diffuse * light.diffuse * (n_dot_l * k);
-        // 4. The specular lobe.
-        if m.specular != Vec3A::ZERO {
+        // 4. The specular lobe, weighted by ks or W(θ).
+        if m.has_specular() {
             let s = specular_factor(
                 lighting.specular_model,
                 n,
@@ -112,7 +113,7 @@ pub fn eval_light(
                 n_dot_l,
                 m.shininess,
             );
-            terms.specular = m.specular * light.specular * (s * k);
+            terms.specular = m.specular_at(n_dot_l) * light.specular * (s * k);
         }
     }
     LightEval {
@@ -123,11 +124,11 @@ pub fn eval_light(
     }
 }
 
-/// [`eval_light`] for a material whose specular colour is zero: the same values, without the
-/// specular lobe (which [`eval_light`] skips for such materials as well).
+/// [`eval_light`] for a material without a specular lobe ([`Material::has_specular`] false): the same
+/// values, without the lobe (which [`eval_light`] skips for such materials as well).
 #[inline]
 pub fn eval_light_diffuse(light: &Light, m: &Material, p: Vec3A, n: Vec3A) -> LightEval {
-    debug_assert!(m.specular == Vec3A::ZERO);
+    debug_assert!(!m.has_specular());
     let incident = light.illuminate(p);
     let k = incident.spot * incident.attenuation;
     let n_dot_l = n.dot(incident.l);

@@ -15,6 +15,7 @@ fn mat(kd: [f64; 3], ks: f64, shininess: f64) -> RMat {
         diffuse: DVec3::from(kd),
         specular: DVec3::splat(ks),
         shininess,
+        ..RMat::default()
     }
 }
 

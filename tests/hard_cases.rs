@@ -10,7 +10,7 @@ use common::*;
 use glam::{DVec3, Vec3A};
 use phongrt::geometry::{Ray, intersect_plane, offset_ray_origin};
 use phongrt::lights::{Light, LightKind};
-use phongrt::material::Material;
+use phongrt::material::{Material, SpecularWeight};
 use phongrt::render::{RayCounts, SHADOW_T_MAX_FRACTION, shade_ray, shadow_occluder};
 use phongrt::scene::{Lighting, Prim, Scene, SurfacePoint};
 use phongrt::scene_file::{SceneFile, SpecularModel};
@@ -832,7 +832,14 @@ fn equation_f64(
             (2.0 * ndl * n - l).dot(v)
         };
         let s = cos.max(0.0).powf(m.shininess as f64);
-        c += (w(m.diffuse) * w(light.diffuse) * ndl + w(m.specular) * w(light.specular) * s) * kv;
+        // k_s, or W(θ) = ks + (1 − ks)(1 − n·l)^5 with specular_weight = "schlick".
+        let ks = match m.specular_weight {
+            SpecularWeight::Constant => w(m.specular),
+            SpecularWeight::Schlick => {
+                w(m.specular) + (DVec3::ONE - w(m.specular)) * (1.0 - ndl).powi(5)
+            }
+        };
+        c += (w(m.diffuse) * w(light.diffuse) * ndl + ks * w(light.specular) * s) * kv;
     }
     Some(c)
 }

@@ -120,6 +120,19 @@ pub struct RMat {
     pub diffuse: DVec3,
     pub specular: DVec3,
     pub shininess: f64,
+    /// `specular_weight = "schlick"`: ks(θ) = ks + (1 − ks)(1 − cos θ)^5 with cos θ = n·l.
+    pub schlick: bool,
+}
+
+impl RMat {
+    /// The specular reflectance at incidence cosine `cos_theta` > 0.
+    pub fn ks(&self, cos_theta: f64) -> DVec3 {
+        if self.schlick {
+            self.specular + (DVec3::ONE - self.specular) * (1.0 - cos_theta).powi(5)
+        } else {
+            self.specular
+        }
+    }
 }
 
 impl Default for RMat {
@@ -130,6 +143,7 @@ impl Default for RMat {
             diffuse: DVec3::splat(0.8),
             specular: DVec3::ZERO,
             shininess: 0.0,
+            schlick: false,
         }
     }
 }
@@ -296,12 +310,13 @@ impl RScene {
         for (i, (shape, m)) in self.objects.iter().enumerate() {
             let _ = writeln!(
                 s,
-                "[[material]]\nname = \"m{i}\"\nemission = {}\nambient = {}\ndiffuse = {}\nspecular = {}\nshininess = {:?}\n",
+                "[[material]]\nname = \"m{i}\"\nemission = {}\nambient = {}\ndiffuse = {}\nspecular = {}\nshininess = {:?}\nspecular_weight = \"{}\"\n",
                 v(m.emission),
                 v(m.ambient),
                 v(m.diffuse),
                 v(m.specular),
-                m.shininess
+                m.shininess,
+                if m.schlick { "schlick" } else { "constant" }
             );
             match shape {
                 RShape::Sphere { center, radius } => {
@@ -506,7 +521,7 @@ impl RScene {
             } else {
                 (2.0 * ndl * n - l).dot(view).max(0.0).powf(m.shininess)
             };
-            c += (m.diffuse * light.diffuse * ndl + m.specular * light.specular * s) * (spot * att);
+            c += (m.diffuse * light.diffuse * ndl + m.ks(ndl) * light.specular * s) * (spot * att);
         }
         RPixel::Hit(c)
     }
