@@ -1,6 +1,7 @@
 //! The command line: `phongrt render SCENE -o OUT.exr [--png OUT.png]`, `phongrt batch INPUTS... -o OUTDIR`,
 //! `phongrt merge TILES... -o OUT.exr`, `phongrt diff A.exr B.exr [-o D.exr] [--png D.png]` and
-//! `phongrt report SCENE [-o DIR] [--reference FILE.exr]`.
+//! `phongrt report SCENE [-o DIR] [--reference FILE.exr]` and
+//! `phongrt explain SCENE --pixel X,Y [--json] [--figure OUT.png]`.
 
 use clap::{Parser, Subcommand};
 use std::io::IsTerminal;
@@ -133,6 +134,22 @@ pub enum Command {
         #[arg(long)]
         keep_images: bool,
     },
+    /// Explain one pixel term by term: the ray through its centre (as a 1-spp render), the hit, and
+    /// the lighting equation with every number substituted, light by light (see README.md,
+    /// "Explaining a pixel"). The numbers are the image's own.
+    Explain {
+        /// The scene file (TOML).
+        scene: PathBuf,
+        /// The pixel, `X,Y` (0,0 is the top-left one).
+        #[arg(long, value_name = "X,Y", allow_hyphen_values = true)]
+        pixel: String,
+        /// Print one JSON object instead of the text.
+        #[arg(long)]
+        json: bool,
+        /// Also draw the image with n, v, l_i and h_i (or r_i) at the point into this PNG.
+        #[arg(long, value_name = "OUT.png")]
+        figure: Option<PathBuf>,
+    },
 }
 
 /// Runs a parsed command line.
@@ -189,6 +206,12 @@ pub fn run(cli: Cli) -> Result<()> {
             threads,
             keep_images,
         }),
+        Command::Explain {
+            scene,
+            pixel,
+            json,
+            figure,
+        } => crate::explain::run(&scene, &pixel, json, figure.as_deref()),
         Command::Diff {
             a,
             b,
@@ -318,7 +341,7 @@ fn render_command(
 }
 
 /// An output path must have the expected extension and an existing folder.
-fn check_output(path: &Path, ext: &str) -> Result<()> {
+pub(crate) fn check_output(path: &Path, ext: &str) -> Result<()> {
     if path
         .as_os_str()
         .to_string_lossy()

@@ -14,6 +14,7 @@ pub mod camera;
 pub mod cli;
 pub mod diff;
 pub mod error;
+pub mod explain;
 pub mod film;
 pub mod fog;
 pub mod geometry;

@@ -400,6 +400,10 @@ pub struct LightSample {
     pub class: ShadowClass,
     /// The object that blocked the shadow ray (class `Cast`).
     pub occluder: Option<u32>,
+    /// The contribution's three terms apart, visibility applied: spot·att·ka·La, V·(diffuse), V·(specular).
+    pub terms: LightTerms,
+    /// n·l with the normal that decides "self" (the face normal under flat shading).
+    pub n_dot_l: f32,
 }
 
 impl Default for LightSample {
@@ -408,6 +412,8 @@ impl Default for LightSample {
             contribution: Vec3A::ZERO,
             class: ShadowClass::None,
             occluder: None,
+            terms: LightTerms::default(),
+            n_dot_l: 0.0,
         }
     }
 }
@@ -855,6 +861,12 @@ impl<'a> Frame<'a> {
                     contribution: lt.with_visibility(vis),
                     class,
                     occluder,
+                    terms: LightTerms {
+                        ambient: lt.ambient,
+                        diffuse: lt.diffuse * vis,
+                        specular: lt.specular * vis,
+                    },
+                    n_dot_l: pl.n_dot_l,
                 };
             }
         }

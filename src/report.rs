@@ -671,7 +671,7 @@ pub fn markdown(info: &ReportInfo, results: &[RunResult]) -> String {
 /// The font every text of the plot is drawn with (DejaVu Sans, shipped in assets/fonts with its licence).
 static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
 
-fn register_font() -> std::result::Result<(), String> {
+pub(crate) fn register_font() -> std::result::Result<(), String> {
     static ONCE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     let ok = *ONCE.get_or_init(|| {
         plotters::style::register_font("sans-serif", plotters::style::FontStyle::Normal, FONT)
