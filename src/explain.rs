@@ -391,7 +391,7 @@ pub fn text(e: &Explanation, scene_path: &Path) -> String {
         );
         let _ = writeln!(
             s,
-            "    {sname} = {}, S = {:.6}, ks·(W) = {}",
+            "    {sname} = {}, S = {:.6}, ks = {}",
             v3(l.h_or_r),
             l.specular_base,
             v3(l.ks)
@@ -630,45 +630,7 @@ pub fn figure(scene: &Scene, e: &Explanation) -> std::result::Result<(u32, u32, 
             let Some(q2) = project(scene, p + *dir * length) else {
                 continue;
             };
-            let b = px(q2);
-            let (dx, dy) = ((b.0 - a.0) as f32, (b.1 - a.1) as f32);
-            let len = (dx * dx + dy * dy).sqrt();
-            let style = ShapeStyle::from(c).stroke_width(3);
-            root.draw(&PathElement::new(vec![a, b], BLACK.stroke_width(6)))
-                .map_err(|x| err(&x))?;
-            root.draw(&PathElement::new(vec![a, b], style))
-                .map_err(|x| err(&x))?;
-            if len > 4.0 {
-                // The arrow head: two strokes back from the tip at ±25°.
-                let (ux, uy) = (dx / len, dy / len);
-                let head = 12.0f32.min(len * 0.4);
-                for s in [0.42f32, -0.42] {
-                    let (cs, sn) = (s.cos(), s.sin());
-                    let hx = -(ux * cs - uy * sn) * head;
-                    let hy = -(ux * sn + uy * cs) * head;
-                    root.draw(&PathElement::new(
-                        vec![b, (b.0 + hx as i32, b.1 + hy as i32)],
-                        style,
-                    ))
-                    .map_err(|x| err(&x))?;
-                }
-            }
-            let (tx, ty) = if len > 1.0 {
-                (
-                    b.0 + (dx / len * 10.0) as i32 - 5,
-                    b.1 + (dy / len * 10.0) as i32 - 9,
-                )
-            } else {
-                (b.0 + 8, b.1 - 9)
-            };
-            root.draw(&Text::new(
-                label.clone(),
-                (tx + 1, ty + 1),
-                font.color(&BLACK),
-            ))
-            .map_err(|x| err(&x))?;
-            root.draw(&Text::new(label.clone(), (tx, ty), font.color(c)))
-                .map_err(|x| err(&x))?;
+            arrow(&root, a, px(q2), *c, label)?;
         }
         // v points (almost) at the eye: drawn as "out of the picture", a dot in a circle.
         let vcol = RGBColor(255, 255, 255);
@@ -682,6 +644,39 @@ pub fn figure(scene: &Scene, e: &Explanation) -> std::result::Result<(u32, u32, 
             .map_err(|x| err(&x))?;
         root.draw(&Text::new("P", (a.0 + 10, a.1 + 6), font.color(&vcol)))
             .map_err(|x| err(&x))?;
+        // The lecture's figure: the same vectors in the plane of n and v, seen from the side, where
+        // h (which the view above draws on l's line, since v points at the eye) stands apart.
+        let side = (fw.min(fh) / 3) as i32;
+        let (x0, y0) = (fw as i32 - side - 8, fh as i32 - side - 8);
+        root.draw(&Rectangle::new(
+            [(x0, y0), (x0 + side, y0 + side)],
+            RGBColor(20, 20, 28).mix(0.85).filled(),
+        ))
+        .map_err(|x| err(&x))?;
+        let n = sf.normal;
+        let t = (sf.v - n * sf.v.dot(n))
+            .try_normalize()
+            .unwrap_or_else(|| n.any_orthonormal_vector());
+        let o = (x0 + side / 2, y0 + side * 3 / 4);
+        let r = side as f32 * 0.4;
+        let flat = |d: Vec3A| (o.0 + (d.dot(t) * r) as i32, o.1 - (d.dot(n) * r) as i32);
+        root.draw(&PathElement::new(
+            vec![(x0 + 6, o.1), (x0 + side - 6, o.1)],
+            RGBColor(150, 150, 150).stroke_width(2),
+        ))
+        .map_err(|x| err(&x))?;
+        for (dir, label, c) in &arrows {
+            arrow(&root, o, flat(*dir), *c, label)?;
+        }
+        arrow(&root, o, flat(sf.v), RGBColor(255, 255, 255), "v")?;
+        root.draw(&Text::new(
+            "side view (plane of n, v)",
+            (x0 + 6, o.1 + 6),
+            ("sans-serif", 12)
+                .into_font()
+                .color(&RGBColor(200, 200, 200)),
+        ))
+        .map_err(|x| err(&x))?;
         root.draw(&Text::new(
             format!(
                 "pixel ({}, {}): object {} ({}), rgb = ({:.3}, {:.3}, {:.3})",
@@ -694,6 +689,61 @@ pub fn figure(scene: &Scene, e: &Explanation) -> std::result::Result<(u32, u32, 
         root.present().map_err(|x| err(&x))?;
     }
     Ok((fw, fh, buf))
+}
+
+/// An arrow from `a` to `b` with a black outline and its label beyond the tip.
+fn arrow(
+    root: &plotters::drawing::DrawingArea<
+        plotters::backend::BitMapBackend<'_>,
+        plotters::coord::Shift,
+    >,
+    a: (i32, i32),
+    b: (i32, i32),
+    c: plotters::style::RGBColor,
+    label: &str,
+) -> std::result::Result<(), String> {
+    use plotters::prelude::*;
+    let err = |x: &dyn std::fmt::Display| x.to_string();
+    let font = ("sans-serif", 16).into_font();
+    let (dx, dy) = ((b.0 - a.0) as f32, (b.1 - a.1) as f32);
+    let len = (dx * dx + dy * dy).sqrt();
+    let style = ShapeStyle::from(c).stroke_width(3);
+    root.draw(&PathElement::new(vec![a, b], BLACK.stroke_width(6)))
+        .map_err(|x| err(&x))?;
+    root.draw(&PathElement::new(vec![a, b], style))
+        .map_err(|x| err(&x))?;
+    if len > 4.0 {
+        // The arrow head: two strokes back from the tip at ±24°.
+        let (ux, uy) = (dx / len, dy / len);
+        let head = 12.0f32.min(len * 0.4);
+        for s in [0.42f32, -0.42] {
+            let (cs, sn) = (s.cos(), s.sin());
+            let hx = -(ux * cs - uy * sn) * head;
+            let hy = -(ux * sn + uy * cs) * head;
+            root.draw(&PathElement::new(
+                vec![b, (b.0 + hx as i32, b.1 + hy as i32)],
+                style,
+            ))
+            .map_err(|x| err(&x))?;
+        }
+    }
+    let (tx, ty) = if len > 1.0 {
+        (
+            b.0 + (dx / len * 10.0) as i32 - 5,
+            b.1 + (dy / len * 10.0) as i32 - 9,
+        )
+    } else {
+        (b.0 + 8, b.1 - 9)
+    };
+    root.draw(&Text::new(
+        label.to_string(),
+        (tx + 1, ty + 1),
+        font.color(&BLACK),
+    ))
+    .map_err(|x| err(&x))?;
+    root.draw(&Text::new(label.to_string(), (tx, ty), font.color(&c)))
+        .map_err(|x| err(&x))?;
+    Ok(())
 }
 
 /// The film as sRGB8 bytes, each pixel repeated k×k times.
