@@ -1,7 +1,7 @@
 //! The command line: `phongrt render SCENE -o OUT.exr [--png OUT.png]`, `phongrt batch INPUTS... -o OUTDIR`,
 //! `phongrt merge TILES... -o OUT.exr`, `phongrt diff A.exr B.exr [-o D.exr] [--png D.png]` and
 //! `phongrt report SCENE [-o DIR] [--reference FILE.exr]` and
-//! `phongrt explain SCENE --pixel X,Y [--json] [--figure OUT.png]`.
+//! `phongrt explain SCENE --pixel X,Y [--json] [--figure OUT.png]` and `phongrt sheet DIR -o SHEET.png`.
 
 use clap::{Parser, Subcommand};
 use std::io::IsTerminal;
@@ -150,6 +150,24 @@ pub enum Command {
         #[arg(long, value_name = "OUT.png")]
         figure: Option<PathBuf>,
     },
+    /// A labelled contact sheet (PNG) of the EXRs under a folder, e.g. the lecture deck rendered by
+    /// `phongrt batch scenes/lecture/deck.txt -o deck` (see README.md, "The lecture deck").
+    Sheet {
+        /// The folder of EXRs (searched recursively; tiles in order of their paths).
+        dir: PathBuf,
+        /// The sheet PNG.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Tiles per row.
+        #[arg(long, default_value_t = 6)]
+        columns: u32,
+        /// Width of a tile's cell in pixels (images are shrunk to fit, never enlarged).
+        #[arg(long, default_value_t = 320)]
+        tile_width: u32,
+        /// Add a difference tile A − B (names: paths below DIR without .exr); may be repeated.
+        #[arg(long, value_name = "A,B", value_parser = crate::sheet::parse_pair)]
+        diff: Vec<(String, String)>,
+    },
 }
 
 /// Runs a parsed command line.
@@ -212,6 +230,19 @@ pub fn run(cli: Cli) -> Result<()> {
             json,
             figure,
         } => crate::explain::run(&scene, &pixel, json, figure.as_deref()),
+        Command::Sheet {
+            dir,
+            output,
+            columns,
+            tile_width,
+            diff,
+        } => crate::sheet::run(&crate::sheet::SheetOptions {
+            dir,
+            output,
+            columns,
+            tile_width,
+            diffs: diff,
+        }),
         Command::Diff {
             a,
             b,

@@ -27,5 +27,6 @@ pub mod scene;
 pub mod scene_file;
 pub mod shading;
 pub mod shadows;
+pub mod sheet;
 pub mod tiles;
 pub mod vertex_shading;
