@@ -18,6 +18,10 @@ fn bundled_scenes() -> Vec<PathBuf> {
     fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
         for e in std::fs::read_dir(dir).unwrap() {
             let p = e.unwrap().path();
+            // scenes/bench holds timing scenes, one of which reads a model from outside the repository.
+            if p.is_dir() && p.file_name().is_some_and(|n| n == "bench") {
+                continue;
+            }
             if p.is_dir() {
                 walk(&p, out);
             } else if p.extension().is_some_and(|e| e == "toml") {
@@ -44,7 +48,7 @@ fn close(a: Vec3A, b: Vec3A) -> bool {
     (a - b).abs().max_element() <= 1e-6 + 1e-6 * b.abs().max_element()
 }
 
-/// Every bundled scene, a 4×4 grid of pixels plus one on the centre: `rgb` is bit for bit the pixel
+/// Every bundled scene (but the timing scenes), a 4×4 grid of pixels plus one on the centre: `rgb` is bit for bit the pixel
 /// of a full 1-spp render, and emission + global_ambient + Σ(ambient + diffuse + specular) (fogged
 /// where there is fog) equals it to float rounding.
 #[test]
