@@ -18,12 +18,11 @@ use glam::Vec3A;
 use std::fmt::Write;
 use std::path::Path;
 
-use crate::camera::Projection;
 use crate::error::{Error, Result};
-use crate::film::{self, Film};
+use crate::film;
 use crate::material::{Material, ShadingMode};
 use crate::render::{
-    Frame, Hooks, LightSample, RayCounts, Region, RenderOptions, SampleGrid, render, render_region,
+    Frame, Hooks, LightSample, RayCounts, Region, RenderOptions, SampleGrid, render_region,
 };
 use crate::scene::{Prim, Scene};
 use crate::scene_file::{LightKindDesc, SceneFile, SpecularModel};
@@ -531,234 +530,6 @@ pub fn json(e: &Explanation) -> String {
     s
 }
 
-/// Film position (pixels from the top-left corner) of world point `q`, or `None` behind the eye.
-fn project(scene: &Scene, q: Vec3A) -> Option<(f32, f32)> {
-    let c = &scene.camera;
-    let (w, h) = (c.width as f32, c.height as f32);
-    let aspect = w / h;
-    let d = q - c.eye;
-    let (nx, ny) = match c.projection {
-        Projection::Perspective { tan_half_fov } => {
-            let z = d.dot(c.forward);
-            if !(z > 1e-6) {
-                return None;
-            }
-            (
-                d.dot(c.right) / (z * tan_half_fov * aspect),
-                d.dot(c.up) / (z * tan_half_fov),
-            )
-        }
-        Projection::Orthographic { half_height } => (
-            d.dot(c.right) / (half_height * aspect),
-            d.dot(c.up) / half_height,
-        ),
-    };
-    Some(((nx + 1.0) * 0.5 * w, (1.0 - ny) * 0.5 * h))
-}
-
-/// Draws the 1-spp image with n, v and, per light, l_i and h_i (or r_i) drawn and labelled at the
-/// point, as 8-bit RGB bytes; returns (width, height, bytes).
-pub fn figure(scene: &Scene, e: &Explanation) -> std::result::Result<(u32, u32, Vec<u8>), String> {
-    use plotters::prelude::*;
-    crate::report::register_font()?;
-    let err = |x: &dyn std::fmt::Display| x.to_string();
-    let opts = RenderOptions {
-        threads: None,
-        ..Default::default()
-    };
-    let (film, _) = render(scene, &opts).map_err(|x| err(&x))?;
-    let (w, h) = (film.width, film.height);
-    // Small images are enlarged (nearest neighbour) so that the labels stay readable.
-    let k = (720 / w.max(1)).clamp(1, 4);
-    let (fw, fh) = (w * k, h * k);
-    let mut buf = upscale(&film, k);
-    'draw: {
-        let root = BitMapBackend::with_buffer(&mut buf, (fw, fh)).into_drawing_area();
-        let font = ("sans-serif", 16).into_font();
-        let px = |q: (f32, f32)| ((q.0 * k as f32) as i32, (q.1 * k as f32) as i32);
-        let Some(sf) = &e.surface else {
-            root.draw(&Text::new(
-                format!("pixel ({}, {}): background", e.x, e.y),
-                (8, 8),
-                font.color(&WHITE),
-            ))
-            .map_err(|x| err(&x))?;
-            root.present().map_err(|x| err(&x))?;
-            break 'draw;
-        };
-        let p = sf.point;
-        let Some(p2) = project(scene, p) else {
-            return Err("the point is behind the camera".into());
-        };
-        // Arrows about a sixth of the image height long, whatever the distance to the point.
-        let length = match scene.camera.projection {
-            Projection::Perspective { tan_half_fov } => {
-                (p - scene.camera.eye).dot(scene.camera.forward) * tan_half_fov * 0.5
-            }
-            Projection::Orthographic { half_height } => half_height * 0.5,
-        };
-        let hr = match e.specular_model {
-            SpecularModel::Blinn => "h",
-            SpecularModel::Phong => "r",
-        };
-        let mut arrows: Vec<(Vec3A, String, RGBColor)> =
-            vec![(sf.normal, "n".into(), RGBColor(255, 255, 255))];
-        let colours = [
-            RGBColor(255, 200, 40),
-            RGBColor(80, 220, 255),
-            RGBColor(255, 110, 200),
-            RGBColor(140, 255, 120),
-        ];
-        for l in &sf.lights {
-            let c = colours[l.light as usize % colours.len()];
-            arrows.push((l.l, format!("l{}", l.light), c));
-            if l.n_dot_l > 0.0 {
-                arrows.push((
-                    l.h_or_r.normalize_or_zero(),
-                    format!("{hr}{}", l.light),
-                    // The same hue, lighter.
-                    RGBColor(
-                        ((c.0 as u16 + 255) / 2) as u8,
-                        ((c.1 as u16 + 255) / 2) as u8,
-                        ((c.2 as u16 + 255) / 2) as u8,
-                    ),
-                ));
-            }
-        }
-        let a = px(p2);
-        for (dir, label, c) in &arrows {
-            let Some(q2) = project(scene, p + *dir * length) else {
-                continue;
-            };
-            arrow(&root, a, px(q2), *c, label)?;
-        }
-        // v points (almost) at the eye: drawn as "out of the picture", a dot in a circle.
-        let vcol = RGBColor(255, 255, 255);
-        root.draw(&Circle::new(a, 9, BLACK.stroke_width(4)))
-            .map_err(|x| err(&x))?;
-        root.draw(&Circle::new(a, 9, vcol.stroke_width(2)))
-            .map_err(|x| err(&x))?;
-        root.draw(&Circle::new(a, 2, vcol.filled()))
-            .map_err(|x| err(&x))?;
-        root.draw(&Text::new("v", (a.0 - 20, a.1 + 6), font.color(&vcol)))
-            .map_err(|x| err(&x))?;
-        root.draw(&Text::new("P", (a.0 + 10, a.1 + 6), font.color(&vcol)))
-            .map_err(|x| err(&x))?;
-        // The lecture's figure: the same vectors in the plane of n and v, seen from the side, where
-        // h (which the view above draws on l's line, since v points at the eye) stands apart.
-        let side = (fw.min(fh) / 3) as i32;
-        let (x0, y0) = (fw as i32 - side - 8, fh as i32 - side - 8);
-        root.draw(&Rectangle::new(
-            [(x0, y0), (x0 + side, y0 + side)],
-            RGBColor(20, 20, 28).mix(0.85).filled(),
-        ))
-        .map_err(|x| err(&x))?;
-        let n = sf.normal;
-        let t = (sf.v - n * sf.v.dot(n))
-            .try_normalize()
-            .unwrap_or_else(|| n.any_orthonormal_vector());
-        let o = (x0 + side / 2, y0 + side * 3 / 4);
-        let r = side as f32 * 0.4;
-        let flat = |d: Vec3A| (o.0 + (d.dot(t) * r) as i32, o.1 - (d.dot(n) * r) as i32);
-        root.draw(&PathElement::new(
-            vec![(x0 + 6, o.1), (x0 + side - 6, o.1)],
-            RGBColor(150, 150, 150).stroke_width(2),
-        ))
-        .map_err(|x| err(&x))?;
-        for (dir, label, c) in &arrows {
-            arrow(&root, o, flat(*dir), *c, label)?;
-        }
-        arrow(&root, o, flat(sf.v), RGBColor(255, 255, 255), "v")?;
-        root.draw(&Text::new(
-            "side view (plane of n, v)",
-            (x0 + 6, o.1 + 6),
-            ("sans-serif", 12)
-                .into_font()
-                .color(&RGBColor(200, 200, 200)),
-        ))
-        .map_err(|x| err(&x))?;
-        root.draw(&Text::new(
-            format!(
-                "pixel ({}, {}): object {} ({}), rgb = ({:.3}, {:.3}, {:.3})",
-                e.x, e.y, sf.object, sf.object_kind, e.rgb.x, e.rgb.y, e.rgb.z
-            ),
-            (8, 6),
-            font.color(&WHITE),
-        ))
-        .map_err(|x| err(&x))?;
-        root.present().map_err(|x| err(&x))?;
-    }
-    Ok((fw, fh, buf))
-}
-
-/// An arrow from `a` to `b` with a black outline and its label beyond the tip.
-fn arrow(
-    root: &plotters::drawing::DrawingArea<
-        plotters::backend::BitMapBackend<'_>,
-        plotters::coord::Shift,
-    >,
-    a: (i32, i32),
-    b: (i32, i32),
-    c: plotters::style::RGBColor,
-    label: &str,
-) -> std::result::Result<(), String> {
-    use plotters::prelude::*;
-    let err = |x: &dyn std::fmt::Display| x.to_string();
-    let font = ("sans-serif", 16).into_font();
-    let (dx, dy) = ((b.0 - a.0) as f32, (b.1 - a.1) as f32);
-    let len = (dx * dx + dy * dy).sqrt();
-    let style = ShapeStyle::from(c).stroke_width(3);
-    root.draw(&PathElement::new(vec![a, b], BLACK.stroke_width(6)))
-        .map_err(|x| err(&x))?;
-    root.draw(&PathElement::new(vec![a, b], style))
-        .map_err(|x| err(&x))?;
-    if len > 4.0 {
-        // The arrow head: two strokes back from the tip at ±24°.
-        let (ux, uy) = (dx / len, dy / len);
-        let head = 12.0f32.min(len * 0.4);
-        for s in [0.42f32, -0.42] {
-            let (cs, sn) = (s.cos(), s.sin());
-            let hx = -(ux * cs - uy * sn) * head;
-            let hy = -(ux * sn + uy * cs) * head;
-            root.draw(&PathElement::new(
-                vec![b, (b.0 + hx as i32, b.1 + hy as i32)],
-                style,
-            ))
-            .map_err(|x| err(&x))?;
-        }
-    }
-    let (tx, ty) = if len > 1.0 {
-        (
-            b.0 + (dx / len * 10.0) as i32 - 5,
-            b.1 + (dy / len * 10.0) as i32 - 9,
-        )
-    } else {
-        (b.0 + 8, b.1 - 9)
-    };
-    root.draw(&Text::new(
-        label.to_string(),
-        (tx + 1, ty + 1),
-        font.color(&BLACK),
-    ))
-    .map_err(|x| err(&x))?;
-    root.draw(&Text::new(label.to_string(), (tx, ty), font.color(&c)))
-        .map_err(|x| err(&x))?;
-    Ok(())
-}
-
-/// The film as sRGB8 bytes, each pixel repeated k×k times.
-fn upscale(film: &Film, k: u32) -> Vec<u8> {
-    let (w, h) = (film.width, film.height);
-    let mut out = Vec::with_capacity((w * k * h * k * 3) as usize);
-    for y in 0..h * k {
-        for x in 0..w * k {
-            let p = film.pixel(x / k, y / k);
-            out.extend([p[0], p[1], p[2]].map(film::srgb8));
-        }
-    }
-    out
-}
-
 /// `phongrt explain`: loads, explains, prints (text or JSON) and optionally writes the figure.
 pub fn run(
     scene_path: &Path,
@@ -776,7 +547,8 @@ pub fn run(
     let e = explain(&scene, &kinds, x, y)?;
     let staged = match figure_path {
         Some(p) => {
-            let (w, h, bytes) = figure(&scene, &e).map_err(|m| Error::input(p, m))?;
+            let (w, h, bytes) =
+                crate::figure::figure(&scene, &e).map_err(|m| Error::input(p, m))?;
             Some(film::stage_png_rgb8(p, w, h, &bytes)?)
         }
         None => None,

@@ -15,6 +15,7 @@ pub mod cli;
 pub mod diff;
 pub mod error;
 pub mod explain;
+pub mod figure;
 pub mod film;
 pub mod fog;
 pub mod geometry;
