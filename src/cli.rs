@@ -1,6 +1,7 @@
 //! The command line: `phongrt render SCENE -o OUT.exr [--png OUT.png]`, `phongrt batch INPUTS... -o OUTDIR`,
 //! `phongrt merge TILES... -o OUT.exr`, `phongrt diff A.exr B.exr [-o D.exr] [--png D.png]` and
-//! `phongrt report SCENE [-o DIR] [--reference FILE.exr]`.
+//! `phongrt report SCENE [-o DIR] [--reference FILE.exr]` and
+//! `phongrt explain SCENE --pixel X,Y [--json] [--figure OUT.png]` and `phongrt sheet DIR -o SHEET.png`.
 
 use clap::{Parser, Subcommand};
 use std::io::IsTerminal;
@@ -66,7 +67,7 @@ pub enum Command {
         )]
         exposure: f32,
     },
-    /// Render many scenes into a folder, one after another; resumable and shardable (see README.md, "Batch rendering").
+    /// Render many scenes into a folder, one after another; resumable and shardable (see docs/batch.md).
     ///
     /// Exit code 0: every scene rendered or skipped; 1: a scene failed (the others still render);
     /// 2: bad arguments or inputs (nothing rendered); 130: stopped by SIGINT or SIGTERM.
@@ -113,7 +114,7 @@ pub enum Command {
         png: Option<PathBuf>,
     },
     /// Join the summary.json files of a batch's shards into one, naming missing, failed and
-    /// interrupted shards (see README.md, "Beyond one machine").
+    /// interrupted shards (see docs/batch.md, "Beyond one machine").
     ///
     /// Exit code 0: every shard present and every item rendered or skipped; 1: the batch is incomplete
     /// (the joined summary is written all the same); 2: bad input (a file that is not a summary, shards
@@ -127,7 +128,7 @@ pub enum Command {
         output: PathBuf,
     },
     /// Compare two EXRs: per-channel RMSE, max |A-B| (and where) and PSNR on stdout; optionally the
-    /// signed difference A - B as an EXR and a diverging colour map as a PNG (see README.md).
+    /// signed difference A - B as an EXR and a diverging colour map as a PNG (see docs/diff-and-report.md).
     ///
     /// Exit code 0 whenever the comparison ran, however different the images; 2 on bad input (a file
     /// that cannot be read, different sizes or channel names).
@@ -149,7 +150,7 @@ pub enum Command {
     },
     /// Speed against error: render the scene as a sweep (shading flat / gouraud / phong on every mesh ×
     /// 1, 4, 16, 64 spp, plus phong at 1 spp with shadow rays off), compare each run with a reference and
-    /// write DIR/report.md, DIR/report.csv and DIR/report.png (see README.md, "Speed against error").
+    /// write DIR/report.md, DIR/report.csv and DIR/report.png (see docs/diff-and-report.md).
     ///
     /// Exit code 0 on success; 2 on bad input (scene, reference, output folder); 1 on other failures.
     Report {
@@ -182,6 +183,39 @@ pub enum Command {
     },
     /// Print the manual page (roff) to stdout, e.g. `phongrt man > phongrt.1 && man ./phongrt.1`.
     Man,
+    /// Explain one pixel term by term: the ray through its centre (as a 1-spp render), the hit, and
+    /// the lighting equation with every number substituted, light by light (see docs/explain.md). The numbers are the image's own.
+    Explain {
+        /// The scene file (TOML).
+        scene: PathBuf,
+        /// The pixel, `X,Y` (0,0 is the top-left one).
+        #[arg(long, value_name = "X,Y", allow_hyphen_values = true)]
+        pixel: String,
+        /// Print one JSON object instead of the text.
+        #[arg(long)]
+        json: bool,
+        /// Also draw the image with n, v, l_i and h_i (or r_i) at the point into this PNG.
+        #[arg(long, value_name = "OUT.png")]
+        figure: Option<PathBuf>,
+    },
+    /// A labelled contact sheet (PNG) of the EXRs under a folder, e.g. the lecture deck rendered by
+    /// `phongrt batch scenes/lecture/deck.txt -o deck` (see docs/lecture.md).
+    Sheet {
+        /// The folder of EXRs (searched recursively; tiles in order of their paths).
+        dir: PathBuf,
+        /// The sheet PNG.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Tiles per row.
+        #[arg(long, default_value_t = 6)]
+        columns: u32,
+        /// Width of a tile's cell in pixels (images are shrunk to fit, never enlarged).
+        #[arg(long, default_value_t = 320)]
+        tile_width: u32,
+        /// Add a difference tile A − B (names: paths below DIR without .exr); may be repeated.
+        #[arg(long, value_name = "A,B", value_parser = crate::sheet::parse_pair)]
+        diff: Vec<(String, String)>,
+    },
 }
 
 /// Runs a parsed command line.
@@ -257,6 +291,25 @@ pub fn run(cli: Cli) -> Result<()> {
         }),
         Command::Completions { shell } => print_help_file(Some(shell)),
         Command::Man => print_help_file(None),
+        Command::Explain {
+            scene,
+            pixel,
+            json,
+            figure,
+        } => crate::explain::run(&scene, &pixel, json, figure.as_deref()),
+        Command::Sheet {
+            dir,
+            output,
+            columns,
+            tile_width,
+            diff,
+        } => crate::sheet::run(&crate::sheet::SheetOptions {
+            dir,
+            output,
+            columns,
+            tile_width,
+            diffs: diff,
+        }),
         Command::Diff {
             a,
             b,
@@ -474,7 +527,7 @@ fn render_command(
 }
 
 /// An output path must have the expected extension and an existing folder.
-fn check_output(path: &Path, ext: &str) -> Result<()> {
+pub(crate) fn check_output(path: &Path, ext: &str) -> Result<()> {
     if path
         .as_os_str()
         .to_string_lossy()

@@ -1,5 +1,5 @@
 //! phongrt: an offline ray tracer for OpenGL-style Phong local illumination with cast and self
-//! shadows, writing HDR EXR. See README.md for the scene format and the architecture.
+//! shadows, writing HDR EXR. See README.md and docs/ (docs/scene-format.md, docs/architecture.md).
 //!
 //! Data flows one way: scene file → description ([`scene_file`]) → compiled scene with BVHs
 //! ([`scene`]) → render loop ([`render`]) → lighting equation ([`shading`], [`lights`]) → film
@@ -15,6 +15,8 @@ pub mod cli;
 pub mod diagnostics;
 pub mod diff;
 pub mod error;
+pub mod explain;
+pub mod figure;
 pub mod film;
 pub mod fog;
 pub mod geometry;
@@ -29,5 +31,6 @@ pub mod scene;
 pub mod scene_file;
 pub mod shading;
 pub mod shadows;
+pub mod sheet;
 pub mod tiles;
 pub mod vertex_shading;
