@@ -197,6 +197,12 @@ pub enum Command {
         /// Also draw the image with n, v, l_i and h_i (or r_i) at the point into this PNG.
         #[arg(long, value_name = "OUT.png")]
         figure: Option<PathBuf>,
+        /// Image size; replaces `[image] width` and `height` (the pixel is of the resized image).
+        #[arg(long, value_name = "WxH", value_parser = parse_size)]
+        size: Option<(u32, u32)>,
+        /// Set any key of the scene description first, as for `render`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
     /// A labelled contact sheet (PNG) of the EXRs under a folder, e.g. the lecture deck rendered by
     /// `phongrt batch scenes/lecture/deck.txt -o deck` (see docs/lecture.md).
@@ -296,7 +302,20 @@ pub fn run(cli: Cli) -> Result<()> {
             pixel,
             json,
             figure,
-        } => crate::explain::run(&scene, &pixel, json, figure.as_deref()),
+            size,
+            set,
+        } => crate::explain::run(
+            &scene,
+            &OverrideArgs {
+                samples: None,
+                size,
+                set,
+            }
+            .overrides()?,
+            &pixel,
+            json,
+            figure.as_deref(),
+        ),
         Command::Sheet {
             dir,
             output,

@@ -533,6 +533,7 @@ pub fn json(e: &Explanation) -> String {
 /// `phongrt explain`: loads, explains, prints (text or JSON) and optionally writes the figure.
 pub fn run(
     scene_path: &Path,
+    overrides: &crate::scene_file::Overrides,
     pixel: &str,
     as_json: bool,
     figure_path: Option<&Path>,
@@ -541,7 +542,7 @@ pub fn run(
     if let Some(p) = figure_path {
         crate::cli::check_output(p, "png")?;
     }
-    let file = SceneFile::load(scene_path)?;
+    let file = SceneFile::load_with(scene_path, overrides)?;
     let kinds = light_kinds(&file);
     let scene = compile_one_sample(file)?;
     let e = explain(&scene, &kinds, x, y)?;

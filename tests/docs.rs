@@ -225,3 +225,54 @@ fn documents_link_only_inside_the_repository() {
         }
     }
 }
+
+/// `docs/images.sh` regenerates every picture of docs/: run small, it must write each `docs/*.png`
+/// (and nothing else), each a PNG that decodes.
+#[test]
+fn every_docs_picture_is_made_by_docs_images_sh() {
+    let dir = common::TestDir::new("docs-images");
+    let bin = PathBuf::from(env!("CARGO_BIN_EXE_phongrt"));
+    let path = format!(
+        "{}:{}",
+        bin.parent().unwrap().display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    let out = Command::new("sh")
+        .arg(repo().join("docs/images.sh"))
+        .arg(&dir.path)
+        .arg("small")
+        .current_dir(repo())
+        .env("PATH", &path)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "docs/images.sh failed:\n{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let pngs = |d: &Path| {
+        let mut v: Vec<String> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".png"))
+            .collect();
+        v.sort();
+        v
+    };
+    let made = pngs(&dir.path);
+    assert_eq!(
+        made,
+        pngs(&repo().join("docs")),
+        "docs/*.png vs what docs/images.sh makes"
+    );
+    for name in &made {
+        let img = image::open(dir.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(
+            img.width() >= 64 && img.height() >= 48,
+            "{name}: {}x{}",
+            img.width(),
+            img.height()
+        );
+    }
+}
