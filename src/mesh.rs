@@ -478,6 +478,7 @@ fn material_from_mtl(m: &tobj::Material) -> Material {
         diffuse: c(m.diffuse, d.diffuse),
         specular: c(m.specular, d.specular),
         shininess: m.shininess.unwrap_or(d.shininess),
+        specular_weight: d.specular_weight,
     }
 }
 
