@@ -49,6 +49,26 @@ fn ok(o: Output) -> Output {
 }
 
 /// Every `.exr` below `dir` (relative paths), with its channels as raw bits.
+/// The `.toml` files below `dir` (hidden entries skipped, as `batch` does).
+fn scene_files(dir: &Path) -> usize {
+    let mut n = 0;
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            if e.file_name().to_string_lossy().starts_with('.') {
+                continue;
+            }
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_some_and(|x| x == "toml") {
+                n += 1;
+            }
+        }
+    }
+    n
+}
+
 fn exrs(dir: &Path) -> BTreeMap<String, Vec<(String, Vec<u32>)>> {
     let mut out = BTreeMap::new();
     let mut stack = vec![dir.to_path_buf()];
@@ -221,7 +241,9 @@ fn slurm_array_equals_local_batch_and_resumes_after_scancel() {
         .arg(dir.join("ref-big"))));
     let ref_scenes = exrs(&dir.join("ref-scenes"));
     let ref_big = exrs(&dir.join("ref-big"));
-    assert_eq!(ref_scenes.len(), 26, "{:?}", ref_scenes.keys());
+    // One output per scene file under scenes/ (counted here from the folder itself).
+    let scene_count = scene_files(&scenes);
+    assert_eq!(ref_scenes.len(), scene_count, "{:?}", ref_scenes.keys());
 
     // 2. The array over scenes/, exactly as the README shows it, with sbatch --wait.
     let out_scenes = dir.join("out-scenes");
@@ -241,7 +263,7 @@ fn slurm_array_equals_local_batch_and_resumes_after_scancel() {
     assert_same_images(&ref_scenes, &exrs(&out_scenes), "array over scenes/");
     let (o, joined) = summary(&out_scenes, &dir.join("scenes-all.json"));
     assert!(o.status.success(), "{}", show(&o));
-    assert_eq!(joined["counts"]["rendered"], 26, "{joined}");
+    assert_eq!(joined["counts"]["rendered"], scene_count, "{joined}");
     assert_eq!(joined["shards"]["present"], serde_json::json!([0, 1, 2]));
 
     // 3. The tiled scene: 4x4 tiles over 3 tasks; task 1 (tiles 1, 4, 7, 10, 13 in row-major order)
