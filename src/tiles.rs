@@ -169,7 +169,8 @@ impl ExrPlace {
 
 /// Reads the header of an EXR: windows and typed attributes.
 pub fn read_place(path: &Path) -> Result<ExrPlace> {
-    let meta = exr::meta::MetaData::read_from_file(path, false)
+    let (file, _) = crate::limits::open_regular(path, crate::limits::Kind::Exr)?;
+    let meta = exr::meta::MetaData::read_from_buffered(std::io::BufReader::new(file), false)
         .map_err(|e| Error::input(path, format!("cannot read EXR header: {e}")))?;
     let h = meta
         .headers
@@ -182,7 +183,7 @@ pub fn read_place(path: &Path) -> Result<ExrPlace> {
     for (k, v) in &h.own_attributes.other {
         match v {
             AttributeValue::I32(i) => ints.push((k.to_string(), *i)),
-            AttributeValue::Text(t) => texts.push((k.to_string(), t.to_string())),
+            AttributeValue::Text(t) => texts.push((film::text_string(k), film::text_string(t))),
             _ => {}
         }
     }
