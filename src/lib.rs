@@ -8,6 +8,7 @@
 // `!(x > 0.0)` is how this crate says "not positive, or NaN": deliberate, not a style slip.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod accel;
 pub mod aov;
 pub mod batch;
 pub mod camera;

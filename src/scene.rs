@@ -1,18 +1,17 @@
-//! The compiled render scene: immutable, `Send + Sync`, and the only user of obvhs.
+//! The compiled render scene: immutable, `Send + Sync`; its BVHs live in [`crate::accel`].
 //!
 //! [`Scene::compile`] turns a [`SceneFile`] into render objects in one fixed order (image, camera,
 //! lighting, lights, materials, objects), checking every value and naming the file, the line of the
 //! table and the key on error. Objects are transformed to world space (scale, then rotate about x, y,
 //! z, then translate); triangles and spheres go into two CWBVHs, infinite planes are tested one by one.
 //!
-//! The BVH's index space never leaves this module: triangles are stored in the order of the BVH's
-//! `primitive_indices`, so the traversal callback indexes them directly.
+//! The BVH's index space never leaves this module: triangles (and their shading data) are stored in
+//! BVH order, so the traversal callback indexes them directly.
 //!
 //! Two queries, as in Embree: [`Scene::intersect`] (closest hit) and [`Scene::occluder`] (any hit,
 //! early exit, bounded; says which object blocked).
 
 use glam::{Affine3A, Mat3A, Quat, Vec3, Vec3A};
-use obvhs::{BvhBuildParams, cwbvh::CwBvh, ray::RayHit};
 use std::collections::{HashMap, HashSet};
 use std::time::{Duration, Instant};
 
@@ -20,9 +19,8 @@ use crate::aov::Aov;
 use crate::camera::{Camera, Projection};
 use crate::error::{Error, Result};
 use crate::fog::Fog;
-use crate::geometry::{
-    self, Axes, DIR_SCALE, INV_DIR_SCALE, Ray, WatertightRay, bvh_ray, cwbvh_traverse, gamma,
-};
+use crate::accel::{Boxes, Kernel, PacketScratch, Triangles};
+use crate::geometry::{self, Ray, gamma};
 use crate::lights::{Light, LightKind};
 use crate::material::{Material, ShadingMode};
 use crate::mesh::{NO_MATERIAL, TriMesh};
@@ -39,40 +37,24 @@ pub struct ShadowQuery {
     pub exits_of: Option<u32>,
 }
 
-/// Rays traversed at once by [`Scene::occluders`] (at most `cwbvh_traverse::MAX_PACKET`).
-const SHADOW_PACKET: usize = 64;
-
-/// Buffers reused by [`Scene::occluders`].
+/// Buffers reused by [`Scene::intersect_all`] and [`Scene::occluders`].
+#[derive(Default)]
 pub struct OccluderScratch {
-    /// Query indices by axis order × octant.
-    by_key: [Vec<u32>; 48],
-    wrs: Vec<WatertightRay>,
-    brs: Vec<obvhs::ray::Ray>,
+    packets: PacketScratch,
+    /// Queries left for the triangle packets.
+    todo: Vec<u32>,
+    tri_hits: Vec<Option<crate::accel::TriHit>>,
 }
 
-impl Default for OccluderScratch {
-    fn default() -> Self {
-        OccluderScratch {
-            by_key: std::array::from_fn(|_| Vec::new()),
-            wrs: Vec::new(),
-            brs: Vec::new(),
-        }
+/// A triangle hit as a scene hit.
+fn triangle_hit(h: crate::accel::TriHit) -> Hit {
+    Hit {
+        t: h.t,
+        prim: Prim::Triangle {
+            index: h.index,
+            b: h.b,
+        },
     }
-}
-
-/// The packet group of `ray`: its watertight axis order × its octant.
-#[inline]
-fn packet_key(bvh: &CwBvh, ray: &Ray, t_max: f32) -> usize {
-    let a = match WatertightRay::new(ray).axes() {
-        (1, 2, 0) => 0,
-        (2, 1, 0) => 1,
-        (2, 0, 1) => 2,
-        (0, 2, 1) => 3,
-        (0, 1, 2) => 4,
-        _ => 5,
-    };
-    let oct = bvh.new_traversal(bvh_ray(ray, t_max).direction).oct_inv4;
-    a * 8 + (oct & 7) as usize
 }
 
 /// Scene-wide lighting settings from `[lighting]`.
@@ -98,14 +80,6 @@ pub struct ImageSettings {
     pub aovs: Vec<Aov>,
 }
 
-/// A triangle's vertices, in BVH order.
-#[derive(Clone, Copy, Debug)]
-struct Tri {
-    v0: Vec3A,
-    v1: Vec3A,
-    v2: Vec3A,
-}
-
 /// What the shader needs of a triangle besides its vertices.
 #[derive(Clone, Copy, Debug)]
 struct TriInfo {
@@ -123,12 +97,6 @@ struct Sphere {
     radius: f32,
     object: u32,
     material: u32,
-}
-
-impl obvhs::Boundable for Sphere {
-    fn aabb(&self) -> obvhs::aabb::Aabb {
-        obvhs::aabb::Aabb::new(self.center - self.radius, self.center + self.radius)
-    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -219,13 +187,12 @@ pub struct Scene {
     /// Test switch: false spawns shadow rays the naive way in the terminator band of smooth meshes
     /// (see `render::shadow_occluder`), to show what the fix does.
     pub terminator_fix: bool,
-    tris: Vec<Tri>,
     tri_info: Vec<TriInfo>,
     positions: Vec<Vec3A>,
     normals: Vec<Vec3A>,
-    tri_bvh: Option<CwBvh>,
+    tri_bvh: Option<Triangles>,
     spheres: Vec<Sphere>,
-    sphere_bvh: Option<CwBvh>,
+    sphere_bvh: Option<Boxes>,
     planes: Vec<Plane>,
 }
 
@@ -540,16 +507,36 @@ impl Scene {
 
     /// Triangles in the BVH (after skipping degenerate and duplicate ones).
     pub fn triangle_count(&self) -> usize {
-        self.tris.len()
+        self.tri_bvh.as_ref().map_or(0, Triangles::len)
+    }
+
+    /// Runs every ray query on `kernel` (which this CPU must support); by default the process's
+    /// [`Kernel::current`]. Every kernel gives the same answers.
+    pub fn set_kernel(&mut self, kernel: Kernel) {
+        if let Some(b) = &mut self.tri_bvh {
+            b.set_kernel(kernel);
+        }
+        if let Some(b) = &mut self.sphere_bvh {
+            b.set_kernel(kernel);
+        }
+    }
+
+    /// The corners of triangle `index` (BVH order).
+    #[inline]
+    fn tri(&self, index: u32) -> [Vec3A; 3] {
+        self.tri_bvh
+            .as_ref()
+            .expect("a triangle index implies a triangle BVH")
+            .vertices(index as usize)
     }
 
     /// Triangle `index` (BVH order, as in [`Prim::Triangle`]): its corners and what they carry.
     pub fn triangle(&self, index: u32) -> TriangleData {
-        let t = &self.tris[index as usize];
+        let [v0, v1, v2] = self.tri(index);
         let info = &self.tri_info[index as usize];
-        let winding = (t.v1 - t.v0).cross(t.v2 - t.v0).normalize();
+        let winding = (v1 - v0).cross(v2 - v0).normalize();
         TriangleData {
-            positions: [t.v0, t.v1, t.v2],
+            positions: [v0, v1, v2],
             vertices: info.vertices,
             normals: info.vertices.map(|i| self.normals[i as usize]),
             n_face: if info.flipped { -winding } else { winding },
@@ -564,9 +551,8 @@ impl Scene {
     }
 
     /// [`Scene::intersect`] with `t_max = ∞` for each of `rays`, hits in `out` (cleared first, one
-    /// per ray, in order): the same hit for each. The triangle BVH is traversed by packets of up to
-    /// [`SHADOW_PACKET`] rays ([`cwbvh_traverse::closest_packet`]) grouped as in
-    /// [`Scene::occluders`].
+    /// per ray, in order): the same hit for each. The triangles are traced in packets
+    /// ([`Triangles::closest_all`]).
     pub fn intersect_all(
         &self,
         rays: &[Ray],
@@ -575,26 +561,12 @@ impl Scene {
     ) {
         out.clear();
         out.resize(rays.len(), None);
-        if let Some(bvh) = &self.tri_bvh {
-            for b in scratch.by_key.iter_mut() {
-                b.clear();
-            }
-            for (k, ray) in rays.iter().enumerate() {
-                scratch.by_key[packet_key(bvh, ray, f32::INFINITY)].push(k as u32);
-            }
-            for bucket in &scratch.by_key {
-                for ks in bucket.chunks(SHADOW_PACKET) {
-                    scratch.wrs.clear();
-                    scratch.brs.clear();
-                    for &k in ks {
-                        let ray = &rays[k as usize];
-                        scratch.wrs.push(WatertightRay::new(ray));
-                        scratch.brs.push(bvh_ray(ray, f32::INFINITY));
-                    }
-                    let wr0 = scratch.wrs[0];
-                    let oct = bvh.new_traversal(scratch.brs[0].direction).oct_inv4;
-                    crate::with_axes!(wr0, A => self.closest_triangles::<A>(bvh, ks, &scratch.wrs, &scratch.brs, oct, out));
-                }
+        if let Some(tris) = &self.tri_bvh {
+            scratch.tri_hits.clear();
+            scratch.tri_hits.resize(rays.len(), None);
+            tris.closest_all(rays, &mut scratch.tri_hits, &mut scratch.packets);
+            for (o, h) in out.iter_mut().zip(&scratch.tri_hits) {
+                *o = h.map(triangle_hit);
             }
         }
         for (ray, best) in rays.iter().zip(out.iter_mut()) {
@@ -602,62 +574,14 @@ impl Scene {
         }
     }
 
-    /// The triangle part of [`Scene::intersect_all`] for the rays `ks`, whose watertight rays `wrs`
-    /// all have axis order `A`.
-    #[inline(always)]
-    fn closest_triangles<A: Axes>(
-        &self,
-        bvh: &CwBvh,
-        ks: &[u32],
-        wrs: &[WatertightRay],
-        brs: &[obvhs::ray::Ray],
-        oct_inv4: u32,
-        out: &mut [Option<Hit>],
-    ) {
-        let tris = &self.tris;
-        let mut bary = [[0.0f32; 3]; cwbvh_traverse::MAX_PACKET];
-        let mut best = [None; cwbvh_traverse::MAX_PACKET];
-        cwbvh_traverse::closest_packet(bvh, brs, oct_inv4, &mut best, |r, tmax, id| {
-            let t = &tris[id];
-            match wrs[r].intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
-                Some(h) => {
-                    bary[r] = [h.b0, h.b1, h.b2];
-                    h.t * INV_DIR_SCALE
-                }
-                None => f32::INFINITY,
-            }
-        });
-        for (r, &k) in ks.iter().enumerate() {
-            if let Some((idx, t_bvh)) = best[r] {
-                out[k as usize] = Some(Hit {
-                    t: t_bvh * DIR_SCALE,
-                    prim: Prim::Triangle {
-                        index: idx,
-                        b: bary[r],
-                    },
-                });
-            }
-        }
-    }
-
     /// The closest hit along `ray` (unit direction) in `(0, t_max)`.
     pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
-        let mut best: Option<Hit> = None;
         // 1. Triangles (watertight test).
-        if let Some(bvh) = &self.tri_bvh {
-            let wr = WatertightRay::new(ray);
-            let br = bvh_ray(ray, t_max);
-            let found = crate::with_axes!(wr, A => self.closest_triangle::<A>(bvh, &wr, &br));
-            if let Some((idx, t_bvh, bary)) = found {
-                best = Some(Hit {
-                    t: t_bvh * DIR_SCALE,
-                    prim: Prim::Triangle {
-                        index: idx,
-                        b: bary,
-                    },
-                });
-            }
-        }
+        let mut best = self
+            .tri_bvh
+            .as_ref()
+            .and_then(|tris| tris.closest(ray, t_max))
+            .map(triangle_hit);
         self.intersect_rest(ray, t_max, &mut best);
         best
     }
@@ -669,19 +593,15 @@ impl Scene {
         let mut t_best = best.map_or(t_max, |h| h.t);
         // 2. Spheres.
         if let Some(bvh) = &self.sphere_bvh {
-            let mut hit = RayHit::none();
             let spheres = &self.spheres;
-            if bvh.ray_traverse(bvh_ray(ray, t_best), &mut hit, |r, id| {
+            if let Some((index, t)) = bvh.closest(ray, t_best, |t_max, id| {
                 let s = &spheres[id];
-                geometry::intersect_sphere(ray, s.center, s.radius, r.tmax * DIR_SCALE)
-                    .map_or(f32::INFINITY, |t| t * INV_DIR_SCALE)
+                geometry::intersect_sphere(ray, s.center, s.radius, t_max)
             }) {
-                t_best = hit.t * DIR_SCALE;
+                t_best = t;
                 *best = Some(Hit {
-                    t: t_best,
-                    prim: Prim::Sphere {
-                        index: hit.primitive_id,
-                    },
+                    t,
+                    prim: Prim::Sphere { index },
                 });
             }
         }
@@ -713,45 +633,56 @@ impl Scene {
         t_max: f32,
         exits_of: Option<u32>,
     ) -> Option<u32> {
-        for pl in &self.planes {
-            if geometry::intersect_plane(ray, pl.point, pl.normal, t_max).is_some() {
-                return Some(pl.object);
-            }
+        if let Some(o) = self.plane_occluder(ray, t_max) {
+            return Some(o);
         }
         if let Some(bvh) = &self.sphere_bvh {
             let spheres = &self.spheres;
             let mut who = None;
-            bvh.ray_traverse_miss(bvh_ray(ray, t_max), |r, id| {
+            bvh.any(ray, t_max, |t_max, id| {
                 let s = &spheres[id];
-                match geometry::intersect_sphere(ray, s.center, s.radius, r.tmax * DIR_SCALE) {
-                    Some(t) => {
-                        who = Some(s.object);
-                        t * INV_DIR_SCALE
-                    }
-                    None => f32::INFINITY,
+                let t = geometry::intersect_sphere(ray, s.center, s.radius, t_max);
+                if t.is_some() {
+                    who = Some(s.object);
                 }
+                t
             });
             if who.is_some() {
                 return who;
             }
         }
-        if let Some(bvh) = &self.tri_bvh {
-            let wr = WatertightRay::new(ray);
-            let br = bvh_ray(ray, t_max);
-            let who =
-                crate::with_axes!(wr, A => self.any_triangle::<A>(bvh, &wr, &br, ray, exits_of));
-            if who.is_some() {
-                return who;
+        let tris = self.tri_bvh.as_ref()?;
+        tris.any(ray, t_max, |id| self.blocks(id, ray.dir, exits_of))
+    }
+
+    /// The first plane that blocks `ray` in `(0, t_max)`.
+    #[inline]
+    fn plane_occluder(&self, ray: &Ray, t_max: f32) -> Option<u32> {
+        self.planes
+            .iter()
+            .find(|pl| geometry::intersect_plane(ray, pl.point, pl.normal, t_max).is_some())
+            .map(|pl| pl.object)
+    }
+
+    /// Whether triangle `id`, met by a ray along `dir`, blocks it: always, except where the ray
+    /// leaves object `exits_of` through it (see [`Scene::occluder_ignoring_exits`]). Names the object.
+    #[inline(always)]
+    fn blocks(&self, id: usize, dir: Vec3A, exits_of: Option<u32>) -> Option<u32> {
+        let i = &self.tri_info[id];
+        if exits_of == Some(i.object) {
+            let [v0, v1, v2] = self.tri(id as u32);
+            let winding = (v1 - v0).cross(v2 - v0);
+            let outward = if i.flipped { -winding } else { winding };
+            if outward.dot(dir) > 0.0 {
+                return None; // leaving the object
             }
         }
-        None
+        Some(i.object)
     }
 
     /// [`Scene::occluder_ignoring_exits`] for each of `queries`, answers in `out` (cleared first,
     /// one per query, in order): the same answer for each, including which object blocked. The
-    /// triangle BVH is traversed by packets of up to [`SHADOW_PACKET`] rays
-    /// ([`cwbvh_traverse::any_packet`]) that share an octant and the axis order of their watertight
-    /// test, taken in query order (for a tile's shadow rays toward one light: neighbouring pixels).
+    /// triangles are traced in packets ([`Triangles::any_all`]).
     pub fn occluders(
         &self,
         queries: &[ShadowQuery],
@@ -760,153 +691,40 @@ impl Scene {
     ) {
         out.clear();
         out.resize(queries.len(), None);
-        for b in scratch.by_key.iter_mut() {
-            b.clear();
+        if self.sphere_bvh.is_some() {
+            for (o, q) in out.iter_mut().zip(queries) {
+                *o = self.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of);
+            }
+            return;
         }
-        'query: for (k, q) in queries.iter().enumerate() {
-            for pl in &self.planes {
-                if geometry::intersect_plane(&q.ray, pl.point, pl.normal, q.t_max).is_some() {
-                    out[k] = Some(pl.object);
-                    continue 'query;
-                }
-            }
-            if self.sphere_bvh.is_some() {
-                if let Some(o) = self.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of) {
-                    out[k] = Some(o);
-                }
-                continue 'query; // the call above tested the triangles too
-            }
-            if let Some(bvh) = &self.tri_bvh {
-                scratch.by_key[packet_key(bvh, &q.ray, q.t_max)].push(k as u32);
+        scratch.todo.clear();
+        for (k, q) in queries.iter().enumerate() {
+            match self.plane_occluder(&q.ray, q.t_max) {
+                Some(o) => out[k] = Some(o),
+                None => scratch.todo.push(k as u32),
             }
         }
-        let Some(bvh) = &self.tri_bvh else { return };
-        for bucket in &scratch.by_key {
-            for ks in bucket.chunks(SHADOW_PACKET) {
-                scratch.wrs.clear();
-                scratch.brs.clear();
-                for &k in ks {
-                    let q = &queries[k as usize];
-                    scratch.wrs.push(WatertightRay::new(&q.ray));
-                    scratch.brs.push(bvh_ray(&q.ray, q.t_max));
-                }
-                let wr0 = scratch.wrs[0];
-                let oct = bvh.new_traversal(scratch.brs[0].direction).oct_inv4;
-                crate::with_axes!(wr0, A => self.any_triangles::<A>(bvh, queries, ks, &scratch.wrs, &scratch.brs, oct, out));
-            }
-        }
-    }
-
-    /// The triangle part of [`Scene::occluders`] for the queries `ks`, whose watertight rays `wrs`
-    /// all have axis order `A`.
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn any_triangles<A: Axes>(
-        &self,
-        bvh: &CwBvh,
-        queries: &[ShadowQuery],
-        ks: &[u32],
-        wrs: &[WatertightRay],
-        brs: &[obvhs::ray::Ray],
-        oct_inv4: u32,
-        out: &mut [Option<u32>],
-    ) {
-        let tris = &self.tris;
-        let info = &self.tri_info;
-        cwbvh_traverse::any_packet(bvh, brs, oct_inv4, |r, tmax, id| {
-            let wr = &wrs[r];
-            let q = &queries[ks[r] as usize];
-            let t = &tris[id];
-            match wr.intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
-                Some(h) => {
-                    let i = &info[id];
-                    if q.exits_of == Some(i.object) {
-                        let winding = (t.v1 - t.v0).cross(t.v2 - t.v0);
-                        let outward = if i.flipped { -winding } else { winding };
-                        if outward.dot(q.ray.dir) > 0.0 {
-                            return f32::INFINITY; // leaving the object
-                        }
-                    }
-                    // Set as `any_triangle` sets `who`: on every accepted triangle.
-                    out[ks[r] as usize] = Some(i.object);
-                    h.t * INV_DIR_SCALE
-                }
-                None => f32::INFINITY,
-            }
-        });
-    }
-
-    /// The closest triangle along `br` (BVH order index, BVH-space distance, barycentrics), with the
-    /// watertight test compiled for axis order `A` (that of `wr`).
-    #[inline(always)]
-    fn closest_triangle<A: Axes>(
-        &self,
-        bvh: &CwBvh,
-        wr: &WatertightRay,
-        br: &obvhs::ray::Ray,
-    ) -> Option<(u32, f32, [f32; 3])> {
-        let tris = &self.tris;
-        let mut bary = [0.0f32; 3];
-        let (idx, t) = cwbvh_traverse::closest(bvh, br, |tmax, id| {
-            let t = &tris[id];
-            match wr.intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
-                Some(h) => {
-                    bary = [h.b0, h.b1, h.b2];
-                    h.t * INV_DIR_SCALE
-                }
-                None => f32::INFINITY,
-            }
-        })?;
-        // `bary` is from the last accepted hit, which is the closest one.
-        Some((idx, t, bary))
-    }
-
-    /// Any triangle blocking `br`, ignoring the exits of object `exits_of` (see
-    /// [`Scene::occluder_ignoring_exits`]), with the watertight test compiled for axis order `A`.
-    #[inline(always)]
-    fn any_triangle<A: Axes>(
-        &self,
-        bvh: &CwBvh,
-        wr: &WatertightRay,
-        br: &obvhs::ray::Ray,
-        ray: &Ray,
-        exits_of: Option<u32>,
-    ) -> Option<u32> {
-        let tris = &self.tris;
-        let info = &self.tri_info;
-        let mut who = None;
-        cwbvh_traverse::any(bvh, br, |tmax, id| {
-            let t = &tris[id];
-            match wr.intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
-                Some(h) => {
-                    let i = &info[id];
-                    if exits_of == Some(i.object) {
-                        let winding = (t.v1 - t.v0).cross(t.v2 - t.v0);
-                        let outward = if i.flipped { -winding } else { winding };
-                        if outward.dot(ray.dir) > 0.0 {
-                            return f32::INFINITY; // leaving the object
-                        }
-                    }
-                    who = Some(i.object);
-                    h.t * INV_DIR_SCALE
-                }
-                None => f32::INFINITY,
-            }
-        });
-        who
+        let Some(tris) = &self.tri_bvh else { return };
+        tris.any_all(
+            &scratch.todo,
+            |k| (queries[k].ray, queries[k].t_max),
+            |k, id| self.blocks(id, queries[k].ray.dir, queries[k].exits_of),
+            out,
+            &mut scratch.packets,
+        );
     }
 
     /// The surface point of a hit, with its error bound and both normals.
     pub fn surface(&self, ray: &Ray, hit: &Hit) -> SurfacePoint {
         match hit.prim {
             Prim::Triangle { index, b } => {
-                let t = &self.tris[index as usize];
+                let [v0, v1, v2] = self.tri(index);
                 let info = &self.tri_info[index as usize];
                 // Barycentric interpolation: error bounded by γ7 Σ|b_i v_i| (pbrt-v4, §6.8).
-                let p = t.v0 * b[0] + t.v1 * b[1] + t.v2 * b[2];
-                let p_error = (t.v0 * b[0]).abs() + (t.v1 * b[1]).abs() + (t.v2 * b[2]).abs();
+                let p = v0 * b[0] + v1 * b[1] + v2 * b[2];
+                let p_error = (v0 * b[0]).abs() + (v1 * b[1]).abs() + (v2 * b[2]).abs();
                 let p_error = p_error * (2.0 * gamma(7));
-                let n_face = (t.v1 - t.v0).cross(t.v2 - t.v0).normalize();
+                let n_face = (v1 - v0).cross(v2 - v0).normalize();
                 let [i0, i1, i2] = info.vertices.map(|i| self.normals[i as usize]);
                 let n_shade = (i0 * b[0] + i1 * b[1] + i2 * b[2])
                     .try_normalize()
@@ -1171,25 +989,10 @@ fn available_memory() -> Option<u64> {
     Some(kb * 1024)
 }
 
-/// The obvhs build preset: `medium_build`, or the one named by the developer switch `PHONGRT_BVH`
-/// (`fastest`, `very_fast`, `fast`, `medium`, `slow`, `very_slow`), for measuring build quality
-/// against traversal speed. An unknown name panics.
-fn bvh_build_params() -> BvhBuildParams {
-    match std::env::var("PHONGRT_BVH").as_deref() {
-        Err(_) | Ok("") | Ok("medium") => BvhBuildParams::medium_build(),
-        Ok("fastest") => BvhBuildParams::fastest_build(),
-        Ok("very_fast") => BvhBuildParams::very_fast_build(),
-        Ok("fast") => BvhBuildParams::fast_build(),
-        Ok("slow") => BvhBuildParams::slow_build(),
-        Ok("very_slow") => BvhBuildParams::very_slow_build(),
-        Ok(other) => panic!("PHONGRT_BVH: unknown preset '{other}'"),
-    }
-}
-
 /// Collects world-space primitives, then builds the BVHs.
 #[derive(Default)]
 struct Builder {
-    tris: Vec<Tri>,
+    tris: Vec<[Vec3A; 3]>,
     tri_info: Vec<TriInfo>,
     positions: Vec<Vec3A>,
     normals: Vec<Vec3A>,
@@ -1236,7 +1039,7 @@ impl Builder {
                 stats.duplicates_skipped += 1;
                 continue;
             }
-            self.tris.push(Tri { v0, v1, v2 });
+            self.tris.push([v0, v1, v2]);
             let vn = t.map(|i| self.normals[(base + i) as usize]);
             self.tri_info.push(TriInfo {
                 vertices: t.map(|i| base + i),
@@ -1258,10 +1061,9 @@ impl Builder {
         object_count: usize,
         mut stats: SceneStats,
     ) -> Scene {
-        let params = bvh_build_params();
-        // Peak memory (issue 5, section 5): the dedupe set is done with before the BVH build, and
-        // the triangles move into obvhs's input in place and back out in BVH order, so at most one
-        // copy of them is alive next to the builder's own buffers.
+        // Peak memory: the dedupe set is done with before the BVH build, and the triangles move
+        // into obvhs's input in place and back out in BVH order, so at most one copy of them is
+        // alive next to the builder's own buffers.
         let Builder {
             tris: unordered,
             tri_info: unordered_info,
@@ -1273,58 +1075,28 @@ impl Builder {
             planes,
         } = self;
         drop(seen);
-        let (tris, tri_info, tri_bvh) = if unordered.is_empty() {
-            (Vec::new(), Vec::new(), None)
+        let (tri_info, tri_bvh) = if unordered.is_empty() {
+            (Vec::new(), None)
         } else {
-            let ob: Vec<obvhs::triangle::Triangle> = unordered
-                .into_iter()
-                .map(|t| obvhs::triangle::Triangle {
-                    v0: t.v0,
-                    v1: t.v1,
-                    v2: t.v2,
-                })
-                .collect();
-            let bvh =
-                obvhs::cwbvh::builder::build_cwbvh_from_tris(&ob, params, &mut Duration::default());
             // Store primitives in BVH order, so traversal ids index them directly.
-            let tris = bvh
-                .primitive_indices
-                .iter()
-                .map(|&i| {
-                    let t = &ob[i as usize];
-                    Tri {
-                        v0: t.v0,
-                        v1: t.v1,
-                        v2: t.v2,
-                    }
-                })
-                .collect();
-            drop(ob);
-            let info = bvh
-                .primitive_indices
-                .iter()
-                .map(|&i| unordered_info[i as usize])
-                .collect();
-            drop(unordered_info);
-            (tris, info, Some(bvh))
+            let (bvh, order) = Triangles::build(unordered);
+            let info = order.iter().map(|&i| unordered_info[i as usize]).collect();
+            (info, Some(bvh))
         };
         let (spheres, sphere_bvh) = if unordered_spheres.is_empty() {
             (Vec::new(), None)
         } else {
-            let bvh = obvhs::cwbvh::builder::build_cwbvh(
-                &unordered_spheres,
-                params,
-                &mut Duration::default(),
-            );
+            let boxes: Vec<(Vec3A, Vec3A)> = unordered_spheres
+                .iter()
+                .map(|s| (s.center - s.radius, s.center + s.radius))
+                .collect();
+            let (bvh, order) = Boxes::build(&boxes);
             (
-                bvh.primitive_indices
-                    .iter()
-                    .map(|&i| unordered_spheres[i as usize])
-                    .collect(),
+                order.iter().map(|&i| unordered_spheres[i as usize]).collect(),
                 Some(bvh),
             )
         };
-        stats.triangles = tris.len();
+        stats.triangles = tri_bvh.as_ref().map_or(0, Triangles::len);
         stats.spheres = unordered_spheres.len();
         stats.planes = planes.len();
         Scene {
@@ -1338,7 +1110,6 @@ impl Builder {
             object_shading,
             fog: None,
             terminator_fix: true,
-            tris,
             tri_info,
             positions,
             normals,

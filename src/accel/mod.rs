@@ -1,0 +1,310 @@
+//! Ray acceleration, and the only user of obvhs: BVH builds, the workarounds its rays need
+//! ([`bvh_ray`]), the traversal kernels, and the grouping of rays into packets.
+//!
+//! Two structures: [`Triangles`] (the mesh triangles in BVH order with the watertight test) and
+//! [`Boxes`] (a BVH over boxes whose primitives the caller tests, for spheres). Each answers the two
+//! query verbs, closest hit and any hit, for one ray and for a slice of rays traced in packets.
+//!
+//! The node test runs on one of four [`Kernel`]s, chosen once per process from the CPU (or forced
+//! with `PHONGRT_KERNEL`): portable Rust, SSE2 (4 rays per instruction), AVX2 (8) and AVX-512 (16).
+//! They give bit-identical answers: the same operations on the same values (see [`lanes`]).
+
+mod lanes;
+mod walk;
+
+use glam::Vec3A;
+use obvhs::{BvhBuildParams, cwbvh::CwBvh};
+use std::sync::OnceLock;
+use std::time::Duration;
+
+use crate::geometry::Ray;
+use lanes::Portable;
+
+/// The length of the direction handed to obvhs: 2^-24 (exact in binary floating point).
+///
+/// obvhs 0.4's CWBVH node test clamps the entry distance to a hard-coded 1e-4 *in units of the ray
+/// direction's length*, so with unit directions anything nearer than 1e-4 world units is missed (a contact
+/// shadow at 1e-3 scene scale, say). With this length the blind zone shrinks to 6e-12 world units, and
+/// because the factor is a power of two, `t_bvh = t_world / DIR_SCALE` is exact.
+pub const DIR_SCALE: f32 = 1.0 / 16_777_216.0;
+/// `1 / DIR_SCALE`.
+pub const INV_DIR_SCALE: f32 = 16_777_216.0;
+
+/// The largest reciprocal we hand obvhs; see [`bvh_ray`].
+const MAX_INV_DIR: f32 = 1e30;
+
+/// Builds the obvhs ray for `ray`, searching `(0, t_max)` world units.
+///
+/// Works around three obvhs 0.4 behaviours:
+/// 1. CWBVH picks the child order from `direction < 0` but computes slabs from `1/direction`; for a
+///    `-0.0` component the two disagree and the ray misses everything. Adding `+0.0` turns `-0.0` into `+0.0`.
+/// 2. The direction is scaled by [`DIR_SCALE`] (see there) to move the 1e-4 blind zone out of the way.
+/// 3. `Ray::new` replaces reciprocals of components below `f32::EPSILON` by ±2^23, which is wrong for
+///    scaled directions and too small for near-parallel rays; we compute exact reciprocals, capped at
+///    1e30 so that quantised node extents times the reciprocal stay finite (no inf·0 = NaN).
+#[inline]
+fn bvh_ray(ray: &Ray, t_max: f32) -> obvhs::ray::Ray {
+    let direction = ray.dir * DIR_SCALE + Vec3A::ZERO;
+    let inv = |x: f32| {
+        let r = 1.0 / x;
+        if r.abs() > MAX_INV_DIR {
+            MAX_INV_DIR.copysign(x)
+        } else {
+            r
+        }
+    };
+    obvhs::ray::Ray {
+        origin: ray.origin,
+        direction,
+        inv_direction: Vec3A::new(inv(direction.x), inv(direction.y), inv(direction.z)),
+        tmin: 0.0,
+        tmax: t_max * INV_DIR_SCALE,
+    }
+}
+
+/// An implementation of the node test.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kernel {
+    /// Plain Rust, every target (8 rays per step, no SIMD intrinsics).
+    Portable,
+    /// x86_64 baseline: 4 rays per instruction.
+    Sse2,
+    /// 8 rays per instruction.
+    Avx2,
+    /// AVX-512F/BW/VL: 16 rays per instruction.
+    Avx512,
+}
+
+impl Kernel {
+    pub const ALL: [Kernel; 4] = [Kernel::Portable, Kernel::Sse2, Kernel::Avx2, Kernel::Avx512];
+
+    /// The name `PHONGRT_KERNEL` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kernel::Portable => "portable",
+            Kernel::Sse2 => "sse2",
+            Kernel::Avx2 => "avx2",
+            Kernel::Avx512 => "avx512",
+        }
+    }
+
+    /// Whether this CPU can run the kernel.
+    pub fn available(self) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            match self {
+                Kernel::Portable | Kernel::Sse2 => true,
+                Kernel::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+                Kernel::Avx512 => {
+                    std::arch::is_x86_feature_detected!("avx2")
+                        && std::arch::is_x86_feature_detected!("avx512f")
+                        && std::arch::is_x86_feature_detected!("avx512bw")
+                        && std::arch::is_x86_feature_detected!("avx512vl")
+                }
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            self == Kernel::Portable
+        }
+    }
+
+    /// The kernels this CPU can run, narrowest first.
+    pub fn available_all() -> Vec<Kernel> {
+        Kernel::ALL.into_iter().filter(|k| k.available()).collect()
+    }
+
+    /// The widest kernel this CPU can run.
+    pub fn best() -> Kernel {
+        *Kernel::available_all().last().unwrap_or(&Kernel::Portable)
+    }
+
+    /// The kernel named by `PHONGRT_KERNEL` (unset or empty: [`Kernel::best`]), or a message naming
+    /// the variable and the kernels available when the name is unknown or this CPU cannot run it.
+    pub fn from_env() -> Result<Kernel, String> {
+        let name = match std::env::var("PHONGRT_KERNEL") {
+            Err(std::env::VarError::NotPresent) => return Ok(Kernel::best()),
+            Err(std::env::VarError::NotUnicode(v)) => v.to_string_lossy().into_owned(),
+            Ok(v) => v,
+        };
+        if name.is_empty() {
+            return Ok(Kernel::best());
+        }
+        let avail: Vec<&str> = Kernel::available_all().iter().map(|k| k.name()).collect();
+        match Kernel::ALL.into_iter().find(|k| k.name() == name) {
+            Some(k) if k.available() => Ok(k),
+            Some(_) => Err(format!(
+                "PHONGRT_KERNEL={name}: this CPU cannot run that kernel; available here: {}",
+                avail.join(", ")
+            )),
+            None => Err(format!(
+                "PHONGRT_KERNEL={name}: unknown kernel; known: portable, sse2, avx2, avx512; available here: {}",
+                avail.join(", ")
+            )),
+        }
+    }
+
+    /// The process's kernel: [`Kernel::from_env`], decided once. Panics on a bad `PHONGRT_KERNEL`
+    /// (the binary checks it first and exits with code 2).
+    pub fn current() -> Kernel {
+        static K: OnceLock<Kernel> = OnceLock::new();
+        *K.get_or_init(|| Kernel::from_env().unwrap_or_else(|m| panic!("{m}")))
+    }
+}
+
+/// The obvhs build preset: `medium_build`, or the one named by the developer switch `PHONGRT_BVH`
+/// (`fastest`, `very_fast`, `fast`, `medium`, `slow`, `very_slow`), for measuring build quality
+/// against traversal speed. An unknown name panics.
+fn build_params() -> BvhBuildParams {
+    match std::env::var("PHONGRT_BVH").as_deref() {
+        Err(_) | Ok("") | Ok("medium") => BvhBuildParams::medium_build(),
+        Ok("fastest") => BvhBuildParams::fastest_build(),
+        Ok("very_fast") => BvhBuildParams::very_fast_build(),
+        Ok("fast") => BvhBuildParams::fast_build(),
+        Ok("slow") => BvhBuildParams::slow_build(),
+        Ok("very_slow") => BvhBuildParams::very_slow_build(),
+        Ok(other) => panic!("PHONGRT_BVH: unknown preset '{other}'"),
+    }
+}
+
+/// Evaluates `$body` with the type `$l` set to the lanes type of kernel `$k`, inside a function
+/// compiled for that kernel's instruction set (so the generic code inlined into it uses those
+/// instructions). `$body` may call the kernel's unsafe functions: the kernel was checked available
+/// when it was chosen.
+macro_rules! dispatch {
+    ($k:expr, $l:ident => $body:expr) => {{
+        match $k {
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Sse2 => {
+                type $l = lanes::Sse2;
+                #[allow(unused_unsafe)]
+                unsafe {
+                    $body
+                }
+            }
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => {
+                type $l = lanes::Avx2;
+                #[allow(unused_unsafe)]
+                unsafe {
+                    with_avx2(|| $body)
+                }
+            }
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => {
+                type $l = lanes::Avx512;
+                #[allow(unused_unsafe)]
+                unsafe {
+                    with_avx512(|| $body)
+                }
+            }
+            _ => {
+                type $l = Portable;
+                #[allow(unused_unsafe)]
+                unsafe {
+                    $body
+                }
+            }
+        }
+    }};
+}
+
+/// Runs `f` inside a function compiled with AVX2 enabled, so that `f` (inlined) is too.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
+    f()
+}
+
+/// Runs `f` inside a function compiled with AVX-512F/BW/VL enabled.
+///
+/// # Safety
+/// The CPU must have AVX-512F, BW and VL.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx512f,avx512bw,avx512vl")]
+#[inline]
+unsafe fn with_avx512<R>(f: impl FnOnce() -> R) -> R {
+    f()
+}
+
+mod triangles;
+pub use triangles::{PacketScratch, TriHit, Triangles};
+
+/// An axis-aligned box as obvhs's builder takes it.
+struct BoxPrim(Vec3A, Vec3A);
+
+impl obvhs::Boundable for BoxPrim {
+    fn aabb(&self) -> obvhs::aabb::Aabb {
+        obvhs::aabb::Aabb::new(self.0, self.1)
+    }
+}
+
+/// A CWBVH over boxes (`[min, max]`), whose primitives the caller tests.
+pub struct Boxes {
+    bvh: CwBvh,
+    kernel: Kernel,
+}
+
+impl Boxes {
+    /// Builds the BVH; returns it with the BVH order (BVH slot `i` holds box `order[i]`).
+    pub fn build(boxes: &[(Vec3A, Vec3A)]) -> (Boxes, Vec<u32>) {
+        let prims: Vec<BoxPrim> = boxes.iter().map(|&(lo, hi)| BoxPrim(lo, hi)).collect();
+        let bvh = obvhs::cwbvh::builder::build_cwbvh(&prims, build_params(), &mut Duration::default());
+        let order = bvh.primitive_indices.clone();
+        (
+            Boxes {
+                bvh,
+                kernel: Kernel::current(),
+            },
+            order,
+        )
+    }
+
+    pub fn set_kernel(&mut self, kernel: Kernel) {
+        assert!(kernel.available(), "kernel {} not available", kernel.name());
+        self.kernel = kernel;
+    }
+
+    /// The closest primitive along `ray` in `(0, t_max)`: `f(t_max, i)` tests primitive `i` (BVH
+    /// order) for a hit nearer than `t_max` (world units). Returns its index and distance.
+    pub fn closest(
+        &self,
+        ray: &Ray,
+        t_max: f32,
+        mut f: impl FnMut(f32, usize) -> Option<f32>,
+    ) -> Option<(u32, f32)> {
+        let br = bvh_ray(ray, t_max);
+        let found = dispatch!(self.kernel, L => walk::closest::<L>(&self.bvh, &br, |tmax, id| {
+            f(tmax * DIR_SCALE, id).map_or(f32::INFINITY, |t| t * INV_DIR_SCALE)
+        }));
+        found.map(|(i, t)| (i, t * DIR_SCALE))
+    }
+
+    /// Whether some primitive `f(t_max, i)` hits in `(0, t_max)`; stops at the first.
+    pub fn any(&self, ray: &Ray, t_max: f32, mut f: impl FnMut(f32, usize) -> Option<f32>) -> bool {
+        let br = bvh_ray(ray, t_max);
+        dispatch!(self.kernel, L => walk::any::<L>(&self.bvh, &br, |tmax, id| {
+            f(tmax * DIR_SCALE, id).map_or(f32::INFINITY, |t| t * INV_DIR_SCALE)
+        }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Our octant key is obvhs's traversal key.
+    #[test]
+    fn octant_key_matches_obvhs() {
+        let (bvh, _) = Boxes::build(&[(Vec3A::ZERO, Vec3A::ONE)]);
+        for i in 0..27 {
+            let c = |k: i32| [-1.0f32, 0.0, 1.0][((i / 3i32.pow(k as u32)) % 3) as usize];
+            let d = Vec3A::new(c(0), c(1), c(2));
+            assert_eq!(walk::oct_inv4(d), bvh.bvh.new_traversal(d).oct_inv4, "{d}");
+        }
+    }
+}

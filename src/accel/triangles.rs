@@ -1,0 +1,324 @@
+//! The triangle BVH: triangles stored in BVH order, the watertight test, and the two query verbs
+//! for one ray and for slices of rays traced in packets.
+
+use glam::Vec3A;
+use obvhs::cwbvh::CwBvh;
+use std::time::Duration;
+
+use super::walk::{self, MAX_PACKET, Packet};
+use super::{DIR_SCALE, INV_DIR_SCALE, Kernel, Portable, build_params, bvh_ray, lanes};
+use crate::geometry::{Axes, Ray, WatertightRay};
+
+#[cfg(target_arch = "x86_64")]
+use super::{with_avx2, with_avx512};
+
+/// A triangle's vertices.
+#[derive(Clone, Copy, Debug)]
+struct Tri {
+    v0: Vec3A,
+    v1: Vec3A,
+    v2: Vec3A,
+}
+
+/// A triangle hit: BVH-order index, distance along the unit ray, barycentric weights of v0, v1, v2.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TriHit {
+    pub index: u32,
+    pub t: f32,
+    pub b: [f32; 3],
+}
+
+/// Mesh triangles in BVH order with their CWBVH.
+pub struct Triangles {
+    bvh: CwBvh,
+    tris: Vec<Tri>,
+    kernel: Kernel,
+}
+
+/// Buffers reused by the packet queries.
+pub struct PacketScratch {
+    /// Ray indices by packet group: watertight axis order × octant.
+    by_key: Vec<Vec<u32>>,
+    wrs: Vec<WatertightRay>,
+    brs: Vec<obvhs::ray::Ray>,
+    packet: Box<Packet>,
+    packet_wrs: Vec<WatertightRay>,
+}
+
+impl Default for PacketScratch {
+    fn default() -> Self {
+        PacketScratch {
+            by_key: vec![Vec::new(); 48],
+            wrs: Vec::new(),
+            brs: Vec::new(),
+            packet: Box::default(),
+            packet_wrs: Vec::with_capacity(MAX_PACKET),
+        }
+    }
+}
+
+/// The six axis orders of the watertight test, numbered.
+fn axes_index(wr: &WatertightRay) -> usize {
+    match wr.axes() {
+        (1, 2, 0) => 0,
+        (2, 1, 0) => 1,
+        (2, 0, 1) => 2,
+        (0, 2, 1) => 3,
+        (0, 1, 2) => 4,
+        _ => 5,
+    }
+}
+
+impl PacketScratch {
+    /// Sorts the rays `(k, ray, t_max)` into packet groups (rays that share the axis order of their
+    /// watertight test and their octant, in the order given) and prepares their rays.
+    fn group(&mut self, rays: impl Iterator<Item = (usize, Ray, f32)>, n: usize) {
+        for b in self.by_key.iter_mut() {
+            b.clear();
+        }
+        self.wrs.resize(n, WatertightRay::new(&Ray { origin: Vec3A::ZERO, dir: Vec3A::X }));
+        self.brs.resize(n, bvh_ray(&Ray { origin: Vec3A::ZERO, dir: Vec3A::X }, 0.0));
+        for (k, ray, t_max) in rays {
+            let wr = WatertightRay::new(&ray);
+            let br = bvh_ray(&ray, t_max);
+            let key = axes_index(&wr) * 8 + (walk::oct_inv4(br.direction) & 7) as usize;
+            self.by_key[key].push(k as u32);
+            self.wrs[k] = wr;
+            self.brs[k] = br;
+        }
+    }
+
+    /// Fills the packet with the rays `ks` (one group).
+    fn load(&mut self, ks: &[u32]) {
+        let d = self.brs[ks[0] as usize].direction;
+        self.packet.clear(walk::oct_inv4(d), [d.x < 0.0, d.y < 0.0, d.z < 0.0]);
+        self.packet_wrs.clear();
+        for &k in ks {
+            self.packet.push(&self.brs[k as usize]);
+            self.packet_wrs.push(self.wrs[k as usize]);
+        }
+    }
+}
+
+impl Triangles {
+    /// Builds the BVH over `tris`; returns it with the BVH order (BVH slot `i` holds `tris[order[i]]`).
+    pub fn build(tris: Vec<[Vec3A; 3]>) -> (Triangles, Vec<u32>) {
+        let ob: Vec<obvhs::triangle::Triangle> = tris
+            .into_iter()
+            .map(|[v0, v1, v2]| obvhs::triangle::Triangle { v0, v1, v2 })
+            .collect();
+        let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
+            &ob,
+            build_params(),
+            &mut Duration::default(),
+        );
+        let tris = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| {
+                let t = &ob[i as usize];
+                Tri {
+                    v0: t.v0,
+                    v1: t.v1,
+                    v2: t.v2,
+                }
+            })
+            .collect();
+        let order = bvh.primitive_indices.clone();
+        (
+            Triangles {
+                bvh,
+                tris,
+                kernel: Kernel::current(),
+            },
+            order,
+        )
+    }
+
+    pub fn set_kernel(&mut self, kernel: Kernel) {
+        assert!(kernel.available(), "kernel {} not available", kernel.name());
+        self.kernel = kernel;
+    }
+
+    pub fn len(&self) -> usize {
+        self.tris.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.tris.is_empty()
+    }
+
+    /// The corners of triangle `i` (BVH order).
+    #[inline]
+    pub fn vertices(&self, i: usize) -> [Vec3A; 3] {
+        let t = &self.tris[i];
+        [t.v0, t.v1, t.v2]
+    }
+
+    /// The closest triangle along `ray` in `(0, t_max)`.
+    pub fn closest(&self, ray: &Ray, t_max: f32) -> Option<TriHit> {
+        let wr = WatertightRay::new(ray);
+        let br = bvh_ray(ray, t_max);
+        let tris = &self.tris;
+        let mut bary = [0.0f32; 3];
+        let (index, t) = crate::with_axes!(wr, A => dispatch!(self.kernel, L => walk::closest::<L>(&self.bvh, &br, |tmax, id| {
+            let t = &tris[id];
+            match wr.intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
+                Some(h) => {
+                    bary = [h.b0, h.b1, h.b2];
+                    h.t * INV_DIR_SCALE
+                }
+                None => f32::INFINITY,
+            }
+        })))?;
+        // `bary` is from the last accepted hit, which is the closest one.
+        Some(TriHit {
+            index,
+            t: t * DIR_SCALE,
+            b: bary,
+        })
+    }
+
+    /// A triangle that blocks `ray` in `(0, t_max)`: `blocker(i)` decides for each triangle `i` the
+    /// ray meets whether it counts, and names the blocker. Stops at the first that counts.
+    pub fn any(
+        &self,
+        ray: &Ray,
+        t_max: f32,
+        mut blocker: impl FnMut(usize) -> Option<u32>,
+    ) -> Option<u32> {
+        let wr = WatertightRay::new(ray);
+        let br = bvh_ray(ray, t_max);
+        let tris = &self.tris;
+        let mut who = None;
+        crate::with_axes!(wr, A => dispatch!(self.kernel, L => walk::any::<L>(&self.bvh, &br, |tmax, id| {
+            let t = &tris[id];
+            match wr.intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
+                Some(h) => match blocker(id) {
+                    Some(o) => {
+                        who = Some(o);
+                        h.t * INV_DIR_SCALE
+                    }
+                    None => f32::INFINITY,
+                },
+                None => f32::INFINITY,
+            }
+        })));
+        who
+    }
+
+    /// [`Triangles::closest`] with `t_max = ∞` for each of `rays`, written to `out[k]` for ray `k`
+    /// (`out` as long as `rays`; entries without a hit are left as they are). Traced in packets of
+    /// up to 64 rays that share an octant and axis order, in the order given.
+    pub fn closest_all(&self, rays: &[Ray], out: &mut [Option<TriHit>], s: &mut PacketScratch) {
+        s.group(
+            rays.iter().enumerate().map(|(k, r)| (k, *r, f32::INFINITY)),
+            rays.len(),
+        );
+        let by_key = std::mem::take(&mut s.by_key);
+        for bucket in &by_key {
+            for ks in bucket.chunks(MAX_PACKET) {
+                s.load(ks);
+                let wr0 = s.packet_wrs[0];
+                crate::with_axes!(wr0, A => dispatch!(self.kernel, L => self.closest_packet::<L, A>(s, ks, out)));
+            }
+        }
+        s.by_key = by_key;
+    }
+
+    #[inline(always)]
+    unsafe fn closest_packet<L: lanes::Lanes, A: Axes>(
+        &self,
+        s: &mut PacketScratch,
+        ks: &[u32],
+        out: &mut [Option<TriHit>],
+    ) {
+        let tris = &self.tris;
+        let wrs = &s.packet_wrs;
+        let mut bary = [[0.0f32; 3]; MAX_PACKET];
+        let mut best = [None; MAX_PACKET];
+        // SAFETY: the caller runs on kernel `L`.
+        unsafe {
+            walk::closest_packet::<L>(&self.bvh, &mut s.packet, &mut best, |r, tmax, id| {
+                let t = &tris[id];
+                match wrs[r].intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
+                    Some(h) => {
+                        bary[r] = [h.b0, h.b1, h.b2];
+                        h.t * INV_DIR_SCALE
+                    }
+                    None => f32::INFINITY,
+                }
+            })
+        };
+        for (r, &k) in ks.iter().enumerate() {
+            if let Some((index, t)) = best[r] {
+                out[k as usize] = Some(TriHit {
+                    index,
+                    t: t * DIR_SCALE,
+                    b: bary[r],
+                });
+            }
+        }
+    }
+
+    /// [`Triangles::any`] for the segments `segment(k) = (ray, t_max)` of the indices `ks`, the
+    /// blocker found for `k` written to `out[k]`, with `blocker(k, i)` deciding triangle `i` for
+    /// segment `k`. Traced in packets as in [`Triangles::closest_all`].
+    pub fn any_all(
+        &self,
+        ks: &[u32],
+        segment: impl Fn(usize) -> (Ray, f32),
+        mut blocker: impl FnMut(usize, usize) -> Option<u32>,
+        out: &mut [Option<u32>],
+        s: &mut PacketScratch,
+    ) {
+        s.group(
+            ks.iter().map(|&k| {
+                let (ray, t_max) = segment(k as usize);
+                (k as usize, ray, t_max)
+            }),
+            out.len(),
+        );
+        let by_key = std::mem::take(&mut s.by_key);
+        for bucket in &by_key {
+            for ks in bucket.chunks(MAX_PACKET) {
+                s.load(ks);
+                let wr0 = s.packet_wrs[0];
+                crate::with_axes!(wr0, A => dispatch!(self.kernel, L => self.any_packet::<L, A>(s, ks, &mut blocker, out)));
+            }
+        }
+        s.by_key = by_key;
+    }
+
+    #[inline(always)]
+    unsafe fn any_packet<L: lanes::Lanes, A: Axes>(
+        &self,
+        s: &mut PacketScratch,
+        ks: &[u32],
+        blocker: &mut impl FnMut(usize, usize) -> Option<u32>,
+        out: &mut [Option<u32>],
+    ) {
+        let tris = &self.tris;
+        let wrs = &s.packet_wrs;
+        // SAFETY: the caller runs on kernel `L`.
+        unsafe {
+            walk::any_packet::<L>(&self.bvh, &s.packet, |r, tmax, id| {
+                let t = &tris[id];
+                match wrs[r].intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
+                    Some(h) => {
+                        let k = ks[r] as usize;
+                        match blocker(k, id) {
+                            Some(o) => {
+                                // Set on every accepted triangle, as the one-ray query sets it.
+                                out[k] = Some(o);
+                                h.t * INV_DIR_SCALE
+                            }
+                            None => f32::INFINITY,
+                        }
+                    }
+                    None => f32::INFINITY,
+                }
+            })
+        };
+    }
+}

@@ -1,0 +1,413 @@
+//! CWBVH traversal: one ray at a time, and packets of up to [`MAX_PACKET`] rays of one octant.
+//!
+//! The tree, its layout and the traversal order are obvhs's (its `traverse!` macro for one ray); the
+//! node tests are ours ([`super::lanes`]), operation for operation obvhs's (including its 1e-4 entry
+//! clamp), so the same children are visited in the same order and every query returns what obvhs's
+//! would.
+//!
+//! A packet walks the union of its rays' trees depth first in obvhs's child order (which depends on
+//! the octant only), testing each node's child boxes against `Lanes::W` rays at once. The compare
+//! gives each child slot the mask of the rays that enter it, and a child is visited with exactly
+//! those rays, so each ray meets the nodes and primitives it would meet alone, in the same order,
+//! with the same `tmax`: every per-ray result equals the one-ray result.
+
+// `UVec2` is named by obvhs's `traverse!` expansion.
+use glam::{UVec2, Vec3A};
+use obvhs::cwbvh::{CwBvh, node::CwBvhNode};
+
+use super::lanes::{Lanes, NODE_EPSILON, NodeRay, OneRay};
+
+/// Closest hit of one ray: `f(tmax, id)` tests primitive `id` (BVH order) against the current
+/// `tmax` and returns its distance (∞ on a miss); a distance below `tmax` is kept and shrinks it.
+/// Returns the id and distance of the closest accepted primitive (obvhs `ray_traverse` semantics).
+#[inline(always)]
+pub unsafe fn closest<K: OneRay>(
+    bvh: &CwBvh,
+    ray: &obvhs::ray::Ray,
+    mut f: impl FnMut(f32, usize) -> f32,
+) -> Option<(u32, f32)> {
+    let r = NodeRay::new(ray);
+    let mut tmax = ray.tmax;
+    let mut best = None;
+    let mut state = bvh.new_traversal(ray.direction);
+    let mut node;
+    obvhs::traverse!(
+        bvh,
+        node,
+        state,
+        // SAFETY: the caller's kernel is available.
+        node_hits(node, unsafe { K::child_mask(node, &r, tmax) }, state.oct_inv4),
+        {
+            let t = f(tmax, state.primitive_id as usize);
+            if t < tmax {
+                tmax = t;
+                best = Some((state.primitive_id, t));
+            }
+        }
+    );
+    best
+}
+
+/// Any hit of one ray: true when some primitive `f(tmax, id)` returns a distance below the ray's
+/// `tmax` (`!ray_traverse_miss` semantics); stops at the first.
+#[inline(always)]
+pub unsafe fn any<K: OneRay>(
+    bvh: &CwBvh,
+    ray: &obvhs::ray::Ray,
+    mut f: impl FnMut(f32, usize) -> f32,
+) -> bool {
+    let r = NodeRay::new(ray);
+    let tmax = ray.tmax;
+    let mut state = bvh.new_traversal(ray.direction);
+    let mut node;
+    let mut hit = false;
+    'outer: {
+        obvhs::traverse!(
+            bvh,
+            node,
+            state,
+            // SAFETY: the caller's kernel is available.
+            node_hits(node, unsafe { K::child_mask(node, &r, tmax) }, state.oct_inv4),
+            {
+                if f(tmax, state.primitive_id as usize) < tmax {
+                    hit = true;
+                    break 'outer;
+                }
+            }
+        );
+    }
+    hit
+}
+
+/// obvhs's node hit mask from the mask of child slots hit: per slot, the child's traversal bit
+/// (24 + priority) for an inner node, its primitives' bits for a leaf.
+#[inline(always)]
+fn node_hits(node: &CwBvhNode, slots: u32, oct_inv4: u32) -> u32 {
+    if slots == 0 {
+        return 0;
+    }
+    let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
+    let mut m = slots;
+    let mut hit_mask = 0u32;
+    while m != 0 {
+        let j = m.trailing_zeros() as u64 * 8;
+        m &= m - 1;
+        let child_bits = ((child_bits8 >> j) as u32) & 0xff;
+        let bit_index = ((bit_index8 >> j) as u32) & 0xff;
+        hit_mask |= child_bits << bit_index;
+    }
+    hit_mask
+}
+
+/// The most rays a packet holds.
+pub const MAX_PACKET: usize = 64;
+
+/// 64 floats, aligned for the widest loads.
+#[derive(Clone, Copy)]
+#[repr(C, align(64))]
+pub struct Lanes64(pub [f32; MAX_PACKET]);
+
+/// The rays of a packet in SoA layout (the obvhs rays' origin, reciprocal direction and `tmax`).
+pub struct Packet {
+    pub n: usize,
+    pub oct_inv4: u32,
+    /// Direction signs, the same for every ray of the packet.
+    pub neg: [bool; 3],
+    pub o: [Lanes64; 3],
+    pub inv: [Lanes64; 3],
+    pub tmax: Lanes64,
+}
+
+impl Default for Packet {
+    fn default() -> Self {
+        let z = Lanes64([0.0; MAX_PACKET]);
+        Packet {
+            n: 0,
+            oct_inv4: 0,
+            neg: [false; 3],
+            o: [z; 3],
+            inv: [z; 3],
+            tmax: z,
+        }
+    }
+}
+
+impl Packet {
+    /// Empties the packet for rays of octant `oct_inv4`.
+    pub fn clear(&mut self, oct_inv4: u32, neg: [bool; 3]) {
+        self.n = 0;
+        self.oct_inv4 = oct_inv4;
+        self.neg = neg;
+    }
+
+    #[inline(always)]
+    pub fn push(&mut self, r: &obvhs::ray::Ray) {
+        let i = self.n;
+        debug_assert!(i < MAX_PACKET);
+        debug_assert_eq!([r.direction.x < 0.0, r.direction.y < 0.0, r.direction.z < 0.0], self.neg);
+        for k in 0..3 {
+            self.o[k].0[i] = r.origin[k];
+            self.inv[k].0[i] = r.inv_direction[k];
+        }
+        self.tmax.0[i] = r.tmax;
+        self.n = i + 1;
+    }
+
+    fn all(&self) -> u64 {
+        if self.n == MAX_PACKET { u64::MAX } else { (1u64 << self.n) - 1 }
+    }
+}
+
+/// A node's child planes as floats in near/far order for one octant, and its hit bits.
+struct Decoded {
+    near: [[f32; 8]; 3],
+    far: [[f32; 8]; 3],
+    p: Vec3A,
+    extent: Vec3A,
+    /// Slots that hold a child.
+    occupied: u32,
+}
+
+impl Decoded {
+    #[inline(always)]
+    fn new(node: &CwBvhNode, neg: [bool; 3]) -> Decoded {
+        let (near_w, far_w) = super::lanes::plane_words(node, neg);
+        let f = |w: u64| std::array::from_fn(|c| ((w >> (8 * c)) & 0xff) as u8 as f32);
+        let mut occupied = 0;
+        for (c, &m) in node.child_meta.iter().enumerate() {
+            occupied |= ((m != 0) as u32) << c;
+        }
+        Decoded {
+            near: near_w.map(f),
+            far: far_w.map(f),
+            p: Vec3A::from(node.p),
+            extent: node.compute_extent(),
+            occupied,
+        }
+    }
+}
+
+/// Per child slot of `d`, the rays of `active` whose ray meets that child in `[1e-4, tmax]`:
+/// the one-ray test of each ray, `L::W` rays at a time.
+#[inline(always)]
+unsafe fn slot_rays<L: Lanes>(d: &Decoded, pk: &Packet, active: u64) -> [u64; 8] {
+    let mut out = [0u64; 8];
+    let lane_mask = if L::W == 64 { u64::MAX } else { (1u64 << L::W) - 1 };
+    // SAFETY: the caller's kernel is available; every load reads W floats inside a 64-float array.
+    unsafe {
+        let eps = L::splat(NODE_EPSILON);
+        let mut g = 0;
+        while g < pk.n {
+            let act = (active >> g) & lane_mask;
+            if act != 0 {
+                let mut adj_inv = [L::splat(0.0); 3];
+                let mut adj_o = [L::splat(0.0); 3];
+                for k in 0..3 {
+                    let inv = L::load(pk.inv[k].0.as_ptr().add(g));
+                    let o = L::load(pk.o[k].0.as_ptr().add(g));
+                    adj_inv[k] = L::mul(L::splat(d.extent[k]), inv);
+                    adj_o[k] = L::mul(L::sub(L::splat(d.p[k]), o), inv);
+                }
+                let tm = L::load(pk.tmax.0.as_ptr().add(g));
+                let mut slots = d.occupied;
+                while slots != 0 {
+                    let c = slots.trailing_zeros() as usize;
+                    slots &= slots - 1;
+                    let t = |q: f32, k: usize| L::add(L::mul(L::splat(q), adj_inv[k]), adj_o[k]);
+                    let tmin = L::max(
+                        t(d.near[0][c], 0),
+                        L::max(t(d.near[1][c], 1), t(d.near[2][c], 2)),
+                    );
+                    let tmx = L::min(
+                        t(d.far[0][c], 0),
+                        L::min(t(d.far[1][c], 1), t(d.far[2][c], 2)),
+                    );
+                    let tmin = L::max(tmin, eps);
+                    let tmx = L::min(tmx, tm);
+                    out[c] |= (L::le(tmin, tmx) & act) << g;
+                }
+            }
+            g += L::W;
+        }
+    }
+    out
+}
+
+/// A node's children still to visit, with the rays that reached each.
+#[derive(Clone, Copy)]
+struct Entry {
+    child_base: u32,
+    imask: u32,
+    /// Child traversal bits (bit `c` for obvhs's hit bit `24 + c`) not visited yet.
+    bits: u32,
+    rays: [u64; 8],
+}
+
+/// What one node visit found: primitive bits with their rays, and the children to queue.
+struct Visit {
+    prims: u32,
+    prim_rays: [u64; 24],
+    entry: Option<Entry>,
+}
+
+#[inline(always)]
+unsafe fn visit<L: Lanes>(node: &CwBvhNode, pk: &Packet, active: u64) -> Visit {
+    let d = Decoded::new(node, pk.neg);
+    // SAFETY: the caller's kernel is available.
+    let slots = unsafe { slot_rays::<L>(&d, pk, active) };
+    let (child_bits8, bit_index8) = node.get_child_and_index_bits(pk.oct_inv4);
+    let mut v = Visit {
+        prims: 0,
+        prim_rays: [0; 24],
+        entry: None,
+    };
+    let mut kids = 0u32;
+    let mut kid_rays = [0u64; 8];
+    for (s, &rays) in slots.iter().enumerate() {
+        if rays == 0 {
+            continue;
+        }
+        let j = s as u64 * 8;
+        let child_bits = ((child_bits8 >> j) as u32) & 0xff;
+        let bit_index = ((bit_index8 >> j) as u32) & 0xff;
+        let mut bits = child_bits << bit_index;
+        if bits >= 1 << 24 {
+            let c = (bits >> 24).trailing_zeros();
+            kids |= 1 << c;
+            kid_rays[c as usize] |= rays;
+        } else {
+            v.prims |= bits;
+            while bits != 0 {
+                let b = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                v.prim_rays[b] |= rays;
+            }
+        }
+    }
+    if kids != 0 {
+        v.entry = Some(Entry {
+            child_base: node.child_base_idx,
+            imask: node.imask as u32,
+            bits: kids,
+            rays: kid_rays,
+        });
+    }
+    v
+}
+
+type Stack = smallvec::SmallVec<[Entry; 32]>;
+
+/// Pops the next child to visit: its node index and the rays that reached it.
+#[inline(always)]
+fn next(stack: &mut Stack, oct_inv4: u32) -> Option<(usize, u64)> {
+    let top = stack.last_mut()?;
+    let c = 31 - top.bits.leading_zeros();
+    top.bits &= !(1u32 << c);
+    let rays = top.rays[c as usize];
+    let (base, imask) = (top.child_base, top.imask);
+    if top.bits == 0 {
+        stack.pop();
+    }
+    let slot_index = c ^ (oct_inv4 & 0xff);
+    let relative_index = (imask & !(0xffffffffu32 << slot_index)).count_ones();
+    Some(((base + relative_index) as usize, rays))
+}
+
+/// [`closest`] for every ray of `pk`: `f(ray, tmax, id)` tests primitive `id` for ray `ray` (an index
+/// into the packet) and returns its distance (∞ on a miss); ray `i`'s result goes to `best[i]`.
+#[inline(always)]
+pub unsafe fn closest_packet<L: Lanes>(
+    bvh: &CwBvh,
+    pk: &mut Packet,
+    best: &mut [Option<(u32, f32)>],
+    mut f: impl FnMut(usize, f32, usize) -> f32,
+) {
+    if pk.n == 0 || bvh.nodes.is_empty() {
+        return;
+    }
+    let mut stack = Stack::new();
+    let mut todo = Some((0usize, pk.all()));
+    while let Some((index, active)) = todo {
+        let node = &bvh.nodes[index];
+        // SAFETY: the caller's kernel is available.
+        let v = unsafe { visit::<L>(node, pk, active) };
+        let mut prims = v.prims;
+        while prims != 0 {
+            let b = 31 - prims.leading_zeros();
+            prims &= !(1u32 << b);
+            let id = node.primitive_base_idx + b;
+            let mut m = v.prim_rays[b as usize];
+            while m != 0 {
+                let i = m.trailing_zeros() as usize;
+                m &= m - 1;
+                let tmax = pk.tmax.0[i];
+                let t = f(i, tmax, id as usize);
+                if t < tmax {
+                    pk.tmax.0[i] = t;
+                    best[i] = Some((id, t));
+                }
+            }
+        }
+        if let Some(e) = v.entry {
+            stack.push(e);
+        }
+        todo = next(&mut stack, pk.oct_inv4);
+    }
+}
+
+/// [`any`] for every ray of `pk`, stopping each ray at its first accepted primitive and the packet
+/// once all are done: `f(ray, tmax, id)` as in [`closest_packet`]; returns the rays that hit.
+#[inline(always)]
+pub unsafe fn any_packet<L: Lanes>(
+    bvh: &CwBvh,
+    pk: &Packet,
+    mut f: impl FnMut(usize, f32, usize) -> f32,
+) -> u64 {
+    if pk.n == 0 || bvh.nodes.is_empty() {
+        return 0;
+    }
+    let all = pk.all();
+    let mut done = 0u64;
+    let mut stack = Stack::new();
+    let mut todo = Some((0usize, all));
+    while let Some((index, rays)) = todo {
+        let active = rays & !done;
+        if active != 0 {
+            let node = &bvh.nodes[index];
+            // SAFETY: the caller's kernel is available.
+            let v = unsafe { visit::<L>(node, pk, active) };
+            let mut prims = v.prims;
+            while prims != 0 {
+                let b = 31 - prims.leading_zeros();
+                prims &= !(1u32 << b);
+                let id = (node.primitive_base_idx + b) as usize;
+                let mut m = v.prim_rays[b as usize] & !done;
+                while m != 0 {
+                    let i = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    let tmax = pk.tmax.0[i];
+                    if f(i, tmax, id) < tmax {
+                        done |= 1u64 << i;
+                    }
+                }
+            }
+            if let Some(e) = v.entry {
+                stack.push(e);
+            }
+            if done == all {
+                break;
+            }
+        }
+        todo = next(&mut stack, pk.oct_inv4);
+    }
+    done
+}
+
+/// obvhs's traversal order key of a direction (its private `ray_get_octant_inv4`; a test checks
+/// that it equals `CwBvh::new_traversal(..).oct_inv4`).
+#[inline(always)]
+pub fn oct_inv4(d: Vec3A) -> u32 {
+    (if d.x < 0.0 { 0 } else { 0x04040404 })
+        | (if d.y < 0.0 { 0 } else { 0x02020202 })
+        | (if d.z < 0.0 { 0 } else { 0x01010101 })
+}

@@ -1,0 +1,281 @@
+//! Every ray kernel this CPU can run gives the same bits as the portable one: whole renders of every
+//! bundled scene (all layers), and randomized ray queries, packets against one-ray queries.
+
+mod common;
+
+use glam::Vec3A;
+use phongrt::accel::Kernel;
+use phongrt::aov::Aov;
+use phongrt::film::Film;
+use phongrt::geometry::Ray;
+use phongrt::render::{RenderOptions, render};
+use phongrt::scene::{OccluderScratch, Scene, ShadowQuery};
+use phongrt::scene_file::SceneFile;
+use std::path::{Path, PathBuf};
+
+/// Loads a scene file at a reduced size (a multiple of the tile size plus a ragged edge), or `None`
+/// when a mesh it names is missing (the bench models may live outside the checkout).
+fn load_small(path: &Path, width: u32, height: u32) -> Option<Scene> {
+    let mut file = SceneFile::load(path).unwrap_or_else(|e| panic!("{e}"));
+    file.desc.image.width = width;
+    file.desc.image.height = height;
+    for o in &file.desc.objects {
+        if let Some(rel) = &o.get_ref().file {
+            if !file.resolve(rel).exists() {
+                eprintln!("{}: skipped, {rel} is missing", path.display());
+                return None;
+            }
+        }
+    }
+    Some(Scene::compile(&file).unwrap_or_else(|e| panic!("{e}")))
+}
+
+/// Every layer the scene can have.
+fn all_layers(scene: &Scene) -> Vec<Aov> {
+    let mut names = vec![
+        "emission".to_string(),
+        "ambient".into(),
+        "diffuse".into(),
+        "specular".into(),
+        "fog".into(),
+        "normal".into(),
+        "depth".into(),
+        "position".into(),
+    ];
+    for i in 0..scene.lights.len() {
+        for suffix in ["", ".shadow", ".visibility", ".occluder"] {
+            names.push(format!("light{i}{suffix}"));
+        }
+    }
+    Aov::parse_list(names.iter().map(String::as_str), scene.lights.len()).unwrap()
+}
+
+fn render_on(scene: &mut Scene, kernel: Kernel, aovs: &[Aov]) -> Film {
+    scene.set_kernel(kernel);
+    let opts = RenderOptions {
+        threads: Some(2),
+        aovs: aovs.to_vec(),
+        ..Default::default()
+    };
+    render(scene, &opts).unwrap().0
+}
+
+/// Bit-for-bit equality of two films, naming the first differing value.
+fn assert_same_bits(a: &Film, b: &Film, what: &str) {
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    for (i, (pa, pb)) in a.rgba.iter().zip(&b.rgba).enumerate() {
+        assert_eq!(bits(pa), bits(pb), "{what}: pixel {i}: {pa:?} vs {pb:?}");
+    }
+    assert_eq!(a.layers.len(), b.layers.len(), "{what}: layer count");
+    for ((na, la), (nb, lb)) in a.layers.iter().zip(&b.layers) {
+        assert_eq!(na, nb);
+        if let Some(i) = (0..la.len()).find(|&i| la[i].to_bits() != lb[i].to_bits()) {
+            panic!("{what}: layer {na} pixel {i}: {} vs {}", la[i], lb[i]);
+        }
+    }
+}
+
+fn bundled_scenes() -> Vec<PathBuf> {
+    let mut v = Vec::new();
+    for dir in ["scenes", "scenes/bench"] {
+        for e in std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(dir)).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().is_some_and(|x| x == "toml") {
+                v.push(p);
+            }
+        }
+    }
+    v.sort();
+    v
+}
+
+#[test]
+fn every_kernel_renders_every_bundled_scene_like_portable() {
+    let kernels = Kernel::available_all();
+    eprintln!("kernels here: {kernels:?}");
+    let mut rendered = 0;
+    for path in bundled_scenes() {
+        let Some(mut scene) = load_small(&path, 77, 45) else {
+            continue;
+        };
+        let aovs = all_layers(&scene);
+        let reference = render_on(&mut scene, Kernel::Portable, &aovs);
+        assert!(reference.rgba.iter().any(|p| p[3] > 0.0) || scene.triangle_count() == 0);
+        for &k in &kernels[1..] {
+            let film = render_on(&mut scene, k, &aovs);
+            assert_same_bits(&reference, &film, &format!("{} on {k:?}", path.display()));
+        }
+        rendered += 1;
+    }
+    assert!(rendered >= 20, "only {rendered} scenes rendered");
+}
+
+/// SplitMix64.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [-1, 1).
+    fn signed(&mut self) -> f32 {
+        (self.next() >> 40) as f32 / (1u64 << 23) as f32 - 1.0
+    }
+    fn unit(&mut self) -> Vec3A {
+        loop {
+            let v = Vec3A::new(self.signed(), self.signed(), self.signed());
+            if v.length_squared() > 1e-4 && v.length_squared() <= 1.0 {
+                return v.normalize();
+            }
+        }
+    }
+}
+
+/// A torus above a ground quad and a sphere-free scene, so that every query runs in packets.
+fn test_scene() -> Scene {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes");
+    common::compile_in(
+        &dir,
+        r#"
+[image]
+width = 64
+height = 64
+[camera]
+eye = [0, 2, 5]
+look_at = [0, 0, 0]
+up = [0, 1, 0]
+fov_y = 40
+[[light]]
+kind = "point"
+position = [2, 4, 3]
+[[object]]
+kind = "mesh"
+file = "torus.obj"
+rotate = [30, 20, 0]
+[[object]]
+kind = "mesh"
+file = "quad.obj"
+scale = [4, 1, 4]
+translate = [0, -1, 0]
+[[object]]
+kind = "mesh"
+file = "lowpoly_sphere.obj"
+scale = 0.5
+translate = [1.2, 0.3, 0.4]
+"#,
+    )
+}
+
+/// Rays: bundles of 64 nearly parallel rays from one point (primary-like), bundles ending at one
+/// point (shadow-like), fully random rays, and axis-aligned rays with ±0 components.
+fn test_rays(rng: &mut Rng) -> Vec<Ray> {
+    let mut rays = Vec::new();
+    for _ in 0..24 {
+        let o = Vec3A::new(rng.signed(), 1.5 + rng.signed(), 5.0) * 1.3;
+        let axis = (Vec3A::new(rng.signed(), rng.signed(), rng.signed()) * 0.8 - o).normalize();
+        for _ in 0..64 {
+            let d = (axis + Vec3A::new(rng.signed(), rng.signed(), rng.signed()) * 0.02).normalize();
+            rays.push(Ray { origin: o, dir: d });
+        }
+    }
+    for _ in 0..12 {
+        let end = Vec3A::new(2.0, 4.0, 3.0) + Vec3A::new(rng.signed(), rng.signed(), rng.signed()) * 0.1;
+        let c = Vec3A::new(rng.signed(), -0.5, rng.signed());
+        for _ in 0..64 {
+            let o = c + Vec3A::new(rng.signed(), rng.signed() * 0.5, rng.signed()) * 0.3;
+            rays.push(Ray {
+                origin: o,
+                dir: (end - o).normalize(),
+            });
+        }
+    }
+    for _ in 0..1500 {
+        let o = Vec3A::new(rng.signed(), rng.signed(), rng.signed()) * 3.0;
+        rays.push(Ray { origin: o, dir: rng.unit() });
+    }
+    for axis in [Vec3A::X, Vec3A::Y, Vec3A::Z, -Vec3A::X, -Vec3A::Y, -Vec3A::Z] {
+        for i in 0..40 {
+            let o = Vec3A::new(rng.signed(), rng.signed(), rng.signed()) * 2.0 - axis * 4.0;
+            let zero = Vec3A::splat(if i % 2 == 0 { 0.0 } else { -0.0 });
+            let d = Vec3A::select(axis.cmpeq(Vec3A::ZERO), zero, axis);
+            rays.push(Ray { origin: o, dir: d });
+        }
+    }
+    rays
+}
+
+/// Hits compared bit for bit (distance, primitive, barycentrics).
+fn hit_bits(h: &Option<phongrt::scene::Hit>) -> Option<(u32, String)> {
+    h.map(|h| (h.t.to_bits(), format!("{:?}", h.prim)))
+}
+
+#[test]
+fn packets_equal_one_ray_queries_on_every_kernel() {
+    let mut scene = test_scene();
+    let mut rng = Rng(7);
+    let rays = test_rays(&mut rng);
+    let queries: Vec<ShadowQuery> = rays
+        .iter()
+        .enumerate()
+        .map(|(i, r)| ShadowQuery {
+            ray: *r,
+            t_max: if i % 3 == 0 { f32::INFINITY } else { 0.5 + 6.0 * (rng.signed() + 1.0) },
+            exits_of: (i % 4 == 1).then_some((i % 3) as u32),
+        })
+        .collect();
+    // The portable one-ray answers are the reference.
+    scene.set_kernel(Kernel::Portable);
+    let want_hits: Vec<_> = rays.iter().map(|r| scene.intersect(r, f32::INFINITY)).collect();
+    let want_occ: Vec<_> = queries
+        .iter()
+        .map(|q| scene.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of))
+        .collect();
+    let hits = want_hits.iter().filter(|h| h.is_some()).count();
+    let blocked = want_occ.iter().filter(|o| o.is_some()).count();
+    assert!(hits > rays.len() / 4 && hits < rays.len(), "{hits} of {} rays hit", rays.len());
+    assert!(blocked > 100, "{blocked} segments blocked");
+    for k in Kernel::available_all() {
+        scene.set_kernel(k);
+        let mut scratch = OccluderScratch::default();
+        let mut got_hits = Vec::new();
+        scene.intersect_all(&rays, &mut got_hits, &mut scratch);
+        let mut got_occ = Vec::new();
+        scene.occluders(&queries, &mut got_occ, &mut scratch);
+        for i in 0..rays.len() {
+            let one = scene.intersect(&rays[i], f32::INFINITY);
+            assert_eq!(hit_bits(&one), hit_bits(&want_hits[i]), "{k:?} one-ray hit {i}");
+            assert_eq!(hit_bits(&got_hits[i]), hit_bits(&want_hits[i]), "{k:?} packet hit {i}");
+            let q = &queries[i];
+            let one = scene.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of);
+            assert_eq!(one, want_occ[i], "{k:?} one-ray occluder {i}");
+            assert_eq!(got_occ[i], want_occ[i], "{k:?} packet occluder {i}");
+        }
+    }
+}
+
+#[test]
+fn unknown_or_unavailable_kernel_is_exit_2_naming_the_variable() {
+    let bin = env!("CARGO_BIN_EXE_phongrt");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/point.toml");
+    let out = std::process::Command::new(bin)
+        .args(["render", scene.to_str().unwrap(), "-o", "/dev/null/never.exr"])
+        .env("PHONGRT_KERNEL", "avx1024")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("PHONGRT_KERNEL") && err.contains("portable"), "{err}");
+    let missing = Kernel::ALL.into_iter().find(|k| !k.available());
+    if let Some(k) = missing {
+        let out = std::process::Command::new(bin)
+            .args(["render", scene.to_str().unwrap(), "-o", "/dev/null/never.exr"])
+            .env("PHONGRT_KERNEL", k.name())
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{k:?}");
+    }
+}
