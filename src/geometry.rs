@@ -224,6 +224,12 @@ macro_rules! with_axes {
 }
 
 impl WatertightRay {
+    /// The shear and scale `(sx, sy, sz)` that map this ray to the +z axis.
+    #[inline]
+    pub fn shear(&self) -> [f32; 3] {
+        [self.sx, self.sy, self.sz]
+    }
+
     /// The axis order `(kx, ky, kz)` chosen for this ray.
     #[inline]
     pub fn axes(&self) -> (usize, usize, usize) {

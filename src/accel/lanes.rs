@@ -32,8 +32,14 @@ pub trait Lanes {
     unsafe fn max(a: Self::V, b: Self::V) -> Self::V;
     /// `a < b ? a : b` per lane.
     unsafe fn min(a: Self::V, b: Self::V) -> Self::V;
-    /// Bit `i` set where `a[i] <= b[i]` (clear where either is NaN).
+    unsafe fn div(a: Self::V, b: Self::V) -> Self::V;
+    /// Writes the `W` lanes to `p`.
+    unsafe fn store(p: *mut f32, v: Self::V);
+    /// Bit `i` set where `a[i] <= b[i]` (clear where either is NaN); likewise `<`, `>`, `==`.
     unsafe fn le(a: Self::V, b: Self::V) -> u64;
+    unsafe fn lt(a: Self::V, b: Self::V) -> u64;
+    unsafe fn gt(a: Self::V, b: Self::V) -> u64;
+    unsafe fn eq(a: Self::V, b: Self::V) -> u64;
 }
 
 /// A ray prepared for the one-ray node test: origin, reciprocal direction, and which of each axis's
@@ -127,13 +133,39 @@ impl Lanes for Portable {
         std::array::from_fn(|i| min_sse(a[i], b[i]))
     }
     #[inline(always)]
-    unsafe fn le(a: [f32; 8], b: [f32; 8]) -> u64 {
-        let mut m = 0;
-        for i in 0..8 {
-            m |= ((a[i] <= b[i]) as u64) << i;
-        }
-        m
+    unsafe fn div(a: [f32; 8], b: [f32; 8]) -> [f32; 8] {
+        std::array::from_fn(|i| a[i] / b[i])
     }
+    #[inline(always)]
+    unsafe fn store(p: *mut f32, v: [f32; 8]) {
+        // SAFETY: the caller passes room for 8 floats.
+        unsafe { std::ptr::write_unaligned(p as *mut [f32; 8], v) }
+    }
+    #[inline(always)]
+    unsafe fn le(a: [f32; 8], b: [f32; 8]) -> u64 {
+        mask8(|i| a[i] <= b[i])
+    }
+    #[inline(always)]
+    unsafe fn lt(a: [f32; 8], b: [f32; 8]) -> u64 {
+        mask8(|i| a[i] < b[i])
+    }
+    #[inline(always)]
+    unsafe fn gt(a: [f32; 8], b: [f32; 8]) -> u64 {
+        mask8(|i| a[i] > b[i])
+    }
+    #[inline(always)]
+    unsafe fn eq(a: [f32; 8], b: [f32; 8]) -> u64 {
+        mask8(|i| a[i] == b[i])
+    }
+}
+
+#[inline(always)]
+fn mask8(f: impl Fn(usize) -> bool) -> u64 {
+    let mut m = 0;
+    for i in 0..8 {
+        m |= (f(i) as u64) << i;
+    }
+    m
 }
 
 impl OneRay for Portable {
@@ -217,8 +249,28 @@ mod x86 {
             _mm_min_ps(a, b)
         }
         #[inline(always)]
+        unsafe fn div(a: __m128, b: __m128) -> __m128 {
+            _mm_div_ps(a, b)
+        }
+        #[inline(always)]
+        unsafe fn store(p: *mut f32, v: __m128) {
+            _mm_storeu_ps(p, v)
+        }
+        #[inline(always)]
         unsafe fn le(a: __m128, b: __m128) -> u64 {
             _mm_movemask_ps(_mm_cmple_ps(a, b)) as u64
+        }
+        #[inline(always)]
+        unsafe fn lt(a: __m128, b: __m128) -> u64 {
+            _mm_movemask_ps(_mm_cmplt_ps(a, b)) as u64
+        }
+        #[inline(always)]
+        unsafe fn gt(a: __m128, b: __m128) -> u64 {
+            _mm_movemask_ps(_mm_cmpgt_ps(a, b)) as u64
+        }
+        #[inline(always)]
+        unsafe fn eq(a: __m128, b: __m128) -> u64 {
+            _mm_movemask_ps(_mm_cmpeq_ps(a, b)) as u64
         }
     }
 
@@ -254,8 +306,28 @@ mod x86 {
             unsafe { _mm256_min_ps(a, b) }
         }
         #[inline(always)]
+        unsafe fn div(a: __m256, b: __m256) -> __m256 {
+            _mm256_div_ps(a, b)
+        }
+        #[inline(always)]
+        unsafe fn store(p: *mut f32, v: __m256) {
+            _mm256_storeu_ps(p, v)
+        }
+        #[inline(always)]
         unsafe fn le(a: __m256, b: __m256) -> u64 {
-            unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(a, b)) as u64 }
+            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(a, b)) as u64
+        }
+        #[inline(always)]
+        unsafe fn lt(a: __m256, b: __m256) -> u64 {
+            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(a, b)) as u64
+        }
+        #[inline(always)]
+        unsafe fn gt(a: __m256, b: __m256) -> u64 {
+            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(a, b)) as u64
+        }
+        #[inline(always)]
+        unsafe fn eq(a: __m256, b: __m256) -> u64 {
+            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(a, b)) as u64
         }
     }
 
@@ -291,8 +363,28 @@ mod x86 {
             unsafe { _mm512_min_ps(a, b) }
         }
         #[inline(always)]
+        unsafe fn div(a: __m512, b: __m512) -> __m512 {
+            _mm512_div_ps(a, b)
+        }
+        #[inline(always)]
+        unsafe fn store(p: *mut f32, v: __m512) {
+            _mm512_storeu_ps(p, v)
+        }
+        #[inline(always)]
         unsafe fn le(a: __m512, b: __m512) -> u64 {
-            unsafe { _mm512_cmp_ps_mask::<_CMP_LE_OQ>(a, b) as u64 }
+            _mm512_cmp_ps_mask::<_CMP_LE_OQ>(a, b) as u64
+        }
+        #[inline(always)]
+        unsafe fn lt(a: __m512, b: __m512) -> u64 {
+            _mm512_cmp_ps_mask::<_CMP_LT_OQ>(a, b) as u64
+        }
+        #[inline(always)]
+        unsafe fn gt(a: __m512, b: __m512) -> u64 {
+            _mm512_cmp_ps_mask::<_CMP_GT_OQ>(a, b) as u64
+        }
+        #[inline(always)]
+        unsafe fn eq(a: __m512, b: __m512) -> u64 {
+            _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(a, b) as u64
         }
     }
 

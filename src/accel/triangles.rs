@@ -5,9 +5,9 @@ use glam::Vec3A;
 use obvhs::cwbvh::CwBvh;
 use std::time::Duration;
 
-use super::walk::{self, MAX_PACKET, Packet};
+use super::walk::{self, Lanes64, MAX_PACKET, Packet};
 use super::{DIR_SCALE, INV_DIR_SCALE, Kernel, Portable, build_params, bvh_ray, lanes};
-use crate::geometry::{Axes, Ray, WatertightRay};
+use crate::geometry::{Axes, Ray, TriangleHit, WatertightRay};
 
 #[cfg(target_arch = "x86_64")]
 use super::{with_avx2, with_avx512};
@@ -43,6 +43,8 @@ pub struct PacketScratch {
     brs: Vec<obvhs::ray::Ray>,
     packet: Box<Packet>,
     packet_wrs: Vec<WatertightRay>,
+    /// The packet's watertight shears `sx, sy, sz`, SoA.
+    shear: Box<[Lanes64; 3]>,
 }
 
 impl Default for PacketScratch {
@@ -53,6 +55,7 @@ impl Default for PacketScratch {
             brs: Vec::new(),
             packet: Box::default(),
             packet_wrs: Vec::with_capacity(MAX_PACKET),
+            shear: Box::new([Lanes64([0.0; MAX_PACKET]); 3]),
         }
     }
 }
@@ -93,9 +96,13 @@ impl PacketScratch {
         let d = self.brs[ks[0] as usize].direction;
         self.packet.clear(walk::oct_inv4(d), [d.x < 0.0, d.y < 0.0, d.z < 0.0]);
         self.packet_wrs.clear();
-        for &k in ks {
+        for (i, &k) in ks.iter().enumerate() {
+            let wr = self.wrs[k as usize];
             self.packet.push(&self.brs[k as usize]);
-            self.packet_wrs.push(self.wrs[k as usize]);
+            self.packet_wrs.push(wr);
+            for (lanes, s) in self.shear.iter_mut().zip(wr.shear()) {
+                lanes.0[i] = s;
+            }
         }
     }
 }
@@ -233,20 +240,37 @@ impl Triangles {
         ks: &[u32],
         out: &mut [Option<TriHit>],
     ) {
-        let tris = &self.tris;
-        let wrs = &s.packet_wrs;
         let mut bary = [[0.0f32; 3]; MAX_PACKET];
         let mut best = [None; MAX_PACKET];
+        let mut lanes = LaneHits::default();
+        let PacketScratch {
+            packet,
+            packet_wrs,
+            shear,
+            ..
+        } = s;
+        let (o, n) = (packet.o, packet.n);
         // SAFETY: the caller runs on kernel `L`.
         unsafe {
-            walk::closest_packet::<L>(&self.bvh, &mut s.packet, &mut best, |r, tmax, id| {
-                let t = &tris[id];
-                match wrs[r].intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
-                    Some(h) => {
-                        bary[r] = [h.b0, h.b1, h.b2];
-                        h.t * INV_DIR_SCALE
+            walk::closest_packet::<L>(&self.bvh, packet, |tmax, rays, id| {
+                let tri = &self.tris[id];
+                let (ok, edge) = tri_lanes::<L, A>(tri, &o, shear, n, tmax, rays, &mut lanes);
+                let mut accept = |i: usize, h: TriangleHit, tmax: &mut Lanes64| {
+                    bary[i] = [h.b0, h.b1, h.b2];
+                    let t = h.t * INV_DIR_SCALE;
+                    if t < tmax.0[i] {
+                        tmax.0[i] = t;
+                        best[i] = Some((id as u32, t));
                     }
-                    None => f32::INFINITY,
+                };
+                for i in Bits(ok) {
+                    accept(i, lanes.hit(i), tmax);
+                }
+                for i in Bits(edge) {
+                    let t_max = tmax.0[i] * DIR_SCALE;
+                    if let Some(h) = packet_wrs[i].intersect_axes::<A>(tri.v0, tri.v1, tri.v2, t_max) {
+                        accept(i, h, tmax);
+                    }
                 }
             })
         };
@@ -298,27 +322,157 @@ impl Triangles {
         blocker: &mut impl FnMut(usize, usize) -> Option<u32>,
         out: &mut [Option<u32>],
     ) {
-        let tris = &self.tris;
-        let wrs = &s.packet_wrs;
+        let PacketScratch {
+            packet,
+            packet_wrs,
+            shear,
+            ..
+        } = s;
+        let (o, n) = (packet.o, packet.n);
+        let mut lanes = LaneHits::default();
         // SAFETY: the caller runs on kernel `L`.
         unsafe {
-            walk::any_packet::<L>(&self.bvh, &s.packet, |r, tmax, id| {
-                let t = &tris[id];
-                match wrs[r].intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
-                    Some(h) => {
-                        let k = ks[r] as usize;
-                        match blocker(k, id) {
-                            Some(o) => {
-                                // Set on every accepted triangle, as the one-ray query sets it.
-                                out[k] = Some(o);
-                                h.t * INV_DIR_SCALE
-                            }
-                            None => f32::INFINITY,
+            walk::any_packet::<L>(&self.bvh, packet, |tmax, rays, id| {
+                let tri = &self.tris[id];
+                let (ok, edge) = tri_lanes::<L, A>(tri, &o, shear, n, tmax, rays, &mut lanes);
+                let mut accepted = 0u64;
+                let mut accept = |i: usize, h: TriangleHit| {
+                    let k = ks[i] as usize;
+                    if let Some(who) = blocker(k, id) {
+                        // Set on every accepted triangle, as the one-ray query sets it.
+                        out[k] = Some(who);
+                        if h.t * INV_DIR_SCALE < tmax.0[i] {
+                            accepted |= 1 << i;
                         }
                     }
-                    None => f32::INFINITY,
+                };
+                for i in Bits(ok) {
+                    accept(i, lanes.hit(i));
                 }
+                for i in Bits(edge) {
+                    let t_max = tmax.0[i] * DIR_SCALE;
+                    if let Some(h) = packet_wrs[i].intersect_axes::<A>(tri.v0, tri.v1, tri.v2, t_max) {
+                        accept(i, h);
+                    }
+                }
+                accepted
             })
         };
+    }
+}
+
+/// Per-lane values of [`tri_lanes`]: distance, scaled barycentrics and the determinant's reciprocal.
+struct LaneHits {
+    v: [Lanes64; 5],
+}
+
+impl Default for LaneHits {
+    fn default() -> Self {
+        LaneHits {
+            v: [Lanes64([0.0; MAX_PACKET]); 5],
+        }
+    }
+}
+
+impl LaneHits {
+    /// The hit of lane `i`, as the one-ray test computes it from the same values.
+    #[inline(always)]
+    fn hit(&self, i: usize) -> TriangleHit {
+        let [t, u, v, w, rcp] = &self.v;
+        let r = rcp.0[i];
+        TriangleHit {
+            t: t.0[i],
+            b0: u.0[i] * r,
+            b1: v.0[i] * r,
+            b2: w.0[i] * r,
+        }
+    }
+}
+
+/// The watertight test ([`WatertightRay::intersect_axes`]) of one triangle against the packet rays
+/// `rays`, `L::W` at a time, each searching up to its `tmax` (BVH units). Returns the rays that hit
+/// (their values in `out`) and the rays the one-ray test must decide: those with an edge function
+/// exactly 0, which it decides in f64.
+///
+/// Each lane performs the one-ray test's operations on the same values in the same order, so the
+/// hits are the one-ray test's bit for bit.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn tri_lanes<L: lanes::Lanes, A: Axes>(
+    tri: &Tri,
+    o: &[Lanes64; 3],
+    shear: &[Lanes64; 3],
+    n: usize,
+    tmax: &Lanes64,
+    rays: u64,
+    out: &mut LaneHits,
+) -> (u64, u64) {
+    let lane_mask = (1u64 << L::W) - 1;
+    let mut ok = 0u64;
+    let mut edge = 0u64;
+    // SAFETY: the caller runs on kernel `L`; loads and stores stay inside the 64-lane arrays.
+    unsafe {
+        let zero = L::splat(0.0);
+        let mut g = 0;
+        while g < n {
+            let act = (rays >> g) & lane_mask;
+            if act != 0 {
+                let ld = |a: &Lanes64| L::load(a.0.as_ptr().add(g));
+                let org = [ld(&o[0]), ld(&o[1]), ld(&o[2])];
+                let (sx, sy, sz) = (ld(&shear[0]), ld(&shear[1]), ld(&shear[2]));
+                // 1. Vertices relative to the ray origin.
+                let rel = |v: Vec3A, k: usize| L::sub(L::splat(v[k]), org[k]);
+                let (az0, bz0, cz0) = (rel(tri.v0, A::Z), rel(tri.v1, A::Z), rel(tri.v2, A::Z));
+                // 2. Shear and scale so that the ray becomes the +z axis.
+                let ax = L::sub(rel(tri.v0, A::X), L::mul(sx, az0));
+                let ay = L::sub(rel(tri.v0, A::Y), L::mul(sy, az0));
+                let bx = L::sub(rel(tri.v1, A::X), L::mul(sx, bz0));
+                let by = L::sub(rel(tri.v1, A::Y), L::mul(sy, bz0));
+                let cx = L::sub(rel(tri.v2, A::X), L::mul(sx, cz0));
+                let cy = L::sub(rel(tri.v2, A::Y), L::mul(sy, cz0));
+                // 3. Scaled barycentrics as 2D edge functions.
+                let u = L::sub(L::mul(cx, by), L::mul(cy, bx));
+                let v = L::sub(L::mul(ax, cy), L::mul(ay, cx));
+                let w = L::sub(L::mul(bx, ay), L::mul(by, ax));
+                // 4. On an edge in f32: the one-ray test decides it.
+                let on_edge = (L::eq(u, zero) | L::eq(v, zero) | L::eq(w, zero)) & act;
+                // 5. Outside unless all three have one sign; the ray in the triangle's plane.
+                let neg = L::lt(u, zero) | L::lt(v, zero) | L::lt(w, zero);
+                let pos = L::gt(u, zero) | L::gt(v, zero) | L::gt(w, zero);
+                let det = L::add(L::add(u, v), w);
+                // 6. Scaled distance, then the real one.
+                let az = L::mul(sz, az0);
+                let bz = L::mul(sz, bz0);
+                let cz = L::mul(sz, cz0);
+                let t_scaled = L::add(L::add(L::mul(u, az), L::mul(v, bz)), L::mul(w, cz));
+                let rcp = L::div(L::splat(1.0), det);
+                let t = L::mul(t_scaled, rcp);
+                let t_max = L::mul(ld(tmax), L::splat(DIR_SCALE));
+                let inside = L::gt(t, zero) & L::lt(t, t_max) & !(neg & pos) & !L::eq(det, zero);
+                ok |= (inside & act & !on_edge) << g;
+                edge |= on_edge << g;
+                for (r, x) in out.v.iter_mut().zip([t, u, v, w, rcp]) {
+                    L::store(r.0.as_mut_ptr().add(g), x);
+                }
+            }
+            g += L::W;
+        }
+    }
+    (ok, edge)
+}
+
+/// The set bits of a mask, lowest first.
+struct Bits(u64);
+
+impl Iterator for Bits {
+    type Item = usize;
+    #[inline(always)]
+    fn next(&mut self) -> Option<usize> {
+        if self.0 == 0 {
+            return None;
+        }
+        let i = self.0.trailing_zeros() as usize;
+        self.0 &= self.0 - 1;
+        Some(i)
     }
 }

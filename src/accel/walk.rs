@@ -313,14 +313,14 @@ fn next(stack: &mut Stack, oct_inv4: u32) -> Option<(usize, u64)> {
     Some(((base + relative_index) as usize, rays))
 }
 
-/// [`closest`] for every ray of `pk`: `f(ray, tmax, id)` tests primitive `id` for ray `ray` (an index
-/// into the packet) and returns its distance (∞ on a miss); ray `i`'s result goes to `best[i]`.
+/// [`closest`] for every ray of `pk`: `f(tmax, rays, id)` tests primitive `id` for the rays `rays`
+/// (bits into the packet) as [`closest`]'s callback does for each, lowering `tmax[i]` of each ray
+/// `i` that it accepts.
 #[inline(always)]
 pub unsafe fn closest_packet<L: Lanes>(
     bvh: &CwBvh,
     pk: &mut Packet,
-    best: &mut [Option<(u32, f32)>],
-    mut f: impl FnMut(usize, f32, usize) -> f32,
+    mut f: impl FnMut(&mut Lanes64, u64, usize),
 ) {
     if pk.n == 0 || bvh.nodes.is_empty() {
         return;
@@ -336,17 +336,7 @@ pub unsafe fn closest_packet<L: Lanes>(
             let b = 31 - prims.leading_zeros();
             prims &= !(1u32 << b);
             let id = node.primitive_base_idx + b;
-            let mut m = v.prim_rays[b as usize];
-            while m != 0 {
-                let i = m.trailing_zeros() as usize;
-                m &= m - 1;
-                let tmax = pk.tmax.0[i];
-                let t = f(i, tmax, id as usize);
-                if t < tmax {
-                    pk.tmax.0[i] = t;
-                    best[i] = Some((id, t));
-                }
-            }
+            f(&mut pk.tmax, v.prim_rays[b as usize], id as usize);
         }
         if let Some(e) = v.entry {
             stack.push(e);
@@ -356,12 +346,13 @@ pub unsafe fn closest_packet<L: Lanes>(
 }
 
 /// [`any`] for every ray of `pk`, stopping each ray at its first accepted primitive and the packet
-/// once all are done: `f(ray, tmax, id)` as in [`closest_packet`]; returns the rays that hit.
+/// once all are done: `f(tmax, rays, id)` tests primitive `id` for the rays `rays` as [`any`]'s
+/// callback does for each and returns those it accepts. Returns the rays that hit.
 #[inline(always)]
 pub unsafe fn any_packet<L: Lanes>(
     bvh: &CwBvh,
     pk: &Packet,
-    mut f: impl FnMut(usize, f32, usize) -> f32,
+    mut f: impl FnMut(&Lanes64, u64, usize) -> u64,
 ) -> u64 {
     if pk.n == 0 || bvh.nodes.is_empty() {
         return 0;
@@ -381,14 +372,9 @@ pub unsafe fn any_packet<L: Lanes>(
                 let b = 31 - prims.leading_zeros();
                 prims &= !(1u32 << b);
                 let id = (node.primitive_base_idx + b) as usize;
-                let mut m = v.prim_rays[b as usize] & !done;
-                while m != 0 {
-                    let i = m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    let tmax = pk.tmax.0[i];
-                    if f(i, tmax, id) < tmax {
-                        done |= 1u64 << i;
-                    }
+                let m = v.prim_rays[b as usize] & !done;
+                if m != 0 {
+                    done |= f(&pk.tmax, m, id);
                 }
             }
             if let Some(e) = v.entry {
