@@ -1,11 +1,14 @@
 //! Ray rates of the two packet queries alone, on a scene's own camera and first light, the way the
 //! render loop issues them (8×8 tiles, 64 rays per call): `Scene::intersect_all` for the primary rays
-//! and `Scene::occluders` for one shadow ray per hit that faces the light.
+//! and `Scene::occluders` for one shadow ray per hit that faces the light; and incoherent rays (random
+//! origins near the scene's centre, random directions) through `intersect_all` in calls of 64 and
+//! through the one-ray `Scene::intersect`. Every kernel this CPU can run, one after another.
 //!
 //!     cargo run --release --example ray_rates -- scenes/bench/bunny-plane.toml [runs]
 //!
-//! Prints the median of `runs` (default 7) timings per query on 1 thread and on all threads.
+//! Prints the median of `runs` (default 7) timings per query on all threads.
 
+use phongrt::accel::Kernel;
 use phongrt::render::shadow_query;
 use phongrt::scene::{OccluderScratch, Scene, ShadowQuery};
 use rayon::prelude::*;
@@ -15,7 +18,7 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let path = args.get(1).expect("usage: ray_rates SCENE.toml [runs]");
     let runs: usize = args.get(2).and_then(|r| r.parse().ok()).unwrap_or(7);
-    let scene = Scene::load(std::path::Path::new(path)).unwrap_or_else(|e| panic!("{e}"));
+    let mut scene = Scene::load(std::path::Path::new(path)).unwrap_or_else(|e| panic!("{e}"));
     let (w, h) = (scene.image.width as usize, scene.image.height as usize);
     // Primary rays through pixel centres, tile by tile.
     let mut tiles: Vec<Vec<phongrt::geometry::Ray>> = Vec::new();
@@ -56,6 +59,55 @@ fn main() {
         .collect();
     let n_primary: usize = tiles.iter().map(Vec::len).sum();
     let n_shadow: usize = queries.iter().map(Vec::len).sum();
+    // Incoherent rays: SplitMix64 origins within 1 unit of the look-at point, uniform directions.
+    let mut state = 0x5EEDu64;
+    let mut uniform = move || {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+    };
+    let centre = scene.camera.eye + scene.camera.backward() * -scene.camera.eye.length() * 0.9;
+    let random: Vec<phongrt::geometry::Ray> = (0..n_primary / 4)
+        .map(|_| loop {
+            let d = glam::Vec3A::new(uniform(), uniform(), uniform());
+            let o = centre + glam::Vec3A::new(uniform(), uniform(), uniform());
+            if d.length_squared() > 1e-3 && d.length_squared() <= 1.0 {
+                break phongrt::geometry::Ray { origin: o, dir: d.normalize() };
+            }
+        })
+        .collect();
+    let all = rayon::current_num_threads();
+    let rate = |n: usize, t: f64| n as f64 / t / 1e6;
+    println!(
+        "{all} thread(s), medians of {runs}: {n_primary} primary, {n_shadow} shadow, {} incoherent rays",
+        random.len()
+    );
+    for k in Kernel::available_all() {
+        scene.set_kernel(k);
+        let (tp, ts, tr, to) = measure(&scene, &tiles, &queries, &random, runs, all);
+        println!(
+            "{:>8}: primary {:.1} Mrays/s, shadow {:.1} Mrays/s, incoherent packets {:.1} Mrays/s, incoherent one-ray {:.1} Mrays/s",
+            k.name(),
+            rate(n_primary, tp),
+            rate(n_shadow, ts),
+            rate(random.len(), tr),
+            rate(random.len(), to),
+        );
+    }
+}
+
+/// Medians of `runs` timings on `threads` threads: primary tiles, shadow tiles, incoherent rays in
+/// calls of 64, incoherent rays one by one.
+fn measure(
+    scene: &Scene,
+    tiles: &[Vec<phongrt::geometry::Ray>],
+    queries: &[Vec<ShadowQuery>],
+    random: &[phongrt::geometry::Ray],
+    runs: usize,
+    threads: usize,
+) -> (f64, f64, f64, f64) {
     let time = |threads: usize, f: &(dyn Fn() + Sync)| -> f64 {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -83,16 +135,23 @@ fn main() {
             |(s, out), q| scene.occluders(q, out, s),
         )
     };
-    let all = rayon::current_num_threads();
-    for threads in [1, all] {
-        let tp = time(threads, &primary);
-        let ts = time(threads, &shadow);
-        println!(
-            "{threads} thread(s): primary {n_primary} rays {:.4} s = {:.1} Mrays/s; shadow {n_shadow} rays {:.4} s = {:.1} Mrays/s",
-            tp,
-            n_primary as f64 / tp / 1e6,
-            ts,
-            n_shadow as f64 / ts / 1e6
-        );
-    }
+    let random_packets = || {
+        random.par_chunks(64).for_each_init(
+            || (OccluderScratch::default(), Vec::new()),
+            |(s, out), rays| scene.intersect_all(rays, out, s),
+        )
+    };
+    let random_one = || {
+        random.par_chunks(64).for_each(|rays| {
+            for r in rays {
+                std::hint::black_box(scene.intersect(r, f32::INFINITY));
+            }
+        })
+    };
+    (
+        time(threads, &primary),
+        time(threads, &shadow),
+        time(threads, &random_packets),
+        time(threads, &random_one),
+    )
 }
