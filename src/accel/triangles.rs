@@ -39,70 +39,91 @@ pub struct Triangles {
 pub struct PacketScratch {
     /// Ray indices by packet group: watertight axis order × octant.
     by_key: Vec<Vec<u32>>,
-    wrs: Vec<WatertightRay>,
-    brs: Vec<obvhs::ray::Ray>,
+    /// The rays being grouped: the caller's index, the ray, its `t_max`.
+    rays: Vec<(u32, Ray, f32)>,
+    /// The caller's indices of the packet's rays.
+    packet_ks: Vec<u32>,
     packet: Box<Packet>,
     packet_wrs: Vec<WatertightRay>,
     /// The packet's watertight shears `sx, sy, sz`, SoA.
     shear: Box<[Lanes64; 3]>,
+    /// The packet rays' `tmax` (BVH units).
+    tmax: Box<Lanes64>,
+    lanes: Box<LaneHits>,
+    /// Per packet ray: the closest hit so far (BVH order index and distance) and its barycentrics.
+    best: Box<[Option<(u32, f32)>; MAX_PACKET]>,
+    bary: Box<[[f32; 3]; MAX_PACKET]>,
 }
 
 impl Default for PacketScratch {
     fn default() -> Self {
         PacketScratch {
             by_key: vec![Vec::new(); 48],
-            wrs: Vec::new(),
-            brs: Vec::new(),
+            rays: Vec::new(),
+            packet_ks: Vec::with_capacity(MAX_PACKET),
             packet: Box::default(),
             packet_wrs: Vec::with_capacity(MAX_PACKET),
             shear: Box::new([Lanes64([0.0; MAX_PACKET]); 3]),
+            tmax: Box::new(Lanes64([0.0; MAX_PACKET])),
+            lanes: Box::default(),
+            best: Box::new([None; MAX_PACKET]),
+            bary: Box::new([[0.0; 3]; MAX_PACKET]),
         }
     }
 }
 
-/// The six axis orders of the watertight test, numbered.
-fn axes_index(wr: &WatertightRay) -> usize {
-    match wr.axes() {
-        (1, 2, 0) => 0,
-        (2, 1, 0) => 1,
-        (2, 0, 1) => 2,
-        (0, 2, 1) => 3,
-        (0, 1, 2) => 4,
-        _ => 5,
-    }
+/// The packet group of a ray: the axis order of its watertight test (the dominant axis `kz` and the
+/// sign along it, which fix `kx` and `ky`; as in [`WatertightRay::new`]) and the octant of its obvhs
+/// ray (the signs of the scaled direction, as in [`bvh_ray`]); 48 groups.
+#[inline(always)]
+fn packet_key(d: Vec3A) -> usize {
+    let a = d.abs();
+    let kz = if a.x > a.y {
+        if a.x > a.z { 0 } else { 2 }
+    } else if a.y > a.z {
+        1
+    } else {
+        2
+    };
+    let axes = kz * 2 + (d[kz] < 0.0) as usize;
+    let b = d * DIR_SCALE + Vec3A::ZERO;
+    let oct = ((b.x < 0.0) as usize) << 2 | ((b.y < 0.0) as usize) << 1 | (b.z < 0.0) as usize;
+    axes * 8 + oct
 }
 
 impl PacketScratch {
-    /// Sorts the rays `(k, ray, t_max)` into packet groups (rays that share the axis order of their
-    /// watertight test and their octant, in the order given) and prepares their rays.
-    fn group(&mut self, rays: impl Iterator<Item = (usize, Ray, f32)>, n: usize) {
+    /// Sorts the rays `(k, ray, t_max)` into packet groups: rays that share the axis order of their
+    /// watertight test and their octant, in the order given.
+    fn group(&mut self, rays: impl Iterator<Item = (usize, Ray, f32)>) {
         for b in self.by_key.iter_mut() {
             b.clear();
         }
-        self.wrs.resize(n, WatertightRay::new(&Ray { origin: Vec3A::ZERO, dir: Vec3A::X }));
-        self.brs.resize(n, bvh_ray(&Ray { origin: Vec3A::ZERO, dir: Vec3A::X }, 0.0));
+        self.rays.clear();
         for (k, ray, t_max) in rays {
-            let wr = WatertightRay::new(&ray);
-            let br = bvh_ray(&ray, t_max);
-            let key = axes_index(&wr) * 8 + (walk::oct_inv4(br.direction) & 7) as usize;
-            self.by_key[key].push(k as u32);
-            self.wrs[k] = wr;
-            self.brs[k] = br;
+            self.by_key[packet_key(ray.dir)].push(self.rays.len() as u32);
+            self.rays.push((k as u32, ray, t_max));
         }
     }
 
-    /// Fills the packet with the rays `ks` (one group).
-    fn load(&mut self, ks: &[u32]) {
-        let d = self.brs[ks[0] as usize].direction;
-        self.packet.clear(walk::oct_inv4(d), [d.x < 0.0, d.y < 0.0, d.z < 0.0]);
+    /// Fills the packet with the grouped rays `idx` (one group).
+    fn load(&mut self, idx: &[u32]) {
+        self.packet_ks.clear();
         self.packet_wrs.clear();
-        for (i, &k) in ks.iter().enumerate() {
-            let wr = self.wrs[k as usize];
-            self.packet.push(&self.brs[k as usize]);
-            self.packet_wrs.push(wr);
+        for (i, &j) in idx.iter().enumerate() {
+            let (k, ray, t_max) = self.rays[j as usize];
+            let wr = WatertightRay::new(&ray);
+            let br = bvh_ray(&ray, t_max);
+            if i == 0 {
+                let d = br.direction;
+                self.packet.clear(walk::oct_inv4(d), [d.x < 0.0, d.y < 0.0, d.z < 0.0]);
+            }
+            self.packet.push(&br);
+            self.tmax.0[i] = br.tmax;
             for (lanes, s) in self.shear.iter_mut().zip(wr.shear()) {
                 lanes.0[i] = s;
             }
+            self.packet_wrs.push(wr);
+            self.packet_ks.push(k);
         }
     }
 }
@@ -218,16 +239,13 @@ impl Triangles {
     /// (`out` as long as `rays`; entries without a hit are left as they are). Traced in packets of
     /// up to 64 rays that share an octant and axis order, in the order given.
     pub fn closest_all(&self, rays: &[Ray], out: &mut [Option<TriHit>], s: &mut PacketScratch) {
-        s.group(
-            rays.iter().enumerate().map(|(k, r)| (k, *r, f32::INFINITY)),
-            rays.len(),
-        );
+        s.group(rays.iter().enumerate().map(|(k, r)| (k, *r, f32::INFINITY)));
         let by_key = std::mem::take(&mut s.by_key);
         for bucket in &by_key {
-            for ks in bucket.chunks(MAX_PACKET) {
-                s.load(ks);
+            for idx in bucket.chunks(MAX_PACKET) {
+                s.load(idx);
                 let wr0 = s.packet_wrs[0];
-                crate::with_axes!(wr0, A => dispatch!(self.kernel, L => self.closest_packet::<L, A>(s, ks, out)));
+                crate::with_axes!(wr0, A => dispatch!(self.kernel, L => self.closest_packet::<L, A>(s, out)));
             }
         }
         s.by_key = by_key;
@@ -237,24 +255,26 @@ impl Triangles {
     unsafe fn closest_packet<L: lanes::Lanes, A: Axes>(
         &self,
         s: &mut PacketScratch,
-        ks: &[u32],
         out: &mut [Option<TriHit>],
     ) {
-        let mut bary = [[0.0f32; 3]; MAX_PACKET];
-        let mut best = [None; MAX_PACKET];
-        let mut lanes = LaneHits::default();
         let PacketScratch {
             packet,
             packet_wrs,
             shear,
+            tmax,
+            lanes,
+            best,
+            bary,
+            packet_ks: ks,
             ..
         } = s;
-        let (o, n) = (packet.o, packet.n);
+        let n = packet.n;
+        best[..n].fill(None);
         // SAFETY: the caller runs on kernel `L`.
         unsafe {
-            walk::closest_packet::<L>(&self.bvh, packet, |tmax, rays, id| {
+            walk::closest_packet::<L>(&self.bvh, packet, tmax, |tmax, rays, id| {
                 let tri = &self.tris[id];
-                let (ok, edge) = tri_lanes::<L, A>(tri, &o, shear, n, tmax, rays, &mut lanes);
+                let (ok, edge) = tri_lanes::<L, A>(tri, &packet.o, shear, n, tmax, rays, lanes);
                 let mut accept = |i: usize, h: TriangleHit, tmax: &mut Lanes64| {
                     bary[i] = [h.b0, h.b1, h.b2];
                     let t = h.t * INV_DIR_SCALE;
@@ -296,19 +316,16 @@ impl Triangles {
         out: &mut [Option<u32>],
         s: &mut PacketScratch,
     ) {
-        s.group(
-            ks.iter().map(|&k| {
-                let (ray, t_max) = segment(k as usize);
-                (k as usize, ray, t_max)
-            }),
-            out.len(),
-        );
+        s.group(ks.iter().map(|&k| {
+            let (ray, t_max) = segment(k as usize);
+            (k as usize, ray, t_max)
+        }));
         let by_key = std::mem::take(&mut s.by_key);
         for bucket in &by_key {
-            for ks in bucket.chunks(MAX_PACKET) {
-                s.load(ks);
+            for idx in bucket.chunks(MAX_PACKET) {
+                s.load(idx);
                 let wr0 = s.packet_wrs[0];
-                crate::with_axes!(wr0, A => dispatch!(self.kernel, L => self.any_packet::<L, A>(s, ks, &mut blocker, out)));
+                crate::with_axes!(wr0, A => dispatch!(self.kernel, L => self.any_packet::<L, A>(s, &mut blocker, out)));
             }
         }
         s.by_key = by_key;
@@ -318,7 +335,6 @@ impl Triangles {
     unsafe fn any_packet<L: lanes::Lanes, A: Axes>(
         &self,
         s: &mut PacketScratch,
-        ks: &[u32],
         blocker: &mut impl FnMut(usize, usize) -> Option<u32>,
         out: &mut [Option<u32>],
     ) {
@@ -326,15 +342,17 @@ impl Triangles {
             packet,
             packet_wrs,
             shear,
+            tmax,
+            lanes,
+            packet_ks: ks,
             ..
         } = s;
-        let (o, n) = (packet.o, packet.n);
-        let mut lanes = LaneHits::default();
+        let n = packet.n;
         // SAFETY: the caller runs on kernel `L`.
         unsafe {
-            walk::any_packet::<L>(&self.bvh, packet, |tmax, rays, id| {
+            walk::any_packet::<L>(&self.bvh, packet, tmax, |tmax, rays, id| {
                 let tri = &self.tris[id];
-                let (ok, edge) = tri_lanes::<L, A>(tri, &o, shear, n, tmax, rays, &mut lanes);
+                let (ok, edge) = tri_lanes::<L, A>(tri, &packet.o, shear, n, tmax, rays, lanes);
                 let mut accepted = 0u64;
                 let mut accept = |i: usize, h: TriangleHit| {
                     let k = ks[i] as usize;

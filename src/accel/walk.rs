@@ -107,7 +107,8 @@ pub const MAX_PACKET: usize = 64;
 #[repr(C, align(64))]
 pub struct Lanes64(pub [f32; MAX_PACKET]);
 
-/// The rays of a packet in SoA layout (the obvhs rays' origin, reciprocal direction and `tmax`).
+/// The rays of a packet in SoA layout (the obvhs rays' origin and reciprocal direction; their
+/// `tmax` lives beside it, as the one part that changes during a traversal).
 pub struct Packet {
     pub n: usize,
     pub oct_inv4: u32,
@@ -115,7 +116,6 @@ pub struct Packet {
     pub neg: [bool; 3],
     pub o: [Lanes64; 3],
     pub inv: [Lanes64; 3],
-    pub tmax: Lanes64,
 }
 
 impl Default for Packet {
@@ -127,7 +127,6 @@ impl Default for Packet {
             neg: [false; 3],
             o: [z; 3],
             inv: [z; 3],
-            tmax: z,
         }
     }
 }
@@ -140,8 +139,9 @@ impl Packet {
         self.neg = neg;
     }
 
+    /// Appends `r` (its `tmax` goes to `tmax[i]` for the returned `i`).
     #[inline(always)]
-    pub fn push(&mut self, r: &obvhs::ray::Ray) {
+    pub fn push(&mut self, r: &obvhs::ray::Ray) -> usize {
         let i = self.n;
         debug_assert!(i < MAX_PACKET);
         debug_assert_eq!([r.direction.x < 0.0, r.direction.y < 0.0, r.direction.z < 0.0], self.neg);
@@ -149,8 +149,8 @@ impl Packet {
             self.o[k].0[i] = r.origin[k];
             self.inv[k].0[i] = r.inv_direction[k];
         }
-        self.tmax.0[i] = r.tmax;
         self.n = i + 1;
+        i
     }
 
     fn all(&self) -> u64 {
@@ -190,7 +190,7 @@ impl Decoded {
 /// Per child slot of `d`, the rays of `active` whose ray meets that child in `[1e-4, tmax]`:
 /// the one-ray test of each ray, `L::W` rays at a time.
 #[inline(always)]
-unsafe fn slot_rays<L: Lanes>(d: &Decoded, pk: &Packet, active: u64) -> [u64; 8] {
+unsafe fn slot_rays<L: Lanes>(d: &Decoded, pk: &Packet, tmax: &Lanes64, active: u64) -> [u64; 8] {
     let mut out = [0u64; 8];
     let lane_mask = if L::W == 64 { u64::MAX } else { (1u64 << L::W) - 1 };
     // SAFETY: the caller's kernel is available; every load reads W floats inside a 64-float array.
@@ -208,7 +208,7 @@ unsafe fn slot_rays<L: Lanes>(d: &Decoded, pk: &Packet, active: u64) -> [u64; 8]
                     adj_inv[k] = L::mul(L::splat(d.extent[k]), inv);
                     adj_o[k] = L::mul(L::sub(L::splat(d.p[k]), o), inv);
                 }
-                let tm = L::load(pk.tmax.0.as_ptr().add(g));
+                let tm = L::load(tmax.0.as_ptr().add(g));
                 let mut slots = d.occupied;
                 while slots != 0 {
                     let c = slots.trailing_zeros() as usize;
@@ -251,10 +251,10 @@ struct Visit {
 }
 
 #[inline(always)]
-unsafe fn visit<L: Lanes>(node: &CwBvhNode, pk: &Packet, active: u64) -> Visit {
+unsafe fn visit<L: Lanes>(node: &CwBvhNode, pk: &Packet, tmax: &Lanes64, active: u64) -> Visit {
     let d = Decoded::new(node, pk.neg);
     // SAFETY: the caller's kernel is available.
-    let slots = unsafe { slot_rays::<L>(&d, pk, active) };
+    let slots = unsafe { slot_rays::<L>(&d, pk, tmax, active) };
     let (child_bits8, bit_index8) = node.get_child_and_index_bits(pk.oct_inv4);
     let mut v = Visit {
         prims: 0,
@@ -319,7 +319,8 @@ fn next(stack: &mut Stack, oct_inv4: u32) -> Option<(usize, u64)> {
 #[inline(always)]
 pub unsafe fn closest_packet<L: Lanes>(
     bvh: &CwBvh,
-    pk: &mut Packet,
+    pk: &Packet,
+    tmax: &mut Lanes64,
     mut f: impl FnMut(&mut Lanes64, u64, usize),
 ) {
     if pk.n == 0 || bvh.nodes.is_empty() {
@@ -330,13 +331,13 @@ pub unsafe fn closest_packet<L: Lanes>(
     while let Some((index, active)) = todo {
         let node = &bvh.nodes[index];
         // SAFETY: the caller's kernel is available.
-        let v = unsafe { visit::<L>(node, pk, active) };
+        let v = unsafe { visit::<L>(node, pk, tmax, active) };
         let mut prims = v.prims;
         while prims != 0 {
             let b = 31 - prims.leading_zeros();
             prims &= !(1u32 << b);
             let id = node.primitive_base_idx + b;
-            f(&mut pk.tmax, v.prim_rays[b as usize], id as usize);
+            f(tmax, v.prim_rays[b as usize], id as usize);
         }
         if let Some(e) = v.entry {
             stack.push(e);
@@ -352,6 +353,7 @@ pub unsafe fn closest_packet<L: Lanes>(
 pub unsafe fn any_packet<L: Lanes>(
     bvh: &CwBvh,
     pk: &Packet,
+    tmax: &Lanes64,
     mut f: impl FnMut(&Lanes64, u64, usize) -> u64,
 ) -> u64 {
     if pk.n == 0 || bvh.nodes.is_empty() {
@@ -366,7 +368,7 @@ pub unsafe fn any_packet<L: Lanes>(
         if active != 0 {
             let node = &bvh.nodes[index];
             // SAFETY: the caller's kernel is available.
-            let v = unsafe { visit::<L>(node, pk, active) };
+            let v = unsafe { visit::<L>(node, pk, tmax, active) };
             let mut prims = v.prims;
             while prims != 0 {
                 let b = 31 - prims.leading_zeros();
@@ -374,7 +376,7 @@ pub unsafe fn any_packet<L: Lanes>(
                 let id = (node.primitive_base_idx + b) as usize;
                 let m = v.prim_rays[b as usize] & !done;
                 if m != 0 {
-                    done |= f(&pk.tmax, m, id);
+                    done |= f(tmax, m, id);
                 }
             }
             if let Some(e) = v.entry {
