@@ -22,6 +22,10 @@
 //! | `frame_threads` | the 100k frame on 1 and 2 threads | rays |
 //! | `bunny_plane` | primary/shadow batches (1 and 2 threads) and the frame of `scenes/bench/bunny-plane.toml` | rays |
 //! | `scenes` | `render::render` of each bundled `scenes/*.toml` as shipped, 2 threads | rays |
+//! | `kernel_primary`, `kernel_shadow` | bunny-plane's packet queries as the render loop issues them (8×8 tiles: `Scene::intersect_all`, then `Scene::occluders` for the hits facing the light), 2 threads, per kernel (`portable`, `sse2`, `avx2`, `avx512`, those this CPU runs) | rays |
+//! | `kernel_incoherent_packets`, `kernel_incoherent_one_ray` | random rays (origins within a unit of the bunny, uniform directions) in calls of 64 to `intersect_all`, and one by one through `Scene::intersect`, 2 threads, per kernel | rays |
+//!
+//! `cargo bench --bench bvh -- kernel_` runs only the per-kernel groups.
 //!
 //! The shadow batch holds exactly the shadow rays the renderer casts: hits where the light is in front
 //! of the shading normal.
@@ -34,8 +38,9 @@ use glam::Vec3A;
 use phongrt::geometry::Ray;
 use phongrt::lights::{Incident, LightKind};
 use phongrt::mesh::{TriMesh, area_weighted_normals};
-use phongrt::render::{RenderOptions, render, shadow_occluder};
-use phongrt::scene::{Scene, SurfacePoint};
+use phongrt::accel::Kernel;
+use phongrt::render::{RenderOptions, render, shadow_occluder, shadow_query};
+use phongrt::scene::{OccluderScratch, Scene, ShadowQuery, SurfacePoint};
 use phongrt::scene_file::SceneFile;
 use rayon::prelude::*;
 use std::f32::consts::{PI, TAU};
@@ -454,7 +459,124 @@ fn bench_scenes(c: &mut Criterion) {
     }
 }
 
+/// The packet and one-ray queries of bunny-plane on each kernel this CPU can run.
+fn bench_kernels(c: &mut Criterion) {
+    let path = repo().join("scenes/bench/bunny-plane.toml");
+    let file = SceneFile::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let mut scene = Scene::compile(&file).unwrap_or_else(|e| panic!("{e}"));
+    let (w, h) = (scene.image.width, scene.image.height);
+    let mut tiles: Vec<Vec<Ray>> = Vec::new();
+    for ty in (0..h).step_by(8) {
+        for tx in (0..w).step_by(8) {
+            let mut t = Vec::new();
+            for y in ty..(ty + 8).min(h) {
+                for x in tx..(tx + 8).min(w) {
+                    t.push(scene.camera.ray(x as f32 + 0.5, y as f32 + 0.5));
+                }
+            }
+            tiles.push(t);
+        }
+    }
+    let light = scene.lights[0];
+    let queries: Vec<Vec<ShadowQuery>> = tiles
+        .iter()
+        .map(|rays| {
+            let mut scratch = OccluderScratch::default();
+            let mut hits = Vec::new();
+            scene.intersect_all(rays, &mut hits, &mut scratch);
+            rays.iter()
+                .zip(&hits)
+                .filter_map(|(ray, hit)| {
+                    let sp = scene.surface(ray, hit.as_ref()?);
+                    let inc = light.illuminate(sp.p);
+                    (sp.n_shade.dot(inc.l) > 0.0)
+                        .then(|| shadow_query(&scene, &sp, light.position(), &inc))
+                        .flatten()
+                })
+                .collect()
+        })
+        .collect();
+    // SplitMix64 for the incoherent rays.
+    let mut state = 0x5EEDu64;
+    let mut uniform = move || {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+    };
+    let random: Vec<Ray> = (0..262_144)
+        .map(|_| loop {
+            let d = Vec3A::new(uniform(), uniform(), uniform());
+            let o = Vec3A::new(0.0, 0.5, 0.0) + Vec3A::new(uniform(), uniform(), uniform());
+            if d.length_squared() > 1e-3 && d.length_squared() <= 1.0 {
+                break Ray {
+                    origin: o,
+                    dir: d.normalize(),
+                };
+            }
+        })
+        .collect();
+    let n_primary: usize = tiles.iter().map(Vec::len).sum();
+    let n_shadow: usize = queries.iter().map(Vec::len).sum();
+    let two = pool(2);
+    let t = Duration::from_secs(2);
+    for k in Kernel::available_all() {
+        scene.set_kernel(k);
+        let scene = &scene;
+        let mut g = group(c, "kernel_primary", n_primary as u64, t);
+        g.bench_function(k.name(), |b| {
+            b.iter(|| {
+                two.install(|| {
+                    tiles.par_iter().for_each_init(
+                        || (OccluderScratch::default(), Vec::new()),
+                        |(s, out), rays| scene.intersect_all(rays, out, s),
+                    )
+                })
+            })
+        });
+        g.finish();
+        let mut g = group(c, "kernel_shadow", n_shadow as u64, t);
+        g.bench_function(k.name(), |b| {
+            b.iter(|| {
+                two.install(|| {
+                    queries.par_iter().for_each_init(
+                        || (OccluderScratch::default(), Vec::new()),
+                        |(s, out), q| scene.occluders(q, out, s),
+                    )
+                })
+            })
+        });
+        g.finish();
+        let mut g = group(c, "kernel_incoherent_packets", random.len() as u64, t);
+        g.bench_function(k.name(), |b| {
+            b.iter(|| {
+                two.install(|| {
+                    random.par_chunks(64).for_each_init(
+                        || (OccluderScratch::default(), Vec::new()),
+                        |(s, out), rays| scene.intersect_all(rays, out, s),
+                    )
+                })
+            })
+        });
+        g.finish();
+        let mut g = group(c, "kernel_incoherent_one_ray", random.len() as u64, t);
+        g.bench_function(k.name(), |b| {
+            b.iter(|| {
+                two.install(|| {
+                    random
+                        .par_chunks(CHUNK)
+                        .map(|r| r.iter().filter(|r| scene.intersect(r, f32::INFINITY).is_some()).count())
+                        .sum::<usize>()
+                })
+            })
+        });
+        g.finish();
+    }
+}
+
 fn benches(c: &mut Criterion) {
+    bench_kernels(c);
     bench_bunny_plane(c);
     for (id, stacks) in SIZES {
         bench_size(c, id, stacks);
