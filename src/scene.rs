@@ -188,6 +188,9 @@ pub struct Scene {
     /// (see `render::shadow_occluder`), to show what the fix does.
     pub terminator_fix: bool,
     tri_info: Vec<TriInfo>,
+    /// Per triangle (BVH order): the unit winding normal (v1−v0)×(v2−v0), computed once here
+    /// instead of at every hit.
+    tri_winding: Vec<Vec3A>,
     positions: Vec<Vec3A>,
     normals: Vec<Vec3A>,
     tri_bvh: Option<Triangles>,
@@ -534,7 +537,7 @@ impl Scene {
     pub fn triangle(&self, index: u32) -> TriangleData {
         let [v0, v1, v2] = self.tri(index);
         let info = &self.tri_info[index as usize];
-        let winding = (v1 - v0).cross(v2 - v0).normalize();
+        let winding = self.tri_winding[index as usize];
         TriangleData {
             positions: [v0, v1, v2],
             vertices: info.vertices,
@@ -724,7 +727,7 @@ impl Scene {
                 let p = v0 * b[0] + v1 * b[1] + v2 * b[2];
                 let p_error = (v0 * b[0]).abs() + (v1 * b[1]).abs() + (v2 * b[2]).abs();
                 let p_error = p_error * (2.0 * gamma(7));
-                let n_face = (v1 - v0).cross(v2 - v0).normalize();
+                let n_face = self.tri_winding[index as usize];
                 let [i0, i1, i2] = info.vertices.map(|i| self.normals[i as usize]);
                 let n_shade = (i0 * b[0] + i1 * b[1] + i2 * b[2])
                     .try_normalize()
@@ -1076,7 +1079,7 @@ impl Builder {
         } = self;
         drop(seen);
         let (tri_info, tri_bvh) = if unordered.is_empty() {
-            (Vec::new(), None)
+            (Vec::new(), None::<Triangles>)
         } else {
             // Store primitives in BVH order, so traversal ids index them directly.
             let (bvh, order) = Triangles::build(unordered);
@@ -1097,6 +1100,12 @@ impl Builder {
             )
         };
         stats.triangles = tri_bvh.as_ref().map_or(0, Triangles::len);
+        let tri_winding = (0..stats.triangles)
+            .map(|i| {
+                let [v0, v1, v2] = tri_bvh.as_ref().map_or([Vec3A::ZERO; 3], |t| t.vertices(i));
+                (v1 - v0).cross(v2 - v0).normalize()
+            })
+            .collect();
         stats.spheres = unordered_spheres.len();
         stats.planes = planes.len();
         Scene {
@@ -1111,6 +1120,7 @@ impl Builder {
             fog: None,
             terminator_fix: true,
             tri_info,
+            tri_winding,
             positions,
             normals,
             tri_bvh,
