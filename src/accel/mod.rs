@@ -45,18 +45,14 @@ const MAX_INV_DIR: f32 = 1e30;
 #[inline]
 fn bvh_ray(ray: &Ray, t_max: f32) -> obvhs::ray::Ray {
     let direction = ray.dir * DIR_SCALE + Vec3A::ZERO;
-    let inv = |x: f32| {
-        let r = 1.0 / x;
-        if r.abs() > MAX_INV_DIR {
-            MAX_INV_DIR.copysign(x)
-        } else {
-            r
-        }
-    };
+    // Per component: 1/x, or ±MAX_INV_DIR (the sign of x) where that is larger in magnitude.
+    let r = Vec3A::ONE / direction;
+    let cap = Vec3A::splat(MAX_INV_DIR);
+    let inv_direction = Vec3A::select(r.abs().cmpgt(cap), cap.copysign(direction), r);
     obvhs::ray::Ray {
         origin: ray.origin,
         direction,
-        inv_direction: Vec3A::new(inv(direction.x), inv(direction.y), inv(direction.z)),
+        inv_direction,
         tmin: 0.0,
         tmax: t_max * INV_DIR_SCALE,
     }

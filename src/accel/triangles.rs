@@ -44,7 +44,10 @@ pub struct PacketScratch {
     /// The caller's indices of the packet's rays.
     packet_ks: Vec<u32>,
     packet: Box<Packet>,
-    packet_wrs: Vec<WatertightRay>,
+    /// The packet's rays (for the one-ray test of lanes on an exact edge).
+    packet_rays: Vec<Ray>,
+    /// The watertight ray of the packet's first ray (its axis order is the packet's).
+    packet_wr0: WatertightRay,
     /// The packet's watertight shears `sx, sy, sz`, SoA.
     shear: Box<[Lanes64; 3]>,
     /// The packet rays' `tmax` (BVH units).
@@ -62,7 +65,11 @@ impl Default for PacketScratch {
             rays: Vec::new(),
             packet_ks: Vec::with_capacity(MAX_PACKET),
             packet: Box::default(),
-            packet_wrs: Vec::with_capacity(MAX_PACKET),
+            packet_rays: Vec::with_capacity(MAX_PACKET),
+            packet_wr0: WatertightRay::new(&Ray {
+                origin: Vec3A::ZERO,
+                dir: Vec3A::Z,
+            }),
             shear: Box::new([Lanes64([0.0; MAX_PACKET]); 3]),
             tmax: Box::new(Lanes64([0.0; MAX_PACKET])),
             lanes: Box::default(),
@@ -108,21 +115,26 @@ impl PacketScratch {
     /// Fills the packet with the grouped rays `idx` (one group).
     fn load(&mut self, idx: &[u32]) {
         self.packet_ks.clear();
-        self.packet_wrs.clear();
+        self.packet_rays.clear();
+        let (_, ray0, t_max0) = self.rays[idx[0] as usize];
+        self.packet_wr0 = WatertightRay::new(&ray0);
+        let d0 = bvh_ray(&ray0, t_max0).direction;
+        self.packet.clear(walk::oct_inv4(d0), [d0.x < 0.0, d0.y < 0.0, d0.z < 0.0]);
+        let (kx, ky, kz) = self.packet_wr0.axes();
         for (i, &j) in idx.iter().enumerate() {
             let (k, ray, t_max) = self.rays[j as usize];
-            let wr = WatertightRay::new(&ray);
             let br = bvh_ray(&ray, t_max);
-            if i == 0 {
-                let d = br.direction;
-                self.packet.clear(walk::oct_inv4(d), [d.x < 0.0, d.y < 0.0, d.z < 0.0]);
-            }
             self.packet.push(&br);
             self.tmax.0[i] = br.tmax;
-            for (lanes, s) in self.shear.iter_mut().zip(wr.shear()) {
+            // `WatertightRay::new`'s shear (d[kx]/d[kz], d[ky]/d[kz], 1/d[kz]): the same three
+            // divisions, in one vector division. Every ray of the group has the same axes.
+            let d = ray.dir;
+            let shear = Vec3A::new(d[kx], d[ky], 1.0) / Vec3A::splat(d[kz]);
+            debug_assert_eq!(shear.to_array(), WatertightRay::new(&ray).shear());
+            for (lanes, s) in self.shear.iter_mut().zip(shear.to_array()) {
                 lanes.0[i] = s;
             }
-            self.packet_wrs.push(wr);
+            self.packet_rays.push(ray);
             self.packet_ks.push(k);
         }
     }
@@ -244,7 +256,7 @@ impl Triangles {
         for bucket in &by_key {
             for idx in bucket.chunks(MAX_PACKET) {
                 s.load(idx);
-                let wr0 = s.packet_wrs[0];
+                let wr0 = s.packet_wr0;
                 crate::with_axes!(wr0, A => dispatch!(self.kernel, L => self.closest_packet::<L, A>(s, out)));
             }
         }
@@ -259,7 +271,7 @@ impl Triangles {
     ) {
         let PacketScratch {
             packet,
-            packet_wrs,
+            packet_rays,
             shear,
             tmax,
             lanes,
@@ -288,7 +300,8 @@ impl Triangles {
                 }
                 for i in Bits(edge) {
                     let t_max = tmax.0[i] * DIR_SCALE;
-                    if let Some(h) = packet_wrs[i].intersect_axes::<A>(tri.v0, tri.v1, tri.v2, t_max) {
+                    let wr = WatertightRay::new(&packet_rays[i]);
+                    if let Some(h) = wr.intersect_axes::<A>(tri.v0, tri.v1, tri.v2, t_max) {
                         accept(i, h, tmax);
                     }
                 }
@@ -324,7 +337,7 @@ impl Triangles {
         for bucket in &by_key {
             for idx in bucket.chunks(MAX_PACKET) {
                 s.load(idx);
-                let wr0 = s.packet_wrs[0];
+                let wr0 = s.packet_wr0;
                 crate::with_axes!(wr0, A => dispatch!(self.kernel, L => self.any_packet::<L, A>(s, &mut blocker, out)));
             }
         }
@@ -340,7 +353,7 @@ impl Triangles {
     ) {
         let PacketScratch {
             packet,
-            packet_wrs,
+            packet_rays,
             shear,
             tmax,
             lanes,
@@ -369,7 +382,8 @@ impl Triangles {
                 }
                 for i in Bits(edge) {
                     let t_max = tmax.0[i] * DIR_SCALE;
-                    if let Some(h) = packet_wrs[i].intersect_axes::<A>(tri.v0, tri.v1, tri.v2, t_max) {
+                    let wr = WatertightRay::new(&packet_rays[i]);
+                    if let Some(h) = wr.intersect_axes::<A>(tri.v0, tri.v1, tri.v2, t_max) {
                         accept(i, h);
                     }
                 }
