@@ -35,10 +35,10 @@ use criterion::{
     BenchmarkGroup, Criterion, SamplingMode, Throughput, criterion_group, criterion_main,
 };
 use glam::Vec3A;
+use phongrt::accel::Kernel;
 use phongrt::geometry::Ray;
 use phongrt::lights::{Incident, LightKind};
 use phongrt::mesh::{TriMesh, area_weighted_normals};
-use phongrt::accel::Kernel;
 use phongrt::render::{RenderOptions, render, shadow_occluder, shadow_query};
 use phongrt::scene::{OccluderScratch, Scene, ShadowQuery, SurfacePoint};
 use phongrt::scene_file::SceneFile;
@@ -506,14 +506,16 @@ fn bench_kernels(c: &mut Criterion) {
         ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
     };
     let random: Vec<Ray> = (0..262_144)
-        .map(|_| loop {
-            let d = Vec3A::new(uniform(), uniform(), uniform());
-            let o = Vec3A::new(0.0, 0.5, 0.0) + Vec3A::new(uniform(), uniform(), uniform());
-            if d.length_squared() > 1e-3 && d.length_squared() <= 1.0 {
-                break Ray {
-                    origin: o,
-                    dir: d.normalize(),
-                };
+        .map(|_| {
+            loop {
+                let d = Vec3A::new(uniform(), uniform(), uniform());
+                let o = Vec3A::new(0.0, 0.5, 0.0) + Vec3A::new(uniform(), uniform(), uniform());
+                if d.length_squared() > 1e-3 && d.length_squared() <= 1.0 {
+                    break Ray {
+                        origin: o,
+                        dir: d.normalize(),
+                    };
+                }
             }
         })
         .collect();
@@ -566,7 +568,11 @@ fn bench_kernels(c: &mut Criterion) {
                 two.install(|| {
                     random
                         .par_chunks(CHUNK)
-                        .map(|r| r.iter().filter(|r| scene.intersect(r, f32::INFINITY).is_some()).count())
+                        .map(|r| {
+                            r.iter()
+                                .filter(|r| scene.intersect(r, f32::INFINITY).is_some())
+                                .count()
+                        })
                         .sum::<usize>()
                 })
             })

@@ -70,11 +70,16 @@ fn main() {
     };
     let centre = scene.camera.eye + scene.camera.backward() * -scene.camera.eye.length() * 0.9;
     let random: Vec<phongrt::geometry::Ray> = (0..n_primary / 4)
-        .map(|_| loop {
-            let d = glam::Vec3A::new(uniform(), uniform(), uniform());
-            let o = centre + glam::Vec3A::new(uniform(), uniform(), uniform());
-            if d.length_squared() > 1e-3 && d.length_squared() <= 1.0 {
-                break phongrt::geometry::Ray { origin: o, dir: d.normalize() };
+        .map(|_| {
+            loop {
+                let d = glam::Vec3A::new(uniform(), uniform(), uniform());
+                let o = centre + glam::Vec3A::new(uniform(), uniform(), uniform());
+                if d.length_squared() > 1e-3 && d.length_squared() <= 1.0 {
+                    break phongrt::geometry::Ray {
+                        origin: o,
+                        dir: d.normalize(),
+                    };
+                }
             }
         })
         .collect();

@@ -15,11 +15,11 @@ use glam::{Affine3A, Mat3A, Quat, Vec3, Vec3A};
 use std::collections::{HashMap, HashSet};
 use std::time::{Duration, Instant};
 
+use crate::accel::{Boxes, Kernel, PacketScratch, Triangles};
 use crate::aov::Aov;
 use crate::camera::{Camera, Projection};
 use crate::error::{Error, Result};
 use crate::fog::Fog;
-use crate::accel::{Boxes, Kernel, PacketScratch, Triangles};
 use crate::geometry::{self, Ray, gamma};
 use crate::lights::{Light, LightKind};
 use crate::material::{Material, ShadingMode};
@@ -1095,7 +1095,10 @@ impl Builder {
                 .collect();
             let (bvh, order) = Boxes::build(&boxes);
             (
-                order.iter().map(|&i| unordered_spheres[i as usize]).collect(),
+                order
+                    .iter()
+                    .map(|&i| unordered_spheres[i as usize])
+                    .collect(),
                 Some(bvh),
             )
         };

@@ -20,11 +20,11 @@ fn load_small(path: &Path, width: u32, height: u32) -> Option<Scene> {
     file.desc.image.width = width;
     file.desc.image.height = height;
     for o in &file.desc.objects {
-        if let Some(rel) = &o.get_ref().file {
-            if !file.resolve(rel).exists() {
-                eprintln!("{}: skipped, {rel} is missing", path.display());
-                return None;
-            }
+        if let Some(rel) = &o.get_ref().file
+            && !file.resolve(rel).exists()
+        {
+            eprintln!("{}: skipped, {rel} is missing", path.display());
+            return None;
         }
     }
     Some(Scene::compile(&file).unwrap_or_else(|e| panic!("{e}")))
@@ -178,12 +178,14 @@ fn test_rays(rng: &mut Rng) -> Vec<Ray> {
         let o = Vec3A::new(rng.signed(), 1.5 + rng.signed(), 5.0) * 1.3;
         let axis = (Vec3A::new(rng.signed(), rng.signed(), rng.signed()) * 0.8 - o).normalize();
         for _ in 0..64 {
-            let d = (axis + Vec3A::new(rng.signed(), rng.signed(), rng.signed()) * 0.02).normalize();
+            let d =
+                (axis + Vec3A::new(rng.signed(), rng.signed(), rng.signed()) * 0.02).normalize();
             rays.push(Ray { origin: o, dir: d });
         }
     }
     for _ in 0..12 {
-        let end = Vec3A::new(2.0, 4.0, 3.0) + Vec3A::new(rng.signed(), rng.signed(), rng.signed()) * 0.1;
+        let end =
+            Vec3A::new(2.0, 4.0, 3.0) + Vec3A::new(rng.signed(), rng.signed(), rng.signed()) * 0.1;
         let c = Vec3A::new(rng.signed(), -0.5, rng.signed());
         for _ in 0..64 {
             let o = c + Vec3A::new(rng.signed(), rng.signed() * 0.5, rng.signed()) * 0.3;
@@ -195,9 +197,19 @@ fn test_rays(rng: &mut Rng) -> Vec<Ray> {
     }
     for _ in 0..1500 {
         let o = Vec3A::new(rng.signed(), rng.signed(), rng.signed()) * 3.0;
-        rays.push(Ray { origin: o, dir: rng.unit() });
+        rays.push(Ray {
+            origin: o,
+            dir: rng.unit(),
+        });
     }
-    for axis in [Vec3A::X, Vec3A::Y, Vec3A::Z, -Vec3A::X, -Vec3A::Y, -Vec3A::Z] {
+    for axis in [
+        Vec3A::X,
+        Vec3A::Y,
+        Vec3A::Z,
+        -Vec3A::X,
+        -Vec3A::Y,
+        -Vec3A::Z,
+    ] {
         for i in 0..40 {
             let o = Vec3A::new(rng.signed(), rng.signed(), rng.signed()) * 2.0 - axis * 4.0;
             let zero = Vec3A::splat(if i % 2 == 0 { 0.0 } else { -0.0 });
@@ -223,20 +235,31 @@ fn packets_equal_one_ray_queries_on_every_kernel() {
         .enumerate()
         .map(|(i, r)| ShadowQuery {
             ray: *r,
-            t_max: if i % 3 == 0 { f32::INFINITY } else { 0.5 + 6.0 * (rng.signed() + 1.0) },
+            t_max: if i % 3 == 0 {
+                f32::INFINITY
+            } else {
+                0.5 + 6.0 * (rng.signed() + 1.0)
+            },
             exits_of: (i % 4 == 1).then_some((i % 3) as u32),
         })
         .collect();
     // The portable one-ray answers are the reference.
     scene.set_kernel(Kernel::Portable);
-    let want_hits: Vec<_> = rays.iter().map(|r| scene.intersect(r, f32::INFINITY)).collect();
+    let want_hits: Vec<_> = rays
+        .iter()
+        .map(|r| scene.intersect(r, f32::INFINITY))
+        .collect();
     let want_occ: Vec<_> = queries
         .iter()
         .map(|q| scene.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of))
         .collect();
     let hits = want_hits.iter().filter(|h| h.is_some()).count();
     let blocked = want_occ.iter().filter(|o| o.is_some()).count();
-    assert!(hits > rays.len() / 4 && hits < rays.len(), "{hits} of {} rays hit", rays.len());
+    assert!(
+        hits > rays.len() / 4 && hits < rays.len(),
+        "{hits} of {} rays hit",
+        rays.len()
+    );
     assert!(blocked > 100, "{blocked} segments blocked");
     for k in Kernel::available_all() {
         scene.set_kernel(k);
@@ -247,8 +270,16 @@ fn packets_equal_one_ray_queries_on_every_kernel() {
         scene.occluders(&queries, &mut got_occ, &mut scratch);
         for i in 0..rays.len() {
             let one = scene.intersect(&rays[i], f32::INFINITY);
-            assert_eq!(hit_bits(&one), hit_bits(&want_hits[i]), "{k:?} one-ray hit {i}");
-            assert_eq!(hit_bits(&got_hits[i]), hit_bits(&want_hits[i]), "{k:?} packet hit {i}");
+            assert_eq!(
+                hit_bits(&one),
+                hit_bits(&want_hits[i]),
+                "{k:?} one-ray hit {i}"
+            );
+            assert_eq!(
+                hit_bits(&got_hits[i]),
+                hit_bits(&want_hits[i]),
+                "{k:?} packet hit {i}"
+            );
             let q = &queries[i];
             let one = scene.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of);
             assert_eq!(one, want_occ[i], "{k:?} one-ray occluder {i}");
@@ -262,17 +293,30 @@ fn unknown_or_unavailable_kernel_is_exit_2_naming_the_variable() {
     let bin = env!("CARGO_BIN_EXE_phongrt");
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/point.toml");
     let out = std::process::Command::new(bin)
-        .args(["render", scene.to_str().unwrap(), "-o", "/dev/null/never.exr"])
+        .args([
+            "render",
+            scene.to_str().unwrap(),
+            "-o",
+            "/dev/null/never.exr",
+        ])
         .env("PHONGRT_KERNEL", "avx1024")
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("PHONGRT_KERNEL") && err.contains("portable"), "{err}");
+    assert!(
+        err.contains("PHONGRT_KERNEL") && err.contains("portable"),
+        "{err}"
+    );
     let missing = Kernel::ALL.into_iter().find(|k| !k.available());
     if let Some(k) = missing {
         let out = std::process::Command::new(bin)
-            .args(["render", scene.to_str().unwrap(), "-o", "/dev/null/never.exr"])
+            .args([
+                "render",
+                scene.to_str().unwrap(),
+                "-o",
+                "/dev/null/never.exr",
+            ])
             .env("PHONGRT_KERNEL", k.name())
             .output()
             .unwrap();

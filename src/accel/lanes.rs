@@ -175,7 +175,8 @@ impl OneRay for Portable {
         let adj_o = (Vec3A::from(node.p) - r.origin) * r.inv;
         let (near, far) = plane_words(node, r.neg);
         let (ai, ao) = (adj_inv.to_array(), adj_o.to_array());
-        let plane = |w: u64, c: usize, k: usize| ((w >> (8 * c)) & 0xff) as u8 as f32 * ai[k] + ao[k];
+        let plane =
+            |w: u64, c: usize, k: usize| ((w >> (8 * c)) & 0xff) as u8 as f32 * ai[k] + ao[k];
         let mut mask = 0u32;
         for c in 0..8 {
             let tmin = max_sse(
@@ -449,7 +450,10 @@ mod x86 {
         let (near, far) = plane_words(node, r.neg);
         unsafe {
             let t = |w: u64, inv: f32, o: f32| {
-                _mm256_add_ps(_mm256_mul_ps(planes8(w), _mm256_set1_ps(inv)), _mm256_set1_ps(o))
+                _mm256_add_ps(
+                    _mm256_mul_ps(planes8(w), _mm256_set1_ps(inv)),
+                    _mm256_set1_ps(o),
+                )
             };
             let xn = t(near[0], adj_inv.x, adj_o.x);
             let yn = t(near[1], adj_inv.y, adj_o.y);

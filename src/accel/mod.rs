@@ -249,7 +249,8 @@ impl Boxes {
     /// Builds the BVH; returns it with the BVH order (BVH slot `i` holds box `order[i]`).
     pub fn build(boxes: &[(Vec3A, Vec3A)]) -> (Boxes, Vec<u32>) {
         let prims: Vec<BoxPrim> = boxes.iter().map(|&(lo, hi)| BoxPrim(lo, hi)).collect();
-        let bvh = obvhs::cwbvh::builder::build_cwbvh(&prims, build_params(), &mut Duration::default());
+        let bvh =
+            obvhs::cwbvh::builder::build_cwbvh(&prims, build_params(), &mut Duration::default());
         let order = bvh.primitive_indices.clone();
         (
             Boxes {

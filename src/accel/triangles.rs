@@ -119,7 +119,8 @@ impl PacketScratch {
         let (_, ray0, t_max0) = self.rays[idx[0] as usize];
         self.packet_wr0 = WatertightRay::new(&ray0);
         let d0 = bvh_ray(&ray0, t_max0).direction;
-        self.packet.clear(walk::oct_inv4(d0), [d0.x < 0.0, d0.y < 0.0, d0.z < 0.0]);
+        self.packet
+            .clear(walk::oct_inv4(d0), [d0.x < 0.0, d0.y < 0.0, d0.z < 0.0]);
         let (kx, ky, kz) = self.packet_wr0.axes();
         for (i, &j) in idx.iter().enumerate() {
             let (k, ray, t_max) = self.rays[j as usize];

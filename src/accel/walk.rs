@@ -36,7 +36,11 @@ pub unsafe fn closest<K: OneRay>(
         node,
         state,
         // SAFETY: the caller's kernel is available.
-        node_hits(node, unsafe { K::child_mask(node, &r, tmax) }, state.oct_inv4),
+        node_hits(
+            node,
+            unsafe { K::child_mask(node, &r, tmax) },
+            state.oct_inv4
+        ),
         {
             let t = f(tmax, state.primitive_id as usize);
             if t < tmax {
@@ -67,7 +71,11 @@ pub unsafe fn any<K: OneRay>(
             node,
             state,
             // SAFETY: the caller's kernel is available.
-            node_hits(node, unsafe { K::child_mask(node, &r, tmax) }, state.oct_inv4),
+            node_hits(
+                node,
+                unsafe { K::child_mask(node, &r, tmax) },
+                state.oct_inv4
+            ),
             {
                 if f(tmax, state.primitive_id as usize) < tmax {
                     hit = true;
@@ -144,7 +152,14 @@ impl Packet {
     pub fn push(&mut self, r: &obvhs::ray::Ray) -> usize {
         let i = self.n;
         debug_assert!(i < MAX_PACKET);
-        debug_assert_eq!([r.direction.x < 0.0, r.direction.y < 0.0, r.direction.z < 0.0], self.neg);
+        debug_assert_eq!(
+            [
+                r.direction.x < 0.0,
+                r.direction.y < 0.0,
+                r.direction.z < 0.0
+            ],
+            self.neg
+        );
         for k in 0..3 {
             self.o[k].0[i] = r.origin[k];
             self.inv[k].0[i] = r.inv_direction[k];
@@ -154,7 +169,11 @@ impl Packet {
     }
 
     fn all(&self) -> u64 {
-        if self.n == MAX_PACKET { u64::MAX } else { (1u64 << self.n) - 1 }
+        if self.n == MAX_PACKET {
+            u64::MAX
+        } else {
+            (1u64 << self.n) - 1
+        }
     }
 }
 
@@ -192,7 +211,11 @@ impl Decoded {
 #[inline(always)]
 unsafe fn slot_rays<L: Lanes>(d: &Decoded, pk: &Packet, tmax: &Lanes64, active: u64) -> [u64; 8] {
     let mut out = [0u64; 8];
-    let lane_mask = if L::W == 64 { u64::MAX } else { (1u64 << L::W) - 1 };
+    let lane_mask = if L::W == 64 {
+        u64::MAX
+    } else {
+        (1u64 << L::W) - 1
+    };
     // SAFETY: the caller's kernel is available; every load reads W floats inside a 64-float array.
     unsafe {
         let eps = L::splat(NODE_EPSILON);
