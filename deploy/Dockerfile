@@ -7,7 +7,7 @@
 #
 # Build context: the repository root (.dockerignore keeps target/ and out/ out of it).
 
-FROM rust:1.88-bookworm AS build
+FROM rust:1.89-bookworm AS build
 WORKDIR /src
 COPY Cargo.toml Cargo.lock ./
 COPY src src

@@ -8,9 +8,16 @@ fn main() -> ExitCode {
     exit_1_on_abort();
     let cli = phongrt::cli::Cli::parse();
     // A bad PHONGRT_KERNEL is bad input: say so before any work (the library would panic on it).
-    if let Err(msg) = phongrt::accel::Kernel::from_env() {
-        eprintln!("phongrt: error: {msg}");
-        return ExitCode::from(2);
+    // The same for the developer switch PHONGRT_BVH.
+    let env_checks = [
+        phongrt::accel::Kernel::from_env().map(|_| ()),
+        phongrt::accel::build_params_from_env().map(|_| ()),
+    ];
+    for check in env_checks {
+        if let Err(msg) = check {
+            eprintln!("phongrt: error: {msg}");
+            return ExitCode::from(2);
+        }
     }
     match phongrt::cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,

@@ -323,3 +323,26 @@ fn unknown_or_unavailable_kernel_is_exit_2_naming_the_variable() {
         assert_eq!(out.status.code(), Some(2), "{k:?}");
     }
 }
+
+#[test]
+fn unknown_bvh_preset_is_exit_2_naming_the_variable() {
+    let bin = env!("CARGO_BIN_EXE_phongrt");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/point.toml");
+    let out = std::process::Command::new(bin)
+        .args([
+            "render",
+            scene.to_str().unwrap(),
+            "-o",
+            "/dev/null/never.exr",
+        ])
+        .env("PHONGRT_BVH", "quickest")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("PHONGRT_BVH=quickest") && err.contains("very_slow"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+}

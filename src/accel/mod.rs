@@ -148,19 +148,28 @@ impl Kernel {
     }
 }
 
-/// The obvhs build preset: `medium_build`, or the one named by the developer switch `PHONGRT_BVH`
-/// (`fastest`, `very_fast`, `fast`, `medium`, `slow`, `very_slow`), for measuring build quality
-/// against traversal speed. An unknown name panics.
-fn build_params() -> BvhBuildParams {
-    match std::env::var("PHONGRT_BVH").as_deref() {
+/// The obvhs build preset named by the developer switch `PHONGRT_BVH` (`fastest`, `very_fast`,
+/// `fast`, `medium`, `slow`, `very_slow`; unset or empty: `medium`), for measuring build quality
+/// against traversal speed; an unknown name is a message (the binary checks it at start, exit 2).
+pub fn build_params_from_env() -> Result<BvhBuildParams, String> {
+    Ok(match std::env::var("PHONGRT_BVH").as_deref() {
         Err(_) | Ok("") | Ok("medium") => BvhBuildParams::medium_build(),
         Ok("fastest") => BvhBuildParams::fastest_build(),
         Ok("very_fast") => BvhBuildParams::very_fast_build(),
         Ok("fast") => BvhBuildParams::fast_build(),
         Ok("slow") => BvhBuildParams::slow_build(),
         Ok("very_slow") => BvhBuildParams::very_slow_build(),
-        Ok(other) => panic!("PHONGRT_BVH: unknown preset '{other}'"),
-    }
+        Ok(other) => {
+            return Err(format!(
+                "PHONGRT_BVH={other}: unknown preset; one of fastest, very_fast, fast, medium, slow, very_slow"
+            ));
+        }
+    })
+}
+
+/// [`build_params_from_env`] for the builds (the binary has refused a bad name before any build).
+fn build_params() -> BvhBuildParams {
+    build_params_from_env().unwrap_or_else(|m| panic!("{m}"))
 }
 
 /// Evaluates `$body` with the type `$l` set to the lanes type of kernel `$k`, inside a function
