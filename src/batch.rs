@@ -610,7 +610,7 @@ pub struct Record {
 pub fn run_batch(opts: &BatchOptions) -> Result<()> {
     crate::cli::check_threads(opts.threads)?;
     // 1. Everything that can be checked before rendering (exit code 2 on error).
-    prepare_outdir(&opts.outdir)?;
+    film::prepare_outdir(&opts.outdir)?;
     let jobs = collect_jobs(&opts.inputs)?;
     if jobs.is_empty() {
         return Err(Error::Usage(
@@ -702,32 +702,6 @@ fn summary_names(shard: Shard) -> [String; 2] {
         "summary".to_string()
     };
     [format!("{stem}.json"), format!("{stem}.csv")]
-}
-
-/// OUTDIR may exist (a folder) or be created, but its parent must exist.
-fn prepare_outdir(outdir: &Path) -> Result<()> {
-    if outdir.is_dir() {
-        return Ok(());
-    }
-    if outdir.exists() {
-        return Err(Error::input(outdir, "output folder is a file"));
-    }
-    let parent = match outdir.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    if !parent.is_dir() {
-        return Err(Error::input(
-            outdir,
-            format!(
-                "the output folder's parent {} does not exist",
-                parent.display()
-            ),
-        ));
-    }
-    // The path is fine (its parent is a folder): failing now is the file system's doing (read-only,
-    // no permission, full), an I/O error.
-    std::fs::create_dir(outdir).map_err(|e| Error::io(outdir, e))
 }
 
 /// Removes the temporary files `.NAME.*.tmp` next to `output` that a killed run left behind, and only

@@ -105,23 +105,17 @@ pub fn describe(message: &str, path: Option<&str>) -> String {
         Some(p) => format!("`{p}`: {s}"),
         None => s,
     };
-    if let Some(rest) = msg.strip_prefix("invalid type: ") {
-        if let Some((found, expected)) = rest.split_once(", expected ") {
-            return at(format!(
-                "expected {}, found {}",
-                expected_words(expected),
-                found_words(found)
-            ));
-        }
-    }
-    if let Some(rest) = msg.strip_prefix("invalid value: ") {
-        if let Some((found, expected)) = rest.split_once(", expected ") {
-            return at(format!(
-                "expected {}, found {}",
-                expected_words(expected),
-                found_words(found)
-            ));
-        }
+    // serde's "invalid type: X, expected Y" and "invalid value: X, expected Y" read the same.
+    let typed = ["invalid type: ", "invalid value: "]
+        .iter()
+        .find_map(|p| msg.strip_prefix(p))
+        .and_then(|rest| rest.split_once(", expected "));
+    if let Some((found, expected)) = typed {
+        return at(format!(
+            "expected {}, found {}",
+            expected_words(expected),
+            found_words(found)
+        ));
     }
     if let Some(rest) = msg.strip_prefix("invalid length ") {
         if let Some((n, expected)) = rest.split_once(", expected ") {

@@ -558,3 +558,30 @@ pub fn stage_exr_channels(
     }
     write_layer(path, width, height, list, header, &Placement::default())
 }
+
+/// An output folder (batch's OUTDIR, report's DIR) may exist (a folder) or is created; its parent
+/// must exist.
+pub fn prepare_outdir(outdir: &Path) -> Result<()> {
+    if outdir.is_dir() {
+        return Ok(());
+    }
+    if outdir.exists() {
+        return Err(Error::input(outdir, "output folder is a file"));
+    }
+    let parent = match outdir.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if !parent.is_dir() {
+        return Err(Error::input(
+            outdir,
+            format!(
+                "the output folder's parent {} does not exist",
+                parent.display()
+            ),
+        ));
+    }
+    // The path is fine (its parent is a folder): failing now is the file system's doing (read-only,
+    // no permission, full), an I/O error.
+    std::fs::create_dir(outdir).map_err(|e| Error::io(outdir, e))
+}

@@ -238,33 +238,6 @@ pub fn default_outdir(scene: &Path) -> PathBuf {
     PathBuf::from(format!("report-{stem}"))
 }
 
-/// Creates the output folder if it is missing (its parent must exist).
-fn prepare_outdir(dir: &Path) -> Result<()> {
-    if dir.is_dir() {
-        return Ok(());
-    }
-    if dir.exists() {
-        return Err(Error::input(
-            dir,
-            "output folder exists and is not a folder",
-        ));
-    }
-    let parent = match dir.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    if !parent.is_dir() {
-        return Err(Error::input(
-            dir,
-            format!(
-                "cannot create the output folder: {} does not exist",
-                parent.display()
-            ),
-        ));
-    }
-    std::fs::create_dir(dir).map_err(|e| Error::io(dir, e))
-}
-
 /// The progress display: an indicatif bar (work = samples × rows) when stderr is a terminal, plain
 /// lines (one per finished run) otherwise.
 struct Ui {
@@ -380,7 +353,7 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
         .outdir
         .clone()
         .unwrap_or_else(|| default_outdir(&opts.scene));
-    prepare_outdir(&outdir)?;
+    film::prepare_outdir(&outdir)?;
 
     // Mesh objects take the run's shading; spheres and planes keep Phong shading.
     let meshes: Vec<usize> = (file.desc.objects.iter().enumerate())
