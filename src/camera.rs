@@ -13,8 +13,12 @@
 //! `(x + 0.5, y + 0.5)`) maps to `ndc = (2·fx/W − 1, 1 − 2·fy/H)`; perspective rays leave the eye toward
 //! `forward + ndc.x·tan(fov_y/2)·aspect·right + ndc.y·tan(fov_y/2)·up`, orthographic rays leave
 //! `eye + ndc.x·(height/2)·aspect·right + ndc.y·(height/2)·up` along `forward`.
+//!
+//! The frame is kept in f64 as well ([`Camera::exact`]): primary rays are computed in f64 and rounded
+//! to f32 once ([`Camera::ray64`]), so a narrow field of view or an eye far from the scene does not
+//! lose the digits that the f32 sums `forward + x·right + y·up` would drop.
 
-use glam::Vec3A;
+use glam::{DVec3, Vec3A};
 
 use crate::geometry::Ray;
 
@@ -25,6 +29,17 @@ pub enum Projection {
     Perspective { tan_half_fov: f32 },
     /// Half the view height in world units.
     Orthographic { half_height: f32 },
+}
+
+/// The camera frame in f64, in render coordinates (relative to the scene's render origin).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ExactFrame {
+    pub eye: DVec3,
+    pub forward: DVec3,
+    pub right: DVec3,
+    pub up: DVec3,
+    /// `tan(fov_y / 2)` or half the orthographic height.
+    pub half_extent: f64,
 }
 
 /// A compiled camera with an orthonormal frame.
@@ -38,6 +53,8 @@ pub struct Camera {
     pub projection: Projection,
     pub width: u32,
     pub height: u32,
+    /// The same frame in f64; the f32 fields are its roundings.
+    pub exact: ExactFrame,
 }
 
 impl Camera {
@@ -50,45 +67,94 @@ impl Camera {
         width: u32,
         height: u32,
     ) -> Option<Camera> {
-        let forward = (look_at - eye).try_normalize()?;
-        let right = forward.cross(up).try_normalize()?;
-        let up = right.cross(forward);
-        Some(Camera {
-            eye,
-            forward,
-            right,
-            up,
+        Self::new_f64(
+            eye.as_dvec3(),
+            look_at.as_dvec3(),
+            up.as_dvec3(),
             projection,
             width,
             height,
+        )
+    }
+
+    /// [`Camera::new`] from f64 points, the frame computed in f64. `projection`'s f32 value is used
+    /// for the f32 fields; its f64 value is recomputed by [`Camera::set_exact_extent`] where known.
+    pub fn new_f64(
+        eye: DVec3,
+        look_at: DVec3,
+        up: DVec3,
+        projection: Projection,
+        width: u32,
+        height: u32,
+    ) -> Option<Camera> {
+        let forward = (look_at - eye).try_normalize()?;
+        let right = forward.cross(up).try_normalize()?;
+        let up = right.cross(forward);
+        // The f32 frame must be usable too (an f64 frame of subnormal f32 size is not).
+        let f32_ok = |v: DVec3| v.as_vec3a().try_normalize().is_some();
+        if !(f32_ok(forward) && f32_ok(right) && f32_ok(up)) {
+            return None;
+        }
+        let half_extent = match projection {
+            Projection::Perspective { tan_half_fov } => tan_half_fov as f64,
+            Projection::Orthographic { half_height } => half_height as f64,
+        };
+        Some(Camera {
+            eye: eye.as_vec3a(),
+            forward: forward.as_vec3a(),
+            right: right.as_vec3a(),
+            up: up.as_vec3a(),
+            projection,
+            width,
+            height,
+            exact: ExactFrame {
+                eye,
+                forward,
+                right,
+                up,
+                half_extent,
+            },
         })
     }
 
-    /// The ray through film position `(fx, fy)`, in pixels from the top-left corner.
+    /// Sets the f64 `tan(fov_y/2)` or half height (the f32 one stays in `projection`).
+    pub fn set_exact_extent(&mut self, half_extent: f64) {
+        self.exact.half_extent = half_extent;
+    }
+
+    /// Moves the camera by `-origin` (into render coordinates), in f64, then rounds the eye.
+    pub fn rebase(&mut self, origin: DVec3) {
+        self.exact.eye -= origin;
+        self.eye = self.exact.eye.as_vec3a();
+    }
+
+    /// The ray through film position `(fx, fy)` in f64: origin and unit direction.
+    #[inline]
+    pub fn ray64(&self, fx: f32, fy: f32) -> (DVec3, DVec3) {
+        let e = &self.exact;
+        let (w, h) = (self.width as f64, self.height as f64);
+        let aspect = w / h;
+        let nx = 2.0 * fx as f64 / w - 1.0;
+        let ny = 1.0 - 2.0 * fy as f64 / h;
+        let (sx, sy) = (nx * e.half_extent * aspect, ny * e.half_extent);
+        match self.projection {
+            Projection::Perspective { .. } => {
+                let d = e.forward + e.right * sx + e.up * sy;
+                (e.eye, d.normalize())
+            }
+            Projection::Orthographic { .. } => (e.eye + e.right * sx + e.up * sy, e.forward),
+        }
+    }
+
+    /// The ray through film position `(fx, fy)`, in pixels from the top-left corner: [`Camera::ray64`]
+    /// rounded to f32 once (the render loop uses `Scene::primary_ray`, which also moves the origin of
+    /// a far camera up to the scene).
     #[inline]
     pub fn ray(&self, fx: f32, fy: f32) -> Ray {
-        let aspect = self.width as f32 / self.height as f32;
-        let nx = 2.0 * fx / self.width as f32 - 1.0;
-        let ny = 1.0 - 2.0 * fy / self.height as f32;
-        match self.projection {
-            Projection::Perspective { tan_half_fov } => {
-                let d = self.forward
-                    + self.right * (nx * tan_half_fov * aspect)
-                    + self.up * (ny * tan_half_fov);
-                Ray {
-                    origin: self.eye,
-                    dir: d.normalize(),
-                }
-            }
-            Projection::Orthographic { half_height } => {
-                let o = self.eye
-                    + self.right * (nx * half_height * aspect)
-                    + self.up * (ny * half_height);
-                Ray {
-                    origin: o,
-                    dir: self.forward,
-                }
-            }
+        let (o, d) = self.ray64(fx, fy);
+        Ray {
+            origin: o.as_vec3a(),
+            dir: d.as_vec3a(),
         }
     }
 
@@ -97,3 +163,4 @@ impl Camera {
         -self.forward
     }
 }
+

@@ -19,8 +19,12 @@
 //! (`−l·s ≥ cos cutoff`; the boundary counts as inside, as in GL), 0 outside, 1 without a cone.
 //! Where the light sits exactly at `p` (d = 0), `l` is undefined and taken as zero, so only the
 //! light's ambient term remains; if the denominator is 0 there as well, the light contributes nothing.
+//!
+//! [`Light::illuminate64`] gives the same values in f64 from the point's f64 position and the light's
+//! f64 position ([`Light::exact`]): `l` is then exact to f64 rounding even for a light a micrometre
+//! above a surface, and the spot factor's power does not amplify an f32 rounding of its cosine.
 
-use glam::Vec3A;
+use glam::{DVec3, Vec3A};
 
 /// Where a light is and how its intensity falls off; derived values (unit vectors, cosines) are cached.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -49,6 +53,61 @@ pub struct Light {
     /// [constant, linear, quadratic]
     pub attenuation: [f32; 3],
     pub shadows: bool,
+    /// The position (point, spot) or unit direction toward the light (directional) and the unit
+    /// cone axis (spot) in f64, in render coordinates; the f32 values in `kind` are their roundings.
+    /// `None` (lights built by hand): the f32 values widened.
+    pub exact: Option<LightExact>,
+}
+
+/// The f64 geometry of a light; see [`Light::exact`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LightExact {
+    /// Point and spot: the position. Directional: the unit vector toward the light.
+    pub position: DVec3,
+    /// Spot: the unit cone axis.
+    pub axis: DVec3,
+}
+
+impl LightExact {
+    /// The f32 geometry of `kind` widened to f64.
+    pub fn from_kind(kind: &LightKind) -> LightExact {
+        match *kind {
+            LightKind::Directional { to_light } => LightExact {
+                position: to_light.as_dvec3(),
+                axis: DVec3::ZERO,
+            },
+            LightKind::Point { position } => LightExact {
+                position: position.as_dvec3(),
+                axis: DVec3::ZERO,
+            },
+            LightKind::Spot { position, axis, .. } => LightExact {
+                position: position.as_dvec3(),
+                axis: axis.as_dvec3(),
+            },
+        }
+    }
+}
+
+/// [`Incident`] in f64.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Incident64 {
+    pub l: DVec3,
+    pub distance: f64,
+    pub attenuation: f64,
+    pub spot: f64,
+}
+
+impl Incident64 {
+    /// The f32 values (for shadow rays and classification).
+    #[inline]
+    pub fn to_f32(&self) -> Incident {
+        Incident {
+            l: self.l.as_vec3a(),
+            distance: self.distance as f32,
+            attenuation: self.attenuation as f32,
+            spot: self.spot as f32,
+        }
+    }
 }
 
 /// What a light delivers to one point.
@@ -114,6 +173,78 @@ impl Light {
                 }
             }
         }
+    }
+
+    /// [`Light::illuminate`] in f64 at `p64` (whose f32 rounding is `p`). Whether a point is inside
+    /// a spot's cone is decided as in [`Light::illuminate`], in f32 from `p`, so the two never
+    /// disagree on it; the values are f64.
+    #[inline]
+    pub fn illuminate64(&self, p: Vec3A, p64: DVec3) -> Incident64 {
+        let exact = self
+            .exact
+            .unwrap_or_else(|| LightExact::from_kind(&self.kind));
+        let toward64 = |q: DVec3| {
+            let v = q - p64;
+            let d = v.length();
+            if d > 0.0 {
+                (v / d, d)
+            } else {
+                (DVec3::ZERO, 0.0)
+            }
+        };
+        match self.kind {
+            LightKind::Directional { .. } => Incident64 {
+                l: exact.position,
+                distance: f64::INFINITY,
+                attenuation: 1.0,
+                spot: 1.0,
+            },
+            LightKind::Point { .. } => {
+                let (l, d) = toward64(exact.position);
+                Incident64 {
+                    l,
+                    distance: d,
+                    attenuation: self.attenuate64(d),
+                    spot: 1.0,
+                }
+            }
+            LightKind::Spot {
+                position,
+                axis,
+                cos_cutoff,
+                exponent,
+                cone,
+            } => {
+                let (l, d) = toward64(exact.position);
+                let spot = if !cone {
+                    1.0
+                } else {
+                    let (l32, _) = toward(p, position);
+                    if -l32.dot(axis) >= cos_cutoff {
+                        (-l.dot(exact.axis)).max(0.0).powf(exponent as f64)
+                    } else {
+                        0.0
+                    }
+                };
+                Incident64 {
+                    l,
+                    distance: d,
+                    attenuation: self.attenuate64(d),
+                    spot,
+                }
+            }
+        }
+    }
+
+    /// [`Light::attenuate`] in f64.
+    #[inline]
+    fn attenuate64(&self, d: f64) -> f64 {
+        let [c, l, q] = self.attenuation;
+        if c == 1.0 && l == 0.0 && q == 0.0 {
+            return 1.0;
+        }
+        let denom = c as f64 + d * (l as f64 + d * q as f64);
+        if denom > 0.0 { 1.0 / denom } else { 0.0 }
     }
 
     /// 1/(c + l·d + q·d²), or 0 where the denominator is 0 (only possible at d = 0 with c = 0).

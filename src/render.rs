@@ -15,6 +15,7 @@ use std::time::{Duration, Instant};
 use rayon::prelude::*;
 
 use crate::aov::Aov;
+use crate::camera::Projection;
 use crate::film::Film;
 use crate::geometry::{Ray, offset_ray_origin};
 use crate::lights::Incident;
@@ -417,6 +418,7 @@ impl Default for LightSample {
 pub struct SampleHit {
     /// The equation's terms, unfogged.
     pub terms: Terms,
+    /// The distance from the eye (from the film plane for orthographic cameras).
     pub t: f32,
     pub p: Vec3A,
     /// The shading normal, facing the viewer when lighting is two-sided.
@@ -537,7 +539,7 @@ impl<'a> Frame<'a> {
                 match self.features.bits() {
                     $($b => self.accumulate_pixel::<$b>(grid.n, scratch, out, |s, lights| {
                         let (fx, fy) = grid.position(x, y, s);
-                        let ray = self.scene.camera.ray(fx, fy);
+                        let ray = self.scene.primary_ray(fx, fy);
                         counts.primary += 1;
                         self.sample_with::<$b>(&ray, counts, lights)
                     }),)*
@@ -665,7 +667,14 @@ impl<'a> Frame<'a> {
                 Aov::Fog => put3(out, at, fog_sum * inv),
                 Aov::Normal => put3(out, at, normal_sum.normalize_or_zero()),
                 Aov::Depth => out[at] = nearest.map_or(0.0, |(t, _)| t),
-                Aov::Position => put3(out, at, nearest.map_or(Vec3A::ZERO, |(_, p)| p)),
+                // World coordinates: the render origin added back.
+                Aov::Position => put3(
+                    out,
+                    at,
+                    nearest.map_or(Vec3A::ZERO, |(_, p)| {
+                        (p.as_dvec3() + self.scene.origin).as_vec3a()
+                    }),
+                ),
                 Aov::Light(i) => put3(out, at, scratch.contributions[i as usize] * inv),
                 Aov::LightShadow(i) => {
                     out[at] = if covered == 0 {
@@ -750,12 +759,21 @@ impl<'a> Frame<'a> {
         if back {
             sp.n_geom = -sp.n_geom;
             sp.n_shade = -sp.n_shade;
+            sp.n_shade64 = -sp.n_shade64;
         }
-        // 3. Viewer direction: toward the eye, or OpenGL's infinite viewer.
-        let v = if scene.lighting.local_viewer {
-            -ray.dir
+        // 3. Viewer direction: toward the eye, or OpenGL's infinite viewer (f64 for the equation).
+        // The f64 one of a perspective camera points from the point to the f64 eye: -ray.dir would
+        // carry the rounding of the eye (or of a moved ray origin) into a sharp highlight.
+        let (v, v64) = if scene.lighting.local_viewer {
+            let v64 = match scene.camera.projection {
+                Projection::Perspective { .. } => (scene.camera.exact.eye - sp.p64)
+                    .try_normalize()
+                    .unwrap_or(-ray.dir.as_dvec3()),
+                Projection::Orthographic { .. } => -scene.camera.exact.forward,
+            };
+            (-ray.dir, v64)
         } else {
-            scene.camera.backward()
+            (scene.camera.backward(), -scene.camera.exact.forward)
         };
         // 4. Where the light terms come from: the flat/Gouraud tables, or the equation right here.
         let cached = match sp.prim {
@@ -778,7 +796,7 @@ impl<'a> Frame<'a> {
             // 5. This light's unshadowed terms and what reaches the point.
             let (lt, inc, reaches) = match cached {
                 Some((index, b)) => {
-                    let inc = light.illuminate(sp.p);
+                    let inc = light.illuminate64(sp.p, sp.p64).to_f32();
                     let lt = self.vertex.terms(index, b, back as usize, i);
                     let reaches = inc.spot * inc.attenuation != 0.0
                         && (light.diffuse != Vec3A::ZERO || light.specular != Vec3A::ZERO);
@@ -786,9 +804,17 @@ impl<'a> Frame<'a> {
                 }
                 None => {
                     let e = if spec_on {
-                        shading::eval_light(&scene.lighting, light, material, sp.p, sp.n_shade, v)
+                        shading::eval_light64(
+                            &scene.lighting,
+                            light,
+                            material,
+                            sp.p,
+                            sp.p64,
+                            sp.n_shade64,
+                            v64,
+                        )
                     } else {
-                        shading::eval_light_diffuse(light, material, sp.p, sp.n_shade)
+                        shading::eval_light_diffuse64(light, material, sp.p, sp.p64, sp.n_shade64)
                     };
                     (e.terms, e.incident, e.reaches)
                 }
@@ -816,7 +842,8 @@ impl<'a> Frame<'a> {
         }
         Some(PendingHit {
             terms,
-            t: hit.t,
+            // The distance from the eye: the primary ray may start nearer the scene.
+            t: (hit.t as f64 + scene.primary_offset(ray)) as f32,
             p: sp.p,
             n: sp.n_shade,
             v,
@@ -911,7 +938,7 @@ impl<'a> Frame<'a> {
         for &(x, y) in pixels {
             for s in 0..grid.n {
                 let (fx, fy) = grid.position(x, y, s);
-                ts.rays.push(scene.camera.ray(fx, fy));
+                ts.rays.push(scene.primary_ray(fx, fy));
             }
         }
         counts.primary += ts.rays.len() as u64;

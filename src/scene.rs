@@ -11,7 +11,7 @@
 //! Two queries, as in Embree: [`Scene::intersect`] (closest hit) and [`Scene::occluder`] (any hit,
 //! early exit, bounded; says which object blocked).
 
-use glam::{Affine3A, Mat3A, Quat, Vec3, Vec3A};
+use glam::{DAffine3, DMat3, DQuat, DVec3, Mat3A, Vec3, Vec3A};
 use obvhs::{BvhBuildParams, cwbvh::CwBvh, ray::RayHit};
 use std::collections::{HashMap, HashSet};
 use std::time::{Duration, Instant};
@@ -23,7 +23,7 @@ use crate::fog::Fog;
 use crate::geometry::{
     self, Axes, DIR_SCALE, INV_DIR_SCALE, Ray, WatertightRay, bvh_ray, cwbvh_traverse, gamma,
 };
-use crate::lights::{Light, LightKind};
+use crate::lights::{Light, LightExact, LightKind};
 use crate::material::{Material, ShadingMode};
 use crate::mesh::{NO_MATERIAL, TriMesh};
 use crate::scene_file::{
@@ -123,6 +123,9 @@ struct Sphere {
     radius: f32,
     object: u32,
     material: u32,
+    /// Centre and radius in f64 (render coordinates), for hit points and normals.
+    center64: DVec3,
+    radius64: f64,
 }
 
 impl obvhs::Boundable for Sphere {
@@ -137,6 +140,9 @@ struct Plane {
     normal: Vec3A,
     object: u32,
     material: u32,
+    /// Point and unit normal in f64 (render coordinates), for hit points.
+    point64: DVec3,
+    normal64: DVec3,
 }
 
 /// Which primitive a ray hit.
@@ -165,7 +171,12 @@ pub struct Hit {
 /// A point on a surface, ready for shading and for spawning shadow rays.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SurfacePoint {
+    /// The point in f32 (the rounding of `p64`), where shadow rays start.
     pub p: Vec3A,
+    /// The point in f64, computed from the primitive (what shading uses).
+    pub p64: DVec3,
+    /// `n_shade` in f64 (exact for spheres and planes, the f32 interpolation widened for meshes).
+    pub n_shade64: DVec3,
     /// Per-axis bound on the rounding error in `p`.
     pub p_error: Vec3A,
     /// The true surface normal (unit), turned to the hemisphere of `n_shade`.
@@ -219,6 +230,12 @@ pub struct Scene {
     /// Test switch: false spawns shadow rays the naive way in the terminator band of smooth meshes
     /// (see `render::shadow_occluder`), to show what the fix does.
     pub terminator_fix: bool,
+    /// The render origin: world coordinates = render coordinates + `origin`. Every position inside
+    /// the compiled scene (camera, lights, primitives, hit points) is in render coordinates.
+    pub origin: DVec3,
+    /// Bounds of the spheres and mesh vertices in render coordinates (f64), where a far camera's
+    /// primary rays start ([`Scene::primary_ray`]).
+    finite_bounds: Option<(DVec3, DVec3)>,
     tris: Vec<Tri>,
     tri_info: Vec<TriInfo>,
     positions: Vec<Vec3A>,
@@ -283,7 +300,7 @@ impl Scene {
         // Camera.
         let cam = d.camera.get_ref();
         let cam_err = |msg: String| err_at(d.camera.span().start, "[camera]", msg);
-        let projection = match cam.projection {
+        let (projection, half_extent) = match cam.projection {
             ProjectionDesc::Perspective => {
                 if cam.height.is_some() {
                     return Err(cam_err("`height` is for orthographic cameras; use `fov_y` or set projection = \"orthographic\"".into()));
@@ -299,9 +316,12 @@ impl Scene {
                         "fov_y must be in (0, 180) degrees, got {fov}"
                     )));
                 }
-                Projection::Perspective {
-                    tan_half_fov: (fov.to_radians() * 0.5).tan(),
-                }
+                (
+                    Projection::Perspective {
+                        tan_half_fov: (fov.to_radians() * 0.5).tan() as f32,
+                    },
+                    (fov.to_radians() * 0.5).tan(),
+                )
             }
             ProjectionDesc::Orthographic => {
                 if cam.fov_y.is_some() {
@@ -316,18 +336,21 @@ impl Scene {
                         cam_err("missing key `height` (world units of the view's height)".into())
                     })?
                     .0;
-                if !(h > 0.0) {
+                if !((h as f32) > 0.0) {
                     return Err(cam_err(format!("height must be > 0, got {h}")));
                 }
-                Projection::Orthographic {
-                    half_height: 0.5 * h,
-                }
+                (
+                    Projection::Orthographic {
+                        half_height: (0.5 * h) as f32,
+                    },
+                    0.5 * h,
+                )
             }
         };
-        let camera = Camera::new(
-            v3(cam.eye),
-            v3(cam.look_at),
-            v3(cam.up),
+        let mut camera = Camera::new_f64(
+            v3d(cam.eye),
+            v3d(cam.look_at),
+            v3d(cam.up),
             projection,
             im.width,
             im.height,
@@ -338,6 +361,7 @@ impl Scene {
                     .into(),
             )
         })?;
+        camera.set_exact_extent(half_extent);
 
         // Lighting.
         let lighting = Lighting {
@@ -352,7 +376,7 @@ impl Scene {
         for (i, l) in d.lights.iter().enumerate() {
             let what = format!("light[{i}]");
             lights.push(
-                compile_light(l.get_ref(), camera.eye)
+                compile_light(l.get_ref(), camera.exact.eye)
                     .map_err(|m| err_at(l.span().start, &what, m))?,
             );
         }
@@ -376,9 +400,9 @@ impl Scene {
                 Some(Fog {
                     mode: desc.mode,
                     color: v3(desc.color),
-                    start: desc.start.0,
-                    end: desc.end.0,
-                    density: desc.density.0,
+                    start: desc.start.f32(),
+                    end: desc.end.f32(),
+                    density: desc.density.f32(),
                     background: desc.background,
                 })
             }
@@ -404,9 +428,10 @@ impl Scene {
             materials.push(mat);
         }
 
-        // Objects.
+        // Objects, in world coordinates and f64 first: the render origin depends on all of them.
         let mut b = Builder::default();
         let mut stats = SceneStats::default();
+        let mut world_objects: Vec<WorldObject> = Vec::with_capacity(d.objects.len());
         for (i, o) in d.objects.iter().enumerate() {
             let what = format!("object[{i}]");
             let desc = o.get_ref();
@@ -433,7 +458,7 @@ impl Scene {
             match desc.kind {
                 ObjectKindDesc::Sphere => {
                     only(desc, &["center", "radius"]).map_err(e)?;
-                    let center = v3(desc
+                    let center = v3d(desc
                         .center
                         .ok_or_else(|| e("missing key `center`".into()))?);
                     let radius = desc
@@ -447,32 +472,37 @@ impl Scene {
                     if s.x != s.y || s.y != s.z {
                         return Err(e("a sphere takes only a uniform scale".into()));
                     }
-                    let (center, radius) = (xf.m.transform_point3a(center), radius * s.x);
+                    let (center, radius) = (xf.m.transform_point3(center), radius * s.x);
                     if !((center.abs() + radius).max_element() <= MAX_COORD) {
                         return Err(e(out_of_range()));
                     }
-                    b.spheres.push(Sphere {
+                    if !((radius as f32) > 0.0) {
+                        return Err(e(format!(
+                            "radius {radius:e} (after scale) is too small for 32-bit floats"
+                        )));
+                    }
+                    world_objects.push(WorldObject::Sphere {
                         center,
                         radius,
-                        object: i as u32,
                         material: material.unwrap_or(0),
                     });
                 }
                 ObjectKindDesc::Plane => {
                     only(desc, &["point", "normal"]).map_err(e)?;
-                    let point = v3(desc.point.ok_or_else(|| e("missing key `point`".into()))?);
-                    let normal = v3(desc
+                    let point = v3d(desc.point.ok_or_else(|| e("missing key `point`".into()))?);
+                    let normal = v3d(desc
                         .normal
                         .ok_or_else(|| e("missing key `normal`".into()))?)
                     .try_normalize()
                     .ok_or_else(|| e("normal must not be zero-length".into()))?;
                     let normal = (xf.normal_matrix * normal)
                         .try_normalize()
+                        .filter(|n| n.as_vec3a().try_normalize().is_some())
                         .ok_or_else(|| e("transformed normal is degenerate".into()))?;
-                    b.planes.push(Plane {
-                        point: xf.m.transform_point3a(point),
+                    let point = xf.m.transform_point3(point);
+                    world_objects.push(WorldObject::Plane {
+                        point,
                         normal,
-                        object: i as u32,
                         material: material.unwrap_or(0),
                     });
                 }
@@ -493,11 +523,12 @@ impl Scene {
                         ),
                         other => other,
                     })?;
-                    if !mesh
+                    let world: Vec<DVec3> = mesh
                         .positions
                         .iter()
-                        .all(|&p| xf.m.transform_point3a(p).abs().max_element() <= MAX_COORD)
-                    {
+                        .map(|&p| xf.m.transform_point3(p.as_dvec3()))
+                        .collect();
+                    if !world.iter().all(|p| p.abs().max_element() <= MAX_COORD) {
                         return Err(Error::input(
                             file.resolve(rel),
                             format!(
@@ -512,12 +543,71 @@ impl Scene {
                     if material.is_none() {
                         materials.extend_from_slice(&mesh.materials);
                     }
+                    world_objects.push(WorldObject::Mesh {
+                        mesh,
+                        world,
+                        normal_matrix: xf.normal_matrix.as_mat3().into(),
+                        material,
+                        first_mtl,
+                    });
+                }
+            }
+        }
+
+        // The render origin, and everything moved to render coordinates (in f64, then rounded).
+        let bounds = finite_bounds(&world_objects);
+        let origin = render_origin(bounds);
+        let mut camera = camera;
+        camera.rebase(origin);
+        for light in &mut lights {
+            rebase_light(light, origin);
+        }
+        for (i, wo) in world_objects.into_iter().enumerate() {
+            match wo {
+                WorldObject::Sphere {
+                    center,
+                    radius,
+                    material,
+                } => {
+                    let center = center - origin;
+                    b.spheres.push(Sphere {
+                        center: center.as_vec3a(),
+                        radius: radius as f32,
+                        object: i as u32,
+                        material,
+                        center64: center,
+                        radius64: radius,
+                    });
+                }
+                WorldObject::Plane {
+                    point,
+                    normal,
+                    material,
+                } => {
+                    let point = point - origin;
+                    b.planes.push(Plane {
+                        point: point.as_vec3a(),
+                        normal: normal.as_vec3a(),
+                        object: i as u32,
+                        material,
+                        point64: point,
+                        normal64: normal,
+                    });
+                }
+                WorldObject::Mesh {
+                    mesh,
+                    world,
+                    normal_matrix,
+                    material,
+                    first_mtl,
+                } => {
                     let pick = |id: u32| match material {
                         Some(m) => m,
                         None if id == NO_MATERIAL => 0,
                         None => first_mtl + id,
                     };
-                    b.add_mesh(&mesh, &xf, i as u32, pick, &mut stats);
+                    let world: Vec<Vec3A> = world.iter().map(|&p| (p - origin).as_vec3a()).collect();
+                    b.add_mesh(&mesh, &world, normal_matrix, i as u32, pick, &mut stats);
                 }
             }
         }
@@ -534,6 +624,8 @@ impl Scene {
             stats,
         );
         scene.fog = fog;
+        scene.origin = origin;
+        scene.finite_bounds = bounds.map(|(lo, hi)| (lo - origin, hi - origin));
         scene.stats.build_time = t_build.elapsed();
         Ok(scene)
     }
@@ -896,14 +988,20 @@ impl Scene {
         who
     }
 
-    /// The surface point of a hit, with its error bound and both normals.
+    /// The surface point of a hit, with its error bound and both normals. The point comes from the
+    /// primitive, in f64: barycentric interpolation of the triangle's vertices, or the f32 ray met
+    /// with the f64 sphere or plane; `p` is its rounding.
     pub fn surface(&self, ray: &Ray, hit: &Hit) -> SurfacePoint {
         match hit.prim {
             Prim::Triangle { index, b } => {
                 let t = &self.tris[index as usize];
                 let info = &self.tri_info[index as usize];
-                // Barycentric interpolation: error bounded by γ7 Σ|b_i v_i| (pbrt-v4, §6.8).
-                let p = t.v0 * b[0] + t.v1 * b[1] + t.v2 * b[2];
+                let p64 = t.v0.as_dvec3() * b[0] as f64
+                    + t.v1.as_dvec3() * b[1] as f64
+                    + t.v2.as_dvec3() * b[2] as f64;
+                let p = p64.as_vec3a();
+                // Barycentric interpolation: error bounded by γ7 Σ|b_i v_i| (pbrt-v4, §6.8); the f64
+                // sum rounded once is within that bound too.
                 let p_error = (t.v0 * b[0]).abs() + (t.v1 * b[1]).abs() + (t.v2 * b[2]).abs();
                 let p_error = p_error * (2.0 * gamma(7));
                 let n_face = (t.v1 - t.v0).cross(t.v2 - t.v0).normalize();
@@ -918,6 +1016,8 @@ impl Scene {
                 };
                 SurfacePoint {
                     p,
+                    p64,
+                    n_shade64: n_shade.as_dvec3(),
                     p_error,
                     n_geom,
                     n_shade,
@@ -928,13 +1028,21 @@ impl Scene {
             }
             Prim::Sphere { index } => {
                 let s = &self.spheres[index as usize];
-                let hit_p = ray.at(hit.t);
-                let n = (hit_p - s.center).try_normalize().unwrap_or(Vec3A::Y);
-                // Re-project onto the sphere; the error is then a few ulps of |c| + r.
-                let p = s.center + n * s.radius;
+                let (o, d) = (ray.origin.as_dvec3(), ray.dir.as_dvec3());
+                let t = sphere_t64(o, d, s.center64, s.radius64, hit.t as f64);
+                let n64 = (o + d * t - s.center64)
+                    .try_normalize()
+                    .unwrap_or(DVec3::Y);
+                // On the f64 sphere; the f32 sphere the shadow rays meet is a few ulps of |c| + r
+                // away from it, which the bound covers.
+                let p64 = s.center64 + n64 * s.radius64;
+                let p = p64.as_vec3a();
+                let n = n64.as_vec3a();
                 let p_error = (s.center.abs() + (n * s.radius).abs()) * (2.0 * gamma(6));
                 SurfacePoint {
                     p,
+                    p64,
+                    n_shade64: n64,
                     p_error,
                     n_geom: n,
                     n_shade: n,
@@ -945,12 +1053,22 @@ impl Scene {
             }
             Prim::Plane { index } => {
                 let pl = &self.planes[index as usize];
-                let hit_p = ray.at(hit.t);
-                // Re-project onto the plane to drop the error of o + t·d along the normal.
-                let p = hit_p - pl.normal * pl.normal.dot(hit_p - pl.point);
+                let (o, d) = (ray.origin.as_dvec3(), ray.dir.as_dvec3());
+                let den = pl.normal64.dot(d);
+                let t = if den != 0.0 {
+                    pl.normal64.dot(pl.point64 - o) / den
+                } else {
+                    hit.t as f64
+                };
+                let q = o + d * t;
+                // Projected onto the f64 plane (drops what is left of the error along the normal).
+                let p64 = q - pl.normal64 * pl.normal64.dot(q - pl.point64);
+                let p = p64.as_vec3a();
                 let p_error = (p.abs() + pl.point.abs()) * (2.0 * gamma(6));
                 SurfacePoint {
                     p,
+                    p64,
+                    n_shade64: pl.normal64,
                     p_error,
                     n_geom: pl.normal,
                     n_shade: pl.normal,
@@ -961,44 +1079,191 @@ impl Scene {
             }
         }
     }
+
+    /// The primary ray through film position `(fx, fy)`: [`Camera::ray64`], and where the eye is far
+    /// from the scene (more than 8 times the size of the bounds of its spheres and meshes), its origin
+    /// moved in f64 up to one bounds-size before the first thing the ray can meet (the bounds or a
+    /// plane), then rounded once. Starting there, the f32 ray's rounding is that of a point near the
+    /// scene, not of the far eye. The distance skipped is [`Scene::primary_offset`].
+    #[inline]
+    pub fn primary_ray(&self, fx: f32, fy: f32) -> Ray {
+        let (o, d) = self.camera.ray64(fx, fy);
+        let t0 = self.primary_start(o, d);
+        let o = if t0 > 0.0 { o + d * t0 } else { o };
+        Ray {
+            origin: o.as_vec3a(),
+            dir: d.as_vec3a(),
+        }
+    }
+
+    /// The distance from the camera (the eye, or the film plane of an orthographic camera) to the
+    /// origin of a primary ray from [`Scene::primary_ray`]: add it to `t` for distances from the eye.
+    #[inline]
+    pub fn primary_offset(&self, ray: &Ray) -> f64 {
+        let e = &self.camera.exact;
+        let along = match self.camera.projection {
+            Projection::Perspective { .. } => ray.dir.as_dvec3(),
+            Projection::Orthographic { .. } => e.forward,
+        };
+        // From the f32 eye, so that a ray that was not moved has offset 0 exactly.
+        (ray.origin.as_dvec3() - self.camera.eye.as_dvec3()).dot(along)
+    }
+
+    /// Where [`Scene::primary_ray`] starts the ray `o + t·d`: 0, or a `t` short of the scene.
+    #[inline]
+    fn primary_start(&self, o: DVec3, d: DVec3) -> f64 {
+        let Some((lo, hi)) = self.finite_bounds else {
+            return 0.0;
+        };
+        let size = (hi - lo).length();
+        // The slab test against the bounds.
+        let inv = d.recip();
+        let (a, b) = ((lo - o) * inv, (hi - o) * inv);
+        let t_near = a.min(b).max_element();
+        let t_far = a.max(b).min_element();
+        let mut t_first = if t_near <= t_far && t_far > 0.0 {
+            t_near
+        } else {
+            f64::INFINITY
+        };
+        for pl in &self.planes {
+            let den = pl.normal64.dot(d);
+            if den != 0.0 {
+                let t = pl.normal64.dot(pl.point64 - o) / den;
+                if t > 0.0 && t < t_first {
+                    t_first = t;
+                }
+            }
+        }
+        if t_first.is_finite() && t_first > 8.0 * size {
+            t_first - size
+        } else {
+            0.0
+        }
+    }
+}
+
+/// The root of `|o + t·d − c|² = r²` (unit `d`, f64) nearest to `t_hint` (the f32 test's distance).
+#[inline]
+fn sphere_t64(o: DVec3, d: DVec3, c: DVec3, r: f64, t_hint: f64) -> f64 {
+    let f = o - c;
+    let b = -f.dot(d);
+    let closest = f + d * b;
+    let disc = r * r - closest.length_squared();
+    if !(disc >= 0.0) {
+        return t_hint;
+    }
+    let q = b + disc.sqrt().copysign(b);
+    if q == 0.0 {
+        return t_hint;
+    }
+    let (t0, t1) = ((f.length_squared() - r * r) / q, q);
+    if (t0 - t_hint).abs() < (t1 - t_hint).abs() {
+        t0
+    } else {
+        t1
+    }
 }
 
 /// Largest world coordinate of a sphere's bounds or a mesh vertex: far inside f32's range, so that
 /// extents, differences and squares stay finite (obvhs's CWBVH build panics on infinite bounds).
-const MAX_COORD: f32 = 1e18;
+const MAX_COORD: f64 = 1e18;
 
 fn out_of_range() -> String {
     "world-space coordinates must lie within ±1e18 (after scale, rotate, translate)".into()
 }
 
-/// Object-to-world transform with its normal matrix.
+/// Object-to-world transform with its normal matrix, in f64 (so that a translation to survey
+/// coordinates loses nothing before the render origin is subtracted).
 struct Transform {
-    m: Affine3A,
-    normal_matrix: Mat3A,
-    scale: Vec3A,
+    m: DAffine3,
+    normal_matrix: DMat3,
+    scale: DVec3,
 }
 
 fn transform(o: &ObjectDesc) -> std::result::Result<Transform, String> {
     let scale = match o.scale {
-        None => Vec3::ONE,
-        Some(ScaleDesc::Uniform(s)) => Vec3::splat(s),
-        Some(ScaleDesc::PerAxis(s)) => Vec3::from(s),
+        None => DVec3::ONE,
+        Some(ScaleDesc::Uniform(s)) => DVec3::splat(s),
+        Some(ScaleDesc::PerAxis(s)) => DVec3::from(s),
     };
-    if !scale.is_finite() || scale.cmpeq(Vec3::ZERO).any() {
-        return Err(format!("scale must be finite and non-zero, got {scale}"));
+    let scale32 = scale.as_vec3();
+    if !scale32.is_finite() || scale32.cmpeq(Vec3::ZERO).any() {
+        return Err(format!("scale must be finite and non-zero, got {scale32}"));
     }
-    let r = o.rotate.map(v3).unwrap_or(Vec3A::ZERO);
-    let rotation = Quat::from_rotation_z(r.z.to_radians())
-        * Quat::from_rotation_y(r.y.to_radians())
-        * Quat::from_rotation_x(r.x.to_radians());
-    let translation = o.translate.map(v3).unwrap_or(Vec3A::ZERO);
-    let m = Affine3A::from_scale_rotation_translation(scale, rotation, translation.into());
+    let r = o.rotate.map(v3d).unwrap_or(DVec3::ZERO);
+    let rotation = DQuat::from_rotation_z(r.z.to_radians())
+        * DQuat::from_rotation_y(r.y.to_radians())
+        * DQuat::from_rotation_x(r.x.to_radians());
+    let translation = o.translate.map(v3d).unwrap_or(DVec3::ZERO);
+    let m = DAffine3::from_scale_rotation_translation(scale, rotation, translation);
     let normal_matrix = m.matrix3.inverse().transpose();
     Ok(Transform {
         m,
         normal_matrix,
-        scale: scale.into(),
+        scale,
     })
+}
+
+/// An object in world coordinates (f64), before the render origin is known.
+enum WorldObject {
+    Sphere {
+        center: DVec3,
+        radius: f64,
+        material: u32,
+    },
+    Plane {
+        point: DVec3,
+        normal: DVec3,
+        material: u32,
+    },
+    Mesh {
+        mesh: TriMesh,
+        /// The mesh's vertices in world coordinates.
+        world: Vec<DVec3>,
+        normal_matrix: Mat3A,
+        material: Option<u32>,
+        first_mtl: u32,
+    },
+}
+
+/// The world bounds (f64) of the spheres and mesh vertices; `None` without finite geometry.
+fn finite_bounds(objects: &[WorldObject]) -> Option<(DVec3, DVec3)> {
+    let mut lo = DVec3::INFINITY;
+    let mut hi = DVec3::NEG_INFINITY;
+    for o in objects {
+        match o {
+            WorldObject::Sphere { center, radius, .. } => {
+                lo = lo.min(center - *radius);
+                hi = hi.max(center + *radius);
+            }
+            WorldObject::Plane { .. } => {}
+            WorldObject::Mesh { world, .. } => {
+                for &p in world {
+                    lo = lo.min(p);
+                    hi = hi.max(p);
+                }
+            }
+        }
+    }
+    (lo.cmple(hi).all()).then_some((lo, hi))
+}
+
+/// The render origin: the centre of the finite geometry's bounds where that centre lies farther from
+/// the world origin than the bounds' half extent (a scene placed away from the origin, say in survey
+/// coordinates), else the world origin itself (then nothing moves, and a scene built around the
+/// origin renders in the coordinates it was written in).
+fn render_origin(bounds: Option<(DVec3, DVec3)>) -> DVec3 {
+    let Some((lo, hi)) = bounds else {
+        return DVec3::ZERO;
+    };
+    let centre = (lo + hi) * 0.5;
+    let half = ((hi - lo) * 0.5).max_element();
+    if centre.abs().max_element() <= half {
+        DVec3::ZERO
+    } else {
+        centre
+    }
 }
 
 /// Rejects keys that belong to other object kinds.
@@ -1029,7 +1294,7 @@ fn object_kind_name(k: ObjectKindDesc) -> &'static str {
     }
 }
 
-fn compile_light(l: &LightDesc, eye: Vec3A) -> std::result::Result<Light, String> {
+fn compile_light(l: &LightDesc, eye: DVec3) -> std::result::Result<Light, String> {
     let kind_name = match l.kind {
         LightKindDesc::Directional => "directional",
         LightKindDesc::Point => "point",
@@ -1063,17 +1328,18 @@ fn compile_light(l: &LightDesc, eye: Vec3A) -> std::result::Result<Light, String
         }
     }
     let need = |v: Option<Vec3Desc>, key: &str| {
-        v.map(v3)
+        v.map(v3d)
             .ok_or_else(|| format!("kind = \"{kind_name}\" needs `{key}`"))
     };
-    let unit = |v: Vec3A, key: &str| {
+    let unit = |v: DVec3, key: &str| {
         v.try_normalize()
+            .filter(|u| u.as_vec3a().try_normalize().is_some())
             .ok_or_else(|| format!("`{key}` must not be zero-length"))
     };
     let attenuation = match l.attenuation {
         None => [1.0, 0.0, 0.0],
         Some(a) => {
-            let a = [a[0].0, a[1].0, a[2].0];
+            let a = [a[0].f32(), a[1].f32(), a[2].f32()];
             if a.iter().any(|&x| x < 0.0) || a.iter().all(|&x| x == 0.0) {
                 return Err(format!(
                     "attenuation [constant, linear, quadratic] must be ≥ 0 and not all 0, got {a:?}"
@@ -1082,14 +1348,34 @@ fn compile_light(l: &LightDesc, eye: Vec3A) -> std::result::Result<Light, String
             a
         }
     };
-    let kind = match l.kind {
-        LightKindDesc::Directional => LightKind::Directional {
-            to_light: -unit(need(l.direction, "direction")?, "direction")?,
-        },
-        LightKindDesc::Point => LightKind::Point {
-            position: need(l.position, "position")?,
-        },
-        LightKindDesc::Headlight => LightKind::Point { position: eye },
+    let (kind, exact) = match l.kind {
+        LightKindDesc::Directional => {
+            let to_light = -unit(need(l.direction, "direction")?, "direction")?;
+            (
+                LightKind::Directional {
+                    to_light: to_light.as_vec3a(),
+                },
+                LightExact {
+                    position: to_light,
+                    axis: DVec3::ZERO,
+                },
+            )
+        }
+        LightKindDesc::Point | LightKindDesc::Headlight => {
+            let position = match l.kind {
+                LightKindDesc::Point => need(l.position, "position")?,
+                _ => eye,
+            };
+            (
+                LightKind::Point {
+                    position: position.as_vec3a(),
+                },
+                LightExact {
+                    position,
+                    axis: DVec3::ZERO,
+                },
+            )
+        }
         LightKindDesc::Spot => {
             let cutoff = l.spot_cutoff.unwrap_or(Finite(180.0)).0;
             if !((cutoff > 0.0 && cutoff <= 90.0) || cutoff == 180.0) {
@@ -1097,17 +1383,22 @@ fn compile_light(l: &LightDesc, eye: Vec3A) -> std::result::Result<Light, String
                     "spot_cutoff must be in (0, 90] degrees or exactly 180, got {cutoff}"
                 ));
             }
-            let exponent = l.spot_exponent.unwrap_or(Finite(0.0)).0;
+            let exponent = l.spot_exponent.unwrap_or(Finite(0.0)).f32();
             if exponent < 0.0 {
                 return Err(format!("spot_exponent must be ≥ 0, got {exponent}"));
             }
-            LightKind::Spot {
-                position: need(l.position, "position")?,
-                axis: unit(need(l.direction, "direction")?, "direction")?,
-                cos_cutoff: cutoff.to_radians().cos(),
-                exponent,
-                cone: cutoff != 180.0,
-            }
+            let position = need(l.position, "position")?;
+            let axis = unit(need(l.direction, "direction")?, "direction")?;
+            (
+                LightKind::Spot {
+                    position: position.as_vec3a(),
+                    axis: axis.as_vec3a(),
+                    cos_cutoff: cutoff.to_radians().cos() as f32,
+                    exponent,
+                    cone: cutoff != 180.0,
+                },
+                LightExact { position, axis },
+            )
         }
     };
     Ok(Light {
@@ -1117,7 +1408,22 @@ fn compile_light(l: &LightDesc, eye: Vec3A) -> std::result::Result<Light, String
         specular: l.specular.map(v3).unwrap_or(Vec3A::ONE),
         attenuation,
         shadows: l.shadows.unwrap_or(true),
+        exact: Some(exact),
     })
+}
+
+/// Moves a light into render coordinates: its f64 position by `-origin`, then the f32 one rounded.
+fn rebase_light(light: &mut Light, origin: DVec3) {
+    let Some(exact) = &mut light.exact else {
+        return;
+    };
+    match &mut light.kind {
+        LightKind::Directional { .. } => {}
+        LightKind::Point { position } | LightKind::Spot { position, .. } => {
+            exact.position -= origin;
+            *position = exact.position.as_vec3a();
+        }
+    }
 }
 
 fn compile_material(m: &MaterialDesc) -> std::result::Result<Material, String> {
@@ -1125,7 +1431,7 @@ fn compile_material(m: &MaterialDesc) -> std::result::Result<Material, String> {
         return Err("name must not be empty".into());
     }
     let d = Material::default();
-    let shininess = m.shininess.map_or(d.shininess, |s| s.0);
+    let shininess = m.shininess.map_or(d.shininess, |s| s.f32());
     if shininess < 0.0 {
         return Err(format!("shininess must be ≥ 0, got {shininess}"));
     }
@@ -1138,8 +1444,12 @@ fn compile_material(m: &MaterialDesc) -> std::result::Result<Material, String> {
     })
 }
 
+fn v3d(v: Vec3Desc) -> DVec3 {
+    DVec3::new(v[0].0, v[1].0, v[2].0)
+}
+
 fn v3(v: Vec3Desc) -> Vec3A {
-    Vec3A::new(v[0].0, v[1].0, v[2].0)
+    v3d(v).as_vec3a()
 }
 
 /// Refuses images whose buffers cannot fit in this machine's memory.
@@ -1200,27 +1510,24 @@ struct Builder {
 }
 
 impl Builder {
+    /// Adds `mesh` with its vertices already in render coordinates (`world`, one per position).
     fn add_mesh(
         &mut self,
         mesh: &TriMesh,
-        xf: &Transform,
+        world: &[Vec3A],
+        normal_matrix: Mat3A,
         object: u32,
         material: impl Fn(u32) -> u32,
         stats: &mut SceneStats,
     ) {
         self.seen.reserve(mesh.triangles.len());
         let base = self.normals.len() as u32;
-        let world: Vec<Vec3A> = mesh
-            .positions
-            .iter()
-            .map(|&p| xf.m.transform_point3a(p))
-            .collect();
         self.normals.extend(
             mesh.normals
                 .iter()
-                .map(|&n| (xf.normal_matrix * n).try_normalize().unwrap_or(Vec3A::Y)),
+                .map(|&n| (normal_matrix * n).try_normalize().unwrap_or(Vec3A::Y)),
         );
-        self.positions.extend_from_slice(&world);
+        self.positions.extend_from_slice(world);
         for (t, &mat) in mesh.triangles.iter().zip(&mesh.material_ids) {
             let [v0, v1, v2] = t.map(|i| world[i as usize]);
             // Zero-area triangles can never be hit; leave them out of the BVH.
@@ -1338,6 +1645,8 @@ impl Builder {
             object_shading,
             fog: None,
             terminator_fix: true,
+            origin: DVec3::ZERO,
+            finite_bounds: None,
             tris,
             tri_info,
             positions,

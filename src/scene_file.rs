@@ -23,9 +23,19 @@ use toml::Spanned;
 
 use crate::error::{Error, Result};
 
-/// A finite `f32` read from the scene file; NaN and infinities are rejected while parsing.
+/// A finite number read from the scene file, kept in f64 (the precision TOML gives it) so that
+/// coordinates can be rebased to the render origin before they are rounded to f32; NaN, infinities
+/// and values beyond f32's range are rejected while parsing.
 #[derive(Clone, Copy, Debug, PartialEq, PartialOrd, Default)]
-pub struct Finite(pub f32);
+pub struct Finite(pub f64);
+
+impl Finite {
+    /// The value rounded to f32 (for everything that is not a coordinate).
+    #[inline]
+    pub fn f32(self) -> f32 {
+        self.0 as f32
+    }
+}
 
 impl<'de> Deserialize<'de> for Finite {
     fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
@@ -35,13 +45,12 @@ impl<'de> Deserialize<'de> for Finite {
                 "expected a finite number, found {x}"
             )));
         }
-        let f = x as f32;
-        if !f.is_finite() {
+        if !(x as f32).is_finite() {
             return Err(de::Error::custom(format!(
                 "{x:e} is too large for 32-bit floats"
             )));
         }
-        Ok(Finite(f))
+        Ok(Finite(x))
     }
 }
 
@@ -51,8 +60,8 @@ pub type Vec3Desc = [Finite; 3];
 /// `scale = 2` or `scale = [1, 2, 1]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ScaleDesc {
-    Uniform(f32),
-    PerAxis([f32; 3]),
+    Uniform(f64),
+    PerAxis([f64; 3]),
 }
 
 impl<'de> Deserialize<'de> for ScaleDesc {
@@ -67,13 +76,13 @@ impl<'de> Deserialize<'de> for ScaleDesc {
                 if !x.is_finite() {
                     return Err(E::custom(format!("expected a finite number, found {x}")));
                 }
-                Ok(ScaleDesc::Uniform(x as f32))
+                Ok(ScaleDesc::Uniform(x))
             }
             fn visit_i64<E: de::Error>(self, x: i64) -> std::result::Result<ScaleDesc, E> {
-                Ok(ScaleDesc::Uniform(x as f32))
+                Ok(ScaleDesc::Uniform(x as f64))
             }
             fn visit_u64<E: de::Error>(self, x: u64) -> std::result::Result<ScaleDesc, E> {
-                Ok(ScaleDesc::Uniform(x as f32))
+                Ok(ScaleDesc::Uniform(x as f64))
             }
             fn visit_seq<A: SeqAccess<'de>>(
                 self,

@@ -12,8 +12,13 @@
 //!
 //! The terms are returned apart — emission (ke), ambient (ka·Lag + Σ spot·att·ka·La), diffuse and
 //! specular — and add up to the pixel's value.
+//!
+//! The vectors of the equation are formed, normalised and dotted in f64 ([`eval_light64`]): the point
+//! and the light's position are f64, so `l` is right even a micrometre above a surface, and `cos^α`
+//! (specular) or `cos^e` (spot) do not multiply the f32 rounding of unit vectors' lengths α-fold.
+//! The terms are rounded to f32 at the end.
 
-use glam::Vec3A;
+use glam::{DVec3, Vec3A};
 
 use crate::lights::{Incident, Light};
 use crate::material::Material;
@@ -73,7 +78,8 @@ pub struct LightEval {
     pub terms: LightTerms,
 }
 
-/// Evaluates one light at `p` with unit shading normal `n` and unit viewer direction `v`, unshadowed.
+/// Evaluates one light at `p` with unit shading normal `n` and unit viewer direction `v`, unshadowed:
+/// [`eval_light64`] with the f32 point and vectors widened.
 #[inline]
 pub fn eval_light(
     lighting: &Lighting,
@@ -83,41 +89,60 @@ pub fn eval_light(
     n: Vec3A,
     v: Vec3A,
 ) -> LightEval {
+    eval_light64(
+        lighting,
+        light,
+        m,
+        p,
+        p.as_dvec3(),
+        n.as_dvec3(),
+        v.as_dvec3(),
+    )
+}
+
+/// Evaluates one light at the point `p64` (f64; `p` is its f32 rounding) with shading normal `n` and
+/// viewer direction `v` (unit to f32 precision at least; the specular lobe renormalises them),
+/// unshadowed, in f64; the terms are rounded to f32.
+#[inline]
+pub fn eval_light64(
+    lighting: &Lighting,
+    light: &Light,
+    m: &Material,
+    p: Vec3A,
+    p64: DVec3,
+    n: DVec3,
+    v: DVec3,
+) -> LightEval {
     // 1. Direction, distance, attenuation and spot factor of this light at p.
-    let incident = light.illuminate(p);
-    let k = incident.spot * incident.attenuation;
-    let n_dot_l = n.dot(incident.l);
+    let inc = light.illuminate64(p, p64);
+    let incident = inc.to_f32();
+    let k = inc.spot * inc.attenuation;
+    let n_dot_l = n.dot(inc.l);
     let reaches = k != 0.0 && (light.diffuse != Vec3A::ZERO || light.specular != Vec3A::ZERO);
     let mut terms = LightTerms::default();
     if k == 0.0 {
         return LightEval {
             incident,
-            n_dot_l,
+            n_dot_l: n_dot_l as f32,
             reaches,
             terms,
         };
     }
+    let kf = k as f32;
     // 2. The light's ambient term, never shadowed.
-    terms.ambient = m.ambient * light.ambient * k;
+    terms.ambient = m.ambient * light.ambient * kf;
     // 3. Lambert's cosine; facing away: no diffuse, no specular (self shadow).
     if n_dot_l > 0.0 {
-        terms.diffuse = m.diffuse * light.diffuse * (n_dot_l * k);
+        terms.diffuse = m.diffuse * light.diffuse * ((n_dot_l * k) as f32);
         // 4. The specular lobe.
         if m.specular != Vec3A::ZERO {
-            let s = specular_factor(
-                lighting.specular_model,
-                n,
-                incident.l,
-                v,
-                n_dot_l,
-                m.shininess,
-            );
-            terms.specular = m.specular * light.specular * (s * k);
+            let s = specular_factor64(lighting.specular_model, n, inc.l, v, m.shininess);
+            terms.specular = m.specular * light.specular * ((s * k) as f32);
         }
     }
     LightEval {
         incident,
-        n_dot_l,
+        n_dot_l: n_dot_l as f32,
         reaches,
         terms,
     }
@@ -127,21 +152,34 @@ pub fn eval_light(
 /// specular lobe (which [`eval_light`] skips for such materials as well).
 #[inline]
 pub fn eval_light_diffuse(light: &Light, m: &Material, p: Vec3A, n: Vec3A) -> LightEval {
+    eval_light_diffuse64(light, m, p, p.as_dvec3(), n.as_dvec3())
+}
+
+/// [`eval_light64`] for a material whose specular colour is zero.
+#[inline]
+pub fn eval_light_diffuse64(
+    light: &Light,
+    m: &Material,
+    p: Vec3A,
+    p64: DVec3,
+    n: DVec3,
+) -> LightEval {
     debug_assert!(m.specular == Vec3A::ZERO);
-    let incident = light.illuminate(p);
-    let k = incident.spot * incident.attenuation;
-    let n_dot_l = n.dot(incident.l);
+    let inc = light.illuminate64(p, p64);
+    let incident = inc.to_f32();
+    let k = inc.spot * inc.attenuation;
+    let n_dot_l = n.dot(inc.l);
     let reaches = k != 0.0 && (light.diffuse != Vec3A::ZERO || light.specular != Vec3A::ZERO);
     let mut terms = LightTerms::default();
     if k != 0.0 {
-        terms.ambient = m.ambient * light.ambient * k;
+        terms.ambient = m.ambient * light.ambient * (k as f32);
         if n_dot_l > 0.0 {
-            terms.diffuse = m.diffuse * light.diffuse * (n_dot_l * k);
+            terms.diffuse = m.diffuse * light.diffuse * ((n_dot_l * k) as f32);
         }
     }
     LightEval {
         incident,
-        n_dot_l,
+        n_dot_l: n_dot_l as f32,
         reaches,
         terms,
     }
@@ -186,22 +224,33 @@ pub fn shade(
     terms
 }
 
-/// `S` for a light with `n·l > 0`: Blinn's `max(n·h, 0)^α` or Phong's `max(r·v, 0)^α`.
+/// `S` for a light with `n·l > 0`: Blinn's `max(n·h, 0)^α` or Phong's `max(r·v, 0)^α`
+/// ([`specular_factor64`] on the widened vectors; `n_dot_l` is recomputed there).
 #[inline]
 pub fn specular_factor(
     model: SpecularModel,
     n: Vec3A,
     l: Vec3A,
     v: Vec3A,
-    n_dot_l: f32,
+    _n_dot_l: f32,
     shininess: f32,
 ) -> f32 {
-    // In f64: cos^α multiplies the f32 rounding of cos (≈ 6e-8) α-fold, 7e-5 relative at α = 10000;
-    // in f64 the result is within 2e-6 of exact for every bundled and hard scene (tests/hard_cases.rs).
-    let (n, l, v) = (n.as_dvec3(), l.as_dvec3(), v.as_dvec3());
+    specular_factor64(model, n.as_dvec3(), l.as_dvec3(), v.as_dvec3(), shininess) as f32
+}
+
+/// `S` in f64 from `n`, `l`, `v` unit to f32 precision at least: each is renormalised in f64 first,
+/// because cos^α multiplies a relative error of the cosine α-fold, and an f32 unit vector's length is
+/// off by up to 6e-8 (4e-3 relative at α = 10000 in Phong's r·v).
+#[inline]
+pub fn specular_factor64(model: SpecularModel, n: DVec3, l: DVec3, v: DVec3, shininess: f32) -> f64 {
+    let (n, l, v) = (
+        n.normalize_or_zero(),
+        l.normalize_or_zero(),
+        v.normalize_or_zero(),
+    );
     let cos = match model {
         SpecularModel::Blinn => n.dot((l + v).normalize_or_zero()),
-        SpecularModel::Phong => (n * (2.0 * n_dot_l as f64) - l).dot(v),
+        SpecularModel::Phong => (n * (2.0 * n.dot(l)) - l).dot(v),
     };
-    cos.max(0.0).powf(shininess as f64) as f32
+    cos.max(0.0).powf(shininess as f64)
 }

@@ -83,6 +83,7 @@ fn all_lights_scene() -> RScene {
             ),
         ],
         margin: MARGIN,
+        terminator_margin: None,
     }
 }
 
@@ -250,6 +251,7 @@ fn spot_cone_boundary_counts_as_inside() {
             specular: Vec3A::ONE,
             attenuation: [1.0, 0.0, 0.0],
             shadows: false,
+            exact: None,
         };
         for delta_deg in [-0.01f64, 0.01] {
             let a = (cutoff as f64 + delta_deg).to_radians();

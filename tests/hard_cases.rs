@@ -55,6 +55,7 @@ fn point_light(position: Vec3A, attenuation: [f32; 3]) -> Light {
         specular: Vec3A::ONE,
         attenuation,
         shadows: false,
+        exact: None,
     }
 }
 
@@ -777,6 +778,9 @@ fn equation_f64(
     n32: Vec3A,
 ) -> Option<DVec3> {
     let w = |x: Vec3A| x.as_dvec3();
+    // Unit vectors in f64: an f32 unit vector's length is off by up to an ulp, which cos^α would
+    // amplify α-fold in the reference itself.
+    let (n, v) = (n.normalize(), v.normalize());
     let blinn = scene.lighting.specular_model == SpecularModel::Blinn;
     let mut c = w(m.emission) + w(m.ambient) * w(scene.lighting.global_ambient);
     for (i, light) in scene.lights.iter().enumerate() {

@@ -268,7 +268,11 @@ fn watertight_at_shared_edges_and_vertices() {
                 if !inside_convex(&mesh, offset, q) {
                     continue;
                 }
-                let ray = Ray { origin, dir: d };
+                // The scene's queries take render coordinates (world minus the render origin).
+                let ray = Ray {
+                    origin: (origin.as_dvec3() - scene.origin).as_vec3a(),
+                    dir: d,
+                };
                 rays += 1;
                 if scene.intersect(&ray, f32::INFINITY).is_none() {
                     leaks += 1;
@@ -433,6 +437,7 @@ fn no_acne_or_leaks_at_any_scale() {
                 ),
             ],
             margin: MARGIN,
+            terminator_margin: None,
         }
     };
     let mut cases = Vec::new();

@@ -200,6 +200,9 @@ pub struct RScene {
     pub objects: Vec<(RShape, RMat)>,
     /// Relative margin within which the reference calls a pixel ambiguous (see [`RPixel`]).
     pub margin: f64,
+    /// The margin on |n·l| for the terminator, where not `margin` (a light grazing a surface on
+    /// purpose has n·l far below 1e-4 everywhere).
+    pub terminator_margin: Option<f64>,
 }
 
 fn v(d: DVec3) -> String {
@@ -352,12 +355,25 @@ impl RScene {
     }
 
     /// Nearest hit in (t_min, t_max): (t, object index, ambiguous?).
-    fn nearest(&self, o: DVec3, d: DVec3, t_min: f64, t_max: f64) -> (Option<(f64, usize)>, bool) {
+    /// Object `skip` is left out (a shadow ray's own surface: spheres and planes cannot shadow
+    /// themselves where n·l > 0, and leaving them out needs no distance threshold that would depend
+    /// on where the scene sits).
+    fn nearest(
+        &self,
+        o: DVec3,
+        d: DVec3,
+        t_min: f64,
+        t_max: f64,
+        skip: Option<usize>,
+    ) -> (Option<(f64, usize)>, bool) {
         let margin = self.margin;
         let mut best: Option<(f64, usize)> = None;
         let mut ambiguous = false;
         let mut ts: Vec<f64> = Vec::new();
         for (i, (shape, _)) in self.objects.iter().enumerate() {
+            if skip == Some(i) {
+                continue;
+            }
             match *shape {
                 RShape::Sphere { center, radius } => {
                     let f = o - center;
@@ -421,7 +437,7 @@ impl RScene {
     /// The reference value of the pixel whose single sample goes through film position (fx, fy).
     pub fn shade(&self, fx: f64, fy: f64) -> RPixel {
         let (o, d) = self.ray(fx, fy);
-        let (hit, amb) = self.nearest(o, d, 0.0, f64::INFINITY);
+        let (hit, amb) = self.nearest(o, d, 0.0, f64::INFINITY, None);
         if amb {
             return RPixel::Ambiguous;
         }
@@ -486,14 +502,14 @@ impl RScene {
             };
             c += m.ambient * light.ambient * (spot * att);
             let ndl = n.dot(l);
-            if ndl.abs() < self.margin {
+            if ndl.abs() < self.terminator_margin.unwrap_or(self.margin) {
                 return RPixel::Ambiguous; // the terminator
             }
             if ndl <= 0.0 || spot == 0.0 {
                 continue;
             }
             if light.shadows {
-                let (blocker, amb) = self.nearest(p, l, 1e-7 * p.length().max(1e-12), dist);
+                let (blocker, amb) = self.nearest(p, l, 0.0, dist, Some(i));
                 if amb {
                     return RPixel::Ambiguous;
                 }
