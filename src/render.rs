@@ -15,12 +15,11 @@ use std::time::{Duration, Instant};
 use rayon::prelude::*;
 
 use crate::aov::Aov;
-use crate::camera::Projection;
 use crate::film::Film;
 use crate::geometry::{Ray, offset_ray_origin};
 use crate::lights::Incident;
 use crate::material::ShadingMode;
-use crate::scene::{Hit, OccluderScratch, Prim, Scene, ShadowQuery, SurfacePoint};
+use crate::scene::{ExactRay, Hit, OccluderScratch, Prim, Scene, ShadowQuery, SurfacePoint};
 use crate::shading::{self, LightTerms, Terms};
 use crate::shadows::{self, ShadowClass};
 use crate::vertex_shading::VertexShading;
@@ -466,6 +465,8 @@ pub struct TileScratch {
     answers: Vec<Option<u32>>,
     occluders: OccluderScratch,
     rays: Vec<Ray>,
+    /// Each ray in f64 before rounding ([`Scene::primary_ray_exact`]).
+    exact: Vec<ExactRay>,
     hits: Vec<Option<Hit>>,
 }
 
@@ -479,6 +480,7 @@ impl TileScratch {
             answers: Vec::new(),
             occluders: OccluderScratch::default(),
             rays: Vec::new(),
+            exact: Vec::new(),
             hits: Vec::new(),
         }
     }
@@ -539,9 +541,9 @@ impl<'a> Frame<'a> {
                 match self.features.bits() {
                     $($b => self.accumulate_pixel::<$b>(grid.n, scratch, out, |s, lights| {
                         let (fx, fy) = grid.position(x, y, s);
-                        let ray = self.scene.primary_ray(fx, fy);
+                        let (ray, exact) = self.scene.primary_ray_exact(fx, fy);
                         counts.primary += 1;
-                        self.sample_with::<$b>(&ray, counts, lights)
+                        self.sample_with::<$b>(&ray, &exact, counts, lights)
                     }),)*
                     _ => unreachable!(),
                 }
@@ -706,8 +708,9 @@ impl<'a> Frame<'a> {
         counts: &mut RayCounts,
         lights: &mut [LightSample],
     ) -> Option<SampleHit> {
+        let exact = (ray.origin.as_dvec3(), ray.dir.as_dvec3());
         self.sample_with::<{ F_SPEC | F_FOG | F_LAYERS | F_VERTEX | F_SHADOWS }>(
-            ray, counts, lights,
+            ray, &exact, counts, lights,
         )
     }
 
@@ -718,13 +721,14 @@ impl<'a> Frame<'a> {
     fn sample_with<const F: u8>(
         &self,
         ray: &Ray,
+        exact: &ExactRay,
         counts: &mut RayCounts,
         lights: &mut [LightSample],
     ) -> Option<SampleHit> {
         let mut plights = SmallVec::<[PendingLight; 4]>::new();
         let mut queries = SmallVec::<[ShadowQuery; 4]>::new();
         let hit = self.scene.intersect(ray, f32::INFINITY);
-        let h = self.prepare::<F>(ray, hit, counts, &mut plights, &mut queries)?;
+        let h = self.prepare::<F>(ray, exact, hit, counts, &mut plights, &mut queries)?;
         let answers: SmallVec<[Option<u32>; 4]> = queries
             .iter()
             .map(|q| {
@@ -742,6 +746,7 @@ impl<'a> Frame<'a> {
     fn prepare<const F: u8>(
         &self,
         ray: &Ray,
+        exact: &ExactRay,
         hit: Option<Hit>,
         counts: &mut RayCounts,
         plights: &mut SmallVec<[PendingLight; 4]>,
@@ -754,6 +759,9 @@ impl<'a> Frame<'a> {
         // 1. The closest hit (`scene.intersect(ray, ∞)`).
         let hit = hit?;
         let mut sp = scene.surface(ray, &hit);
+        // Spheres and planes: the point and normal where the f64 ray meets them (the f32 ray's
+        // rounding would otherwise shift a sharp highlight or a silhouette's shading).
+        scene.refine_surface(&mut sp, exact);
         // 2. Two-sided lighting: turn both normals toward the viewer (the geometric normal decides).
         let back = scene.lighting.two_sided && sp.n_geom.dot(ray.dir) > 0.0;
         if back {
@@ -762,16 +770,9 @@ impl<'a> Frame<'a> {
             sp.n_shade64 = -sp.n_shade64;
         }
         // 3. Viewer direction: toward the eye, or OpenGL's infinite viewer (f64 for the equation).
-        // The f64 one of a perspective camera points from the point to the f64 eye: -ray.dir would
-        // carry the rounding of the eye (or of a moved ray origin) into a sharp highlight.
+        // The f64 one from the f64 ray: -ray.dir's rounding would shift a sharp highlight.
         let (v, v64) = if scene.lighting.local_viewer {
-            let v64 = match scene.camera.projection {
-                Projection::Perspective { .. } => (scene.camera.exact.eye - sp.p64)
-                    .try_normalize()
-                    .unwrap_or(-ray.dir.as_dvec3()),
-                Projection::Orthographic { .. } => -scene.camera.exact.forward,
-            };
-            (-ray.dir, v64)
+            (-ray.dir, -exact.1)
         } else {
             (scene.camera.backward(), -scene.camera.exact.forward)
         };
@@ -935,16 +936,19 @@ impl<'a> Frame<'a> {
         ts.plights.clear();
         ts.queries.clear();
         ts.rays.clear();
+        ts.exact.clear();
         for &(x, y) in pixels {
             for s in 0..grid.n {
                 let (fx, fy) = grid.position(x, y, s);
-                ts.rays.push(scene.primary_ray(fx, fy));
+                let (ray, exact) = scene.primary_ray_exact(fx, fy);
+                ts.rays.push(ray);
+                ts.exact.push(exact);
             }
         }
         counts.primary += ts.rays.len() as u64;
         scene.intersect_all(&ts.rays, &mut ts.hits, &mut ts.occluders);
-        for (ray, &hit) in ts.rays.iter().zip(&ts.hits) {
-            let h = self.prepare::<F>(ray, hit, counts, &mut ts.plights, &mut ts.queries);
+        for ((ray, exact), &hit) in ts.rays.iter().zip(&ts.exact).zip(&ts.hits) {
+            let h = self.prepare::<F>(ray, exact, hit, counts, &mut ts.plights, &mut ts.queries);
             ts.pending.push(h);
         }
         scene.occluders(&ts.queries, &mut ts.answers, &mut ts.occluders);

@@ -145,6 +145,9 @@ struct Plane {
     normal64: DVec3,
 }
 
+/// A ray in f64: origin and unit direction (render coordinates).
+pub type ExactRay = (DVec3, DVec3);
+
 /// Which primitive a ray hit.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Prim {
@@ -1087,12 +1090,51 @@ impl Scene {
     /// scene, not of the far eye. The distance skipped is [`Scene::primary_offset`].
     #[inline]
     pub fn primary_ray(&self, fx: f32, fy: f32) -> Ray {
+        self.primary_ray_exact(fx, fy).0
+    }
+
+    /// [`Scene::primary_ray`] and the f64 ray it is the rounding of.
+    #[inline]
+    pub fn primary_ray_exact(&self, fx: f32, fy: f32) -> (Ray, ExactRay) {
         let (o, d) = self.camera.ray64(fx, fy);
         let t0 = self.primary_start(o, d);
         let o = if t0 > 0.0 { o + d * t0 } else { o };
-        Ray {
+        let ray = Ray {
             origin: o.as_vec3a(),
             dir: d.as_vec3a(),
+        };
+        (ray, (o, d))
+    }
+
+    /// Moves a sphere or plane point to where the f64 ray `exact` (of which the hit's f32 ray is
+    /// the rounding) meets the f64 primitive, with its normal; triangles are left as they are.
+    #[inline]
+    pub fn refine_surface(&self, sp: &mut SurfacePoint, exact: &ExactRay) {
+        let (o, d) = *exact;
+        match sp.prim {
+            Prim::Triangle { .. } => {}
+            Prim::Sphere { index } => {
+                let s = &self.spheres[index as usize];
+                let t = sphere_t64(o, d, s.center64, s.radius64, (sp.p64 - o).dot(d));
+                let Some(n64) = (o + d * t - s.center64).try_normalize() else {
+                    return;
+                };
+                sp.p64 = s.center64 + n64 * s.radius64;
+                sp.p = sp.p64.as_vec3a();
+                sp.n_shade64 = n64;
+                sp.n_geom = n64.as_vec3a();
+                sp.n_shade = sp.n_geom;
+            }
+            Prim::Plane { index } => {
+                let pl = &self.planes[index as usize];
+                let den = pl.normal64.dot(d);
+                if den == 0.0 {
+                    return;
+                }
+                let q = o + d * (pl.normal64.dot(pl.point64 - o) / den);
+                sp.p64 = q - pl.normal64 * pl.normal64.dot(q - pl.point64);
+                sp.p = sp.p64.as_vec3a();
+            }
         }
     }
 
