@@ -8,6 +8,11 @@ use common::*;
 use glam::{DVec3, Vec3A};
 use phongrt::lights::{Light, LightKind};
 
+/// Largest relative error allowed (against `max(|f64 value|, 0.05)`): the primary rays, hit points and
+/// the vectors of the equation are f64 where it matters (docs/precision.md), so what is left is the
+/// rounding of the pixel value to f32.
+const TOL: f64 = 1e-5;
+
 fn mat(kd: [f64; 3], ks: f64, shininess: f64) -> RMat {
     RMat {
         emission: DVec3::ZERO,
@@ -103,7 +108,7 @@ fn check(scene: &RScene, tol: f64) {
 
 #[test]
 fn every_light_kind_blinn_local_viewer() {
-    check(&all_lights_scene(), 2e-4);
+    check(&all_lights_scene(), TOL);
 }
 
 #[test]
@@ -111,7 +116,7 @@ fn phong_specular_and_infinite_viewer() {
     let mut s = all_lights_scene();
     s.blinn = false;
     s.local_viewer = false;
-    check(&s, 2e-4);
+    check(&s, TOL);
 }
 
 #[test]
@@ -119,7 +124,7 @@ fn orthographic_camera() {
     let mut s = all_lights_scene();
     s.fov_y = None;
     s.ortho_height = 5.0;
-    check(&s, 2e-4);
+    check(&s, TOL);
 }
 
 #[test]
@@ -128,7 +133,7 @@ fn shadows_off_lights_reach_everywhere() {
     for l in &mut s.lights {
         l.shadows = false;
     }
-    check(&s, 2e-4);
+    check(&s, TOL);
 }
 
 #[test]
@@ -145,7 +150,7 @@ fn one_and_two_sided_lighting_seen_from_below() {
         })];
         s.objects.truncate(1);
         s.objects[0].1.specular = DVec3::ZERO;
-        check(&s, 2e-4);
+        check(&s, TOL);
         // And the two differ where it matters.
         let film = render_with(&compile(&s.to_toml()), 1);
         let c = film.rgb(s.width / 2, s.height / 2);
@@ -168,8 +173,8 @@ fn extreme_shininess_and_zero_shininess() {
         for (_, m) in &mut s.objects {
             m.shininess = shininess;
         }
-        // cos^α amplifies the f32 rounding of cos (≈ 6e-8) α-fold.
-        check(&s, 2e-4 + 2e-7 * shininess);
+        // cos^α would amplify an f32 rounding of cos α-fold; phongrt forms and powers it in f64.
+        check(&s, TOL);
     }
 }
 
