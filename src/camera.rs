@@ -40,6 +40,10 @@ pub struct ExactFrame {
     pub up: DVec3,
     /// `tan(fov_y / 2)` or half the orthographic height.
     pub half_extent: f64,
+    /// width / height, 2 / width and 2 / height.
+    pub aspect: f64,
+    pub two_over_w: f64,
+    pub two_over_h: f64,
 }
 
 /// A compiled camera with an orthonormal frame.
@@ -113,6 +117,9 @@ impl Camera {
                 right,
                 up,
                 half_extent,
+                aspect: width as f64 / height as f64,
+                two_over_w: 2.0 / width as f64,
+                two_over_h: 2.0 / height as f64,
             },
         })
     }
@@ -132,11 +139,9 @@ impl Camera {
     #[inline]
     pub fn ray64(&self, fx: f32, fy: f32) -> (DVec3, DVec3) {
         let e = &self.exact;
-        let (w, h) = (self.width as f64, self.height as f64);
-        let aspect = w / h;
-        let nx = 2.0 * fx as f64 / w - 1.0;
-        let ny = 1.0 - 2.0 * fy as f64 / h;
-        let (sx, sy) = (nx * e.half_extent * aspect, ny * e.half_extent);
+        let nx = fx as f64 * e.two_over_w - 1.0;
+        let ny = 1.0 - fy as f64 * e.two_over_h;
+        let (sx, sy) = (nx * e.half_extent * e.aspect, ny * e.half_extent);
         match self.projection {
             Projection::Perspective { .. } => {
                 let d = e.forward + e.right * sx + e.up * sy;

@@ -187,7 +187,7 @@ impl Light {
             let v = q - p64;
             let d = v.length();
             if d > 0.0 {
-                (v / d, d)
+                (v * (1.0 / d), d)
             } else {
                 (DVec3::ZERO, 0.0)
             }

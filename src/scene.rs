@@ -239,6 +239,9 @@ pub struct Scene {
     /// Bounds of the spheres and mesh vertices in render coordinates (f64), where a far camera's
     /// primary rays start ([`Scene::primary_ray`]).
     finite_bounds: Option<(DVec3, DVec3)>,
+    /// Whether primary rays may need moving: the eye is farther than [`FAR_EYE`] bounds-sizes from
+    /// the bounds (always checked per ray for orthographic cameras).
+    far_eye: bool,
     tris: Vec<Tri>,
     tri_info: Vec<TriInfo>,
     positions: Vec<Vec3A>,
@@ -639,6 +642,15 @@ impl Scene {
         scene.fog = fog;
         scene.origin = origin;
         scene.finite_bounds = bounds.map(|(lo, hi)| (lo - origin, hi - origin));
+        scene.far_eye = match (scene.finite_bounds, scene.camera.projection) {
+            (None, _) => false,
+            (Some(_), Projection::Orthographic { .. }) => true,
+            (Some((lo, hi)), Projection::Perspective { .. }) => {
+                let e = scene.camera.exact.eye;
+                let outside = (lo - e).max(e - hi).max(DVec3::ZERO);
+                outside.length() > FAR_EYE * (hi - lo).length()
+            }
+        };
         scene.stats.build_time = t_build.elapsed();
         Ok(scene)
     }
@@ -1009,12 +1021,10 @@ impl Scene {
             Prim::Triangle { index, b } => {
                 let t = &self.tris[index as usize];
                 let info = &self.tri_info[index as usize];
-                let p64 = t.v0.as_dvec3() * b[0] as f64
-                    + t.v1.as_dvec3() * b[1] as f64
-                    + t.v2.as_dvec3() * b[2] as f64;
-                let p = p64.as_vec3a();
-                // Barycentric interpolation: error bounded by γ7 Σ|b_i v_i| (pbrt-v4, §6.8); the f64
-                // sum rounded once is within that bound too.
+                // Barycentric interpolation: error bounded by γ7 Σ|b_i v_i| (pbrt-v4, §6.8). In f32:
+                // the f32 barycentrics bound what f64 could add, and this is the hot path of meshes.
+                let p = t.v0 * b[0] + t.v1 * b[1] + t.v2 * b[2];
+                let p64 = p.as_dvec3();
                 let p_error = (t.v0 * b[0]).abs() + (t.v1 * b[1]).abs() + (t.v2 * b[2]).abs();
                 let p_error = p_error * (2.0 * gamma(7));
                 let n_face = (t.v1 - t.v0).cross(t.v2 - t.v0).normalize();
@@ -1152,6 +1162,9 @@ impl Scene {
     /// origin of a primary ray from [`Scene::primary_ray`]: add it to `t` for distances from the eye.
     #[inline]
     pub fn primary_offset(&self, ray: &Ray) -> f64 {
+        if !self.far_eye {
+            return 0.0; // the rays leave the (f32) eye itself
+        }
         let e = &self.camera.exact;
         let along = match self.camera.projection {
             Projection::Perspective { .. } => ray.dir.as_dvec3(),
@@ -1164,6 +1177,9 @@ impl Scene {
     /// Where [`Scene::primary_ray`] starts the ray `o + t·d`: 0, or a `t` short of the scene.
     #[inline]
     fn primary_start(&self, o: DVec3, d: DVec3) -> f64 {
+        if !self.far_eye {
+            return 0.0;
+        }
         let Some((lo, hi)) = self.finite_bounds else {
             return 0.0;
         };
@@ -1187,7 +1203,7 @@ impl Scene {
                 }
             }
         }
-        if t_first.is_finite() && t_first > 8.0 * size {
+        if t_first.is_finite() && t_first > FAR_EYE * size {
             t_first - size
         } else {
             0.0
@@ -1216,6 +1232,10 @@ fn sphere_t64(o: DVec3, d: DVec3, c: DVec3, r: f64, t_hint: f64) -> f64 {
         t1
     }
 }
+
+/// A primary ray starts nearer the scene where the first thing it can meet is more than this many
+/// bounds-sizes away (then the eye's rounding, not the scene's, would dominate the ray's).
+const FAR_EYE: f64 = 8.0;
 
 /// Largest world coordinate of a sphere's bounds or a mesh vertex: far inside f32's range, so that
 /// extents, differences and squares stay finite (obvhs's CWBVH build panics on infinite bounds).
@@ -1699,6 +1719,7 @@ impl Builder {
             terminator_fix: true,
             origin: DVec3::ZERO,
             finite_bounds: None,
+            far_eye: false,
             tris,
             tri_info,
             positions,
