@@ -573,7 +573,6 @@ impl Scene {
         // The render origin, and everything moved to render coordinates (in f64, then rounded).
         let bounds = finite_bounds(&world_objects);
         let origin = render_origin(bounds);
-        let mut camera = camera;
         camera.rebase(origin);
         for light in &mut lights {
             rebase_light(light, origin);
@@ -622,7 +621,8 @@ impl Scene {
                         None if id == NO_MATERIAL => 0,
                         None => first_mtl + id,
                     };
-                    let world: Vec<Vec3A> = world.iter().map(|&p| (p - origin).as_vec3a()).collect();
+                    let world: Vec<Vec3A> =
+                        world.iter().map(|&p| (p - origin).as_vec3a()).collect();
                     b.add_mesh(&mesh, &world, normal_matrix, i as u32, pick, &mut stats);
                 }
             }
@@ -1053,9 +1053,7 @@ impl Scene {
                 let s = &self.spheres[index as usize];
                 let (o, d) = (ray.origin.as_dvec3(), ray.dir.as_dvec3());
                 let t = sphere_t64(o, d, s.center64, s.radius64, hit.t as f64);
-                let n64 = (o + d * t - s.center64)
-                    .try_normalize()
-                    .unwrap_or(DVec3::Y);
+                let n64 = (o + d * t - s.center64).try_normalize().unwrap_or(DVec3::Y);
                 // On the f64 sphere; the f32 sphere the shadow rays meet is a few ulps of |c| + r
                 // away from it, which the bound covers.
                 let p64 = s.center64 + n64 * s.radius64;

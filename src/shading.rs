@@ -242,7 +242,13 @@ pub fn specular_factor(
 /// because cos^α multiplies a relative error of the cosine α-fold, and an f32 unit vector's length is
 /// off by up to 6e-8 (4e-3 relative at α = 10000 in Phong's r·v).
 #[inline]
-pub fn specular_factor64(model: SpecularModel, n: DVec3, l: DVec3, v: DVec3, shininess: f32) -> f64 {
+pub fn specular_factor64(
+    model: SpecularModel,
+    n: DVec3,
+    l: DVec3,
+    v: DVec3,
+    shininess: f32,
+) -> f64 {
     let (n, l, v) = (
         n.normalize_or_zero(),
         l.normalize_or_zero(),
