@@ -382,4 +382,3 @@ fn sharp_highlights_spots_and_a_light_touching_a_surface() {
     }
     eprintln!("hard cases: largest rel. error {worst:.2e}");
 }
-
