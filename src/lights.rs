@@ -180,9 +180,11 @@ impl Light {
     /// disagree on it; the values are f64.
     #[inline]
     pub fn illuminate64(&self, p: Vec3A, p64: DVec3) -> Incident64 {
-        let exact = self
-            .exact
-            .unwrap_or_else(|| LightExact::from_kind(&self.kind));
+        // The f64 position (or direction) by reference: this runs per light per hit.
+        let exact_position = |f: Vec3A| match &self.exact {
+            Some(e) => e.position,
+            None => f.as_dvec3(),
+        };
         let toward64 = |q: DVec3| {
             let v = q - p64;
             let d = v.length();
@@ -193,14 +195,14 @@ impl Light {
             }
         };
         match self.kind {
-            LightKind::Directional { .. } => Incident64 {
-                l: exact.position,
+            LightKind::Directional { to_light } => Incident64 {
+                l: exact_position(to_light),
                 distance: f64::INFINITY,
                 attenuation: 1.0,
                 spot: 1.0,
             },
-            LightKind::Point { .. } => {
-                let (l, d) = toward64(exact.position);
+            LightKind::Point { position } => {
+                let (l, d) = toward64(exact_position(position));
                 Incident64 {
                     l,
                     distance: d,
@@ -215,13 +217,17 @@ impl Light {
                 exponent,
                 cone,
             } => {
-                let (l, d) = toward64(exact.position);
+                let (l, d) = toward64(exact_position(position));
                 let spot = if !cone {
                     1.0
                 } else {
                     let (l32, _) = toward(p, position);
                     if -l32.dot(axis) >= cos_cutoff {
-                        (-l.dot(exact.axis)).max(0.0).powf(exponent as f64)
+                        let axis64 = match &self.exact {
+                            Some(e) => e.axis,
+                            None => axis.as_dvec3(),
+                        };
+                        (-l.dot(axis64)).max(0.0).powf(exponent as f64)
                     } else {
                         0.0
                     }
