@@ -1,6 +1,7 @@
 //! The command line: `phongrt render SCENE -o OUT.exr [--png OUT.png]`, `phongrt batch INPUTS... -o OUTDIR`,
 //! `phongrt merge TILES... -o OUT.exr`, `phongrt diff A.exr B.exr [-o D.exr] [--png D.png]` and
-//! `phongrt report SCENE [-o DIR] [--reference FILE.exr]`.
+//! `phongrt report SCENE [-o DIR] [--reference FILE.exr]` and
+//! `phongrt explain SCENE --pixel X,Y [--json] [--figure OUT.png]` and `phongrt sheet DIR -o SHEET.png`.
 
 use clap::{Parser, Subcommand};
 use std::io::IsTerminal;
@@ -10,7 +11,7 @@ use crate::aov::Aov;
 use crate::batch::{BatchOptions, Shard};
 use crate::error::{Error, Result};
 use crate::film;
-use crate::render::{Illustrate, RenderOptions, render};
+use crate::render::{Hooks, Illustrate, Region, RenderOptions, render_region};
 use crate::scene::Scene;
 use crate::scene_file::Overrides;
 use crate::tiles::TileGrid;
@@ -28,7 +29,8 @@ pub enum Command {
     /// Render a scene file to a float32 EXR (and optionally an sRGB PNG preview).
     ///
     /// Exit code 0 on success; 2 on bad input (scene, OBJ, arguments: nothing is written); 1 on other
-    /// failures (e.g. the disk fills up while writing; existing outputs are left as they were).
+    /// failures (e.g. the disk fills up while writing, not enough memory for the job; existing outputs
+    /// are left as they were); 130 when stopped by SIGINT, SIGTERM or SIGHUP (nothing is written).
     Render {
         /// The scene file (TOML).
         scene: PathBuf,
@@ -66,7 +68,7 @@ pub enum Command {
         )]
         exposure: f32,
     },
-    /// Render many scenes into a folder, one after another; resumable and shardable (see README.md, "Batch rendering").
+    /// Render many scenes into a folder, one after another; resumable and shardable (see docs/batch.md).
     ///
     /// Exit code 0: every scene rendered or skipped; 1: a scene failed (the others still render);
     /// 2: bad arguments or inputs (nothing rendered); 130: stopped by SIGINT or SIGTERM.
@@ -113,7 +115,7 @@ pub enum Command {
         png: Option<PathBuf>,
     },
     /// Join the summary.json files of a batch's shards into one, naming missing, failed and
-    /// interrupted shards (see README.md, "Beyond one machine").
+    /// interrupted shards (see docs/batch.md, "Beyond one machine").
     ///
     /// Exit code 0: every shard present and every item rendered or skipped; 1: the batch is incomplete
     /// (the joined summary is written all the same); 2: bad input (a file that is not a summary, shards
@@ -127,7 +129,7 @@ pub enum Command {
         output: PathBuf,
     },
     /// Compare two EXRs: per-channel RMSE, max |A-B| (and where) and PSNR on stdout; optionally the
-    /// signed difference A - B as an EXR and a diverging colour map as a PNG (see README.md).
+    /// signed difference A - B as an EXR and a diverging colour map as a PNG (see docs/diff-and-report.md).
     ///
     /// Exit code 0 whenever the comparison ran, however different the images; 2 on bad input (a file
     /// that cannot be read, different sizes or channel names).
@@ -149,7 +151,7 @@ pub enum Command {
     },
     /// Speed against error: render the scene as a sweep (shading flat / gouraud / phong on every mesh ×
     /// 1, 4, 16, 64 spp, plus phong at 1 spp with shadow rays off), compare each run with a reference and
-    /// write DIR/report.md, DIR/report.csv and DIR/report.png (see README.md, "Speed against error").
+    /// write DIR/report.md, DIR/report.csv and DIR/report.png (see docs/diff-and-report.md).
     ///
     /// Exit code 0 on success; 2 on bad input (scene, reference, output folder); 1 on other failures.
     Report {
@@ -182,6 +184,45 @@ pub enum Command {
     },
     /// Print the manual page (roff) to stdout, e.g. `phongrt man > phongrt.1 && man ./phongrt.1`.
     Man,
+    /// Explain one pixel term by term: the ray through its centre (as a 1-spp render), the hit, and
+    /// the lighting equation with every number substituted, light by light (see docs/explain.md). The numbers are the image's own.
+    Explain {
+        /// The scene file (TOML).
+        scene: PathBuf,
+        /// The pixel, `X,Y` (0,0 is the top-left one).
+        #[arg(long, value_name = "X,Y", allow_hyphen_values = true)]
+        pixel: String,
+        /// Print one JSON object instead of the text.
+        #[arg(long)]
+        json: bool,
+        /// Also draw the image with n, v, l_i and h_i (or r_i) at the point into this PNG.
+        #[arg(long, value_name = "OUT.png")]
+        figure: Option<PathBuf>,
+        /// Image size; replaces `[image] width` and `height` (the pixel is of the resized image).
+        #[arg(long, value_name = "WxH", value_parser = parse_size)]
+        size: Option<(u32, u32)>,
+        /// Set any key of the scene description first, as for `render`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// A labelled contact sheet (PNG) of the EXRs under a folder, e.g. the lecture deck rendered by
+    /// `phongrt batch scenes/lecture/deck.txt -o deck` (see docs/lecture.md).
+    Sheet {
+        /// The folder of EXRs (searched recursively; tiles in order of their paths).
+        dir: PathBuf,
+        /// The sheet PNG.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Tiles per row.
+        #[arg(long, default_value_t = 6)]
+        columns: u32,
+        /// Width of a tile's cell in pixels (images are shrunk to fit, never enlarged).
+        #[arg(long, default_value_t = 320)]
+        tile_width: u32,
+        /// Add a difference tile A − B (names: paths below DIR without .exr); may be repeated.
+        #[arg(long, value_name = "A,B", value_parser = crate::sheet::parse_pair)]
+        diff: Vec<(String, String)>,
+    },
 }
 
 /// Runs a parsed command line.
@@ -228,6 +269,9 @@ pub fn run(cli: Cli) -> Result<()> {
             if let Some(p) = &png {
                 check_output(p, "png")?;
             }
+            for out in std::iter::once(&output).chain(&png) {
+                refuse_input_as_output(out, &tiles)?;
+            }
             crate::tiles::merge(&tiles, &output, png.as_deref())
         }
         Command::Summary { summaries, output } => {
@@ -242,21 +286,56 @@ pub fn run(cli: Cli) -> Result<()> {
             keep_images,
             size,
             set,
-        } => crate::report::run(&crate::report::ReportOptions {
-            overrides: OverrideArgs {
+        } => {
+            check_threads(threads)?;
+            crate::report::run(&crate::report::ReportOptions {
+                overrides: OverrideArgs {
+                    samples: None,
+                    size,
+                    set,
+                }
+                .overrides()?,
+                scene,
+                outdir: output,
+                reference,
+                threads,
+                keep_images,
+            })
+        }
+        Command::Completions { shell } => print_help_file(Some(shell)),
+        Command::Man => print_help_file(None),
+        Command::Explain {
+            scene,
+            pixel,
+            json,
+            figure,
+            size,
+            set,
+        } => crate::explain::run(
+            &scene,
+            &OverrideArgs {
                 samples: None,
                 size,
                 set,
             }
             .overrides()?,
-            scene,
-            outdir: output,
-            reference,
-            threads,
-            keep_images,
+            &pixel,
+            json,
+            figure.as_deref(),
+        ),
+        Command::Sheet {
+            dir,
+            output,
+            columns,
+            tile_width,
+            diff,
+        } => crate::sheet::run(&crate::sheet::SheetOptions {
+            dir,
+            output,
+            columns,
+            tile_width,
+            diffs: diff,
         }),
-        Command::Completions { shell } => print_help_file(Some(shell)),
-        Command::Man => print_help_file(None),
         Command::Diff {
             a,
             b,
@@ -269,6 +348,10 @@ pub fn run(cli: Cli) -> Result<()> {
             }
             if let Some(p) = &png {
                 check_output(p, "png")?;
+            }
+            let inputs = [a.clone(), b.clone()];
+            for out in output.iter().chain(&png) {
+                refuse_input_as_output(out, &inputs)?;
             }
             crate::diff::run(&crate::diff::DiffOptions {
                 a,
@@ -378,6 +461,8 @@ fn render_command(
     aov_args: &[String],
     illustrate: Option<Option<u32>>,
 ) -> Result<()> {
+    // SIGINT, SIGTERM and SIGHUP stop the render between rows and before any output is committed.
+    crate::interrupt::install();
     // 1. Load and compile (all input errors surface here, before anything is written).
     let scene = Scene::load_with(scene_path, overrides)?;
     let aovs = Aov::parse_list(aov_args.iter().map(String::as_str), scene.lights.len())
@@ -408,9 +493,27 @@ fn render_command(
     if let Some((p, _)) = &png {
         check_output(p, "png")?;
     }
-    if threads == Some(0) {
-        return Err(Error::Usage("--threads must be at least 1".into()));
-    }
+    check_threads(threads)?;
+    let layer_channels: usize = scene
+        .image
+        .aovs
+        .iter()
+        .chain(&aovs)
+        .map(|a| a.channels().len())
+        .sum();
+    crate::limits::check_memory(
+        scene_path,
+        &format!(
+            "rendering {}x{} with {layer_channels} layer channels",
+            scene.image.width, scene.image.height
+        ),
+        crate::limits::image_bytes(
+            scene.image.width,
+            scene.image.height,
+            layer_channels,
+            png.is_some(),
+        ),
+    )?;
     // 2. Render.
     let opts = RenderOptions {
         threads,
@@ -418,9 +521,16 @@ fn render_command(
         aovs,
         illustrate: illustrate.map(|light| Illustrate { light }),
     };
-    let (film, stats) = render(&scene, &opts)
-        .map_err(|e| Error::Usage(format!("cannot start worker threads: {e}")))?;
-    // 3. Write.
+    let full = Region::full(scene.image.width, scene.image.height);
+    let hooks = Hooks {
+        cancel: Some(&crate::interrupt::CANCEL),
+        on_row: None,
+    };
+    let interrupted = || Error::Interrupted("interrupted: nothing was written".into());
+    let (film, stats) = render_region(&scene, &opts, full, hooks)
+        .map_err(|e| Error::Usage(format!("cannot start worker threads: {e}")))?
+        .ok_or_else(interrupted)?;
+    // 3. Write: both files are staged; a signal until then removes them (dropping a Staged does).
     let mut header = vec![
         (
             "phongrt.version".to_string(),
@@ -443,11 +553,22 @@ fn render_command(
         .as_ref()
         .map(|(p, ev)| film::stage_png_exposed(p, &film, *ev))
         .transpose()?;
+    if crate::interrupt::requested() {
+        return Err(interrupted());
+    }
     staged_exr.commit()?;
     if let Some(p) = staged_png {
         p.commit()?;
     }
-    // 4. One line of statistics.
+    // 4. One line of statistics, with a warning when some pixels came out infinite or NaN.
+    let nonfinite = film.nonfinite_pixels();
+    if nonfinite > 0 {
+        eprintln!(
+            "phongrt: warning: {}: {nonfinite} pixels are infinite or NaN (values beyond f32's range); see {}",
+            scene_path.display(),
+            output.display()
+        );
+    }
     let s = &scene.stats;
     let mut skipped = String::new();
     if s.degenerate_skipped + s.duplicates_skipped > 0 {
@@ -455,6 +576,9 @@ fn render_command(
             " ({} degenerate, {} duplicate skipped)",
             s.degenerate_skipped, s.duplicates_skipped
         );
+    }
+    if nonfinite > 0 {
+        skipped += &format!(", {nonfinite} non-finite pixels");
     }
     eprintln!(
         "phongrt: {}x{}, {} spp, {} rays ({} primary, {} shadow), {} triangles{skipped}, load {:.3} s, build {:.3} s, render {:.3} s, {:.2} Mrays/s",
@@ -473,8 +597,53 @@ fn render_command(
     Ok(())
 }
 
+/// The most worker threads a command accepts: far beyond any machine's cores, low enough that a typo
+/// (`--threads 20000`) cannot spend minutes starting threads that have no rows to render.
+pub const MAX_THREADS: usize = 1024;
+
+/// `--threads` must be in 1..=[`MAX_THREADS`].
+pub fn check_threads(threads: Option<usize>) -> Result<()> {
+    match threads {
+        Some(0) => Err(Error::Usage("--threads must be at least 1".into())),
+        Some(n) if n > MAX_THREADS => Err(Error::Usage(format!(
+            "--threads must be at most {MAX_THREADS}, got {n}"
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// Whether two paths name one existing file (same device and inode), however they are spelled.
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        match (std::fs::metadata(a), std::fs::metadata(b)) {
+            (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
+            _ => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y)
+    }
+}
+
+/// An output must not be one of the command's own inputs: the run would replace what it reads.
+fn refuse_input_as_output(output: &Path, inputs: &[PathBuf]) -> Result<()> {
+    if let Some(i) = inputs.iter().find(|i| same_file(i, output)) {
+        return Err(Error::input(
+            output,
+            format!(
+                "output is also an input ({}); write to another file",
+                i.display()
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// An output path must have the expected extension and an existing folder.
-fn check_output(path: &Path, ext: &str) -> Result<()> {
+pub(crate) fn check_output(path: &Path, ext: &str) -> Result<()> {
     if path
         .as_os_str()
         .to_string_lossy()

@@ -1,5 +1,5 @@
 //! `phongrt diff A.exr B.exr`: per-channel error statistics of two EXRs, a signed difference EXR and a
-//! diverging-colour-map PNG. The definitions (see README.md, "Difference images"):
+//! diverging-colour-map PNG. The definitions (see docs/diff-and-report.md):
 //!
 //! - Samples are compared in f64. A pair where A's or B's sample is NaN or ±infinity is *non-finite*: it
 //!   is counted, and left out of RMSE, max and PSNR (so one bad sample cannot turn a table into NaN).
