@@ -172,10 +172,10 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
     // 2. Its terms: the render loop's per-sample code on the same ray (the pixel centre).
     let frame = Frame::new(scene, &RenderOptions::default());
     let (fx, fy) = SampleGrid::new(1).position(x, y, 0);
-    let ray = scene.camera.ray(fx, fy);
+    let (ray, exact) = scene.primary_ray_exact(fx, fy);
     let mut samples = vec![LightSample::default(); scene.lights.len()];
     let mut counts = RayCounts::default();
-    let hit = frame.sample(&ray, &mut counts, &mut samples);
+    let hit = frame.sample_exact(&ray, &exact, &mut counts, &mut samples);
     let fog = scene.fog.map(|f| {
         let factor = hit.map_or(0.0, |h| f.factor(h.t));
         if hit.is_none() && !f.background {
@@ -268,7 +268,8 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
         material: m,
         shading: scene.object_shading[sp.object as usize],
         t: sh.t,
-        point: sh.p,
+        // World coordinates: the render origin added back.
+        point: (sh.p.as_dvec3() + scene.origin).as_vec3a(),
         normal: sh.n,
         v: sh.v,
         emission: base.emission,

@@ -53,9 +53,9 @@ impl Fog {
                 "key `{key}` does not apply to mode = \"{mode_name}\" ({hint})"
             ));
         }
-        let start = desc.start.map_or(0.0, |x| x.0);
-        let end = desc.end.map_or(1.0, |x| x.0);
-        let density = desc.density.map_or(1.0, |x| x.0);
+        let start = desc.start.map_or(0.0, |x| x.f32());
+        let end = desc.end.map_or(1.0, |x| x.f32());
+        let density = desc.density.map_or(1.0, |x| x.f32());
         if desc.mode == FogModeDesc::Linear && end == start {
             return Err("linear fog needs end ≠ start".into());
         }
@@ -64,7 +64,11 @@ impl Fog {
         }
         Ok(Fog {
             mode: desc.mode,
-            color: Vec3A::new(desc.color[0].0, desc.color[1].0, desc.color[2].0),
+            color: Vec3A::new(
+                desc.color[0].f32(),
+                desc.color[1].f32(),
+                desc.color[2].f32(),
+            ),
             start,
             end,
             density,

@@ -19,7 +19,7 @@ use crate::film::Film;
 use crate::geometry::{Ray, offset_ray_origin};
 use crate::lights::Incident;
 use crate::material::ShadingMode;
-use crate::scene::{Hit, OccluderScratch, Prim, Scene, ShadowQuery, SurfacePoint};
+use crate::scene::{ExactRay, Hit, OccluderScratch, Prim, Scene, ShadowQuery, SurfacePoint};
 use crate::shading::{self, LightTerms, Terms};
 use crate::shadows::{self, ShadowClass};
 use crate::vertex_shading::VertexShading;
@@ -423,6 +423,7 @@ impl Default for LightSample {
 pub struct SampleHit {
     /// The equation's terms, unfogged.
     pub terms: Terms,
+    /// The distance from the eye (from the film plane for orthographic cameras).
     pub t: f32,
     pub p: Vec3A,
     /// The shading normal, facing the viewer when lighting is two-sided.
@@ -470,6 +471,8 @@ pub struct TileScratch {
     answers: Vec<Option<u32>>,
     occluders: OccluderScratch,
     rays: Vec<Ray>,
+    /// Each ray in f64 before rounding ([`Scene::primary_ray_exact`]).
+    exact: Vec<ExactRay>,
     hits: Vec<Option<Hit>>,
 }
 
@@ -483,6 +486,7 @@ impl TileScratch {
             answers: Vec::new(),
             occluders: OccluderScratch::default(),
             rays: Vec::new(),
+            exact: Vec::new(),
             hits: Vec::new(),
         }
     }
@@ -543,9 +547,9 @@ impl<'a> Frame<'a> {
                 match self.features.bits() {
                     $($b => self.accumulate_pixel::<$b>(grid.n, scratch, out, |s, lights| {
                         let (fx, fy) = grid.position(x, y, s);
-                        let ray = self.scene.camera.ray(fx, fy);
+                        let (ray, exact) = self.scene.primary_ray_exact(fx, fy);
                         counts.primary += 1;
-                        self.sample_with::<$b>(&ray, counts, lights)
+                        self.sample_with::<$b>(&ray, &exact, counts, lights)
                     }),)*
                     _ => unreachable!(),
                 }
@@ -671,7 +675,14 @@ impl<'a> Frame<'a> {
                 Aov::Fog => put3(out, at, fog_sum * inv),
                 Aov::Normal => put3(out, at, normal_sum.normalize_or_zero()),
                 Aov::Depth => out[at] = nearest.map_or(0.0, |(t, _)| t),
-                Aov::Position => put3(out, at, nearest.map_or(Vec3A::ZERO, |(_, p)| p)),
+                // World coordinates: the render origin added back.
+                Aov::Position => put3(
+                    out,
+                    at,
+                    nearest.map_or(Vec3A::ZERO, |(_, p)| {
+                        (p.as_dvec3() + self.scene.origin).as_vec3a()
+                    }),
+                ),
                 Aov::Light(i) => put3(out, at, scratch.contributions[i as usize] * inv),
                 Aov::LightShadow(i) => {
                     out[at] = if covered == 0 {
@@ -703,8 +714,21 @@ impl<'a> Frame<'a> {
         counts: &mut RayCounts,
         lights: &mut [LightSample],
     ) -> Option<SampleHit> {
+        let exact = (ray.origin.as_dvec3(), ray.dir.as_dvec3());
+        self.sample_exact(ray, &exact, counts, lights)
+    }
+
+    /// [`Frame::sample`] for a ray that is the f32 rounding of the f64 ray `exact` (as from
+    /// [`Scene::primary_ray_exact`]): the render loop's own per-sample code.
+    pub fn sample_exact(
+        &self,
+        ray: &Ray,
+        exact: &ExactRay,
+        counts: &mut RayCounts,
+        lights: &mut [LightSample],
+    ) -> Option<SampleHit> {
         self.sample_with::<{ F_SPEC | F_FOG | F_LAYERS | F_VERTEX | F_SHADOWS }>(
-            ray, counts, lights,
+            ray, exact, counts, lights,
         )
     }
 
@@ -715,13 +739,14 @@ impl<'a> Frame<'a> {
     fn sample_with<const F: u8>(
         &self,
         ray: &Ray,
+        exact: &ExactRay,
         counts: &mut RayCounts,
         lights: &mut [LightSample],
     ) -> Option<SampleHit> {
         let mut plights = SmallVec::<[PendingLight; 4]>::new();
         let mut queries = SmallVec::<[ShadowQuery; 4]>::new();
         let hit = self.scene.intersect(ray, f32::INFINITY);
-        let h = self.prepare::<F>(ray, hit, counts, &mut plights, &mut queries)?;
+        let h = self.prepare::<F>(ray, exact, hit, counts, &mut plights, &mut queries)?;
         let answers: SmallVec<[Option<u32>; 4]> = queries
             .iter()
             .map(|q| {
@@ -739,6 +764,7 @@ impl<'a> Frame<'a> {
     fn prepare<const F: u8>(
         &self,
         ray: &Ray,
+        exact: &ExactRay,
         hit: Option<Hit>,
         counts: &mut RayCounts,
         plights: &mut SmallVec<[PendingLight; 4]>,
@@ -751,17 +777,22 @@ impl<'a> Frame<'a> {
         // 1. The closest hit (`scene.intersect(ray, ∞)`).
         let hit = hit?;
         let mut sp = scene.surface(ray, &hit);
+        // Spheres and planes: the point and normal where the f64 ray meets them (the f32 ray's
+        // rounding would otherwise shift a sharp highlight or a silhouette's shading).
+        scene.refine_surface(&mut sp, exact);
         // 2. Two-sided lighting: turn both normals toward the viewer (the geometric normal decides).
         let back = scene.lighting.two_sided && sp.n_geom.dot(ray.dir) > 0.0;
         if back {
             sp.n_geom = -sp.n_geom;
             sp.n_shade = -sp.n_shade;
+            sp.n_shade64 = -sp.n_shade64;
         }
-        // 3. Viewer direction: toward the eye, or OpenGL's infinite viewer.
-        let v = if scene.lighting.local_viewer {
-            -ray.dir
+        // 3. Viewer direction: toward the eye, or OpenGL's infinite viewer (f64 for the equation).
+        // The f64 one from the f64 ray: -ray.dir's rounding would shift a sharp highlight.
+        let (v, v64) = if scene.lighting.local_viewer {
+            (-ray.dir, -exact.1)
         } else {
-            scene.camera.backward()
+            (scene.camera.backward(), -scene.camera.exact.forward)
         };
         // 4. Where the light terms come from: the flat/Gouraud tables, or the equation right here.
         let cached = match sp.prim {
@@ -784,7 +815,7 @@ impl<'a> Frame<'a> {
             // 5. This light's unshadowed terms and what reaches the point.
             let (lt, inc, reaches) = match cached {
                 Some((index, b)) => {
-                    let inc = light.illuminate(sp.p);
+                    let inc = light.illuminate64(sp.p, sp.p64).to_f32();
                     let lt = self.vertex.terms(index, b, back as usize, i);
                     let reaches = inc.spot * inc.attenuation != 0.0
                         && (light.diffuse != Vec3A::ZERO || light.specular != Vec3A::ZERO);
@@ -792,9 +823,17 @@ impl<'a> Frame<'a> {
                 }
                 None => {
                     let e = if spec_on {
-                        shading::eval_light(&scene.lighting, light, material, sp.p, sp.n_shade, v)
+                        shading::eval_light64(
+                            &scene.lighting,
+                            light,
+                            material,
+                            sp.p,
+                            sp.p64,
+                            sp.n_shade64,
+                            v64,
+                        )
                     } else {
-                        shading::eval_light_diffuse(light, material, sp.p, sp.n_shade)
+                        shading::eval_light_diffuse64(light, material, sp.p, sp.p64, sp.n_shade64)
                     };
                     (e.terms, e.incident, e.reaches)
                 }
@@ -822,7 +861,8 @@ impl<'a> Frame<'a> {
         }
         Some(PendingHit {
             terms,
-            t: hit.t,
+            // The distance from the eye: the primary ray may start nearer the scene.
+            t: (hit.t as f64 + scene.primary_offset(ray)) as f32,
             p: sp.p,
             n: sp.n_shade,
             v,
@@ -920,16 +960,19 @@ impl<'a> Frame<'a> {
         ts.plights.clear();
         ts.queries.clear();
         ts.rays.clear();
+        ts.exact.clear();
         for &(x, y) in pixels {
             for s in 0..grid.n {
                 let (fx, fy) = grid.position(x, y, s);
-                ts.rays.push(scene.camera.ray(fx, fy));
+                let (ray, exact) = scene.primary_ray_exact(fx, fy);
+                ts.rays.push(ray);
+                ts.exact.push(exact);
             }
         }
         counts.primary += ts.rays.len() as u64;
         scene.intersect_all(&ts.rays, &mut ts.hits, &mut ts.occluders);
-        for (ray, &hit) in ts.rays.iter().zip(&ts.hits) {
-            let h = self.prepare::<F>(ray, hit, counts, &mut ts.plights, &mut ts.queries);
+        for ((ray, exact), &hit) in ts.rays.iter().zip(&ts.exact).zip(&ts.hits) {
+            let h = self.prepare::<F>(ray, exact, hit, counts, &mut ts.plights, &mut ts.queries);
             ts.pending.push(h);
         }
         scene.occluders(&ts.queries, &mut ts.answers, &mut ts.occluders);

@@ -95,6 +95,7 @@ fn grazing_scene(schlick: bool) -> RScene {
             ),
         ],
         margin: MARGIN,
+        terminator_margin: None,
     }
 }
 
