@@ -13,7 +13,7 @@
 //! or not finite, the vertex gets the area-weighted sum of the face normals around its *position* (so
 //! vertices split by texture seams still share one smooth normal).
 
-use glam::Vec3A;
+use glam::{DVec3, Vec3A};
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -23,7 +23,11 @@ use crate::material::Material;
 /// An indexed triangle mesh in object space.
 #[derive(Clone, Debug, Default)]
 pub struct TriMesh {
+    /// The vertices rounded to f32 (for normals and the mesh's own checks).
     pub positions: Vec<Vec3A>,
+    /// The same vertices as read (f64 from an OBJ file), which the scene transforms and moves to its
+    /// render origin before rounding: a model in survey or CAD coordinates keeps its digits.
+    pub exact: Vec<DVec3>,
     /// One unit normal per position.
     pub normals: Vec<Vec3A>,
     pub triangles: Vec<[u32; 3]>,
@@ -104,7 +108,8 @@ impl TriMesh {
             let base = mesh.positions.len() as u32;
             let nverts = m.positions.len() / 3;
             for (i, p) in m.positions.chunks_exact(3).enumerate() {
-                let v = Vec3A::new(p[0], p[1], p[2]);
+                let exact = DVec3::new(p[0], p[1], p[2]);
+                let v = exact.as_vec3a();
                 if !v.is_finite() {
                     return Err(Error::input(
                         path,
@@ -112,11 +117,13 @@ impl TriMesh {
                     ));
                 }
                 mesh.positions.push(v);
+                mesh.exact.push(exact);
             }
             let has_normals = m.normals.len() == m.positions.len();
             for i in 0..nverts {
                 given_normals.push(if has_normals {
-                    Vec3A::new(m.normals[3 * i], m.normals[3 * i + 1], m.normals[3 * i + 2])
+                    DVec3::new(m.normals[3 * i], m.normals[3 * i + 1], m.normals[3 * i + 2])
+                        .as_vec3a()
                         .try_normalize()
                 } else {
                     None
@@ -279,6 +286,7 @@ impl TriMesh {
     pub fn plain(positions: Vec<Vec3A>, normals: Vec<Vec3A>, triangles: Vec<[u32; 3]>) -> TriMesh {
         let material_ids = vec![NO_MATERIAL; triangles.len()];
         TriMesh {
+            exact: positions.iter().map(|p| p.as_dvec3()).collect(),
             positions,
             normals,
             triangles,
@@ -471,13 +479,14 @@ impl<R: std::io::Read> std::io::Read for UsemtlNames<R> {
 fn material_from_mtl(m: &tobj::Material) -> Material {
     // Every value was checked in `check_mtl_line`.
     let d = Material::default();
-    let c = |v: Option<[f32; 3]>, def: Vec3A| v.map(Vec3A::from).unwrap_or(def);
+    // tobj reads f64 (for the vertices); colours and shininess are f32 in the equation.
+    let c = |v: Option<[f64; 3]>, def: Vec3A| v.map(|v| DVec3::from(v).as_vec3a()).unwrap_or(def);
     Material {
         emission: c(m.emissive, d.emission),
         ambient: c(m.ambient, d.ambient),
         diffuse: c(m.diffuse, d.diffuse),
         specular: c(m.specular, d.specular),
-        shininess: m.shininess.unwrap_or(d.shininess),
+        shininess: m.shininess.map_or(d.shininess, |x| x as f32),
         specular_weight: d.specular_weight,
     }
 }

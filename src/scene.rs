@@ -487,9 +487,9 @@ impl Scene {
                         other => other,
                     })?;
                     let world: Vec<DVec3> = mesh
-                        .positions
+                        .exact
                         .iter()
-                        .map(|&p| xf.m.transform_point3(p.as_dvec3()))
+                        .map(|&p| xf.m.transform_point3(p))
                         .collect();
                     if !world.iter().all(|p| p.abs().max_element() <= MAX_COORD) {
                         return Err(Error::input(

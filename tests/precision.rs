@@ -383,3 +383,64 @@ fn sharp_highlights_spots_and_a_light_touching_a_surface() {
     }
     eprintln!("hard cases: largest rel. error {worst:.2e}");
 }
+
+/// An OBJ written in survey coordinates (a 2-unit quad 1.2e6 from the origin, with millimetre
+/// digits): its vertices are read in f64 and moved to the render origin before rounding, so each
+/// compiled vertex plus the origin is the file's number to within f32 rounding of the *small*
+/// render coordinate (about 1e-7 here), not of the file's (0.0625 at 1.2e6).
+#[test]
+fn obj_vertices_in_survey_coordinates_keep_their_digits() {
+    let dir = TestDir::new("precision-survey-obj");
+    let file_vertices = [
+        [1_234_567.123, 345.678, -987_654.321],
+        [1_234_569.123, 345.678, -987_654.321],
+        [1_234_569.123, 345.678, -987_652.321],
+        [1_234_567.123, 345.678, -987_652.321],
+    ];
+    let mut obj = String::new();
+    for v in &file_vertices {
+        obj += &format!("v {} {} {}\n", v[0], v[1], v[2]);
+    }
+    obj += "f 1 2 3\nf 1 3 4\n";
+    dir.write("survey.obj", obj);
+    let scene = compile_in(
+        &dir.path,
+        r#"[image]
+width = 8
+height = 6
+[camera]
+eye = [1234568.123, 350, -987650]
+look_at = [1234568.123, 345.678, -987653.321]
+fov_y = 40
+[[light]]
+kind = "point"
+position = [1234568, 360, -987653]
+[[object]]
+kind = "mesh"
+file = "survey.obj"
+"#,
+    );
+    assert!(
+        scene.origin.length() > 1e6,
+        "the render origin moved to the model"
+    );
+    let mut checked = 0;
+    for t in 0..scene.triangle_count() as u32 {
+        let tri = scene.triangle(t);
+        for (k, p) in tri.positions.iter().enumerate() {
+            let world = p.as_dvec3() + scene.origin;
+            let want = file_vertices
+                .iter()
+                .map(|v| DVec3::from(*v))
+                .min_by(|a, b| a.distance(world).total_cmp(&b.distance(world)))
+                .unwrap();
+            let err = (world - want).abs().max_element();
+            assert!(
+                err < 1e-6,
+                "triangle {t} vertex {k}: {world} vs the file's {want} ({err:e})"
+            );
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 6);
+}

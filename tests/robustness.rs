@@ -32,13 +32,9 @@ fn quad(z: f32, half: f32) -> TriMesh {
         Vec3A::new(half, half, z),
         Vec3A::new(-half, half, z),
     ];
-    TriMesh {
-        normals: vec![Vec3A::Z; 4],
-        positions: p,
-        triangles: vec![[0, 1, 2], [0, 2, 3]],
-        material_ids: vec![u32::MAX; 2],
-        materials: vec![],
-    }
+    let mut mesh = TriMesh::plain(p, vec![Vec3A::Z; 4], vec![[0, 1, 2], [0, 2, 3]]);
+    mesh.material_ids = vec![u32::MAX; 2];
+    mesh
 }
 
 /// The mesh's triangles as obvhs sees them.
