@@ -117,14 +117,14 @@ pub fn describe(message: &str, path: Option<&str>) -> String {
             found_words(found)
         ));
     }
-    if let Some(rest) = msg.strip_prefix("invalid length ") {
-        if let Some((n, expected)) = rest.split_once(", expected ") {
-            return at(format!(
-                "expected {}, found {n} element{}",
-                expected_words(expected),
-                if n == "1" { "" } else { "s" }
-            ));
-        }
+    if let Some(rest) = msg.strip_prefix("invalid length ")
+        && let Some((n, expected)) = rest.split_once(", expected ")
+    {
+        return at(format!(
+            "expected {}, found {n} element{}",
+            expected_words(expected),
+            if n == "1" { "" } else { "s" }
+        ));
     }
     if let Some(rest) = msg.strip_prefix("unknown field ") {
         let names = backticked(rest);
@@ -167,16 +167,16 @@ pub fn describe(message: &str, path: Option<&str>) -> String {
             });
         }
     }
-    if let Some(rest) = msg.strip_prefix("missing field ") {
-        if let Some(name) = backticked(rest).first() {
-            return match path {
-                Some(p) => format!("{} is missing the key `{name}`", table_of(p)),
-                None if matches!(name.as_str(), "image" | "camera") => {
-                    format!("the scene has no [{name}] table")
-                }
-                None => format!("missing key `{name}`"),
-            };
-        }
+    if let Some(rest) = msg.strip_prefix("missing field ")
+        && let Some(name) = backticked(rest).first()
+    {
+        return match path {
+            Some(p) => format!("{} is missing the key `{name}`", table_of(p)),
+            None if matches!(name.as_str(), "image" | "camera") => {
+                format!("the scene has no [{name}] table")
+            }
+            None => format!("missing key `{name}`"),
+        };
     }
     at(msg.to_string())
 }
