@@ -18,10 +18,6 @@ fn bundled_scenes() -> Vec<PathBuf> {
     fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
         for e in std::fs::read_dir(dir).unwrap() {
             let p = e.unwrap().path();
-            // scenes/bench holds timing scenes, one of which reads a model from outside the repository.
-            if p.is_dir() && p.file_name().is_some_and(|n| n == "bench") {
-                continue;
-            }
             if p.is_dir() {
                 walk(&p, out);
             } else if p.extension().is_some_and(|e| e == "toml") {
@@ -38,8 +34,14 @@ fn bundled_scenes() -> Vec<PathBuf> {
     out
 }
 
+/// The scene, compiled as `explain` compiles it; the 1080p timing scenes of scenes/bench at a tenth of
+/// their size (the same overrides `--size` gives), to keep the test short.
 fn load(path: &Path) -> (Scene, Vec<&'static str>) {
-    let file = SceneFile::load(path).unwrap();
+    let mut small = phongrt::scene_file::Overrides::default();
+    if path.parent().is_some_and(|d| d.ends_with("bench")) {
+        small.size(192, 108);
+    }
+    let file = SceneFile::load_with(path, &small).unwrap();
     let kinds = explain::light_kinds(&file);
     (explain::compile_one_sample(file).unwrap(), kinds)
 }
@@ -48,7 +50,7 @@ fn close(a: Vec3A, b: Vec3A) -> bool {
     (a - b).abs().max_element() <= 1e-6 + 1e-6 * b.abs().max_element()
 }
 
-/// Every bundled scene (but the timing scenes), a 4×4 grid of pixels plus one on the centre: `rgb` is bit for bit the pixel
+/// Every bundled scene (the timing scenes at a tenth of their size), a 4×4 grid of pixels plus one on the centre: `rgb` is bit for bit the pixel
 /// of a full 1-spp render, and emission + global_ambient + Σ(ambient + diffuse + specular) (fogged
 /// where there is fog) equals it to float rounding.
 #[test]
