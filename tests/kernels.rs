@@ -288,58 +288,44 @@ fn packets_equal_one_ray_queries_on_every_kernel() {
     }
 }
 
-#[test]
-fn unknown_or_unavailable_kernel_is_exit_2_naming_the_variable() {
-    let bin = env!("CARGO_BIN_EXE_phongrt");
+/// `phongrt render scenes/point.toml` with the environment variable `var` set to `value`: the exit
+/// code and stderr.
+fn render_with_env(var: &str, value: &str) -> (Option<i32>, String) {
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/point.toml");
-    let out = std::process::Command::new(bin)
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_phongrt"))
         .args([
             "render",
             scene.to_str().unwrap(),
             "-o",
             "/dev/null/never.exr",
         ])
-        .env("PHONGRT_KERNEL", "avx1024")
+        .env(var, value)
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn unknown_or_unavailable_kernel_is_exit_2_naming_the_variable() {
+    let (code, err) = render_with_env("PHONGRT_KERNEL", "avx1024");
+    assert_eq!(code, Some(2), "{err}");
     assert!(
         err.contains("PHONGRT_KERNEL") && err.contains("portable"),
         "{err}"
     );
-    let missing = Kernel::ALL.into_iter().find(|k| !k.available());
-    if let Some(k) = missing {
-        let out = std::process::Command::new(bin)
-            .args([
-                "render",
-                scene.to_str().unwrap(),
-                "-o",
-                "/dev/null/never.exr",
-            ])
-            .env("PHONGRT_KERNEL", k.name())
-            .output()
-            .unwrap();
-        assert_eq!(out.status.code(), Some(2), "{k:?}");
+    if let Some(k) = Kernel::ALL.into_iter().find(|k| !k.available()) {
+        let (code, err) = render_with_env("PHONGRT_KERNEL", k.name());
+        assert_eq!(code, Some(2), "{k:?}: {err}");
     }
 }
 
 #[test]
 fn unknown_bvh_preset_is_exit_2_naming_the_variable() {
-    let bin = env!("CARGO_BIN_EXE_phongrt");
-    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/point.toml");
-    let out = std::process::Command::new(bin)
-        .args([
-            "render",
-            scene.to_str().unwrap(),
-            "-o",
-            "/dev/null/never.exr",
-        ])
-        .env("PHONGRT_BVH", "quickest")
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
+    let (code, err) = render_with_env("PHONGRT_BVH", "quickest");
+    assert_eq!(code, Some(2), "{err}");
     assert!(
         err.contains("PHONGRT_BVH=quickest") && err.contains("very_slow"),
         "{err}"
