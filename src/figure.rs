@@ -1,13 +1,14 @@
 //! The figure of `phongrt explain --figure`: the 1-spp image with the vectors of the lecture's "Local
 //! illumination – point P" figure drawn at the explained point (n, v, and per light l_i and h_i or
-//! r_i), plus a side view in the plane of n and v. Drawn with plotters (text in the shipped DejaVu
-//! Sans) into the image's sRGB bytes.
+//! r_i), plus a side view in the plane of n and v, drawn with [`crate::plot`] into the image's sRGB
+//! bytes.
 
 use glam::Vec3A;
 
 use crate::camera::Projection;
 use crate::explain::Explanation;
 use crate::film::{self, Film};
+use crate::plot::{self, Canvas, Fill, Rgb};
 use crate::render::{RenderOptions, render};
 use crate::scene::Scene;
 use crate::scene_file::SpecularModel;
@@ -40,159 +41,136 @@ fn project(scene: &Scene, q: Vec3A) -> Option<(f32, f32)> {
 /// Draws the 1-spp image with n, v and, per light, l_i and h_i (or r_i) drawn and labelled at the
 /// point, as 8-bit RGB bytes; returns (width, height, bytes).
 pub fn figure(scene: &Scene, e: &Explanation) -> std::result::Result<(u32, u32, Vec<u8>), String> {
-    use plotters::prelude::*;
-    crate::report::register_font()?;
-    let err = |x: &dyn std::fmt::Display| x.to_string();
     let opts = RenderOptions {
         threads: None,
         ..Default::default()
     };
-    let (film, _) = render(scene, &opts).map_err(|x| err(&x))?;
+    let (film, _) = render(scene, &opts).map_err(|x| x.to_string())?;
     let (w, h) = (film.width, film.height);
     // Small images are enlarged (nearest neighbour) so that the labels stay readable.
     let k = (720 / w.max(1)).clamp(1, 4);
     let (fw, fh) = (w * k, h * k);
     let mut buf = upscale(&film, k);
-    'draw: {
-        let root = BitMapBackend::with_buffer(&mut buf, (fw, fh)).into_drawing_area();
-        let font = ("sans-serif", 16).into_font();
-        let px = |q: (f32, f32)| ((q.0 * k as f32) as i32, (q.1 * k as f32) as i32);
-        let Some(sf) = &e.surface else {
-            root.draw(&Text::new(
-                format!("pixel ({}, {}): background", e.x, e.y),
-                (8, 8),
-                font.color(&WHITE),
-            ))
-            .map_err(|x| err(&x))?;
-            root.present().map_err(|x| err(&x))?;
-            break 'draw;
-        };
-        let p = sf.point;
-        let Some(p2) = project(scene, p) else {
-            return Err("the point is behind the camera".into());
-        };
-        // Arrows about a sixth of the image height long, whatever the distance to the point.
-        let length = match scene.camera.projection {
-            Projection::Perspective { tan_half_fov } => {
-                (p - scene.camera.eye).dot(scene.camera.forward) * tan_half_fov * 0.5
-            }
-            Projection::Orthographic { half_height } => half_height * 0.5,
-        };
-        let hr = match e.specular_model {
-            SpecularModel::Blinn => "h",
-            SpecularModel::Phong => "r",
-        };
-        let mut arrows: Vec<(Vec3A, String, RGBColor)> =
-            vec![(sf.normal, "n".into(), RGBColor(255, 255, 255))];
-        let colours = [
-            RGBColor(255, 200, 40),
-            RGBColor(80, 220, 255),
-            RGBColor(255, 110, 200),
-            RGBColor(140, 255, 120),
-        ];
-        for l in &sf.lights {
-            let c = colours[l.light as usize % colours.len()];
-            arrows.push((l.l, format!("l{}", l.light), c));
-            if l.n_dot_l > 0.0 {
-                arrows.push((
-                    l.h_or_r.normalize_or_zero(),
-                    format!("{hr}{}", l.light),
-                    // The same hue, lighter.
-                    RGBColor(
-                        ((c.0 as u16 + 255) / 2) as u8,
-                        ((c.1 as u16 + 255) / 2) as u8,
-                        ((c.2 as u16 + 255) / 2) as u8,
-                    ),
-                ));
-            }
-        }
-        let a = px(p2);
-        for (dir, label, c) in &arrows {
-            let Some(q2) = project(scene, p + *dir * length) else {
-                continue;
-            };
-            arrow(&root, a, px(q2), *c, label)?;
-        }
-        // v points (almost) at the eye: drawn as "out of the picture", a dot in a circle.
-        let vcol = RGBColor(255, 255, 255);
-        root.draw(&Circle::new(a, 9, BLACK.stroke_width(4)))
-            .map_err(|x| err(&x))?;
-        root.draw(&Circle::new(a, 9, vcol.stroke_width(2)))
-            .map_err(|x| err(&x))?;
-        root.draw(&Circle::new(a, 2, vcol.filled()))
-            .map_err(|x| err(&x))?;
-        root.draw(&Text::new("v", (a.0 - 20, a.1 + 6), font.color(&vcol)))
-            .map_err(|x| err(&x))?;
-        root.draw(&Text::new("P", (a.0 + 10, a.1 + 6), font.color(&vcol)))
-            .map_err(|x| err(&x))?;
-        // The lecture's figure: the same vectors in the plane of n and v, seen from the side, where
-        // h (which the view above draws on l's line, since v points at the eye) stands apart.
-        let side = (fw.min(fh) / 3) as i32;
-        let (x0, y0) = (fw as i32 - side - 8, fh as i32 - side - 8);
-        root.draw(&Rectangle::new(
-            [(x0, y0), (x0 + side, y0 + side)],
-            RGBColor(20, 20, 28).mix(0.85).filled(),
-        ))
-        .map_err(|x| err(&x))?;
-        let n = sf.normal;
-        let t = (sf.v - n * sf.v.dot(n))
-            .try_normalize()
-            .unwrap_or_else(|| n.any_orthonormal_vector());
-        let o = (x0 + side / 2, y0 + side * 3 / 4);
-        let r = side as f32 * 0.4;
-        let flat = |d: Vec3A| (o.0 + (d.dot(t) * r) as i32, o.1 - (d.dot(n) * r) as i32);
-        root.draw(&PathElement::new(
-            vec![(x0 + 6, o.1), (x0 + side - 6, o.1)],
-            RGBColor(150, 150, 150).stroke_width(2),
-        ))
-        .map_err(|x| err(&x))?;
-        for (dir, label, c) in &arrows {
-            arrow(&root, o, flat(*dir), *c, label)?;
-        }
-        arrow(&root, o, flat(sf.v), RGBColor(255, 255, 255), "v")?;
-        root.draw(&Text::new(
-            "side view (plane of n, v)",
-            (x0 + 6, o.1 + 6),
-            ("sans-serif", 12)
-                .into_font()
-                .color(&RGBColor(200, 200, 200)),
-        ))
-        .map_err(|x| err(&x))?;
-        root.draw(&Text::new(
-            format!(
-                "pixel ({}, {}): object {} ({}), rgb = ({:.3}, {:.3}, {:.3})",
-                e.x, e.y, sf.object, sf.object_kind, e.rgb.x, e.rgb.y, e.rgb.z
-            ),
-            (8, 6),
-            font.color(&WHITE),
-        ))
-        .map_err(|x| err(&x))?;
-        root.present().map_err(|x| err(&x))?;
-    }
+    plot::draw_on(&mut buf, (fw, fh), |canvas| {
+        draw_vectors(canvas, scene, e, k, (fw, fh))
+    })?;
     Ok((fw, fh, buf))
 }
 
+/// The labels of the figure, the point's vectors and the side view, on the (enlarged) image.
+fn draw_vectors(
+    canvas: &Canvas,
+    scene: &Scene,
+    e: &Explanation,
+    k: u32,
+    (fw, fh): (u32, u32),
+) -> std::result::Result<(), String> {
+    let px = |q: (f32, f32)| ((q.0 * k as f32) as i32, (q.1 * k as f32) as i32);
+    let Some(sf) = &e.surface else {
+        let text = format!("pixel ({}, {}): background", e.x, e.y);
+        return canvas.text(&text, (8, 8), FONT_SIZE, Rgb::WHITE);
+    };
+    let p = sf.point;
+    let Some(p2) = project(scene, p) else {
+        return Err("the point is behind the camera".into());
+    };
+    // Arrows about a sixth of the image height long, whatever the distance to the point.
+    let length = match scene.camera.projection {
+        Projection::Perspective { tan_half_fov } => {
+            (p - scene.camera.eye).dot(scene.camera.forward) * tan_half_fov * 0.5
+        }
+        Projection::Orthographic { half_height } => half_height * 0.5,
+    };
+    let hr = match e.specular_model {
+        SpecularModel::Blinn => "h",
+        SpecularModel::Phong => "r",
+    };
+    let mut arrows: Vec<(Vec3A, String, Rgb)> = vec![(sf.normal, "n".into(), Rgb::WHITE)];
+    let colours = [
+        Rgb(255, 200, 40),
+        Rgb(80, 220, 255),
+        Rgb(255, 110, 200),
+        Rgb(140, 255, 120),
+    ];
+    for l in &sf.lights {
+        let c = colours[l.light as usize % colours.len()];
+        arrows.push((l.l, format!("l{}", l.light), c));
+        if l.n_dot_l > 0.0 {
+            arrows.push((
+                l.h_or_r.normalize_or_zero(),
+                format!("{hr}{}", l.light),
+                // The same hue, lighter.
+                Rgb(
+                    ((c.0 as u16 + 255) / 2) as u8,
+                    ((c.1 as u16 + 255) / 2) as u8,
+                    ((c.2 as u16 + 255) / 2) as u8,
+                ),
+            ));
+        }
+    }
+    let a = px(p2);
+    for (dir, label, c) in &arrows {
+        let Some(q2) = project(scene, p + *dir * length) else {
+            continue;
+        };
+        arrow(canvas, a, px(q2), *c, label)?;
+    }
+    // v points (almost) at the eye: drawn as "out of the picture", a dot in a circle.
+    let vcol = Rgb::WHITE;
+    canvas.circle(a, 9, Rgb::BLACK, Fill::Stroke(4))?;
+    canvas.circle(a, 9, vcol, Fill::Stroke(2))?;
+    canvas.circle(a, 2, vcol, Fill::Solid)?;
+    canvas.text("v", (a.0 - 20, a.1 + 6), FONT_SIZE, vcol)?;
+    canvas.text("P", (a.0 + 10, a.1 + 6), FONT_SIZE, vcol)?;
+    // The lecture's figure: the same vectors in the plane of n and v, seen from the side, where
+    // h (which the view above draws on l's line, since v points at the eye) stands apart.
+    let side = (fw.min(fh) / 3) as i32;
+    let (x0, y0) = (fw as i32 - side - 8, fh as i32 - side - 8);
+    canvas.rectangle((x0, y0), (x0 + side, y0 + side), Rgb(20, 20, 28), 0.85)?;
+    let n = sf.normal;
+    let t = (sf.v - n * sf.v.dot(n))
+        .try_normalize()
+        .unwrap_or_else(|| n.any_orthonormal_vector());
+    let o = (x0 + side / 2, y0 + side * 3 / 4);
+    let r = side as f32 * 0.4;
+    let flat = |d: Vec3A| (o.0 + (d.dot(t) * r) as i32, o.1 - (d.dot(n) * r) as i32);
+    canvas.line(
+        &[(x0 + 6, o.1), (x0 + side - 6, o.1)],
+        Rgb(150, 150, 150),
+        2,
+    )?;
+    for (dir, label, c) in &arrows {
+        arrow(canvas, o, flat(*dir), *c, label)?;
+    }
+    arrow(canvas, o, flat(sf.v), Rgb::WHITE, "v")?;
+    canvas.text(
+        "side view (plane of n, v)",
+        (x0 + 6, o.1 + 6),
+        12.0,
+        Rgb(200, 200, 200),
+    )?;
+    let caption = format!(
+        "pixel ({}, {}): object {} ({}), rgb = ({:.3}, {:.3}, {:.3})",
+        e.x, e.y, sf.object, sf.object_kind, e.rgb.x, e.rgb.y, e.rgb.z
+    );
+    canvas.text(&caption, (8, 6), FONT_SIZE, Rgb::WHITE)
+}
+
+/// The size of the figure's labels.
+const FONT_SIZE: f64 = 16.0;
+
 /// An arrow from `a` to `b` with a black outline and its label beyond the tip.
 fn arrow(
-    root: &plotters::drawing::DrawingArea<
-        plotters::backend::BitMapBackend<'_>,
-        plotters::coord::Shift,
-    >,
+    canvas: &Canvas,
     a: (i32, i32),
     b: (i32, i32),
-    c: plotters::style::RGBColor,
+    c: Rgb,
     label: &str,
 ) -> std::result::Result<(), String> {
-    use plotters::prelude::*;
-    let err = |x: &dyn std::fmt::Display| x.to_string();
-    let font = ("sans-serif", 16).into_font();
     let (dx, dy) = ((b.0 - a.0) as f32, (b.1 - a.1) as f32);
     let len = (dx * dx + dy * dy).sqrt();
-    let style = ShapeStyle::from(c).stroke_width(3);
-    root.draw(&PathElement::new(vec![a, b], BLACK.stroke_width(6)))
-        .map_err(|x| err(&x))?;
-    root.draw(&PathElement::new(vec![a, b], style))
-        .map_err(|x| err(&x))?;
+    canvas.line(&[a, b], Rgb::BLACK, 6)?;
+    canvas.line(&[a, b], c, 3)?;
     if len > 4.0 {
         // The arrow head: two strokes back from the tip at ±24°.
         let (ux, uy) = (dx / len, dy / len);
@@ -201,11 +179,7 @@ fn arrow(
             let (cs, sn) = (s.cos(), s.sin());
             let hx = -(ux * cs - uy * sn) * head;
             let hy = -(ux * sn + uy * cs) * head;
-            root.draw(&PathElement::new(
-                vec![b, (b.0 + hx as i32, b.1 + hy as i32)],
-                style,
-            ))
-            .map_err(|x| err(&x))?;
+            canvas.line(&[b, (b.0 + hx as i32, b.1 + hy as i32)], c, 3)?;
         }
     }
     let (tx, ty) = if len > 1.0 {
@@ -216,15 +190,8 @@ fn arrow(
     } else {
         (b.0 + 8, b.1 - 9)
     };
-    root.draw(&Text::new(
-        label.to_string(),
-        (tx + 1, ty + 1),
-        font.color(&BLACK),
-    ))
-    .map_err(|x| err(&x))?;
-    root.draw(&Text::new(label.to_string(), (tx, ty), font.color(&c)))
-        .map_err(|x| err(&x))?;
-    Ok(())
+    canvas.text(label, (tx + 1, ty + 1), FONT_SIZE, Rgb::BLACK)?;
+    canvas.text(label, (tx, ty), FONT_SIZE, c)
 }
 
 /// The film as sRGB8 bytes, each pixel repeated k×k times.

@@ -10,7 +10,6 @@
 //! log–log plot of render seconds against RMSE, drawn with plotters), and with `--keep-images` each
 //! run's EXR (`DIR/<run>.exr`).
 
-use std::fmt::Write as _;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -20,6 +19,7 @@ use crate::error::{Error, Result};
 use crate::film::{self, ExrData, Film, Staged};
 use crate::material::ShadingMode;
 use crate::render::{Hooks, Region, RenderOptions, RenderStats, render_region};
+use crate::report_outputs;
 use crate::scene::Scene;
 use crate::scene_file::{ObjectKindDesc, Overrides, SceneFile};
 
@@ -127,26 +127,26 @@ pub fn reference_spec() -> RunSpec {
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunResult {
     pub spec: RunSpec,
-    /// Seconds of the render loop (the fastest of the repeats, see [`REPEAT_BELOW`]).
-    pub render_s: f64,
+    /// The rays of the run, and the fastest render loop of the repeats (see [`REPEAT_BELOW`]).
+    pub stats: RenderStats,
     /// How many times the run was rendered.
     pub repeats: u32,
-    pub primary_rays: u64,
-    pub shadow_rays: u64,
-    /// Error against the reference over R, G, B (`None` when no finite sample pair exists).
-    pub rmse: Option<f64>,
-    /// dB; infinite when RMSE is 0.
-    pub psnr: Option<f64>,
-    pub max_abs: f64,
+    /// Error against the reference over R, G and B together (`phongrt diff`'s "all" row).
+    pub error: diff::ChannelStats,
 }
 
 impl RunResult {
+    /// Seconds of the fastest render loop.
+    pub fn render_s(&self) -> f64 {
+        self.stats.render_time.as_secs_f64()
+    }
+
     pub fn rays(&self) -> u64 {
-        self.primary_rays + self.shadow_rays
+        self.stats.rays()
     }
 
     pub fn mrays_per_s(&self) -> f64 {
-        self.rays() as f64 / self.render_s.max(1e-9) / 1e6
+        self.stats.mrays_per_s()
     }
 }
 
@@ -426,35 +426,34 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
         let cmp = diff::compare(reference, &image);
         let result = RunResult {
             spec: *spec,
-            render_s: best.as_secs_f64(),
+            stats: RenderStats {
+                render_time: best,
+                ..first
+            },
             repeats,
-            primary_rays: first.primary_rays,
-            shadow_rays: first.shadow_rays,
-            rmse: cmp.all.rmse,
-            psnr: cmp.all.psnr,
-            max_abs: cmp.all.max_abs,
+            error: cmp.all,
         };
         ui.line(format!(
             "phongrt report: {}/{} {}: render {:.4} s, {:.2} Mrays/s, RMSE {}",
             k + 1,
             specs.len(),
             spec.name(),
-            result.render_s,
+            result.render_s(),
             result.mrays_per_s(),
-            result.rmse.map_or("n/a".to_string(), fmt_num),
+            result.error.rmse.map_or("n/a".to_string(), fmt_num),
         ));
         results.push(result);
     }
     ui.finish();
 
     // 3. Outputs: stage all, then commit all.
-    let md = markdown(&info, &results);
+    let md = report_outputs::markdown(&info, &results);
     let md_path = outdir.join("report.md");
     let csv_path = outdir.join("report.csv");
     let png_path = outdir.join("report.png");
-    let csv_text = csv(&results);
-    let png_bytes =
-        plot(&info, &results).map_err(|m| Error::io(&png_path, std::io::Error::other(m)))?;
+    let csv_text = report_outputs::csv(&results);
+    let png_bytes = report_outputs::plot(&info, &results)
+        .map_err(|m| Error::io(&png_path, std::io::Error::other(m)))?;
     staged.push(film::stage_bytes(&md_path, md.as_bytes())?);
     staged.push(film::stage_bytes(&csv_path, csv_text.as_bytes())?);
     staged.push(film::stage_png_rgb8(
@@ -474,353 +473,4 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
         png_path.display()
     );
     Ok(())
-}
-
-/// PSNR for tables: "inf" when the images are equal, else two decimals.
-fn fmt_psnr(p: Option<f64>) -> String {
-    match p {
-        None => "n/a".to_string(),
-        Some(p) if p.is_infinite() => "inf".to_string(),
-        Some(p) => format!("{p:.2}"),
-    }
-}
-
-/// The CSV columns.
-pub const CSV_COLUMNS: [&str; 14] = [
-    "run",
-    "shading",
-    "samples",
-    "shadows",
-    "reference",
-    "render_s",
-    "repeats",
-    "rays",
-    "primary_rays",
-    "shadow_rays",
-    "mrays_per_s",
-    "rmse",
-    "psnr_db",
-    "max_abs_error",
-];
-
-/// `report.csv`: a header line, then one line per run; numbers in full precision (Rust's shortest
-/// round-trip form), PSNR `inf` for equal images, empty where a value does not exist.
-pub fn csv(results: &[RunResult]) -> String {
-    let mut s = CSV_COLUMNS.join(",");
-    s.push('\n');
-    for r in results {
-        let opt = |v: Option<f64>| match v {
-            None => String::new(),
-            Some(x) if x.is_infinite() => "inf".to_string(),
-            Some(x) => x.to_string(),
-        };
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            r.spec.name(),
-            shading_name(r.spec.shading),
-            r.spec.samples,
-            r.spec.shadows,
-            r.spec.reference,
-            r.render_s,
-            r.repeats,
-            r.rays(),
-            r.primary_rays,
-            r.shadow_rays,
-            r.mrays_per_s(),
-            opt(r.rmse),
-            opt(r.psnr),
-            r.max_abs,
-        );
-    }
-    s
-}
-
-/// Runs that cannot be drawn on the log–log plot (RMSE 0 or undefined).
-fn undrawable(results: &[RunResult]) -> Vec<&RunResult> {
-    results
-        .iter()
-        .filter(|r| !r.rmse.is_some_and(|e| e > 0.0) || r.render_s <= 0.0)
-        .collect()
-}
-
-/// `report.md`: a header naming the scene, the resolution, the machine's threads and the reference,
-/// notes, and the table.
-pub fn markdown(info: &ReportInfo, results: &[RunResult]) -> String {
-    let mut s = String::new();
-    let _ = writeln!(s, "# phongrt report: `{}`\n", info.scene.display());
-    let _ = writeln!(
-        s,
-        "- Scene: `{}`, {}x{} pixels, {} mesh object(s) with {} triangles, {} light(s) ({} casting shadows). \
-         The scene's own settings ({} spp, {} shading) are overridden by each run.",
-        info.scene.display(),
-        info.width,
-        info.height,
-        info.meshes,
-        info.triangles,
-        info.lights,
-        info.shadow_lights,
-        info.scene_samples,
-        shading_name(info.scene_shading),
-    );
-    let _ = writeln!(
-        s,
-        "- Machine: {} hardware thread(s); every render used {} thread(s). phongrt {}.",
-        info.machine_threads,
-        info.threads,
-        env!("CARGO_PKG_VERSION")
-    );
-    match &info.reference_file {
-        None => {
-            let _ = writeln!(
-                s,
-                "- Reference: Phong shading, {REFERENCE_SAMPLES} spp, shadows as in the scene, rendered by this \
-                 report (row `{}`; its error is 0 by definition).",
-                reference_spec().name()
-            );
-        }
-        Some(p) => {
-            let _ = writeln!(
-                s,
-                "- Reference: the image `{}` (`--reference`).",
-                p.display()
-            );
-        }
-    }
-    let _ = writeln!(
-        s,
-        "- Error: over R, G and B together, as `phongrt diff` defines it: RMSE = sqrt(mean((ref − run)²)), \
-         PSNR = 20·log10(max |ref| / RMSE) dB, max = max |ref − run|. Alpha is not compared."
-    );
-    let _ = writeln!(
-        s,
-        "- Render seconds: the render loop alone (as on `phongrt render`'s stats line); runs under {} s are \
-         repeated (at most {MAX_REPEATS} renders, no more once they add up to {} s) and the fastest is kept. Mrays/s = rays / render seconds.",
-        REPEAT_BELOW.as_secs_f64(),
-        REPEAT_BUDGET.as_secs_f64(),
-    );
-    let _ = writeln!(
-        s,
-        "- Shading applies to every mesh (overriding per-object `shading`); analytic spheres and planes are \
-         always Phong-shaded. `shadows = off`: every light's shadow rays are turned off."
-    );
-    if info.meshes == 0 {
-        let _ = writeln!(
-            s,
-            "- **This scene has no meshes**, so flat, Gouraud and Phong shading render the same image: \
-             their rows differ only by timing noise."
-        );
-    }
-    if info.shadow_lights == 0 {
-        let _ = writeln!(
-            s,
-            "- **No light casts shadows** in this scene, so the `shadows = off` run equals Phong at 1 spp."
-        );
-    }
-    let left_out: Vec<String> = undrawable(results)
-        .iter()
-        .map(|r| format!("`{}`", r.spec.name()))
-        .collect();
-    let _ = writeln!(
-        s,
-        "- Plot (`report.png`): render seconds against RMSE, both logarithmic, one line per shading method \
-         with a point per sample count. {}",
-        if left_out.is_empty() {
-            "Every run is drawn.".to_string()
-        } else {
-            format!(
-                "Left out, because RMSE = 0 cannot be drawn on a log axis: {}.",
-                left_out.join(", ")
-            )
-        }
-    );
-    let _ = writeln!(s);
-    let _ = writeln!(
-        s,
-        "| run | shading | spp | shadows | render s | rays | Mrays/s | RMSE | PSNR dB | max abs error |"
-    );
-    let _ = writeln!(s, "|---|---|--:|---|--:|--:|--:|--:|--:|--:|");
-    for r in results {
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {} | {:.4} | {} | {:.2} | {} | {} | {} |",
-            r.spec.name(),
-            shading_name(r.spec.shading),
-            r.spec.samples,
-            if r.spec.shadows { "on" } else { "off" },
-            r.render_s,
-            r.rays(),
-            r.mrays_per_s(),
-            r.rmse.map_or("n/a".to_string(), fmt_num),
-            fmt_psnr(r.psnr),
-            fmt_num(r.max_abs),
-        );
-    }
-    s
-}
-
-/// The font every text of the plot is drawn with (DejaVu Sans, shipped in assets/fonts with its licence).
-static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
-
-pub(crate) fn register_font() -> std::result::Result<(), String> {
-    static ONCE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    let ok = *ONCE.get_or_init(|| {
-        plotters::style::register_font("sans-serif", plotters::style::FontStyle::Normal, FONT)
-            .is_ok()
-    });
-    if ok {
-        Ok(())
-    } else {
-        Err("cannot load the plot font".to_string())
-    }
-}
-
-/// The colour of a shading method's line.
-fn colour(m: ShadingMode) -> plotters::style::RGBColor {
-    match m {
-        ShadingMode::Flat => plotters::style::RGBColor(200, 70, 40),
-        ShadingMode::Gouraud => plotters::style::RGBColor(40, 140, 70),
-        ShadingMode::Phong => plotters::style::RGBColor(40, 90, 200),
-    }
-}
-
-/// `[lo, hi]` widened by a factor on both sides in log space (and made non-empty).
-fn log_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
-    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-    for v in values {
-        lo = lo.min(v);
-        hi = hi.max(v);
-    }
-    if !(lo.is_finite() && lo > 0.0) {
-        return None;
-    }
-    if hi / lo < 10.0 {
-        // At least one decade, so the axis gets labels.
-        let mid = (lo * hi).sqrt();
-        lo = mid / 10f64.sqrt();
-        hi = mid * 10f64.sqrt();
-    }
-    Some((lo / 1.5, hi * 1.5))
-}
-
-/// Draws `report.png` as 8-bit RGB bytes of [`PLOT_SIZE`].
-pub fn plot(info: &ReportInfo, results: &[RunResult]) -> std::result::Result<Vec<u8>, String> {
-    use plotters::prelude::*;
-    register_font()?;
-    let e = |e: &dyn std::fmt::Display| e.to_string();
-    let (w, h) = PLOT_SIZE;
-    let mut buf = vec![255u8; w as usize * h as usize * 3];
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
-        root.fill(&WHITE).map_err(|x| e(&x))?;
-        let drawable: Vec<&RunResult> = results
-            .iter()
-            .filter(|r| r.rmse.is_some_and(|e| e > 0.0) && r.render_s > 0.0)
-            .collect();
-        let xr = log_range(drawable.iter().map(|r| r.render_s)).unwrap_or((1e-3, 1.0));
-        let yr = log_range(drawable.iter().filter_map(|r| r.rmse)).unwrap_or((1e-3, 1.0));
-        let name = info.scene.file_name().map_or_else(
-            || info.scene.display().to_string(),
-            |n| n.to_string_lossy().into_owned(),
-        );
-        let caption = format!(
-            "{name}, {}x{}: render time against error (reference: {})",
-            info.width,
-            info.height,
-            match &info.reference_file {
-                None => format!("phong, {REFERENCE_SAMPLES} spp"),
-                Some(p) => p.file_name().map_or_else(
-                    || p.display().to_string(),
-                    |n| n.to_string_lossy().into_owned()
-                ),
-            }
-        );
-        let mut chart = ChartBuilder::on(&root)
-            .caption(caption, ("sans-serif", 20))
-            .margin(16)
-            .x_label_area_size(48)
-            .y_label_area_size(72)
-            .build_cartesian_2d((xr.0..xr.1).log_scale(), (yr.0..yr.1).log_scale())
-            .map_err(|x| e(&x))?;
-        chart
-            .configure_mesh()
-            .x_desc("render time (s)")
-            .y_desc("RMSE against the reference (R, G, B)")
-            .x_label_formatter(&|v| fmt_num(*v))
-            .y_label_formatter(&|v| fmt_num(*v))
-            .label_style(("sans-serif", 14))
-            .axis_desc_style(("sans-serif", 16))
-            .light_line_style(RGBColor(235, 235, 235))
-            .bold_line_style(RGBColor(210, 210, 210))
-            .draw()
-            .map_err(|x| e(&x))?;
-        for m in SHADINGS {
-            let pts: Vec<(f64, f64, u32)> = drawable
-                .iter()
-                .filter(|r| r.spec.shading == m && r.spec.shadows && !r.spec.reference)
-                .filter_map(|r| r.rmse.map(|e| (r.render_s, e, r.spec.samples)))
-                .collect();
-            let c = colour(m);
-            chart
-                .draw_series(LineSeries::new(
-                    pts.iter().map(|&(x, y, _)| (x, y)),
-                    c.stroke_width(2),
-                ))
-                .map_err(|x| e(&x))?
-                .label(shading_name(m))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
-            chart
-                .draw_series(pts.iter().map(|&(x, y, spp)| {
-                    EmptyElement::at((x, y))
-                        + Circle::new((0, 0), 4, c.filled())
-                        + Text::new(
-                            format!("{spp} spp"),
-                            (6, -16),
-                            ("sans-serif", 13).into_font().color(&c),
-                        )
-                }))
-                .map_err(|x| e(&x))?;
-        }
-        let off: Vec<(f64, f64)> = drawable
-            .iter()
-            .filter(|r| !r.spec.shadows)
-            .filter_map(|r| r.rmse.map(|e| (r.render_s, e)))
-            .collect();
-        if !off.is_empty() {
-            let grey = RGBColor(90, 90, 90);
-            chart
-                .draw_series(off.iter().map(|&p| {
-                    EmptyElement::at(p)
-                        + Cross::new((0, 0), 6, grey.stroke_width(2))
-                        + Text::new(
-                            "no shadows",
-                            (8, 4),
-                            ("sans-serif", 13).into_font().color(&grey),
-                        )
-                }))
-                .map_err(|x| e(&x))?
-                .label("phong 1 spp, shadow rays off")
-                .legend(move |(x, y)| Cross::new((x + 10, y), 5, grey.stroke_width(2)));
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerLeft)
-            .label_font(("sans-serif", 14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(160, 160, 160))
-            .draw()
-            .map_err(|x| e(&x))?;
-        if drawable.is_empty() {
-            root.draw(&Text::new(
-                "no run has a non-zero error to plot",
-                (w as i32 / 2 - 150, h as i32 / 2),
-                ("sans-serif", 18).into_font(),
-            ))
-            .map_err(|x| e(&x))?;
-        }
-        root.present().map_err(|x| e(&x))?;
-    }
-    Ok(buf)
 }

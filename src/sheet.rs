@@ -3,15 +3,17 @@
 //!
 //! Tiles are the EXRs found below DIR (recursively, hidden entries skipped), sorted by their path
 //! relative to DIR, each shown as its R, G, B in 8-bit sRGB (clamped to [0, 1], as `--png`), shrunk
-//! (nearest pixel) to fit a cell of `--tile-width` × ¾ of it, and labelled with its path without
-//! `.exr` (underscores as spaces). `--diff A,B` adds a tile after the later of A and B: mean(R, G, B)
-//! of A minus that of B in `phongrt diff`'s diverging colour map, scaled by 1 / max |A − B|.
+//! (nearest pixel) to fit a cell of `--tile-width` × ¾ of it, and labelled (with [`crate::plot`]) with
+//! its path without `.exr` (underscores as spaces). `--diff A,B` adds a tile after the later of A and
+//! B: mean(R, G, B) of A minus that of B in `phongrt diff`'s diverging colour map, scaled by
+//! 1 / max |A − B|.
 
 use std::path::{Path, PathBuf};
 
 use crate::diff::colormap;
 use crate::error::{Error, Result};
 use crate::film::{self, ExrData, read_exr};
+use crate::plot::{self, Rgb};
 
 /// What `phongrt sheet` was asked for.
 #[derive(Clone, Debug)]
@@ -176,8 +178,6 @@ fn draw(
     columns: u32,
     tile_width: u32,
 ) -> std::result::Result<(u32, u32, Vec<u8>), String> {
-    use plotters::prelude::*;
-    crate::report::register_font()?;
     let cell_w = tile_width;
     let cell_h = tile_width * 3 / 4;
     let columns = columns.clamp(1, tiles.len().max(1) as u32);
@@ -187,12 +187,16 @@ fn draw(
         GAP + rows * (cell_h + LABEL_H + GAP),
     );
     let mut buf = vec![32u8; (w * h * 3) as usize];
-    for (i, t) in tiles.iter().enumerate() {
+    // The top-left corner of tile i's cell: rows of `columns` cells, each with its label strip below.
+    let cell_origin = |i: usize| {
         let (col, row) = (i as u32 % columns, i as u32 / columns);
-        let (x0, y0) = (
+        (
             GAP + col * (cell_w + GAP),
             GAP + row * (cell_h + LABEL_H + GAP),
-        );
+        )
+    };
+    for (i, t) in tiles.iter().enumerate() {
+        let (x0, y0) = cell_origin(i);
         // Shrink (never enlarge) to fit the cell, keeping the aspect; nearest pixel.
         let s = (cell_w as f64 / t.width as f64)
             .min(cell_h as f64 / t.height as f64)
@@ -212,26 +216,18 @@ fn draw(
             }
         }
     }
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
-        let font = ("sans-serif", 15)
-            .into_font()
-            .color(&RGBColor(235, 235, 235));
+    plot::draw_on(&mut buf, (w, h), |canvas| {
         for (i, t) in tiles.iter().enumerate() {
-            let (col, row) = (i as u32 % columns, i as u32 / columns);
-            let (x0, y0) = (
-                GAP + col * (cell_w + GAP),
-                GAP + row * (cell_h + LABEL_H + GAP),
-            );
-            root.draw(&Text::new(
-                fit(&t.label, cell_w),
+            let (x0, y0) = cell_origin(i);
+            canvas.text(
+                &fit(&t.label, cell_w),
                 (x0 as i32 + 2, (y0 + cell_h + 3) as i32),
-                font.clone(),
-            ))
-            .map_err(|e| e.to_string())?;
+                15.0,
+                Rgb(235, 235, 235),
+            )?;
         }
-        root.present().map_err(|e| e.to_string())?;
-    }
+        Ok(())
+    })?;
     Ok((w, h, buf))
 }
 
