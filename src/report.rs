@@ -7,8 +7,10 @@
 //!
 //! Outputs, all staged before any is committed (so an existing report is replaced whole or not at all):
 //! `DIR/report.md` (a header and a table), `DIR/report.csv` (one row per run), `DIR/report.png` (a
-//! log–log plot of render seconds against RMSE, drawn with plotters), and with `--keep-images` each
-//! run's EXR (`DIR/<run>.exr`).
+//! log–log plot of render seconds against RMSE), and with `--keep-images` each run's EXR
+//! (`DIR/<run>.exr`); their content is made in [`crate::report_outputs`]. SIGINT, SIGTERM and SIGHUP
+//! stop the sweep (exit code 130): the staged files are removed, an existing report is left as it
+//! was, and an output folder the report created is removed again.
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -327,16 +329,42 @@ fn render_once(
     };
     let full = Region::full(scene.image.width, scene.image.height);
     let hooks = Hooks {
-        cancel: None,
+        cancel: Some(&crate::interrupt::CANCEL),
         on_row,
     };
     render_region(scene, &opts, full, hooks)
         .map_err(|e| Error::Usage(format!("cannot start worker threads: {e}")))?
-        .ok_or_else(|| Error::Usage("render was cancelled".into()))
+        .ok_or_else(interrupted)
+}
+
+/// A report stopped by a signal: its staged files are removed, nothing is written.
+fn interrupted() -> Error {
+    Error::Interrupted("interrupted: no report was written".into())
+}
+
+/// The output folder while this run is the one that created it: removed again when dropped (if still
+/// empty, i.e. after the staged files are gone), so that a report that fails or is stopped leaves no
+/// folder behind; [`CreatedFolder::keep`] once the report is written.
+struct CreatedFolder(Option<PathBuf>);
+
+impl CreatedFolder {
+    fn keep(mut self) {
+        self.0 = None;
+    }
+}
+
+impl Drop for CreatedFolder {
+    fn drop(&mut self) {
+        if let Some(dir) = &self.0 {
+            let _ = std::fs::remove_dir(dir);
+        }
+    }
 }
 
 /// Runs `phongrt report`.
 pub fn run(opts: &ReportOptions) -> Result<()> {
+    // SIGINT, SIGTERM and SIGHUP stop the sweep between image rows and before any output is committed.
+    crate::interrupt::install();
     if opts.threads == Some(0) {
         return Err(Error::Usage("--threads must be at least 1".into()));
     }
@@ -353,7 +381,9 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
         .outdir
         .clone()
         .unwrap_or_else(|| default_outdir(&opts.scene));
+    let existed = outdir.is_dir();
     film::prepare_outdir(&outdir)?;
+    let created = CreatedFolder((!existed).then(|| outdir.clone()));
 
     // Mesh objects take the run's shading; spheres and planes keep Phong shading.
     let meshes: Vec<usize> = (file.desc.objects.iter().enumerate())
@@ -462,9 +492,13 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
         PLOT_SIZE.1,
         &png_bytes,
     )?);
+    if crate::interrupt::requested() {
+        return Err(interrupted());
+    }
     for s in staged {
         s.commit()?;
     }
+    created.keep();
     print!("{md}");
     eprintln!(
         "phongrt report: wrote {}, {} and {}",

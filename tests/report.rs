@@ -71,22 +71,17 @@ normal = [0, 1, 0]
     "tiny.toml"
 }
 
-const COLUMNS: [&str; 14] = [
-    "run",
-    "shading",
-    "samples",
-    "shadows",
-    "reference",
-    "render_s",
-    "repeats",
-    "rays",
-    "primary_rays",
-    "shadow_rays",
-    "mrays_per_s",
-    "rmse",
-    "psnr_db",
-    "max_abs_error",
-];
+/// The CSV's columns as docs/diff-and-report.md lists them for users ("columns `run, shading, …`").
+fn documented_columns() -> Vec<String> {
+    let doc = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/diff-and-report.md"),
+    )
+    .unwrap();
+    let intro = "`report.csv`: one row per run, columns `";
+    let list = &doc[doc.find(intro).expect("the report.csv columns in the docs") + intro.len()..];
+    let list = &list[..list.find('`').unwrap()];
+    list.split(',').map(|c| c.trim().to_string()).collect()
+}
 
 /// The CSV as a header and rows of column → value.
 fn read_csv(path: &Path) -> (Vec<String>, Vec<BTreeMap<String, String>>) {
@@ -179,7 +174,7 @@ fn report_rows_errors_and_plot() {
 
     // One row per run, the right columns, in sweep order.
     let (header, rows) = read_csv(&dir.join("out/report.csv"));
-    assert_eq!(header, COLUMNS);
+    assert_eq!(header, documented_columns());
     let names: Vec<String> = rows.iter().map(|r| r["run"].clone()).collect();
     assert_eq!(names, expected_names());
 
@@ -412,4 +407,117 @@ radius = 1
         assert_eq!(rmse(&format!("gouraud-{n}spp")), phong, "{n} spp");
     }
     assert_eq!(rmse("phong-1spp-noshadows"), rmse("phong-1spp"));
+}
+
+/// Every file below `dir` with its bytes (empty when `dir` does not exist).
+fn contents(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return BTreeMap::new();
+    };
+    entries
+        .map(|e| {
+            let e = e.unwrap();
+            let name = e.file_name().to_string_lossy().into_owned();
+            (name, std::fs::read(e.path()).unwrap())
+        })
+        .collect()
+}
+
+/// `report` stopped by SIGINT or SIGTERM after its k-th run (k counted from its progress lines on
+/// stderr, so the handler is installed by then) exits 130 and leaves the output folder as it was: no
+/// staged EXR or report file, the old report untouched, a folder it created removed. Stopped after the
+/// last run, while it stages and commits, it either exits 130 the same way or 0 with the whole report.
+#[test]
+fn report_interrupted_leaves_the_folder_as_it_was() {
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    use std::sync::mpsc;
+    use std::time::Duration;
+
+    let dir = TestDir::new("interrupt");
+    let scene = write_scene(&dir);
+    let runs = expected_names().len();
+    let mut seen = Vec::new();
+    for (case, (after, signal, old_report)) in [
+        (1, libc::SIGINT, false),
+        (1, libc::SIGTERM, true),
+        (7, libc::SIGTERM, false),
+        (7, libc::SIGINT, true),
+        (runs, libc::SIGINT, false),
+        (runs, libc::SIGTERM, true),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let out = dir.join(&format!("out{case}"));
+        if old_report {
+            std::fs::create_dir(&out).unwrap();
+            std::fs::write(out.join("report.md"), b"old report").unwrap();
+        }
+        let before = contents(&out);
+        let mut child = Command::new(env!("CARGO_BIN_EXE_phongrt"))
+            .current_dir(&dir.path)
+            .args(["report", scene, "--keep-images", "--threads", "2", "-o"])
+            .arg(&out)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let (tx, rx) = mpsc::channel();
+        let stderr = BufReader::new(child.stderr.take().unwrap());
+        std::thread::spawn(move || {
+            for line in stderr.lines() {
+                let _ = tx.send(line.unwrap());
+            }
+        });
+        let mut log = Vec::new();
+        let mut signalled = false;
+        loop {
+            match rx.recv_timeout(Duration::from_secs(60)) {
+                Ok(line) => {
+                    if !signalled && line.starts_with(&format!("phongrt report: {after}/{runs} ")) {
+                        // SAFETY: signalling our own child by its pid.
+                        unsafe { libc::kill(child.id() as i32, signal) };
+                        signalled = true;
+                    }
+                    log.push(line);
+                }
+                Err(mpsc::RecvTimeoutError::Disconnected) => break,
+                Err(mpsc::RecvTimeoutError::Timeout) => {
+                    let _ = child.kill();
+                    panic!("report ran longer than 60 s; stderr:\n{}", log.join("\n"));
+                }
+            }
+        }
+        let code = child.wait().unwrap().code();
+        let log = log.join("\n");
+        assert!(
+            signalled,
+            "case {case}: no progress line {after}/{runs}:\n{log}"
+        );
+        if after < runs {
+            assert_eq!(code, Some(130), "case {case}: stopped mid-sweep\n{log}");
+        }
+        match code {
+            Some(130) => {
+                assert!(log.contains("interrupted"), "case {case}: {log}");
+                assert_eq!(contents(&out), before, "case {case}: the folder changed");
+                assert_eq!(out.exists(), old_report, "case {case}");
+            }
+            Some(0) => {
+                let mut names: Vec<String> = expected_names()
+                    .iter()
+                    .map(|n| format!("{n}.exr"))
+                    .collect();
+                names.extend(["report.csv", "report.md", "report.png"].map(String::from));
+                names.sort();
+                let found: Vec<String> = contents(&out).into_keys().collect();
+                assert_eq!(found, names, "case {case}: a finished report is whole");
+            }
+            other => panic!("case {case}: exit {other:?}\n{log}"),
+        }
+        seen.push(code);
+    }
+    assert!(seen.contains(&Some(130)), "{seen:?}");
 }
