@@ -32,6 +32,7 @@ pub mod plot;
 pub mod render;
 pub mod report;
 pub mod report_outputs;
+pub mod report_sweep;
 pub mod scene;
 pub mod scene_file;
 pub mod shading;

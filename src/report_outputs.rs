@@ -8,10 +8,13 @@ use std::fmt::Write as _;
 use crate::diff::fmt_num;
 use crate::material::ShadingMode;
 use crate::plot::{self, Crosses, Line, LogLogChart, Rgb};
-use crate::report::{
-    MAX_REPEATS, PLOT_SIZE, REFERENCE_SAMPLES, REPEAT_BELOW, REPEAT_BUDGET, ReportInfo, RunResult,
-    SHADINGS, reference_spec, shading_name,
+use crate::report_sweep::{
+    MAX_REPEATS, REFERENCE_SAMPLES, REPEAT_BELOW, REPEAT_BUDGET, ReportInfo, RunResult, SHADINGS,
+    reference_spec, shading_name,
 };
+
+/// The size of `report.png` in pixels.
+pub const PLOT_SIZE: (u32, u32) = (900, 600);
 
 /// PSNR for tables: "inf" when the images are equal, else two decimals.
 fn fmt_psnr(p: Option<f64>) -> String {
