@@ -15,7 +15,7 @@
 //! |---|---|---|
 //! | `bvh_build` | obvhs `build_cwbvh_from_tris` with the renderer's preset, on the scene's triangles | triangles |
 //! | `primary_1t`, `primary_2t` | `Scene::intersect` over one ray per pixel centre, 1 or 2 threads | rays |
-//! | `shadow_1t`, `shadow_2t` | `render::shadow_occluder` from those hits toward the point light | rays |
+//! | `shadow_1t`, `shadow_2t` | `integrator::shadow_occluder` from those hits toward the point light | rays |
 //! | `frame` | `render::render` on 2 threads (primary rays, shading, shadow rays) | primary + shadow rays |
 //! | `frame_pixels` | the 100k frame at 320×240, 640×480, 1280×960 | rays |
 //! | `frame_lights` | the 100k frame with 1, 2, 4 shadowed point lights | rays |
@@ -37,9 +37,10 @@ use criterion::{
 use glam::Vec3A;
 use phongrt::accel::Kernel;
 use phongrt::geometry::Ray;
+use phongrt::integrator::{shadow_occluder, shadow_query};
 use phongrt::lights::{Incident, LightKind};
 use phongrt::mesh::{TriMesh, area_weighted_normals};
-use phongrt::render::{RenderOptions, render, shadow_occluder, shadow_query};
+use phongrt::render::{RenderOptions, render};
 use phongrt::scene::{OccluderScratch, Scene, ShadowQuery, SurfacePoint};
 use phongrt::scene_file::SceneFile;
 use rayon::prelude::*;
@@ -190,7 +191,7 @@ impl Fixture {
             .filter_map(|ray| {
                 let hit = scene.intersect(ray, f32::INFINITY)?;
                 let mut sp = scene.surface(ray, &hit);
-                // As in `render::Frame::sample`: two-sided lighting turns the normals toward the viewer.
+                // As in `integrator::Frame::prepare`: two-sided lighting turns the normals toward the viewer.
                 if scene.lighting.two_sided && sp.n_geom.dot(ray.dir) > 0.0 {
                     sp.n_geom = -sp.n_geom;
                     sp.n_shade = -sp.n_shade;
@@ -235,7 +236,11 @@ impl Fixture {
     fn count_occluded(&self, jobs: &[(SurfacePoint, Incident)]) -> usize {
         jobs.iter()
             .filter(|(sp, inc)| {
-                shadow_occluder(&self.scene, sp, self.light_position, inc).is_some()
+                shadow_occluder(
+                    &self.scene,
+                    shadow_query(&self.scene, sp, self.light_position, inc),
+                )
+                .is_some()
             })
             .count()
     }

@@ -9,7 +9,7 @@
 //! Prints the median of `runs` (default 7) timings per query on all threads.
 
 use phongrt::accel::Kernel;
-use phongrt::render::shadow_query;
+use phongrt::integrator::shadow_query;
 use phongrt::scene::{OccluderScratch, Scene, ShadowQuery};
 use rayon::prelude::*;
 use std::time::Instant;

@@ -23,6 +23,15 @@
 //! emission + ambient + diffuse + specular (+ fog) add up to the beauty image (R, G, B), pixel by pixel.
 //! Geometric layers (normal, depth, position, shadow, visibility, occluder) are never fogged or
 //! weighted like colour.
+//!
+//! Here too: the names parsed in one place ([`Aov::parse_list`]), where each layer's channels sit in a
+//! pixel's interleaved layer samples ([`Layout`]), and a pixel's sums over its samples written out as
+//! those channels ([`LayerSums`]).
+
+use glam::{DVec3, Vec3A};
+
+use crate::shading::Terms;
+use crate::shadows::ShadowClass;
 
 /// One requested layer.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -137,4 +146,188 @@ impl Aov {
         out.dedup();
         Ok(out)
     }
+}
+
+/// Where each requested layer's channels sit in a pixel's interleaved layer samples.
+#[derive(Clone, Debug, Default)]
+pub struct Layout {
+    pub aovs: Vec<(Aov, usize)>,
+    pub names: Vec<String>,
+    pub channels: usize,
+    /// Some layer needs per-light results.
+    pub per_light: bool,
+}
+
+impl Layout {
+    pub fn new(aovs: &[Aov]) -> Layout {
+        let mut l = Layout::default();
+        for &a in aovs {
+            l.aovs.push((a, l.channels));
+            let names = a.channels();
+            l.channels += names.len();
+            l.names.extend(names);
+            l.per_light |= matches!(
+                a,
+                Aov::Light(_)
+                    | Aov::LightShadow(_)
+                    | Aov::LightVisibility(_)
+                    | Aov::LightOccluder(_)
+            );
+        }
+        l
+    }
+}
+
+/// One pixel's layer values summed over its samples, in sample order, then written out by
+/// [`LayerSums::write`]. Colour sums are fogged (each sample's terms times its fog factor f).
+pub struct LayerSums {
+    terms: Terms,
+    fog: Vec3A,
+    normal: Vec3A,
+    /// (t, p) of the nearest hit.
+    nearest: Option<(f32, Vec3A)>,
+    /// Per light: samples per shadow class, the fogged contribution, the cast samples' occluders.
+    class_counts: Vec<[u32; 4]>,
+    contributions: Vec<Vec3A>,
+    occluders: Vec<Vec<u32>>,
+}
+
+impl LayerSums {
+    pub fn new(lights: usize) -> LayerSums {
+        LayerSums {
+            terms: Terms::default(),
+            fog: Vec3A::ZERO,
+            normal: Vec3A::ZERO,
+            nearest: None,
+            class_counts: vec![[0; 4]; lights],
+            contributions: vec![Vec3A::ZERO; lights],
+            occluders: vec![Vec::new(); lights],
+        }
+    }
+
+    /// Empties the sums for the next pixel.
+    #[inline]
+    pub fn clear(&mut self) {
+        self.terms = Terms::default();
+        self.fog = Vec3A::ZERO;
+        self.normal = Vec3A::ZERO;
+        self.nearest = None;
+        for i in 0..self.class_counts.len() {
+            self.class_counts[i] = [0; 4];
+            self.contributions[i] = Vec3A::ZERO;
+            self.occluders[i].clear();
+        }
+    }
+
+    /// A sample that hit nothing: the background's share `emission` (fogged) and the fog's `fog`.
+    #[inline]
+    pub fn add_miss(&mut self, emission: Vec3A, fog: Vec3A) {
+        self.terms.emission += emission;
+        self.fog += fog;
+    }
+
+    /// A sample that hit a surface at distance `t`, point `p` with normal `n`: its unfogged `terms`,
+    /// fog factor `f` and fog share `fog`.
+    #[inline]
+    pub fn add_hit(&mut self, terms: &Terms, f: f32, fog: Vec3A, t: f32, p: Vec3A, n: Vec3A) {
+        self.terms.emission += terms.emission * f;
+        self.terms.ambient += terms.ambient * f;
+        self.terms.diffuse += terms.diffuse * f;
+        self.terms.specular += terms.specular * f;
+        self.fog += fog;
+        self.normal += n;
+        if self.nearest.is_none_or(|(t_near, _)| t < t_near) {
+            self.nearest = Some((t, p));
+        }
+    }
+
+    /// Light `i` at a sample that hit: its class, fogged contribution and occluder.
+    #[inline]
+    pub fn add_light(
+        &mut self,
+        i: usize,
+        class: ShadowClass,
+        contribution: Vec3A,
+        occluder: Option<u32>,
+    ) {
+        self.class_counts[i][class as usize] += 1;
+        self.contributions[i] += contribution;
+        if let Some(o) = occluder {
+            self.occluders[i].push(o);
+        }
+    }
+
+    /// The layers of `layout` into `out`: colour sums times `inv` (1/samples), `covered` of the
+    /// samples hit, positions moved back to world coordinates by `origin`.
+    pub fn write(
+        &mut self,
+        layout: &Layout,
+        out: &mut [f32],
+        inv: f32,
+        covered: u32,
+        origin: DVec3,
+    ) {
+        let put3 = |out: &mut [f32], at: usize, v: Vec3A| {
+            out[at..at + 3].copy_from_slice(&[v.x, v.y, v.z])
+        };
+        for &(aov, at) in &layout.aovs {
+            match aov {
+                Aov::Emission => put3(out, at, self.terms.emission * inv),
+                Aov::Ambient => put3(out, at, self.terms.ambient * inv),
+                Aov::Diffuse => put3(out, at, self.terms.diffuse * inv),
+                Aov::Specular => put3(out, at, self.terms.specular * inv),
+                Aov::Fog => put3(out, at, self.fog * inv),
+                Aov::Normal => put3(out, at, self.normal.normalize_or_zero()),
+                Aov::Depth => out[at] = self.nearest.map_or(0.0, |(t, _)| t),
+                Aov::Position => put3(
+                    out,
+                    at,
+                    self.nearest
+                        .map_or(Vec3A::ZERO, |(_, p)| (p.as_dvec3() + origin).as_vec3a()),
+                ),
+                Aov::Light(i) => put3(out, at, self.contributions[i as usize] * inv),
+                Aov::LightShadow(i) => {
+                    out[at] = if covered == 0 {
+                        ShadowClass::None.code()
+                    } else {
+                        majority(&self.class_counts[i as usize]).code()
+                    }
+                }
+                Aov::LightVisibility(i) => {
+                    out[at] = if covered == 0 {
+                        0.0
+                    } else {
+                        self.class_counts[i as usize][0] as f32 / covered as f32
+                    }
+                }
+                Aov::LightOccluder(i) => {
+                    out[at] =
+                        most_frequent(&mut self.occluders[i as usize]).map_or(-1.0, |o| o as f32)
+                }
+            }
+        }
+    }
+}
+
+/// The class with the most samples; ties go to the lower code.
+fn majority(counts: &[u32; 4]) -> ShadowClass {
+    let mut best = 0;
+    for c in 1..4 {
+        if counts[c] > counts[best] {
+            best = c;
+        }
+    }
+    ShadowClass::ALL[best]
+}
+
+/// The most frequent value (ties: the smallest), or `None` for an empty list.
+fn most_frequent(v: &mut [u32]) -> Option<u32> {
+    v.sort_unstable();
+    let mut best: Option<(u32, usize)> = None;
+    for run in v.chunk_by(|a, b| a == b) {
+        if best.is_none_or(|(_, n)| run.len() > n) {
+            best = Some((run[0], run.len()));
+        }
+    }
+    best.map(|(x, _)| x)
 }

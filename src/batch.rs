@@ -35,6 +35,7 @@ use crate::render::{Hooks, Region, RenderOptions, render_region};
 use crate::scene::Scene;
 use crate::scene_file::{ObjectKindDesc, SceneFile};
 use crate::tiles::{HASH_KEY, TileGrid, tile_name};
+use crate::ui::BatchProgress;
 
 /// Per-scene overrides from a job list.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -629,7 +630,7 @@ pub fn run_batch(opts: &BatchOptions) -> Result<()> {
     }
 
     // 2. Render, one item after another.
-    let ui = Ui::new(std::io::stderr().is_terminal(), items.len() as u64);
+    let ui = BatchProgress::new(std::io::stderr().is_terminal(), items.len() as u64);
     if opts.shard.count > 1 {
         ui.line(&format!(
             "shard {}/{}: {} of {total} items",
@@ -741,7 +742,7 @@ fn blank_record(job: &Job, item: &Item, status: Status) -> Record {
 }
 
 /// Loads, checks, renders and writes one item; every failure ends up in the record.
-fn run_item(job: &Job, item: &Item, opts: &BatchOptions, ui: &Ui) -> Record {
+fn run_item(job: &Job, item: &Item, opts: &BatchOptions, ui: &BatchProgress) -> Record {
     let t0 = Instant::now();
     let mut rec = blank_record(job, item, Status::Failed);
     let result = render_item(job, item, opts, ui, &mut rec);
@@ -760,7 +761,7 @@ fn render_item(
     job: &Job,
     item: &Item,
     opts: &BatchOptions,
-    ui: &Ui,
+    ui: &BatchProgress,
     rec: &mut Record,
 ) -> Result<Status> {
     // Read, apply overrides, hash.
@@ -1122,85 +1123,6 @@ pub fn summary_csv(records: &[Record]) -> String {
         s.push('\n');
     }
     s
-}
-
-/// Progress on stderr: two bars (the batch, the current scene's rows) on a terminal, plain lines
-/// otherwise.
-struct Ui {
-    bars: Option<(
-        indicatif::MultiProgress,
-        indicatif::ProgressBar,
-        indicatif::ProgressBar,
-    )>,
-}
-
-impl Ui {
-    fn new(terminal: bool, items: u64) -> Ui {
-        let bars = terminal.then(|| {
-            let multi = indicatif::MultiProgress::new();
-            let batch = multi.add(indicatif::ProgressBar::new(items));
-            if let Ok(st) = indicatif::ProgressStyle::with_template(
-                "batch {bar:30} {pos}/{len} scenes, ETA {eta} {msg}",
-            ) {
-                batch.set_style(st);
-            }
-            let scene = multi.add(indicatif::ProgressBar::new(1));
-            if let Ok(st) = indicatif::ProgressStyle::with_template(
-                "scene {bar:30} {percent:>3}% rows, ETA {eta} {msg}",
-            ) {
-                scene.set_style(st);
-            }
-            (multi, batch, scene)
-        });
-        Ui { bars }
-    }
-
-    fn line(&self, msg: &str) {
-        match &self.bars {
-            Some((multi, _, _)) => {
-                let _ = multi.println(format!("phongrt: {msg}"));
-            }
-            None => eprintln!("phongrt: {msg}"),
-        }
-    }
-
-    fn start(&self, name: &str) {
-        if let Some((_, _, scene)) = &self.bars {
-            scene.set_message(name.to_string());
-            scene.set_length(1);
-            scene.reset();
-        }
-    }
-
-    fn scene_rows(&self, rows: u64) {
-        if let Some((_, _, scene)) = &self.bars {
-            scene.set_length(rows);
-            scene.reset();
-        }
-    }
-
-    fn row_done(&self) {
-        if let Some((_, _, scene)) = &self.bars {
-            scene.inc(1);
-        }
-    }
-
-    fn done(&self, mrays: Option<f64>) {
-        if let Some((_, batch, _)) = &self.bars {
-            batch.inc(1);
-            if let Some(m) = mrays {
-                batch.set_message(format!("(last {m:.2} Mrays/s)"));
-            }
-        }
-    }
-
-    fn finish(&self) {
-        if let Some((multi, batch, scene)) = &self.bars {
-            scene.finish_and_clear();
-            batch.finish_and_clear();
-            let _ = multi.clear();
-        }
-    }
 }
 
 /// What [`join_summaries`] found: the shards present, missing and incomplete, and the joined JSON.

@@ -11,9 +11,10 @@ use crate::aov::Aov;
 use crate::batch::{BatchOptions, Shard};
 use crate::error::{Error, Result};
 use crate::film;
-use crate::render::{Hooks, Illustrate, Region, RenderOptions, render_region};
+use crate::render::{Hooks, Region, RenderOptions, render_region};
 use crate::scene::Scene;
 use crate::scene_file::Overrides;
+use crate::shadows::Illustrate;
 use crate::tiles::TileGrid;
 
 /// phongrt: OpenGL-style Phong local illumination with cast and self shadows, ray traced, HDR output.

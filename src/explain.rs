@@ -2,10 +2,10 @@
 //! term.
 //!
 //! The scene is compiled with `samples = 1` (set on the description, before compiling), so the pixel
-//! is one primary ray through its centre. Its value comes from a 1×1 [`render_region`] (the image's
-//! own code), and its terms from [`Frame::sample`] on the same ray (the per-sample code of the render
-//! loop, which also fills the per-light layers): nothing here evaluates the lighting equation a
-//! second time. The geometric quantities shown with the terms (l, d, att, spot from
+//! is one primary ray through its centre. Its value and its terms come from
+//! [`Frame::inspect_pixel`], a one-pixel slice of the per-pixel path the image is rendered with
+//! (its general variant, which also fills the per-light results): nothing here evaluates the
+//! lighting equation a second time. The geometric quantities shown with the terms (l, d, att, spot from
 //! [`Light::illuminate`](crate::lights::Light::illuminate), h or r and S from
 //! [`shading::specular_factor`], W(θ) from [`Material::specular_at`]) are the same functions the
 //! equation calls. Without fog, `rgb = emission + global_ambient + Σ_i (ambient_i + diffuse_i +
@@ -20,10 +20,8 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 use crate::film;
+use crate::integrator::{Frame, LightSample, RayCounts, SampleGrid};
 use crate::material::{Material, ShadingMode};
-use crate::render::{
-    Frame, Hooks, LightSample, RayCounts, Region, RenderOptions, SampleGrid, render_region,
-};
 use crate::scene::{Prim, Scene};
 use crate::scene_file::{LightKindDesc, SceneFile, SpecularModel};
 use crate::shading;
@@ -152,30 +150,23 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
             "--pixel {x},{y}: outside the {w}x{h} image (x in 0..{w}, y in 0..{h})"
         )));
     }
-    let threads =
-        |e: rayon::ThreadPoolBuildError| Error::Usage(format!("cannot start worker threads: {e}"));
-    // 1. The pixel as the image has it: a 1×1 region rendered by the render loop.
-    let opts = RenderOptions {
-        threads: Some(1),
-        ..Default::default()
-    };
-    let region = Region {
-        x0: x,
-        y0: y,
-        width: 1,
-        height: 1,
-    };
-    let (px, _) = render_region(scene, &opts, region, Hooks::default())
-        .map_err(threads)?
-        .ok_or_else(|| Error::Usage("the render was cancelled".into()))?;
-    let rgb = px.rgb(0, 0);
-    // 2. Its terms: the render loop's per-sample code on the same ray (the pixel centre).
-    let frame = Frame::new(scene, &RenderOptions::default());
-    let (fx, fy) = SampleGrid::new(1).position(x, y, 0);
-    let (ray, exact) = scene.primary_ray_exact(fx, fy);
+    // 1. The pixel and its one sample's terms, from the per-pixel path the image is rendered with
+    //    (a one-pixel slice of it, with every part of the model evaluated so that the per-light
+    //    results are filled).
+    let frame = Frame::new(scene, &[], None);
+    let grid = SampleGrid::new(1);
     let mut samples = vec![LightSample::default(); scene.lights.len()];
-    let mut counts = RayCounts::default();
-    let hit = frame.sample_exact(&ray, &exact, &mut counts, &mut samples);
+    let mut hit = None;
+    let px = frame.inspect_pixel(&grid, (x, y), &mut RayCounts::default(), |h, lights| {
+        hit = h.copied();
+        if h.is_some() {
+            samples.copy_from_slice(lights);
+        }
+    });
+    let rgb = Vec3A::new(px[0], px[1], px[2]);
+    // 2. The same primary ray (the pixel centre), for what it hits.
+    let (fx, fy) = grid.position(x, y, 0);
+    let (ray, _) = scene.primary_ray_exact(fx, fy);
     let fog = scene.fog.map(|f| {
         let factor = hit.map_or(0.0, |h| f.factor(h.t));
         if hit.is_none() && !f.background {

@@ -163,6 +163,36 @@ pub fn offset_ray_origin(p: Vec3A, p_error: Vec3A, n_geom: Vec3A, toward: Vec3A)
     )
 }
 
+/// Shadow segments toward point lights end this fraction of the way to the light (1 − 2^-16), so that a
+/// light lying on a surface is not blocked by that surface itself.
+pub const SHADOW_T_MAX_FRACTION: f32 = 1.0 - 1.0 / 65_536.0;
+
+/// The shadow ray from surface point `p` (rounding error bound `p_error`, geometric normal `n_geom`)
+/// toward a light in direction `l`, and how far it may go: it starts at [`offset_ray_origin`] on the
+/// light's side; toward a directional light (`light_position` `None`) it runs along `l` without end,
+/// toward a point or spot light it is the segment to [`SHADOW_T_MAX_FRACTION`] of the light's
+/// distance. `None` where the light sits on the origin (no ray, nothing can block it).
+#[inline]
+pub fn shadow_ray(
+    p: Vec3A,
+    p_error: Vec3A,
+    n_geom: Vec3A,
+    l: Vec3A,
+    light_position: Option<Vec3A>,
+) -> Option<(Ray, f32)> {
+    let origin = offset_ray_origin(p, p_error, n_geom, l);
+    let Some(pos) = light_position else {
+        return Some((Ray { origin, dir: l }, f32::INFINITY));
+    };
+    let to = pos - origin;
+    let dist = to.length();
+    if !(dist > 0.0) {
+        return None;
+    }
+    let dir = to / dist;
+    Some((Ray { origin, dir }, dist * SHADOW_T_MAX_FRACTION))
+}
+
 /// Widens a vector to f64 (tests evaluate the equation in f64 to check the f32 path).
 pub fn to_dvec3(v: Vec3A) -> DVec3 {
     DVec3::new(v.x as f64, v.y as f64, v.z as f64)
@@ -192,31 +222,19 @@ impl<const X: usize, const Y: usize, const Z: usize> Axes for Ax<X, Y, Z> {
 #[macro_export]
 #[doc(hidden)]
 macro_rules! with_axes {
-    ($wr:expr, $a:ident => $body:expr) => {{
+    ($wr:expr, $a:ident => $body:expr) => {
+        $crate::with_axes!(@orders $wr, $a, $body; (1, 2, 0) (2, 1, 0) (2, 0, 1) (0, 2, 1) (0, 1, 2); (1, 0, 2))
+    };
+    // One arm per order; the last order takes every other value of `axes()`.
+    (@orders $wr:expr, $a:ident, $body:expr; $(($x:literal, $y:literal, $z:literal))*; ($lx:literal, $ly:literal, $lz:literal)) => {{
         use $crate::geometry::Ax;
         match $wr.axes() {
-            (1, 2, 0) => {
-                type $a = Ax<1, 2, 0>;
+            $(($x, $y, $z) => {
+                type $a = Ax<$x, $y, $z>;
                 $body
-            }
-            (2, 1, 0) => {
-                type $a = Ax<2, 1, 0>;
-                $body
-            }
-            (2, 0, 1) => {
-                type $a = Ax<2, 0, 1>;
-                $body
-            }
-            (0, 2, 1) => {
-                type $a = Ax<0, 2, 1>;
-                $body
-            }
-            (0, 1, 2) => {
-                type $a = Ax<0, 1, 2>;
-                $body
-            }
+            })*
             _ => {
-                type $a = Ax<1, 0, 2>;
+                type $a = Ax<$lx, $ly, $lz>;
                 $body
             }
         }

@@ -127,51 +127,37 @@ impl Light {
     /// The incident light at `p`.
     #[inline]
     pub fn illuminate(&self, p: Vec3A) -> Incident {
-        match self.kind {
-            LightKind::Directional { to_light } => Incident {
-                l: to_light,
-                distance: f32::INFINITY,
-                attenuation: 1.0,
-                spot: 1.0,
-            },
-            LightKind::Point { position } => {
-                let (l, d) = toward(p, position);
-                Incident {
-                    l,
-                    distance: d,
-                    attenuation: self.attenuate(d),
+        let (position, exponent) = match self.kind {
+            LightKind::Directional { to_light } => {
+                return Incident {
+                    l: to_light,
+                    distance: f32::INFINITY,
+                    attenuation: 1.0,
                     spot: 1.0,
-                }
-            }
-            LightKind::Spot {
-                position,
-                axis,
-                cos_cutoff,
-                exponent,
-                cone,
-            } => {
-                let (l, d) = toward(p, position);
-                let spot = if !cone {
-                    1.0
-                } else {
-                    let cos_angle = -l.dot(axis);
-                    if cos_angle >= cos_cutoff {
-                        // The value in f64: cos^e amplifies the f32 rounding of cos e-fold
-                        // (1e-5 relative at e = 128); the in/out decision stays the f32 one.
-                        let w = (position - p).as_dvec3();
-                        let cos64 = -w.dot(axis.as_dvec3()) / w.length();
-                        cos64.max(0.0).powf(exponent as f64) as f32
-                    } else {
-                        0.0
-                    }
                 };
-                Incident {
-                    l,
-                    distance: d,
-                    attenuation: self.attenuate(d),
-                    spot,
-                }
             }
+            LightKind::Point { position } => (position, 0.0),
+            LightKind::Spot {
+                position, exponent, ..
+            } => (position, exponent),
+        };
+        let (l, d) = toward(p, position);
+        let spot = match self.inside_cone(|| l) {
+            None => 1.0,
+            // The value in f64: cos^e amplifies the f32 rounding of cos e-fold (1e-5 relative at
+            // e = 128); the in/out decision stays the f32 one.
+            Some(true) => {
+                let w = (position - p).as_dvec3();
+                let cos64 = -w.dot(self.axis64()) / w.length();
+                cos64.max(0.0).powf(exponent as f64) as f32
+            }
+            Some(false) => 0.0,
+        };
+        Incident {
+            l,
+            distance: d,
+            attenuation: self.attenuate(d),
+            spot,
         }
     }
 
@@ -185,61 +171,79 @@ impl Light {
             Some(e) => e.position,
             None => f.as_dvec3(),
         };
-        let toward64 = |q: DVec3| {
-            let v = q - p64;
-            let d = v.length();
-            if d > 0.0 {
-                (v * (1.0 / d), d)
-            } else {
-                (DVec3::ZERO, 0.0)
-            }
-        };
-        match self.kind {
-            LightKind::Directional { to_light } => Incident64 {
-                l: exact_position(to_light),
-                distance: f64::INFINITY,
-                attenuation: 1.0,
-                spot: 1.0,
-            },
-            LightKind::Point { position } => {
-                let (l, d) = toward64(exact_position(position));
-                Incident64 {
-                    l,
-                    distance: d,
-                    attenuation: self.attenuate64(d),
+        let (position, exponent) = match self.kind {
+            LightKind::Directional { to_light } => {
+                return Incident64 {
+                    l: exact_position(to_light),
+                    distance: f64::INFINITY,
+                    attenuation: 1.0,
                     spot: 1.0,
-                }
+                };
             }
+            LightKind::Point { position } => (position, 0.0),
             LightKind::Spot {
-                position,
+                position, exponent, ..
+            } => (position, exponent),
+        };
+        let v = exact_position(position) - p64;
+        let d = v.length();
+        let (l, d) = if d > 0.0 {
+            (v * (1.0 / d), d)
+        } else {
+            (DVec3::ZERO, 0.0)
+        };
+        let spot = match self.inside_cone(|| toward(p, position).0) {
+            None => 1.0,
+            Some(true) => (-l.dot(self.exact_axis())).max(0.0).powf(exponent as f64),
+            Some(false) => 0.0,
+        };
+        Incident64 {
+            l,
+            distance: d,
+            attenuation: self.attenuate64(d),
+            spot,
+        }
+    }
+
+    /// The spot cone test, in f32 from `l()` (unit, from the point toward the light; the boundary
+    /// counts as inside, as in GL): `None` for lights without a cone.
+    #[inline]
+    fn inside_cone(&self, l: impl FnOnce() -> Vec3A) -> Option<bool> {
+        match self.kind {
+            LightKind::Spot {
                 axis,
                 cos_cutoff,
-                exponent,
-                cone,
-            } => {
-                let (l, d) = toward64(exact_position(position));
-                let spot = if !cone {
-                    1.0
-                } else {
-                    let (l32, _) = toward(p, position);
-                    if -l32.dot(axis) >= cos_cutoff {
-                        let axis64 = match &self.exact {
-                            Some(e) => e.axis,
-                            None => axis.as_dvec3(),
-                        };
-                        (-l.dot(axis64)).max(0.0).powf(exponent as f64)
-                    } else {
-                        0.0
-                    }
-                };
-                Incident64 {
-                    l,
-                    distance: d,
-                    attenuation: self.attenuate64(d),
-                    spot,
-                }
-            }
+                cone: true,
+                ..
+            } => Some(-l().dot(axis) >= cos_cutoff),
+            _ => None,
         }
+    }
+
+    /// The spot axis widened to f64 (as the f32 spot factor's f64 value uses it).
+    #[inline]
+    fn axis64(&self) -> DVec3 {
+        match self.kind {
+            LightKind::Spot { axis, .. } => axis.as_dvec3(),
+            _ => DVec3::ZERO,
+        }
+    }
+
+    /// The exact f64 spot axis ([`Light::exact`]), or the f32 one widened.
+    #[inline]
+    fn exact_axis(&self) -> DVec3 {
+        match &self.exact {
+            Some(e) => e.axis,
+            None => self.axis64(),
+        }
+    }
+
+    /// Whether the light sends anything to a point where its factor spot·att is `spot_att`: the
+    /// factor is non-zero and the light has a diffuse or a specular colour. Where it does not, the
+    /// light leaves at most its ambient term, and no shadow ray is cast.
+    #[inline]
+    pub fn reaches(&self, spot_att: f64) -> bool {
+        spot_att != 0.0 && (self.diffuse != Vec3A::ZERO || self.specular != Vec3A::ZERO)
     }
 
     /// [`Light::attenuate`] in f64.

@@ -11,7 +11,6 @@
 //! run's EXR (`DIR/<run>.exr`).
 
 use std::fmt::Write as _;
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -22,6 +21,7 @@ use crate::material::ShadingMode;
 use crate::render::{Hooks, Region, RenderOptions, RenderStats, render_region};
 use crate::scene::Scene;
 use crate::scene_file::{ObjectKindDesc, Overrides, SceneFile};
+use crate::ui::ReportProgress;
 
 /// The shading methods of the sweep, in plot and table order.
 pub const SHADINGS: [ShadingMode; 3] =
@@ -238,52 +238,6 @@ pub fn default_outdir(scene: &Path) -> PathBuf {
     PathBuf::from(format!("report-{stem}"))
 }
 
-/// The progress display: an indicatif bar (work = samples × rows) when stderr is a terminal, plain
-/// lines (one per finished run) otherwise.
-struct Ui {
-    bar: Option<indicatif::ProgressBar>,
-}
-
-impl Ui {
-    fn new(total: u64) -> Ui {
-        let bar = std::io::stderr().is_terminal().then(|| {
-            let bar = indicatif::ProgressBar::new(total);
-            if let Ok(style) =
-                indicatif::ProgressStyle::with_template("{bar:40} {percent:>3}% {msg} (ETA {eta})")
-            {
-                bar.set_style(style);
-            }
-            bar
-        });
-        Ui { bar }
-    }
-
-    fn start(&self, msg: String) {
-        if let Some(b) = &self.bar {
-            b.set_message(msg);
-        }
-    }
-
-    fn inc(&self, n: u64) {
-        if let Some(b) = &self.bar {
-            b.inc(n);
-        }
-    }
-
-    fn line(&self, s: String) {
-        match &self.bar {
-            Some(b) => b.println(s),
-            None => eprintln!("{s}"),
-        }
-    }
-
-    fn finish(&self) {
-        if let Some(b) = &self.bar {
-            b.finish_and_clear();
-        }
-    }
-}
-
 /// The scene of one run: the user's overrides, then the run's settings, applied to the description
 /// (samples; shading of `[image]` and of every mesh object; every light's shadows when they are off;
 /// no layers), and compiled.
@@ -386,7 +340,7 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
         .iter()
         .map(|s| u64::from(s.samples) * u64::from(height))
         .sum();
-    let ui = Ui::new(total);
+    let ui = ReportProgress::new(total);
     let mut staged: Vec<Staged> = Vec::new();
     let mut reference = reference_file;
     let mut results = Vec::with_capacity(specs.len());

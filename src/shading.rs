@@ -21,6 +21,7 @@
 
 use glam::{DVec3, Vec3A};
 
+use crate::camera::{Camera, Projection};
 use crate::lights::{Incident, Light};
 use crate::material::Material;
 use crate::scene::Lighting;
@@ -90,7 +91,7 @@ pub fn eval_light(
     n: Vec3A,
     v: Vec3A,
 ) -> LightEval {
-    eval_light64(
+    eval_light64::<true>(
         lighting,
         light,
         m,
@@ -104,8 +105,11 @@ pub fn eval_light(
 /// Evaluates one light at the point `p64` (f64; `p` is its f32 rounding) with shading normal `n` and
 /// viewer direction `v` (unit to f32 precision at least; the specular lobe renormalises them),
 /// unshadowed, in f64; the terms are rounded to f32.
+///
+/// `SPEC = false` leaves the specular lobe out of the compiled code: the same values for a material
+/// whose specular colour is zero ([`Material::has_specular`] false), which skips the lobe anyway.
 #[inline]
-pub fn eval_light64(
+pub fn eval_light64<const SPEC: bool>(
     lighting: &Lighting,
     light: &Light,
     m: &Material,
@@ -114,68 +118,26 @@ pub fn eval_light64(
     n: DVec3,
     v: DVec3,
 ) -> LightEval {
+    debug_assert!(SPEC || !m.has_specular());
     // 1. Direction, distance, attenuation and spot factor of this light at p.
     let inc = light.illuminate64(p, p64);
     let incident = inc.to_f32();
     let k = inc.spot * inc.attenuation;
     let n_dot_l = n.dot(inc.l);
-    let reaches = k != 0.0 && (light.diffuse != Vec3A::ZERO || light.specular != Vec3A::ZERO);
-    let mut terms = LightTerms::default();
-    if k == 0.0 {
-        return LightEval {
-            incident,
-            n_dot_l: n_dot_l as f32,
-            reaches,
-            terms,
-        };
-    }
-    let kf = k as f32;
-    // 2. The light's ambient term, never shadowed.
-    terms.ambient = m.ambient * light.ambient * kf;
-    // 3. Lambert's cosine; facing away: no diffuse, no specular (self shadow).
-    if n_dot_l > 0.0 {
-        terms.diffuse = m.diffuse * light.diffuse * ((n_dot_l * k) as f32);
-        // 4. The specular lobe, weighted by ks or W(θ).
-        if m.has_specular() {
-            let s = specular_factor64(lighting.specular_model, n, inc.l, v, m.shininess);
-            terms.specular = m.specular_at(n_dot_l as f32) * light.specular * ((s * k) as f32);
-        }
-    }
-    LightEval {
-        incident,
-        n_dot_l: n_dot_l as f32,
-        reaches,
-        terms,
-    }
-}
-
-/// [`eval_light`] for a material without a specular lobe ([`Material::has_specular`] false): the same
-/// values, without the lobe (which [`eval_light`] skips for such materials as well).
-#[inline]
-pub fn eval_light_diffuse(light: &Light, m: &Material, p: Vec3A, n: Vec3A) -> LightEval {
-    eval_light_diffuse64(light, m, p, p.as_dvec3(), n.as_dvec3())
-}
-
-/// [`eval_light64`] for a material whose specular colour is zero.
-#[inline]
-pub fn eval_light_diffuse64(
-    light: &Light,
-    m: &Material,
-    p: Vec3A,
-    p64: DVec3,
-    n: DVec3,
-) -> LightEval {
-    debug_assert!(!m.has_specular());
-    let inc = light.illuminate64(p, p64);
-    let incident = inc.to_f32();
-    let k = inc.spot * inc.attenuation;
-    let n_dot_l = n.dot(inc.l);
-    let reaches = k != 0.0 && (light.diffuse != Vec3A::ZERO || light.specular != Vec3A::ZERO);
+    let reaches = light.reaches(k);
     let mut terms = LightTerms::default();
     if k != 0.0 {
-        terms.ambient = m.ambient * light.ambient * (k as f32);
+        let kf = k as f32;
+        // 2. The light's ambient term, never shadowed.
+        terms.ambient = m.ambient * light.ambient * kf;
+        // 3. Lambert's cosine; facing away: no diffuse, no specular (self shadow).
         if n_dot_l > 0.0 {
             terms.diffuse = m.diffuse * light.diffuse * ((n_dot_l * k) as f32);
+            // 4. The specular lobe, weighted by ks or W(θ).
+            if SPEC && m.has_specular() {
+                let s = specular_factor64(lighting.specular_model, n, inc.l, v, m.shininess);
+                terms.specular = m.specular_at(n_dot_l as f32) * light.specular * ((s * k) as f32);
+            }
         }
     }
     LightEval {
@@ -196,33 +158,24 @@ pub fn base_terms(lighting: &Lighting, m: &Material) -> Terms {
     }
 }
 
-/// Evaluates the equation at `p` with unit shading normal `n` and unit viewer direction `v`.
+/// The viewer direction `v` at a shaded point (unit, toward the viewer), in f32 and in f64.
 ///
-/// `visibility(i, incident)` is asked for light `i` only where its diffuse or specular term can be
-/// non-zero (spot·att > 0 and n·l > 0), so shadow rays are cast only where they matter; it returns
-/// `V_i` ∈ [0, 1].
+/// With `local_viewer` and a perspective camera it points toward the eye: `toward_eye()` gives it, as
+/// the caller has it (the primary ray reversed at a pixel, `eye − p` normalised at a flat face or
+/// Gouraud vertex). Otherwise it is OpenGL's infinite viewer, the camera's backward axis: an
+/// orthographic camera's eye is at infinity, and its primary rays all run along the forward axis,
+/// so reversing them gives these same bits.
 #[inline]
-pub fn shade(
+pub fn viewer(
     lighting: &Lighting,
-    lights: &[Light],
-    m: &Material,
-    p: Vec3A,
-    n: Vec3A,
-    v: Vec3A,
-    mut visibility: impl FnMut(usize, &Incident) -> f32,
-) -> Terms {
-    let mut terms = base_terms(lighting, m);
-    for (i, light) in lights.iter().enumerate() {
-        let e = eval_light(lighting, light, m, p, n, v);
-        terms.ambient += e.terms.ambient;
-        if e.n_dot_l <= 0.0 || (e.terms.diffuse == Vec3A::ZERO && e.terms.specular == Vec3A::ZERO) {
-            continue;
-        }
-        let vis = visibility(i, &e.incident);
-        terms.diffuse += e.terms.diffuse * vis;
-        terms.specular += e.terms.specular * vis;
+    camera: &Camera,
+    toward_eye: impl FnOnce() -> (Vec3A, DVec3),
+) -> (Vec3A, DVec3) {
+    if lighting.local_viewer && matches!(camera.projection, Projection::Perspective { .. }) {
+        toward_eye()
+    } else {
+        (camera.backward(), -camera.exact.forward)
     }
-    terms
 }
 
 /// `S` for a light with `n·l > 0`: Blinn's `max(n·h, 0)^α` or Phong's `max(r·v, 0)^α`

@@ -12,8 +12,10 @@
 //! decides "self": on a smooth low-poly mesh the two disagree in a band along the terminator, and
 //! letting the facet decide would draw the facets' staircase into the self-shadow boundary, while the
 //! image (which is lit with `n`) shows a smooth one. Shadow rays from that band start behind their own
-//! facet; see `render::shadow_occluder` for how they avoid counting the object's own far side as a
+//! facet; see `integrator::shadow_query` for how they avoid counting the object's own far side as a
 //! cast shadow.
+//!
+//! `--illustrate shadows` ([`Illustrate`]) paints these classes instead of radiance.
 
 /// The class of one light at one point.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -50,5 +52,36 @@ pub fn classify(reaches: bool, n_dot_l: f32, blocked: impl FnOnce() -> bool) -> 
         ShadowClass::Cast
     } else {
         ShadowClass::Lit
+    }
+}
+
+/// `--illustrate shadows`: the RGB channels show each pixel's shadow class for one light (or for all
+/// lights combined) in fixed colours, modulated by the facing ratio |n·v| so shapes stay readable.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Illustrate {
+    /// `None`: combine all lights (lit if any light reaches the point, else cast if any light is
+    /// blocked, else self if any faces away, else none).
+    pub light: Option<u32>,
+}
+
+/// The illustration colours (linear RGB), by [`ShadowClass`] code: lit, self, cast, none.
+pub const ILLUSTRATION_COLOURS: [[f32; 3]; 4] = [
+    [1.0, 0.82, 0.35],  // lit: warm yellow
+    [0.22, 0.38, 0.85], // self shadow: blue
+    [0.62, 0.08, 0.22], // cast shadow: crimson
+    [0.35, 0.35, 0.35], // none: grey
+];
+
+impl Illustrate {
+    /// The class shown at a sample where light `i` (of `lights`) has class `class(i)`.
+    #[inline]
+    pub fn class_at(&self, lights: usize, class: impl Fn(usize) -> ShadowClass) -> ShadowClass {
+        match self.light {
+            Some(i) => class(i as usize),
+            None => [ShadowClass::Lit, ShadowClass::Cast, ShadowClass::SelfShadow]
+                .into_iter()
+                .find(|c| (0..lights).any(|i| class(i) == *c))
+                .unwrap_or(ShadowClass::None),
+        }
     }
 }

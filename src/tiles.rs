@@ -6,8 +6,8 @@
 //! header has the grid as typed `int` attributes `phongrt.tile.rows`, `phongrt.tile.cols`,
 //! `phongrt.tile.row`, `phongrt.tile.col`, next to the batch's text attribute `phongrt.batch.hash`,
 //! which identifies the image (scene, overrides, meshes, phongrt version). Every pixel of a tile comes
-//! from [`crate::render::render_pixel`] with its image coordinates, so the merged image is
-//! bit-identical to the untiled render.
+//! from the render loop's per-pixel path ([`crate::integrator`]) with its image coordinates, so the
+//! merged image is bit-identical to the untiled render.
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;

@@ -14,16 +14,15 @@
 //! ray removes exactly that light's diffuse and specular share. With two-sided lighting both sides are
 //! evaluated (the back with the negated normal), and the side the pixel sees picks one. A vertex shared
 //! by triangles of different materials is evaluated once per material. The work runs in parallel, once
-//! per render, and is deterministic.
+//! per render (in the render's thread pool), and is deterministic.
 
 use glam::Vec3A;
-use rayon::prelude::*;
 use std::collections::HashMap;
 
-use crate::camera::Projection;
 use crate::material::ShadingMode;
+use crate::parallel;
 use crate::scene::Scene;
-use crate::shading::{LightTerms, eval_light};
+use crate::shading::{self, LightTerms, eval_light};
 
 /// Per-face and per-vertex lighting, computed once per render.
 #[derive(Debug, Default)]
@@ -101,28 +100,22 @@ impl VertexShading {
         }
         // 2. The equation at every slot, per light and side, in parallel.
         let backward = scene.camera.backward();
-        let perspective = matches!(scene.camera.projection, Projection::Perspective { .. });
         let mut terms = vec![LightTerms::default(); slots.len() * sides * lights];
-        terms
-            .par_chunks_mut(sides * lights)
-            .zip(slots.par_iter())
-            .for_each(|(out, s)| {
-                let m = &scene.materials[s.material as usize];
-                // The viewer as in the per-pixel path: toward the eye (perspective, local viewer) or
-                // the camera's backward axis.
-                let v = if scene.lighting.local_viewer && perspective {
-                    (scene.camera.eye - s.p).normalize_or(backward)
-                } else {
-                    backward
-                };
-                for side in 0..sides {
-                    let n = if side == 0 { s.n } else { -s.n };
-                    for (i, light) in scene.lights.iter().enumerate() {
-                        out[side * lights + i] =
-                            eval_light(&scene.lighting, light, m, s.p, n, v).terms;
-                    }
-                }
+        parallel::for_each_chunk(&mut terms, sides * lights, &slots, |out, s| {
+            let m = &scene.materials[s.material as usize];
+            // The viewer as in the per-pixel path, toward the eye from the slot's point. The tables
+            // take their inputs in f32 (widened by `eval_light`), so only the f32 direction is used.
+            let (v, _) = shading::viewer(&scene.lighting, &scene.camera, || {
+                let v = (scene.camera.eye - s.p).normalize_or(backward);
+                (v, v.as_dvec3())
             });
+            for side in 0..sides {
+                let n = if side == 0 { s.n } else { -s.n };
+                for (i, light) in scene.lights.iter().enumerate() {
+                    out[side * lights + i] = eval_light(&scene.lighting, light, m, s.p, n, v).terms;
+                }
+            }
+        });
         let points = slots.iter().map(|s| (s.p, s.n)).collect();
         VertexShading {
             lights,

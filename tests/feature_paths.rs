@@ -3,9 +3,12 @@
 
 use phongrt::aov::Aov;
 use phongrt::film::Film;
-use phongrt::render::{Features, Frame, Illustrate, RenderOptions, RenderPath, render_with_path};
+use phongrt::integrator::Frame;
+use phongrt::render::{RenderOptions, render_with_path};
 use phongrt::scene::Scene;
 use phongrt::scene_file::SceneFile;
+use phongrt::shadows::Illustrate;
+use phongrt::variants::{Features, RenderPath};
 use std::path::{Path, PathBuf};
 
 fn bundled_scenes() -> Vec<PathBuf> {
@@ -108,23 +111,23 @@ fn feature_set_follows_the_scene() {
     let opts = RenderOptions::default();
     // Diffuse-only floor with specular spheres: specular on; no fog; no layers; all Phong.
     let s = load("point.toml");
-    let f = Frame::with_path(&s, &opts, RenderPath::Specialised).features;
+    let f = Frame::with_path(&s, &opts.aovs, opts.illustrate, RenderPath::Specialised).features;
     assert!(
         f.specular && !f.fog && !f.layers && !f.vertex && f.shadows,
         "{f:?}"
     );
-    let f = Frame::with_path(&s, &opts, RenderPath::General).features;
+    let f = Frame::with_path(&s, &opts.aovs, opts.illustrate, RenderPath::General).features;
     assert_eq!(f, Features::ALL);
     // Fog scenes turn fog on; flat/Gouraud scenes the vertex tables.
     let s = load("fog_exp.toml");
     assert!(
-        Frame::with_path(&s, &opts, RenderPath::Specialised)
+        Frame::with_path(&s, &opts.aovs, opts.illustrate, RenderPath::Specialised)
             .features
             .fog
     );
     let s = load("shading_flat.toml");
     assert!(
-        Frame::with_path(&s, &opts, RenderPath::Specialised)
+        Frame::with_path(&s, &opts.aovs, opts.illustrate, RenderPath::Specialised)
             .features
             .vertex
     );
@@ -135,8 +138,13 @@ fn feature_set_follows_the_scene() {
         ..Default::default()
     };
     assert!(
-        Frame::with_path(&s, &with_depth, RenderPath::Specialised)
-            .features
-            .layers
+        Frame::with_path(
+            &s,
+            &with_depth.aovs,
+            with_depth.illustrate,
+            RenderPath::Specialised
+        )
+        .features
+        .layers
     );
 }

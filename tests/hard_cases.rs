@@ -8,10 +8,10 @@ mod common;
 
 use common::*;
 use glam::{DVec3, Vec3A};
-use phongrt::geometry::{Ray, intersect_plane, offset_ray_origin};
+use phongrt::geometry::{Ray, SHADOW_T_MAX_FRACTION, intersect_plane, offset_ray_origin};
+use phongrt::integrator::{RayCounts, shade_ray, shadow_occluder, shadow_query};
 use phongrt::lights::{Light, LightKind};
 use phongrt::material::{Material, SpecularWeight};
-use phongrt::render::{RayCounts, SHADOW_T_MAX_FRACTION, shade_ray, shadow_occluder};
 use phongrt::scene::{Lighting, Prim, Scene, SurfacePoint};
 use phongrt::scene_file::{SceneFile, SpecularModel};
 use phongrt::shading::{self, Terms};
@@ -239,7 +239,7 @@ fn light_at_distance_zero() {
             shininess: 10.0,
             ..Material::default()
         };
-        let t = shading::shade(
+        let t = shade(
             &lighting(SpecularModel::Blinn),
             &[light],
             &m,
@@ -435,7 +435,7 @@ fn shininess_0_and_10000() {
     let l = Vec3A::new(1.0, 1.0, 0.0).normalize();
     let v = Vec3A::new(1.0, 0.2, 0.0).normalize();
     let rv = (n * (2.0 * n.dot(l)) - l).dot(v);
-    let phong = shading::shade(
+    let phong = shade(
         &lighting(SpecularModel::Phong),
         &[dir_light(l)],
         &m(0.0),
@@ -447,7 +447,7 @@ fn shininess_0_and_10000() {
     // Blinn with n·h = 0 exactly: v = (−0.6, −0.8, 0) against l = (0.6, 0.8, 0)... h = 0; use l + v ⟂ n.
     let l2 = Vec3A::new(0.6, 0.8, 0.0);
     let v2 = Vec3A::new(0.6, -0.8, 0.0);
-    let blinn = shading::shade(
+    let blinn = shade(
         &lighting(SpecularModel::Blinn),
         &[dir_light(l2)],
         &m(0.0),
@@ -456,7 +456,7 @@ fn shininess_0_and_10000() {
         v2,
         |_, _| 1.0,
     );
-    let facing_away = shading::shade(
+    let facing_away = shade(
         &lighting(SpecularModel::Blinn),
         &[dir_light(-l)],
         &m(0.0),
@@ -486,7 +486,7 @@ fn shininess_0_and_10000() {
                 let b = j as f32 * 0.02 - 0.5; // n·h from 1 down to cos 0.25 (S down to subnormal and 0)
                 let l = Vec3A::new(a.sin(), a.cos(), 0.0);
                 let v = Vec3A::new(-(a + b).sin(), (a + b).cos(), 0.0001 * j as f32).normalize();
-                let t = shading::shade(
+                let t = shade(
                     &lighting(model),
                     &[dir_light(l)],
                     &m(10_000.0),
@@ -860,7 +860,7 @@ fn precision(scene: &Scene) -> (usize, usize, f64, String) {
             };
             let m = &scene.materials[sp.material as usize];
             let mut vis = vec![1.0f32; scene.lights.len()];
-            let terms = shading::shade(
+            let terms = shade(
                 &scene.lighting,
                 &scene.lights,
                 m,
@@ -869,7 +869,11 @@ fn precision(scene: &Scene) -> (usize, usize, f64, String) {
                 v,
                 |i, inc| {
                     let lv = if !scene.lights[i].shadows
-                        || shadow_occluder(scene, &sp, scene.lights[i].position(), inc).is_none()
+                        || shadow_occluder(
+                            scene,
+                            shadow_query(scene, &sp, scene.lights[i].position(), inc),
+                        )
+                        .is_none()
                     {
                         1.0
                     } else {

@@ -7,8 +7,9 @@ use glam::{DVec3, Vec3A};
 use phongrt::aov::Aov;
 use phongrt::film::Film;
 use phongrt::mesh::TriMesh;
-use phongrt::render::{Illustrate, RenderOptions, render};
+use phongrt::render::{RenderOptions, render};
 use phongrt::scene::{Prim, Scene};
+use phongrt::shadows::Illustrate;
 use phongrt::vertex_shading::VertexShading;
 use std::path::Path;
 
@@ -564,7 +565,7 @@ fn shadow_illustration_colours() {
         Some(Illustrate { light: Some(0) }),
     );
     let class = film.layer("light0.shadow").unwrap();
-    let colours = phongrt::render::ILLUSTRATION_COLOURS;
+    let colours = phongrt::shadows::ILLUSTRATION_COLOURS;
     let mut seen = [0; 4];
     for (i, px) in film.rgba.iter().enumerate() {
         if px[3] == 0.0 {

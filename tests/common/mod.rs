@@ -4,11 +4,14 @@
 
 #![allow(dead_code)]
 
-use glam::DVec3;
+use glam::{DVec3, Vec3A};
 use phongrt::film::Film;
+use phongrt::lights::{Incident, Light};
+use phongrt::material::Material;
 use phongrt::render::{RenderOptions, render};
-use phongrt::scene::Scene;
+use phongrt::scene::{Lighting, Scene};
 use phongrt::scene_file::SceneFile;
+use phongrt::shading::{Terms, base_terms, eval_light};
 use std::fmt::Write;
 use std::path::Path;
 
@@ -37,6 +40,36 @@ pub fn render_with(scene: &Scene, threads: usize) -> Film {
     .0
 }
 
+/// phongrt's per-light evaluation summed into the equation at `p` with unit shading normal `n` and
+/// unit viewer direction `v`, for tests that probe the equation at a point of their choosing (it
+/// composes `shading::eval_light` and `shading::base_terms`, so it checks those, not the renderer).
+///
+/// `visibility(i, incident)` is asked for light `i` only where its diffuse or specular term can be
+/// non-zero (spot·att > 0 and n·l > 0), so shadow rays are cast only where they matter; it returns
+/// `V_i` ∈ [0, 1].
+pub fn shade(
+    lighting: &Lighting,
+    lights: &[Light],
+    m: &Material,
+    p: Vec3A,
+    n: Vec3A,
+    v: Vec3A,
+    mut visibility: impl FnMut(usize, &Incident) -> f32,
+) -> Terms {
+    let mut terms = base_terms(lighting, m);
+    for (i, light) in lights.iter().enumerate() {
+        let e = eval_light(lighting, light, m, p, n, v);
+        terms.ambient += e.terms.ambient;
+        if e.n_dot_l <= 0.0 || (e.terms.diffuse == Vec3A::ZERO && e.terms.specular == Vec3A::ZERO) {
+            continue;
+        }
+        let vis = visibility(i, &e.incident);
+        terms.diffuse += e.terms.diffuse * vis;
+        terms.specular += e.terms.specular * vis;
+    }
+    terms
+}
+
 /// A fresh, empty folder under the system temp dir, removed when the test passes (kept for
 /// inspection when it fails).
 pub struct TestDir {
@@ -48,16 +81,7 @@ impl TestDir {
         use std::sync::atomic::{AtomicU32, Ordering};
         static COUNTER: AtomicU32 = AtomicU32::new(0);
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let safe: String = name
-            .chars()
-            .map(|c| {
-                if c.is_ascii_alphanumeric() || c == '-' {
-                    c
-                } else {
-                    '_'
-                }
-            })
-            .collect();
+        let safe = name.replace(|c: char| !c.is_ascii_alphanumeric() && c != '-', "_");
         let path =
             std::env::temp_dir().join(format!("phongrt-test-{}-{n}-{safe}", std::process::id()));
         let _ = std::fs::remove_dir_all(&path);
