@@ -14,7 +14,7 @@ use phongrt::lights::{Light, LightKind};
 use phongrt::material::{Material, SpecularWeight};
 use phongrt::scene::{Lighting, Prim, Scene, SurfacePoint};
 use phongrt::scene_file::{SceneFile, SpecularModel};
-use phongrt::shading::{self, Terms};
+use phongrt::shading::Terms;
 use std::path::Path;
 
 // ---------------------------------------------------------------------------------------------
