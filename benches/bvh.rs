@@ -15,7 +15,7 @@
 //! |---|---|---|
 //! | `bvh_build` | obvhs `build_cwbvh_from_tris` with the renderer's preset, on the scene's triangles | triangles |
 //! | `primary_1t`, `primary_2t` | `Scene::intersect` over one ray per pixel centre, 1 or 2 threads | rays |
-//! | `shadow_1t`, `shadow_2t` | `integrator::shadow_occluder` from those hits toward the point light | rays |
+//! | `shadow_1t`, `shadow_2t` | `shadows::shadow_occluder` from those hits toward the point light | rays |
 //! | `frame` | `render::render` on 2 threads (primary rays, shading, shadow rays) | primary + shadow rays |
 //! | `frame_pixels` | the 100k frame at 320×240, 640×480, 1280×960 | rays |
 //! | `frame_lights` | the 100k frame with 1, 2, 4 shadowed point lights | rays |
@@ -37,12 +37,12 @@ use criterion::{
 use glam::Vec3A;
 use phongrt::accel::Kernel;
 use phongrt::geometry::Ray;
-use phongrt::integrator::{shadow_occluder, shadow_query};
 use phongrt::lights::{Incident, LightKind};
 use phongrt::mesh::{TriMesh, area_weighted_normals};
 use phongrt::render::{RenderOptions, render};
 use phongrt::scene::{OccluderScratch, Scene, ShadowQuery, SurfacePoint};
 use phongrt::scene_file::SceneFile;
+use phongrt::shadows::{shadow_occluder, shadow_query};
 use rayon::prelude::*;
 use std::f32::consts::{PI, TAU};
 use std::hint::black_box;

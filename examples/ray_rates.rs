@@ -9,8 +9,8 @@
 //! Prints the median of `runs` (default 7) timings per query on all threads.
 
 use phongrt::accel::Kernel;
-use phongrt::integrator::shadow_query;
 use phongrt::scene::{OccluderScratch, Scene, ShadowQuery};
+use phongrt::shadows::shadow_query;
 use rayon::prelude::*;
 use std::time::Instant;
 

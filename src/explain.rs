@@ -20,7 +20,7 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 use crate::film;
-use crate::integrator::{Frame, LightSample, RayCounts, SampleGrid};
+use crate::integrator::{Frame, LightSample};
 use crate::material::{Material, ShadingMode};
 use crate::scene::{Prim, Scene};
 use crate::scene_file::{LightKindDesc, SceneFile, SpecularModel};
@@ -154,10 +154,9 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
     //    (a one-pixel slice of it, with every part of the model evaluated so that the per-light
     //    results are filled).
     let frame = Frame::new(scene, &[], None);
-    let grid = SampleGrid::new(1);
     let mut samples = vec![LightSample::default(); scene.lights.len()];
     let mut hit = None;
-    let px = frame.inspect_pixel(&grid, (x, y), &mut RayCounts::default(), |h, lights| {
+    let px = frame.inspect_pixel((x, y), |h, lights| {
         hit = h.copied();
         if h.is_some() {
             samples.copy_from_slice(lights);
@@ -165,7 +164,7 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
     });
     let rgb = Vec3A::new(px[0], px[1], px[2]);
     // 2. The same primary ray (the pixel centre), for what it hits.
-    let (fx, fy) = grid.position(x, y, 0);
+    let (fx, fy) = frame.grid.position(x, y, 0);
     let (ray, _) = scene.primary_ray_exact(fx, fy);
     let fog = scene.fog.map(|f| {
         let factor = hit.map_or(0.0, |h| f.factor(h.t));

@@ -18,12 +18,11 @@ use glam::Vec3A;
 use smallvec::SmallVec;
 
 use crate::aov::{Aov, LayerSums, Layout};
-use crate::geometry::{Ray, shadow_ray};
-use crate::lights::Incident;
+use crate::geometry::Ray;
 use crate::material::ShadingMode;
-use crate::scene::{ExactRay, Hit, OccluderScratch, Prim, Scene, ShadowQuery, SurfacePoint};
-use crate::shading::{self, LightTerms, Terms};
-use crate::shadows::{self, ILLUSTRATION_COLOURS, Illustrate, ShadowClass};
+use crate::scene::{ExactRay, Hit, OccluderScratch, Prim, Scene, ShadowQuery};
+use crate::shading::{self, LightTerms, Terms, eval_light64};
+use crate::shadows::{self, ILLUSTRATION_COLOURS, Illustrate, ShadowClass, shadow_query};
 use crate::variants::{
     F_ALL, F_FOG, F_LAYERS, F_SHADOWS, F_SPEC, F_VERTEX, Features, RenderPath, with_features,
 };
@@ -32,6 +31,8 @@ use crate::vertex_shading::VertexShading;
 /// What stays fixed during one render.
 pub struct Frame<'a> {
     pub scene: &'a Scene,
+    /// Where the samples of a pixel lie (`[image] samples`).
+    pub grid: SampleGrid,
     pub vertex: VertexShading,
     pub layout: Layout,
     pub illustrate: Option<Illustrate>,
@@ -108,8 +109,13 @@ struct PendingLight {
 
 const NO_QUERY: u32 = u32::MAX;
 
-/// Per-thread scratch space of the path, reused from tile to tile.
+/// Per-thread scratch space of the path, reused from tile to tile, with the rays counted so far and
+/// the last [`Frame::pixels`] call's results.
 pub struct TileScratch {
+    pub counts: RayCounts,
+    /// Per pixel: RGBA, and `layout.channels` interleaved layer samples.
+    rgba: Vec<[f32; 4]>,
+    layers: Vec<f32>,
     /// The current sample's per-light results.
     lights: Vec<LightSample>,
     /// The current pixel's layer sums.
@@ -126,8 +132,22 @@ pub struct TileScratch {
 }
 
 impl TileScratch {
+    /// The last [`Frame::pixels`] call's pixels, in order: the box-filtered average of the samples,
+    /// coverage in alpha.
+    pub fn rgba(&self) -> &[[f32; 4]] {
+        &self.rgba
+    }
+
+    /// The last call's layer samples, `layout.channels` per pixel, interleaved as in the layout.
+    pub fn layers(&self) -> &[f32] {
+        &self.layers
+    }
+
     pub fn new(lights: usize) -> TileScratch {
         TileScratch {
+            counts: RayCounts::default(),
+            rgba: Vec::new(),
+            layers: Vec::new(),
             lights: vec![LightSample::default(); lights],
             sums: LayerSums::new(lights),
             pending: Vec::new(),
@@ -169,6 +189,7 @@ impl<'a> Frame<'a> {
         };
         Frame {
             scene,
+            grid: SampleGrid::new(scene.image.samples),
             vertex,
             layout,
             illustrate,
@@ -176,24 +197,13 @@ impl<'a> Frame<'a> {
         }
     }
 
-    /// The pixels `pixels` (x, y), in order, into `rgba` (the box-filtered average of the samples,
-    /// coverage in alpha) and `layers` (`layout.channels` per pixel, interleaved as in
-    /// `self.layout`). Their primary rays are traced together ([`Scene::intersect_all`]) and shaded,
-    /// then their shadow rays are traced together ([`Scene::occluders`]), then the samples are
-    /// finished and summed per pixel in sample order.
-    pub fn pixels(
-        &self,
-        grid: &SampleGrid,
-        pixels: &[(u32, u32)],
-        counts: &mut RayCounts,
-        scratch: &mut TileScratch,
-        rgba: &mut [[f32; 4]],
-        layers: &mut [f32],
-    ) {
+    /// The pixels `pixels` (x, y), in order, into `ts.rgba()` and `ts.layers()`. Their primary rays
+    /// are traced together ([`Scene::intersect_all`]) and shaded, then their shadow rays are traced
+    /// together ([`Scene::occluders`]), then the samples are finished and summed per pixel in sample
+    /// order.
+    pub fn pixels(&self, pixels: &[(u32, u32)], ts: &mut TileScratch) {
         let ignore = &mut |_: Option<&SampleHit>, _: &[LightSample]| {};
-        with_features!(self.features.bits(), F => {
-            self.pixels_with::<F>(grid, pixels, counts, scratch, rgba, layers, ignore)
-        })
+        with_features!(self.features.bits(), F => self.pixels_with::<F>(pixels, ts, ignore))
     }
 
     /// Pixel (x, y) through the general path (every part of the model evaluated), calling
@@ -201,43 +211,29 @@ impl<'a> Frame<'a> {
     /// results are filled only on a hit). Returns the pixel as [`Frame::pixels`] writes it.
     pub fn inspect_pixel(
         &self,
-        grid: &SampleGrid,
         (x, y): (u32, u32),
-        counts: &mut RayCounts,
         mut observe: impl FnMut(Option<&SampleHit>, &[LightSample]),
     ) -> [f32; 4] {
-        let mut scratch = TileScratch::new(self.scene.lights.len());
-        let mut rgba = [[0.0; 4]];
-        let mut layers = vec![0.0; self.layout.channels];
-        self.pixels_with::<F_ALL>(
-            grid,
-            &[(x, y)],
-            counts,
-            &mut scratch,
-            &mut rgba,
-            &mut layers,
-            &mut observe,
-        );
-        rgba[0]
+        let mut ts = TileScratch::new(self.scene.lights.len());
+        self.pixels_with::<F_ALL>(&[(x, y)], &mut ts, &mut observe);
+        ts.rgba[0]
     }
 
-    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn pixels_with<const F: u8>(
         &self,
-        grid: &SampleGrid,
         pixels: &[(u32, u32)],
-        counts: &mut RayCounts,
         ts: &mut TileScratch,
-        rgba: &mut [[f32; 4]],
-        layers: &mut [f32],
         observe: &mut impl FnMut(Option<&SampleHit>, &[LightSample]),
     ) {
         let scene = self.scene;
         let nl = scene.lights.len();
         let nch = self.layout.channels;
+        let grid = &self.grid;
         ts.rays.clear();
         ts.exact.clear();
+        ts.rgba.resize(pixels.len(), [0.0; 4]);
+        ts.layers.resize(pixels.len() * nch, 0.0);
         for &(x, y) in pixels {
             for s in 0..grid.n {
                 let (fx, fy) = grid.position(x, y, s);
@@ -246,37 +242,45 @@ impl<'a> Frame<'a> {
                 ts.exact.push(exact);
             }
         }
-        self.trace::<F>(counts, ts);
+        self.trace::<F>(ts);
         let mut k = 0;
         let mut at = 0;
-        for (p, px) in rgba.iter_mut().enumerate().take(pixels.len()) {
-            let out = &mut layers[p * nch..(p + 1) * nch];
-            *px = self.accumulate_pixel::<F>(grid.n, &mut ts.lights, &mut ts.sums, out, |lights| {
-                let h = ts.pending[k].as_ref();
-                k += 1;
-                let hit = h.map(|h| {
-                    let pl = &ts.plights[at..at + nl];
-                    at += nl;
-                    self.finish::<F>(h, pl, &ts.answers, lights)
+        for p in 0..pixels.len() {
+            let out = &mut ts.layers[p * nch..(p + 1) * nch];
+            ts.rgba[p] =
+                self.accumulate_pixel::<F>(grid.n, &mut ts.lights, &mut ts.sums, out, |lights| {
+                    let h = ts.pending[k].as_ref();
+                    k += 1;
+                    let hit = h.map(|h| {
+                        let pl = &ts.plights[at..at + nl];
+                        at += nl;
+                        self.finish::<F>(h, pl, &ts.answers, lights)
+                    });
+                    observe(hit.as_ref(), lights);
+                    hit
                 });
-                observe(hit.as_ref(), lights);
-                hit
-            });
         }
     }
 
     /// The rays in `ts.rays` (f64 originals in `ts.exact`): closest hits, each hit prepared, the
     /// shadow rays answered.
     #[inline(always)]
-    fn trace<const F: u8>(&self, counts: &mut RayCounts, ts: &mut TileScratch) {
+    fn trace<const F: u8>(&self, ts: &mut TileScratch) {
         let scene = self.scene;
         ts.pending.clear();
         ts.plights.clear();
         ts.queries.clear();
-        counts.primary += ts.rays.len() as u64;
+        ts.counts.primary += ts.rays.len() as u64;
         scene.intersect_all(&ts.rays, &mut ts.hits, &mut ts.occluders);
         for ((ray, exact), &hit) in ts.rays.iter().zip(&ts.exact).zip(&ts.hits) {
-            let h = self.prepare::<F>(ray, exact, hit, counts, &mut ts.plights, &mut ts.queries);
+            let h = self.prepare::<F>(
+                ray,
+                exact,
+                hit,
+                &mut ts.counts,
+                &mut ts.plights,
+                &mut ts.queries,
+            );
             ts.pending.push(h);
         }
         scene.occluders(&ts.queries, &mut ts.answers, &mut ts.occluders);
@@ -415,27 +419,11 @@ impl<'a> Frame<'a> {
                     (lt, inc, light.reaches((inc.spot * inc.attenuation) as f64))
                 }
                 None => {
-                    let (p, p64, n64) = (sp.p, sp.p64, sp.n_shade64);
+                    let (lighting, p, p64, n64) = (&scene.lighting, sp.p, sp.p64, sp.n_shade64);
                     let e = if spec_on {
-                        shading::eval_light64::<true>(
-                            &scene.lighting,
-                            light,
-                            material,
-                            p,
-                            p64,
-                            n64,
-                            v64,
-                        )
+                        eval_light64::<true>(lighting, light, material, p, p64, n64, v64)
                     } else {
-                        shading::eval_light64::<false>(
-                            &scene.lighting,
-                            light,
-                            material,
-                            p,
-                            p64,
-                            n64,
-                            v64,
-                        )
+                        eval_light64::<false>(lighting, light, material, p, p64, n64, v64)
                     };
                     (e.terms, e.incident, e.reaches)
                 }
@@ -530,45 +518,15 @@ pub fn shade_ray(scene: &Scene, ray: &Ray, counts: &mut RayCounts) -> Option<Ter
     let mut ts = TileScratch::new(scene.lights.len());
     ts.rays.push(*ray);
     ts.exact.push((ray.origin.as_dvec3(), ray.dir.as_dvec3()));
-    frame.trace::<F_ALL>(counts, &mut ts);
+    frame.trace::<F_ALL>(&mut ts);
+    counts.primary += ts.counts.primary;
+    counts.shadow += ts.counts.shadow;
     let h = ts.pending[0].as_ref()?;
     Some(
         frame
             .finish::<F_ALL>(h, &ts.plights, &ts.answers, &mut ts.lights)
             .terms,
     )
-}
-
-/// The shadow ray from `sp` toward a light ([`shadow_ray`]), with the object whose exits it ignores;
-/// `None` where the light sits on the point (no ray, not blocked).
-///
-/// The ray starts at `sp.p` moved off the surface to the light's side of the geometric normal. In the
-/// terminator band of a smooth mesh (the shading normal faces the light, the facet does not) that side
-/// is behind the facet, inside the object; there the object's own facets count only where the ray
-/// enters it, not where it leaves, so a convex object never shadows itself while a torus still shadows
-/// its own far side (`Scene::occluder_ignoring_exits`).
-pub fn shadow_query(
-    scene: &Scene,
-    sp: &SurfacePoint,
-    light_position: Option<Vec3A>,
-    inc: &Incident,
-) -> Option<ShadowQuery> {
-    let band = scene.terminator_fix
-        && matches!(sp.prim, Prim::Triangle { .. })
-        && sp.n_geom.dot(inc.l) <= 0.0;
-    let (ray, t_max) = shadow_ray(sp.p, sp.p_error, sp.n_geom, inc.l, light_position)?;
-    Some(ShadowQuery {
-        ray,
-        t_max,
-        exits_of: band.then_some(sp.object),
-    })
-}
-
-/// The object blocking the shadow ray of [`shadow_query`], if any (one ray at a time, for tests and
-/// tools; the render path answers a tile's shadow rays together).
-pub fn shadow_occluder(scene: &Scene, query: Option<ShadowQuery>) -> Option<u32> {
-    let q = query?;
-    scene.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of)
 }
 
 /// Stratified sample positions within a pixel.

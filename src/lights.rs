@@ -123,23 +123,26 @@ pub struct Incident {
     pub spot: f32,
 }
 
+impl Incident {
+    /// Light from infinitely far away along `-to_light`: no falloff, no cone.
+    #[inline]
+    fn from_afar(to_light: Vec3A) -> Incident {
+        Incident {
+            l: to_light,
+            distance: f32::INFINITY,
+            attenuation: 1.0,
+            spot: 1.0,
+        }
+    }
+}
+
 impl Light {
     /// The incident light at `p`.
     #[inline]
     pub fn illuminate(&self, p: Vec3A) -> Incident {
-        let (position, exponent) = match self.kind {
-            LightKind::Directional { to_light } => {
-                return Incident {
-                    l: to_light,
-                    distance: f32::INFINITY,
-                    attenuation: 1.0,
-                    spot: 1.0,
-                };
-            }
-            LightKind::Point { position } => (position, 0.0),
-            LightKind::Spot {
-                position, exponent, ..
-            } => (position, exponent),
+        let (position, exponent) = match self.source() {
+            Ok(s) => s,
+            Err(to_light) => return Incident::from_afar(to_light),
         };
         let (l, d) = toward(p, position);
         let spot = match self.inside_cone(|| l) {
@@ -171,8 +174,9 @@ impl Light {
             Some(e) => e.position,
             None => f.as_dvec3(),
         };
-        let (position, exponent) = match self.kind {
-            LightKind::Directional { to_light } => {
+        let (position, exponent) = match self.source() {
+            Ok(s) => s,
+            Err(to_light) => {
                 return Incident64 {
                     l: exact_position(to_light),
                     distance: f64::INFINITY,
@@ -180,10 +184,6 @@ impl Light {
                     spot: 1.0,
                 };
             }
-            LightKind::Point { position } => (position, 0.0),
-            LightKind::Spot {
-                position, exponent, ..
-            } => (position, exponent),
         };
         let v = exact_position(position) - p64;
         let d = v.length();
@@ -202,6 +202,19 @@ impl Light {
             distance: d,
             attenuation: self.attenuate64(d),
             spot,
+        }
+    }
+
+    /// Where the light is: `Ok((position, spot exponent))` for point and spot lights (the exponent
+    /// of a point light is 0 and unused), `Err(to_light)` for directional ones.
+    #[inline]
+    fn source(&self) -> Result<(Vec3A, f32), Vec3A> {
+        match self.kind {
+            LightKind::Directional { to_light } => Err(to_light),
+            LightKind::Point { position } => Ok((position, 0.0)),
+            LightKind::Spot {
+                position, exponent, ..
+            } => Ok((position, exponent)),
         }
     }
 

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use crate::aov::Aov;
 use crate::film::Film;
-use crate::integrator::{Frame, RayCounts, SampleGrid, TileScratch};
+use crate::integrator::{Frame, TileScratch};
 use crate::parallel::{self, PoolError};
 use crate::scene::Scene;
 use crate::shadows::Illustrate;
@@ -138,7 +138,6 @@ fn render_rows(
     // Interleaved layer samples, one chunk per row (at least one element, so rows zip even without layers).
     let row_stride = (w * nch).max(1);
     let mut aov = vec![0.0f32; row_stride * region.height as usize];
-    let grid = SampleGrid::new(scene.image.samples);
     let primary = AtomicU64::new(0);
     let shadow = AtomicU64::new(0);
     let skipped = AtomicBool::new(false);
@@ -158,11 +157,8 @@ fn render_rows(
                 return;
             }
             let rows_here = rows.len() / w.max(1);
-            let mut counts = RayCounts::default();
             let mut scratch = TileScratch::new(scene.lights.len());
             let mut coords = Vec::with_capacity(TILE * TILE);
-            let mut rgba = vec![[0.0f32; 4]; TILE * TILE];
-            let mut layers = vec![0.0f32; TILE * TILE * nch];
             for x_start in (0..w).step_by(TILE) {
                 let x_end = (x_start + TILE).min(w);
                 coords.clear();
@@ -172,14 +168,8 @@ fn render_rows(
                         coords.push((region.x0 + i as u32, y));
                     }
                 }
-                frame.pixels(
-                    &grid,
-                    &coords,
-                    &mut counts,
-                    &mut scratch,
-                    &mut rgba,
-                    &mut layers,
-                );
+                frame.pixels(&coords, &mut scratch);
+                let (rgba, layers) = (scratch.rgba(), scratch.layers());
                 let tw = x_end - x_start;
                 for j in 0..rows_here {
                     for i in x_start..x_end {
@@ -190,8 +180,8 @@ fn render_rows(
                     }
                 }
             }
-            primary.fetch_add(counts.primary, Ordering::Relaxed);
-            shadow.fetch_add(counts.shadow, Ordering::Relaxed);
+            primary.fetch_add(scratch.counts.primary, Ordering::Relaxed);
+            shadow.fetch_add(scratch.counts.shadow, Ordering::Relaxed);
             for _ in 0..rows_here {
                 progress.row_done();
                 if let Some(f) = hooks.on_row {

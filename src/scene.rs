@@ -199,7 +199,7 @@ pub struct Scene {
     pub object_shading: Vec<ShadingMode>,
     pub fog: Option<Fog>,
     /// Test switch: false spawns shadow rays the naive way in the terminator band of smooth meshes
-    /// (see `integrator::shadow_query`), to show what the fix does.
+    /// (see `shadows::shadow_query`), to show what the fix does.
     pub terminator_fix: bool,
     /// The render origin: world coordinates = render coordinates + `origin`. Every position inside
     /// the compiled scene (camera, lights, primitives, hit points) is in render coordinates.

@@ -1,4 +1,5 @@
-//! The shadow classification of one light at one shaded point, written once.
+//! The shadow classification of one light at one shaded point, written once, and the shadow ray
+//! ([`shadow_query`]) whose verdict tells "cast" from "lit".
 //!
 //! | class | code | meaning |
 //! |---|---|---|
@@ -12,10 +13,16 @@
 //! decides "self": on a smooth low-poly mesh the two disagree in a band along the terminator, and
 //! letting the facet decide would draw the facets' staircase into the self-shadow boundary, while the
 //! image (which is lit with `n`) shows a smooth one. Shadow rays from that band start behind their own
-//! facet; see `integrator::shadow_query` for how they avoid counting the object's own far side as a
-//! cast shadow.
+//! facet; see [`shadow_query`] for how they avoid counting the object's own far side as a cast
+//! shadow.
 //!
 //! `--illustrate shadows` ([`Illustrate`]) paints these classes instead of radiance.
+
+use glam::Vec3A;
+
+use crate::geometry::shadow_ray;
+use crate::lights::Incident;
+use crate::scene::{Prim, Scene, ShadowQuery, SurfacePoint};
 
 /// The class of one light at one point.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -84,4 +91,36 @@ impl Illustrate {
                 .unwrap_or(ShadowClass::None),
         }
     }
+}
+
+/// The shadow ray from `sp` toward a light ([`shadow_ray`](crate::geometry::shadow_ray)), with the object whose exits it ignores;
+/// `None` where the light sits on the point (no ray, not blocked).
+///
+/// The ray starts at `sp.p` moved off the surface to the light's side of the geometric normal. In the
+/// terminator band of a smooth mesh (the shading normal faces the light, the facet does not) that side
+/// is behind the facet, inside the object; there the object's own facets count only where the ray
+/// enters it, not where it leaves, so a convex object never shadows itself while a torus still shadows
+/// its own far side (`Scene::occluder_ignoring_exits`).
+pub fn shadow_query(
+    scene: &Scene,
+    sp: &SurfacePoint,
+    light_position: Option<Vec3A>,
+    inc: &Incident,
+) -> Option<ShadowQuery> {
+    let band = scene.terminator_fix
+        && matches!(sp.prim, Prim::Triangle { .. })
+        && sp.n_geom.dot(inc.l) <= 0.0;
+    let (ray, t_max) = shadow_ray(sp.p, sp.p_error, sp.n_geom, inc.l, light_position)?;
+    Some(ShadowQuery {
+        ray,
+        t_max,
+        exits_of: band.then_some(sp.object),
+    })
+}
+
+/// The object blocking the shadow ray of [`shadow_query`], if any (one ray at a time, for tests and
+/// tools; the render path answers a tile's shadow rays together).
+pub fn shadow_occluder(scene: &Scene, query: Option<ShadowQuery>) -> Option<u32> {
+    let q = query?;
+    scene.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of)
 }

@@ -27,7 +27,10 @@ fn bundled_scenes() -> Vec<PathBuf> {
     v
 }
 
-fn bits(film: &Film) -> (Vec<[u32; 4]>, Vec<(String, Vec<u32>)>) {
+/// A film's pixels and layers as bit patterns.
+type FilmBits = (Vec<[u32; 4]>, Vec<(String, Vec<u32>)>);
+
+fn bits(film: &Film) -> FilmBits {
     (
         film.rgba.iter().map(|p| p.map(f32::to_bits)).collect(),
         film.layers

@@ -460,15 +460,14 @@ impl RScene {
             }
         }
         // Two surfaces at almost the same depth.
-        if let Some((bt, _)) = best {
-            if ts
+        if let Some((bt, _)) = best
+            && ts
                 .iter()
                 .filter(|&&t| (t - bt).abs() < margin * bt.abs())
                 .count()
                 > 1
-            {
-                ambiguous = true;
-            }
+        {
+            ambiguous = true;
         }
         (best, ambiguous)
     }
@@ -579,11 +578,8 @@ pub fn compare_with_reference(scene: &RScene, film: &Film, rel_tol: f64) -> (usi
                 RPixel::Ambiguous => continue,
                 RPixel::Miss => {
                     assert_eq!(got[3], 0.0, "pixel ({x},{y}) should be background");
-                    for c in 0..3 {
-                        assert_eq!(
-                            got[c] as f64, scene.background[c] as f32 as f64,
-                            "background at ({x},{y})"
-                        );
+                    for (g, b) in got.iter().zip(scene.background.to_array()) {
+                        assert_eq!(*g as f64, b as f32 as f64, "background at ({x},{y})");
                     }
                 }
                 RPixel::Hit(want) => {
