@@ -21,7 +21,7 @@ use crate::variants::RenderPath;
 /// How to run a render.
 #[derive(Clone, Debug, Default)]
 pub struct RenderOptions {
-    /// Worker threads; `None` uses rayon's default (all cores).
+    /// Worker threads; `None` uses all cores.
     pub threads: Option<usize>,
     /// Show a progress bar on stderr (only drawn once the render has taken a second).
     pub progress: bool,
