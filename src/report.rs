@@ -12,7 +12,6 @@
 //! stop the sweep (exit code 130): the staged files are removed, an existing report is left as it
 //! was, and an output folder the report created is removed again.
 
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 use crate::diff::{self, fmt_num};
@@ -26,6 +25,7 @@ use crate::report_sweep::{
 };
 use crate::scene::Scene;
 use crate::scene_file::{ObjectKindDesc, Overrides, SceneFile};
+use crate::ui::ReportProgress;
 
 /// What `phongrt report` was asked to do.
 #[derive(Clone, Debug)]
@@ -108,52 +108,6 @@ pub fn default_outdir(scene: &Path) -> PathBuf {
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "scene".to_string());
     PathBuf::from(format!("report-{stem}"))
-}
-
-/// The progress display: an indicatif bar (work = samples × rows) when stderr is a terminal, plain
-/// lines (one per finished run) otherwise.
-struct Ui {
-    bar: Option<indicatif::ProgressBar>,
-}
-
-impl Ui {
-    fn new(total: u64) -> Ui {
-        let bar = std::io::stderr().is_terminal().then(|| {
-            let bar = indicatif::ProgressBar::new(total);
-            if let Ok(style) =
-                indicatif::ProgressStyle::with_template("{bar:40} {percent:>3}% {msg} (ETA {eta})")
-            {
-                bar.set_style(style);
-            }
-            bar
-        });
-        Ui { bar }
-    }
-
-    fn start(&self, msg: String) {
-        if let Some(b) = &self.bar {
-            b.set_message(msg);
-        }
-    }
-
-    fn inc(&self, n: u64) {
-        if let Some(b) = &self.bar {
-            b.inc(n);
-        }
-    }
-
-    fn line(&self, s: String) {
-        match &self.bar {
-            Some(b) => b.println(s),
-            None => eprintln!("{s}"),
-        }
-    }
-
-    fn finish(&self) {
-        if let Some(b) = &self.bar {
-            b.finish_and_clear();
-        }
-    }
 }
 
 /// The scene of one run: the user's overrides, then the run's settings, applied to the description
@@ -286,7 +240,7 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
         .iter()
         .map(|s| u64::from(s.samples) * u64::from(height))
         .sum();
-    let ui = Ui::new(total);
+    let ui = ReportProgress::new(total);
     let mut staged: Vec<Staged> = Vec::new();
     let mut reference = reference_file;
     let mut results = Vec::with_capacity(specs.len());

@@ -1,4 +1,5 @@
-//! The shadow classification of one light at one shaded point, written once.
+//! The shadow classification of one light at one shaded point, written once, and the shadow ray
+//! ([`shadow_query`]) whose verdict tells "cast" from "lit".
 //!
 //! | class | code | meaning |
 //! |---|---|---|
@@ -12,8 +13,16 @@
 //! decides "self": on a smooth low-poly mesh the two disagree in a band along the terminator, and
 //! letting the facet decide would draw the facets' staircase into the self-shadow boundary, while the
 //! image (which is lit with `n`) shows a smooth one. Shadow rays from that band start behind their own
-//! facet; see `render::shadow_occluder` for how they avoid counting the object's own far side as a
-//! cast shadow.
+//! facet; see [`shadow_query`] for how they avoid counting the object's own far side as a cast
+//! shadow.
+//!
+//! `--illustrate shadows` ([`Illustrate`]) paints these classes instead of radiance.
+
+use glam::Vec3A;
+
+use crate::geometry::shadow_ray;
+use crate::lights::Incident;
+use crate::scene::{Prim, Scene, ShadowQuery, SurfacePoint};
 
 /// The class of one light at one point.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -51,4 +60,68 @@ pub fn classify(reaches: bool, n_dot_l: f32, blocked: impl FnOnce() -> bool) -> 
     } else {
         ShadowClass::Lit
     }
+}
+
+/// `--illustrate shadows`: the RGB channels show each pixel's shadow class for one light (or for all
+/// lights combined) in fixed colours, modulated by the facing ratio |n·v| so shapes stay readable.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Illustrate {
+    /// `None`: combine all lights (lit if any light reaches the point, else cast if any light is
+    /// blocked, else self if any faces away, else none).
+    pub light: Option<u32>,
+}
+
+/// The illustration colours (linear RGB), by [`ShadowClass`] code: lit, self, cast, none.
+pub const ILLUSTRATION_COLOURS: [[f32; 3]; 4] = [
+    [1.0, 0.82, 0.35],  // lit: warm yellow
+    [0.22, 0.38, 0.85], // self shadow: blue
+    [0.62, 0.08, 0.22], // cast shadow: crimson
+    [0.35, 0.35, 0.35], // none: grey
+];
+
+impl Illustrate {
+    /// The class shown at a sample where light `i` (of `lights`) has class `class(i)`.
+    #[inline]
+    pub fn class_at(&self, lights: usize, class: impl Fn(usize) -> ShadowClass) -> ShadowClass {
+        match self.light {
+            Some(i) => class(i as usize),
+            None => [ShadowClass::Lit, ShadowClass::Cast, ShadowClass::SelfShadow]
+                .into_iter()
+                .find(|c| (0..lights).any(|i| class(i) == *c))
+                .unwrap_or(ShadowClass::None),
+        }
+    }
+}
+
+/// The shadow ray from `sp` toward a light ([`shadow_ray`](crate::geometry::shadow_ray)), with the object whose exits it ignores;
+/// `None` where the light sits on the point (no ray, not blocked).
+///
+/// The ray starts at `sp.p` moved off the surface to the light's side of the geometric normal. In the
+/// terminator band of a smooth mesh (the shading normal faces the light, the facet does not) that side
+/// is behind the facet, inside the object; there the object's own facets count only where the ray
+/// enters it, not where it leaves, so a convex object never shadows itself while a torus still shadows
+/// its own far side (`Scene::occluder_ignoring_exits`).
+#[inline]
+pub fn shadow_query(
+    scene: &Scene,
+    sp: &SurfacePoint,
+    light_position: Option<Vec3A>,
+    inc: &Incident,
+) -> Option<ShadowQuery> {
+    let band = scene.terminator_fix
+        && matches!(sp.prim, Prim::Triangle { .. })
+        && sp.n_geom.dot(inc.l) <= 0.0;
+    let (ray, t_max) = shadow_ray(sp.p, sp.p_error, sp.n_geom, inc.l, light_position)?;
+    Some(ShadowQuery {
+        ray,
+        t_max,
+        exits_of: band.then_some(sp.object),
+    })
+}
+
+/// The object blocking the shadow ray of [`shadow_query`], if any (one ray at a time, for tests and
+/// tools; the render path answers a tile's shadow rays together).
+pub fn shadow_occluder(scene: &Scene, query: Option<ShadowQuery>) -> Option<u32> {
+    let q = query?;
+    scene.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of)
 }
