@@ -610,7 +610,7 @@ pub struct Record {
 pub fn run_batch(opts: &BatchOptions) -> Result<()> {
     crate::cli::check_threads(opts.threads)?;
     // 1. Everything that can be checked before rendering (exit code 2 on error).
-    film::prepare_outdir(&opts.outdir)?;
+    crate::outputs::prepare_outdir(&opts.outdir)?;
     let jobs = collect_jobs(&opts.inputs)?;
     if jobs.is_empty() {
         return Err(Error::Usage(
@@ -622,10 +622,10 @@ pub fn run_batch(opts: &BatchOptions) -> Result<()> {
     let items = select_shard(all, opts.shard);
     crate::interrupt::install();
     for item in &items {
-        remove_stale_temps(&opts.outdir.join(&item.output));
+        crate::outputs::remove_stale_temps(&opts.outdir.join(&item.output));
     }
     for summary in summary_names(opts.shard) {
-        remove_stale_temps(&opts.outdir.join(summary));
+        crate::outputs::remove_stale_temps(&opts.outdir.join(summary));
     }
 
     // 2. Render, one item after another.
@@ -704,24 +704,6 @@ fn summary_names(shard: Shard) -> [String; 2] {
     [format!("{stem}.json"), format!("{stem}.csv")]
 }
 
-/// Removes the temporary files `.NAME.*.tmp` next to `output` that a killed run left behind, and only
-/// those proven dead ([`film::temp_is_dead`]): another live run's files are left alone.
-fn remove_stale_temps(output: &Path) {
-    let (Some(dir), Some(name)) = (output.parent(), output.file_name()) else {
-        return;
-    };
-    let name = name.to_string_lossy();
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for e in entries.flatten() {
-        let n = e.file_name().to_string_lossy().into_owned();
-        if film::temp_is_dead(&n, &name) {
-            let _ = std::fs::remove_file(e.path());
-        }
-    }
-}
-
 fn blank_record(job: &Job, item: &Item, status: Status) -> Record {
     Record {
         scene: job.scene.display().to_string(),
@@ -778,15 +760,8 @@ fn render_item(
     rec.hash = Some(hash.clone());
 
     // The region and the header.
-    let mut header = vec![
-        (
-            "phongrt.version".to_string(),
-            format!("phongrt {}", env!("CARGO_PKG_VERSION")),
-        ),
-        ("phongrt.scene".to_string(), job.scene.display().to_string()),
-        ("phongrt.samples".to_string(), spp.to_string()),
-        (HASH_KEY.to_string(), hash.clone()),
-    ];
+    let mut header = film::header(Some(&job.scene), Some(spp));
+    header.push((HASH_KEY.to_string(), hash.clone()));
     if !ov.canonical().is_empty() {
         header.push(("phongrt.batch.overrides".to_string(), ov.canonical()));
     }
@@ -871,8 +846,8 @@ fn up_to_date(path: &Path, hash: &str, region: Region, place: &film::Placement) 
             .iter()
             .all(|c| data.channel(c).is_some_and(|v| v.len() == n))
         && get(HASH_KEY) == Some(hash)
-        && crate::tiles::read_place(path)
-            .is_ok_and(|p| p.matches(place, region.width, region.height))
+        && film::read_place(path)
+            .is_ok_and(|p| crate::tiles::placed_as(&p, place, region.width, region.height))
 }
 
 fn resolution(r: &Record) -> String {

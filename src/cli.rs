@@ -11,6 +11,7 @@ use crate::aov::Aov;
 use crate::batch::{BatchOptions, Shard};
 use crate::error::{Error, Result};
 use crate::film;
+use crate::outputs::{check_output, refuse_input_as_output};
 use crate::render::{Hooks, Illustrate, Region, RenderOptions, render_region};
 use crate::scene::Scene;
 use crate::scene_file::Overrides;
@@ -531,20 +532,7 @@ fn render_command(
         .map_err(|e| Error::Usage(format!("cannot start worker threads: {e}")))?
         .ok_or_else(interrupted)?;
     // 3. Write: both files are staged; a signal until then removes them (dropping a Staged does).
-    let mut header = vec![
-        (
-            "phongrt.version".to_string(),
-            format!("phongrt {}", env!("CARGO_PKG_VERSION")),
-        ),
-        (
-            "phongrt.scene".to_string(),
-            scene_path.display().to_string(),
-        ),
-        (
-            "phongrt.samples".to_string(),
-            scene.image.samples.to_string(),
-        ),
-    ];
+    let mut header = film::header(Some(scene_path), Some(scene.image.samples));
     if !overrides.is_empty() {
         header.push(("phongrt.overrides".to_string(), overrides.canonical()));
     }
@@ -610,71 +598,4 @@ pub fn check_threads(threads: Option<usize>) -> Result<()> {
         ))),
         _ => Ok(()),
     }
-}
-
-/// Whether two paths name one existing file (same device and inode), however they are spelled.
-pub fn same_file(a: &Path, b: &Path) -> bool {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::MetadataExt;
-        match (std::fs::metadata(a), std::fs::metadata(b)) {
-            (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
-            _ => false,
-        }
-    }
-    #[cfg(not(unix))]
-    {
-        matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y)
-    }
-}
-
-/// An output must not be one of the command's own inputs: the run would replace what it reads.
-fn refuse_input_as_output(output: &Path, inputs: &[PathBuf]) -> Result<()> {
-    if let Some(i) = inputs.iter().find(|i| same_file(i, output)) {
-        return Err(Error::input(
-            output,
-            format!(
-                "output is also an input ({}); write to another file",
-                i.display()
-            ),
-        ));
-    }
-    Ok(())
-}
-
-/// An output path must have the expected extension and an existing folder.
-pub(crate) fn check_output(path: &Path, ext: &str) -> Result<()> {
-    if path
-        .as_os_str()
-        .to_string_lossy()
-        .ends_with(std::path::MAIN_SEPARATOR)
-    {
-        return Err(Error::input(
-            path,
-            "output path ends in a path separator; give a file name",
-        ));
-    }
-    let ok = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case(ext));
-    if !ok {
-        return Err(Error::input(
-            path,
-            format!("output file must end in .{ext}"),
-        ));
-    }
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    if !dir.is_dir() {
-        return Err(Error::input(
-            path,
-            format!("output folder {} does not exist", dir.display()),
-        ));
-    }
-    if path.is_dir() {
-        return Err(Error::input(path, "output path is a folder"));
-    }
-    Ok(())
 }

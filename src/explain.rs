@@ -541,7 +541,7 @@ pub fn run(
 ) -> Result<()> {
     let (x, y) = parse_pixel(pixel).map_err(Error::Usage)?;
     if let Some(p) = figure_path {
-        crate::cli::check_output(p, "png")?;
+        crate::outputs::check_output(p, "png")?;
     }
     let file = SceneFile::load_with(scene_path, overrides)?;
     let kinds = light_kinds(&file);

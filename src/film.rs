@@ -1,13 +1,12 @@
 //! Pixel planes and image files: EXR (the only user of `exr`) and PNG (the only user of `image`).
 //!
-//! Every file is written atomically: to a hidden temporary file in the target's folder, flushed, then
-//! renamed over the target ([`Staged`]). A failed or interrupted write never leaves a truncated file and never
-//! touches an existing one. Temporary names say which process on which host wrote them
-//! ([`temp_path`]), so that a cleanup can tell a dead writer's files from a live one's
-//! ([`temp_is_dead`]).
+//! Every file is written atomically: to a hidden temporary file in the target's folder (named by
+//! [`crate::outputs::temp_path`]), flushed, then renamed over the target ([`Staged`]). A failed or
+//! interrupted write never leaves a truncated file and never touches an existing one.
 //!
 //! EXR files are byte-reproducible: header attributes in name order, pixel blocks in increasing order,
-//! text attributes as UTF-8 (any string, not only Latin-1).
+//! text attributes as UTF-8 (any string, not only Latin-1). Every phongrt EXR's header starts from
+//! [`header`]; [`read_place`] reads a header back (windows and typed attributes) without the pixels.
 
 use exr::prelude::{
     AnyChannel, AnyChannels, AttributeValue, Encoding, FlatSamples, Image as ExrImage,
@@ -68,6 +67,22 @@ impl Film {
 
 /// Extra header attributes written into the EXR (strings).
 pub type Header = Vec<(String, String)>;
+
+/// The header attributes every phongrt EXR starts with: `phongrt.version`; for a render also
+/// `phongrt.scene` (the scene file as given) and `phongrt.samples`.
+pub fn header(scene: Option<&Path>, samples: Option<u32>) -> Header {
+    let mut h = vec![(
+        "phongrt.version".to_string(),
+        format!("phongrt {}", env!("CARGO_PKG_VERSION")),
+    )];
+    if let Some(scene) = scene {
+        h.push(("phongrt.scene".to_string(), scene.display().to_string()));
+    }
+    if let Some(n) = samples {
+        h.push(("phongrt.samples".to_string(), n.to_string()));
+    }
+    h
+}
 
 /// Writes `film` as a float32 EXR with channels R, G, B, A, plus the header strings.
 pub fn write_exr(path: &Path, film: &Film, header: &Header) -> Result<()> {
@@ -314,7 +329,7 @@ pub struct Staged {
 impl Staged {
     fn write(path: &Path, write: impl FnOnce(&Path) -> std::io::Result<()>) -> Result<Staged> {
         let staged = Staged {
-            tmp: temp_path(path),
+            tmp: crate::outputs::temp_path(path),
             path: path.to_path_buf(),
             done: false,
         };
@@ -354,105 +369,6 @@ pub fn srgb8(x: f32) -> u8 {
 /// Runs `write` on a temporary path next to `path`, then renames it onto `path`.
 pub fn atomic_write(path: &Path, write: impl FnOnce(&Path) -> std::io::Result<()>) -> Result<()> {
     Staged::write(path, write)?.commit()
-}
-
-/// The hidden temporary name used while writing `path`: `.NAME.HOST.PID.START.N.tmp` in the same
-/// folder, where HOST is this machine's host name (characters other than letters, digits and `-` as
-/// `_`), PID this process's id, START its start time (clock ticks since boot, from /proc/self/stat)
-/// and N a counter. Host, pid and start time say whose file it is: see [`temp_is_dead`].
-pub fn temp_path(path: &Path) -> PathBuf {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    let me = process_id();
-    path.with_file_name(format!(
-        ".{name}.{}.{}.{}.{n}.tmp",
-        me.host, me.pid, me.start
-    ))
-}
-
-/// Who wrote a temporary file.
-#[derive(Clone, Debug, PartialEq, Eq)]
-struct ProcessId {
-    host: String,
-    pid: u32,
-    start: u64,
-}
-
-fn process_id() -> &'static ProcessId {
-    static ME: std::sync::OnceLock<ProcessId> = std::sync::OnceLock::new();
-    ME.get_or_init(|| ProcessId {
-        host: host_name(),
-        pid: std::process::id(),
-        start: start_time("self").unwrap_or(0),
-    })
-}
-
-/// This machine's host name, reduced to `[A-Za-z0-9-_]` (so that it never holds the `.` that
-/// separates the fields of a temporary name).
-fn host_name() -> String {
-    let raw = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default();
-    let host: String = raw
-        .trim()
-        .chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '-' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect();
-    if host.is_empty() {
-        "localhost".into()
-    } else {
-        host
-    }
-}
-
-/// Start time of a process (field 22 of /proc/PID/stat, after the parenthesised command name).
-fn start_time(pid: &str) -> Option<u64> {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
-    let after = &stat[stat.rfind(')')? + 1..];
-    after.split_whitespace().nth(19)?.parse().ok()
-}
-
-/// Whether `temp` (a file name in the folder of `target`) is a temporary file that a writer of
-/// `target` left behind and that is provably dead: named as by [`temp_path`], written on this host,
-/// and its process is gone (no /proc/PID) or is another process (another start time). Anything else
-/// (another host, an unknown pattern, a live writer, this process) is not proven dead.
-pub fn temp_is_dead(temp: &str, target: &str) -> bool {
-    let Some(rest) = temp
-        .strip_prefix(&format!(".{target}."))
-        .and_then(|r| r.strip_suffix(".tmp"))
-    else {
-        return false;
-    };
-    let parts: Vec<&str> = rest.split('.').collect();
-    let [host, pid, start, n] = parts.as_slice() else {
-        return false;
-    };
-    let (Ok(pid), Ok(start), Ok(_)) = (pid.parse::<u32>(), start.parse::<u64>(), n.parse::<u64>())
-    else {
-        return false;
-    };
-    let me = process_id();
-    if *host != me.host || me.start == 0 {
-        return false; // another machine, or no /proc to ask
-    }
-    if pid == me.pid {
-        return start != me.start;
-    }
-    match start_time(&pid.to_string()) {
-        // A missing /proc/PID proves nothing where /proc hides other users' processes (hidepid=2):
-        // then even pid 1 is invisible.
-        None => !Path::new(&format!("/proc/{pid}")).exists() && Path::new("/proc/1").exists(),
-        Some(s) => s != start,
-    }
 }
 
 /// An EXR read back: its size, its channels by name (row-major f32 planes) and its string attributes.
@@ -559,29 +475,62 @@ pub fn stage_exr_channels(
     write_layer(path, width, height, list, header, &Placement::default())
 }
 
-/// An output folder (batch's OUTDIR, report's DIR) may exist (a folder) or is created; its parent
-/// must exist.
-pub fn prepare_outdir(outdir: &Path) -> Result<()> {
-    if outdir.is_dir() {
-        return Ok(());
+/// An EXR's windows and attributes, read from its header alone.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExrPlace {
+    /// Data window: top-left pixel and size.
+    pub data_origin: (i32, i32),
+    pub data_size: (usize, usize),
+    /// Display window: top-left pixel and size.
+    pub display_origin: (i32, i32),
+    pub display_size: (usize, usize),
+    /// The `int` attributes of the (first) layer.
+    pub ints: Vec<(String, i32)>,
+    /// The text attributes of the (first) layer.
+    pub texts: Vec<(String, String)>,
+}
+
+impl ExrPlace {
+    pub fn int(&self, key: &str) -> Option<i32> {
+        self.ints.iter().find(|(k, _)| k == key).map(|&(_, v)| v)
     }
-    if outdir.exists() {
-        return Err(Error::input(outdir, "output folder is a file"));
+
+    pub fn text(&self, key: &str) -> Option<&str> {
+        self.texts
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
     }
-    let parent = match outdir.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    if !parent.is_dir() {
-        return Err(Error::input(
-            outdir,
-            format!(
-                "the output folder's parent {} does not exist",
-                parent.display()
-            ),
-        ));
+}
+
+/// Reads the header of an EXR: windows and typed attributes.
+pub fn read_place(path: &Path) -> Result<ExrPlace> {
+    let (file, _) = crate::limits::open_regular(path, crate::limits::Kind::Exr)?;
+    let meta = exr::meta::MetaData::read_from_buffered(std::io::BufReader::new(file), false)
+        .map_err(|e| Error::input(path, format!("cannot read EXR header: {e}")))?;
+    let h = meta
+        .headers
+        .first()
+        .ok_or_else(|| Error::input(path, "EXR has no header"))?;
+    let data = h.data_window();
+    let display = h.shared_attributes.display_window;
+    let mut ints = Vec::new();
+    let mut texts = Vec::new();
+    for (k, v) in &h.own_attributes.other {
+        match v {
+            AttributeValue::I32(i) => ints.push((k.to_string(), *i)),
+            AttributeValue::Text(t) => texts.push((text_string(k), text_string(t))),
+            _ => {}
+        }
     }
-    // The path is fine (its parent is a folder): failing now is the file system's doing (read-only,
-    // no permission, full), an I/O error.
-    std::fs::create_dir(outdir).map_err(|e| Error::io(outdir, e))
+    ints.sort();
+    texts.sort();
+    Ok(ExrPlace {
+        data_origin: (data.position.0, data.position.1),
+        data_size: (data.size.0, data.size.1),
+        display_origin: (display.position.0, display.position.1),
+        display_size: (display.size.0, display.size.1),
+        ints,
+        texts,
+    })
 }

@@ -27,6 +27,7 @@ pub mod limits;
 pub mod lint;
 pub mod material;
 pub mod mesh;
+pub mod outputs;
 pub mod overrides;
 pub mod render;
 pub mod report;

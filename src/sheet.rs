@@ -237,7 +237,7 @@ fn draw(
 
 /// Runs `phongrt sheet`.
 pub fn run(opts: &SheetOptions) -> Result<()> {
-    crate::cli::check_output(&opts.output, "png")?;
+    crate::outputs::check_output(&opts.output, "png")?;
     if opts.columns == 0 || opts.tile_width < 16 {
         return Err(Error::Usage(
             "--columns must be at least 1 and --tile-width at least 16".into(),

@@ -12,10 +12,8 @@
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
-use exr::meta::attribute::AttributeValue;
-
 use crate::error::{Error, Result};
-use crate::film::{self, Film, Header, Placement};
+use crate::film::{self, ExrPlace, Film, Header, Placement};
 use crate::render::Region;
 
 /// Header keys (EXR `int`) of a tile: the grid's rows and columns, and the tile's row and column.
@@ -122,81 +120,22 @@ pub fn tile_name(name: &Path, row: u32, col: u32) -> PathBuf {
     name.with_file_name(format!("{stem}.tile-{row}-{col}.exr"))
 }
 
-/// An EXR's windows and attributes, read from its header alone.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ExrPlace {
-    /// Data window: top-left pixel and size.
-    pub data_origin: (i32, i32),
-    pub data_size: (usize, usize),
-    /// Display window: top-left pixel and size.
-    pub display_origin: (i32, i32),
-    pub display_size: (usize, usize),
-    /// The `int` attributes of the (first) layer.
-    pub ints: Vec<(String, i32)>,
-    /// The text attributes of the (first) layer.
-    pub texts: Vec<(String, String)>,
-}
-
-impl ExrPlace {
-    pub fn int(&self, key: &str) -> Option<i32> {
-        self.ints.iter().find(|(k, _)| k == key).map(|&(_, v)| v)
-    }
-
-    pub fn text(&self, key: &str) -> Option<&str> {
-        self.texts
+/// Whether the EXR whose header is `found` is placed as `place` says for a `width × height` film
+/// (same data window origin and size, same display window, the same tile attributes, and none where
+/// `place` has none).
+pub fn placed_as(found: &ExrPlace, place: &Placement, width: u32, height: u32) -> bool {
+    let o = (place.origin.0 as i32, place.origin.1 as i32);
+    let display = match place.full {
+        Some((w, h)) => ((0, 0), (w as usize, h as usize)),
+        None => (o, (width as usize, height as usize)),
+    };
+    let tile_keys = [TILE_ROWS, TILE_COLS, TILE_ROW, TILE_COL];
+    found.data_origin == o
+        && found.data_size == (width as usize, height as usize)
+        && (found.display_origin, found.display_size) == display
+        && tile_keys
             .iter()
-            .find(|(k, _)| k == key)
-            .map(|(_, v)| v.as_str())
-    }
-
-    /// Whether the file is placed as `place` says (same data window origin and size, same display
-    /// window, the same tile attributes, and none where `place` has none).
-    pub fn matches(&self, place: &Placement, width: u32, height: u32) -> bool {
-        let o = (place.origin.0 as i32, place.origin.1 as i32);
-        let display = match place.full {
-            Some((w, h)) => ((0, 0), (w as usize, h as usize)),
-            None => (o, (width as usize, height as usize)),
-        };
-        let tile_keys = [TILE_ROWS, TILE_COLS, TILE_ROW, TILE_COL];
-        self.data_origin == o
-            && self.data_size == (width as usize, height as usize)
-            && (self.display_origin, self.display_size) == display
-            && tile_keys
-                .iter()
-                .all(|k| self.int(k) == place.ints.iter().find(|(pk, _)| pk == k).map(|&(_, v)| v))
-    }
-}
-
-/// Reads the header of an EXR: windows and typed attributes.
-pub fn read_place(path: &Path) -> Result<ExrPlace> {
-    let (file, _) = crate::limits::open_regular(path, crate::limits::Kind::Exr)?;
-    let meta = exr::meta::MetaData::read_from_buffered(std::io::BufReader::new(file), false)
-        .map_err(|e| Error::input(path, format!("cannot read EXR header: {e}")))?;
-    let h = meta
-        .headers
-        .first()
-        .ok_or_else(|| Error::input(path, "EXR has no header"))?;
-    let data = h.data_window();
-    let display = h.shared_attributes.display_window;
-    let mut ints = Vec::new();
-    let mut texts = Vec::new();
-    for (k, v) in &h.own_attributes.other {
-        match v {
-            AttributeValue::I32(i) => ints.push((k.to_string(), *i)),
-            AttributeValue::Text(t) => texts.push((film::text_string(k), film::text_string(t))),
-            _ => {}
-        }
-    }
-    ints.sort();
-    texts.sort();
-    Ok(ExrPlace {
-        data_origin: (data.position.0, data.position.1),
-        data_size: (data.size.0, data.size.1),
-        display_origin: (display.position.0, display.position.1),
-        display_size: (display.size.0, display.size.1),
-        ints,
-        texts,
-    })
+            .all(|k| found.int(k) == place.ints.iter().find(|(pk, _)| pk == k).map(|&(_, v)| v))
 }
 
 /// A tile file's grid, its index in it, and the image (display window) it belongs to.
@@ -270,7 +209,7 @@ pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()>
     let mut film = Film::new(0, 0);
     let mut owner: Vec<u32> = Vec::new();
     for (i, path) in tiles.iter().enumerate() {
-        let place = read_place(path)?;
+        let place = film::read_place(path)?;
         let tile = tile_of(path, &place)?;
         let (img_w, img_h) = (tile.width, tile.height);
         let data = film::read_exr(path)?;

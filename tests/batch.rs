@@ -338,7 +338,7 @@ fn merged_tiles_equal_the_untiled_render() {
                 p.display()
             );
             // Placed as a standard EXR: data window = the tile, display window = the image.
-            let place = phongrt::tiles::read_place(&p).unwrap();
+            let place = phongrt::film::read_place(&p).unwrap();
             assert_eq!(
                 place.data_origin,
                 ((24 * c / 5) as i32, (16 * r / 3) as i32)
