@@ -410,14 +410,9 @@ pub fn run(opts: &DiffOptions) -> Result<()> {
     };
     let cmp = compare(&a, &b);
 
-    let header = vec![
-        (
-            "phongrt.version".to_string(),
-            format!("phongrt {}", env!("CARGO_PKG_VERSION")),
-        ),
-        ("phongrt.diff.a".to_string(), opts.a.display().to_string()),
-        ("phongrt.diff.b".to_string(), opts.b.display().to_string()),
-    ];
+    let mut header = film::header(None, None);
+    header.push(("phongrt.diff.a".to_string(), opts.a.display().to_string()));
+    header.push(("phongrt.diff.b".to_string(), opts.b.display().to_string()));
     let staged_exr = match &opts.output {
         Some(p) => Some(film::stage_exr_channels(
             p,

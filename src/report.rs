@@ -353,7 +353,7 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
         .outdir
         .clone()
         .unwrap_or_else(|| default_outdir(&opts.scene));
-    film::prepare_outdir(&outdir)?;
+    crate::outputs::prepare_outdir(&outdir)?;
 
     // Mesh objects take the run's shading; spheres and planes keep Phong shading.
     let meshes: Vec<usize> = (file.desc.objects.iter().enumerate())
@@ -407,17 +407,8 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
         }
         let image = rgb_of_film(&film);
         if opts.keep_images {
-            let header = vec![
-                (
-                    "phongrt.version".to_string(),
-                    format!("phongrt {}", env!("CARGO_PKG_VERSION")),
-                ),
-                (
-                    "phongrt.scene".to_string(),
-                    opts.scene.display().to_string(),
-                ),
-                ("phongrt.report.run".to_string(), spec.name()),
-            ];
+            let mut header = film::header(Some(&opts.scene), None);
+            header.push(("phongrt.report.run".to_string(), spec.name()));
             let path = outdir.join(format!("{}.exr", spec.name()));
             staged.push(film::stage_exr(&path, &film, &header)?);
         }
