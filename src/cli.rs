@@ -8,7 +8,7 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 use crate::aov::Aov;
-use crate::batch::{BatchOptions, Shard};
+use crate::batch::BatchOptions;
 use crate::error::{Error, Result};
 use crate::film;
 use crate::outputs::{check_output, refuse_input_as_output};
@@ -16,6 +16,7 @@ use crate::render::{Hooks, Illustrate, Region, RenderOptions, render_region};
 use crate::scene::Scene;
 use crate::scene_file::Overrides;
 use crate::tiles::TileGrid;
+use crate::worklist::Shard;
 
 /// phongrt: OpenGL-style Phong local illumination with cast and self shadows, ray traced, HDR output.
 #[derive(Debug, Parser)]
@@ -277,7 +278,7 @@ pub fn run(cli: Cli) -> Result<()> {
         }
         Command::Summary { summaries, output } => {
             check_output(&output, "json")?;
-            crate::batch::run_summary(&summaries, &output)
+            crate::summary_join::run_summary(&summaries, &output)
         }
         Command::Report {
             scene,

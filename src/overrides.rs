@@ -84,6 +84,11 @@ impl Overrides {
         Ok(())
     }
 
+    /// Adds `other`'s overrides after these (they win where both set a key).
+    pub fn append(&mut self, other: &Overrides) {
+        self.list.extend(other.list.iter().cloned());
+    }
+
     pub fn is_empty(&self) -> bool {
         self.list.is_empty()
     }
