@@ -183,10 +183,7 @@ pub fn run_batch(opts: &BatchOptions) -> Result<()> {
     }
     if failed > 0 {
         return Err(Error::Batch {
-            msg: format!(
-                "{failed} of {all} items failed; see {}",
-                csv_path.display()
-            ),
+            msg: format!("{failed} of {all} items failed; see {}", csv_path.display()),
             code: 1,
         });
     }

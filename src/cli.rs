@@ -104,7 +104,7 @@ pub enum Command {
     /// untiled render). The tiles must be of one image, not overlap, and cover it.
     ///
     /// Exit code 0 on success; 2 on bad input (a tile missing, overlapping or of another image); 1 on
-    /// other failures.
+    /// other failures; 130 when stopped by SIGINT, SIGTERM or SIGHUP (nothing is written).
     Merge {
         /// The tile EXRs (e.g. out/big.tile-*.exr).
         #[arg(required = true)]
@@ -121,7 +121,8 @@ pub enum Command {
     ///
     /// Exit code 0: every shard present and every item rendered or skipped; 1: the batch is incomplete
     /// (the joined summary is written all the same); 2: bad input (a file that is not a summary, shards
-    /// of different batches, a shard given twice).
+    /// of different batches, a shard given twice); 130: stopped by SIGINT, SIGTERM or SIGHUP (nothing
+    /// is written).
     Summary {
         /// The shards' summaries (e.g. out/summary.shard-*.json).
         #[arg(required = true)]
@@ -267,17 +268,9 @@ pub fn run(cli: Cli) -> Result<()> {
             overrides: overrides.overrides()?,
         }),
         Command::Merge { tiles, output, png } => {
-            check_output(&output, "exr")?;
-            if let Some(p) = &png {
-                check_output(p, "png")?;
-            }
-            for out in std::iter::once(&output).chain(&png) {
-                refuse_input_as_output(out, &tiles)?;
-            }
-            crate::tiles::merge(&tiles, &output, png.as_deref())
+            crate::tiles::run_merge(&tiles, &output, png.as_deref())
         }
         Command::Summary { summaries, output } => {
-            check_output(&output, "json")?;
             crate::summary_join::run_summary(&summaries, &output)
         }
         Command::Report {

@@ -8,6 +8,7 @@
 //! (seconds, Mrays/s) have six decimals ([`Layout`]). The joined summary is serde_json's pretty
 //! layout with keys in name order.
 
+use std::io;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -299,7 +300,7 @@ impl Summary {
     }
 
     /// summary.json's text (see [`Layout`]).
-    pub fn json(&self) -> std::io::Result<Vec<u8>> {
+    pub fn json(&self) -> io::Result<Vec<u8>> {
         let mut out = Vec::new();
         self.serialize(&mut serde_json::Serializer::with_formatter(
             &mut out,
@@ -310,11 +311,11 @@ impl Summary {
     }
 
     /// summary.csv's text: a header line, then one line per item (RFC 4180 quoting).
-    pub fn csv(&self) -> std::io::Result<Vec<u8>> {
+    pub fn csv(&self) -> io::Result<Vec<u8>> {
         let mut w = csv::WriterBuilder::new()
             .has_headers(false)
             .from_writer(Vec::new());
-        w.write_record(CSV_COLUMNS)?;
+        w.write_record(CSV_HEADER.split(','))?;
         for r in &self.items {
             w.serialize(CsvRow::of(r))?;
         }
@@ -322,25 +323,8 @@ impl Summary {
     }
 }
 
-/// summary.csv's columns (the fields of [`CsvRow`]).
-const CSV_COLUMNS: [&str; 16] = [
-    "scene",
-    "output",
-    "status",
-    "width",
-    "height",
-    "samples",
-    "tile_x",
-    "tile_y",
-    "tile_width",
-    "tile_height",
-    "seconds",
-    "rays",
-    "mrays_per_s",
-    "hash",
-    "error",
-    "nonfinite_pixels",
-];
+/// summary.csv's header line: the fields of [`CsvRow`].
+const CSV_HEADER: &str = "scene,output,status,width,height,samples,tile_x,tile_y,tile_width,tile_height,seconds,rays,mrays_per_s,hash,error,nonfinite_pixels";
 
 /// One line of summary.csv: a [`Record`] flat, an absent value as an empty field, numbers with a
 /// fraction with six decimals.
@@ -415,12 +399,12 @@ struct Layout {
 }
 
 impl Layout {
-    fn open(&mut self, lines: bool, w: &mut (impl std::io::Write + ?Sized), c: &[u8]) -> std::io::Result<()> {
+    fn open(&mut self, lines: bool, w: &mut (impl io::Write + ?Sized), c: &[u8]) -> io::Result<()> {
         self.open.push((lines, false));
         w.write_all(c)
     }
 
-    fn close(&mut self, w: &mut (impl std::io::Write + ?Sized), c: &[u8]) -> std::io::Result<()> {
+    fn close(&mut self, w: &mut (impl io::Write + ?Sized), c: &[u8]) -> io::Result<()> {
         let (lines, any) = self.open.pop().unwrap_or((false, false));
         if lines && any {
             w.write_all(b"\n")?;
@@ -429,7 +413,7 @@ impl Layout {
         w.write_all(c)
     }
 
-    fn entry(&mut self, w: &mut (impl std::io::Write + ?Sized), first: bool) -> std::io::Result<()> {
+    fn entry(&mut self, w: &mut (impl io::Write + ?Sized), first: bool) -> io::Result<()> {
         let depth = self.open.len();
         let Some((lines, any)) = self.open.last_mut() else {
             return Ok(());
@@ -447,53 +431,53 @@ impl Layout {
 }
 
 impl serde_json::ser::Formatter for Layout {
-    fn begin_object<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+    fn begin_object<W: ?Sized + io::Write>(&mut self, w: &mut W) -> io::Result<()> {
         let lines = self.open.is_empty();
         self.open(lines, w, b"{")
     }
 
-    fn end_object<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+    fn end_object<W: ?Sized + io::Write>(&mut self, w: &mut W) -> io::Result<()> {
         self.close(w, b"}")
     }
 
-    fn begin_array<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+    fn begin_array<W: ?Sized + io::Write>(&mut self, w: &mut W) -> io::Result<()> {
         let lines = self.open.len() == 1;
         self.open(lines, w, b"[")
     }
 
-    fn end_array<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+    fn end_array<W: ?Sized + io::Write>(&mut self, w: &mut W) -> io::Result<()> {
         self.close(w, b"]")
     }
 
-    fn begin_object_key<W: ?Sized + std::io::Write>(
+    fn begin_object_key<W: ?Sized + io::Write>(
         &mut self,
         w: &mut W,
         first: bool,
-    ) -> std::io::Result<()> {
+    ) -> io::Result<()> {
         self.entry(w, first)
     }
 
-    fn begin_array_value<W: ?Sized + std::io::Write>(
+    fn begin_array_value<W: ?Sized + io::Write>(
         &mut self,
         w: &mut W,
         first: bool,
-    ) -> std::io::Result<()> {
+    ) -> io::Result<()> {
         self.entry(w, first)
     }
 
-    fn begin_object_value<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+    fn begin_object_value<W: ?Sized + io::Write>(&mut self, w: &mut W) -> io::Result<()> {
         w.write_all(b": ")
     }
 
-    fn write_f64<W: ?Sized + std::io::Write>(&mut self, w: &mut W, x: f64) -> std::io::Result<()> {
+    fn write_f64<W: ?Sized + io::Write>(&mut self, w: &mut W, x: f64) -> io::Result<()> {
         write!(w, "{x:.6}")
     }
 
-    fn write_char_escape<W: ?Sized + std::io::Write>(
+    fn write_char_escape<W: ?Sized + io::Write>(
         &mut self,
         w: &mut W,
         escape: serde_json::ser::CharEscape,
-    ) -> std::io::Result<()> {
+    ) -> io::Result<()> {
         use serde_json::ser::{CharEscape, CompactFormatter};
         match escape {
             CharEscape::Backspace => w.write_all(b"\\u0008"),
@@ -502,11 +486,11 @@ impl serde_json::ser::Formatter for Layout {
         }
     }
 
-    fn write_string_fragment<W: ?Sized + std::io::Write>(
+    fn write_string_fragment<W: ?Sized + io::Write>(
         &mut self,
         w: &mut W,
         fragment: &str,
-    ) -> std::io::Result<()> {
+    ) -> io::Result<()> {
         let mut rest = fragment;
         while let Some(at) = rest.find(['\u{2028}', '\u{2029}']) {
             let c = rest[at..].chars().next().unwrap_or('\u{2028}');
@@ -515,5 +499,96 @@ impl serde_json::ser::Formatter for Layout {
             rest = &rest[at + c.len_utf8()..];
         }
         w.write_all(rest.as_bytes())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(scene: &str, error: Option<&str>, tile: Option<Tile>) -> Record {
+        Record {
+            samples: Some(4),
+            width: Some(32),
+            height: Some(16),
+            tile,
+            seconds: 1.5,
+            rays: 2048,
+            mrays_per_s: Some(0.25),
+            hash: Some("00ff00ff00ff00ff".into()),
+            error: error.map(String::from),
+            ..Record::blank(Path::new(scene), Path::new("a.exr"), Status::Rendered)
+        }
+    }
+
+    /// The layout and escapes, written out by hand: one item a line, six decimals, `\u0008`,
+    /// `\u000c`, `\u2028` escaped, other controls as serde_json escapes them.
+    #[test]
+    fn summary_json_layout_and_escapes() {
+        let tile = Tile {
+            x: 16,
+            y: 0,
+            width: 16,
+            height: 16,
+        };
+        let items = vec![
+            record("q\"b\\s\n\t\u{8}\u{c}\u{1}\u{2028}.toml", None, Some(tile)),
+            Record::blank(Path::new("n.toml"), Path::new("n.exr"), Status::NotStarted),
+        ];
+        let shard = Shard { index: 1, count: 2 };
+        let s = Summary::new(items, shard, Some(TileGrid { rows: 1, cols: 2 }), true, 4);
+        let json = String::from_utf8(s.json().unwrap()).unwrap();
+        let want = concat!(
+            "{\n",
+            "  \"phongrt_version\": \"",
+            env!("CARGO_PKG_VERSION"),
+            "\",\n",
+            "  \"shard\": {\"index\": 1, \"count\": 2},\n",
+            "  \"batch_items\": 4,\n",
+            "  \"tiles\": \"1x2\",\n",
+            "  \"interrupted\": true,\n",
+            "  \"counts\": {\"rendered\": 1, \"skipped\": 0, \"failed\": 0, \"interrupted\": 0, \"not-started\": 1},\n",
+            "  \"items\": [\n",
+            "    {\"scene\": \"q\\\"b\\\\s\\n\\t\\u0008\\u000c\\u0001\\u2028.toml\", \"output\": \"a.exr\", \"status\": \"rendered\", \"width\": 32, \"height\": 16, \"samples\": 4, \"tile\": {\"x\": 16, \"y\": 0, \"width\": 16, \"height\": 16}, \"seconds\": 1.500000, \"rays\": 2048, \"mrays_per_s\": 0.250000, \"nonfinite_pixels\": 0, \"hash\": \"00ff00ff00ff00ff\", \"error\": null},\n",
+            "    {\"scene\": \"n.toml\", \"output\": \"n.exr\", \"status\": \"not-started\", \"width\": null, \"height\": null, \"samples\": null, \"tile\": null, \"seconds\": 0.000000, \"rays\": 0, \"mrays_per_s\": null, \"nonfinite_pixels\": 0, \"hash\": null, \"error\": null}\n",
+            "  ]\n",
+            "}\n",
+        );
+        assert_eq!(json, want);
+        // It reads back as the same summary (six decimals lose nothing here).
+        let back: Summary = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, s);
+        // No items: an empty list on the `items` line.
+        let empty = Summary::new(Vec::new(), shard, None, false, 4);
+        let json = String::from_utf8(empty.json().unwrap()).unwrap();
+        assert!(json.ends_with("\"tiles\": null,\n  \"interrupted\": false,\n  \"counts\": {\"rendered\": 0, \"skipped\": 0, \"failed\": 0, \"interrupted\": 0, \"not-started\": 0},\n  \"items\": []\n}\n"), "{json}");
+    }
+
+    /// RFC 4180: a field with a comma, a quote or a line break is quoted, quotes doubled; an absent
+    /// value is an empty field; the header is there without items too.
+    #[test]
+    fn summary_csv_quoting_and_columns() {
+        let items = vec![
+            record("plain.toml", Some("say \"hi\", then\nstop"), None),
+            record("a,b.toml", None, None),
+        ];
+        let s = Summary::new(items, Shard::default(), None, false, 2);
+        let csv = String::from_utf8(s.csv().unwrap()).unwrap();
+        let header = CSV_HEADER;
+        assert_eq!(
+            csv,
+            format!(
+                "{header}\n\
+                 plain.toml,a.exr,rendered,32,16,4,,,,,1.500000,2048,0.250000,00ff00ff00ff00ff,\"say \"\"hi\"\", then\nstop\",0\n\
+                 \"a,b.toml\",a.exr,rendered,32,16,4,,,,,1.500000,2048,0.250000,00ff00ff00ff00ff,,0\n"
+            )
+        );
+        let empty = Summary::new(Vec::new(), Shard::default(), None, false, 0);
+        assert_eq!(empty.csv().unwrap(), format!("{header}\n").into_bytes());
+        // The columns are CsvRow's fields, in order.
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.serialize(CsvRow::of(&s.items[1])).unwrap();
+        let named = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        assert_eq!(named.lines().next(), Some(header));
     }
 }

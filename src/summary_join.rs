@@ -138,6 +138,11 @@ pub fn join_summaries(inputs: &[PathBuf]) -> Result<Joined> {
     }
     let mut shards: Vec<Summary> = Vec::new();
     for path in inputs {
+        if crate::interrupt::requested() {
+            return Err(Error::Interrupted(
+                "interrupted: nothing was written".into(),
+            ));
+        }
         let s = read_summary(path)?;
         if let Some(first) = shards.first() {
             let differs = |what: &str, a: String, b: String| {
@@ -192,8 +197,7 @@ pub fn join_summaries(inputs: &[PathBuf]) -> Result<Joined> {
         let mut v: Vec<u32> = shards
             .iter()
             .filter(|s| {
-                (stopped && s.interrupted)
-                    || s.items.iter().any(|it| statuses.contains(&it.status))
+                (stopped && s.interrupted) || s.items.iter().any(|it| statuses.contains(&it.status))
             })
             .map(|s| s.shard.index)
             .collect();
@@ -247,10 +251,21 @@ pub fn join_summaries(inputs: &[PathBuf]) -> Result<Joined> {
 }
 
 /// `phongrt summary`: joins the shards' summaries into `output` (written atomically), prints what it
-/// found, and fails (exit code 1) when a shard is missing, failed or was interrupted.
+/// found, and fails (exit code 1) when a shard is missing, failed or was interrupted. SIGINT, SIGTERM
+/// and SIGHUP stop it before the output is committed: nothing is written, exit code 130.
 pub fn run_summary(inputs: &[PathBuf], output: &Path) -> Result<()> {
+    crate::interrupt::install();
+    crate::outputs::check_output(output, "json")?;
+    let interrupted = || Error::Interrupted("interrupted: nothing was written".into());
     let joined = join_summaries(inputs)?;
-    crate::film::atomic_write(output, |tmp| std::fs::write(tmp, joined.json.as_bytes()))?;
+    if crate::interrupt::requested() {
+        return Err(interrupted());
+    }
+    let staged = crate::film::stage_bytes(output, joined.json.as_bytes())?;
+    if crate::interrupt::requested() {
+        return Err(interrupted());
+    }
+    staged.commit()?;
     println!("{}", joined.describe());
     if joined.complete() {
         Ok(())

@@ -196,10 +196,25 @@ fn tile_of(path: &Path, place: &ExrPlace) -> Result<TileOf> {
     })
 }
 
+/// `phongrt merge TILES... -o OUT.exr [--png OUT.png]`: checks the output paths (never one of the
+/// tiles), then [`merge`]s. SIGINT, SIGTERM and SIGHUP stop it between tiles or before the outputs
+/// are committed: nothing is written, exit code 130.
+pub fn run_merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()> {
+    crate::interrupt::install();
+    crate::outputs::check_output(output, "exr")?;
+    if let Some(p) = png {
+        crate::outputs::check_output(p, "png")?;
+    }
+    for out in std::iter::once(output).chain(png) {
+        crate::outputs::refuse_input_as_output(out, tiles)?;
+    }
+    merge(tiles, output, png)
+}
+
 /// Joins tile EXRs into the full image. The tiles must all belong to one image (same display window,
 /// grid and batch hash), each must be the tile of the grid its header names (data window = that
 /// tile's rectangle), they must not overlap, and together cover every pixel; otherwise nothing is
-/// written.
+/// written. A stop signal ([`crate::interrupt`]) ends it before the next tile or before the commit.
 pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()> {
     let first_path = tiles
         .first()
@@ -208,7 +223,11 @@ pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()>
     let mut header: Header = Vec::new();
     let mut film = Film::new(0, 0);
     let mut owner: Vec<u32> = Vec::new();
+    let interrupted = || Error::Interrupted("interrupted: nothing was written".into());
     for (i, path) in tiles.iter().enumerate() {
+        if crate::interrupt::requested() {
+            return Err(interrupted());
+        }
         let place = film::read_place(path)?;
         let tile = tile_of(path, &place)?;
         let (img_w, img_h) = (tile.width, tile.height);
@@ -367,9 +386,15 @@ pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()>
         )],
         ..Placement::default()
     };
-    film::stage_exr_placed(output, &film, &header, &place)?.commit()?;
-    if let Some(p) = png {
-        film::write_png(p, &film)?;
+    // Both files are staged first; a signal until the commit removes them (dropping a Staged does).
+    let staged_exr = film::stage_exr_placed(output, &film, &header, &place)?;
+    let staged_png = png.map(|p| film::stage_png(p, &film)).transpose()?;
+    if crate::interrupt::requested() {
+        return Err(interrupted());
+    }
+    staged_exr.commit()?;
+    if let Some(p) = staged_png {
+        p.commit()?;
     }
     Ok(())
 }

@@ -500,6 +500,125 @@ fn summary_joins_shards_and_names_missing_and_failed_ones() {
 }
 
 // ---------------------------------------------------------------------------------------------------
+// Signals: merge and summary
+// ---------------------------------------------------------------------------------------------------
+
+/// Waits until process `pid` catches `signal` (its bit in SigCgt of /proc/PID/status), or has exited.
+fn wait_until_catching(pid: u32, signal: i32) {
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(20) {
+        let Ok(status) = std::fs::read_to_string(format!("/proc/{pid}/status")) else {
+            return;
+        };
+        let caught = status
+            .lines()
+            .find_map(|l| l.strip_prefix("SigCgt:"))
+            .and_then(|h| u64::from_str_radix(h.trim(), 16).ok())
+            .unwrap_or(0);
+        if caught & (1 << (signal - 1)) != 0 || status.contains("State:\tZ") {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// The hidden temporary files in `dir`.
+fn temp_files(dir: &Path) -> Vec<PathBuf> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.to_string_lossy().ends_with(".tmp"))
+        .collect()
+}
+
+/// Runs `args` in `dir` and stops it with SIGINT or SIGTERM after each of `delays_ms`: it exits 130
+/// and leaves neither `outputs` nor a temporary file, or (the signal came after the commit) exits 0
+/// with every output written. At least one run must have been stopped.
+fn stop_at_any_moment(dir: &Path, args: &[&str], outputs: &[&str], delays_ms: &[u64]) {
+    let mut seen = std::collections::BTreeSet::new();
+    for &delay in delays_ms {
+        for signal in [libc::SIGINT, libc::SIGTERM] {
+            for o in outputs {
+                let _ = std::fs::remove_file(dir.join(o));
+            }
+            let child = Command::new(bin())
+                .args(args)
+                .current_dir(dir)
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap();
+            wait_until_catching(child.id(), signal);
+            std::thread::sleep(Duration::from_millis(delay));
+            // SAFETY: signalling our own child by its pid.
+            unsafe { libc::kill(child.id() as i32, signal) };
+            let o = child.wait_with_output().unwrap();
+            let code = o.status.code();
+            let what = format!("{args:?}, signal {signal} after {delay} ms: {}", show(&o));
+            assert!(code == Some(130) || code == Some(0), "{what}");
+            assert!(temp_files(dir).is_empty(), "temporary files left: {what}");
+            for out in outputs {
+                assert_eq!(dir.join(out).exists(), code == Some(0), "{out}: {what}");
+            }
+            seen.insert(code);
+        }
+    }
+    assert!(
+        seen.contains(&Some(130)),
+        "no run of {args:?} was stopped: {seen:?}"
+    );
+}
+
+/// `phongrt merge` and `phongrt summary` stop on SIGINT and SIGTERM as `render` does: exit 130,
+/// nothing written, no temporary file left.
+#[test]
+fn merge_and_summary_stop_on_signals_leaving_nothing() {
+    let dir = TestDir::new("join-signals");
+    // Big tiles that are cheap to render: ambient light only, many layers, so merging takes a while.
+    let scene = "[image]\nwidth = 1200\nheight = 900\nsamples = 1\naovs = [\"normal\", \"position\", \"depth\"]\n[camera]\neye = [0, 1, 4]\nlook_at = [0, 0.5, 0]\nfov_y = 40\n[[object]]\nkind = \"sphere\"\ncenter = [0, 0.5, 0]\nradius = 0.5\n";
+    dir.write("big.toml", scene);
+    ok(run(Command::new(bin())
+        .args(["batch", "big.toml", "-o", "tiles", "--tiles", "2"])
+        .current_dir(&dir.path)));
+    stop_at_any_moment(
+        &dir.path,
+        &[
+            "merge",
+            "tiles/big.tile-0-0.exr",
+            "tiles/big.tile-1-0.exr",
+            "-o",
+            "m.exr",
+            "--png",
+            "m.png",
+        ],
+        &["m.exr", "m.png"],
+        &[0, 100, 300, 700],
+    );
+
+    // A summary of many items, so that reading and joining it takes a while.
+    let item = |i: usize| {
+        format!(
+            "{{\"scene\": \"s/{i}.toml\", \"output\": \"{i}.exr\", \"status\": \"rendered\", \"width\": 8, \"height\": 8, \"samples\": 1, \"tile\": null, \"seconds\": 0.5, \"rays\": 64, \"mrays_per_s\": 1.0, \"nonfinite_pixels\": 0, \"hash\": \"0123456789abcdef\", \"error\": null}}"
+        )
+    };
+    let n = 100_000;
+    let items: Vec<String> = (0..n).map(item).collect();
+    let text = format!(
+        "{{\"phongrt_version\": \"{}\", \"shard\": {{\"index\": 0, \"count\": 1}}, \"batch_items\": {n}, \"tiles\": null, \"interrupted\": false, \"items\": [{}]}}\n",
+        env!("CARGO_PKG_VERSION"),
+        items.join(",\n")
+    );
+    dir.write("summary.json", text);
+    stop_at_any_moment(
+        &dir.path,
+        &["summary", "summary.json", "-o", "joined.json"],
+        &["joined.json"],
+        &[0, 100, 300, 700],
+    );
+}
+
+// ---------------------------------------------------------------------------------------------------
 // Kubernetes
 // ---------------------------------------------------------------------------------------------------
 
