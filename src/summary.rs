@@ -494,7 +494,7 @@ impl serde_json::ser::Formatter for Layout {
         let mut rest = fragment;
         while let Some(at) = rest.find(['\u{2028}', '\u{2029}']) {
             let c = rest[at..].chars().next().unwrap_or('\u{2028}');
-            w.write_all(rest[..at].as_bytes())?;
+            w.write_all(&rest.as_bytes()[..at])?;
             write!(w, "\\u{:04x}", c as u32)?;
             rest = &rest[at + c.len_utf8()..];
         }
