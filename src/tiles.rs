@@ -5,9 +5,10 @@
 //! display window the full image (so `exrheader`, `oiiotool` and compositors put it in place), and its
 //! header has the grid as typed `int` attributes `phongrt.tile.rows`, `phongrt.tile.cols`,
 //! `phongrt.tile.row`, `phongrt.tile.col`, next to the batch's text attribute `phongrt.batch.hash`,
-//! which identifies the image (scene, overrides, meshes, phongrt version). Every pixel of a tile comes
-//! from [`crate::render::render_pixel`] with its image coordinates, so the merged image is
-//! bit-identical to the untiled render.
+//! which identifies the image (scene, overrides, meshes, phongrt version). A tile is rendered by the
+//! same loop as the whole image, on the tile's region in image coordinates
+//! ([`crate::render::render_region`]), so the merged image is bit-identical to the untiled render.
+//! `phongrt merge` stops on SIGINT, SIGTERM and SIGHUP before writing anything ([`run_merge`]).
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
