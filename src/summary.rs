@@ -1,11 +1,11 @@
 //! The summary of a batch: one [`Record`] per item, printed as a table on stdout and written as
 //! OUTDIR/summary.json and summary.csv (per shard of N > 1: summary.shard-K-of-N.json and .csv);
-//! `phongrt summary` joins the shards' JSON files into one ([`join_summaries`]).
+//! `phongrt summary` joins the shards' JSON files into one ([`crate::summary_join`]).
 //!
 //! The records are serde types: serde_json writes and reads the JSON, the `csv` crate (its only user)
 //! writes the CSV. summary.json keeps one item per line: the top object and its `items` list are
 //! broken into lines, everything inside them stays on one line, and numbers with a fraction
-//! (seconds, Mrays/s) have six decimals ([`Layout`]). The joined summary is serde_json's pretty
+//! (seconds, Mrays/s) have six decimals (`Layout`). The joined summary is serde_json's pretty
 //! layout with keys in name order.
 
 use std::io;
@@ -299,7 +299,7 @@ impl Summary {
         }
     }
 
-    /// summary.json's text (see [`Layout`]).
+    /// summary.json's text (see `Layout`).
     pub fn json(&self) -> io::Result<Vec<u8>> {
         let mut out = Vec::new();
         self.serialize(&mut serde_json::Serializer::with_formatter(
