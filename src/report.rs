@@ -206,7 +206,7 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
         .clone()
         .unwrap_or_else(|| default_outdir(&opts.scene));
     let existed = outdir.is_dir();
-    film::prepare_outdir(&outdir)?;
+    crate::outputs::prepare_outdir(&outdir)?;
     let created = CreatedFolder((!existed).then(|| outdir.clone()));
 
     // Mesh objects take the run's shading; spheres and planes keep Phong shading.
@@ -261,17 +261,8 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
         }
         let image = rgb_of_film(&film);
         if opts.keep_images {
-            let header = vec![
-                (
-                    "phongrt.version".to_string(),
-                    format!("phongrt {}", env!("CARGO_PKG_VERSION")),
-                ),
-                (
-                    "phongrt.scene".to_string(),
-                    opts.scene.display().to_string(),
-                ),
-                ("phongrt.report.run".to_string(), spec.name()),
-            ];
+            let mut header = film::header(Some(&opts.scene), None);
+            header.push(("phongrt.report.run".to_string(), spec.name()));
             let path = outdir.join(format!("{}.exr", spec.name()));
             staged.push(film::stage_exr(&path, &film, &header)?);
         }

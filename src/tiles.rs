@@ -5,17 +5,16 @@
 //! display window the full image (so `exrheader`, `oiiotool` and compositors put it in place), and its
 //! header has the grid as typed `int` attributes `phongrt.tile.rows`, `phongrt.tile.cols`,
 //! `phongrt.tile.row`, `phongrt.tile.col`, next to the batch's text attribute `phongrt.batch.hash`,
-//! which identifies the image (scene, overrides, meshes, phongrt version). Every pixel of a tile comes
-//! from the render loop's per-pixel path ([`crate::integrator`]) with its image coordinates, so the
-//! merged image is bit-identical to the untiled render.
+//! which identifies the image (scene, overrides, meshes, phongrt version). A tile is rendered by the
+//! same loop as the whole image, on the tile's region in image coordinates
+//! ([`crate::render::render_region`]), so the merged image is bit-identical to the untiled render.
+//! `phongrt merge` stops on SIGINT, SIGTERM and SIGHUP before writing anything ([`run_merge`]).
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
-use exr::meta::attribute::AttributeValue;
-
 use crate::error::{Error, Result};
-use crate::film::{self, Film, Header, Placement};
+use crate::film::{self, ExrPlace, Film, Header, Placement};
 use crate::render::Region;
 
 /// Header keys (EXR `int`) of a tile: the grid's rows and columns, and the tile's row and column.
@@ -122,81 +121,22 @@ pub fn tile_name(name: &Path, row: u32, col: u32) -> PathBuf {
     name.with_file_name(format!("{stem}.tile-{row}-{col}.exr"))
 }
 
-/// An EXR's windows and attributes, read from its header alone.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ExrPlace {
-    /// Data window: top-left pixel and size.
-    pub data_origin: (i32, i32),
-    pub data_size: (usize, usize),
-    /// Display window: top-left pixel and size.
-    pub display_origin: (i32, i32),
-    pub display_size: (usize, usize),
-    /// The `int` attributes of the (first) layer.
-    pub ints: Vec<(String, i32)>,
-    /// The text attributes of the (first) layer.
-    pub texts: Vec<(String, String)>,
-}
-
-impl ExrPlace {
-    pub fn int(&self, key: &str) -> Option<i32> {
-        self.ints.iter().find(|(k, _)| k == key).map(|&(_, v)| v)
-    }
-
-    pub fn text(&self, key: &str) -> Option<&str> {
-        self.texts
+/// Whether the EXR whose header is `found` is placed as `place` says for a `width × height` film
+/// (same data window origin and size, same display window, the same tile attributes, and none where
+/// `place` has none).
+pub fn placed_as(found: &ExrPlace, place: &Placement, width: u32, height: u32) -> bool {
+    let o = (place.origin.0 as i32, place.origin.1 as i32);
+    let display = match place.full {
+        Some((w, h)) => ((0, 0), (w as usize, h as usize)),
+        None => (o, (width as usize, height as usize)),
+    };
+    let tile_keys = [TILE_ROWS, TILE_COLS, TILE_ROW, TILE_COL];
+    found.data_origin == o
+        && found.data_size == (width as usize, height as usize)
+        && (found.display_origin, found.display_size) == display
+        && tile_keys
             .iter()
-            .find(|(k, _)| k == key)
-            .map(|(_, v)| v.as_str())
-    }
-
-    /// Whether the file is placed as `place` says (same data window origin and size, same display
-    /// window, the same tile attributes, and none where `place` has none).
-    pub fn matches(&self, place: &Placement, width: u32, height: u32) -> bool {
-        let o = (place.origin.0 as i32, place.origin.1 as i32);
-        let display = match place.full {
-            Some((w, h)) => ((0, 0), (w as usize, h as usize)),
-            None => (o, (width as usize, height as usize)),
-        };
-        let tile_keys = [TILE_ROWS, TILE_COLS, TILE_ROW, TILE_COL];
-        self.data_origin == o
-            && self.data_size == (width as usize, height as usize)
-            && (self.display_origin, self.display_size) == display
-            && tile_keys
-                .iter()
-                .all(|k| self.int(k) == place.ints.iter().find(|(pk, _)| pk == k).map(|&(_, v)| v))
-    }
-}
-
-/// Reads the header of an EXR: windows and typed attributes.
-pub fn read_place(path: &Path) -> Result<ExrPlace> {
-    let (file, _) = crate::limits::open_regular(path, crate::limits::Kind::Exr)?;
-    let meta = exr::meta::MetaData::read_from_buffered(std::io::BufReader::new(file), false)
-        .map_err(|e| Error::input(path, format!("cannot read EXR header: {e}")))?;
-    let h = meta
-        .headers
-        .first()
-        .ok_or_else(|| Error::input(path, "EXR has no header"))?;
-    let data = h.data_window();
-    let display = h.shared_attributes.display_window;
-    let mut ints = Vec::new();
-    let mut texts = Vec::new();
-    for (k, v) in &h.own_attributes.other {
-        match v {
-            AttributeValue::I32(i) => ints.push((k.to_string(), *i)),
-            AttributeValue::Text(t) => texts.push((film::text_string(k), film::text_string(t))),
-            _ => {}
-        }
-    }
-    ints.sort();
-    texts.sort();
-    Ok(ExrPlace {
-        data_origin: (data.position.0, data.position.1),
-        data_size: (data.size.0, data.size.1),
-        display_origin: (display.position.0, display.position.1),
-        display_size: (display.size.0, display.size.1),
-        ints,
-        texts,
-    })
+            .all(|k| found.int(k) == place.ints.iter().find(|(pk, _)| pk == k).map(|&(_, v)| v))
 }
 
 /// A tile file's grid, its index in it, and the image (display window) it belongs to.
@@ -257,10 +197,25 @@ fn tile_of(path: &Path, place: &ExrPlace) -> Result<TileOf> {
     })
 }
 
+/// `phongrt merge TILES... -o OUT.exr [--png OUT.png]`: checks the output paths (never one of the
+/// tiles), then [`merge`]s. SIGINT, SIGTERM and SIGHUP stop it between tiles or before the outputs
+/// are committed: nothing is written, exit code 130.
+pub fn run_merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()> {
+    crate::interrupt::install();
+    crate::outputs::check_output(output, "exr")?;
+    if let Some(p) = png {
+        crate::outputs::check_output(p, "png")?;
+    }
+    for out in std::iter::once(output).chain(png) {
+        crate::outputs::refuse_input_as_output(out, tiles)?;
+    }
+    merge(tiles, output, png)
+}
+
 /// Joins tile EXRs into the full image. The tiles must all belong to one image (same display window,
 /// grid and batch hash), each must be the tile of the grid its header names (data window = that
 /// tile's rectangle), they must not overlap, and together cover every pixel; otherwise nothing is
-/// written.
+/// written. A stop signal ([`crate::interrupt`]) ends it before the next tile or before the commit.
 pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()> {
     let first_path = tiles
         .first()
@@ -269,8 +224,12 @@ pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()>
     let mut header: Header = Vec::new();
     let mut film = Film::new(0, 0);
     let mut owner: Vec<u32> = Vec::new();
+    let interrupted = || Error::Interrupted("interrupted: nothing was written".into());
     for (i, path) in tiles.iter().enumerate() {
-        let place = read_place(path)?;
+        if crate::interrupt::requested() {
+            return Err(interrupted());
+        }
+        let place = film::read_place(path)?;
         let tile = tile_of(path, &place)?;
         let (img_w, img_h) = (tile.width, tile.height);
         let data = film::read_exr(path)?;
@@ -428,9 +387,15 @@ pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()>
         )],
         ..Placement::default()
     };
-    film::stage_exr_placed(output, &film, &header, &place)?.commit()?;
-    if let Some(p) = png {
-        film::write_png(p, &film)?;
+    // Both files are staged first; a signal until the commit removes them (dropping a Staged does).
+    let staged_exr = film::stage_exr_placed(output, &film, &header, &place)?;
+    let staged_png = png.map(|p| film::stage_png(p, &film)).transpose()?;
+    if crate::interrupt::requested() {
+        return Err(interrupted());
+    }
+    staged_exr.commit()?;
+    if let Some(p) = staged_png {
+        p.commit()?;
     }
     Ok(())
 }
