@@ -15,7 +15,7 @@
 
 use glam::{DVec3, Vec3A};
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 use crate::material::Material;
@@ -327,6 +327,50 @@ pub fn area_weighted_normals(positions: &[Vec3A], triangles: &[[u32; 3]]) -> Vec
         .collect()
 }
 
+/// A material library that an OBJ's `mtllib` line names: the name as written and the file beside the
+/// OBJ it resolves to.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct MtlLibrary {
+    pub name: String,
+    pub path: PathBuf,
+}
+
+/// The material libraries named by the OBJ at `obj_path` that exist as files beside it, in the order
+/// the file names them (a `.gz` OBJ is read decompressed, as the loader reads it). A name may contain
+/// spaces, which tobj keeps, so both the whole rest of an `mtllib` line and each of its words count:
+/// whichever the loader opens is listed. Errors: the OBJ itself cannot be read.
+pub fn mtl_paths(obj_path: &Path) -> Result<Vec<MtlLibrary>> {
+    let text = if is_gzip_name(obj_path) {
+        let (file, _) = crate::limits::open_regular(obj_path, crate::limits::Kind::Obj)?;
+        gunzip_capped(file, MAX_GUNZIPPED_OBJ_BYTES).map_err(|m| Error::input(obj_path, m))?
+    } else {
+        crate::limits::read_regular(obj_path, crate::limits::Kind::Obj)?
+    };
+    let dir = obj_path.parent().unwrap_or(Path::new(""));
+    let mut libraries = Vec::new();
+    for line in String::from_utf8_lossy(&text).lines() {
+        let Some(rest) = line.trim_start().strip_prefix("mtllib") else {
+            continue;
+        };
+        if !rest.starts_with(char::is_whitespace) {
+            continue;
+        }
+        let mut names: Vec<&str> = vec![rest.trim()];
+        names.extend(rest.split_whitespace());
+        names.dedup();
+        for name in names {
+            let path = dir.join(name);
+            if path.is_file() {
+                libraries.push(MtlLibrary {
+                    name: name.to_string(),
+                    path,
+                });
+            }
+        }
+    }
+    Ok(libraries)
+}
+
 /// The most bytes a gzipped OBJ may expand to. A corrupt or hostile `.obj.gz` of a few kilobytes can
 /// claim gigabytes; 2 GiB of OBJ text is some 50 million triangles, far past the shipped dragon
 /// (871k triangles, 34 MB of text).
@@ -518,6 +562,32 @@ mod tests {
         let over = vec![b'v'; cap as usize + 1];
         let err = gunzip_capped(gzip_file(&dir, "over.gz", &over), cap).unwrap_err();
         assert!(err.contains("more than 3 MiB"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// `mtl_paths` lists the libraries that exist beside the OBJ, in file order, a name with a space
+    /// both whole and by word, and reads a gzipped OBJ decompressed; a missing OBJ is an error.
+    #[test]
+    fn mtl_paths_lists_existing_libraries() {
+        let dir = std::env::temp_dir().join(format!("phongrt-mtl-paths-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for name in ["a.mtl", "b c.mtl", "c.mtl"] {
+            std::fs::write(dir.join(name), "newmtl m\nKd 1 0 0\n").unwrap();
+        }
+        let obj =
+            "v 0 0 0\nmtllib a.mtl\n  mtllib   b c.mtl \nmtllibx a.mtl\nmtllib gone.mtl\nf 1 1 1\n";
+        std::fs::write(dir.join("m.obj"), obj).unwrap();
+        let names = |libs: Vec<MtlLibrary>| -> Vec<(String, PathBuf)> {
+            libs.into_iter().map(|l| (l.name, l.path)).collect()
+        };
+        let want: Vec<(String, PathBuf)> = ["a.mtl", "b c.mtl", "c.mtl"]
+            .iter()
+            .map(|n| (n.to_string(), dir.join(n)))
+            .collect();
+        assert_eq!(names(mtl_paths(&dir.join("m.obj")).unwrap()), want);
+        drop(gzip_file(&dir, "m.obj.gz", obj.as_bytes()));
+        assert_eq!(names(mtl_paths(&dir.join("m.obj.gz")).unwrap()), want);
+        assert!(mtl_paths(&dir.join("absent.obj")).is_err());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
