@@ -37,10 +37,11 @@ use criterion::{
 use glam::Vec3A;
 use phongrt::accel::Kernel;
 use phongrt::geometry::Ray;
+use phongrt::geometry::SurfacePoint;
 use phongrt::lights::{Incident, LightKind};
 use phongrt::mesh::{TriMesh, area_weighted_normals};
 use phongrt::render::{RenderOptions, render, shadow_occluder, shadow_query};
-use phongrt::scene::{OccluderScratch, Scene, ShadowQuery, SurfacePoint};
+use phongrt::scene::{OccluderScratch, Scene, ShadowQuery};
 use phongrt::scene_file::SceneFile;
 use rayon::prelude::*;
 use std::f32::consts::{PI, TAU};

@@ -20,11 +20,12 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 use crate::film;
+use crate::geometry::Prim;
 use crate::material::{Material, ShadingMode};
 use crate::render::{
     Frame, Hooks, LightSample, RayCounts, Region, RenderOptions, SampleGrid, render_region,
 };
-use crate::scene::{Prim, Scene};
+use crate::scene::Scene;
 use crate::scene_file::{LightKindDesc, SceneFile, SpecularModel};
 use crate::shading;
 use crate::shadows::ShadowClass;

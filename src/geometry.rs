@@ -304,3 +304,52 @@ impl WatertightRay {
         })
     }
 }
+
+// What the scene's queries return: a hit, and the surface point the scene computes from it.
+
+/// A ray in f64: origin and unit direction (render coordinates).
+pub type ExactRay = (DVec3, DVec3);
+
+/// Which primitive a ray hit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Prim {
+    /// A triangle (BVH-order index) with the barycentric weights of its three vertices.
+    Triangle {
+        index: u32,
+        b: [f32; 3],
+    },
+    Sphere {
+        index: u32,
+    },
+    Plane {
+        index: u32,
+    },
+}
+
+/// A closest hit: the distance along the (unit) ray and what was hit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    pub t: f32,
+    pub prim: Prim,
+}
+
+/// A point on a surface, ready for shading and for spawning shadow rays.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfacePoint {
+    /// The point in f32 (the rounding of `p64`), where shadow rays start.
+    pub p: Vec3A,
+    /// The point in f64, computed from the primitive (what shading uses).
+    pub p64: DVec3,
+    /// `n_shade` in f64 (exact for spheres and planes, the f32 interpolation widened for meshes).
+    pub n_shade64: DVec3,
+    /// Per-axis bound on the rounding error in `p`.
+    pub p_error: Vec3A,
+    /// The true surface normal (unit), turned to the hemisphere of `n_shade`.
+    pub n_geom: Vec3A,
+    /// The shading normal (unit): interpolated vertex normals for meshes, `n_geom` otherwise.
+    pub n_shade: Vec3A,
+    pub object: u32,
+    pub material: u32,
+    /// What was hit (triangle index and barycentrics for meshes).
+    pub prim: Prim,
+}

@@ -16,10 +16,10 @@ use rayon::prelude::*;
 
 use crate::aov::Aov;
 use crate::film::Film;
-use crate::geometry::{Ray, offset_ray_origin};
+use crate::geometry::{ExactRay, Hit, Prim, Ray, SurfacePoint, offset_ray_origin};
 use crate::lights::Incident;
 use crate::material::ShadingMode;
-use crate::scene::{ExactRay, Hit, OccluderScratch, Prim, Scene, ShadowQuery, SurfacePoint};
+use crate::scene::{OccluderScratch, Scene, ShadowQuery};
 use crate::shading::{self, LightTerms, Terms};
 use crate::shadows::{self, ShadowClass};
 use crate::vertex_shading::VertexShading;

@@ -20,14 +20,15 @@ use crate::aov::Aov;
 use crate::camera::{Camera, Projection};
 use crate::error::{Error, Result};
 use crate::fog::Fog;
-use crate::geometry::{self, Ray, gamma};
+use crate::geometry::{self, ExactRay, Hit, Prim, Ray, SurfacePoint, gamma};
 use crate::lights::{Light, LightExact, LightKind};
 use crate::material::{Material, ShadingMode};
 use crate::mesh::{NO_MATERIAL, TriMesh};
 use crate::scene_file::{
     Finite, LightDesc, LightKindDesc, MaterialDesc, ObjectDesc, ObjectKindDesc, ProjectionDesc,
-    ScaleDesc, SceneFile, SpecularModel, Vec3Desc,
+    ScaleDesc, SceneFile, Vec3Desc,
 };
+use crate::shading::Lighting;
 
 /// One shadow ray for [`Scene::occluders`]: the arguments of [`Scene::occluder_ignoring_exits`].
 #[derive(Clone, Copy, Debug)]
@@ -55,15 +56,6 @@ fn triangle_hit(h: crate::accel::TriHit) -> Hit {
             b: h.b,
         },
     }
-}
-
-/// Scene-wide lighting settings from `[lighting]`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Lighting {
-    pub global_ambient: Vec3A,
-    pub specular_model: SpecularModel,
-    pub local_viewer: bool,
-    pub two_sided: bool,
 }
 
 /// Image settings from `[image]`.
@@ -111,53 +103,6 @@ struct Plane {
     /// Point and unit normal in f64 (render coordinates), for hit points.
     point64: DVec3,
     normal64: DVec3,
-}
-
-/// A ray in f64: origin and unit direction (render coordinates).
-pub type ExactRay = (DVec3, DVec3);
-
-/// Which primitive a ray hit.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Prim {
-    /// A triangle (BVH-order index) with the barycentric weights of its three vertices.
-    Triangle {
-        index: u32,
-        b: [f32; 3],
-    },
-    Sphere {
-        index: u32,
-    },
-    Plane {
-        index: u32,
-    },
-}
-
-/// A closest hit: the distance along the (unit) ray and what was hit.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Hit {
-    pub t: f32,
-    pub prim: Prim,
-}
-
-/// A point on a surface, ready for shading and for spawning shadow rays.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SurfacePoint {
-    /// The point in f32 (the rounding of `p64`), where shadow rays start.
-    pub p: Vec3A,
-    /// The point in f64, computed from the primitive (what shading uses).
-    pub p64: DVec3,
-    /// `n_shade` in f64 (exact for spheres and planes, the f32 interpolation widened for meshes).
-    pub n_shade64: DVec3,
-    /// Per-axis bound on the rounding error in `p`.
-    pub p_error: Vec3A,
-    /// The true surface normal (unit), turned to the hemisphere of `n_shade`.
-    pub n_geom: Vec3A,
-    /// The shading normal (unit): interpolated vertex normals for meshes, `n_geom` otherwise.
-    pub n_shade: Vec3A,
-    pub object: u32,
-    pub material: u32,
-    /// What was hit (triangle index and barycentrics for meshes).
-    pub prim: Prim,
 }
 
 /// A triangle's corners (world space) with their vertex indices and normals.

@@ -8,12 +8,14 @@ mod common;
 
 use common::*;
 use glam::{DVec3, Vec3A};
+use phongrt::geometry::{Prim, SurfacePoint};
 use phongrt::geometry::{Ray, intersect_plane, offset_ray_origin};
 use phongrt::lights::{Light, LightKind};
 use phongrt::material::{Material, SpecularWeight};
 use phongrt::render::{RayCounts, SHADOW_T_MAX_FRACTION, shade_ray, shadow_occluder};
-use phongrt::scene::{Lighting, Prim, Scene, SurfacePoint};
+use phongrt::scene::Scene;
 use phongrt::scene_file::{SceneFile, SpecularModel};
+use phongrt::shading::Lighting;
 use phongrt::shading::{self, Terms};
 use std::path::Path;
 

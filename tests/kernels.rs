@@ -221,7 +221,7 @@ fn test_rays(rng: &mut Rng) -> Vec<Ray> {
 }
 
 /// Hits compared bit for bit (distance, primitive, barycentrics).
-fn hit_bits(h: &Option<phongrt::scene::Hit>) -> Option<(u32, String)> {
+fn hit_bits(h: &Option<phongrt::geometry::Hit>) -> Option<(u32, String)> {
     h.map(|h| (h.t.to_bits(), format!("{:?}", h.prim)))
 }
 

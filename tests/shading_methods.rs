@@ -6,9 +6,10 @@ use common::*;
 use glam::{DVec3, Vec3A};
 use phongrt::aov::Aov;
 use phongrt::film::Film;
+use phongrt::geometry::Prim;
 use phongrt::mesh::TriMesh;
 use phongrt::render::{Illustrate, RenderOptions, render};
-use phongrt::scene::{Prim, Scene};
+use phongrt::scene::Scene;
 use phongrt::vertex_shading::VertexShading;
 use std::path::Path;
 
