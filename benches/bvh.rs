@@ -38,7 +38,7 @@ use glam::Vec3A;
 use phongrt::accel::Kernel;
 use phongrt::geometry::Ray;
 use phongrt::geometry::SurfacePoint;
-use phongrt::lights::{Incident, LightKind};
+use phongrt::lights::Incident;
 use phongrt::mesh::{TriMesh, area_weighted_normals};
 use phongrt::render::{RenderOptions, render, shadow_occluder, shadow_query};
 use phongrt::scene::{OccluderScratch, Scene, ShadowQuery};
@@ -107,10 +107,25 @@ fn bumpy_sphere(stacks: u32, slices: u32) -> TriMesh {
 
 /// The scene around the mesh: the sphere fills most of the view, one point light above and to the left.
 fn scene_toml(obj_name: &str) -> String {
+    scene_toml_with(obj_name, WIDTH, HEIGHT, 1)
+}
+
+/// [`scene_toml`] at `width` × `height` with `lights` point lights: the first one as there, the others
+/// turned about the y axis by equal angles.
+fn scene_toml_with(obj_name: &str, width: u32, height: u32, lights: usize) -> String {
+    let mut light_tables = String::new();
+    for k in 0..lights {
+        let a = k as f32 * TAU / lights as f32;
+        let (x, z) = (
+            -3.0 * a.cos() - 2.5 * a.sin(),
+            2.5 * a.cos() - 3.0 * a.sin(),
+        );
+        light_tables += &format!("[[light]]\nkind = \"point\"\nposition = [{x}, 3.5, {z}]\n\n");
+    }
     format!(
         r#"[image]
-width = {WIDTH}
-height = {HEIGHT}
+width = {width}
+height = {height}
 
 [camera]
 eye = [0.0, 0.6, 2.7]
@@ -120,11 +135,7 @@ fov_y = 40
 [lighting]
 global_ambient = [0.1, 0.1, 0.1]
 
-[[light]]
-kind = "point"
-position = [-3.0, 3.5, 2.5]
-
-[[material]]
+{light_tables}[[material]]
 name = "clay"
 diffuse = [0.8, 0.55, 0.35]
 specular = [0.3, 0.3, 0.3]
@@ -180,19 +191,19 @@ impl Fixture {
                 }
             })
             .collect();
-        let (w, h) = (scene.image.width, scene.image.height);
+        let (w, h) = (scene.image().width, scene.image().height);
         let rays: Vec<Ray> = (0..h)
             .flat_map(|y| (0..w).map(move |x| (x, y)))
-            .map(|(x, y)| scene.camera.ray(x as f32 + 0.5, y as f32 + 0.5))
+            .map(|(x, y)| scene.camera().ray(x as f32 + 0.5, y as f32 + 0.5))
             .collect();
-        let light = scene.lights[0];
+        let light = scene.lights()[0];
         let shadow_jobs: Vec<(SurfacePoint, Incident)> = rays
             .iter()
             .filter_map(|ray| {
                 let hit = scene.intersect(ray, f32::INFINITY)?;
                 let mut sp = scene.surface(ray, &hit);
                 // As in `render::Frame::sample`: two-sided lighting turns the normals toward the viewer.
-                if scene.lighting.two_sided && sp.n_geom.dot(ray.dir) > 0.0 {
+                if scene.lighting().two_sided && sp.n_geom.dot(ray.dir) > 0.0 {
                     sp.n_geom = -sp.n_geom;
                     sp.n_shade = -sp.n_shade;
                 }
@@ -215,7 +226,7 @@ impl Fixture {
             .filter(|r| fixture.scene.intersect(r, f32::INFINITY).is_some())
             .count();
         let blocked = fixture.count_occluded(&fixture.shadow_jobs);
-        let st = &fixture.scene.stats;
+        let st = &fixture.scene.stats();
         eprintln!(
             "{id}: {} triangles ({} degenerate, {} duplicate skipped); compile {:.2} s of which BVH build {:.2} s; \
              {} primary rays, {hits} hit ({:.1} %); {} shadow rays, {blocked} occluded ({:.1} %)",
@@ -349,7 +360,7 @@ fn bench_frame(c: &mut Criterion, scene: &Scene, name: &str, id: &str, threads: 
 }
 
 fn bench_size(c: &mut Criterion, id: &str, stacks: u32) {
-    let mut fx = Fixture::generated(id, stacks);
+    let fx = Fixture::generated(id, stacks);
     // 1. The BVH build alone, with the renderer's preset.
     let tris = fx.tris.len() as u64;
     let t0 = Instant::now();
@@ -369,41 +380,31 @@ fn bench_size(c: &mut Criterion, id: &str, stacks: u32) {
     bench_frame(c, &fx.scene, "frame", id, 2);
     // 4. Growth with pixels, lights and threads, on the 100k mesh.
     if stacks == 159 {
+        // Variants are written beside the mesh and compiled as the CLI compiles them.
+        let dir = fx.dir.clone().expect("a generated fixture has a folder");
+        let variant = |w: u32, h: u32, lights: usize| {
+            let path = dir.join("variant.toml");
+            write(&path, &scene_toml_with("bumpy.obj", w, h, lights));
+            Scene::load(&path).unwrap_or_else(|e| panic!("{e}"))
+        };
         for (w, h) in [(320u32, 240u32), (640, 480), (1280, 960)] {
-            set_size(&mut fx.scene, w, h);
             bench_frame(
                 c,
-                &fx.scene,
+                &variant(w, h, 1),
                 "frame_pixels",
                 &format!("100k_tris_{w}x{h}"),
                 2,
             );
         }
-        set_size(&mut fx.scene, WIDTH, HEIGHT);
-        let first = fx.scene.lights[0];
         for n in [1usize, 2, 4] {
-            fx.scene.lights.truncate(1);
-            for k in 1..n {
-                let mut l = first;
-                let a = k as f32 * TAU / n as f32;
-                l.kind = LightKind::Point {
-                    position: Vec3A::new(
-                        -3.0 * a.cos() - 2.5 * a.sin(),
-                        3.5,
-                        2.5 * a.cos() - 3.0 * a.sin(),
-                    ),
-                };
-                fx.scene.lights.push(l);
-            }
             bench_frame(
                 c,
-                &fx.scene,
+                &variant(WIDTH, HEIGHT, n),
                 "frame_lights",
                 &format!("100k_tris_{n}_lights"),
                 2,
             );
         }
-        fx.scene.lights.truncate(1);
         for th in [1usize, 2] {
             bench_frame(
                 c,
@@ -414,13 +415,6 @@ fn bench_size(c: &mut Criterion, id: &str, stacks: u32) {
             );
         }
     }
-}
-
-fn set_size(scene: &mut Scene, w: u32, h: u32) {
-    scene.image.width = w;
-    scene.image.height = h;
-    scene.camera.width = w;
-    scene.camera.height = h;
 }
 
 fn build(tris: &[obvhs::triangle::Triangle]) -> obvhs::cwbvh::CwBvh {
@@ -465,20 +459,20 @@ fn bench_kernels(c: &mut Criterion) {
     let path = repo().join("scenes/bench/bunny-plane.toml");
     let file = SceneFile::load(&path).unwrap_or_else(|e| panic!("{e}"));
     let mut scene = Scene::compile(&file).unwrap_or_else(|e| panic!("{e}"));
-    let (w, h) = (scene.image.width, scene.image.height);
+    let (w, h) = (scene.image().width, scene.image().height);
     let mut tiles: Vec<Vec<Ray>> = Vec::new();
     for ty in (0..h).step_by(8) {
         for tx in (0..w).step_by(8) {
             let mut t = Vec::new();
             for y in ty..(ty + 8).min(h) {
                 for x in tx..(tx + 8).min(w) {
-                    t.push(scene.camera.ray(x as f32 + 0.5, y as f32 + 0.5));
+                    t.push(scene.camera().ray(x as f32 + 0.5, y as f32 + 0.5));
                 }
             }
             tiles.push(t);
         }
     }
-    let light = scene.lights[0];
+    let light = scene.lights()[0];
     let queries: Vec<Vec<ShadowQuery>> = tiles
         .iter()
         .map(|rays| {

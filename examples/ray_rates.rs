@@ -19,7 +19,7 @@ fn main() {
     let path = args.get(1).expect("usage: ray_rates SCENE.toml [runs]");
     let runs: usize = args.get(2).and_then(|r| r.parse().ok()).unwrap_or(7);
     let mut scene = Scene::load(std::path::Path::new(path)).unwrap_or_else(|e| panic!("{e}"));
-    let (w, h) = (scene.image.width as usize, scene.image.height as usize);
+    let (w, h) = (scene.image().width as usize, scene.image().height as usize);
     // Primary rays through pixel centres, tile by tile.
     let mut tiles: Vec<Vec<phongrt::geometry::Ray>> = Vec::new();
     for ty in (0..h).step_by(8) {
@@ -27,13 +27,13 @@ fn main() {
             let mut t = Vec::new();
             for y in ty..(ty + 8).min(h) {
                 for x in tx..(tx + 8).min(w) {
-                    t.push(scene.camera.ray(x as f32 + 0.5, y as f32 + 0.5));
+                    t.push(scene.camera().ray(x as f32 + 0.5, y as f32 + 0.5));
                 }
             }
             tiles.push(t);
         }
     }
-    let light = scene.lights.first().expect("the scene needs a light");
+    let light = scene.lights().first().expect("the scene needs a light");
     // The shadow queries of each tile (hits whose shading normal faces the light).
     let queries: Vec<Vec<ShadowQuery>> = tiles
         .iter()
@@ -68,7 +68,8 @@ fn main() {
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
         ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
     };
-    let centre = scene.camera.eye + scene.camera.backward() * -scene.camera.eye.length() * 0.9;
+    let centre =
+        scene.camera().eye + scene.camera().backward() * -scene.camera().eye.length() * 0.9;
     let random: Vec<phongrt::geometry::Ray> = (0..n_primary / 4)
         .map(|_| {
             loop {

@@ -21,6 +21,7 @@
 use glam::{DVec3, Vec3A};
 
 use crate::geometry::Ray;
+use crate::scene_file::{CameraDesc, ProjectionDesc, dvec3};
 
 /// The least sine of the angle between `up` and the view direction (about 0.057°): nearer, the
 /// rounding error of the cross product (≈ 1e-7) would turn the image by more than 1e-4 rad.
@@ -66,6 +67,64 @@ pub struct Camera {
 }
 
 impl Camera {
+    /// The camera of `[camera]` for a `width` × `height` image, in world coordinates (the scene
+    /// moves it to its render origin with [`Camera::rebase`]). Errors name the key at fault.
+    pub fn compile(desc: &CameraDesc, width: u32, height: u32) -> Result<Camera, String> {
+        let (projection, half_extent) = match desc.projection {
+            ProjectionDesc::Perspective => {
+                if desc.height.is_some() {
+                    return Err("`height` is for orthographic cameras; use `fov_y` or set projection = \"orthographic\"".into());
+                }
+                let fov = desc
+                    .fov_y
+                    .ok_or("missing key `fov_y` (full vertical angle in degrees)")?
+                    .0;
+                if !(fov > 0.0 && fov < 180.0) {
+                    return Err(format!("fov_y must be in (0, 180) degrees, got {fov}"));
+                }
+                let tan_half_fov = (fov.to_radians() * 0.5).tan();
+                (
+                    Projection::Perspective {
+                        tan_half_fov: tan_half_fov as f32,
+                    },
+                    tan_half_fov,
+                )
+            }
+            ProjectionDesc::Orthographic => {
+                if desc.fov_y.is_some() {
+                    return Err(
+                        "`fov_y` is for perspective cameras; orthographic cameras take `height`"
+                            .into(),
+                    );
+                }
+                let h = desc
+                    .height
+                    .ok_or("missing key `height` (world units of the view's height)")?
+                    .0;
+                if !((h as f32) > 0.0) {
+                    return Err(format!("height must be > 0, got {h}"));
+                }
+                (
+                    Projection::Orthographic {
+                        half_height: (0.5 * h) as f32,
+                    },
+                    0.5 * h,
+                )
+            }
+        };
+        let mut camera = Camera::new_f64(
+            dvec3(desc.eye),
+            dvec3(desc.look_at),
+            dvec3(desc.up),
+            projection,
+            width,
+            height,
+        )?;
+        // The f64 extent from the f64 angle or height, not the widening of the f32 one.
+        camera.exact.half_extent = half_extent;
+        Ok(camera)
+    }
+
     /// Frame from eye, look-at and up. An error if eye = look_at, up is zero, or up lies within
     /// [`MIN_UP_ANGLE_SIN`] of the view direction.
     pub fn new(
@@ -87,7 +146,7 @@ impl Camera {
     }
 
     /// [`Camera::new`] from f64 points, the frame computed in f64. `projection`'s f32 value is used
-    /// for the f32 fields; its f64 value is recomputed by [`Camera::set_exact_extent`] where known.
+    /// for the f32 fields; its f64 value is recomputed by [`Camera::compile`] where known.
     pub fn new_f64(
         eye: DVec3,
         look_at: DVec3,
@@ -141,11 +200,6 @@ impl Camera {
                 two_over_h: 2.0 / height as f64,
             },
         })
-    }
-
-    /// Sets the f64 `tan(fov_y/2)` or half height (the f32 one stays in `projection`).
-    pub fn set_exact_extent(&mut self, half_extent: f64) {
-        self.exact.half_extent = half_extent;
     }
 
     /// Moves the camera by `-origin` (into render coordinates), in f64, then rounds the eye.

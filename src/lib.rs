@@ -31,6 +31,7 @@ pub mod overrides;
 pub mod render;
 pub mod report;
 pub mod scene;
+mod scene_compile;
 pub mod scene_file;
 pub mod shading;
 pub mod shadows;

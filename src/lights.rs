@@ -26,6 +26,10 @@
 
 use glam::{DVec3, Vec3A};
 
+use crate::scene_file::{
+    Finite, LightDesc, LightKindDesc, Vec3Desc, check_kind_keys, dvec3, vec3a,
+};
+
 /// Where a light is and how its intensity falls off; derived values (unit vectors, cosines) are cached.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum LightKind {
@@ -282,5 +286,137 @@ fn toward(p: Vec3A, q: Vec3A) -> (Vec3A, f32) {
         (v / d, d)
     } else {
         (Vec3A::ZERO, 0.0)
+    }
+}
+
+// From the description: which keys each kind takes, the checks, and the values cached for the equation.
+impl Light {
+    /// The light of a `[[light]]` table, in world coordinates; a headlight is a point light at `eye`.
+    /// Errors name the key at fault.
+    pub fn compile(desc: &LightDesc, eye: DVec3) -> Result<Light, String> {
+        let kind_name = match desc.kind {
+            LightKindDesc::Directional => "directional",
+            LightKindDesc::Point => "point",
+            LightKindDesc::Spot => "spot",
+            LightKindDesc::Headlight => "headlight",
+        };
+        let allowed: &[&str] = match desc.kind {
+            LightKindDesc::Directional => &["direction"],
+            LightKindDesc::Point => &["position", "attenuation"],
+            LightKindDesc::Spot => &[
+                "position",
+                "direction",
+                "attenuation",
+                "spot_cutoff",
+                "spot_exponent",
+            ],
+            LightKindDesc::Headlight => &["attenuation"],
+        };
+        let present = [
+            ("position", desc.position.is_some()),
+            ("direction", desc.direction.is_some()),
+            ("attenuation", desc.attenuation.is_some()),
+            ("spot_cutoff", desc.spot_cutoff.is_some()),
+            ("spot_exponent", desc.spot_exponent.is_some()),
+        ];
+        check_kind_keys(&present, allowed, kind_name)?;
+        let need = |v: Option<Vec3Desc>, key: &str| {
+            v.map(dvec3)
+                .ok_or_else(|| format!("kind = \"{kind_name}\" needs `{key}`"))
+        };
+        let unit = |v: DVec3, key: &str| {
+            v.try_normalize()
+                .filter(|u| u.as_vec3a().try_normalize().is_some())
+                .ok_or_else(|| format!("`{key}` must not be zero-length"))
+        };
+        let attenuation = match desc.attenuation {
+            None => [1.0, 0.0, 0.0],
+            Some(a) => {
+                let a = [a[0].f32(), a[1].f32(), a[2].f32()];
+                if a.iter().any(|&x| x < 0.0) || a.iter().all(|&x| x == 0.0) {
+                    return Err(format!(
+                        "attenuation [constant, linear, quadratic] must be ≥ 0 and not all 0, got {a:?}"
+                    ));
+                }
+                a
+            }
+        };
+        let (kind, exact) = match desc.kind {
+            LightKindDesc::Directional => {
+                let to_light = -unit(need(desc.direction, "direction")?, "direction")?;
+                (
+                    LightKind::Directional {
+                        to_light: to_light.as_vec3a(),
+                    },
+                    LightExact {
+                        position: to_light,
+                        axis: DVec3::ZERO,
+                    },
+                )
+            }
+            LightKindDesc::Point | LightKindDesc::Headlight => {
+                let position = match desc.kind {
+                    LightKindDesc::Point => need(desc.position, "position")?,
+                    _ => eye,
+                };
+                (
+                    LightKind::Point {
+                        position: position.as_vec3a(),
+                    },
+                    LightExact {
+                        position,
+                        axis: DVec3::ZERO,
+                    },
+                )
+            }
+            LightKindDesc::Spot => {
+                let cutoff_deg = desc.spot_cutoff.unwrap_or(Finite(180.0)).0;
+                if !((cutoff_deg > 0.0 && cutoff_deg <= 90.0) || cutoff_deg == 180.0) {
+                    return Err(format!(
+                        "spot_cutoff must be in (0, 90] degrees or exactly 180, got {cutoff_deg}"
+                    ));
+                }
+                let exponent = desc.spot_exponent.unwrap_or(Finite(0.0)).f32();
+                if exponent < 0.0 {
+                    return Err(format!("spot_exponent must be ≥ 0, got {exponent}"));
+                }
+                let position = need(desc.position, "position")?;
+                let axis = unit(need(desc.direction, "direction")?, "direction")?;
+                (
+                    LightKind::Spot {
+                        position: position.as_vec3a(),
+                        axis: axis.as_vec3a(),
+                        cos_cutoff: cutoff_deg.to_radians().cos() as f32,
+                        exponent,
+                        cone: cutoff_deg != 180.0,
+                    },
+                    LightExact { position, axis },
+                )
+            }
+        };
+        Ok(Light {
+            kind,
+            ambient: desc.ambient.map(vec3a).unwrap_or(Vec3A::ZERO),
+            diffuse: desc.diffuse.map(vec3a).unwrap_or(Vec3A::ONE),
+            specular: desc.specular.map(vec3a).unwrap_or(Vec3A::ONE),
+            attenuation,
+            shadows: desc.shadows.unwrap_or(true),
+            exact: Some(exact),
+        })
+    }
+
+    /// Moves the light into render coordinates: its f64 position by `-origin`, then the f32 one
+    /// rounded from it. Directions do not move.
+    pub fn rebase(&mut self, origin: DVec3) {
+        let Some(exact) = &mut self.exact else {
+            return;
+        };
+        match &mut self.kind {
+            LightKind::Directional { .. } => {}
+            LightKind::Point { position } | LightKind::Spot { position, .. } => {
+                exact.position -= origin;
+                *position = exact.position.as_vec3a();
+            }
+        }
     }
 }

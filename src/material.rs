@@ -18,6 +18,7 @@
 use glam::Vec3A;
 
 pub use crate::scene_file::SpecularWeight;
+use crate::scene_file::{MaterialDesc, vec3a};
 
 /// How a mesh is shaded: `Flat` (the equation once per face, at its centroid, with the face normal),
 /// `Gouraud` (once per vertex, colours interpolated) or `Phong` (normals interpolated, the equation at
@@ -37,6 +38,26 @@ pub struct Material {
 }
 
 impl Material {
+    /// The material of a `[[material]]` table, OpenGL's defaults where a key is not set.
+    pub fn compile(desc: &MaterialDesc) -> Result<Material, String> {
+        if desc.name.is_empty() {
+            return Err("name must not be empty".into());
+        }
+        let d = Material::default();
+        let shininess = desc.shininess.map_or(d.shininess, |s| s.f32());
+        if shininess < 0.0 {
+            return Err(format!("shininess must be ≥ 0, got {shininess}"));
+        }
+        Ok(Material {
+            emission: desc.emission.map_or(d.emission, vec3a),
+            ambient: desc.ambient.map_or(d.ambient, vec3a),
+            diffuse: desc.diffuse.map_or(d.diffuse, vec3a),
+            specular: desc.specular.map_or(d.specular, vec3a),
+            shininess,
+            specular_weight: desc.specular_weight,
+        })
+    }
+
     /// The specular reflectance for incidence cosine `cos_theta` (n·l, clamped at 0 here): `ks`, or
     /// Schlick's `ks + (1 − ks)(1 − cos θ)^5` per channel.
     #[inline]

@@ -12,9 +12,10 @@
 //! ```
 //!
 //! Unknown keys are errors. Every number must be finite. Range checks that need more than one value
-//! (a cutoff on a spot, a radius on a sphere) happen in [`crate::scene::Scene::compile`], which reports
+//! (a cutoff on a spot, a radius on a sphere) happen in [`crate::scene::Scene::compile`] (`scene_compile.rs`), which reports
 //! the file, the line of the table and the key.
 
+use glam::{DVec3, Vec3A};
 use serde::Deserialize;
 use serde::de::{self, Deserializer, SeqAccess, Visitor};
 use std::fmt;
@@ -59,6 +60,32 @@ impl<'de> Deserialize<'de> for Finite {
 
 /// Three finite numbers: a point, a direction or an RGB colour.
 pub type Vec3Desc = [Finite; 3];
+
+/// A point or direction as written, in f64 (rounded later, once it is in render coordinates).
+pub fn dvec3(v: Vec3Desc) -> DVec3 {
+    DVec3::new(v[0].0, v[1].0, v[2].0)
+}
+
+/// A colour (or any value that is not a coordinate) rounded to f32.
+pub fn vec3a(v: Vec3Desc) -> Vec3A {
+    dvec3(v).as_vec3a()
+}
+
+/// Rejects keys that belong to other kinds of the same table: `present` pairs each kind-specific key
+/// with whether the table sets it; `allowed` lists those of `kind`.
+pub fn check_kind_keys(
+    present: &[(&str, bool)],
+    allowed: &[&str],
+    kind: &str,
+) -> std::result::Result<(), String> {
+    match present
+        .iter()
+        .find(|(key, is)| *is && !allowed.contains(key))
+    {
+        Some((key, _)) => Err(format!("key `{key}` does not apply to kind = \"{kind}\"")),
+        None => Ok(()),
+    }
+}
 
 /// `scale = 2` or `scale = [1, 2, 1]`.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -651,10 +651,10 @@ fn scene_memory_probe() {
             } else if p.extension().is_some_and(|x| x == "toml") {
                 let file = phongrt::scene_file::SceneFile::load(&p).unwrap();
                 let scene = phongrt::scene::Scene::compile(&file).unwrap();
-                let channels = scene.image.aovs.iter().map(|a| a.channels().len()).sum();
+                let channels = scene.image().aovs.iter().map(|a| a.channels().len()).sum();
                 let image = phongrt::limits::image_bytes(
-                    scene.image.width,
-                    scene.image.height,
+                    scene.image().width,
+                    scene.image().height,
                     channels,
                     false,
                 );

@@ -61,7 +61,7 @@ fn explain_sums_to_the_pixel_for_every_bundled_scene() {
     for path in &scenes {
         let (scene, kinds) = load(path);
         let (film, _) = render(&scene, &RenderOptions::default()).unwrap();
-        let (w, h) = (scene.image.width, scene.image.height);
+        let (w, h) = (scene.image().width, scene.image().height);
         let mut pixels: Vec<(u32, u32)> = (0..4)
             .flat_map(|j| (0..4).map(move |i| ((2 * i + 1) * w / 8, (2 * j + 1) * h / 8)))
             .collect();
@@ -82,7 +82,7 @@ fn explain_sums_to_the_pixel_for_every_bundled_scene() {
             );
             if let Some(s) = &e.surface {
                 hits += 1;
-                assert_eq!(s.lights.len(), scene.lights.len());
+                assert_eq!(s.lights.len(), scene.lights().len());
                 for l in &s.lights {
                     // A cast shadow has an occluder and no diffuse or specular; other classes none.
                     assert_eq!(l.occluder.is_some(), l.shadow == ShadowClass::Cast);

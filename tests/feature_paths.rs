@@ -49,7 +49,7 @@ fn both(scene: &Scene, opts: &RenderOptions, what: &str) {
 fn specialised_path_is_bit_identical_on_bundled_scenes() {
     for path in bundled_scenes() {
         let file = SceneFile::load(&path).unwrap_or_else(|e| panic!("{e}"));
-        let mut scene = Scene::compile(&file).unwrap_or_else(|e| panic!("{e}"));
+        let scene = Scene::compile(&file).unwrap_or_else(|e| panic!("{e}"));
         let name = path.display().to_string();
         // 1. As bundled (beauty only, the scene's own layers).
         both(
@@ -61,16 +61,15 @@ fn specialised_path_is_bit_identical_on_bundled_scenes() {
             &name,
         );
         // 2. Smaller, with every layer, and as a shadow illustration.
-        scene.image.width = 96;
-        scene.image.height = 72;
-        scene.camera.width = 96;
-        scene.camera.height = 72;
+        let mut small = phongrt::scene_file::Overrides::default();
+        small.size(96, 72);
+        let scene = Scene::load_with(&path, &small).unwrap_or_else(|e| panic!("{e}"));
         let mut aovs: Vec<String> = [
             "emission", "ambient", "diffuse", "specular", "fog", "normal", "depth", "position",
         ]
         .map(String::from)
         .to_vec();
-        for i in 0..scene.lights.len() {
+        for i in 0..scene.lights().len() {
             aovs.extend([
                 format!("light{i}"),
                 format!("light{i}.shadow"),
@@ -78,7 +77,7 @@ fn specialised_path_is_bit_identical_on_bundled_scenes() {
                 format!("light{i}.occluder"),
             ]);
         }
-        let aovs = Aov::parse_list(aovs.iter().map(String::as_str), scene.lights.len()).unwrap();
+        let aovs = Aov::parse_list(aovs.iter().map(String::as_str), scene.lights().len()).unwrap();
         both(
             &scene,
             &RenderOptions {

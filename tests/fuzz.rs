@@ -183,8 +183,8 @@ fn parse_and_compile(path: &Path, text: String) -> Result<(), String> {
     let file = SceneFile::parse(path, text).map_err(|e| e.to_string())?;
     let scene = Scene::compile(&file).map_err(|e| e.to_string())?;
     // What compiled must be usable: finite camera, lights and materials.
-    assert!(scene.camera.eye.is_finite() && scene.camera.forward.is_finite());
-    assert!(scene.materials.iter().all(|m| m.shininess.is_finite()));
+    assert!(scene.camera().eye.is_finite() && scene.camera().forward.is_finite());
+    assert!(scene.materials().iter().all(|m| m.shininess.is_finite()));
     Ok(())
 }
 

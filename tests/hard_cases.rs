@@ -25,17 +25,17 @@ use std::path::Path;
 /// The surface point seen through film position (fx, fy), with the two-sided flip the renderer
 /// applies, and the viewer direction.
 fn primary(scene: &Scene, fx: f32, fy: f32) -> Option<(Ray, Prim, SurfacePoint, Vec3A)> {
-    let ray = scene.camera.ray(fx, fy);
+    let ray = scene.camera().ray(fx, fy);
     let hit = scene.intersect(&ray, f32::INFINITY)?;
     let mut sp = scene.surface(&ray, &hit);
-    if scene.lighting.two_sided && sp.n_geom.dot(ray.dir) > 0.0 {
+    if scene.lighting().two_sided && sp.n_geom.dot(ray.dir) > 0.0 {
         sp.n_geom = -sp.n_geom;
         sp.n_shade = -sp.n_shade;
     }
-    let v = if scene.lighting.local_viewer {
+    let v = if scene.lighting().local_viewer {
         -ray.dir
     } else {
-        scene.camera.backward()
+        scene.camera().backward()
     };
     Some((ray, hit.prim, sp, v))
 }
@@ -118,7 +118,7 @@ fn point_light_lying_on_a_lit_surface() {
         let (film, film_free) = (render_with(&scene, 2), render_with(&free, 2));
         assert_all_finite(&film);
         assert_all_finite(&film_free);
-        let light = scene.lights[0].position().unwrap();
+        let light = scene.lights()[0].position().unwrap();
         let (mut lit_px, mut wrong, mut naive_wrong, mut holder_px) = (0, 0, 0, 0);
         for y in 0..48 {
             for x in 0..64 {
@@ -126,7 +126,7 @@ fn point_light_lying_on_a_lit_surface() {
                     continue;
                 };
                 let receiver = matches!(prim, Prim::Sphere { .. }) == sphere_receives;
-                let inc = scene.lights[0].illuminate(sp.p);
+                let inc = scene.lights()[0].illuminate(sp.p);
                 if !receiver {
                     // The surface holding the light: ambient only, 0.3·0.2 + 0.3·0.1·att (att = 1).
                     holder_px += 1;
@@ -285,7 +285,7 @@ fn spot_cone_boundary_pixel_is_inside() {
         position,
         axis,
         ..
-    } = scene.lights[0].kind
+    } = scene.lights()[0].kind
     else {
         unreachable!()
     };
@@ -319,10 +319,10 @@ fn spot_cone_boundary_pixel_is_inside() {
     };
     assert_eq!(sp.p, Vec3A::new(xb, 0.0, 0.0));
     let terms = shade_ray(&scene, &ray, &mut RayCounts::default()).unwrap();
-    let spot = scene.lights[0].illuminate(sp.p).spot;
+    let spot = scene.lights()[0].illuminate(sp.p).spot;
     let naive_inside = -((position - sp.p) / (position - sp.p).length()).dot(axis) > cos_cutoff;
     let xo = outside.unwrap();
-    let spot_out = scene.lights[0].illuminate(Vec3A::new(xo, 0.0, 0.0)).spot;
+    let spot_out = scene.lights()[0].illuminate(Vec3A::new(xo, 0.0, 0.0)).spot;
     eprintln!(
         "spot cone boundary at x = {xb:?}: spot = {spot} (cos cutoff {cos_cutoff}), diffuse {}; naive strict test inside = {naive_inside}; \
          first point outside x = {xo:?}: spot = {spot_out}",
@@ -549,7 +549,7 @@ fn n_dot_l_exactly_zero() {
     let mut counts = RayCounts::default();
     for y in 0..32 {
         for x in 0..48 {
-            let ray = scene.camera.ray(x as f32 + 0.5, y as f32 + 0.5);
+            let ray = scene.camera().ray(x as f32 + 0.5, y as f32 + 0.5);
             let Some(t) = shade_ray(&scene, &ray, &mut counts) else {
                 continue;
             };
@@ -629,7 +629,7 @@ fn parallel_plates_1e_4_apart_do_not_leak() {
                     if film.pixel(x, y)[0] > 0.02 + 1e-4 {
                         leaks += 1;
                     }
-                    let l = scene.lights[0].illuminate(sp.p).l;
+                    let l = scene.lights()[0].illuminate(sp.p).l;
                     let naive = Ray {
                         origin: sp.p + sp.n_geom * 1e-3,
                         dir: l,
@@ -742,7 +742,7 @@ fn rays_in_a_triangle_plane_from_the_camera() {
         v2: Vec3A::new(1.0, 1.0, 0.0),
     };
     for y in 0..33 {
-        let ray = scene.camera.ray(16.5, y as f32 + 0.5);
+        let ray = scene.camera().ray(16.5, y as f32 + 0.5);
         assert_eq!(ray.dir.z, 0.0);
         in_plane += 1;
         assert!(scene.intersect(&ray, f32::INFINITY).is_none());
@@ -783,9 +783,9 @@ fn equation_f64(
     // Unit vectors in f64: an f32 unit vector's length is off by up to an ulp, which cos^α would
     // amplify α-fold in the reference itself.
     let (n, v) = (n.normalize(), v.normalize());
-    let blinn = scene.lighting.specular_model == SpecularModel::Blinn;
-    let mut c = w(m.emission) + w(m.ambient) * w(scene.lighting.global_ambient);
-    for (i, light) in scene.lights.iter().enumerate() {
+    let blinn = scene.lighting().specular_model == SpecularModel::Blinn;
+    let mut c = w(m.emission) + w(m.ambient) * w(scene.lighting().global_ambient);
+    for (i, light) in scene.lights().iter().enumerate() {
         let inc32 = light.illuminate(p32);
         let (l, att, spot) = match light.kind {
             LightKind::Directional { to_light } => (w(to_light).normalize(), 1.0, 1.0),
@@ -855,23 +855,23 @@ fn equation_f64(
 /// where).
 fn precision(scene: &Scene) -> (usize, usize, f64, String) {
     let (mut compared, mut skipped, mut worst, mut at) = (0, 0, 0.0f64, String::new());
-    for y in 0..scene.image.height {
-        for x in 0..scene.image.width {
+    for y in 0..scene.image().height {
+        for x in 0..scene.image().width {
             let Some((_, _, sp, v)) = primary(scene, x as f32 + 0.5, y as f32 + 0.5) else {
                 continue;
             };
-            let m = &scene.materials[sp.material as usize];
-            let mut vis = vec![1.0f32; scene.lights.len()];
+            let m = &scene.materials()[sp.material as usize];
+            let mut vis = vec![1.0f32; scene.lights().len()];
             let terms = shading::shade(
-                &scene.lighting,
-                &scene.lights,
+                &scene.lighting(),
+                &scene.lights(),
                 m,
                 sp.p,
                 sp.n_shade,
                 v,
                 |i, inc| {
-                    let lv = if !scene.lights[i].shadows
-                        || shadow_occluder(scene, &sp, scene.lights[i].position(), inc).is_none()
+                    let lv = if !scene.lights()[i].shadows
+                        || shadow_occluder(scene, &sp, scene.lights()[i].position(), inc).is_none()
                     {
                         1.0
                     } else {

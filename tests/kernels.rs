@@ -42,12 +42,12 @@ fn all_layers(scene: &Scene) -> Vec<Aov> {
         "depth".into(),
         "position".into(),
     ];
-    for i in 0..scene.lights.len() {
+    for i in 0..scene.lights().len() {
         for suffix in ["", ".shadow", ".visibility", ".occluder"] {
             names.push(format!("light{i}{suffix}"));
         }
     }
-    Aov::parse_list(names.iter().map(String::as_str), scene.lights.len()).unwrap()
+    Aov::parse_list(names.iter().map(String::as_str), scene.lights().len()).unwrap()
 }
 
 fn render_on(scene: &mut Scene, kernel: Kernel, aovs: &[Aov]) -> Film {

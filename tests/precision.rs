@@ -421,14 +421,14 @@ file = "survey.obj"
 "#,
     );
     assert!(
-        scene.origin.length() > 1e6,
+        scene.origin().length() > 1e6,
         "the render origin moved to the model"
     );
     let mut checked = 0;
     for t in 0..scene.triangle_count() as u32 {
         let tri = scene.triangle(t);
         for (k, p) in tri.positions.iter().enumerate() {
-            let world = p.as_dvec3() + scene.origin;
+            let world = p.as_dvec3() + scene.origin();
             let want = file_vertices
                 .iter()
                 .map(|v| DVec3::from(*v))

@@ -266,7 +266,7 @@ fn watertight_at_shared_edges_and_vertices() {
                 }
                 // The scene's queries take render coordinates (world minus the render origin).
                 let ray = Ray {
-                    origin: (origin.as_dvec3() - scene.origin).as_vec3a(),
+                    origin: (origin.as_dvec3() - scene.origin()).as_vec3a(),
                     dir: d,
                 };
                 rays += 1;
@@ -332,7 +332,7 @@ fn duplicate_triangles_build_fast() {
     let scene = mesh_scene(&dir, &mesh, "");
     let took = t0.elapsed();
     eprintln!("50,002 triangles, 50,000 duplicates: compiled in {took:?}");
-    assert_eq!(scene.stats.duplicates_skipped, 50_000);
+    assert_eq!(scene.stats().duplicates_skipped, 50_000);
     assert_eq!(scene.triangle_count(), 2);
     assert!(took < Duration::from_secs(10), "build took {took:?}");
 }
@@ -353,7 +353,8 @@ f 5//3 6//3 1//3\nf 1//3 5//3 7//3\nf 2//3 2//3 3//3\n";
         [[object]]\nkind = \"mesh\"\nfile = \"d.obj\"\n";
     let scene = compile_in(&dir, toml);
     assert_eq!(
-        scene.stats.degenerate_skipped, 3,
+        scene.stats().degenerate_skipped,
+        3,
         "two coincident-vertex and one collinear triangle"
     );
     assert_eq!(scene.triangle_count(), 2);

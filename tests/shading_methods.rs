@@ -14,7 +14,7 @@ use phongrt::vertex_shading::VertexShading;
 use std::path::Path;
 
 fn render_opts(scene: &Scene, aovs: &[&str], illustrate: Option<Illustrate>) -> Film {
-    let aovs = Aov::parse_list(aovs.iter().copied(), scene.lights.len()).unwrap();
+    let aovs = Aov::parse_list(aovs.iter().copied(), scene.lights().len()).unwrap();
     render(
         scene,
         &RenderOptions {
@@ -30,6 +30,19 @@ fn render_opts(scene: &Scene, aovs: &[&str], illustrate: Option<Illustrate>) -> 
 
 /// A scene around one mesh file `m.obj` in `dir`.
 fn mesh_scene(dir: &Path, mesh: &TriMesh, shading: &str, lights: &str, extra: &str) -> Scene {
+    let camera = "eye = [0, 0.5, 4]\nlook_at = [0, 0, 0]\nfov_y = 40";
+    mesh_scene_seen_by(dir, mesh, shading, camera, lights, extra)
+}
+
+/// [`mesh_scene`] with the keys of its `[camera]` table given.
+fn mesh_scene_seen_by(
+    dir: &Path,
+    mesh: &TriMesh,
+    shading: &str,
+    camera: &str,
+    lights: &str,
+    extra: &str,
+) -> Scene {
     std::fs::write(dir.join("m.obj"), mesh.to_obj("test")).unwrap();
     let toml = format!(
         r#"
@@ -38,9 +51,7 @@ fn mesh_scene(dir: &Path, mesh: &TriMesh, shading: &str, lights: &str, extra: &s
         height = 96
         shading = "{shading}"
         [camera]
-        eye = [0, 0.5, 4]
-        look_at = [0, 0, 0]
-        fov_y = 40
+        {camera}
         [lighting]
         global_ambient = [0.1, 0.1, 0.1]
         {lights}
@@ -78,7 +89,7 @@ fn flat_faces_are_exactly_constant() {
     let mut pixels = 0;
     for y in 0..film.height {
         for x in 0..film.width {
-            let ray = scene.camera.ray(x as f32 + 0.5, y as f32 + 0.5);
+            let ray = scene.camera().ray(x as f32 + 0.5, y as f32 + 0.5);
             let Some(hit) = scene.intersect(&ray, f32::INFINITY) else {
                 continue;
             };
@@ -173,7 +184,7 @@ fn gouraud_vertex_colours_match_opengl() {
     // A pixel is the blend of its triangle's vertex values plus e + a·Lag.
     let film = render_opts(&scene, &[], None);
     let (x, y) = (48, 40);
-    let ray = scene.camera.ray(x as f32 + 0.5, y as f32 + 0.5);
+    let ray = scene.camera().ray(x as f32 + 0.5, y as f32 + 0.5);
     let hit = scene.intersect(&ray, f32::INFINITY).unwrap();
     let Prim::Triangle { index, b } = hit.prim else {
         panic!()
@@ -292,7 +303,7 @@ fn lone_convex_mesh_casts_no_shadow_on_itself() {
             .count()
     };
     let fixed = cast(&scene);
-    scene.terminator_fix = false;
+    scene.set_terminator_fix(false);
     let naive = cast(&scene);
     eprintln!(
         "8x16 smooth sphere lit from the side: {fixed} cast-shadow pixels (naive shadow rays: {naive})"
@@ -327,16 +338,15 @@ fn gouraud_cast_shadow_removes_one_lights_share() {
         diffuse = [0.5, 0.5, 0.5]
     "#;
     let sphere = "[[object]]\nkind = \"sphere\"\ncenter = [0, 1.5, 0]\nradius = 0.5\n";
-    let mut scene = mesh_scene(&dir, &floor, "gouraud", lights, sphere);
-    scene.camera = phongrt::camera::Camera::new(
-        Vec3A::new(0.0, 8.0, 0.001),
-        Vec3A::ZERO,
-        Vec3A::new(0.0, 0.0, -1.0),
-        phongrt::camera::Projection::Orthographic { half_height: 3.0 },
-        96,
-        96,
-    )
-    .unwrap();
+    // Seen from above, orthographic: the floor fills the view.
+    let camera = r#"
+        eye = [0, 8, 0.001]
+        look_at = [0, 0, 0]
+        up = [0, 0, -1]
+        projection = "orthographic"
+        height = 6
+    "#;
+    let scene = mesh_scene_seen_by(&dir, &floor, "gouraud", camera, lights, sphere);
     let film = render_opts(
         &scene,
         &[

@@ -129,7 +129,7 @@ fn the_deck_lists_every_lecture_scene_in_order() {
         );
         let scene = phongrt::scene::Scene::load(&lecture.join(name)).unwrap();
         assert!(
-            scene.image.width as u64 * scene.image.height as u64 * scene.image.samples as u64
+            scene.image().width as u64 * scene.image().height as u64 * scene.image().samples as u64
                 <= 320 * 240 * 4
         );
     }

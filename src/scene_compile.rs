@@ -1,0 +1,623 @@
+//! Description → compiled scene: [`Scene::compile`] checks every value of a [`SceneFile`] and builds
+//! the render objects in one fixed order, each step a function below:
+//!
+//! 1. image (size, samples, memory), 2. camera, 3. lighting, 4. lights, 5. layers (they need the light
+//! count), 6. fog, 7. materials, 8. objects in world coordinates (f64), 9. the render origin, where
+//! the camera, lights and primitives move (in f64, then rounded once), 10. radiance range, 11. the BVHs.
+//!
+//! Errors name the file, the line of the table and the key. Objects are transformed to world space
+//! (scale, then rotate about x, y, z, then translate); triangles and spheres go into two CWBVHs,
+//! infinite planes are tested one by one. Triangles (and their shading data) are stored in BVH order,
+//! so the traversal callback indexes them directly and no caller sees another order.
+
+use glam::{DAffine3, DMat3, DQuat, DVec3, Mat3A, Vec3, Vec3A};
+use std::collections::{HashMap, HashSet};
+use std::time::Instant;
+
+use crate::accel::{Boxes, Triangles};
+use crate::aov::Aov;
+use crate::camera::{Camera, Projection};
+use crate::error::{Error, Result};
+use crate::fog::Fog;
+use crate::lights::Light;
+use crate::material::{Material, ShadingMode};
+use crate::mesh::{NO_MATERIAL, TriMesh};
+use crate::scene::{FAR_EYE, ImageSettings, Plane, Primitives, Scene, SceneStats, Sphere, TriInfo};
+use crate::scene_file::{
+    ObjectDesc, ObjectKindDesc, Overrides, ScaleDesc, SceneFile, check_kind_keys, dvec3, vec3a,
+};
+use crate::shading::Lighting;
+
+/// Largest world coordinate of a sphere's bounds or a mesh vertex: far inside f32's range, so that
+/// extents, differences and squares stay finite (obvhs's CWBVH build panics on infinite bounds).
+const MAX_COORD: f64 = 1e18;
+
+impl Scene {
+    /// Loads and compiles a scene file.
+    pub fn load(path: &std::path::Path) -> Result<Scene> {
+        Scene::load_with(path, &Overrides::default())
+    }
+
+    /// Loads a scene file, applies `overrides` to its description, and compiles it.
+    pub fn load_with(path: &std::path::Path, overrides: &Overrides) -> Result<Scene> {
+        let t0 = Instant::now();
+        let file = SceneFile::load_with(path, overrides)?;
+        let mut scene = Scene::compile(&file)?;
+        scene.stats.load_time = t0.elapsed() - scene.stats.build_time;
+        Ok(scene)
+    }
+
+    /// Checks every value of the description and builds the render scene.
+    pub fn compile(file: &SceneFile) -> Result<Scene> {
+        let d = &file.desc;
+        let mut image = compile_image(file)?;
+        let mut camera = Camera::compile(d.camera.get_ref(), image.width, image.height)
+            .map_err(|m| table_error(file, d.camera.span().start, "[camera]", m))?;
+        let lighting = Lighting {
+            global_ambient: vec3a(d.lighting.global_ambient),
+            specular_model: d.lighting.specular_model,
+            local_viewer: d.lighting.local_viewer,
+            two_sided: d.lighting.two_sided,
+        };
+        let mut lights = compile_lights(file, camera.exact.eye)?;
+        image.aovs = Aov::parse_list(d.image.aovs.iter().map(String::as_str), lights.len())
+            .map_err(|m| Error::input(&file.path, format!("[image] aovs: {m}")))?;
+        let fog = match &d.fog {
+            None => None,
+            Some(f) => Some(
+                Fog::compile(f.get_ref())
+                    .map_err(|m| table_error(file, f.span().start, "[fog]", m))?,
+            ),
+        };
+        let (mut materials, by_name) = compile_materials(file)?;
+        let (world_objects, object_shading) =
+            compile_objects(file, &by_name, &mut materials, image.shading)?;
+
+        // The render origin, and everything moved to render coordinates (in f64, then rounded).
+        let bounds = finite_bounds(&world_objects);
+        let origin = render_origin(bounds);
+        camera.rebase(origin);
+        for light in &mut lights {
+            light.rebase(origin);
+        }
+        let mut stats = SceneStats::default();
+        let mut builder = Builder::default();
+        builder.place(world_objects, origin, &mut stats);
+
+        // Values whose products leave f32's range (refused before the expensive build).
+        crate::limits::check_radiance(
+            &file.path,
+            &lights,
+            &materials,
+            lighting.global_ambient,
+            image.samples,
+        )?;
+
+        let t_build = Instant::now();
+        let prims = builder.build(&mut stats);
+        let finite_bounds = bounds.map(|(lo, hi)| (lo - origin, hi - origin));
+        let far_eye = is_far_eye(&camera, finite_bounds);
+        stats.build_time = t_build.elapsed();
+        Ok(Scene {
+            image,
+            camera,
+            lighting,
+            lights,
+            materials,
+            object_count: d.objects.len(),
+            stats,
+            object_shading,
+            fog,
+            terminator_fix: true,
+            origin,
+            finite_bounds,
+            far_eye,
+            prims,
+        })
+    }
+}
+
+/// An error in the table that starts at `offset`: "file: line N: `what`: msg", the key's own line
+/// where `msg` names one.
+fn table_error(file: &SceneFile, offset: usize, what: &str, msg: String) -> Error {
+    Error::input(
+        &file.path,
+        format!("{}: {what}: {msg}", file.place_in_table(offset, &msg)),
+    )
+}
+
+/// Step 1: `[image]`, and whether the scene fits in memory. The layers are added in step 5.
+fn compile_image(file: &SceneFile) -> Result<ImageSettings> {
+    let im = &file.desc.image;
+    let image_err = |key: &str, msg: String| {
+        let place = file
+            .key_place(&format!("image.{key}"))
+            .unwrap_or_else(|| "[image]".to_string());
+        Error::input(&file.path, format!("{place}: `image.{key}`: {msg}"))
+    };
+    for (key, v) in [("width", im.width), ("height", im.height)] {
+        if v == 0 {
+            return Err(image_err(key, format!("must be at least 1, got {v}")));
+        }
+    }
+    if im.samples == 0 || im.samples > 65_536 {
+        return Err(image_err(
+            "samples",
+            format!("must be in 1..=65536, got {}", im.samples),
+        ));
+    }
+    crate::limits::check_scene_memory(file)?;
+    Ok(ImageSettings {
+        width: im.width,
+        height: im.height,
+        samples: im.samples,
+        background: vec3a(im.background),
+        output: im.output.as_deref().map(|o| file.resolve(o)),
+        shading: im.shading,
+        aovs: Vec::new(),
+    })
+}
+
+/// Step 4: the `[[light]]` tables, in world coordinates (a headlight sits at `eye`).
+fn compile_lights(file: &SceneFile, eye: DVec3) -> Result<Vec<Light>> {
+    let lights = &file.desc.lights;
+    let mut out = Vec::with_capacity(lights.len());
+    for (i, l) in lights.iter().enumerate() {
+        out.push(
+            Light::compile(l.get_ref(), eye)
+                .map_err(|m| table_error(file, l.span().start, &format!("light[{i}]"), m))?,
+        );
+    }
+    Ok(out)
+}
+
+/// Step 7: the `[[material]]` tables after OpenGL's default material (index 0), and their indices by
+/// name. Meshes append their MTL materials in step 8.
+fn compile_materials(file: &SceneFile) -> Result<(Vec<Material>, HashMap<&str, u32>)> {
+    let mut materials = vec![Material::default()];
+    let mut by_name: HashMap<&str, u32> = HashMap::new();
+    for (i, m) in file.desc.materials.iter().enumerate() {
+        let what = format!("material[{i}]");
+        let desc = m.get_ref();
+        let mat =
+            Material::compile(desc).map_err(|msg| table_error(file, m.span().start, &what, msg))?;
+        if by_name
+            .insert(desc.name.as_str(), materials.len() as u32)
+            .is_some()
+        {
+            return Err(table_error(
+                file,
+                m.span().start,
+                &what,
+                format!("a material named '{}' is defined twice", desc.name),
+            ));
+        }
+        materials.push(mat);
+    }
+    Ok((materials, by_name))
+}
+
+/// An object in world coordinates (f64), before the render origin is known.
+enum WorldObject {
+    Sphere {
+        center: DVec3,
+        radius: f64,
+        material: u32,
+    },
+    Plane {
+        point: DVec3,
+        normal: DVec3,
+        material: u32,
+    },
+    Mesh {
+        mesh: TriMesh,
+        /// The mesh's vertices in world coordinates.
+        world: Vec<DVec3>,
+        normal_matrix: Mat3A,
+        material: Option<u32>,
+        /// Where the mesh's MTL materials start in the scene's materials.
+        first_mtl: u32,
+    },
+}
+
+/// Step 8: the `[[object]]` tables in world coordinates (f64: the render origin depends on all of
+/// them), with each object's shading method. Meshes are loaded here; their MTL materials are appended
+/// to `materials` unless the object names one.
+fn compile_objects(
+    file: &SceneFile,
+    by_name: &HashMap<&str, u32>,
+    materials: &mut Vec<Material>,
+    default_shading: ShadingMode,
+) -> Result<(Vec<WorldObject>, Vec<ShadingMode>)> {
+    let objects = &file.desc.objects;
+    let mut world_objects = Vec::with_capacity(objects.len());
+    let mut object_shading = Vec::with_capacity(objects.len());
+    for (i, o) in objects.iter().enumerate() {
+        let what = format!("object[{i}]");
+        let desc = o.get_ref();
+        let e = |m: String| table_error(file, o.span().start, &what, m);
+        // A mesh's own file names the error's file; the scene file and the table follow.
+        let in_mesh = |msg: String| {
+            format!(
+                "{msg} (the mesh of {what}, {} line {})",
+                file.path.display(),
+                file.line_of(o.span().start)
+            )
+        };
+        let material = match &desc.material {
+            None => None,
+            Some(name) => Some(
+                *by_name
+                    .get(name.as_str())
+                    .ok_or_else(|| e(format!("unknown material '{name}'")))?,
+            ),
+        };
+        let xf = transform(desc).map_err(e)?;
+        if desc.shading.is_some() && desc.kind != ObjectKindDesc::Mesh {
+            return Err(e(
+                "`shading` applies to meshes only: spheres and planes are always Phong-shaded"
+                    .into(),
+            ));
+        }
+        object_shading.push(match desc.kind {
+            ObjectKindDesc::Mesh => desc.shading.unwrap_or(default_shading),
+            _ => ShadingMode::Phong,
+        });
+        let missing = |key: &str| e(format!("missing key `{key}`"));
+        match desc.kind {
+            ObjectKindDesc::Sphere => {
+                kind_keys(desc, &["center", "radius"]).map_err(e)?;
+                let center = dvec3(desc.center.ok_or_else(|| missing("center"))?);
+                let radius = desc.radius.ok_or_else(|| missing("radius"))?.0;
+                if !(radius > 0.0) {
+                    return Err(e(format!("radius must be > 0, got {radius}")));
+                }
+                let s = xf.scale.abs();
+                if s.x != s.y || s.y != s.z {
+                    return Err(e("a sphere takes only a uniform scale".into()));
+                }
+                let (center, radius) = (xf.m.transform_point3(center), radius * s.x);
+                if !((center.abs() + radius).max_element() <= MAX_COORD) {
+                    return Err(e(out_of_range()));
+                }
+                if !((radius as f32) > 0.0) {
+                    return Err(e(format!(
+                        "radius {radius:e} (after scale) is too small for 32-bit floats"
+                    )));
+                }
+                world_objects.push(WorldObject::Sphere {
+                    center,
+                    radius,
+                    material: material.unwrap_or(0),
+                });
+            }
+            ObjectKindDesc::Plane => {
+                kind_keys(desc, &["point", "normal"]).map_err(e)?;
+                let point = dvec3(desc.point.ok_or_else(|| missing("point"))?);
+                let normal = dvec3(desc.normal.ok_or_else(|| missing("normal"))?)
+                    .try_normalize()
+                    .ok_or_else(|| e("normal must not be zero-length".into()))?;
+                let normal = (xf.normal_matrix * normal)
+                    .try_normalize()
+                    .filter(|n| n.as_vec3a().try_normalize().is_some())
+                    .ok_or_else(|| e("transformed normal is degenerate".into()))?;
+                world_objects.push(WorldObject::Plane {
+                    point: xf.m.transform_point3(point),
+                    normal,
+                    material: material.unwrap_or(0),
+                });
+            }
+            ObjectKindDesc::Mesh => {
+                kind_keys(desc, &["file"]).map_err(e)?;
+                let rel = desc
+                    .file
+                    .as_ref()
+                    .ok_or_else(|| e("missing key `file` (an OBJ path)".into()))?;
+                let mesh = TriMesh::load_obj(&file.resolve(rel)).map_err(|err| match err {
+                    Error::Input { file: obj, msg } => Error::input(obj, in_mesh(msg)),
+                    other => other,
+                })?;
+                let world: Vec<DVec3> = mesh
+                    .exact
+                    .iter()
+                    .map(|&p| xf.m.transform_point3(p))
+                    .collect();
+                if !world.iter().all(|p| p.abs().max_element() <= MAX_COORD) {
+                    return Err(Error::input(file.resolve(rel), in_mesh(out_of_range())));
+                }
+                let first_mtl = materials.len() as u32;
+                if material.is_none() {
+                    materials.extend_from_slice(&mesh.materials);
+                }
+                world_objects.push(WorldObject::Mesh {
+                    mesh,
+                    world,
+                    normal_matrix: xf.normal_matrix.as_mat3().into(),
+                    material,
+                    first_mtl,
+                });
+            }
+        }
+    }
+    Ok((world_objects, object_shading))
+}
+
+fn out_of_range() -> String {
+    "world-space coordinates must lie within ±1e18 (after scale, rotate, translate)".into()
+}
+
+/// Rejects keys that belong to other object kinds.
+fn kind_keys(o: &ObjectDesc, allowed: &[&str]) -> std::result::Result<(), String> {
+    let present = [
+        ("center", o.center.is_some()),
+        ("radius", o.radius.is_some()),
+        ("point", o.point.is_some()),
+        ("normal", o.normal.is_some()),
+        ("file", o.file.is_some()),
+    ];
+    let kind = match o.kind {
+        ObjectKindDesc::Sphere => "sphere",
+        ObjectKindDesc::Plane => "plane",
+        ObjectKindDesc::Mesh => "mesh",
+    };
+    check_kind_keys(&present, allowed, kind)
+}
+
+/// Object-to-world transform with its normal matrix, in f64 (so that a translation to survey
+/// coordinates loses nothing before the render origin is subtracted).
+struct Transform {
+    m: DAffine3,
+    normal_matrix: DMat3,
+    scale: DVec3,
+}
+
+fn transform(o: &ObjectDesc) -> std::result::Result<Transform, String> {
+    let scale = match o.scale {
+        None => DVec3::ONE,
+        Some(ScaleDesc::Uniform(s)) => DVec3::splat(s),
+        Some(ScaleDesc::PerAxis(s)) => DVec3::from(s),
+    };
+    let scale32 = scale.as_vec3();
+    if !scale32.is_finite() || scale32.cmpeq(Vec3::ZERO).any() {
+        return Err(format!("scale must be finite and non-zero, got {scale32}"));
+    }
+    let r = o.rotate.map(dvec3).unwrap_or(DVec3::ZERO);
+    let rotation = DQuat::from_rotation_z(r.z.to_radians())
+        * DQuat::from_rotation_y(r.y.to_radians())
+        * DQuat::from_rotation_x(r.x.to_radians());
+    let translation = o.translate.map(dvec3).unwrap_or(DVec3::ZERO);
+    let m = DAffine3::from_scale_rotation_translation(scale, rotation, translation);
+    let normal_matrix = m.matrix3.inverse().transpose();
+    Ok(Transform {
+        m,
+        normal_matrix,
+        scale,
+    })
+}
+
+/// The world bounds (f64) of the spheres and mesh vertices; `None` without finite geometry.
+fn finite_bounds(objects: &[WorldObject]) -> Option<(DVec3, DVec3)> {
+    let mut lo = DVec3::INFINITY;
+    let mut hi = DVec3::NEG_INFINITY;
+    for o in objects {
+        match o {
+            WorldObject::Sphere { center, radius, .. } => {
+                lo = lo.min(center - *radius);
+                hi = hi.max(center + *radius);
+            }
+            WorldObject::Plane { .. } => {}
+            WorldObject::Mesh { world, .. } => {
+                for &p in world {
+                    lo = lo.min(p);
+                    hi = hi.max(p);
+                }
+            }
+        }
+    }
+    (lo.cmple(hi).all()).then_some((lo, hi))
+}
+
+/// Step 9: the render origin: the centre of the finite geometry's bounds where that centre lies
+/// farther from the world origin than the bounds' half extent (a scene placed away from the origin,
+/// say in survey coordinates), else the world origin itself (then nothing moves, and a scene built
+/// around the origin renders in the coordinates it was written in).
+fn render_origin(bounds: Option<(DVec3, DVec3)>) -> DVec3 {
+    let Some((lo, hi)) = bounds else {
+        return DVec3::ZERO;
+    };
+    let centre = (lo + hi) * 0.5;
+    let half = ((hi - lo) * 0.5).max_element();
+    if centre.abs().max_element() <= half {
+        DVec3::ZERO
+    } else {
+        centre
+    }
+}
+
+/// Whether primary rays may need moving ([`Scene::primary_ray`]): the eye is farther than
+/// [`FAR_EYE`] bounds-sizes from the bounds (render coordinates); always for orthographic cameras.
+fn is_far_eye(camera: &Camera, bounds: Option<(DVec3, DVec3)>) -> bool {
+    match (bounds, camera.projection) {
+        (None, _) => false,
+        (Some(_), Projection::Orthographic { .. }) => true,
+        (Some((lo, hi)), Projection::Perspective { .. }) => {
+            let e = camera.exact.eye;
+            let outside = (lo - e).max(e - hi).max(DVec3::ZERO);
+            outside.length() > FAR_EYE * (hi - lo).length()
+        }
+    }
+}
+
+/// Collects the primitives in render coordinates, then builds the BVHs (steps 9 and 11).
+#[derive(Default)]
+struct Builder {
+    tris: Vec<[Vec3A; 3]>,
+    tri_info: Vec<TriInfo>,
+    positions: Vec<Vec3A>,
+    normals: Vec<Vec3A>,
+    seen: HashSet<[[u32; 3]; 3]>,
+    spheres: Vec<Sphere>,
+    planes: Vec<Plane>,
+}
+
+impl Builder {
+    /// Moves each object by `-origin` in f64, rounds it to f32 and adds it; object `i` keeps index `i`.
+    fn place(&mut self, objects: Vec<WorldObject>, origin: DVec3, stats: &mut SceneStats) {
+        for (i, wo) in objects.into_iter().enumerate() {
+            let object = i as u32;
+            match wo {
+                WorldObject::Sphere {
+                    center,
+                    radius,
+                    material,
+                } => {
+                    let center = center - origin;
+                    self.spheres.push(Sphere {
+                        center: center.as_vec3a(),
+                        radius: radius as f32,
+                        object,
+                        material,
+                        center64: center,
+                        radius64: radius,
+                    });
+                }
+                WorldObject::Plane {
+                    point,
+                    normal,
+                    material,
+                } => {
+                    let point = point - origin;
+                    self.planes.push(Plane {
+                        point: point.as_vec3a(),
+                        normal: normal.as_vec3a(),
+                        object,
+                        material,
+                        point64: point,
+                        normal64: normal,
+                    });
+                }
+                WorldObject::Mesh {
+                    mesh,
+                    world,
+                    normal_matrix,
+                    material,
+                    first_mtl,
+                } => {
+                    let pick = |id: u32| match material {
+                        Some(m) => m,
+                        None if id == NO_MATERIAL => 0,
+                        None => first_mtl + id,
+                    };
+                    let world: Vec<Vec3A> =
+                        world.iter().map(|&p| (p - origin).as_vec3a()).collect();
+                    self.add_mesh(&mesh, &world, normal_matrix, object, pick, stats);
+                }
+            }
+        }
+    }
+
+    /// Adds `mesh` with its vertices already in render coordinates (`world`, one per position).
+    fn add_mesh(
+        &mut self,
+        mesh: &TriMesh,
+        world: &[Vec3A],
+        normal_matrix: Mat3A,
+        object: u32,
+        material: impl Fn(u32) -> u32,
+        stats: &mut SceneStats,
+    ) {
+        self.seen.reserve(mesh.triangles.len());
+        let base = self.normals.len() as u32;
+        self.normals.extend(
+            mesh.normals
+                .iter()
+                .map(|&n| (normal_matrix * n).try_normalize().unwrap_or(Vec3A::Y)),
+        );
+        self.positions.extend_from_slice(world);
+        for (t, &mat) in mesh.triangles.iter().zip(&mesh.material_ids) {
+            let [v0, v1, v2] = t.map(|i| world[i as usize]);
+            // Zero-area triangles can never be hit; leave them out of the BVH.
+            let n = (v1 - v0).cross(v2 - v0);
+            if !(n.length_squared() > 0.0) || !n.is_finite() {
+                stats.degenerate_skipped += 1;
+                continue;
+            }
+            // Exact duplicates add nothing and make PLOC build a chain (quadratic time).
+            let mut key = [v0, v1, v2].map(|v| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()]);
+            key.sort_unstable();
+            if !self.seen.insert(key) {
+                stats.duplicates_skipped += 1;
+                continue;
+            }
+            self.tris.push([v0, v1, v2]);
+            let vn = t.map(|i| self.normals[(base + i) as usize]);
+            self.tri_info.push(TriInfo {
+                vertices: t.map(|i| base + i),
+                object,
+                material: material(mat),
+                flipped: n.dot(vn[0] + vn[1] + vn[2]) < 0.0,
+            });
+        }
+    }
+
+    /// Step 11: the BVHs, with the triangles and spheres stored in BVH order; counts into `stats`.
+    fn build(self, stats: &mut SceneStats) -> Primitives {
+        // Peak memory: the dedupe set is done with before the BVH build, and the triangles move
+        // into obvhs's input in place and back out in BVH order, so at most one copy of them is
+        // alive next to the builder's own buffers.
+        let Builder {
+            tris: unordered,
+            tri_info: unordered_info,
+            positions,
+            normals,
+            seen,
+            spheres: unordered_spheres,
+            planes,
+        } = self;
+        drop(seen);
+        let (tri_info, tri_bvh) = if unordered.is_empty() {
+            (Vec::new(), None::<Triangles>)
+        } else {
+            let (bvh, order) = Triangles::build(unordered);
+            let info = order.iter().map(|&i| unordered_info[i as usize]).collect();
+            (info, Some(bvh))
+        };
+        let (spheres, sphere_bvh) = if unordered_spheres.is_empty() {
+            (Vec::new(), None)
+        } else {
+            let boxes: Vec<(Vec3A, Vec3A)> = unordered_spheres
+                .iter()
+                .map(|s| (s.center - s.radius, s.center + s.radius))
+                .collect();
+            let (bvh, order) = Boxes::build(&boxes);
+            (
+                order
+                    .iter()
+                    .map(|&i| unordered_spheres[i as usize])
+                    .collect(),
+                Some(bvh),
+            )
+        };
+        stats.triangles = tri_bvh.as_ref().map_or(0, Triangles::len);
+        // The unit winding normal (v1−v0)×(v2−v0) per triangle, computed once here instead of at
+        // every hit.
+        let tri_winding = (0..stats.triangles)
+            .map(|i| {
+                let [v0, v1, v2] = tri_bvh.as_ref().map_or([Vec3A::ZERO; 3], |t| t.vertices(i));
+                (v1 - v0).cross(v2 - v0).normalize()
+            })
+            .collect();
+        stats.spheres = unordered_spheres.len();
+        stats.planes = planes.len();
+        Primitives {
+            tri_info,
+            tri_winding,
+            positions,
+            normals,
+            tri_bvh,
+            spheres,
+            sphere_bvh,
+            planes,
+        }
+    }
+}
