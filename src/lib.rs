@@ -28,6 +28,7 @@ pub mod lint;
 pub mod material;
 pub mod mesh;
 pub mod overrides;
+mod primitives;
 pub mod render;
 pub mod report;
 pub mod scene;

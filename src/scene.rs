@@ -7,8 +7,8 @@
 //! [`Scene::occluders`]; bounded, early exit, and they say which object blocked). A hit becomes a
 //! shading point through [`Scene::surface`]; primary rays come from [`Scene::primary_ray`].
 //!
-//! The BVH's index space never leaves this module and `scene_compile.rs`: triangles (and their
-//! shading data) are stored in BVH order, so the traversal callback indexes them directly, and a
+//! The BVH's index space never leaves this module and `primitives.rs`: triangles (and their shading
+//! data) are stored in BVH order, so the traversal callback indexes them directly, and a
 //! [`Prim::Triangle`] index is that order.
 //!
 //! The fields are readable inside the crate; outside it, through the accessors. Only
@@ -18,13 +18,14 @@
 use glam::{DVec3, Vec3A};
 use std::time::Duration;
 
-use crate::accel::{Boxes, Kernel, PacketScratch, Triangles};
+use crate::accel::{Kernel, PacketScratch, Triangles};
 use crate::aov::Aov;
 use crate::camera::{Camera, Projection};
 use crate::fog::Fog;
 use crate::geometry::{self, ExactRay, Hit, Prim, Ray, SurfacePoint, gamma};
 use crate::lights::Light;
 use crate::material::{Material, ShadingMode};
+use crate::primitives::Primitives;
 use crate::shading::Lighting;
 
 /// One shadow ray for [`Scene::occluders`]: the arguments of [`Scene::occluder_ignoring_exits`].
@@ -67,53 +68,6 @@ pub struct ImageSettings {
     pub shading: ShadingMode,
     /// Extra layers from `[image] aovs`.
     pub aovs: Vec<Aov>,
-}
-
-/// What the shader needs of a triangle besides its vertices.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct TriInfo {
-    /// Indices into [`Primitives::positions`] and [`Primitives::normals`].
-    pub(crate) vertices: [u32; 3],
-    pub(crate) object: u32,
-    pub(crate) material: u32,
-    /// The winding normal (v1−v0)×(v2−v0) points away from the vertex normals' side.
-    pub(crate) flipped: bool,
-}
-
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Sphere {
-    pub(crate) center: Vec3A,
-    pub(crate) radius: f32,
-    pub(crate) object: u32,
-    pub(crate) material: u32,
-    /// Centre and radius in f64 (render coordinates), for hit points and normals.
-    pub(crate) center64: DVec3,
-    pub(crate) radius64: f64,
-}
-
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Plane {
-    pub(crate) point: Vec3A,
-    pub(crate) normal: Vec3A,
-    pub(crate) object: u32,
-    pub(crate) material: u32,
-    /// Point and unit normal in f64 (render coordinates), for hit points.
-    pub(crate) point64: DVec3,
-    pub(crate) normal64: DVec3,
-}
-
-/// The primitives and their BVHs, in render coordinates; triangles and spheres in BVH order.
-pub(crate) struct Primitives {
-    pub(crate) tri_info: Vec<TriInfo>,
-    /// Per triangle: the unit winding normal (v1−v0)×(v2−v0).
-    pub(crate) tri_winding: Vec<Vec3A>,
-    /// Mesh vertices and their unit normals (indices as in [`TriInfo::vertices`]).
-    pub(crate) positions: Vec<Vec3A>,
-    pub(crate) normals: Vec<Vec3A>,
-    pub(crate) tri_bvh: Option<Triangles>,
-    pub(crate) spheres: Vec<Sphere>,
-    pub(crate) sphere_bvh: Option<Boxes>,
-    pub(crate) planes: Vec<Plane>,
 }
 
 /// A triangle's corners (world space) with their vertex indices and normals.
@@ -242,12 +196,7 @@ impl Scene {
     /// Runs every ray query on `kernel` (which this CPU must support); by default the process's
     /// [`Kernel::current`]. Every kernel gives the same answers.
     pub fn set_kernel(&mut self, kernel: Kernel) {
-        if let Some(b) = &mut self.prims.tri_bvh {
-            b.set_kernel(kernel);
-        }
-        if let Some(b) = &mut self.prims.sphere_bvh {
-            b.set_kernel(kernel);
-        }
+        self.prims.set_kernel(kernel);
     }
 
     /// The corners of triangle `index` (BVH order).
@@ -490,11 +439,10 @@ impl Scene {
             Prim::Sphere { index } => {
                 let s = &self.prims.spheres[index as usize];
                 let (o, d) = (ray.origin.as_dvec3(), ray.dir.as_dvec3());
-                let t = sphere_t64(o, d, s.center64, s.radius64, hit.t as f64);
-                let n64 = (o + d * t - s.center64).try_normalize().unwrap_or(DVec3::Y);
+                let n64 = s.normal64_at(o, d, hit.t as f64).unwrap_or(DVec3::Y);
                 // On the f64 sphere; the f32 sphere the shadow rays meet is a few ulps of |c| + r
                 // away from it, which the bound covers.
-                let p64 = s.center64 + n64 * s.radius64;
+                let p64 = s.point64(n64);
                 let p = p64.as_vec3a();
                 let n = n64.as_vec3a();
                 let p_error = (s.center.abs() + (n * s.radius).abs()) * (2.0 * gamma(6));
@@ -513,15 +461,9 @@ impl Scene {
             Prim::Plane { index } => {
                 let pl = &self.prims.planes[index as usize];
                 let (o, d) = (ray.origin.as_dvec3(), ray.dir.as_dvec3());
-                let den = pl.normal64.dot(d);
-                let t = if den != 0.0 {
-                    pl.normal64.dot(pl.point64 - o) / den
-                } else {
-                    hit.t as f64
-                };
-                let q = o + d * t;
+                let t = pl.t64(o, d).unwrap_or(hit.t as f64);
                 // Projected onto the f64 plane (drops what is left of the error along the normal).
-                let p64 = q - pl.normal64 * pl.normal64.dot(q - pl.point64);
+                let p64 = pl.project64(o + d * t);
                 let p = p64.as_vec3a();
                 let p_error = (p.abs() + pl.point.abs()) * (2.0 * gamma(6));
                 SurfacePoint {
@@ -571,11 +513,10 @@ impl Scene {
             Prim::Triangle { .. } => {}
             Prim::Sphere { index } => {
                 let s = &self.prims.spheres[index as usize];
-                let t = sphere_t64(o, d, s.center64, s.radius64, (sp.p64 - o).dot(d));
-                let Some(n64) = (o + d * t - s.center64).try_normalize() else {
+                let Some(n64) = s.normal64_at(o, d, (sp.p64 - o).dot(d)) else {
                     return;
                 };
-                sp.p64 = s.center64 + n64 * s.radius64;
+                sp.p64 = s.point64(n64);
                 sp.p = sp.p64.as_vec3a();
                 sp.n_shade64 = n64;
                 sp.n_geom = n64.as_vec3a();
@@ -583,12 +524,10 @@ impl Scene {
             }
             Prim::Plane { index } => {
                 let pl = &self.prims.planes[index as usize];
-                let den = pl.normal64.dot(d);
-                if den == 0.0 {
+                let Some(t) = pl.t64(o, d) else {
                     return;
-                }
-                let q = o + d * (pl.normal64.dot(pl.point64 - o) / den);
-                sp.p64 = q - pl.normal64 * pl.normal64.dot(q - pl.point64);
+                };
+                sp.p64 = pl.project64(o + d * t);
                 sp.p = sp.p64.as_vec3a();
             }
         }
@@ -631,12 +570,11 @@ impl Scene {
             f64::INFINITY
         };
         for pl in &self.prims.planes {
-            let den = pl.normal64.dot(d);
-            if den != 0.0 {
-                let t = pl.normal64.dot(pl.point64 - o) / den;
-                if t > 0.0 && t < t_first {
-                    t_first = t;
-                }
+            if let Some(t) = pl.t64(o, d)
+                && t > 0.0
+                && t < t_first
+            {
+                t_first = t;
             }
         }
         if t_first.is_finite() && t_first > FAR_EYE * size {
@@ -644,27 +582,5 @@ impl Scene {
         } else {
             0.0
         }
-    }
-}
-
-/// The root of `|o + t·d − c|² = r²` (unit `d`, f64) nearest to `t_hint` (the f32 test's distance).
-#[inline]
-fn sphere_t64(o: DVec3, d: DVec3, c: DVec3, r: f64, t_hint: f64) -> f64 {
-    let f = o - c;
-    let b = -f.dot(d);
-    let closest = f + d * b;
-    let disc = r * r - closest.length_squared();
-    if !(disc >= 0.0) {
-        return t_hint;
-    }
-    let q = b + disc.sqrt().copysign(b);
-    if q == 0.0 {
-        return t_hint;
-    }
-    let (t0, t1) = ((f.length_squared() - r * r) / q, q);
-    if (t0 - t_hint).abs() < (t1 - t_hint).abs() {
-        t0
-    } else {
-        t1
     }
 }

@@ -11,10 +11,9 @@
 //! so the traversal callback indexes them directly and no caller sees another order.
 
 use glam::{DAffine3, DMat3, DQuat, DVec3, Mat3A, Vec3, Vec3A};
-use std::collections::{HashMap, HashSet};
+use std::collections::HashMap;
 use std::time::Instant;
 
-use crate::accel::{Boxes, Triangles};
 use crate::aov::Aov;
 use crate::camera::{Camera, Projection};
 use crate::error::{Error, Result};
@@ -22,7 +21,8 @@ use crate::fog::Fog;
 use crate::lights::Light;
 use crate::material::{Material, ShadingMode};
 use crate::mesh::{NO_MATERIAL, TriMesh};
-use crate::scene::{FAR_EYE, ImageSettings, Plane, Primitives, Scene, SceneStats, Sphere, TriInfo};
+use crate::primitives::Builder;
+use crate::scene::{FAR_EYE, ImageSettings, Scene, SceneStats};
 use crate::scene_file::{
     ObjectDesc, ObjectKindDesc, Overrides, ScaleDesc, SceneFile, check_kind_keys, dvec3, vec3a,
 };
@@ -82,7 +82,7 @@ impl Scene {
         }
         let mut stats = SceneStats::default();
         let mut builder = Builder::default();
-        builder.place(world_objects, origin, &mut stats);
+        place(&mut builder, world_objects, origin, &mut stats);
 
         // Values whose products leave f32's range (refused before the expensive build).
         crate::limits::check_radiance(
@@ -448,176 +448,41 @@ fn is_far_eye(camera: &Camera, bounds: Option<(DVec3, DVec3)>) -> bool {
     }
 }
 
-/// Collects the primitives in render coordinates, then builds the BVHs (steps 9 and 11).
-#[derive(Default)]
-struct Builder {
-    tris: Vec<[Vec3A; 3]>,
-    tri_info: Vec<TriInfo>,
-    positions: Vec<Vec3A>,
-    normals: Vec<Vec3A>,
-    seen: HashSet<[[u32; 3]; 3]>,
-    spheres: Vec<Sphere>,
-    planes: Vec<Plane>,
-}
-
-impl Builder {
-    /// Moves each object by `-origin` in f64, rounds it to f32 and adds it; object `i` keeps index `i`.
-    fn place(&mut self, objects: Vec<WorldObject>, origin: DVec3, stats: &mut SceneStats) {
-        for (i, wo) in objects.into_iter().enumerate() {
-            let object = i as u32;
-            match wo {
-                WorldObject::Sphere {
-                    center,
-                    radius,
-                    material,
-                } => {
-                    let center = center - origin;
-                    self.spheres.push(Sphere {
-                        center: center.as_vec3a(),
-                        radius: radius as f32,
-                        object,
-                        material,
-                        center64: center,
-                        radius64: radius,
-                    });
-                }
-                WorldObject::Plane {
-                    point,
-                    normal,
-                    material,
-                } => {
-                    let point = point - origin;
-                    self.planes.push(Plane {
-                        point: point.as_vec3a(),
-                        normal: normal.as_vec3a(),
-                        object,
-                        material,
-                        point64: point,
-                        normal64: normal,
-                    });
-                }
-                WorldObject::Mesh {
-                    mesh,
-                    world,
-                    normal_matrix,
-                    material,
-                    first_mtl,
-                } => {
-                    let pick = |id: u32| match material {
-                        Some(m) => m,
-                        None if id == NO_MATERIAL => 0,
-                        None => first_mtl + id,
-                    };
-                    let world: Vec<Vec3A> =
-                        world.iter().map(|&p| (p - origin).as_vec3a()).collect();
-                    self.add_mesh(&mesh, &world, normal_matrix, object, pick, stats);
-                }
+/// Step 9 (end): moves each object by `-origin` in f64 and adds it to `builder`, which rounds it to
+/// f32; object `i` keeps index `i`.
+fn place(builder: &mut Builder, objects: Vec<WorldObject>, origin: DVec3, stats: &mut SceneStats) {
+    for (i, wo) in objects.into_iter().enumerate() {
+        let object = i as u32;
+        match wo {
+            WorldObject::Sphere {
+                center,
+                radius,
+                material,
+            } => {
+                builder.add_sphere(center - origin, radius, object, material);
             }
-        }
-    }
-
-    /// Adds `mesh` with its vertices already in render coordinates (`world`, one per position).
-    fn add_mesh(
-        &mut self,
-        mesh: &TriMesh,
-        world: &[Vec3A],
-        normal_matrix: Mat3A,
-        object: u32,
-        material: impl Fn(u32) -> u32,
-        stats: &mut SceneStats,
-    ) {
-        self.seen.reserve(mesh.triangles.len());
-        let base = self.normals.len() as u32;
-        self.normals.extend(
-            mesh.normals
-                .iter()
-                .map(|&n| (normal_matrix * n).try_normalize().unwrap_or(Vec3A::Y)),
-        );
-        self.positions.extend_from_slice(world);
-        for (t, &mat) in mesh.triangles.iter().zip(&mesh.material_ids) {
-            let [v0, v1, v2] = t.map(|i| world[i as usize]);
-            // Zero-area triangles can never be hit; leave them out of the BVH.
-            let n = (v1 - v0).cross(v2 - v0);
-            if !(n.length_squared() > 0.0) || !n.is_finite() {
-                stats.degenerate_skipped += 1;
-                continue;
+            WorldObject::Plane {
+                point,
+                normal,
+                material,
+            } => {
+                builder.add_plane(point - origin, normal, object, material);
             }
-            // Exact duplicates add nothing and make PLOC build a chain (quadratic time).
-            let mut key = [v0, v1, v2].map(|v| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()]);
-            key.sort_unstable();
-            if !self.seen.insert(key) {
-                stats.duplicates_skipped += 1;
-                continue;
+            WorldObject::Mesh {
+                mesh,
+                world,
+                normal_matrix,
+                material,
+                first_mtl,
+            } => {
+                let pick = |id: u32| match material {
+                    Some(m) => m,
+                    None if id == NO_MATERIAL => 0,
+                    None => first_mtl + id,
+                };
+                let world: Vec<Vec3A> = world.iter().map(|&p| (p - origin).as_vec3a()).collect();
+                builder.add_mesh(&mesh, &world, normal_matrix, object, pick, stats);
             }
-            self.tris.push([v0, v1, v2]);
-            let vn = t.map(|i| self.normals[(base + i) as usize]);
-            self.tri_info.push(TriInfo {
-                vertices: t.map(|i| base + i),
-                object,
-                material: material(mat),
-                flipped: n.dot(vn[0] + vn[1] + vn[2]) < 0.0,
-            });
-        }
-    }
-
-    /// Step 11: the BVHs, with the triangles and spheres stored in BVH order; counts into `stats`.
-    fn build(self, stats: &mut SceneStats) -> Primitives {
-        // Peak memory: the dedupe set is done with before the BVH build, and the triangles move
-        // into obvhs's input in place and back out in BVH order, so at most one copy of them is
-        // alive next to the builder's own buffers.
-        let Builder {
-            tris: unordered,
-            tri_info: unordered_info,
-            positions,
-            normals,
-            seen,
-            spheres: unordered_spheres,
-            planes,
-        } = self;
-        drop(seen);
-        let (tri_info, tri_bvh) = if unordered.is_empty() {
-            (Vec::new(), None::<Triangles>)
-        } else {
-            let (bvh, order) = Triangles::build(unordered);
-            let info = order.iter().map(|&i| unordered_info[i as usize]).collect();
-            (info, Some(bvh))
-        };
-        let (spheres, sphere_bvh) = if unordered_spheres.is_empty() {
-            (Vec::new(), None)
-        } else {
-            let boxes: Vec<(Vec3A, Vec3A)> = unordered_spheres
-                .iter()
-                .map(|s| (s.center - s.radius, s.center + s.radius))
-                .collect();
-            let (bvh, order) = Boxes::build(&boxes);
-            (
-                order
-                    .iter()
-                    .map(|&i| unordered_spheres[i as usize])
-                    .collect(),
-                Some(bvh),
-            )
-        };
-        stats.triangles = tri_bvh.as_ref().map_or(0, Triangles::len);
-        // The unit winding normal (v1−v0)×(v2−v0) per triangle, computed once here instead of at
-        // every hit.
-        let tri_winding = (0..stats.triangles)
-            .map(|i| {
-                let [v0, v1, v2] = tri_bvh.as_ref().map_or([Vec3A::ZERO; 3], |t| t.vertices(i));
-                (v1 - v0).cross(v2 - v0).normalize()
-            })
-            .collect();
-        stats.spheres = unordered_spheres.len();
-        stats.planes = planes.len();
-        Primitives {
-            tri_info,
-            tri_winding,
-            positions,
-            normals,
-            tri_bvh,
-            spheres,
-            sphere_bvh,
-            planes,
         }
     }
 }
