@@ -195,20 +195,7 @@ impl TriMesh {
                 positions.push(Vec3A::new(st * cp, ct, -st * sp));
             }
         }
-        let row = slices + 1;
-        let mut triangles = Vec::new();
-        for i in 0..stacks {
-            for j in 0..slices {
-                let a = i * row + j;
-                let b = a + row;
-                if i != 0 {
-                    triangles.push([a, b, a + 1]);
-                }
-                if i != stacks - 1 {
-                    triangles.push([a + 1, b, b + 1]);
-                }
-            }
-        }
+        let triangles = grid_triangles(stacks, slices, true);
         let normals = positions.iter().map(|p| p.normalize()).collect();
         Self::plain(positions, normals, triangles)
     }
@@ -228,17 +215,7 @@ impl TriMesh {
                 normals.push(n);
             }
         }
-        let row = sides + 1;
-        let mut triangles = Vec::new();
-        for i in 0..rings {
-            for j in 0..sides {
-                let a = i * row + j;
-                let b = a + row;
-                triangles.push([a, b, a + 1]);
-                triangles.push([a + 1, b, b + 1]);
-            }
-        }
-        Self::plain(positions, normals, triangles)
+        Self::plain(positions, normals, grid_triangles(rings, sides, false))
     }
 
     /// An axis-aligned cube [-1, 1]³ with each face split into `n` × `n` quads, outward winding,
@@ -294,6 +271,27 @@ impl TriMesh {
             materials: Vec::new(),
         }
     }
+}
+
+/// Two triangles per cell of a grid of `rows` × `cols` cells whose `(rows + 1)·(cols + 1)` vertices
+/// are numbered row by row. With `poles`, the triangle that collapses to a point in the first row and
+/// the one in the last row are left out (the poles of a sphere, where a whole row is one point).
+fn grid_triangles(rows: u32, cols: u32, poles: bool) -> Vec<[u32; 3]> {
+    let row = cols + 1;
+    let mut triangles = Vec::new();
+    for i in 0..rows {
+        for j in 0..cols {
+            let a = i * row + j;
+            let b = a + row;
+            if !(poles && i == 0) {
+                triangles.push([a, b, a + 1]);
+            }
+            if !(poles && i == rows - 1) {
+                triangles.push([a + 1, b, b + 1]);
+            }
+        }
+    }
+    triangles
 }
 
 /// Area-weighted vertex normals, summed over all vertices that share a position.
