@@ -404,6 +404,18 @@ impl Scene {
     /// primitive, in f64: barycentric interpolation of the triangle's vertices, or the f32 ray met
     /// with the f64 sphere or plane; `p` is its rounding.
     pub fn surface(&self, ray: &Ray, hit: &Hit) -> SurfacePoint {
+        // Spheres and planes: one normal, exact in f64, for shading and geometry alike.
+        let analytic = |p64: DVec3, n64: DVec3, n: Vec3A, p_error, object, material| SurfacePoint {
+            p: p64.as_vec3a(),
+            p64,
+            n_shade64: n64,
+            p_error,
+            n_geom: n,
+            n_shade: n,
+            object,
+            material,
+            prim: hit.prim,
+        };
         match hit.prim {
             Prim::Triangle { index, b } => {
                 let [v0, v1, v2] = self.tri(index);
@@ -442,21 +454,9 @@ impl Scene {
                 let n64 = s.normal64_at(o, d, hit.t as f64).unwrap_or(DVec3::Y);
                 // On the f64 sphere; the f32 sphere the shadow rays meet is a few ulps of |c| + r
                 // away from it, which the bound covers.
-                let p64 = s.point64(n64);
-                let p = p64.as_vec3a();
                 let n = n64.as_vec3a();
                 let p_error = (s.center.abs() + (n * s.radius).abs()) * (2.0 * gamma(6));
-                SurfacePoint {
-                    p,
-                    p64,
-                    n_shade64: n64,
-                    p_error,
-                    n_geom: n,
-                    n_shade: n,
-                    object: s.object,
-                    material: s.material,
-                    prim: hit.prim,
-                }
+                analytic(s.point64(n64), n64, n, p_error, s.object, s.material)
             }
             Prim::Plane { index } => {
                 let pl = &self.prims.planes[index as usize];
@@ -464,19 +464,8 @@ impl Scene {
                 let t = pl.t64(o, d).unwrap_or(hit.t as f64);
                 // Projected onto the f64 plane (drops what is left of the error along the normal).
                 let p64 = pl.project64(o + d * t);
-                let p = p64.as_vec3a();
-                let p_error = (p.abs() + pl.point.abs()) * (2.0 * gamma(6));
-                SurfacePoint {
-                    p,
-                    p64,
-                    n_shade64: pl.normal64,
-                    p_error,
-                    n_geom: pl.normal,
-                    n_shade: pl.normal,
-                    object: pl.object,
-                    material: pl.material,
-                    prim: hit.prim,
-                }
+                let p_error = (p64.as_vec3a().abs() + pl.point.abs()) * (2.0 * gamma(6));
+                analytic(p64, pl.normal64, pl.normal, p_error, pl.object, pl.material)
             }
         }
     }
