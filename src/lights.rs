@@ -23,6 +23,9 @@
 //! [`Light::illuminate64`] gives the same values in f64 from the point's f64 position and the light's
 //! f64 position ([`Light::exact`]): `l` is then exact to f64 rounding even for a light a micrometre
 //! above a surface, and the spot factor's power does not amplify an f32 rounding of its cosine.
+//!
+//! [`Light::compile`] checks a `[[light]]` table (which keys its kind takes, the ranges above) and
+//! caches the derived values: unit vectors, `cos cutoff`.
 
 use glam::{DVec3, Vec3A};
 

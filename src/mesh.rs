@@ -1,4 +1,6 @@
 //! Triangle meshes: OBJ (+MTL) loading via tobj (its only user), vertex normals, and generated meshes.
+//! The one place that reads OBJ files, also for others: [`mtl_paths`] lists the material libraries an
+//! OBJ names (the batch hash covers them).
 //!
 //! ```toml
 //! [[object]]

@@ -1,9 +1,11 @@
 //! Description → compiled scene: [`Scene::compile`] checks every value of a [`SceneFile`] and builds
-//! the render objects in one fixed order, each step a function below:
+//! the render objects in one fixed order, each step a function or a block below:
 //!
-//! 1. image (size, samples, memory), 2. camera, 3. lighting, 4. lights, 5. layers (they need the light
-//! count), 6. fog, 7. materials, 8. objects in world coordinates (f64), 9. the render origin, where
-//! the camera, lights and primitives move (in f64, then rounded once), 10. radiance range, 11. the BVHs.
+//! 1. image (size, samples, memory);
+//! 2. camera; 3. lighting; 4. lights; 5. layers (they need the light count); 6. fog; 7. materials;
+//! 8. objects in world coordinates (f64);
+//! 9. the render origin, to which the camera, lights and primitives move (in f64, then rounded once);
+//! 10. the radiance range; 11. the BVHs ([`crate::primitives`]).
 //!
 //! Errors name the file, the line of the table and the key. Objects are transformed to world space
 //! (scale, then rotate about x, y, z, then translate); triangles and spheres go into two CWBVHs,

@@ -863,8 +863,8 @@ fn precision(scene: &Scene) -> (usize, usize, f64, String) {
             let m = &scene.materials()[sp.material as usize];
             let mut vis = vec![1.0f32; scene.lights().len()];
             let terms = shading::shade(
-                &scene.lighting(),
-                &scene.lights(),
+                scene.lighting(),
+                scene.lights(),
                 m,
                 sp.p,
                 sp.n_shade,
