@@ -25,8 +25,8 @@ use crate::scene::Scene;
 use crate::scene_file::{ObjectKindDesc, SceneFile};
 use crate::summary::{Record, Status, Summary, summary_names, table};
 use crate::tiles::{HASH_KEY, TileGrid};
-use crate::worklist::{Item, Shard, collect_jobs, expand, select_shard};
 use crate::ui::BatchProgress;
+use crate::worklist::{Item, Shard, collect_jobs, expand, select_shard};
 
 /// What `phongrt batch` was asked to do.
 #[derive(Clone, Debug, Default)]
@@ -316,7 +316,6 @@ fn up_to_date(path: &Path, hash: &str, region: Region, place: &film::Placement) 
         && film::read_place(path)
             .is_ok_and(|p| crate::tiles::placed_as(&p, place, region.width, region.height))
 }
-
 
 #[cfg(test)]
 mod tests {

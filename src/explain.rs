@@ -20,9 +20,10 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 use crate::film;
+use crate::geometry::Prim;
 use crate::integrator::{Frame, LightSample};
 use crate::material::{Material, ShadingMode};
-use crate::scene::{Prim, Scene};
+use crate::scene::Scene;
 use crate::scene_file::{LightKindDesc, SceneFile, SpecularModel};
 use crate::shading;
 use crate::shadows::ShadowClass;

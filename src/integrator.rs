@@ -19,8 +19,9 @@ use smallvec::SmallVec;
 
 use crate::aov::{Aov, LayerSums, Layout};
 use crate::geometry::Ray;
+use crate::geometry::{ExactRay, Hit, Prim};
 use crate::material::ShadingMode;
-use crate::scene::{ExactRay, Hit, OccluderScratch, Prim, Scene, ShadowQuery};
+use crate::scene::{OccluderScratch, Scene, ShadowQuery};
 use crate::shading::{self, LightTerms, Terms, eval_light64};
 use crate::shadows::{self, ILLUSTRATION_COLOURS, Illustrate, ShadowClass, shadow_query};
 use crate::variants::{

@@ -21,8 +21,9 @@
 use glam::Vec3A;
 
 use crate::geometry::shadow_ray;
+use crate::geometry::{Prim, SurfacePoint};
 use crate::lights::Incident;
-use crate::scene::{Prim, Scene, ShadowQuery, SurfacePoint};
+use crate::scene::{Scene, ShadowQuery};
 
 /// The class of one light at one point.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
