@@ -113,7 +113,7 @@ pub fn job_hash(file: &SceneFile, listed: &str, set: &crate::scene_file::Overrid
 
 /// Runs a batch. `Ok(())` when every item was rendered or skipped.
 pub fn run_batch(opts: &BatchOptions) -> Result<()> {
-    crate::cli::check_threads(opts.threads)?;
+    crate::render::check_threads(opts.threads)?;
     // 1. Everything that can be checked before rendering (exit code 2 on error).
     crate::outputs::prepare_outdir(&opts.outdir)?;
     let jobs = collect_jobs(&opts.inputs)?;

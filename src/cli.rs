@@ -12,7 +12,7 @@ use crate::batch::BatchOptions;
 use crate::error::{Error, Result};
 use crate::film;
 use crate::outputs::{check_output, refuse_input_as_output};
-use crate::render::{Hooks, Region, RenderOptions, render_region};
+use crate::render::{Hooks, Region, RenderOptions, check_threads, render_region};
 use crate::scene::Scene;
 use crate::scene_file::Overrides;
 use crate::shadows::Illustrate;
@@ -578,19 +578,4 @@ fn render_command(
         stats.mrays_per_s(),
     );
     Ok(())
-}
-
-/// The most worker threads a command accepts: far beyond any machine's cores, low enough that a typo
-/// (`--threads 20000`) cannot spend minutes starting threads that have no rows to render.
-pub const MAX_THREADS: usize = 1024;
-
-/// `--threads` must be in 1..=[`MAX_THREADS`].
-pub fn check_threads(threads: Option<usize>) -> Result<()> {
-    match threads {
-        Some(0) => Err(Error::Usage("--threads must be at least 1".into())),
-        Some(n) if n > MAX_THREADS => Err(Error::Usage(format!(
-            "--threads must be at most {MAX_THREADS}, got {n}"
-        ))),
-        _ => Ok(()),
-    }
 }

@@ -7,10 +7,10 @@
 
 use glam::{DVec3, Mat3A, Vec3A};
 use std::collections::HashSet;
+use std::time::Duration;
 
 use crate::accel::{Boxes, Kernel, Triangles};
 use crate::mesh::TriMesh;
-use crate::scene::SceneStats;
 
 /// What the shader needs of a triangle besides its vertices.
 #[derive(Clone, Copy, Debug)]
@@ -265,4 +265,16 @@ fn sphere_t64(o: DVec3, d: DVec3, c: DVec3, r: f64, t_hint: f64) -> f64 {
     } else {
         t1
     }
+}
+
+/// What compiling found and how long it took.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SceneStats {
+    pub triangles: usize,
+    pub degenerate_skipped: usize,
+    pub duplicates_skipped: usize,
+    pub spheres: usize,
+    pub planes: usize,
+    pub load_time: Duration,
+    pub build_time: Duration,
 }

@@ -10,6 +10,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use crate::aov::Aov;
+use crate::error::Error;
 use crate::film::Film;
 use crate::integrator::{Frame, TileScratch};
 use crate::parallel::{self, PoolError};
@@ -208,3 +209,18 @@ fn render_rows(
 
 /// Side of the square tiles the render loop walks (and the height of the bands it runs in parallel).
 const TILE: usize = 8;
+
+/// The most worker threads a command accepts: far beyond any machine's cores, low enough that a typo
+/// (`--threads 20000`) cannot spend minutes starting threads that have no rows to render.
+pub const MAX_THREADS: usize = 1024;
+
+/// `--threads` must be in 1..=[`MAX_THREADS`].
+pub fn check_threads(threads: Option<usize>) -> crate::error::Result<()> {
+    match threads {
+        Some(0) => Err(Error::Usage("--threads must be at least 1".into())),
+        Some(n) if n > MAX_THREADS => Err(Error::Usage(format!(
+            "--threads must be at most {MAX_THREADS}, got {n}"
+        ))),
+        _ => Ok(()),
+    }
+}

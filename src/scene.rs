@@ -16,7 +16,6 @@
 //! [`Scene::set_terminator_fix`].
 
 use glam::{DVec3, Vec3A};
-use std::time::Duration;
 
 use crate::accel::{Kernel, PacketScratch, Triangles};
 use crate::aov::Aov;
@@ -82,17 +81,7 @@ pub struct TriangleData {
     pub material: u32,
 }
 
-/// What compiling found and how long it took.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct SceneStats {
-    pub triangles: usize,
-    pub degenerate_skipped: usize,
-    pub duplicates_skipped: usize,
-    pub spheres: usize,
-    pub planes: usize,
-    pub load_time: Duration,
-    pub build_time: Duration,
-}
+pub use crate::primitives::SceneStats;
 
 /// A primary ray starts nearer the scene where the first thing it can meet is more than this many
 /// bounds-sizes away (then the eye's rounding, not the scene's, would dominate the ray's).
