@@ -1,4 +1,5 @@
-//! Rays, surface points, ray–primitive tests, and the one place where secondary rays are spawned.
+//! Rays, hits and surface points (what the scene's queries return), ray–primitive tests, and the one
+//! place where secondary rays are spawned.
 //!
 //! Robustness measures, each tested in `tests/robustness.rs`:
 //! - Triangles use the watertight test of Woop, Benthin & Wald (JCGT 2013): rays through shared edges
