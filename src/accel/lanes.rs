@@ -7,8 +7,8 @@
 //! SSE's `maxps`/`minps` (`a > b ? a : b`, `a < b ? a : b`), which every x86 width shares and the
 //! portable code spells out. So every kernel computes the same child masks bit for bit.
 
+use super::{BvhRay, CwBvhNode};
 use glam::Vec3A;
-use obvhs::cwbvh::node::CwBvhNode;
 
 /// obvhs's clamp on a child's entry distance (its `cwbvh::node::EPSILON` is private): children
 /// entered nearer than this, in units of the direction's length, are missed (see `bvh_ray`).
@@ -53,7 +53,7 @@ pub struct NodeRay {
 
 impl NodeRay {
     #[inline(always)]
-    pub fn new(ray: &obvhs::ray::Ray) -> NodeRay {
+    pub fn new(ray: &BvhRay) -> NodeRay {
         let d = ray.direction;
         NodeRay {
             origin: ray.origin,
@@ -202,9 +202,8 @@ pub use x86::{Avx2, Avx512, Sse2};
 mod x86 {
     // Every function here is an `unsafe fn` whose whole body is intrinsics (see the SAFETY note).
     #![allow(unsafe_op_in_unsafe_fn)]
-    use super::{Lanes, NODE_EPSILON, NodeRay, OneRay, plane_words};
+    use super::{CwBvhNode, Lanes, NODE_EPSILON, NodeRay, OneRay, plane_words};
     use glam::Vec3A;
-    use obvhs::cwbvh::node::CwBvhNode;
     use std::arch::x86_64::*;
 
     /// 4 lanes (every x86_64 CPU).

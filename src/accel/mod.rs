@@ -1,5 +1,9 @@
-//! Ray acceleration, and the only user of obvhs: BVH builds, the workarounds its rays need
-//! ([`bvh_ray`]), the traversal kernels, and the grouping of rays into packets.
+//! Ray acceleration: BVH builds, the workarounds obvhs's rays need ([`bvh_ray`]), the traversal
+//! kernels, and the grouping of rays into packets.
+//!
+//! This file is the only one in the crate that uses obvhs: it builds the trees and imports the few
+//! obvhs items the module's other files need (the tree and node types, its ray, and its one-ray
+//! `traverse!` macro), which they take from here as `super::…`.
 //!
 //! Two structures: [`Triangles`] (the mesh triangles in BVH order with the watertight test) and
 //! [`Boxes`] (a BVH over boxes whose primitives the caller tests, for spheres). Each answers the two
@@ -13,12 +17,17 @@ mod lanes;
 mod walk;
 
 use glam::Vec3A;
-use obvhs::{BvhBuildParams, cwbvh::CwBvh};
+use obvhs::BvhBuildParams;
 use std::sync::OnceLock;
 use std::time::Duration;
 
 use crate::geometry::Ray;
 use lanes::Portable;
+
+// The obvhs items the module's other files use (private imports: visible to the submodules only).
+use obvhs::cwbvh::{CwBvh, node::CwBvhNode};
+use obvhs::ray::Ray as BvhRay;
+use obvhs::traverse;
 
 /// The length of the direction handed to obvhs: 2^-24 (exact in binary floating point).
 ///
@@ -43,13 +52,13 @@ const MAX_INV_DIR: f32 = 1e30;
 ///    scaled directions and too small for near-parallel rays; we compute exact reciprocals, capped at
 ///    1e30 so that quantised node extents times the reciprocal stay finite (no inf·0 = NaN).
 #[inline]
-fn bvh_ray(ray: &Ray, t_max: f32) -> obvhs::ray::Ray {
+fn bvh_ray(ray: &Ray, t_max: f32) -> BvhRay {
     let direction = ray.dir * DIR_SCALE + Vec3A::ZERO;
     // Per component: 1/x, or ±MAX_INV_DIR (the sign of x) where that is larger in magnitude.
     let r = Vec3A::ONE / direction;
     let cap = Vec3A::splat(MAX_INV_DIR);
     let inv_direction = Vec3A::select(r.abs().cmpgt(cap), cap.copysign(direction), r);
-    obvhs::ray::Ray {
+    BvhRay {
         origin: ray.origin,
         direction,
         inv_direction,
@@ -172,6 +181,51 @@ fn build_params() -> BvhBuildParams {
     build_params_from_env().unwrap_or_else(|m| panic!("{m}"))
 }
 
+/// A built CWBVH and the kernel its queries run on.
+struct Tree {
+    bvh: CwBvh,
+    kernel: Kernel,
+}
+
+impl Tree {
+    /// Takes a built tree; returns it with its BVH order (slot `i` holds primitive `order[i]`).
+    fn new(bvh: CwBvh) -> (Tree, Vec<u32>) {
+        let order = bvh.primitive_indices.clone();
+        let kernel = Kernel::current();
+        (Tree { bvh, kernel }, order)
+    }
+
+    /// The CWBVH over triangles `tris`.
+    fn triangles(tris: &[[Vec3A; 3]]) -> (Tree, Vec<u32>) {
+        let ob: Vec<obvhs::triangle::Triangle> = tris
+            .iter()
+            .map(|&[v0, v1, v2]| obvhs::triangle::Triangle { v0, v1, v2 })
+            .collect();
+        let mut time = Duration::default();
+        Tree::new(obvhs::cwbvh::builder::build_cwbvh_from_tris(
+            &ob,
+            build_params(),
+            &mut time,
+        ))
+    }
+
+    /// The CWBVH over boxes `[min, max]`.
+    fn boxes(boxes: &[(Vec3A, Vec3A)]) -> (Tree, Vec<u32>) {
+        let prims: Vec<BoxPrim> = boxes.iter().map(|&(lo, hi)| BoxPrim(lo, hi)).collect();
+        let mut time = Duration::default();
+        Tree::new(obvhs::cwbvh::builder::build_cwbvh(
+            &prims,
+            build_params(),
+            &mut time,
+        ))
+    }
+
+    fn set_kernel(&mut self, kernel: Kernel) {
+        assert!(kernel.available(), "kernel {} not available", kernel.name());
+        self.kernel = kernel;
+    }
+}
+
 /// Evaluates `$body` with the type `$l` set to the lanes type of kernel `$k`, inside a function
 /// compiled for that kernel's instruction set (so the generic code inlined into it uses those
 /// instructions). `$body` may call the kernel's unsafe functions: the kernel was checked available
@@ -180,36 +234,19 @@ macro_rules! dispatch {
     ($k:expr, $l:ident => $body:expr) => {{
         match $k {
             #[cfg(target_arch = "x86_64")]
-            Kernel::Sse2 => {
-                type $l = lanes::Sse2;
-                #[allow(unused_unsafe)]
-                unsafe {
-                    $body
-                }
-            }
+            Kernel::Sse2 => dispatch!(@arm $l = lanes::Sse2, $body),
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 => {
-                type $l = lanes::Avx2;
-                #[allow(unused_unsafe)]
-                unsafe {
-                    with_avx2(|| $body)
-                }
-            }
+            Kernel::Avx2 => dispatch!(@arm $l = lanes::Avx2, with_avx2(|| $body)),
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx512 => {
-                type $l = lanes::Avx512;
-                #[allow(unused_unsafe)]
-                unsafe {
-                    with_avx512(|| $body)
-                }
-            }
-            _ => {
-                type $l = Portable;
-                #[allow(unused_unsafe)]
-                unsafe {
-                    $body
-                }
-            }
+            Kernel::Avx512 => dispatch!(@arm $l = lanes::Avx512, with_avx512(|| $body)),
+            _ => dispatch!(@arm $l = Portable, $body),
+        }
+    }};
+    (@arm $l:ident = $t:ty, $e:expr) => {{
+        type $l = $t;
+        #[allow(unused_unsafe)]
+        unsafe {
+            $e
         }
     }};
 }
@@ -250,29 +287,18 @@ impl obvhs::Boundable for BoxPrim {
 
 /// A CWBVH over boxes (`[min, max]`), whose primitives the caller tests.
 pub struct Boxes {
-    bvh: CwBvh,
-    kernel: Kernel,
+    tree: Tree,
 }
 
 impl Boxes {
     /// Builds the BVH; returns it with the BVH order (BVH slot `i` holds box `order[i]`).
     pub fn build(boxes: &[(Vec3A, Vec3A)]) -> (Boxes, Vec<u32>) {
-        let prims: Vec<BoxPrim> = boxes.iter().map(|&(lo, hi)| BoxPrim(lo, hi)).collect();
-        let bvh =
-            obvhs::cwbvh::builder::build_cwbvh(&prims, build_params(), &mut Duration::default());
-        let order = bvh.primitive_indices.clone();
-        (
-            Boxes {
-                bvh,
-                kernel: Kernel::current(),
-            },
-            order,
-        )
+        let (tree, order) = Tree::boxes(boxes);
+        (Boxes { tree }, order)
     }
 
     pub fn set_kernel(&mut self, kernel: Kernel) {
-        assert!(kernel.available(), "kernel {} not available", kernel.name());
-        self.kernel = kernel;
+        self.tree.set_kernel(kernel);
     }
 
     /// The closest primitive along `ray` in `(0, t_max)`: `f(t_max, i)` tests primitive `i` (BVH
@@ -284,7 +310,7 @@ impl Boxes {
         mut f: impl FnMut(f32, usize) -> Option<f32>,
     ) -> Option<(u32, f32)> {
         let br = bvh_ray(ray, t_max);
-        let found = dispatch!(self.kernel, L => walk::closest::<L>(&self.bvh, &br, |tmax, id| {
+        let found = dispatch!(self.tree.kernel, L => walk::closest::<L>(&self.tree.bvh, &br, |tmax, id| {
             f(tmax * DIR_SCALE, id).map_or(f32::INFINITY, |t| t * INV_DIR_SCALE)
         }));
         found.map(|(i, t)| (i, t * DIR_SCALE))
@@ -293,7 +319,7 @@ impl Boxes {
     /// Whether some primitive `f(t_max, i)` hits in `(0, t_max)`; stops at the first.
     pub fn any(&self, ray: &Ray, t_max: f32, mut f: impl FnMut(f32, usize) -> Option<f32>) -> bool {
         let br = bvh_ray(ray, t_max);
-        dispatch!(self.kernel, L => walk::any::<L>(&self.bvh, &br, |tmax, id| {
+        dispatch!(self.tree.kernel, L => walk::any::<L>(&self.tree.bvh, &br, |tmax, id| {
             f(tmax * DIR_SCALE, id).map_or(f32::INFINITY, |t| t * INV_DIR_SCALE)
         }))
     }
@@ -310,7 +336,11 @@ mod tests {
         for i in 0..27 {
             let c = |k: i32| [-1.0f32, 0.0, 1.0][((i / 3i32.pow(k as u32)) % 3) as usize];
             let d = Vec3A::new(c(0), c(1), c(2));
-            assert_eq!(walk::oct_inv4(d), bvh.bvh.new_traversal(d).oct_inv4, "{d}");
+            assert_eq!(
+                walk::oct_inv4(d),
+                bvh.tree.bvh.new_traversal(d).oct_inv4,
+                "{d}"
+            );
         }
     }
 }

@@ -2,11 +2,9 @@
 //! for one ray and for slices of rays traced in packets.
 
 use glam::Vec3A;
-use obvhs::cwbvh::CwBvh;
-use std::time::Duration;
 
 use super::walk::{self, Lanes64, MAX_PACKET, Packet};
-use super::{DIR_SCALE, INV_DIR_SCALE, Kernel, Portable, build_params, bvh_ray, lanes};
+use super::{DIR_SCALE, INV_DIR_SCALE, Kernel, Portable, Tree, bvh_ray, lanes};
 use crate::geometry::{Axes, Ray, TriangleHit, WatertightRay};
 
 #[cfg(target_arch = "x86_64")]
@@ -30,9 +28,8 @@ pub struct TriHit {
 
 /// Mesh triangles in BVH order with their CWBVH.
 pub struct Triangles {
-    bvh: CwBvh,
+    tree: Tree,
     tris: Vec<Tri>,
-    kernel: Kernel,
 }
 
 /// Buffers reused by the packet queries.
@@ -41,15 +38,8 @@ pub struct PacketScratch {
     by_key: Vec<Vec<u32>>,
     /// The rays being grouped: the caller's index, the ray, its `t_max`.
     rays: Vec<(u32, Ray, f32)>,
-    /// The caller's indices of the packet's rays.
-    packet_ks: Vec<u32>,
-    packet: Box<Packet>,
-    /// The packet's rays (for the one-ray test of lanes on an exact edge).
-    packet_rays: Vec<Ray>,
-    /// The watertight ray of the packet's first ray (its axis order is the packet's).
-    packet_wr0: WatertightRay,
-    /// The packet's watertight shears `sx, sy, sz`, SoA.
-    shear: Box<[Lanes64; 3]>,
+    /// The packet being traced.
+    p: Box<Loaded>,
     /// The packet rays' `tmax` (BVH units).
     tmax: Box<Lanes64>,
     lanes: Box<LaneHits>,
@@ -58,19 +48,34 @@ pub struct PacketScratch {
     bary: Box<[[f32; 3]; MAX_PACKET]>,
 }
 
+/// A packet's rays as its traversal and triangle tests read them (unchanged while it is traced).
+struct Loaded {
+    /// The caller's indices of the packet's rays.
+    ks: Vec<u32>,
+    packet: Packet,
+    /// The packet's rays (for the one-ray test of lanes on an exact edge).
+    rays: Vec<Ray>,
+    /// The watertight ray of the packet's first ray (its axis order is the packet's).
+    wr0: WatertightRay,
+    /// The packet's watertight shears `sx, sy, sz`, SoA.
+    shear: [Lanes64; 3],
+}
+
 impl Default for PacketScratch {
     fn default() -> Self {
         PacketScratch {
             by_key: vec![Vec::new(); 48],
             rays: Vec::new(),
-            packet_ks: Vec::with_capacity(MAX_PACKET),
-            packet: Box::default(),
-            packet_rays: Vec::with_capacity(MAX_PACKET),
-            packet_wr0: WatertightRay::new(&Ray {
-                origin: Vec3A::ZERO,
-                dir: Vec3A::Z,
+            p: Box::new(Loaded {
+                ks: Vec::with_capacity(MAX_PACKET),
+                packet: Packet::default(),
+                rays: Vec::with_capacity(MAX_PACKET),
+                wr0: WatertightRay::new(&Ray {
+                    origin: Vec3A::ZERO,
+                    dir: Vec3A::Z,
+                }),
+                shear: [Lanes64([0.0; MAX_PACKET]); 3],
             }),
-            shear: Box::new([Lanes64([0.0; MAX_PACKET]); 3]),
             tmax: Box::new(Lanes64([0.0; MAX_PACKET])),
             lanes: Box::default(),
             best: Box::new([None; MAX_PACKET]),
@@ -114,29 +119,30 @@ impl PacketScratch {
 
     /// Fills the packet with the grouped rays `idx` (one group).
     fn load(&mut self, idx: &[u32]) {
-        self.packet_ks.clear();
-        self.packet_rays.clear();
+        let p = &mut *self.p;
+        p.ks.clear();
+        p.rays.clear();
         let (_, ray0, t_max0) = self.rays[idx[0] as usize];
-        self.packet_wr0 = WatertightRay::new(&ray0);
+        p.wr0 = WatertightRay::new(&ray0);
         let d0 = bvh_ray(&ray0, t_max0).direction;
-        self.packet
+        p.packet
             .clear(walk::oct_inv4(d0), [d0.x < 0.0, d0.y < 0.0, d0.z < 0.0]);
-        let (kx, ky, kz) = self.packet_wr0.axes();
+        let (kx, ky, kz) = p.wr0.axes();
         for (i, &j) in idx.iter().enumerate() {
             let (k, ray, t_max) = self.rays[j as usize];
             let br = bvh_ray(&ray, t_max);
-            self.packet.push(&br);
+            p.packet.push(&br);
             self.tmax.0[i] = br.tmax;
             // `WatertightRay::new`'s shear (d[kx]/d[kz], d[ky]/d[kz], 1/d[kz]): the same three
             // divisions, in one vector division. Every ray of the group has the same axes.
             let d = ray.dir;
             let shear = Vec3A::new(d[kx], d[ky], 1.0) / Vec3A::splat(d[kz]);
             debug_assert_eq!(shear.to_array(), WatertightRay::new(&ray).shear());
-            for (lanes, s) in self.shear.iter_mut().zip(shear.to_array()) {
+            for (lanes, s) in p.shear.iter_mut().zip(shear.to_array()) {
                 lanes.0[i] = s;
             }
-            self.packet_rays.push(ray);
-            self.packet_ks.push(k);
+            p.rays.push(ray);
+            p.ks.push(k);
         }
     }
 }
@@ -144,41 +150,19 @@ impl PacketScratch {
 impl Triangles {
     /// Builds the BVH over `tris`; returns it with the BVH order (BVH slot `i` holds `tris[order[i]]`).
     pub fn build(tris: Vec<[Vec3A; 3]>) -> (Triangles, Vec<u32>) {
-        let ob: Vec<obvhs::triangle::Triangle> = tris
-            .into_iter()
-            .map(|[v0, v1, v2]| obvhs::triangle::Triangle { v0, v1, v2 })
-            .collect();
-        let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
-            &ob,
-            build_params(),
-            &mut Duration::default(),
-        );
-        let tris = bvh
-            .primitive_indices
+        let (tree, order) = Tree::triangles(&tris);
+        let tris = order
             .iter()
             .map(|&i| {
-                let t = &ob[i as usize];
-                Tri {
-                    v0: t.v0,
-                    v1: t.v1,
-                    v2: t.v2,
-                }
+                let [v0, v1, v2] = tris[i as usize];
+                Tri { v0, v1, v2 }
             })
             .collect();
-        let order = bvh.primitive_indices.clone();
-        (
-            Triangles {
-                bvh,
-                tris,
-                kernel: Kernel::current(),
-            },
-            order,
-        )
+        (Triangles { tree, tris }, order)
     }
 
     pub fn set_kernel(&mut self, kernel: Kernel) {
-        assert!(kernel.available(), "kernel {} not available", kernel.name());
-        self.kernel = kernel;
+        self.tree.set_kernel(kernel);
     }
 
     pub fn len(&self) -> usize {
@@ -202,7 +186,7 @@ impl Triangles {
         let br = bvh_ray(ray, t_max);
         let tris = &self.tris;
         let mut bary = [0.0f32; 3];
-        let (index, t) = crate::with_axes!(wr, A => dispatch!(self.kernel, L => walk::closest::<L>(&self.bvh, &br, |tmax, id| {
+        let (index, t) = crate::with_axes!(wr, A => dispatch!(self.tree.kernel, L => walk::closest::<L>(&self.tree.bvh, &br, |tmax, id| {
             let t = &tris[id];
             match wr.intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
                 Some(h) => {
@@ -232,7 +216,7 @@ impl Triangles {
         let br = bvh_ray(ray, t_max);
         let tris = &self.tris;
         let mut who = None;
-        crate::with_axes!(wr, A => dispatch!(self.kernel, L => walk::any::<L>(&self.bvh, &br, |tmax, id| {
+        crate::with_axes!(wr, A => dispatch!(self.tree.kernel, L => walk::any::<L>(&self.tree.bvh, &br, |tmax, id| {
             let t = &tris[id];
             match wr.intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
                 Some(h) => match blocker(id) {
@@ -257,8 +241,8 @@ impl Triangles {
         for bucket in &by_key {
             for idx in bucket.chunks(MAX_PACKET) {
                 s.load(idx);
-                let wr0 = s.packet_wr0;
-                crate::with_axes!(wr0, A => dispatch!(self.kernel, L => self.closest_packet::<L, A>(s, out)));
+                let wr0 = s.p.wr0;
+                crate::with_axes!(wr0, A => dispatch!(self.tree.kernel, L => self.closest_packet::<L, A>(s, out)));
             }
         }
         s.by_key = by_key;
@@ -271,44 +255,32 @@ impl Triangles {
         out: &mut [Option<TriHit>],
     ) {
         let PacketScratch {
-            packet,
-            packet_rays,
-            shear,
+            p,
             tmax,
             lanes,
             best,
             bary,
-            packet_ks: ks,
             ..
         } = s;
-        let n = packet.n;
+        let n = p.packet.n;
         best[..n].fill(None);
         // SAFETY: the caller runs on kernel `L`.
         unsafe {
-            walk::closest_packet::<L>(&self.bvh, packet, tmax, |tmax, rays, id| {
+            walk::closest_packet::<L>(&self.tree.bvh, &p.packet, tmax, |tmax, rays, id| {
                 let tri = &self.tris[id];
-                let (ok, edge) = tri_lanes::<L, A>(tri, &packet.o, shear, n, tmax, rays, lanes);
-                let mut accept = |i: usize, h: TriangleHit, tmax: &mut Lanes64| {
+                let hits = tri_lanes::<L, A>(tri, p, tmax, rays, lanes);
+                for i in Bits(hits) {
+                    let h = lanes.hit(i);
                     bary[i] = [h.b0, h.b1, h.b2];
                     let t = h.t * INV_DIR_SCALE;
                     if t < tmax.0[i] {
                         tmax.0[i] = t;
                         best[i] = Some((id as u32, t));
                     }
-                };
-                for i in Bits(ok) {
-                    accept(i, lanes.hit(i), tmax);
-                }
-                for i in Bits(edge) {
-                    let t_max = tmax.0[i] * DIR_SCALE;
-                    let wr = WatertightRay::new(&packet_rays[i]);
-                    if let Some(h) = wr.intersect_axes::<A>(tri.v0, tri.v1, tri.v2, t_max) {
-                        accept(i, h, tmax);
-                    }
                 }
             })
         };
-        for (r, &k) in ks.iter().enumerate() {
+        for (r, &k) in p.ks.iter().enumerate() {
             if let Some((index, t)) = best[r] {
                 out[k as usize] = Some(TriHit {
                     index,
@@ -338,8 +310,8 @@ impl Triangles {
         for bucket in &by_key {
             for idx in bucket.chunks(MAX_PACKET) {
                 s.load(idx);
-                let wr0 = s.packet_wr0;
-                crate::with_axes!(wr0, A => dispatch!(self.kernel, L => self.any_packet::<L, A>(s, &mut blocker, out)));
+                let wr0 = s.p.wr0;
+                crate::with_axes!(wr0, A => dispatch!(self.tree.kernel, L => self.any_packet::<L, A>(s, &mut blocker, out)));
             }
         }
         s.by_key = by_key;
@@ -352,40 +324,21 @@ impl Triangles {
         blocker: &mut impl FnMut(usize, usize) -> Option<u32>,
         out: &mut [Option<u32>],
     ) {
-        let PacketScratch {
-            packet,
-            packet_rays,
-            shear,
-            tmax,
-            lanes,
-            packet_ks: ks,
-            ..
-        } = s;
-        let n = packet.n;
+        let PacketScratch { p, tmax, lanes, .. } = s;
         // SAFETY: the caller runs on kernel `L`.
         unsafe {
-            walk::any_packet::<L>(&self.bvh, packet, tmax, |tmax, rays, id| {
+            walk::any_packet::<L>(&self.tree.bvh, &p.packet, tmax, |tmax, rays, id| {
                 let tri = &self.tris[id];
-                let (ok, edge) = tri_lanes::<L, A>(tri, &packet.o, shear, n, tmax, rays, lanes);
+                let hits = tri_lanes::<L, A>(tri, p, tmax, rays, lanes);
                 let mut accepted = 0u64;
-                let mut accept = |i: usize, h: TriangleHit| {
-                    let k = ks[i] as usize;
+                for i in Bits(hits) {
+                    let k = p.ks[i] as usize;
                     if let Some(who) = blocker(k, id) {
                         // Set on every accepted triangle, as the one-ray query sets it.
                         out[k] = Some(who);
-                        if h.t * INV_DIR_SCALE < tmax.0[i] {
+                        if lanes.hit(i).t * INV_DIR_SCALE < tmax.0[i] {
                             accepted |= 1 << i;
                         }
-                    }
-                };
-                for i in Bits(ok) {
-                    accept(i, lanes.hit(i));
-                }
-                for i in Bits(edge) {
-                    let t_max = tmax.0[i] * DIR_SCALE;
-                    let wr = WatertightRay::new(&packet_rays[i]);
-                    if let Some(h) = wr.intersect_axes::<A>(tri.v0, tri.v1, tri.v2, t_max) {
-                        accept(i, h);
                     }
                 }
                 accepted
@@ -394,7 +347,8 @@ impl Triangles {
     }
 }
 
-/// Per-lane values of [`tri_lanes`]: distance, scaled barycentrics and the determinant's reciprocal.
+/// Per-lane values of [`tri_lanes`]: distance, scaled barycentrics and the determinant's reciprocal
+/// (for a lane the one-ray test decided: its barycentrics and 1, which gives them back exactly).
 struct LaneHits {
     v: [Lanes64; 5],
 }
@@ -420,26 +374,32 @@ impl LaneHits {
             b2: w.0[i] * r,
         }
     }
+
+    /// Stores the one-ray test's hit for lane `i`, so that [`LaneHits::hit`] returns it.
+    #[inline(always)]
+    fn set(&mut self, i: usize, h: TriangleHit) {
+        for (r, x) in self.v.iter_mut().zip([h.t, h.b0, h.b1, h.b2, 1.0]) {
+            r.0[i] = x;
+        }
+    }
 }
 
 /// The watertight test ([`WatertightRay::intersect_axes`]) of one triangle against the packet rays
-/// `rays`, `L::W` at a time, each searching up to its `tmax` (BVH units). Returns the rays that hit
-/// (their values in `out`) and the rays the one-ray test must decide: those with an edge function
-/// exactly 0, which it decides in f64.
+/// `rays`, `L::W` at a time, each searching up to its `tmax` (BVH units). Returns the rays that hit,
+/// their values in `out`.
 ///
 /// Each lane performs the one-ray test's operations on the same values in the same order, so the
-/// hits are the one-ray test's bit for bit.
+/// hits are the one-ray test's bit for bit. A lane with an edge function exactly 0 is decided by the
+/// one-ray test itself (which redoes that case in f64).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 unsafe fn tri_lanes<L: lanes::Lanes, A: Axes>(
     tri: &Tri,
-    o: &[Lanes64; 3],
-    shear: &[Lanes64; 3],
-    n: usize,
+    p: &Loaded,
     tmax: &Lanes64,
     rays: u64,
     out: &mut LaneHits,
-) -> (u64, u64) {
+) -> u64 {
+    let (o, n, shear) = (&p.packet.o, p.packet.n, &p.shear);
     let lane_mask = (1u64 << L::W) - 1;
     let mut ok = 0u64;
     let mut edge = 0u64;
@@ -491,7 +451,14 @@ unsafe fn tri_lanes<L: lanes::Lanes, A: Axes>(
             g += L::W;
         }
     }
-    (ok, edge)
+    for i in Bits(edge) {
+        let wr = WatertightRay::new(&p.rays[i]);
+        if let Some(h) = wr.intersect_axes::<A>(tri.v0, tri.v1, tri.v2, tmax.0[i] * DIR_SCALE) {
+            out.set(i, h);
+            ok |= 1 << i;
+        }
+    }
+    ok
 }
 
 /// The set bits of a mask, lowest first.

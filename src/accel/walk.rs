@@ -13,60 +13,20 @@
 
 // `UVec2` is named by obvhs's `traverse!` expansion.
 use glam::{UVec2, Vec3A};
-use obvhs::cwbvh::{CwBvh, node::CwBvhNode};
 
 use super::lanes::{Lanes, NODE_EPSILON, NodeRay, OneRay};
+use super::{BvhRay, CwBvh, CwBvhNode, traverse};
 
-/// Closest hit of one ray: `f(tmax, id)` tests primitive `id` (BVH order) against the current
-/// `tmax` and returns its distance (∞ on a miss); a distance below `tmax` is kept and shrinks it.
-/// Returns the id and distance of the closest accepted primitive (obvhs `ray_traverse` semantics).
+/// The one-ray walk in obvhs's order: `f(tmax, id)` tests primitive `id` (BVH order), may lower
+/// `tmax` (the nodes after it are then tested against the lower value), and returns true to stop.
 #[inline(always)]
-pub unsafe fn closest<K: OneRay>(
-    bvh: &CwBvh,
-    ray: &obvhs::ray::Ray,
-    mut f: impl FnMut(f32, usize) -> f32,
-) -> Option<(u32, f32)> {
+unsafe fn walk_one<K: OneRay>(bvh: &CwBvh, ray: &BvhRay, mut f: impl FnMut(&mut f32, u32) -> bool) {
     let r = NodeRay::new(ray);
     let mut tmax = ray.tmax;
-    let mut best = None;
     let mut state = bvh.new_traversal(ray.direction);
     let mut node;
-    obvhs::traverse!(
-        bvh,
-        node,
-        state,
-        // SAFETY: the caller's kernel is available.
-        node_hits(
-            node,
-            unsafe { K::child_mask(node, &r, tmax) },
-            state.oct_inv4
-        ),
-        {
-            let t = f(tmax, state.primitive_id as usize);
-            if t < tmax {
-                tmax = t;
-                best = Some((state.primitive_id, t));
-            }
-        }
-    );
-    best
-}
-
-/// Any hit of one ray: true when some primitive `f(tmax, id)` returns a distance below the ray's
-/// `tmax` (`!ray_traverse_miss` semantics); stops at the first.
-#[inline(always)]
-pub unsafe fn any<K: OneRay>(
-    bvh: &CwBvh,
-    ray: &obvhs::ray::Ray,
-    mut f: impl FnMut(f32, usize) -> f32,
-) -> bool {
-    let r = NodeRay::new(ray);
-    let tmax = ray.tmax;
-    let mut state = bvh.new_traversal(ray.direction);
-    let mut node;
-    let mut hit = false;
-    'outer: {
-        obvhs::traverse!(
+    'walk: {
+        traverse!(
             bvh,
             node,
             state,
@@ -77,13 +37,54 @@ pub unsafe fn any<K: OneRay>(
                 state.oct_inv4
             ),
             {
-                if f(tmax, state.primitive_id as usize) < tmax {
-                    hit = true;
-                    break 'outer;
+                if f(&mut tmax, state.primitive_id) {
+                    break 'walk;
                 }
             }
         );
     }
+}
+
+/// Closest hit of one ray: `f(tmax, id)` tests primitive `id` (BVH order) against the current
+/// `tmax` and returns its distance (∞ on a miss); a distance below `tmax` is kept and shrinks it.
+/// Returns the id and distance of the closest accepted primitive (obvhs `ray_traverse` semantics).
+#[inline(always)]
+pub unsafe fn closest<K: OneRay>(
+    bvh: &CwBvh,
+    ray: &BvhRay,
+    mut f: impl FnMut(f32, usize) -> f32,
+) -> Option<(u32, f32)> {
+    let mut best = None;
+    // SAFETY: the caller's kernel is available.
+    unsafe {
+        walk_one::<K>(bvh, ray, |tmax, id| {
+            let t = f(*tmax, id as usize);
+            if t < *tmax {
+                *tmax = t;
+                best = Some((id, t));
+            }
+            false
+        })
+    };
+    best
+}
+
+/// Any hit of one ray: true when some primitive `f(tmax, id)` returns a distance below the ray's
+/// `tmax` (`!ray_traverse_miss` semantics); stops at the first.
+#[inline(always)]
+pub unsafe fn any<K: OneRay>(
+    bvh: &CwBvh,
+    ray: &BvhRay,
+    mut f: impl FnMut(f32, usize) -> f32,
+) -> bool {
+    let mut hit = false;
+    // SAFETY: the caller's kernel is available.
+    unsafe {
+        walk_one::<K>(bvh, ray, |tmax, id| {
+            hit = f(*tmax, id as usize) < *tmax;
+            hit
+        })
+    };
     hit
 }
 
@@ -149,7 +150,7 @@ impl Packet {
 
     /// Appends `r` (its `tmax` goes to `tmax[i]` for the returned `i`).
     #[inline(always)]
-    pub fn push(&mut self, r: &obvhs::ray::Ray) -> usize {
+    pub fn push(&mut self, r: &BvhRay) -> usize {
         let i = self.n;
         debug_assert!(i < MAX_PACKET);
         debug_assert_eq!(
@@ -336,48 +337,15 @@ fn next(stack: &mut Stack, oct_inv4: u32) -> Option<(usize, u64)> {
     Some(((base + relative_index) as usize, rays))
 }
 
-/// [`closest`] for every ray of `pk`: `f(tmax, rays, id)` tests primitive `id` for the rays `rays`
-/// (bits into the packet) as [`closest`]'s callback does for each, lowering `tmax[i]` of each ray
-/// `i` that it accepts.
+/// The packet walk: `f(tmax, rays, id)` tests primitive `id` for the rays `rays` (bits into the
+/// packet), may lower their `tmax`, and returns the rays it finishes; a finished ray meets no more
+/// nodes or primitives, and the walk stops once all are finished. Returns the finished rays.
 #[inline(always)]
-pub unsafe fn closest_packet<L: Lanes>(
+unsafe fn walk_packet<L: Lanes>(
     bvh: &CwBvh,
     pk: &Packet,
     tmax: &mut Lanes64,
-    mut f: impl FnMut(&mut Lanes64, u64, usize),
-) {
-    if pk.n == 0 || bvh.nodes.is_empty() {
-        return;
-    }
-    let mut stack = Stack::new();
-    let mut todo = Some((0usize, pk.all()));
-    while let Some((index, active)) = todo {
-        let node = &bvh.nodes[index];
-        // SAFETY: the caller's kernel is available.
-        let v = unsafe { visit::<L>(node, pk, tmax, active) };
-        let mut prims = v.prims;
-        while prims != 0 {
-            let b = 31 - prims.leading_zeros();
-            prims &= !(1u32 << b);
-            let id = node.primitive_base_idx + b;
-            f(tmax, v.prim_rays[b as usize], id as usize);
-        }
-        if let Some(e) = v.entry {
-            stack.push(e);
-        }
-        todo = next(&mut stack, pk.oct_inv4);
-    }
-}
-
-/// [`any`] for every ray of `pk`, stopping each ray at its first accepted primitive and the packet
-/// once all are done: `f(tmax, rays, id)` tests primitive `id` for the rays `rays` as [`any`]'s
-/// callback does for each and returns those it accepts. Returns the rays that hit.
-#[inline(always)]
-pub unsafe fn any_packet<L: Lanes>(
-    bvh: &CwBvh,
-    pk: &Packet,
-    tmax: &Lanes64,
-    mut f: impl FnMut(&Lanes64, u64, usize) -> u64,
+    mut f: impl FnMut(&mut Lanes64, u64, usize) -> u64,
 ) -> u64 {
     if pk.n == 0 || bvh.nodes.is_empty() {
         return 0;
@@ -412,6 +380,39 @@ pub unsafe fn any_packet<L: Lanes>(
         todo = next(&mut stack, pk.oct_inv4);
     }
     done
+}
+
+/// [`closest`] for every ray of `pk`: `f(tmax, rays, id)` tests primitive `id` for the rays `rays`
+/// (bits into the packet) as [`closest`]'s callback does for each, lowering `tmax[i]` of each ray
+/// `i` that it accepts.
+#[inline(always)]
+pub unsafe fn closest_packet<L: Lanes>(
+    bvh: &CwBvh,
+    pk: &Packet,
+    tmax: &mut Lanes64,
+    mut f: impl FnMut(&mut Lanes64, u64, usize),
+) {
+    // SAFETY: the caller's kernel is available.
+    unsafe {
+        walk_packet::<L>(bvh, pk, tmax, |tmax, rays, id| {
+            f(tmax, rays, id);
+            0
+        })
+    };
+}
+
+/// [`any`] for every ray of `pk`, stopping each ray at its first accepted primitive and the packet
+/// once all are done: `f(tmax, rays, id)` tests primitive `id` for the rays `rays` as [`any`]'s
+/// callback does for each and returns those it accepts. Returns the rays that hit.
+#[inline(always)]
+pub unsafe fn any_packet<L: Lanes>(
+    bvh: &CwBvh,
+    pk: &Packet,
+    tmax: &mut Lanes64,
+    mut f: impl FnMut(&Lanes64, u64, usize) -> u64,
+) -> u64 {
+    // SAFETY: the caller's kernel is available.
+    unsafe { walk_packet::<L>(bvh, pk, tmax, |tmax, rays, id| f(tmax, rays, id)) }
 }
 
 /// obvhs's traversal order key of a direction (its private `ray_get_octant_inv4`; a test checks
