@@ -13,6 +13,7 @@
 //! with `PHONGRT_KERNEL`): portable Rust, SSE2 (4 rays per instruction), AVX2 (8) and AVX-512 (16).
 //! They give bit-identical answers: the same operations on the same values (see [`lanes`]).
 
+mod cull;
 mod lanes;
 mod walk;
 

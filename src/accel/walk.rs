@@ -14,6 +14,7 @@
 // `UVec2` is named by obvhs's `traverse!` expansion.
 use glam::{UVec2, Vec3A};
 
+use super::cull::Bounds;
 use super::lanes::{Lanes, NODE_EPSILON, NodeRay, OneRay};
 use super::{BvhRay, CwBvh, CwBvhNode, traverse};
 
@@ -125,6 +126,8 @@ pub struct Packet {
     pub neg: [bool; 3],
     pub o: [Lanes64; 3],
     pub inv: [Lanes64; 3],
+    /// The hull of the rays, for culling whole children.
+    bounds: Bounds,
 }
 
 impl Default for Packet {
@@ -136,6 +139,7 @@ impl Default for Packet {
             neg: [false; 3],
             o: [z; 3],
             inv: [z; 3],
+            bounds: Bounds::default(),
         }
     }
 }
@@ -146,6 +150,7 @@ impl Packet {
         self.n = 0;
         self.oct_inv4 = oct_inv4;
         self.neg = neg;
+        self.bounds = Bounds::default();
     }
 
     /// Appends `r` (its `tmax` goes to `tmax[i]` for the returned `i`).
@@ -165,6 +170,7 @@ impl Packet {
             self.o[k].0[i] = r.origin[k];
             self.inv[k].0[i] = r.inv_direction[k];
         }
+        self.bounds.push(r.origin, r.inv_direction);
         self.n = i + 1;
         i
     }
@@ -207,10 +213,16 @@ impl Decoded {
     }
 }
 
-/// Per child slot of `d`, the rays of `active` whose ray meets that child in `[1e-4, tmax]`:
-/// the one-ray test of each ray, `L::W` rays at a time.
+/// Per child slot of `d` among `candidates`, the rays of `active` whose ray meets that child in
+/// `[1e-4, tmax]`: the one-ray test of each ray, `L::W` rays at a time.
 #[inline(always)]
-unsafe fn slot_rays<L: Lanes>(d: &Decoded, pk: &Packet, tmax: &Lanes64, active: u64) -> [u64; 8] {
+unsafe fn slot_rays<L: Lanes>(
+    d: &Decoded,
+    candidates: u32,
+    pk: &Packet,
+    tmax: &Lanes64,
+    active: u64,
+) -> [u64; 8] {
     let mut out = [0u64; 8];
     let lane_mask = if L::W == 64 {
         u64::MAX
@@ -233,7 +245,7 @@ unsafe fn slot_rays<L: Lanes>(d: &Decoded, pk: &Packet, tmax: &Lanes64, active: 
                     adj_o[k] = L::mul(L::sub(L::splat(d.p[k]), o), inv);
                 }
                 let tm = L::load(tmax.0.as_ptr().add(g));
-                let mut slots = d.occupied;
+                let mut slots = candidates;
                 while slots != 0 {
                     let c = slots.trailing_zeros() as usize;
                     slots &= slots - 1;
@@ -257,6 +269,26 @@ unsafe fn slot_rays<L: Lanes>(d: &Decoded, pk: &Packet, tmax: &Lanes64, active: 
     out
 }
 
+/// The largest of the first `n` lanes of `a` rounded up to whole groups of `L::W` (`a > b ? a : b`,
+/// so NaN lanes are passed over unless all are NaN).
+#[inline(always)]
+unsafe fn lanes_max<L: Lanes>(a: &Lanes64, n: usize) -> f32 {
+    // SAFETY: the caller's kernel is available; loads stay inside the 64 lanes.
+    unsafe {
+        let mut m = L::splat(f32::NEG_INFINITY);
+        let mut g = 0;
+        while g < n {
+            m = L::max(L::load(a.0.as_ptr().add(g)), m);
+            g += L::W;
+        }
+        let mut out = [f32::NEG_INFINITY; MAX_PACKET];
+        L::store(out.as_mut_ptr(), m);
+        out[..L::W]
+            .iter()
+            .fold(f32::NEG_INFINITY, |m, &x| if x > m { x } else { m })
+    }
+}
+
 /// A node's children still to visit, with the rays that reached each.
 #[derive(Clone, Copy)]
 struct Entry {
@@ -275,10 +307,24 @@ struct Visit {
 }
 
 #[inline(always)]
-unsafe fn visit<L: Lanes>(node: &CwBvhNode, pk: &Packet, tmax: &Lanes64, active: u64) -> Visit {
+unsafe fn visit<L: Lanes>(
+    node: &CwBvhNode,
+    pk: &Packet,
+    tmax: &Lanes64,
+    cull: bool,
+    tmax_hi: f32,
+    active: u64,
+) -> Visit {
     let d = Decoded::new(node, pk.neg);
+    // Children no ray of the packet can enter are dropped before the per-ray tests.
+    let candidates = if cull {
+        pk.bounds
+            .keep(d.p, d.extent, &d.near, &d.far, d.occupied, tmax_hi)
+    } else {
+        d.occupied
+    };
     // SAFETY: the caller's kernel is available.
-    let slots = unsafe { slot_rays::<L>(&d, pk, tmax, active) };
+    let slots = unsafe { slot_rays::<L>(&d, candidates, pk, tmax, active) };
     let (child_bits8, bit_index8) = node.get_child_and_index_bits(pk.oct_inv4);
     let mut v = Visit {
         prims: 0,
@@ -338,18 +384,26 @@ fn next(stack: &mut Stack, oct_inv4: u32) -> Option<(usize, u64)> {
 }
 
 /// The packet walk: `f(tmax, rays, id)` tests primitive `id` for the rays `rays` (bits into the
-/// packet), may lower their `tmax`, and returns the rays it finishes; a finished ray meets no more
-/// nodes or primitives, and the walk stops once all are finished. Returns the finished rays.
+/// packet), may lower their `tmax` (only if `lowers`), and returns the rays it finishes; a finished
+/// ray meets no more nodes or primitives, and the walk stops once all are finished. Returns the
+/// finished rays.
 #[inline(always)]
 unsafe fn walk_packet<L: Lanes>(
     bvh: &CwBvh,
     pk: &Packet,
     tmax: &mut Lanes64,
+    lowers: bool,
     mut f: impl FnMut(&mut Lanes64, u64, usize) -> u64,
 ) -> u64 {
     if pk.n == 0 || bvh.nodes.is_empty() {
         return 0;
     }
+    // At least every ray's `tmax`: the lanes after the last ray are set to -∞ so that they do not
+    // count, and a NaN lane (whose ray enters nothing) is passed over by `L::max`.
+    tmax.0[pk.n..].fill(f32::NEG_INFINITY);
+    // SAFETY: the caller's kernel is available.
+    let mut tmax_hi = unsafe { lanes_max::<L>(tmax, pk.n) };
+    let cull = pk.bounds.coherent();
     let all = pk.all();
     let mut done = 0u64;
     let mut stack = Stack::new();
@@ -359,7 +413,7 @@ unsafe fn walk_packet<L: Lanes>(
         if active != 0 {
             let node = &bvh.nodes[index];
             // SAFETY: the caller's kernel is available.
-            let v = unsafe { visit::<L>(node, pk, tmax, active) };
+            let v = unsafe { visit::<L>(node, pk, tmax, cull, tmax_hi, active) };
             let mut prims = v.prims;
             while prims != 0 {
                 let b = 31 - prims.leading_zeros();
@@ -369,6 +423,10 @@ unsafe fn walk_packet<L: Lanes>(
                 if m != 0 {
                     done |= f(tmax, m, id);
                 }
+            }
+            if cull && lowers && v.prims != 0 {
+                // SAFETY: as above.
+                tmax_hi = unsafe { lanes_max::<L>(tmax, pk.n) };
             }
             if let Some(e) = v.entry {
                 stack.push(e);
@@ -394,7 +452,7 @@ pub unsafe fn closest_packet<L: Lanes>(
 ) {
     // SAFETY: the caller's kernel is available.
     unsafe {
-        walk_packet::<L>(bvh, pk, tmax, |tmax, rays, id| {
+        walk_packet::<L>(bvh, pk, tmax, true, |tmax, rays, id| {
             f(tmax, rays, id);
             0
         })
@@ -412,7 +470,7 @@ pub unsafe fn any_packet<L: Lanes>(
     mut f: impl FnMut(&Lanes64, u64, usize) -> u64,
 ) -> u64 {
     // SAFETY: the caller's kernel is available.
-    unsafe { walk_packet::<L>(bvh, pk, tmax, |tmax, rays, id| f(tmax, rays, id)) }
+    unsafe { walk_packet::<L>(bvh, pk, tmax, false, |tmax, rays, id| f(tmax, rays, id)) }
 }
 
 /// obvhs's traversal order key of a direction (its private `ray_get_octant_inv4`; a test checks
