@@ -9,6 +9,7 @@
 use glam::Vec3A;
 
 use super::lanes::NODE_EPSILON;
+use super::walk::{Lanes64, Packet};
 
 /// The widest spread of a direction component for which [`Bounds::coherent`] holds.
 const SPREAD: f32 = 0.25;
@@ -40,6 +41,16 @@ impl Default for Bounds {
 }
 
 impl Bounds {
+    /// The hull of the rays of `pk`.
+    pub fn of(pk: &Packet) -> Bounds {
+        let mut b = Bounds::default();
+        for i in 0..pk.n {
+            let lane = |a: &[Lanes64; 3]| Vec3A::new(a[0].0[i], a[1].0[i], a[2].0[i]);
+            b.push(lane(&pk.o), lane(&pk.inv));
+        }
+        b
+    }
+
     /// Whether the rays' directions are close enough for culling to pay: the spread of each
     /// direction component (of the unit direction, from the reciprocals of its scaled copy) is at
     /// most `SPREAD`. A wider packet would rarely prove a miss and only pay for the test.

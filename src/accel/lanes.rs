@@ -21,6 +21,11 @@ pub const NODE_EPSILON: f32 = 0.0001;
 /// available (the dispatch in `accel::Kernel` ensures it).
 pub trait Lanes {
     const W: usize;
+    /// Whether packets cull children by interval bounds first (`accel::cull`): measured to pay
+    /// where the per-ray box tests are dear (portable: 1.6-1.8x the packet ray rates on
+    /// bunny-plane), not on the SIMD kernels (within noise on SSE2/AVX2, shadow packets slower on
+    /// AVX-512).
+    const CULL: bool;
     type V: Copy;
     unsafe fn splat(x: f32) -> Self::V;
     /// `W` floats from `p` (any alignment).
@@ -102,6 +107,7 @@ pub struct Portable;
 
 impl Lanes for Portable {
     const W: usize = 8;
+    const CULL: bool = true;
     type V = [f32; 8];
     #[inline(always)]
     unsafe fn splat(x: f32) -> [f32; 8] {
@@ -219,6 +225,7 @@ mod x86 {
     // SAFETY (all blocks below): the dispatch runs these only where the kernel's features exist.
     impl Lanes for Sse2 {
         const W: usize = 4;
+        const CULL: bool = false;
         type V = __m128;
         #[inline(always)]
         unsafe fn splat(x: f32) -> __m128 {
@@ -276,6 +283,7 @@ mod x86 {
 
     impl Lanes for Avx2 {
         const W: usize = 8;
+        const CULL: bool = false;
         type V = __m256;
         #[inline(always)]
         unsafe fn splat(x: f32) -> __m256 {
@@ -333,6 +341,7 @@ mod x86 {
 
     impl Lanes for Avx512 {
         const W: usize = 16;
+        const CULL: bool = false;
         type V = __m512;
         #[inline(always)]
         unsafe fn splat(x: f32) -> __m512 {

@@ -126,8 +126,6 @@ pub struct Packet {
     pub neg: [bool; 3],
     pub o: [Lanes64; 3],
     pub inv: [Lanes64; 3],
-    /// The hull of the rays, for culling whole children.
-    bounds: Bounds,
 }
 
 impl Default for Packet {
@@ -139,7 +137,6 @@ impl Default for Packet {
             neg: [false; 3],
             o: [z; 3],
             inv: [z; 3],
-            bounds: Bounds::default(),
         }
     }
 }
@@ -150,7 +147,6 @@ impl Packet {
         self.n = 0;
         self.oct_inv4 = oct_inv4;
         self.neg = neg;
-        self.bounds = Bounds::default();
     }
 
     /// Appends `r` (its `tmax` goes to `tmax[i]` for the returned `i`).
@@ -170,7 +166,6 @@ impl Packet {
             self.o[k].0[i] = r.origin[k];
             self.inv[k].0[i] = r.inv_direction[k];
         }
-        self.bounds.push(r.origin, r.inv_direction);
         self.n = i + 1;
         i
     }
@@ -311,17 +306,15 @@ unsafe fn visit<L: Lanes>(
     node: &CwBvhNode,
     pk: &Packet,
     tmax: &Lanes64,
-    cull: bool,
+    cull: Option<&Bounds>,
     tmax_hi: f32,
     active: u64,
 ) -> Visit {
     let d = Decoded::new(node, pk.neg);
     // Children no ray of the packet can enter are dropped before the per-ray tests.
-    let candidates = if cull {
-        pk.bounds
-            .keep(d.p, d.extent, &d.near, &d.far, d.occupied, tmax_hi)
-    } else {
-        d.occupied
+    let candidates = match cull {
+        Some(b) => b.keep(d.p, d.extent, &d.near, &d.far, d.occupied, tmax_hi),
+        None => d.occupied,
     };
     // SAFETY: the caller's kernel is available.
     let slots = unsafe { slot_rays::<L>(&d, candidates, pk, tmax, active) };
@@ -398,12 +391,17 @@ unsafe fn walk_packet<L: Lanes>(
     if pk.n == 0 || bvh.nodes.is_empty() {
         return 0;
     }
+    // Interval culling, where it pays (see `Lanes::CULL`) and the packet is coherent.
+    let bounds = L::CULL.then(|| Bounds::of(pk)).filter(Bounds::coherent);
+    let cull = bounds.as_ref();
     // At least every ray's `tmax`: the lanes after the last ray are set to -∞ so that they do not
     // count, and a NaN lane (whose ray enters nothing) is passed over by `L::max`.
-    tmax.0[pk.n..].fill(f32::NEG_INFINITY);
-    // SAFETY: the caller's kernel is available.
-    let mut tmax_hi = unsafe { lanes_max::<L>(tmax, pk.n) };
-    let cull = pk.bounds.coherent();
+    let mut tmax_hi = f32::INFINITY;
+    if cull.is_some() {
+        tmax.0[pk.n..].fill(f32::NEG_INFINITY);
+        // SAFETY: the caller's kernel is available.
+        tmax_hi = unsafe { lanes_max::<L>(tmax, pk.n) };
+    }
     let all = pk.all();
     let mut done = 0u64;
     let mut stack = Stack::new();
@@ -424,7 +422,7 @@ unsafe fn walk_packet<L: Lanes>(
                     done |= f(tmax, m, id);
                 }
             }
-            if cull && lowers && v.prims != 0 {
+            if cull.is_some() && lowers && v.prims != 0 {
                 // SAFETY: as above.
                 tmax_hi = unsafe { lanes_max::<L>(tmax, pk.n) };
             }
@@ -480,4 +478,99 @@ pub fn oct_inv4(d: Vec3A) -> u32 {
     (if d.x < 0.0 { 0 } else { 0x04040404 })
         | (if d.y < 0.0 { 0 } else { 0x02020202 })
         | (if d.z < 0.0 { 0 } else { 0x01010101 })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::accel::{Boxes, Portable, bvh_ray};
+    use crate::geometry::Ray;
+
+    /// The packet interval test never drops a child that one of the packet's rays enters by the
+    /// one-ray test, and it does drop some (or it would test nothing): every node of a BVH over
+    /// random boxes, against coherent bundles (nearly parallel, nearly common origin, some with a
+    /// direction component exactly 0, finite and infinite `tmax`).
+    #[test]
+    fn interval_culling_keeps_every_child_a_ray_enters() {
+        let mut seed = 0x9e3779b97f4a7c15u64;
+        let mut rnd = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        fn v3(rnd: &mut impl FnMut() -> f32, s: f32) -> Vec3A {
+            (Vec3A::new(rnd(), rnd(), rnd()) * 2.0 - 1.0) * s
+        }
+        let boxes: Vec<(Vec3A, Vec3A)> = (0..3000)
+            .map(|_| {
+                let c = v3(&mut rnd, 1.0);
+                let h = v3(&mut rnd, 0.03).abs() + 0.002;
+                (c - h, c + h)
+            })
+            .collect();
+        let (b, _) = Boxes::build(&boxes);
+        let bvh = &b.tree.bvh;
+        let (mut kept_hits, mut culled) = (0u64, 0u64);
+        for trial in 0..120 {
+            let o0 = v3(&mut rnd, 1.0).normalize_or(Vec3A::X) * 3.0;
+            let mut d0 = (v3(&mut rnd, 0.6) - o0).normalize();
+            let zero_axis = trial % 4;
+            if zero_axis < 3 {
+                d0[zero_axis] = 0.0;
+                d0 = d0.normalize();
+            }
+            let (so, sd) = (
+                [0.0, 1e-3, 0.05][trial % 3],
+                [1e-4, 1e-2, 0.1][trial / 3 % 3],
+            );
+            let mut pk = Packet::default();
+            let mut tmax = Lanes64([0.0; MAX_PACKET]);
+            let mut rays = Vec::new();
+            for i in 0..MAX_PACKET {
+                let mut d = d0 + v3(&mut rnd, sd);
+                if zero_axis < 3 {
+                    d[zero_axis] = 0.0;
+                }
+                let ray = Ray {
+                    origin: o0 + v3(&mut rnd, so),
+                    dir: d.normalize(),
+                };
+                let t_max = if i % 3 == 0 {
+                    f32::INFINITY
+                } else {
+                    2.0 + 3.0 * rnd()
+                };
+                let br = bvh_ray(&ray, t_max);
+                let neg = [0, 1, 2].map(|k| br.direction[k] < 0.0);
+                if pk.n == 0 {
+                    pk.clear(oct_inv4(br.direction), neg);
+                } else if neg != pk.neg {
+                    continue;
+                }
+                tmax.0[pk.push(&br)] = br.tmax;
+                rays.push(br);
+            }
+            let tmax_hi = rays.iter().fold(f32::NEG_INFINITY, |m, r| m.max(r.tmax));
+            for node in &bvh.nodes {
+                let d = Decoded::new(node, pk.neg);
+                let keep =
+                    Bounds::of(&pk).keep(d.p, d.extent, &d.near, &d.far, d.occupied, tmax_hi);
+                let mut entered = 0u32;
+                for r in &rays {
+                    // SAFETY: the portable kernel runs everywhere.
+                    entered |= unsafe { Portable::child_mask(node, &NodeRay::new(r), r.tmax) };
+                }
+                let entered = entered & d.occupied;
+                assert_eq!(
+                    entered & !keep,
+                    0,
+                    "trial {trial}: a child some ray enters was culled"
+                );
+                kept_hits += entered.count_ones() as u64;
+                culled += (d.occupied & !keep).count_ones() as u64;
+            }
+        }
+        assert!(kept_hits > 1000 && culled > 1000, "{kept_hits} {culled}");
+    }
 }
