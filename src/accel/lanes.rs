@@ -7,8 +7,8 @@
 //! SSE's `maxps`/`minps` (`a > b ? a : b`, `a < b ? a : b`), which every x86 width shares and the
 //! portable code spells out. So every kernel computes the same child masks bit for bit.
 
+use super::{BvhRay, CwBvhNode};
 use glam::Vec3A;
-use obvhs::cwbvh::node::CwBvhNode;
 
 /// obvhs's clamp on a child's entry distance (its `cwbvh::node::EPSILON` is private): children
 /// entered nearer than this, in units of the direction's length, are missed (see `bvh_ray`).
@@ -21,6 +21,11 @@ pub const NODE_EPSILON: f32 = 0.0001;
 /// available (the dispatch in `accel::Kernel` ensures it).
 pub trait Lanes {
     const W: usize;
+    /// Whether packets cull children by interval bounds first (`accel::cull`): measured to pay
+    /// where the per-ray box tests are dear (portable: 1.6-1.8x the packet ray rates on
+    /// bunny-plane), not on the SIMD kernels (within noise on SSE2/AVX2, shadow packets slower on
+    /// AVX-512).
+    const CULL: bool;
     type V: Copy;
     unsafe fn splat(x: f32) -> Self::V;
     /// `W` floats from `p` (any alignment).
@@ -53,7 +58,7 @@ pub struct NodeRay {
 
 impl NodeRay {
     #[inline(always)]
-    pub fn new(ray: &obvhs::ray::Ray) -> NodeRay {
+    pub fn new(ray: &BvhRay) -> NodeRay {
         let d = ray.direction;
         NodeRay {
             origin: ray.origin,
@@ -102,6 +107,7 @@ pub struct Portable;
 
 impl Lanes for Portable {
     const W: usize = 8;
+    const CULL: bool = true;
     type V = [f32; 8];
     #[inline(always)]
     unsafe fn splat(x: f32) -> [f32; 8] {
@@ -202,9 +208,8 @@ pub use x86::{Avx2, Avx512, Sse2};
 mod x86 {
     // Every function here is an `unsafe fn` whose whole body is intrinsics (see the SAFETY note).
     #![allow(unsafe_op_in_unsafe_fn)]
-    use super::{Lanes, NODE_EPSILON, NodeRay, OneRay, plane_words};
+    use super::{CwBvhNode, Lanes, NODE_EPSILON, NodeRay, OneRay, plane_words};
     use glam::Vec3A;
-    use obvhs::cwbvh::node::CwBvhNode;
     use std::arch::x86_64::*;
 
     /// 4 lanes (every x86_64 CPU).
@@ -220,6 +225,7 @@ mod x86 {
     // SAFETY (all blocks below): the dispatch runs these only where the kernel's features exist.
     impl Lanes for Sse2 {
         const W: usize = 4;
+        const CULL: bool = false;
         type V = __m128;
         #[inline(always)]
         unsafe fn splat(x: f32) -> __m128 {
@@ -277,6 +283,7 @@ mod x86 {
 
     impl Lanes for Avx2 {
         const W: usize = 8;
+        const CULL: bool = false;
         type V = __m256;
         #[inline(always)]
         unsafe fn splat(x: f32) -> __m256 {
@@ -334,6 +341,7 @@ mod x86 {
 
     impl Lanes for Avx512 {
         const W: usize = 16;
+        const CULL: bool = false;
         type V = __m512;
         #[inline(always)]
         unsafe fn splat(x: f32) -> __m512 {

@@ -13,60 +13,21 @@
 
 // `UVec2` is named by obvhs's `traverse!` expansion.
 use glam::{UVec2, Vec3A};
-use obvhs::cwbvh::{CwBvh, node::CwBvhNode};
 
+use super::cull::Bounds;
 use super::lanes::{Lanes, NODE_EPSILON, NodeRay, OneRay};
+use super::{BvhRay, CwBvh, CwBvhNode, traverse};
 
-/// Closest hit of one ray: `f(tmax, id)` tests primitive `id` (BVH order) against the current
-/// `tmax` and returns its distance (∞ on a miss); a distance below `tmax` is kept and shrinks it.
-/// Returns the id and distance of the closest accepted primitive (obvhs `ray_traverse` semantics).
+/// The one-ray walk in obvhs's order: `f(tmax, id)` tests primitive `id` (BVH order), may lower
+/// `tmax` (the nodes after it are then tested against the lower value), and returns true to stop.
 #[inline(always)]
-pub unsafe fn closest<K: OneRay>(
-    bvh: &CwBvh,
-    ray: &obvhs::ray::Ray,
-    mut f: impl FnMut(f32, usize) -> f32,
-) -> Option<(u32, f32)> {
+unsafe fn walk_one<K: OneRay>(bvh: &CwBvh, ray: &BvhRay, mut f: impl FnMut(&mut f32, u32) -> bool) {
     let r = NodeRay::new(ray);
     let mut tmax = ray.tmax;
-    let mut best = None;
     let mut state = bvh.new_traversal(ray.direction);
     let mut node;
-    obvhs::traverse!(
-        bvh,
-        node,
-        state,
-        // SAFETY: the caller's kernel is available.
-        node_hits(
-            node,
-            unsafe { K::child_mask(node, &r, tmax) },
-            state.oct_inv4
-        ),
-        {
-            let t = f(tmax, state.primitive_id as usize);
-            if t < tmax {
-                tmax = t;
-                best = Some((state.primitive_id, t));
-            }
-        }
-    );
-    best
-}
-
-/// Any hit of one ray: true when some primitive `f(tmax, id)` returns a distance below the ray's
-/// `tmax` (`!ray_traverse_miss` semantics); stops at the first.
-#[inline(always)]
-pub unsafe fn any<K: OneRay>(
-    bvh: &CwBvh,
-    ray: &obvhs::ray::Ray,
-    mut f: impl FnMut(f32, usize) -> f32,
-) -> bool {
-    let r = NodeRay::new(ray);
-    let tmax = ray.tmax;
-    let mut state = bvh.new_traversal(ray.direction);
-    let mut node;
-    let mut hit = false;
-    'outer: {
-        obvhs::traverse!(
+    'walk: {
+        traverse!(
             bvh,
             node,
             state,
@@ -77,13 +38,54 @@ pub unsafe fn any<K: OneRay>(
                 state.oct_inv4
             ),
             {
-                if f(tmax, state.primitive_id as usize) < tmax {
-                    hit = true;
-                    break 'outer;
+                if f(&mut tmax, state.primitive_id) {
+                    break 'walk;
                 }
             }
         );
     }
+}
+
+/// Closest hit of one ray: `f(tmax, id)` tests primitive `id` (BVH order) against the current
+/// `tmax` and returns its distance (∞ on a miss); a distance below `tmax` is kept and shrinks it.
+/// Returns the id and distance of the closest accepted primitive (obvhs `ray_traverse` semantics).
+#[inline(always)]
+pub unsafe fn closest<K: OneRay>(
+    bvh: &CwBvh,
+    ray: &BvhRay,
+    mut f: impl FnMut(f32, usize) -> f32,
+) -> Option<(u32, f32)> {
+    let mut best = None;
+    // SAFETY: the caller's kernel is available.
+    unsafe {
+        walk_one::<K>(bvh, ray, |tmax, id| {
+            let t = f(*tmax, id as usize);
+            if t < *tmax {
+                *tmax = t;
+                best = Some((id, t));
+            }
+            false
+        })
+    };
+    best
+}
+
+/// Any hit of one ray: true when some primitive `f(tmax, id)` returns a distance below the ray's
+/// `tmax` (`!ray_traverse_miss` semantics); stops at the first.
+#[inline(always)]
+pub unsafe fn any<K: OneRay>(
+    bvh: &CwBvh,
+    ray: &BvhRay,
+    mut f: impl FnMut(f32, usize) -> f32,
+) -> bool {
+    let mut hit = false;
+    // SAFETY: the caller's kernel is available.
+    unsafe {
+        walk_one::<K>(bvh, ray, |tmax, id| {
+            hit = f(*tmax, id as usize) < *tmax;
+            hit
+        })
+    };
     hit
 }
 
@@ -149,7 +151,7 @@ impl Packet {
 
     /// Appends `r` (its `tmax` goes to `tmax[i]` for the returned `i`).
     #[inline(always)]
-    pub fn push(&mut self, r: &obvhs::ray::Ray) -> usize {
+    pub fn push(&mut self, r: &BvhRay) -> usize {
         let i = self.n;
         debug_assert!(i < MAX_PACKET);
         debug_assert_eq!(
@@ -206,10 +208,16 @@ impl Decoded {
     }
 }
 
-/// Per child slot of `d`, the rays of `active` whose ray meets that child in `[1e-4, tmax]`:
-/// the one-ray test of each ray, `L::W` rays at a time.
+/// Per child slot of `d` among `candidates`, the rays of `active` whose ray meets that child in
+/// `[1e-4, tmax]`: the one-ray test of each ray, `L::W` rays at a time.
 #[inline(always)]
-unsafe fn slot_rays<L: Lanes>(d: &Decoded, pk: &Packet, tmax: &Lanes64, active: u64) -> [u64; 8] {
+unsafe fn slot_rays<L: Lanes>(
+    d: &Decoded,
+    candidates: u32,
+    pk: &Packet,
+    tmax: &Lanes64,
+    active: u64,
+) -> [u64; 8] {
     let mut out = [0u64; 8];
     let lane_mask = if L::W == 64 {
         u64::MAX
@@ -232,7 +240,7 @@ unsafe fn slot_rays<L: Lanes>(d: &Decoded, pk: &Packet, tmax: &Lanes64, active: 
                     adj_o[k] = L::mul(L::sub(L::splat(d.p[k]), o), inv);
                 }
                 let tm = L::load(tmax.0.as_ptr().add(g));
-                let mut slots = d.occupied;
+                let mut slots = candidates;
                 while slots != 0 {
                     let c = slots.trailing_zeros() as usize;
                     slots &= slots - 1;
@@ -256,6 +264,26 @@ unsafe fn slot_rays<L: Lanes>(d: &Decoded, pk: &Packet, tmax: &Lanes64, active: 
     out
 }
 
+/// The largest of the first `n` lanes of `a` rounded up to whole groups of `L::W` (`a > b ? a : b`,
+/// so NaN lanes are passed over unless all are NaN).
+#[inline(always)]
+unsafe fn lanes_max<L: Lanes>(a: &Lanes64, n: usize) -> f32 {
+    // SAFETY: the caller's kernel is available; loads stay inside the 64 lanes.
+    unsafe {
+        let mut m = L::splat(f32::NEG_INFINITY);
+        let mut g = 0;
+        while g < n {
+            m = L::max(L::load(a.0.as_ptr().add(g)), m);
+            g += L::W;
+        }
+        let mut out = [f32::NEG_INFINITY; MAX_PACKET];
+        L::store(out.as_mut_ptr(), m);
+        out[..L::W]
+            .iter()
+            .fold(f32::NEG_INFINITY, |m, &x| if x > m { x } else { m })
+    }
+}
+
 /// A node's children still to visit, with the rays that reached each.
 #[derive(Clone, Copy)]
 struct Entry {
@@ -274,10 +302,22 @@ struct Visit {
 }
 
 #[inline(always)]
-unsafe fn visit<L: Lanes>(node: &CwBvhNode, pk: &Packet, tmax: &Lanes64, active: u64) -> Visit {
+unsafe fn visit<L: Lanes>(
+    node: &CwBvhNode,
+    pk: &Packet,
+    tmax: &Lanes64,
+    cull: Option<&Bounds>,
+    tmax_hi: f32,
+    active: u64,
+) -> Visit {
     let d = Decoded::new(node, pk.neg);
+    // Children no ray of the packet can enter are dropped before the per-ray tests.
+    let candidates = match cull {
+        Some(b) => b.keep(d.p, d.extent, &d.near, &d.far, d.occupied, tmax_hi),
+        None => d.occupied,
+    };
     // SAFETY: the caller's kernel is available.
-    let slots = unsafe { slot_rays::<L>(&d, pk, tmax, active) };
+    let slots = unsafe { slot_rays::<L>(&d, candidates, pk, tmax, active) };
     let (child_bits8, bit_index8) = node.get_child_and_index_bits(pk.oct_inv4);
     let mut v = Visit {
         prims: 0,
@@ -336,51 +376,31 @@ fn next(stack: &mut Stack, oct_inv4: u32) -> Option<(usize, u64)> {
     Some(((base + relative_index) as usize, rays))
 }
 
-/// [`closest`] for every ray of `pk`: `f(tmax, rays, id)` tests primitive `id` for the rays `rays`
-/// (bits into the packet) as [`closest`]'s callback does for each, lowering `tmax[i]` of each ray
-/// `i` that it accepts.
+/// The packet walk: `f(tmax, rays, id)` tests primitive `id` for the rays `rays` (bits into the
+/// packet), may lower their `tmax` (only if `lowers`), and returns the rays it finishes; a finished
+/// ray meets no more nodes or primitives, and the walk stops once all are finished. Returns the
+/// finished rays.
 #[inline(always)]
-pub unsafe fn closest_packet<L: Lanes>(
+unsafe fn walk_packet<L: Lanes>(
     bvh: &CwBvh,
     pk: &Packet,
     tmax: &mut Lanes64,
-    mut f: impl FnMut(&mut Lanes64, u64, usize),
-) {
-    if pk.n == 0 || bvh.nodes.is_empty() {
-        return;
-    }
-    let mut stack = Stack::new();
-    let mut todo = Some((0usize, pk.all()));
-    while let Some((index, active)) = todo {
-        let node = &bvh.nodes[index];
-        // SAFETY: the caller's kernel is available.
-        let v = unsafe { visit::<L>(node, pk, tmax, active) };
-        let mut prims = v.prims;
-        while prims != 0 {
-            let b = 31 - prims.leading_zeros();
-            prims &= !(1u32 << b);
-            let id = node.primitive_base_idx + b;
-            f(tmax, v.prim_rays[b as usize], id as usize);
-        }
-        if let Some(e) = v.entry {
-            stack.push(e);
-        }
-        todo = next(&mut stack, pk.oct_inv4);
-    }
-}
-
-/// [`any`] for every ray of `pk`, stopping each ray at its first accepted primitive and the packet
-/// once all are done: `f(tmax, rays, id)` tests primitive `id` for the rays `rays` as [`any`]'s
-/// callback does for each and returns those it accepts. Returns the rays that hit.
-#[inline(always)]
-pub unsafe fn any_packet<L: Lanes>(
-    bvh: &CwBvh,
-    pk: &Packet,
-    tmax: &Lanes64,
-    mut f: impl FnMut(&Lanes64, u64, usize) -> u64,
+    lowers: bool,
+    mut f: impl FnMut(&mut Lanes64, u64, usize) -> u64,
 ) -> u64 {
     if pk.n == 0 || bvh.nodes.is_empty() {
         return 0;
+    }
+    // Interval culling, where it pays (see `Lanes::CULL`) and the packet is coherent.
+    let bounds = L::CULL.then(|| Bounds::of(pk)).filter(Bounds::coherent);
+    let cull = bounds.as_ref();
+    // At least every ray's `tmax`: the lanes after the last ray are set to -∞ so that they do not
+    // count, and a NaN lane (whose ray enters nothing) is passed over by `L::max`.
+    let mut tmax_hi = f32::INFINITY;
+    if cull.is_some() {
+        tmax.0[pk.n..].fill(f32::NEG_INFINITY);
+        // SAFETY: the caller's kernel is available.
+        tmax_hi = unsafe { lanes_max::<L>(tmax, pk.n) };
     }
     let all = pk.all();
     let mut done = 0u64;
@@ -391,7 +411,7 @@ pub unsafe fn any_packet<L: Lanes>(
         if active != 0 {
             let node = &bvh.nodes[index];
             // SAFETY: the caller's kernel is available.
-            let v = unsafe { visit::<L>(node, pk, tmax, active) };
+            let v = unsafe { visit::<L>(node, pk, tmax, cull, tmax_hi, active) };
             let mut prims = v.prims;
             while prims != 0 {
                 let b = 31 - prims.leading_zeros();
@@ -401,6 +421,10 @@ pub unsafe fn any_packet<L: Lanes>(
                 if m != 0 {
                     done |= f(tmax, m, id);
                 }
+            }
+            if cull.is_some() && lowers && v.prims != 0 {
+                // SAFETY: as above.
+                tmax_hi = unsafe { lanes_max::<L>(tmax, pk.n) };
             }
             if let Some(e) = v.entry {
                 stack.push(e);
@@ -414,6 +438,39 @@ pub unsafe fn any_packet<L: Lanes>(
     done
 }
 
+/// [`closest`] for every ray of `pk`: `f(tmax, rays, id)` tests primitive `id` for the rays `rays`
+/// (bits into the packet) as [`closest`]'s callback does for each, lowering `tmax[i]` of each ray
+/// `i` that it accepts.
+#[inline(always)]
+pub unsafe fn closest_packet<L: Lanes>(
+    bvh: &CwBvh,
+    pk: &Packet,
+    tmax: &mut Lanes64,
+    mut f: impl FnMut(&mut Lanes64, u64, usize),
+) {
+    // SAFETY: the caller's kernel is available.
+    unsafe {
+        walk_packet::<L>(bvh, pk, tmax, true, |tmax, rays, id| {
+            f(tmax, rays, id);
+            0
+        })
+    };
+}
+
+/// [`any`] for every ray of `pk`, stopping each ray at its first accepted primitive and the packet
+/// once all are done: `f(tmax, rays, id)` tests primitive `id` for the rays `rays` as [`any`]'s
+/// callback does for each and returns those it accepts. Returns the rays that hit.
+#[inline(always)]
+pub unsafe fn any_packet<L: Lanes>(
+    bvh: &CwBvh,
+    pk: &Packet,
+    tmax: &mut Lanes64,
+    mut f: impl FnMut(&Lanes64, u64, usize) -> u64,
+) -> u64 {
+    // SAFETY: the caller's kernel is available.
+    unsafe { walk_packet::<L>(bvh, pk, tmax, false, |tmax, rays, id| f(tmax, rays, id)) }
+}
+
 /// obvhs's traversal order key of a direction (its private `ray_get_octant_inv4`; a test checks
 /// that it equals `CwBvh::new_traversal(..).oct_inv4`).
 #[inline(always)]
@@ -421,4 +478,99 @@ pub fn oct_inv4(d: Vec3A) -> u32 {
     (if d.x < 0.0 { 0 } else { 0x04040404 })
         | (if d.y < 0.0 { 0 } else { 0x02020202 })
         | (if d.z < 0.0 { 0 } else { 0x01010101 })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::accel::{Boxes, Portable, bvh_ray};
+    use crate::geometry::Ray;
+
+    /// The packet interval test never drops a child that one of the packet's rays enters by the
+    /// one-ray test, and it does drop some (or it would test nothing): every node of a BVH over
+    /// random boxes, against coherent bundles (nearly parallel, nearly common origin, some with a
+    /// direction component exactly 0, finite and infinite `tmax`).
+    #[test]
+    fn interval_culling_keeps_every_child_a_ray_enters() {
+        let mut seed = 0x9e3779b97f4a7c15u64;
+        let mut rnd = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        fn v3(rnd: &mut impl FnMut() -> f32, s: f32) -> Vec3A {
+            (Vec3A::new(rnd(), rnd(), rnd()) * 2.0 - 1.0) * s
+        }
+        let boxes: Vec<(Vec3A, Vec3A)> = (0..3000)
+            .map(|_| {
+                let c = v3(&mut rnd, 1.0);
+                let h = v3(&mut rnd, 0.03).abs() + 0.002;
+                (c - h, c + h)
+            })
+            .collect();
+        let (b, _) = Boxes::build(&boxes);
+        let bvh = &b.tree.bvh;
+        let (mut kept_hits, mut culled) = (0u64, 0u64);
+        for trial in 0..120 {
+            let o0 = v3(&mut rnd, 1.0).normalize_or(Vec3A::X) * 3.0;
+            let mut d0 = (v3(&mut rnd, 0.6) - o0).normalize();
+            let zero_axis = trial % 4;
+            if zero_axis < 3 {
+                d0[zero_axis] = 0.0;
+                d0 = d0.normalize();
+            }
+            let (so, sd) = (
+                [0.0, 1e-3, 0.05][trial % 3],
+                [1e-4, 1e-2, 0.1][trial / 3 % 3],
+            );
+            let mut pk = Packet::default();
+            let mut tmax = Lanes64([0.0; MAX_PACKET]);
+            let mut rays = Vec::new();
+            for i in 0..MAX_PACKET {
+                let mut d = d0 + v3(&mut rnd, sd);
+                if zero_axis < 3 {
+                    d[zero_axis] = 0.0;
+                }
+                let ray = Ray {
+                    origin: o0 + v3(&mut rnd, so),
+                    dir: d.normalize(),
+                };
+                let t_max = if i % 3 == 0 {
+                    f32::INFINITY
+                } else {
+                    2.0 + 3.0 * rnd()
+                };
+                let br = bvh_ray(&ray, t_max);
+                let neg = [0, 1, 2].map(|k| br.direction[k] < 0.0);
+                if pk.n == 0 {
+                    pk.clear(oct_inv4(br.direction), neg);
+                } else if neg != pk.neg {
+                    continue;
+                }
+                tmax.0[pk.push(&br)] = br.tmax;
+                rays.push(br);
+            }
+            let tmax_hi = rays.iter().fold(f32::NEG_INFINITY, |m, r| m.max(r.tmax));
+            for node in &bvh.nodes {
+                let d = Decoded::new(node, pk.neg);
+                let keep =
+                    Bounds::of(&pk).keep(d.p, d.extent, &d.near, &d.far, d.occupied, tmax_hi);
+                let mut entered = 0u32;
+                for r in &rays {
+                    // SAFETY: the portable kernel runs everywhere.
+                    entered |= unsafe { Portable::child_mask(node, &NodeRay::new(r), r.tmax) };
+                }
+                let entered = entered & d.occupied;
+                assert_eq!(
+                    entered & !keep,
+                    0,
+                    "trial {trial}: a child some ray enters was culled"
+                );
+                kept_hits += entered.count_ones() as u64;
+                culled += (d.occupied & !keep).count_ones() as u64;
+            }
+        }
+        assert!(kept_hits > 1000 && culled > 1000, "{kept_hits} {culled}");
+    }
 }
