@@ -218,18 +218,18 @@ impl<const X: usize, const Y: usize, const Z: usize> Axes for Ax<X, Y, Z> {
     const Z: usize = Z;
 }
 
-/// Calls `$body` with the type alias `$a` set to the [`Ax`] matching `$wr`'s axis order, so the
+/// Calls `$body` with the type alias `$a` set to the [`Ax`] matching `$ray`'s axis order, so the
 /// generic code in `$body` is compiled once per order and picked once per ray.
 #[macro_export]
 #[doc(hidden)]
 macro_rules! with_axes {
-    ($wr:expr, $a:ident => $body:expr) => {
-        $crate::with_axes!(@orders $wr, $a, $body; (1, 2, 0) (2, 1, 0) (2, 0, 1) (0, 2, 1) (0, 1, 2); (1, 0, 2))
+    ($ray:expr, $a:ident => $body:expr) => {
+        $crate::with_axes!(@orders $ray, $a, $body; (1, 2, 0) (2, 1, 0) (2, 0, 1) (0, 2, 1) (0, 1, 2); (1, 0, 2))
     };
     // One arm per order; the last order takes every other value of `axes()`.
-    (@orders $wr:expr, $a:ident, $body:expr; $(($x:literal, $y:literal, $z:literal))*; ($lx:literal, $ly:literal, $lz:literal)) => {{
+    (@orders $ray:expr, $a:ident, $body:expr; $(($x:literal, $y:literal, $z:literal))*; ($lx:literal, $ly:literal, $lz:literal)) => {{
         use $crate::geometry::Ax;
-        match $wr.axes() {
+        match $ray.axes() {
             $(($x, $y, $z) => {
                 type $a = Ax<$x, $y, $z>;
                 $body

@@ -16,7 +16,9 @@ type Allowed = Option<BTreeSet<String>>;
 
 /// The module list: `src/`-relative file (or `dir/` for a folder entry) → its text.
 fn entries(doc: &str) -> Vec<(String, String)> {
-    let start = doc.find("## Modules").expect("docs/architecture.md has a ## Modules section");
+    let start = doc
+        .find("## Modules")
+        .expect("docs/architecture.md has a ## Modules section");
     let rest = &doc[start + 3..];
     let section = &rest[..rest.find("\n## ").unwrap_or(rest.len())];
     let mut out: Vec<(String, String)> = Vec::new();
@@ -26,11 +28,21 @@ fn entries(doc: &str) -> Vec<(String, String)> {
         let word = line.split_whitespace().next().unwrap_or("");
         match indent {
             4 => {
-                folder = if word.ends_with('/') { word.to_string() } else { String::new() };
-                out.push((word.to_string(), line.trim_start()[word.len()..].to_string()));
+                folder = if word.ends_with('/') {
+                    word.to_string()
+                } else {
+                    String::new()
+                };
+                out.push((
+                    word.to_string(),
+                    line.trim_start()[word.len()..].to_string(),
+                ));
             }
             6 if word.ends_with(".rs") && !folder.is_empty() => {
-                out.push((format!("{folder}{word}"), line.trim_start()[word.len()..].to_string()));
+                out.push((
+                    format!("{folder}{word}"),
+                    line.trim_start()[word.len()..].to_string(),
+                ));
             }
             n if n > 6 && !out.is_empty() => {
                 let last = out.len() - 1;

@@ -310,8 +310,8 @@ impl Boxes {
         t_max: f32,
         mut f: impl FnMut(f32, usize) -> Option<f32>,
     ) -> Option<(u32, f32)> {
-        let br = bvh_ray(ray, t_max);
-        let found = dispatch!(self.tree.kernel, L => walk::closest::<L>(&self.tree.bvh, &br, |tmax, id| {
+        let node_ray = bvh_ray(ray, t_max);
+        let found = dispatch!(self.tree.kernel, L => walk::closest::<L>(&self.tree.bvh, &node_ray, |tmax, id| {
             f(tmax * DIR_SCALE, id).map_or(f32::INFINITY, |t| t * INV_DIR_SCALE)
         }));
         found.map(|(i, t)| (i, t * DIR_SCALE))
@@ -319,8 +319,8 @@ impl Boxes {
 
     /// Whether some primitive `f(t_max, i)` hits in `(0, t_max)`; stops at the first.
     pub fn any(&self, ray: &Ray, t_max: f32, mut f: impl FnMut(f32, usize) -> Option<f32>) -> bool {
-        let br = bvh_ray(ray, t_max);
-        dispatch!(self.tree.kernel, L => walk::any::<L>(&self.tree.bvh, &br, |tmax, id| {
+        let node_ray = bvh_ray(ray, t_max);
+        dispatch!(self.tree.kernel, L => walk::any::<L>(&self.tree.bvh, &node_ray, |tmax, id| {
             f(tmax * DIR_SCALE, id).map_or(f32::INFINITY, |t| t * INV_DIR_SCALE)
         }))
     }

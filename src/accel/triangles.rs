@@ -130,9 +130,9 @@ impl PacketScratch {
         let (kx, ky, kz) = p.wr0.axes();
         for (i, &j) in idx.iter().enumerate() {
             let (k, ray, t_max) = self.rays[j as usize];
-            let br = bvh_ray(&ray, t_max);
-            p.packet.push(&br);
-            self.tmax.0[i] = br.tmax;
+            let node_ray = bvh_ray(&ray, t_max);
+            p.packet.push(&node_ray);
+            self.tmax.0[i] = node_ray.tmax;
             // `WatertightRay::new`'s shear (d[kx]/d[kz], d[ky]/d[kz], 1/d[kz]): the same three
             // divisions, in one vector division. Every ray of the group has the same axes.
             let d = ray.dir;
@@ -182,13 +182,13 @@ impl Triangles {
 
     /// The closest triangle along `ray` in `(0, t_max)`.
     pub fn closest(&self, ray: &Ray, t_max: f32) -> Option<TriHit> {
-        let wr = WatertightRay::new(ray);
-        let br = bvh_ray(ray, t_max);
+        let watertight = WatertightRay::new(ray);
+        let node_ray = bvh_ray(ray, t_max);
         let tris = &self.tris;
         let mut bary = [0.0f32; 3];
-        let (index, t) = crate::with_axes!(wr, A => dispatch!(self.tree.kernel, L => walk::closest::<L>(&self.tree.bvh, &br, |tmax, id| {
+        let (index, t) = crate::with_axes!(watertight, A => dispatch!(self.tree.kernel, L => walk::closest::<L>(&self.tree.bvh, &node_ray, |tmax, id| {
             let t = &tris[id];
-            match wr.intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
+            match watertight.intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
                 Some(h) => {
                     bary = [h.b0, h.b1, h.b2];
                     h.t * INV_DIR_SCALE
@@ -212,13 +212,13 @@ impl Triangles {
         t_max: f32,
         mut blocker: impl FnMut(usize) -> Option<u32>,
     ) -> Option<u32> {
-        let wr = WatertightRay::new(ray);
-        let br = bvh_ray(ray, t_max);
+        let watertight = WatertightRay::new(ray);
+        let node_ray = bvh_ray(ray, t_max);
         let tris = &self.tris;
         let mut who = None;
-        crate::with_axes!(wr, A => dispatch!(self.tree.kernel, L => walk::any::<L>(&self.tree.bvh, &br, |tmax, id| {
+        crate::with_axes!(watertight, A => dispatch!(self.tree.kernel, L => walk::any::<L>(&self.tree.bvh, &node_ray, |tmax, id| {
             let t = &tris[id];
-            match wr.intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
+            match watertight.intersect_axes::<A>(t.v0, t.v1, t.v2, tmax * DIR_SCALE) {
                 Some(h) => match blocker(id) {
                     Some(o) => {
                         who = Some(o);
@@ -452,8 +452,10 @@ unsafe fn tri_lanes<L: lanes::Lanes, A: Axes>(
         }
     }
     for i in Bits(edge) {
-        let wr = WatertightRay::new(&p.rays[i]);
-        if let Some(h) = wr.intersect_axes::<A>(tri.v0, tri.v1, tri.v2, tmax.0[i] * DIR_SCALE) {
+        let watertight = WatertightRay::new(&p.rays[i]);
+        if let Some(h) =
+            watertight.intersect_axes::<A>(tri.v0, tri.v1, tri.v2, tmax.0[i] * DIR_SCALE)
+        {
             out.set(i, h);
             ok |= 1 << i;
         }

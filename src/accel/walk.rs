@@ -541,15 +541,15 @@ mod tests {
                 } else {
                     2.0 + 3.0 * rnd()
                 };
-                let br = bvh_ray(&ray, t_max);
-                let neg = [0, 1, 2].map(|k| br.direction[k] < 0.0);
+                let node_ray = bvh_ray(&ray, t_max);
+                let neg = [0, 1, 2].map(|k| node_ray.direction[k] < 0.0);
                 if pk.n == 0 {
-                    pk.clear(oct_inv4(br.direction), neg);
+                    pk.clear(oct_inv4(node_ray.direction), neg);
                 } else if neg != pk.neg {
                     continue;
                 }
-                tmax.0[pk.push(&br)] = br.tmax;
-                rays.push(br);
+                tmax.0[pk.push(&node_ray)] = node_ray.tmax;
+                rays.push(node_ray);
             }
             let tmax_hi = rays.iter().fold(f32::NEG_INFINITY, |m, r| m.max(r.tmax));
             for node in &bvh.nodes {
