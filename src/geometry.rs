@@ -173,7 +173,7 @@ pub const SHADOW_T_MAX_FRACTION: f32 = 1.0 - 1.0 / 65_536.0;
 /// light's side; toward a directional light (`light_position` `None`) it runs along `l` without end,
 /// toward a point or spot light it is the segment to [`SHADOW_T_MAX_FRACTION`] of the light's
 /// distance. `None` where the light sits on the origin (no ray, nothing can block it).
-#[inline(always)]
+#[inline]
 pub fn shadow_ray(
     p: Vec3A,
     p_error: Vec3A,

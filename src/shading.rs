@@ -107,8 +107,7 @@ pub fn eval_light(
 ///
 /// `SPEC = false` leaves the specular lobe out of the compiled code: the same values for a material
 /// whose specular colour is zero ([`Material::has_specular`] false), which skips the lobe anyway.
-// Always inlined: the render path calls it per light per hit, as the copy it replaces was.
-#[inline(always)]
+#[inline]
 pub fn eval_light64<const SPEC: bool>(
     lighting: &Lighting,
     light: &Light,

@@ -102,7 +102,6 @@ impl Illustrate {
 /// is behind the facet, inside the object; there the object's own facets count only where the ray
 /// enters it, not where it leaves, so a convex object never shadows itself while a torus still shadows
 /// its own far side (`Scene::occluder_ignoring_exits`).
-#[inline]
 pub fn shadow_query(
     scene: &Scene,
     sp: &SurfacePoint,
