@@ -503,25 +503,6 @@ fn summary_joins_shards_and_names_missing_and_failed_ones() {
 // Signals: merge and summary
 // ---------------------------------------------------------------------------------------------------
 
-/// Waits until process `pid` catches `signal` (its bit in SigCgt of /proc/PID/status), or has exited.
-fn wait_until_catching(pid: u32, signal: i32) {
-    let t0 = Instant::now();
-    while t0.elapsed() < Duration::from_secs(20) {
-        let Ok(status) = std::fs::read_to_string(format!("/proc/{pid}/status")) else {
-            return;
-        };
-        let caught = status
-            .lines()
-            .find_map(|l| l.strip_prefix("SigCgt:"))
-            .and_then(|h| u64::from_str_radix(h.trim(), 16).ok())
-            .unwrap_or(0);
-        if caught & (1 << (signal - 1)) != 0 || status.contains("State:\tZ") {
-            return;
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
-}
-
 /// The hidden temporary files in `dir`.
 fn temp_files(dir: &Path) -> Vec<PathBuf> {
     std::fs::read_dir(dir)
@@ -549,7 +530,7 @@ fn stop_at_any_moment(dir: &Path, args: &[&str], outputs: &[&str], delays_ms: &[
                 .stderr(std::process::Stdio::piped())
                 .spawn()
                 .unwrap();
-            wait_until_catching(child.id(), signal);
+            common::wait_until_catching(child.id(), signal);
             std::thread::sleep(Duration::from_millis(delay));
             // SAFETY: signalling our own child by its pid.
             unsafe { libc::kill(child.id() as i32, signal) };

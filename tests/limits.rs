@@ -544,25 +544,6 @@ fn special_files_are_refused_without_blocking() {
 // 6. Signals and temporary files
 // ---------------------------------------------------------------------------------------------------
 
-/// Waits until process `pid` catches `signal` (its bit in SigCgt of /proc/PID/status), or has exited.
-fn wait_for_handler(pid: u32, signal: i32) {
-    let t0 = Instant::now();
-    while t0.elapsed() < Duration::from_secs(20) {
-        let Ok(status) = std::fs::read_to_string(format!("/proc/{pid}/status")) else {
-            return;
-        };
-        let caught = status
-            .lines()
-            .find_map(|l| l.strip_prefix("SigCgt:"))
-            .and_then(|h| u64::from_str_radix(h.trim(), 16).ok())
-            .unwrap_or(0);
-        if caught & (1 << (signal - 1)) != 0 || status.contains("State:\tZ") {
-            return;
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
-}
-
 /// `render` stopped by SIGINT or SIGTERM at any moment (while rendering, while writing) exits 130 and
 /// leaves nothing (no output, no temporary file), or, if the signal came after the commit, exits 0 with
 /// the complete file; never a killed process and a temporary file left behind.
@@ -593,7 +574,7 @@ fn render_interrupted_leaves_nothing_behind() {
             );
             c.stdout(Stdio::null()).stderr(Stdio::piped());
             let child = c.spawn().unwrap();
-            wait_for_handler(child.id(), signal);
+            common::wait_until_catching(child.id(), signal);
             std::thread::sleep(Duration::from_millis(*delay_ms));
             // SAFETY: signalling our own child by its pid.
             unsafe { libc::kill(child.id() as i32, signal) };
