@@ -1,4 +1,4 @@
-//! Benchmarks (issue 5, section 3): BVH build, closest-hit primary rays, any-hit shadow rays and
+//! Benchmarks: BVH build, closest-hit primary rays, any-hit shadow rays and
 //! whole frames, on generated meshes from 10k to 2M triangles, on "bunny-plane" and on the bundled
 //! scenes; plus how a frame grows with pixels, lights and threads.
 //!

@@ -1,4 +1,4 @@
-//! Issue 5, section 2: the per-pixel code specialised to what a scene uses gives bit-identical images
+//! Specialised variants: the per-pixel code specialised to what a scene uses gives bit-identical images
 //! to the general path, on every bundled scene, with and without layers and illustrations.
 
 use phongrt::aov::Aov;

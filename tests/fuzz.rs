@@ -1,4 +1,4 @@
-//! Issue 4, item 7: malformed files. Property tests (proptest) on the scene parser + compiler
+//! Malformed files. Property tests (proptest) on the scene parser + compiler
 //! (`SceneFile::parse` then `Scene::compile`) and on the OBJ (+MTL) path (`TriMesh::load_obj`, alone and
 //! through a scene), with random TOML-ish text, mutations of the bundled scenes, random OBJ/MTL text and
 //! random bytes.

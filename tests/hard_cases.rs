@@ -1,4 +1,5 @@
-//! Issue 4's hard cases that tests/robustness.rs does not already cover (see tests/HARD_CASES.md):
+//! The hard cases (numerically or geometrically awkward inputs) that tests/robustness.rs does not
+//! already cover (see tests/HARD_CASES.md):
 //! item 2's thin plates, item 4's degenerate geometry through the binary, item 5's light edge cases,
 //! and item 6's f32-versus-f64 precision of the equation on the same hits. Every case prints its
 //! figure, checks every pixel of every image it renders for NaN/infinity, and where a naive variant
@@ -987,8 +988,8 @@ fn hard_precision_scenes() -> Vec<(&'static str, String)> {
     ]
 }
 
-/// Issue 4 item 6: the f32 image against f64 evaluation of the same hits (same points, normals,
-/// viewer directions and shadow verdicts), over the bundled scenes at 64×48 and the hard cases.
+/// Precision of the equation: the f32 image against f64 evaluation of the same hits (same points,
+/// normals, viewer directions and shadow verdicts), over the bundled scenes at 64×48 and the hard cases.
 #[test]
 fn precision_of_the_equation_f32_vs_f64() {
     let mut rows = Vec::new();
