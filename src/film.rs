@@ -275,12 +275,8 @@ pub fn sort_header_attributes(path: &Path) -> std::io::Result<()> {
     Ok(())
 }
 
-/// Writes an 8-bit sRGB PNG preview of the RGB channels (clamped to [0, 1], alpha ignored).
-pub fn write_png(path: &Path, film: &Film) -> Result<()> {
-    stage_png(path, film)?.commit()
-}
-
-/// Stages the PNG preview; see [`stage_exr`].
+/// Stages an 8-bit sRGB PNG preview of the RGB channels (clamped to [0, 1], alpha ignored); see
+/// [`stage_exr`].
 pub fn stage_png(path: &Path, film: &Film) -> Result<Staged> {
     stage_png_exposed(path, film, 0.0)
 }

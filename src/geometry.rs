@@ -194,11 +194,6 @@ pub fn shadow_ray(
     Some((Ray { origin, dir }, dist * SHADOW_T_MAX_FRACTION))
 }
 
-/// Widens a vector to f64 (tests evaluate the equation in f64 to check the f32 path).
-pub fn to_dvec3(v: Vec3A) -> DVec3 {
-    DVec3::new(v.x as f64, v.y as f64, v.z as f64)
-}
-
 /// The axis order of the watertight test as compile-time constants: `Z` is the direction's dominant
 /// axis, `X` and `Y` the other two (swapped when that component is negative, to keep the winding).
 /// With the lanes fixed at compile time the test reads fixed vector lanes instead of branching on a

@@ -75,26 +75,6 @@ pub struct LightExact {
     pub axis: DVec3,
 }
 
-impl LightExact {
-    /// The f32 geometry of `kind` widened to f64.
-    pub fn from_kind(kind: &LightKind) -> LightExact {
-        match *kind {
-            LightKind::Directional { to_light } => LightExact {
-                position: to_light.as_dvec3(),
-                axis: DVec3::ZERO,
-            },
-            LightKind::Point { position } => LightExact {
-                position: position.as_dvec3(),
-                axis: DVec3::ZERO,
-            },
-            LightKind::Spot { position, axis, .. } => LightExact {
-                position: position.as_dvec3(),
-                axis: axis.as_dvec3(),
-            },
-        }
-    }
-}
-
 /// [`Incident`] in f64.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Incident64 {
