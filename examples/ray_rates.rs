@@ -1,12 +1,14 @@
 //! Ray rates of the two packet queries alone, on a scene's own camera and first light, the way the
-//! render loop issues them (8×8 tiles, 64 rays per call): `Scene::intersect_all` for the primary rays
-//! and `Scene::occluders` for one shadow ray per hit that faces the light; and incoherent rays (random
+//! render loop issues them (8×8 tiles, 64 × spp rays per call, each pixel's samples at the render's
+//! stratified positions): `Scene::intersect_all` for the primary rays and `Scene::occluders` for one
+//! shadow ray per hit that faces the light; and incoherent rays (random
 //! origins near the scene's centre, random directions) through `intersect_all` in calls of 64 and
 //! through the one-ray `Scene::intersect`. Every kernel this CPU can run, one after another.
 //!
-//!     cargo run --release --example ray_rates -- scenes/bench/bunny-plane.toml [runs]
+//!     cargo run --release --example ray_rates -- scenes/bench/bunny-plane.toml [runs] [spp]
 //!
-//! Prints the median of `runs` (default 7) timings per query on all threads.
+//! Prints the median of `runs` (default 7) timings per query on all threads, and the best run's rate
+//! in brackets; with `PHONGRT_KERNEL` set, for that kernel only.
 
 use phongrt::accel::Kernel;
 use phongrt::scene::{OccluderScratch, Scene, ShadowQuery};
@@ -18,16 +20,21 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let path = args.get(1).expect("usage: ray_rates SCENE.toml [runs]");
     let runs: usize = args.get(2).and_then(|r| r.parse().ok()).unwrap_or(7);
+    let spp: u32 = args.get(3).and_then(|r| r.parse().ok()).unwrap_or(1);
+    let grid = phongrt::integrator::SampleGrid::new(spp);
     let mut scene = Scene::load(std::path::Path::new(path)).unwrap_or_else(|e| panic!("{e}"));
     let (w, h) = (scene.image().width as usize, scene.image().height as usize);
-    // Primary rays through pixel centres, tile by tile.
+    // Primary rays through the sample positions (pixel centres at 1 spp), tile by tile.
     let mut tiles: Vec<Vec<phongrt::geometry::Ray>> = Vec::new();
     for ty in (0..h).step_by(8) {
         for tx in (0..w).step_by(8) {
             let mut t = Vec::new();
             for y in ty..(ty + 8).min(h) {
                 for x in tx..(tx + 8).min(w) {
-                    t.push(scene.camera().ray(x as f32 + 0.5, y as f32 + 0.5));
+                    for s in 0..grid.n {
+                        let (fx, fy) = grid.position(x as u32, y as u32, s);
+                        t.push(scene.camera().ray(fx, fy));
+                    }
                 }
             }
             tiles.push(t);
@@ -70,7 +77,7 @@ fn main() {
     };
     let centre =
         scene.camera().eye + scene.camera().backward() * -scene.camera().eye.length() * 0.9;
-    let random: Vec<phongrt::geometry::Ray> = (0..n_primary / 4)
+    let random: Vec<phongrt::geometry::Ray> = (0..w * h / 4)
         .map(|_| {
             loop {
                 let d = glam::Vec3A::new(uniform(), uniform(), uniform());
@@ -87,25 +94,34 @@ fn main() {
     let all = rayon::current_num_threads();
     let rate = |n: usize, t: f64| n as f64 / t / 1e6;
     println!(
-        "{all} thread(s), medians of {runs}: {n_primary} primary, {n_shadow} shadow, {} incoherent rays",
+        "{all} thread(s), {spp} spp, medians of {runs}: {n_primary} primary, {n_shadow} shadow, {} incoherent rays",
         random.len()
     );
-    for k in Kernel::available_all() {
+    // `PHONGRT_KERNEL` set: that kernel only.
+    let kernels = match std::env::var("PHONGRT_KERNEL") {
+        Ok(v) if !v.is_empty() => vec![Kernel::from_env().unwrap_or_else(|m| panic!("{m}"))],
+        _ => Kernel::available_all(),
+    };
+    for k in kernels {
         scene.set_kernel(k);
         let (tp, ts, tr, to) = measure(&scene, &tiles, &queries, &random, runs, all);
         println!(
-            "{:>8}: primary {:.1} Mrays/s, shadow {:.1} Mrays/s, incoherent packets {:.1} Mrays/s, incoherent one-ray {:.1} Mrays/s",
+            "{:>8}: primary {:.1} [{:.1}] Mrays/s, shadow {:.1} [{:.1}] Mrays/s, incoherent packets {:.1} [{:.1}] Mrays/s, incoherent one-ray {:.1} [{:.1}] Mrays/s",
             k.name(),
-            rate(n_primary, tp),
-            rate(n_shadow, ts),
-            rate(random.len(), tr),
-            rate(random.len(), to),
+            rate(n_primary, tp.0),
+            rate(n_primary, tp.1),
+            rate(n_shadow, ts.0),
+            rate(n_shadow, ts.1),
+            rate(random.len(), tr.0),
+            rate(random.len(), tr.1),
+            rate(random.len(), to.0),
+            rate(random.len(), to.1),
         );
     }
 }
 
-/// Medians of `runs` timings on `threads` threads: primary tiles, shadow tiles, incoherent rays in
-/// calls of 64, incoherent rays one by one.
+/// Medians and minima of `runs` timings on `threads` threads: primary tiles, shadow tiles,
+/// incoherent rays in calls of 64, incoherent rays one by one.
 fn measure(
     scene: &Scene,
     tiles: &[Vec<phongrt::geometry::Ray>],
@@ -113,8 +129,8 @@ fn measure(
     random: &[phongrt::geometry::Ray],
     runs: usize,
     threads: usize,
-) -> (f64, f64, f64, f64) {
-    let time = |threads: usize, f: &(dyn Fn() + Sync)| -> f64 {
+) -> ((f64, f64), (f64, f64), (f64, f64), (f64, f64)) {
+    let time = |threads: usize, f: &(dyn Fn() + Sync)| -> (f64, f64) {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
@@ -127,7 +143,7 @@ fn measure(
             })
             .collect();
         t.sort_by(f64::total_cmp);
-        t[runs / 2]
+        (t[runs / 2], t[0])
     };
     let primary = || {
         tiles.par_iter().for_each_init(

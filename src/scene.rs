@@ -41,7 +41,6 @@ pub struct OccluderScratch {
     packets: PacketScratch,
     /// Queries left for the triangle packets.
     todo: Vec<u32>,
-    tri_hits: Vec<Option<crate::accel::TriHit>>,
 }
 
 /// A triangle hit as a scene hit.
@@ -233,12 +232,9 @@ impl Scene {
         out.clear();
         out.resize(rays.len(), None);
         if let Some(tris) = &self.prims.tri_bvh {
-            scratch.tri_hits.clear();
-            scratch.tri_hits.resize(rays.len(), None);
-            tris.closest_all(rays, &mut scratch.tri_hits, &mut scratch.packets);
-            for (o, h) in out.iter_mut().zip(&scratch.tri_hits) {
-                *o = h.map(triangle_hit);
-            }
+            tris.closest_all(rays, &mut scratch.packets, |k, h| {
+                out[k] = Some(triangle_hit(h))
+            });
         }
         for (ray, best) in rays.iter().zip(out.iter_mut()) {
             self.intersect_rest(ray, f32::INFINITY, best);

@@ -4,7 +4,7 @@
 use glam::Vec3A;
 
 use super::walk::{self, Lanes64, MAX_PACKET, Packet};
-use super::{DIR_SCALE, INV_DIR_SCALE, Kernel, Portable, Tree, bvh_ray, lanes};
+use super::{DIR_SCALE, INV_DIR_SCALE, Kernel, MAX_INV_DIR, Portable, Tree, bvh_ray, lanes};
 use crate::geometry::{Axes, Ray, TriangleHit, WatertightRay};
 
 #[cfg(target_arch = "x86_64")]
@@ -34,51 +34,64 @@ pub struct Triangles {
 
 /// Buffers reused by the packet queries.
 pub struct PacketScratch {
-    /// Ray indices by packet group: watertight axis order × octant.
-    by_key: Vec<Vec<u32>>,
-    /// The rays being grouped: the caller's index, the ray, its `t_max`.
-    rays: Vec<(u32, Ray, f32)>,
+    /// The caller's indices of the rays left for grouping (those of runs that mix groups).
+    rest: Vec<u32>,
+    /// The rays being grouped: the caller's index and the ray's packet group.
+    keyed: Vec<(u32, u8)>,
+    /// The caller's indices, grouped by packet group (group `g` is `order[starts[g]..starts[g + 1]]`),
+    /// in the order given within each group.
+    order: Vec<u32>,
+    starts: [u32; KEYS + 1],
+    /// The packets of the grouped rays: their group and their range of `order` (at most
+    /// [`MAX_PACKET`] rays each).
+    packets: Vec<(usize, std::ops::Range<usize>)>,
     /// The packet being traced.
     p: Box<Loaded>,
     /// The packet rays' `tmax` (BVH units).
     tmax: Box<Lanes64>,
     lanes: Box<LaneHits>,
-    /// Per packet ray: the closest hit so far (BVH order index and distance) and its barycentrics.
-    best: Box<[Option<(u32, f32)>; MAX_PACKET]>,
+    /// Per packet ray: the BVH order index of the closest hit so far (`NO_HIT`: none yet) and the
+    /// barycentrics of its last hit (its distance is its `tmax`).
+    best: Box<[u32; MAX_PACKET]>,
     bary: Box<[[f32; 3]; MAX_PACKET]>,
 }
+
+/// The number of packet groups: 6 watertight axis orders × 8 octants.
+const KEYS: usize = 48;
+
+/// [`PacketScratch::best`] of a ray without a hit.
+const NO_HIT: u32 = u32::MAX;
 
 /// A packet's rays as its traversal and triangle tests read them (unchanged while it is traced).
 struct Loaded {
     /// The caller's indices of the packet's rays.
-    ks: Vec<u32>,
+    ks: [u32; MAX_PACKET],
     packet: Packet,
-    /// The packet's rays (for the one-ray test of lanes on an exact edge).
-    rays: Vec<Ray>,
-    /// The watertight ray of the packet's first ray (its axis order is the packet's).
-    wr0: WatertightRay,
+    /// The packet rays' unit directions, SoA (with `packet.o`, the rays themselves, for the one-ray
+    /// test of lanes on an exact edge).
+    dir: [Lanes64; 3],
     /// The packet's watertight shears `sx, sy, sz`, SoA.
     shear: [Lanes64; 3],
 }
 
 impl Default for PacketScratch {
     fn default() -> Self {
+        let z = Lanes64([0.0; MAX_PACKET]);
         PacketScratch {
-            by_key: vec![Vec::new(); 48],
-            rays: Vec::new(),
+            rest: Vec::new(),
+            keyed: Vec::new(),
+            order: Vec::new(),
+            starts: [0; KEYS + 1],
+            packets: Vec::new(),
             p: Box::new(Loaded {
-                ks: Vec::with_capacity(MAX_PACKET),
+                ks: [0; MAX_PACKET],
                 packet: Packet::default(),
-                rays: Vec::with_capacity(MAX_PACKET),
-                wr0: WatertightRay::new(&Ray {
-                    origin: Vec3A::ZERO,
-                    dir: Vec3A::Z,
-                }),
-                shear: [Lanes64([0.0; MAX_PACKET]); 3],
+                dir: [z; 3],
+                shear: [z; 3],
             }),
-            tmax: Box::new(Lanes64([0.0; MAX_PACKET])),
+            tmax: Box::new(z),
             lanes: Box::default(),
-            best: Box::new([None; MAX_PACKET]),
+            best: Box::new([NO_HIT; MAX_PACKET]),
             bary: Box::new([[0.0; 3]; MAX_PACKET]),
         }
     }
@@ -86,7 +99,7 @@ impl Default for PacketScratch {
 
 /// The packet group of a ray: the axis order of its watertight test (the dominant axis `kz` and the
 /// sign along it, which fix `kx` and `ky`; as in [`WatertightRay::new`]) and the octant of its obvhs
-/// ray (the signs of the scaled direction, as in [`bvh_ray`]); 48 groups.
+/// ray (the signs of the scaled direction, as in [`bvh_ray`]); [`KEYS`] groups.
 #[inline(always)]
 fn packet_key(d: Vec3A) -> usize {
     let a = d.abs();
@@ -103,47 +116,246 @@ fn packet_key(d: Vec3A) -> usize {
     axes * 8 + oct
 }
 
-impl PacketScratch {
-    /// Sorts the rays `(k, ray, t_max)` into packet groups: rays that share the axis order of their
-    /// watertight test and their octant, in the order given.
-    fn group(&mut self, rays: impl Iterator<Item = (usize, Ray, f32)>) {
-        for b in self.by_key.iter_mut() {
-            b.clear();
-        }
-        self.rays.clear();
-        for (k, ray, t_max) in rays {
-            self.by_key[packet_key(ray.dir)].push(self.rays.len() as u32);
-            self.rays.push((k as u32, ray, t_max));
+/// The watertight axis order `(kx, ky, kz)` of the rays of packet group `key`, as
+/// [`WatertightRay::new`] picks it from a direction of that group (for `with_axes!`).
+#[derive(Clone, Copy)]
+struct KeyAxes(usize);
+
+impl KeyAxes {
+    #[inline(always)]
+    fn axes(self) -> (usize, usize, usize) {
+        let kz = self.0 / 16;
+        let (kx, ky) = ((kz + 1) % 3, (kz + 2) % 3);
+        if self.0 / 8 % 2 == 1 {
+            (ky, kx, kz)
+        } else {
+            (kx, ky, kz)
         }
     }
 
-    /// Fills the packet with the grouped rays `idx` (one group).
-    fn load(&mut self, idx: &[u32]) {
-        let p = &mut *self.p;
-        p.ks.clear();
-        p.rays.clear();
-        let (_, ray0, t_max0) = self.rays[idx[0] as usize];
-        p.wr0 = WatertightRay::new(&ray0);
-        let d0 = bvh_ray(&ray0, t_max0).direction;
-        p.packet
-            .clear(walk::oct_inv4(d0), [d0.x < 0.0, d0.y < 0.0, d0.z < 0.0]);
-        let (kx, ky, kz) = p.wr0.axes();
-        for (i, &j) in idx.iter().enumerate() {
-            let (k, ray, t_max) = self.rays[j as usize];
-            let node_ray = bvh_ray(&ray, t_max);
-            p.packet.push(&node_ray);
-            self.tmax.0[i] = node_ray.tmax;
-            // `WatertightRay::new`'s shear (d[kx]/d[kz], d[ky]/d[kz], 1/d[kz]): the same three
-            // divisions, in one vector division. Every ray of the group has the same axes.
-            let d = ray.dir;
-            let shear = Vec3A::new(d[kx], d[ky], 1.0) / Vec3A::splat(d[kz]);
-            debug_assert_eq!(shear.to_array(), WatertightRay::new(&ray).shear());
-            for (lanes, s) in p.shear.iter_mut().zip(shear.to_array()) {
-                lanes.0[i] = s;
-            }
-            p.rays.push(ray);
-            p.ks.push(k);
+    /// The signs of the scaled directions (`bvh_ray`'s, so never -0.0) of the group, per axis.
+    #[inline(always)]
+    fn neg(self) -> [bool; 3] {
+        [self.0 & 4 != 0, self.0 & 2 != 0, self.0 & 1 != 0]
+    }
+}
+
+impl PacketScratch {
+    /// Sorts the rays `(k, direction)` into packet groups (a counting sort): rays that share the
+    /// axis order of their watertight test and their octant, in the order given.
+    fn group(&mut self, rays: impl Iterator<Item = (u32, Vec3A)>) {
+        self.keyed.clear();
+        let mut count = [0u32; KEYS];
+        for (k, d) in rays {
+            let key = packet_key(d);
+            count[key] += 1;
+            self.keyed.push((k, key as u8));
         }
+        let n = self.keyed.len() as u32;
+        let mut at = 0;
+        for (g, &c) in count.iter().enumerate() {
+            self.starts[g] = at;
+            at += c;
+        }
+        self.starts[KEYS] = at;
+        self.packets.clear();
+        for g in 0..KEYS {
+            let (lo, hi) = (self.starts[g] as usize, self.starts[g + 1] as usize);
+            for a in (lo..hi).step_by(MAX_PACKET) {
+                self.packets.push((g, a..(a + MAX_PACKET).min(hi)));
+            }
+        }
+        self.order.clear();
+        self.order.resize(n as usize, 0);
+        let mut next = self.starts;
+        for &(k, key) in &self.keyed {
+            let g = key as usize;
+            self.order[next[g] as usize] = k;
+            next[g] += 1;
+        }
+    }
+}
+
+/// Gathers the rays `ray(k)` of the caller's indices `k = ks(i)`, `i < n`, into packets one after
+/// another, calling `trace(s, key)` for each (its group `key`): every run of [`MAX_PACKET`]
+/// consecutive rays that share a group as it comes (the rays of a tile nearly always do), then the
+/// rays of the other runs, grouped. (One call site of `trace`, so that the kernels' closures inside
+/// it are inlined into the function compiled for their instruction set.)
+#[inline(always)]
+fn for_each_packet(
+    s: &mut PacketScratch,
+    kernel: Kernel,
+    n: usize,
+    ks: impl Fn(usize) -> u32,
+    ray: &impl Fn(usize) -> (Ray, f32),
+    mut trace: impl FnMut(&mut PacketScratch, usize),
+) {
+    s.rest.clear();
+    let mut run = 0;
+    // The next grouped packet, once the runs are done and the rest grouped.
+    let mut grouped: Option<usize> = None;
+    loop {
+        let key = if run < n {
+            let lanes = run..(run + MAX_PACKET).min(n);
+            run = lanes.end;
+            gather(&mut s.p, &mut s.tmax, lanes.clone().map(&ks), ray);
+            match dispatch!(kernel, L => common_key::<L>(&s.p)) {
+                Some(key) => key,
+                None => {
+                    s.rest.extend(lanes.map(&ks));
+                    continue;
+                }
+            }
+        } else {
+            let pi = match grouped {
+                Some(pi) => pi,
+                None => {
+                    if s.rest.is_empty() {
+                        return;
+                    }
+                    let rest = std::mem::take(&mut s.rest);
+                    s.group(rest.iter().map(|&k| (k, ray(k as usize).0.dir)));
+                    s.rest = rest;
+                    0
+                }
+            };
+            let Some((key, range)) = s.packets.get(pi).cloned() else {
+                return;
+            };
+            grouped = Some(pi + 1);
+            gather(&mut s.p, &mut s.tmax, s.order[range].iter().copied(), ray);
+            key
+        };
+        trace(s, key);
+    }
+}
+
+/// Copies the rays `ray(k) = (ray, t_max)` of the caller's indices `ks` (at most [`MAX_PACKET`])
+/// into the packet `p`, SoA, their `tmax` in BVH units into `tmax`.
+#[inline(always)]
+fn gather(
+    p: &mut Loaded,
+    tmax: &mut Lanes64,
+    ks: impl Iterator<Item = u32>,
+    ray: &impl Fn(usize) -> (Ray, f32),
+) {
+    let mut n = 0;
+    for k in ks {
+        let (r, t_max) = ray(k as usize);
+        p.ks[n] = k;
+        for c in 0..3 {
+            p.packet.o[c].0[n] = r.origin[c];
+            p.dir[c].0[n] = r.dir[c];
+        }
+        tmax.0[n] = t_max * INV_DIR_SCALE;
+        n += 1;
+    }
+    p.packet.n = n;
+}
+
+/// The packet group of the gathered rays of `p` when they all share one, `L::W` rays at a time:
+/// [`packet_key`]'s comparisons as lane masks, each of which must be all set or all clear.
+#[inline(always)]
+unsafe fn common_key<L: lanes::Lanes>(p: &Loaded) -> Option<usize> {
+    let n = p.packet.n;
+    let lane_mask = if L::W == 64 {
+        u64::MAX
+    } else {
+        (1u64 << L::W) - 1
+    };
+    // Dominant x, dominant y, the sign along the dominant axis, the signs of the scaled direction.
+    let mut m = [0u64; 6];
+    // SAFETY: the caller runs on kernel `L`; loads stay inside the 64-lane arrays.
+    unsafe {
+        let zero = L::splat(0.0);
+        let mut g = 0;
+        while g < n {
+            // (No closures or array maps here: they may stay uninlined, outside the kernel's
+            // instruction set.)
+            let dx = L::load(p.dir[0].0.as_ptr().add(g));
+            let dy = L::load(p.dir[1].0.as_ptr().add(g));
+            let dz = L::load(p.dir[2].0.as_ptr().add(g));
+            // |x| as max(x, 0 - x): ±0 may come out as -0, which compares as +0.
+            let ax = L::max(dx, L::sub(zero, dx));
+            let ay = L::max(dy, L::sub(zero, dy));
+            let az = L::max(dz, L::sub(zero, dz));
+            let gxy = L::gt(ax, ay);
+            let x_dom = gxy & L::gt(ax, az);
+            let y_dom = !gxy & L::gt(ay, az);
+            let z_dom = !(x_dom | y_dom);
+            let neg_kz =
+                (x_dom & L::lt(dx, zero)) | (y_dom & L::lt(dy, zero)) | (z_dom & L::lt(dz, zero));
+            let scale = L::splat(DIR_SCALE);
+            let bx = L::lt(L::add(L::mul(dx, scale), zero), zero);
+            let by = L::lt(L::add(L::mul(dy, scale), zero), zero);
+            let bz = L::lt(L::add(L::mul(dz, scale), zero), zero);
+            for (acc, x) in m.iter_mut().zip([x_dom, y_dom, neg_kz, bx, by, bz]) {
+                *acc |= (x & lane_mask) << g;
+            }
+            g += L::W;
+        }
+    }
+    let all = if n == MAX_PACKET {
+        u64::MAX
+    } else {
+        (1u64 << n) - 1
+    };
+    if n == 0 || m.iter().any(|&x| x & all != 0 && x & all != all) {
+        return None;
+    }
+    let key = packet_key(Vec3A::new(p.dir[0].0[0], p.dir[1].0[0], p.dir[2].0[0]));
+    debug_assert!((0..n).all(|i| packet_key(Vec3A::new(
+        p.dir[0].0[i],
+        p.dir[1].0[i],
+        p.dir[2].0[i]
+    )) == key));
+    Some(key)
+}
+
+/// Completes the gathered packet `p` of group `key`, whose rays share the watertight axis order
+/// `A`: the obvhs rays' reciprocal directions ([`bvh_ray`]'s, lane by lane) and the watertight
+/// shears, SoA.
+#[inline(always)]
+fn finish<A: Axes>(p: &mut Loaded, key: usize) {
+    let neg = KeyAxes(key).neg();
+    let sign = Vec3A::from(neg.map(|n| if n { -1.0 } else { 1.0 }));
+    let pk = &mut p.packet;
+    pk.oct_inv4 = walk::oct_inv4(sign);
+    pk.neg = neg;
+    // The divisions over whole lane groups, in loops the compiler vectorises: `bvh_ray`'s and
+    // `WatertightRay::new`'s operations per lane (IEEE division and selects: the same bits). The
+    // lanes after `n` hold stale rays and are never read as results.
+    let w = pk.n.div_ceil(16) * 16;
+    for c in 0..3 {
+        let (d, inv) = (&p.dir[c].0, &mut pk.inv[c].0);
+        for i in 0..w {
+            let b = d[i] * DIR_SCALE + 0.0;
+            let r = 1.0 / b;
+            inv[i] = if r.abs() > MAX_INV_DIR {
+                MAX_INV_DIR.copysign(b)
+            } else {
+                r
+            };
+        }
+    }
+    let [dx, dy, dz] = [&p.dir[A::X].0, &p.dir[A::Y].0, &p.dir[A::Z].0];
+    let [sx, sy, sz] = &mut p.shear;
+    for i in 0..w {
+        sx.0[i] = dx[i] / dz[i];
+        sy.0[i] = dy[i] / dz[i];
+        sz.0[i] = 1.0 / dz[i];
+    }
+    #[cfg(debug_assertions)]
+    for i in 0..pk.n {
+        let lane = |a: &[Lanes64; 3]| Vec3A::new(a[0].0[i], a[1].0[i], a[2].0[i]);
+        let r = Ray {
+            origin: lane(&pk.o),
+            dir: lane(&p.dir),
+        };
+        let b = bvh_ray(&r, f32::INFINITY);
+        debug_assert_eq!(lane(&pk.inv), b.inv_direction);
+        debug_assert_eq!(lane(&p.shear).to_array(), WatertightRay::new(&r).shear());
+        debug_assert_eq!(WatertightRay::new(&r).axes(), KeyAxes(key).axes());
     }
 }
 
@@ -232,28 +444,36 @@ impl Triangles {
         who
     }
 
-    /// [`Triangles::closest`] with `t_max = ∞` for each of `rays`, written to `out[k]` for ray `k`
-    /// (`out` as long as `rays`; entries without a hit are left as they are). Traced in packets of
-    /// up to 64 rays that share an octant and axis order, in the order given.
-    pub fn closest_all(&self, rays: &[Ray], out: &mut [Option<TriHit>], s: &mut PacketScratch) {
-        s.group(rays.iter().enumerate().map(|(k, r)| (k, *r, f32::INFINITY)));
-        let by_key = std::mem::take(&mut s.by_key);
-        for bucket in &by_key {
-            for idx in bucket.chunks(MAX_PACKET) {
-                s.load(idx);
-                let wr0 = s.p.wr0;
-                crate::with_axes!(wr0, A => dispatch!(self.tree.kernel, L => self.closest_packet::<L, A>(s, out)));
-            }
-        }
-        s.by_key = by_key;
+    /// [`Triangles::closest`] with `t_max = ∞` for each of `rays`, the hit of ray `k` handed to
+    /// `hit(k, ..)` (rays without a hit are passed over). Traced in packets of up to 64 rays that
+    /// share an octant and axis order: each run of 64 consecutive rays that shares them (the rays of
+    /// a tile nearly always do) as it comes, the other rays grouped.
+    pub fn closest_all(
+        &self,
+        rays: &[Ray],
+        s: &mut PacketScratch,
+        mut hit: impl FnMut(usize, TriHit),
+    ) {
+        let ray = |k: usize| (rays[k], f32::INFINITY);
+        for_each_packet(
+            s,
+            self.tree.kernel,
+            rays.len(),
+            |i| i as u32,
+            &ray,
+            |s, key| crate::with_axes!(KeyAxes(key), A => dispatch!(self.tree.kernel, L => self.closest_packet::<L, A>(s, key, &mut hit))),
+        );
     }
 
+    /// Traces the gathered packet of group `key` (whose axis order is `A`).
     #[inline(always)]
     unsafe fn closest_packet<L: lanes::Lanes, A: Axes>(
         &self,
         s: &mut PacketScratch,
-        out: &mut [Option<TriHit>],
+        key: usize,
+        hit: &mut impl FnMut(usize, TriHit),
     ) {
+        finish::<A>(&mut s.p, key);
         let PacketScratch {
             p,
             tmax,
@@ -263,7 +483,7 @@ impl Triangles {
             ..
         } = s;
         let n = p.packet.n;
-        best[..n].fill(None);
+        best[..n].fill(NO_HIT);
         // SAFETY: the caller runs on kernel `L`.
         unsafe {
             walk::closest_packet::<L>(&self.tree.bvh, &p.packet, tmax, |tmax, rays, id| {
@@ -275,18 +495,21 @@ impl Triangles {
                     let t = h.t * INV_DIR_SCALE;
                     if t < tmax.0[i] {
                         tmax.0[i] = t;
-                        best[i] = Some((id as u32, t));
+                        best[i] = id as u32;
                     }
                 }
             })
         };
-        for (r, &k) in p.ks.iter().enumerate() {
-            if let Some((index, t)) = best[r] {
-                out[k as usize] = Some(TriHit {
-                    index,
-                    t: t * DIR_SCALE,
-                    b: bary[r],
-                });
+        for r in 0..n {
+            if best[r] != NO_HIT {
+                hit(
+                    p.ks[r] as usize,
+                    TriHit {
+                        index: best[r],
+                        t: tmax.0[r] * DIR_SCALE,
+                        b: bary[r],
+                    },
+                );
             }
         }
     }
@@ -302,28 +525,26 @@ impl Triangles {
         out: &mut [Option<u32>],
         s: &mut PacketScratch,
     ) {
-        s.group(ks.iter().map(|&k| {
-            let (ray, t_max) = segment(k as usize);
-            (k as usize, ray, t_max)
-        }));
-        let by_key = std::mem::take(&mut s.by_key);
-        for bucket in &by_key {
-            for idx in bucket.chunks(MAX_PACKET) {
-                s.load(idx);
-                let wr0 = s.p.wr0;
-                crate::with_axes!(wr0, A => dispatch!(self.tree.kernel, L => self.any_packet::<L, A>(s, &mut blocker, out)));
-            }
-        }
-        s.by_key = by_key;
+        for_each_packet(
+            s,
+            self.tree.kernel,
+            ks.len(),
+            |i| ks[i],
+            &segment,
+            |s, key| crate::with_axes!(KeyAxes(key), A => dispatch!(self.tree.kernel, L => self.any_packet::<L, A>(s, key, &mut blocker, out))),
+        );
     }
 
+    /// Traces the gathered packet of group `key` (whose axis order is `A`).
     #[inline(always)]
     unsafe fn any_packet<L: lanes::Lanes, A: Axes>(
         &self,
         s: &mut PacketScratch,
+        key: usize,
         blocker: &mut impl FnMut(usize, usize) -> Option<u32>,
         out: &mut [Option<u32>],
     ) {
+        finish::<A>(&mut s.p, key);
         let PacketScratch { p, tmax, lanes, .. } = s;
         // SAFETY: the caller runs on kernel `L`.
         unsafe {
@@ -452,7 +673,12 @@ unsafe fn tri_lanes<L: lanes::Lanes, A: Axes>(
         }
     }
     for i in Bits(edge) {
-        let watertight = WatertightRay::new(&p.rays[i]);
+        let lane = |a: &[Lanes64; 3]| Vec3A::new(a[0].0[i], a[1].0[i], a[2].0[i]);
+        let ray = Ray {
+            origin: lane(&p.packet.o),
+            dir: lane(&p.dir),
+        };
+        let watertight = WatertightRay::new(&ray);
         if let Some(h) =
             watertight.intersect_axes::<A>(tri.v0, tri.v1, tri.v2, tmax.0[i] * DIR_SCALE)
         {

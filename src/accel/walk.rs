@@ -143,6 +143,7 @@ impl Default for Packet {
 
 impl Packet {
     /// Empties the packet for rays of octant `oct_inv4`.
+    #[cfg(test)]
     pub fn clear(&mut self, oct_inv4: u32, neg: [bool; 3]) {
         self.n = 0;
         self.oct_inv4 = oct_inv4;
@@ -150,7 +151,7 @@ impl Packet {
     }
 
     /// Appends `r` (its `tmax` goes to `tmax[i]` for the returned `i`).
-    #[inline(always)]
+    #[cfg(test)]
     pub fn push(&mut self, r: &BvhRay) -> usize {
         let i = self.n;
         debug_assert!(i < MAX_PACKET);
