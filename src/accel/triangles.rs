@@ -314,36 +314,45 @@ unsafe fn common_key<L: lanes::Lanes>(p: &Loaded) -> Option<usize> {
 
 /// Completes the gathered packet `p` of group `key`, whose rays share the watertight axis order
 /// `A`: the obvhs rays' reciprocal directions ([`bvh_ray`]'s, lane by lane) and the watertight
-/// shears, SoA.
+/// shears, SoA, `L::W` lanes per operation.
 #[inline(always)]
-fn finish<A: Axes>(p: &mut Loaded, key: usize) {
+unsafe fn finish<L: lanes::Lanes, A: Axes>(p: &mut Loaded, key: usize) {
     let neg = KeyAxes(key).neg();
     let sign = Vec3A::from(neg.map(|n| if n { -1.0 } else { 1.0 }));
     let pk = &mut p.packet;
     pk.oct_inv4 = walk::oct_inv4(sign);
     pk.neg = neg;
-    // The divisions over whole lane groups, in loops the compiler vectorises: `bvh_ray`'s and
-    // `WatertightRay::new`'s operations per lane (IEEE division and selects: the same bits). The
-    // lanes after `n` hold stale rays and are never read as results.
-    let w = pk.n.div_ceil(16) * 16;
-    for c in 0..3 {
-        let (d, inv) = (&p.dir[c].0, &mut pk.inv[c].0);
-        for i in 0..w {
-            let b = d[i] * DIR_SCALE + 0.0;
-            let r = 1.0 / b;
-            inv[i] = if r.abs() > MAX_INV_DIR {
-                MAX_INV_DIR.copysign(b)
-            } else {
-                r
-            };
+    // `bvh_ray`'s and `WatertightRay::new`'s operations per lane (IEEE operations: the same bits),
+    // over whole lane groups; the lanes after `n` hold stale rays and are never read as results.
+    // The rare reciprocals beyond the cap are replaced afterwards, lane by lane.
+    let mut capped = [0u64; 3];
+    // SAFETY: the caller runs on kernel `L`; loads and stores stay inside the 64-lane arrays.
+    unsafe {
+        let (zero, one) = (L::splat(0.0), L::splat(1.0));
+        let (scale, cap) = (L::splat(DIR_SCALE), L::splat(MAX_INV_DIR));
+        let mut g = 0;
+        while g < pk.n {
+            for c in 0..3 {
+                let b = L::add(L::mul(L::load(p.dir[c].0.as_ptr().add(g)), scale), zero);
+                let r = L::div(one, b);
+                // |r| as max(r, 0 - r): NaN stays NaN (not capped), ±∞ becomes +∞ (capped).
+                capped[c] |= L::gt(L::max(r, L::sub(zero, r)), cap) << g;
+                L::store(pk.inv[c].0.as_mut_ptr().add(g), r);
+            }
+            let dz = L::load(p.dir[A::Z].0.as_ptr().add(g));
+            let sx = L::div(L::load(p.dir[A::X].0.as_ptr().add(g)), dz);
+            let sy = L::div(L::load(p.dir[A::Y].0.as_ptr().add(g)), dz);
+            L::store(p.shear[0].0.as_mut_ptr().add(g), sx);
+            L::store(p.shear[1].0.as_mut_ptr().add(g), sy);
+            L::store(p.shear[2].0.as_mut_ptr().add(g), L::div(one, dz));
+            g += L::W;
         }
     }
-    let [dx, dy, dz] = [&p.dir[A::X].0, &p.dir[A::Y].0, &p.dir[A::Z].0];
-    let [sx, sy, sz] = &mut p.shear;
-    for i in 0..w {
-        sx.0[i] = dx[i] / dz[i];
-        sy.0[i] = dy[i] / dz[i];
-        sz.0[i] = 1.0 / dz[i];
+    for (c, &m) in capped.iter().enumerate() {
+        for i in Bits(m) {
+            let b = p.dir[c].0[i] * DIR_SCALE + 0.0;
+            pk.inv[c].0[i] = MAX_INV_DIR.copysign(b);
+        }
     }
     #[cfg(debug_assertions)]
     for i in 0..pk.n {
@@ -473,7 +482,8 @@ impl Triangles {
         key: usize,
         hit: &mut impl FnMut(usize, TriHit),
     ) {
-        finish::<A>(&mut s.p, key);
+        // SAFETY: the caller runs on kernel `L`.
+        unsafe { finish::<L, A>(&mut s.p, key) };
         let PacketScratch {
             p,
             tmax,
@@ -544,7 +554,8 @@ impl Triangles {
         blocker: &mut impl FnMut(usize, usize) -> Option<u32>,
         out: &mut [Option<u32>],
     ) {
-        finish::<A>(&mut s.p, key);
+        // SAFETY: the caller runs on kernel `L`.
+        unsafe { finish::<L, A>(&mut s.p, key) };
         let PacketScratch { p, tmax, lanes, .. } = s;
         // SAFETY: the caller runs on kernel `L`.
         unsafe {
