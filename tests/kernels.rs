@@ -332,3 +332,97 @@ fn unknown_bvh_preset_is_exit_2_naming_the_variable() {
     );
     assert!(!err.contains("panicked"), "{err}");
 }
+
+/// The packet queries on slices shaped like a render's: tiles of nearly parallel rays from one eye
+/// (runs of 64 consecutive rays that share a packet group, traced as they come) with a few rays of
+/// another group mixed in (their runs are grouped instead), shadow rays from a small patch toward
+/// the light, and slices of ragged lengths at ragged offsets; every answer equals the one-ray
+/// query's bit for bit, on every kernel.
+#[test]
+fn tile_shaped_slices_equal_one_ray_queries_on_every_kernel() {
+    let mut scene = test_scene();
+    let mut rng = Rng(11);
+    let eye = Vec3A::new(0.0, 2.0, 5.0);
+    let mut rays = Vec::new();
+    for tile in 0..6 {
+        let axis = (Vec3A::new(rng.signed() * 0.6, rng.signed() * 0.3, 0.0) - eye).normalize();
+        for i in 0..1024 {
+            let d = if (tile + i) % 301 == 7 {
+                // Another group: dominant x.
+                Vec3A::new(1.0, rng.signed() * 0.3, rng.signed() * 0.3).normalize()
+            } else {
+                (axis + Vec3A::new(rng.signed(), rng.signed(), 0.0) * 0.01).normalize()
+            };
+            rays.push(Ray {
+                origin: eye,
+                dir: d,
+            });
+        }
+    }
+    let light = Vec3A::new(2.0, 4.0, 3.0);
+    let mut queries = Vec::new();
+    for patch in 0..6 {
+        let c = Vec3A::new(rng.signed() * 1.5, -0.99, rng.signed() * 1.5);
+        for i in 0..1024 {
+            let o = c + Vec3A::new(rng.signed(), 0.0, rng.signed()) * 0.02;
+            let to = light - o;
+            queries.push(ShadowQuery {
+                ray: Ray {
+                    origin: o,
+                    dir: to.normalize(),
+                },
+                t_max: to.length() * 0.999,
+                exits_of: (patch % 2 == 1 && i % 3 == 0).then_some(0),
+            });
+        }
+    }
+    scene.set_kernel(Kernel::Portable);
+    let want_hits: Vec<_> = rays
+        .iter()
+        .map(|r| hit_bits(&scene.intersect(r, f32::INFINITY)))
+        .collect();
+    let want_occ: Vec<_> = queries
+        .iter()
+        .map(|q| scene.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of))
+        .collect();
+    let hits = want_hits.iter().filter(|h| h.is_some()).count();
+    let blocked = want_occ.iter().filter(|o| o.is_some()).count();
+    assert!(hits > rays.len() / 2, "{hits} of {} rays hit", rays.len());
+    assert!(
+        blocked > 200 && blocked < queries.len() - 200,
+        "{blocked} of {} segments blocked",
+        queries.len()
+    );
+    // (offset, length) of the slices: whole tiles, and ragged ones.
+    let mut slices = vec![(0, rays.len())];
+    slices.extend((0..6).map(|t| (t * 1024, 1024)));
+    slices.extend([
+        (5, 1),
+        (100, 15),
+        (130, 64),
+        (1000, 65),
+        (2047, 130),
+        (3000, 999),
+    ]);
+    for k in Kernel::available_all() {
+        scene.set_kernel(k);
+        let mut scratch = OccluderScratch::default();
+        let (mut got_hits, mut got_occ) = (Vec::new(), Vec::new());
+        for &(at, len) in &slices {
+            scene.intersect_all(&rays[at..at + len], &mut got_hits, &mut scratch);
+            scene.occluders(&queries[at..at + len], &mut got_occ, &mut scratch);
+            for i in 0..len {
+                assert_eq!(
+                    hit_bits(&got_hits[i]),
+                    want_hits[at + i],
+                    "{k:?} slice ({at}, {len}) hit {i}"
+                );
+                assert_eq!(
+                    got_occ[i],
+                    want_occ[at + i],
+                    "{k:?} slice ({at}, {len}) occluder {i}"
+                );
+            }
+        }
+    }
+}
