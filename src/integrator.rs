@@ -14,12 +14,12 @@
 //! A sample runs in two halves so that a tile's rays are traced together: [`Frame::prepare`] shades
 //! a hit up to its shadow rays, [`Frame::finish`] completes it once they are answered.
 
-use glam::Vec3A;
+use glam::{DVec3, Vec3A};
 use smallvec::SmallVec;
 
 use crate::aov::{Aov, LayerSums, Layout};
 use crate::geometry::Ray;
-use crate::geometry::{ExactRay, Hit, Prim};
+use crate::geometry::{ExactRay, Hit, Prim, SHADOW_T_MAX_FRACTION, SurfacePoint};
 use crate::material::ShadingMode;
 use crate::scene::{OccluderScratch, Scene, ShadowQuery};
 use crate::shading::{self, LightTerms, Terms, eval_light64};
@@ -39,6 +39,11 @@ pub struct Frame<'a> {
     pub illustrate: Option<Illustrate>,
     /// What of the model this render evaluates; picks the compiled variant of the per-pixel code.
     pub features: Features,
+    /// Whether [`Frame::pixels`] runs the lean path ([`Frame::pixels_lean`]): a beauty-only render
+    /// of triangles without specular lobes or flat/Gouraud tables.
+    lean: bool,
+    /// The instruction set of the lean path's lanes.
+    wide: Wide,
 }
 
 /// Rays cast while rendering some pixels.
@@ -110,6 +115,393 @@ struct PendingLight {
 
 const NO_QUERY: u32 = u32::MAX;
 
+/// One primary sample on the lean path ([`Frame::pixels_lean`]).
+#[derive(Clone, Copy, Debug, Default)]
+struct LeanSample {
+    /// The material's own terms; the lights' are added once their shadow rays are answered.
+    terms: Terms,
+    /// The distance from the eye (only computed with fog).
+    t: f32,
+    hit: bool,
+}
+
+/// One light at a [`LeanSample`] that hit: its unshadowed terms and its shadow query.
+#[derive(Clone, Copy, Debug)]
+struct LeanLight {
+    lt: LightTerms,
+    /// Index of its shadow ray in the queries, or [`NO_QUERY`] (then nothing can block it).
+    query: u32,
+}
+
+/// The lean path's buffers, reused from tile to tile.
+#[derive(Default)]
+struct LeanScratch {
+    samples: Vec<LeanSample>,
+    /// Per hit sample, one per light, in light order.
+    lights: Vec<LeanLight>,
+    queries: Vec<ShadowQuery>,
+    /// Per light: its constants where it is a point source (lit in lanes), else `None`.
+    point_lights: Vec<Option<PointLight>>,
+    /// Per light: the current batch's results where it is a point source.
+    light_lanes: Vec<Box<LightLanes>>,
+}
+
+/// Hits shaded together on the lean path; their lanes' arithmetic is written so that the compiler
+/// vectorises it (the same IEEE operations in the same order as the one-hit code, so the same bits).
+const LANES: usize = 16;
+
+/// Rows x, y, z of [`LANES`] values.
+type Lanes3 = [[f32; LANES]; 3];
+
+#[inline(always)]
+fn lane3(v: &Lanes3, j: usize) -> Vec3A {
+    Vec3A::new(v[0][j], v[1][j], v[2][j])
+}
+
+#[inline(always)]
+fn set_lane3(v: &mut Lanes3, j: usize, x: Vec3A) {
+    v[0][j] = x.x;
+    v[1][j] = x.y;
+    v[2][j] = x.z;
+}
+
+/// Up to [`LANES`] triangle hits as `Scene::triangle_point` gives them, with their rays.
+#[derive(Clone, Copy, Default)]
+struct SurfLanes {
+    p: Lanes3,
+    p_error: Lanes3,
+    n_sum: Lanes3,
+    n_face: Lanes3,
+    ray_dir: Lanes3,
+}
+
+/// A batch of hits for [`Frame::shade_batch`]: the lanes and what the scalar part needs.
+#[derive(Default)]
+struct HitBatch {
+    n: usize,
+    lanes: SurfLanes,
+    sample: [u32; LANES],
+    object: [u32; LANES],
+    material: [u32; LANES],
+    /// The triangle index and barycentrics.
+    tri: [(u32, [f32; 3]); LANES],
+}
+
+impl HitBatch {
+    /// Adds the triangle hit `hit` of sample `k` along `ray`.
+    #[inline(always)]
+    fn push(&mut self, scene: &Scene, k: u32, ray: &Ray, hit: &Hit) {
+        let Prim::Triangle { index, b } = hit.prim else {
+            unreachable!("the lean path runs only on scenes of triangles");
+        };
+        let tp = scene.triangle_point(index, b);
+        let j = self.n;
+        set_lane3(&mut self.lanes.p, j, tp.p);
+        set_lane3(&mut self.lanes.p_error, j, tp.p_error);
+        set_lane3(&mut self.lanes.n_sum, j, tp.n_sum);
+        set_lane3(&mut self.lanes.n_face, j, tp.n_face);
+        set_lane3(&mut self.lanes.ray_dir, j, ray.dir);
+        self.sample[j] = k;
+        self.object[j] = tp.object;
+        self.material[j] = tp.material;
+        self.tri[j] = (index, b);
+        self.n += 1;
+    }
+}
+
+/// The normals of a batch's lanes, as `Scene::surface` and two-sided lighting make them.
+#[derive(Default)]
+struct NormalLanes {
+    n_shade: Lanes3,
+    n_geom: Lanes3,
+}
+
+impl NormalLanes {
+    fn n_shade(&self, j: usize) -> Vec3A {
+        lane3(&self.n_shade, j)
+    }
+
+    fn n_geom(&self, j: usize) -> Vec3A {
+        lane3(&self.n_geom, j)
+    }
+}
+
+/// A light without a cone at a position, as the lanes read it.
+#[derive(Clone, Copy, Debug)]
+struct PointLight {
+    position: Vec3A,
+    position64: DVec3,
+    /// [constant, linear, quadratic] widened.
+    attenuation: [f64; 3],
+    /// Attenuation [1, 0, 0]: the factor is 1 without arithmetic.
+    unattenuated: bool,
+    /// The render casts shadow rays for this light.
+    shadows: bool,
+    /// `Light::has_colour`.
+    colour: bool,
+    terminator_fix: bool,
+}
+
+/// One point light at a batch's lanes: what `eval_light64` (without the specular lobe) and
+/// `shadow_query` compute there.
+#[derive(Default)]
+struct LightLanes {
+    /// spot·att (f64).
+    k: [f64; LANES],
+    /// (n·l · spot·att) rounded to f32, with n·l in f64.
+    diffuse_k: [f32; LANES],
+    n_dot_l64_positive: [bool; LANES],
+    /// A shadow ray is asked for (the light reaches the point and it does not face away).
+    ask: [bool; LANES],
+    /// The shadow ray exists (the light does not sit on its origin).
+    has_ray: [bool; LANES],
+    /// The shadow ray starts in the terminator band: it ignores its own object's exits.
+    band: [bool; LANES],
+    origin: Lanes3,
+    dir: Lanes3,
+    t_max: [f32; LANES],
+}
+
+/// The instruction set the lanes are compiled for, chosen once per render: the widest this CPU has,
+/// or the one `PHONGRT_KERNEL` names (as for the ray kernels). Every choice gives the same bits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Wide {
+    /// The target's baseline (SSE2 on x86_64; plain Rust elsewhere).
+    Base,
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+}
+
+impl Wide {
+    fn detect() -> Wide {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let kernel = std::env::var("PHONGRT_KERNEL").unwrap_or_default();
+            let avx512 = std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx512vl")
+                && std::arch::is_x86_feature_detected!("avx512bw")
+                && std::arch::is_x86_feature_detected!("avx512dq");
+            let avx2 = std::arch::is_x86_feature_detected!("avx2");
+            match kernel.as_str() {
+                "portable" | "sse2" => Wide::Base,
+                "avx2" if avx2 => Wide::Avx2,
+                _ if avx512 && kernel != "avx2" => Wide::Avx512,
+                _ if avx2 => Wide::Avx2,
+                _ => Wide::Base,
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        Wide::Base
+    }
+
+    /// [`shade_lanes`] compiled for this instruction set.
+    #[inline]
+    fn shade_lanes(
+        self,
+        s: &SurfLanes,
+        two_sided: bool,
+        lights: &[Option<PointLight>],
+        normals: &mut NormalLanes,
+        out: &mut [Box<LightLanes>],
+    ) {
+        match self {
+            Wide::Base => shade_lanes(s, two_sided, lights, normals, out),
+            // SAFETY: `detect` picks these only where the CPU has the features.
+            #[cfg(target_arch = "x86_64")]
+            Wide::Avx2 => unsafe { shade_lanes_avx2(s, two_sided, lights, normals, out) },
+            #[cfg(target_arch = "x86_64")]
+            Wide::Avx512 => unsafe { shade_lanes_avx512(s, two_sided, lights, normals, out) },
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn shade_lanes_avx2(
+    s: &SurfLanes,
+    two_sided: bool,
+    lights: &[Option<PointLight>],
+    normals: &mut NormalLanes,
+    out: &mut [Box<LightLanes>],
+) {
+    shade_lanes(s, two_sided, lights, normals, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq,avx2")]
+fn shade_lanes_avx512(
+    s: &SurfLanes,
+    two_sided: bool,
+    lights: &[Option<PointLight>],
+    normals: &mut NormalLanes,
+    out: &mut [Box<LightLanes>],
+) {
+    shade_lanes(s, two_sided, lights, normals, out)
+}
+
+/// `f32::next_up` as selects, so that it vectorises: the same results for every input.
+#[inline(always)]
+fn next_up(x: f32) -> f32 {
+    let bits = x.to_bits();
+    let abs = bits & 0x7fff_ffff;
+    let next = if abs == 0 {
+        1
+    } else if bits == abs {
+        bits.wrapping_add(1)
+    } else {
+        bits.wrapping_sub(1)
+    };
+    if x.is_nan() || bits == f32::INFINITY.to_bits() {
+        x
+    } else {
+        f32::from_bits(next)
+    }
+}
+
+/// `f32::next_down` as selects, so that it vectorises: the same results for every input.
+#[inline(always)]
+fn next_down(x: f32) -> f32 {
+    let bits = x.to_bits();
+    let abs = bits & 0x7fff_ffff;
+    let next = if abs == 0 {
+        0x8000_0001
+    } else if bits == abs {
+        bits.wrapping_sub(1)
+    } else {
+        bits.wrapping_add(1)
+    };
+    if x.is_nan() || bits == f32::NEG_INFINITY.to_bits() {
+        x
+    } else {
+        f32::from_bits(next)
+    }
+}
+
+/// The lanes of a batch: the normals of `Scene::surface` turned toward the viewer as
+/// `Frame::prepare` does, then for each point light what `Light::illuminate64`, `eval_light64`
+/// (without the specular lobe), `shadows::classify`'s test and `shadow_query` compute, written
+/// operation for operation as there (glam's dot products are `(x·x' + y·y') + z·z'`), without
+/// branches, so that the loops vectorise.
+#[inline(always)]
+fn shade_lanes(
+    s: &SurfLanes,
+    two_sided: bool,
+    lights: &[Option<PointLight>],
+    normals: &mut NormalLanes,
+    out: &mut [Box<LightLanes>],
+) {
+    for j in 0..LANES {
+        let [sx, sy, sz] = [s.n_sum[0][j], s.n_sum[1][j], s.n_sum[2][j]];
+        let [fx, fy, fz] = [s.n_face[0][j], s.n_face[1][j], s.n_face[2][j]];
+        // `try_normalize().unwrap_or(n_face)`.
+        let rcp = 1.0 / (sx * sx + sy * sy + sz * sz).sqrt();
+        let ok = rcp.is_finite() && rcp > 0.0;
+        let [nx, ny, nz] = if ok {
+            [sx * rcp, sy * rcp, sz * rcp]
+        } else {
+            [fx, fy, fz]
+        };
+        // The geometric normal on the shading normal's side.
+        let [gx, gy, gz] = if fx * nx + fy * ny + fz * nz < 0.0 {
+            [-fx, -fy, -fz]
+        } else {
+            [fx, fy, fz]
+        };
+        // Two-sided lighting: both toward the viewer (the geometric normal decides).
+        let [dx, dy, dz] = [s.ray_dir[0][j], s.ray_dir[1][j], s.ray_dir[2][j]];
+        let back = two_sided && gx * dx + gy * dy + gz * dz > 0.0;
+        let flip = |v: f32| if back { -v } else { v };
+        [
+            normals.n_shade[0][j],
+            normals.n_shade[1][j],
+            normals.n_shade[2][j],
+        ] = [flip(nx), flip(ny), flip(nz)];
+        [
+            normals.n_geom[0][j],
+            normals.n_geom[1][j],
+            normals.n_geom[2][j],
+        ] = [flip(gx), flip(gy), flip(gz)];
+    }
+    for (pl, out) in lights.iter().zip(out.iter_mut()) {
+        let Some(pl) = pl else { continue };
+        point_light_lanes(s, normals, pl, out);
+    }
+}
+
+/// One point light at every lane (see [`shade_lanes`]).
+#[inline(always)]
+fn point_light_lanes(s: &SurfLanes, normals: &NormalLanes, pl: &PointLight, out: &mut LightLanes) {
+    let [c, lin, q] = pl.attenuation;
+    for j in 0..LANES {
+        let [px, py, pz] = [s.p[0][j], s.p[1][j], s.p[2][j]];
+        // `illuminate64`: toward the light in f64 from the f64 point.
+        let vx = pl.position64.x - px as f64;
+        let vy = pl.position64.y - py as f64;
+        let vz = pl.position64.z - pz as f64;
+        let d = (vx * vx + vy * vy + vz * vz).sqrt();
+        let inv = 1.0 / d;
+        let [lx, ly, lz, d] = if d > 0.0 {
+            [vx * inv, vy * inv, vz * inv, d]
+        } else {
+            [0.0; 4]
+        };
+        let denom = c + d * (lin + d * q);
+        let att = if pl.unattenuated {
+            1.0
+        } else if denom > 0.0 {
+            1.0 / denom
+        } else {
+            0.0
+        };
+        let k = 1.0 * att;
+        // `eval_light64`: n·l in f64 with the widened shading normal.
+        let [nx, ny, nz] = [
+            normals.n_shade[0][j],
+            normals.n_shade[1][j],
+            normals.n_shade[2][j],
+        ];
+        let n_dot_l64 = nx as f64 * lx + ny as f64 * ly + nz as f64 * lz;
+        out.k[j] = k;
+        out.diffuse_k[j] = (n_dot_l64 * k) as f32;
+        out.n_dot_l64_positive[j] = n_dot_l64 > 0.0;
+        // `classify`'s test with the f32 cosine of the rounded l.
+        let [lx, ly, lz] = [lx as f32, ly as f32, lz as f32];
+        let n_dot_l = nx * lx + ny * ly + nz * lz;
+        out.ask[j] = pl.shadows && k != 0.0 && pl.colour && !(n_dot_l <= 0.0);
+        // `shadow_query`: the band test, `offset_ray_origin`, then `shadow_ray`'s segment.
+        let [gx, gy, gz] = [
+            normals.n_geom[0][j],
+            normals.n_geom[1][j],
+            normals.n_geom[2][j],
+        ];
+        let g_dot_l = gx * lx + gy * ly + gz * lz;
+        out.band[j] = pl.terminator_fix && g_dot_l <= 0.0;
+        let [ex, ey, ez] = [s.p_error[0][j], s.p_error[1][j], s.p_error[2][j]];
+        let off = gx.abs() * ex + gy.abs() * ey + gz.abs() * ez;
+        // `l·n_geom` is `n_geom·l`: the same products, summed in the same order.
+        let side = |v: f32| if g_dot_l < 0.0 { -(v * off) } else { v * off };
+        let [ox, oy, oz] = [side(gx), side(gy), side(gz)];
+        let round = |x: f32, o: f32| {
+            if o > 0.0 {
+                next_up(x)
+            } else if o < 0.0 {
+                next_down(x)
+            } else {
+                x
+            }
+        };
+        let [ax, ay, az] = [round(px + ox, ox), round(py + oy, oy), round(pz + oz, oz)];
+        let [tx, ty, tz] = [pl.position.x - ax, pl.position.y - ay, pl.position.z - az];
+        let dist = (tx * tx + ty * ty + tz * tz).sqrt();
+        out.has_ray[j] = dist > 0.0;
+        [out.origin[0][j], out.origin[1][j], out.origin[2][j]] = [ax, ay, az];
+        [out.dir[0][j], out.dir[1][j], out.dir[2][j]] = [tx / dist, ty / dist, tz / dist];
+        out.t_max[j] = dist * SHADOW_T_MAX_FRACTION;
+    }
+}
+
 /// Per-thread scratch space of the path, reused from tile to tile, with the rays counted so far and
 /// the last [`Frame::pixels`] call's results.
 pub struct TileScratch {
@@ -130,6 +522,7 @@ pub struct TileScratch {
     /// Each ray in f64 before rounding ([`Scene::primary_ray_exact`]).
     exact: Vec<ExactRay>,
     hits: Vec<Option<Hit>>,
+    lean: LeanScratch,
 }
 
 impl TileScratch {
@@ -159,6 +552,7 @@ impl TileScratch {
             rays: Vec::new(),
             exact: Vec::new(),
             hits: Vec::new(),
+            lean: LeanScratch::default(),
         }
     }
 }
@@ -188,6 +582,14 @@ impl<'a> Frame<'a> {
             RenderPath::General => Features::ALL,
             RenderPath::Specialised => Features::of(scene, &layout, illustrate, &vertex),
         };
+        // The lean path leaves out what such a render cannot use: layers, the illustration, the
+        // viewer direction (only the specular lobe reads it), the f64 primary rays (only spheres,
+        // planes and a local viewer read them) and the flat/Gouraud tables.
+        let lean = path == RenderPath::Specialised
+            && !features.layers
+            && !features.specular
+            && !features.vertex
+            && scene.triangles_only();
         Frame {
             scene,
             grid: SampleGrid::new(scene.image.samples),
@@ -195,6 +597,8 @@ impl<'a> Frame<'a> {
             layout,
             illustrate,
             features,
+            lean,
+            wide: Wide::detect(),
         }
     }
 
@@ -203,6 +607,14 @@ impl<'a> Frame<'a> {
     /// together ([`Scene::occluders`]), then the samples are finished and summed per pixel in sample
     /// order.
     pub fn pixels(&self, pixels: &[(u32, u32)], ts: &mut TileScratch) {
+        if self.lean {
+            return match (self.features.fog, self.features.shadows) {
+                (false, false) => self.pixels_lean::<false, false>(pixels, ts),
+                (false, true) => self.pixels_lean::<false, true>(pixels, ts),
+                (true, false) => self.pixels_lean::<true, false>(pixels, ts),
+                (true, true) => self.pixels_lean::<true, true>(pixels, ts),
+            };
+        }
         let ignore = &mut |_: Option<&SampleHit>, _: &[LightSample]| {};
         with_features!(self.features.bits(), F => self.pixels_with::<F>(pixels, ts, ignore))
     }
@@ -260,6 +672,215 @@ impl<'a> Frame<'a> {
                     observe(hit.as_ref(), lights);
                     hit
                 });
+        }
+    }
+
+    /// [`Frame::pixels`] for a beauty-only render of triangles without specular lobes or
+    /// flat/Gouraud tables, with fog (`FOG`) and shadow rays (`SHADOWS`) as the features say: the same
+    /// operations on the same values as the general path, without what such a render never reads.
+    fn pixels_lean<const FOG: bool, const SHADOWS: bool>(
+        &self,
+        pixels: &[(u32, u32)],
+        ts: &mut TileScratch,
+    ) {
+        let scene = self.scene;
+        let grid = &self.grid;
+        let nl = scene.lights.len();
+        ts.rays.clear();
+        for &(x, y) in pixels {
+            for s in 0..grid.n {
+                let (fx, fy) = grid.position(x, y, s);
+                ts.rays.push(scene.primary_ray(fx, fy));
+            }
+        }
+        ts.counts.primary += ts.rays.len() as u64;
+        scene.intersect_all(&ts.rays, &mut ts.hits, &mut ts.occluders);
+        let lean = &mut ts.lean;
+        lean.samples.clear();
+        lean.lights.clear();
+        lean.queries.clear();
+        lean.point_lights.clear();
+        lean.point_lights.extend(scene.lights.iter().map(|light| {
+            light
+                .point_source()
+                .map(|(position, position64)| PointLight {
+                    position,
+                    position64,
+                    attenuation: light.attenuation.map(|a| a as f64),
+                    unattenuated: light.attenuation == [1.0, 0.0, 0.0],
+                    shadows: SHADOWS && light.shadows,
+                    colour: light.has_colour(),
+                    terminator_fix: scene.terminator_fix,
+                })
+        }));
+        lean.light_lanes
+            .resize_with(nl, || Box::new(LightLanes::default()));
+        // The hits in batches of LANES, in sample order, so that lights and queries are pushed in
+        // the order of the general path.
+        let mut batch = HitBatch::default();
+        for (k, (ray, &hit)) in ts.rays.iter().zip(&ts.hits).enumerate() {
+            let Some(hit) = hit else {
+                lean.samples.push(LeanSample::default());
+                continue;
+            };
+            let t = if FOG {
+                (hit.t as f64 + scene.primary_offset(ray)) as f32
+            } else {
+                0.0
+            };
+            lean.samples.push(LeanSample {
+                terms: Terms::default(),
+                t,
+                hit: true,
+            });
+            batch.push(scene, k as u32, ray, &hit);
+            if batch.n == LANES {
+                self.shade_batch(&batch, lean, &mut ts.counts);
+                batch.n = 0;
+            }
+        }
+        if batch.n > 0 {
+            self.shade_batch(&batch, lean, &mut ts.counts);
+        }
+        scene.occluders(&lean.queries, &mut ts.answers, &mut ts.occluders);
+        // Each pixel: its samples' terms completed with the verdicts, summed in sample order.
+        let fog = if FOG { scene.fog } else { None };
+        let (f_miss, bg) = match fog {
+            Some(fg) if fg.background => (0.0, fg.color),
+            _ => (1.0, Vec3A::ZERO),
+        };
+        let miss = scene.image.background * f_miss + bg;
+        let n = grid.n as usize;
+        let inv = 1.0 / grid.n as f32;
+        ts.rgba.resize(pixels.len(), [0.0; 4]);
+        ts.layers.resize(pixels.len() * self.layout.channels, 0.0);
+        let mut at = 0;
+        for (rgba, samples) in ts.rgba.iter_mut().zip(lean.samples.chunks_exact(n)) {
+            let mut beauty = Vec3A::ZERO;
+            let mut covered = 0u32;
+            for sample in samples {
+                if !sample.hit {
+                    beauty += miss;
+                    continue;
+                }
+                covered += 1;
+                let mut terms = sample.terms;
+                for ll in &lean.lights[at..at + nl] {
+                    let blocked = ll.query != NO_QUERY && ts.answers[ll.query as usize].is_some();
+                    let vis = if blocked { 0.0 } else { 1.0 };
+                    terms.ambient += ll.lt.ambient;
+                    terms.diffuse += ll.lt.diffuse * vis;
+                    terms.specular += ll.lt.specular * vis;
+                }
+                at += nl;
+                let f = fog.map_or(1.0, |fg| fg.factor(sample.t));
+                let fog_part = fog.map_or(Vec3A::ZERO, |fg| fg.color * (1.0 - f));
+                beauty += terms.total() * f + fog_part;
+            }
+            *rgba = [
+                beauty.x * inv,
+                beauty.y * inv,
+                beauty.z * inv,
+                covered as f32 * inv,
+            ];
+        }
+    }
+
+    /// The lean path's shading of a batch of hits, in lanes: normals, then each point light at
+    /// every lane ([`shade_lanes`]); then per hit, in order, the material's terms into its sample,
+    /// each light's terms and shadow query pushed (other lights evaluated one hit at a time, as
+    /// [`Frame::prepare`] does).
+    fn shade_batch(&self, batch: &HitBatch, lean: &mut LeanScratch, counts: &mut RayCounts) {
+        let scene = self.scene;
+        let mut normals = NormalLanes::default();
+        self.wide.shade_lanes(
+            &batch.lanes,
+            scene.lighting.two_sided,
+            &lean.point_lights,
+            &mut normals,
+            &mut lean.light_lanes,
+        );
+        for j in 0..batch.n {
+            let material = &scene.materials[batch.material[j] as usize];
+            let k = batch.sample[j] as usize;
+            lean.samples[k].terms = shading::base_terms(&scene.lighting, material);
+            let n_shade = normals.n_shade(j);
+            let n_geom = normals.n_geom(j);
+            for (i, light) in scene.lights.iter().enumerate() {
+                let mut query = NO_QUERY;
+                let lt = match &lean.point_lights[i] {
+                    Some(_) => {
+                        let out = &lean.light_lanes[i];
+                        // `eval_light64` without the specular lobe, from the lanes' values.
+                        let mut lt = LightTerms::default();
+                        if out.k[j] != 0.0 {
+                            lt.ambient = material.ambient * light.ambient * (out.k[j] as f32);
+                            if out.n_dot_l64_positive[j] {
+                                lt.diffuse = material.diffuse * light.diffuse * out.diffuse_k[j];
+                            }
+                        }
+                        if out.ask[j] {
+                            counts.shadow += 1;
+                            if out.has_ray[j] {
+                                query = lean.queries.len() as u32;
+                                lean.queries.push(ShadowQuery {
+                                    ray: Ray {
+                                        origin: lane3(&out.origin, j),
+                                        dir: lane3(&out.dir, j),
+                                    },
+                                    t_max: out.t_max[j],
+                                    exits_of: out.band[j].then_some(batch.object[j]),
+                                });
+                            }
+                        }
+                        lt
+                    }
+                    None => {
+                        // Other lights one hit at a time, as `Frame::prepare` does.
+                        let p = lane3(&batch.lanes.p, j);
+                        let n_shade64 = n_shade.as_dvec3();
+                        let sp = SurfacePoint {
+                            p,
+                            p64: p.as_dvec3(),
+                            n_shade64,
+                            p_error: lane3(&batch.lanes.p_error, j),
+                            n_geom,
+                            n_shade,
+                            object: batch.object[j],
+                            material: batch.material[j],
+                            prim: Prim::Triangle {
+                                index: batch.tri[j].0,
+                                b: batch.tri[j].1,
+                            },
+                        };
+                        let (lighting, p64) = (&scene.lighting, sp.p64);
+                        // No specular lobe: the viewer direction is never read.
+                        let e = eval_light64::<false>(
+                            lighting,
+                            light,
+                            material,
+                            p,
+                            p64,
+                            n_shade64,
+                            DVec3::ZERO,
+                        );
+                        let inc = e.incident;
+                        // The test of `shadows::classify`: a shadow ray where the light reaches a
+                        // point that does not face away from it (a NaN cosine asks too).
+                        let n_dot_l = n_shade.dot(inc.l);
+                        if self.features.shadows && light.shadows && e.reaches && !(n_dot_l <= 0.0)
+                        {
+                            counts.shadow += 1;
+                            if let Some(q) = shadow_query(scene, &sp, light.position(), &inc) {
+                                query = lean.queries.len() as u32;
+                                lean.queries.push(q);
+                            }
+                        }
+                        e.terms
+                    }
+                };
+                lean.lights.push(LeanLight { lt, query });
+            }
         }
     }
 

@@ -268,6 +268,31 @@ impl Light {
         if denom > 0.0 { 1.0 / denom } else { 0.0 }
     }
 
+    /// A light that shines from a position without a cone (a point light, or a spot with cutoff
+    /// 180): its f32 and f64 positions. For these [`Light::illuminate64`] is the direction and
+    /// distance to that position with spot factor 1, so a batch of points can be lit without the
+    /// per-kind `match`.
+    #[inline]
+    pub fn point_source(&self) -> Option<(Vec3A, DVec3)> {
+        let position = match self.kind {
+            LightKind::Directional { .. } => return None,
+            LightKind::Spot { cone: true, .. } => return None,
+            LightKind::Point { position } | LightKind::Spot { position, .. } => position,
+        };
+        let exact = match &self.exact {
+            Some(e) => e.position,
+            None => position.as_dvec3(),
+        };
+        Some((position, exact))
+    }
+
+    /// Whether the light has a diffuse or a specular colour (the light-only half of
+    /// [`Light::reaches`]).
+    #[inline]
+    pub fn has_colour(&self) -> bool {
+        self.diffuse != Vec3A::ZERO || self.specular != Vec3A::ZERO
+    }
+
     /// World position for lights that have one.
     pub fn position(&self) -> Option<Vec3A> {
         match self.kind {

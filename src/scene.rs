@@ -83,6 +83,19 @@ pub struct TriangleData {
 
 pub use crate::primitives::SceneStats;
 
+/// A point on a triangle before its normals are normalised ([`Scene::triangle_point`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct TrianglePoint {
+    pub(crate) p: Vec3A,
+    pub(crate) p_error: Vec3A,
+    /// The vertex normals interpolated, not yet normalised.
+    pub(crate) n_sum: Vec3A,
+    /// The unit winding normal (v1−v0)×(v2−v0).
+    pub(crate) n_face: Vec3A,
+    pub(crate) object: u32,
+    pub(crate) material: u32,
+}
+
 /// A primary ray starts nearer the scene where the first thing it can meet is more than this many
 /// bounds-sizes away (then the eye's rounding, not the scene's, would dominate the ray's).
 pub(crate) const FAR_EYE: f64 = 8.0;
@@ -177,6 +190,12 @@ impl Scene {
 }
 
 impl Scene {
+    /// Whether every primitive is a triangle (no spheres, no planes): then every hit is a triangle's
+    /// and no surface point needs refining from the f64 ray.
+    pub(crate) fn triangles_only(&self) -> bool {
+        self.prims.spheres.is_empty() && self.prims.planes.is_empty()
+    }
+
     /// Triangles in the BVH (after skipping degenerate and duplicate ones).
     pub fn triangle_count(&self) -> usize {
         self.prims.tri_bvh.as_ref().map_or(0, Triangles::len)
@@ -407,33 +426,24 @@ impl Scene {
         };
         match hit.prim {
             Prim::Triangle { index, b } => {
-                let [v0, v1, v2] = self.tri(index);
-                let info = &self.prims.tri_info[index as usize];
-                // Barycentric interpolation: error bounded by γ7 Σ|b_i v_i| (pbrt-v4, §6.8). In f32:
-                // the f32 barycentrics bound what f64 could add, and this is the hot path of meshes.
-                let p = v0 * b[0] + v1 * b[1] + v2 * b[2];
-                let p64 = p.as_dvec3();
-                let p_error = (v0 * b[0]).abs() + (v1 * b[1]).abs() + (v2 * b[2]).abs();
-                let p_error = p_error * (2.0 * gamma(7));
-                let n_face = self.prims.tri_winding[index as usize];
-                let [i0, i1, i2] = info.vertices.map(|i| self.prims.normals[i as usize]);
-                let n_shade = (i0 * b[0] + i1 * b[1] + i2 * b[2])
-                    .try_normalize()
-                    .unwrap_or(n_face);
-                let n_geom = if n_face.dot(n_shade) < 0.0 {
-                    -n_face
+                let tp = self.triangle_point(index, b);
+                // The interpolated normal, or the facet's where it vanishes; the geometric normal
+                // turned to its side.
+                let n_shade = tp.n_sum.try_normalize().unwrap_or(tp.n_face);
+                let n_geom = if tp.n_face.dot(n_shade) < 0.0 {
+                    -tp.n_face
                 } else {
-                    n_face
+                    tp.n_face
                 };
                 SurfacePoint {
-                    p,
-                    p64,
+                    p: tp.p,
+                    p64: tp.p.as_dvec3(),
                     n_shade64: n_shade.as_dvec3(),
-                    p_error,
+                    p_error: tp.p_error,
                     n_geom,
                     n_shade,
-                    object: info.object,
-                    material: info.material,
+                    object: tp.object,
+                    material: tp.material,
                     prim: hit.prim,
                 }
             }
@@ -456,6 +466,29 @@ impl Scene {
                 let p_error = (p64.as_vec3a().abs() + pl.point.abs()) * (2.0 * gamma(6));
                 analytic(p64, pl.normal64, pl.normal, p_error, pl.object, pl.material)
             }
+        }
+    }
+
+    /// The part of [`Scene::surface`] that reads triangle `index` at barycentrics `b`: the point, its
+    /// error bound, the unnormalised interpolated normal and the winding normal (the batched
+    /// shading of `integrator.rs` normalises and orients them as `surface` does).
+    #[inline(always)]
+    pub(crate) fn triangle_point(&self, index: u32, b: [f32; 3]) -> TrianglePoint {
+        let [v0, v1, v2] = self.tri(index);
+        let info = &self.prims.tri_info[index as usize];
+        // Barycentric interpolation: error bounded by γ7 Σ|b_i v_i| (pbrt-v4, §6.8). In f32: the
+        // f32 barycentrics bound what f64 could add, and this is the hot path of meshes.
+        let p = v0 * b[0] + v1 * b[1] + v2 * b[2];
+        let p_error = (v0 * b[0]).abs() + (v1 * b[1]).abs() + (v2 * b[2]).abs();
+        let p_error = p_error * (2.0 * gamma(7));
+        let [i0, i1, i2] = info.vertices.map(|i| self.prims.normals[i as usize]);
+        TrianglePoint {
+            p,
+            p_error,
+            n_sum: i0 * b[0] + i1 * b[1] + i2 * b[2],
+            n_face: self.prims.tri_winding[index as usize],
+            object: info.object,
+            material: info.material,
         }
     }
 
