@@ -224,6 +224,31 @@ impl Camera {
         }
     }
 
+    /// The directions of [`Camera::ray64`] for a perspective camera at `N` film positions, rounded
+    /// to f32 (rows x, y, z): the same operations in the same order, one lane per position, with
+    /// no branch, so that the compiler vectorises the loop.
+    #[inline(always)]
+    pub(crate) fn perspective_dirs<const N: usize>(
+        &self,
+        fx: &[f32; N],
+        fy: &[f32; N],
+        dir: &mut [[f32; N]; 3],
+    ) {
+        let e = &self.exact;
+        for j in 0..N {
+            let nx = fx[j] as f64 * e.two_over_w - 1.0;
+            let ny = 1.0 - fy[j] as f64 * e.two_over_h;
+            let (sx, sy) = (nx * e.half_extent * e.aspect, ny * e.half_extent);
+            let dx = e.forward.x + e.right.x * sx + e.up.x * sy;
+            let dy = e.forward.y + e.right.y * sx + e.up.y * sy;
+            let dz = e.forward.z + e.right.z * sx + e.up.z * sy;
+            // `normalize`: times the reciprocal of the length.
+            let rcp = 1.0 / (dx * dx + dy * dy + dz * dz).sqrt();
+            [dir[0][j], dir[1][j], dir[2][j]] =
+                [(dx * rcp) as f32, (dy * rcp) as f32, (dz * rcp) as f32];
+        }
+    }
+
     /// The ray through film position `(fx, fy)`, in pixels from the top-left corner: [`Camera::ray64`]
     /// rounded to f32 once (the render loop uses `Scene::primary_ray`, which also moves the origin of
     /// a far camera up to the scene).

@@ -296,6 +296,19 @@ impl Wide {
         Wide::Base
     }
 
+    /// `Camera::perspective_dirs` of the scene's camera compiled for this instruction set.
+    #[inline]
+    fn primary_dirs(self, scene: &Scene, fx: &[f32; LANES], fy: &[f32; LANES], dir: &mut Lanes3) {
+        match self {
+            Wide::Base => scene.camera.perspective_dirs(fx, fy, dir),
+            // SAFETY: `detect` picks these only where the CPU has the features.
+            #[cfg(target_arch = "x86_64")]
+            Wide::Avx2 => unsafe { primary_dirs_avx2(scene, fx, fy, dir) },
+            #[cfg(target_arch = "x86_64")]
+            Wide::Avx512 => unsafe { primary_dirs_avx512(scene, fx, fy, dir) },
+        }
+    }
+
     /// [`shade_lanes`] compiled for this instruction set.
     #[inline]
     fn shade_lanes(
@@ -339,6 +352,18 @@ fn shade_lanes_avx512(
     out: &mut [Box<LightLanes>],
 ) {
     shade_lanes(s, two_sided, lights, normals, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn primary_dirs_avx2(scene: &Scene, fx: &[f32; LANES], fy: &[f32; LANES], dir: &mut Lanes3) {
+    scene.camera.perspective_dirs(fx, fy, dir)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq,avx2")]
+fn primary_dirs_avx512(scene: &Scene, fx: &[f32; LANES], fy: &[f32; LANES], dir: &mut Lanes3) {
+    scene.camera.perspective_dirs(fx, fy, dir)
 }
 
 /// `f32::next_up` as selects, so that it vectorises: the same results for every input.
@@ -687,10 +712,38 @@ impl<'a> Frame<'a> {
         let grid = &self.grid;
         let nl = scene.lights.len();
         ts.rays.clear();
-        for &(x, y) in pixels {
-            for s in 0..grid.n {
-                let (fx, fy) = grid.position(x, y, s);
-                ts.rays.push(scene.primary_ray(fx, fy));
+        if scene.primary_rays_from_eye() {
+            // The directions in lanes of LANES film positions.
+            let origin = scene.camera.exact.eye.as_vec3a();
+            let (mut fx, mut fy) = ([0.0f32; LANES], [0.0f32; LANES]);
+            let mut dir: Lanes3 = [[0.0; LANES]; 3];
+            let mut n = 0;
+            let mut flush = |n: usize, fx: &[f32; LANES], fy: &[f32; LANES], rays: &mut Vec<Ray>| {
+                self.wide.primary_dirs(scene, fx, fy, &mut dir);
+                rays.extend((0..n).map(|j| Ray {
+                    origin,
+                    dir: lane3(&dir, j),
+                }));
+            };
+            for &(x, y) in pixels {
+                for s in 0..grid.n {
+                    (fx[n], fy[n]) = grid.position(x, y, s);
+                    n += 1;
+                    if n == LANES {
+                        flush(n, &fx, &fy, &mut ts.rays);
+                        n = 0;
+                    }
+                }
+            }
+            if n > 0 {
+                flush(n, &fx, &fy, &mut ts.rays);
+            }
+        } else {
+            for &(x, y) in pixels {
+                for s in 0..grid.n {
+                    let (fx, fy) = grid.position(x, y, s);
+                    ts.rays.push(scene.primary_ray(fx, fy));
+                }
             }
         }
         ts.counts.primary += ts.rays.len() as u64;

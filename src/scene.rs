@@ -515,6 +515,13 @@ impl Scene {
         (ray, (o, d))
     }
 
+    /// Whether every primary ray leaves the eye of a perspective camera, so that
+    /// [`Scene::primary_ray`] is the eye and [`Camera::perspective_dirs`]'s direction.
+    #[inline]
+    pub(crate) fn primary_rays_from_eye(&self) -> bool {
+        !self.far_eye && matches!(self.camera.projection, Projection::Perspective { .. })
+    }
+
     /// Moves a sphere or plane point to where the f64 ray `exact` (of which the hit's f32 ray is
     /// the rounding) meets the f64 primitive, with its normal; triangles are left as they are.
     #[inline]
