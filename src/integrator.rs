@@ -296,16 +296,16 @@ impl Wide {
         Wide::Base
     }
 
-    /// `Camera::perspective_dirs` of the scene's camera compiled for this instruction set.
+    /// [`primary_dirs`] compiled for this instruction set.
     #[inline]
-    fn primary_dirs(self, scene: &Scene, fx: &[f32; LANES], fy: &[f32; LANES], dir: &mut Lanes3) {
+    fn primary_dirs(self, scene: &Scene, grid: &SampleGrid, lanes: &SampleLanes, dir: &mut Lanes3) {
         match self {
-            Wide::Base => scene.camera.perspective_dirs(fx, fy, dir),
+            Wide::Base => primary_dirs(scene, grid, lanes, dir),
             // SAFETY: `detect` picks these only where the CPU has the features.
             #[cfg(target_arch = "x86_64")]
-            Wide::Avx2 => unsafe { primary_dirs_avx2(scene, fx, fy, dir) },
+            Wide::Avx2 => unsafe { primary_dirs_avx2(scene, grid, lanes, dir) },
             #[cfg(target_arch = "x86_64")]
-            Wide::Avx512 => unsafe { primary_dirs_avx512(scene, fx, fy, dir) },
+            Wide::Avx512 => unsafe { primary_dirs_avx512(scene, grid, lanes, dir) },
         }
     }
 
@@ -354,16 +354,35 @@ fn shade_lanes_avx512(
     shade_lanes(s, two_sided, lights, normals, out)
 }
 
+/// Samples of a tile in lanes: pixel (x, y), sample index s and its cell (cx, cy) in the grid.
+#[derive(Clone, Copy, Default)]
+struct SampleLanes {
+    x: [u32; LANES],
+    y: [u32; LANES],
+    s: [u32; LANES],
+    cx: [u32; LANES],
+    cy: [u32; LANES],
+}
+
+/// The primary directions of the samples in `lanes`: [`SampleGrid::position`] in lanes, then
+/// `Camera::perspective_dirs`.
+#[inline(always)]
+fn primary_dirs(scene: &Scene, grid: &SampleGrid, lanes: &SampleLanes, dir: &mut Lanes3) {
+    let (mut fx, mut fy) = ([0.0f32; LANES], [0.0f32; LANES]);
+    grid.positions(lanes, &mut fx, &mut fy);
+    scene.camera.perspective_dirs(&fx, &fy, dir)
+}
+
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn primary_dirs_avx2(scene: &Scene, fx: &[f32; LANES], fy: &[f32; LANES], dir: &mut Lanes3) {
-    scene.camera.perspective_dirs(fx, fy, dir)
+fn primary_dirs_avx2(scene: &Scene, grid: &SampleGrid, lanes: &SampleLanes, dir: &mut Lanes3) {
+    primary_dirs(scene, grid, lanes, dir)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq,avx2")]
-fn primary_dirs_avx512(scene: &Scene, fx: &[f32; LANES], fy: &[f32; LANES], dir: &mut Lanes3) {
-    scene.camera.perspective_dirs(fx, fy, dir)
+fn primary_dirs_avx512(scene: &Scene, grid: &SampleGrid, lanes: &SampleLanes, dir: &mut Lanes3) {
+    primary_dirs(scene, grid, lanes, dir)
 }
 
 /// `f32::next_up` as selects, so that it vectorises: the same results for every input.
@@ -713,30 +732,40 @@ impl<'a> Frame<'a> {
         let nl = scene.lights.len();
         ts.rays.clear();
         if scene.primary_rays_from_eye() {
-            // The directions in lanes of LANES film positions.
+            // Film positions and directions in lanes of LANES samples.
             let origin = scene.camera.exact.eye.as_vec3a();
-            let (mut fx, mut fy) = ([0.0f32; LANES], [0.0f32; LANES]);
+            let mut lanes = SampleLanes::default();
             let mut dir: Lanes3 = [[0.0; LANES]; 3];
             let mut n = 0;
-            let mut flush = |n: usize, fx: &[f32; LANES], fy: &[f32; LANES], rays: &mut Vec<Ray>| {
-                self.wide.primary_dirs(scene, fx, fy, &mut dir);
+            let mut flush = |n: usize, lanes: &SampleLanes, rays: &mut Vec<Ray>| {
+                self.wide.primary_dirs(scene, grid, lanes, &mut dir);
                 rays.extend((0..n).map(|j| Ray {
                     origin,
                     dir: lane3(&dir, j),
                 }));
             };
             for &(x, y) in pixels {
+                // Sample s's cell, counted instead of divided.
+                let (mut cx, mut cy) = (0, 0);
                 for s in 0..grid.n {
-                    (fx[n], fy[n]) = grid.position(x, y, s);
+                    lanes.x[n] = x;
+                    lanes.y[n] = y;
+                    lanes.s[n] = s;
+                    lanes.cx[n] = cx;
+                    lanes.cy[n] = cy;
+                    cx += 1;
+                    if cx == grid.cols {
+                        (cx, cy) = (0, cy + 1);
+                    }
                     n += 1;
                     if n == LANES {
-                        flush(n, &fx, &fy, &mut ts.rays);
+                        flush(n, &lanes, &mut ts.rays);
                         n = 0;
                     }
                 }
             }
             if n > 0 {
-                flush(n, &fx, &fy, &mut ts.rays);
+                flush(n, &lanes, &mut ts.rays);
             }
         } else {
             for &(x, y) in pixels {
@@ -1242,10 +1271,32 @@ impl SampleGrid {
             y as f32 + (cy as f32 + jy) / self.rows as f32,
         )
     }
+
+    /// [`SampleGrid::position`] of every lane, with each sample's cell given (`s % cols`,
+    /// `s / cols`): the same operations, without branches, so that the loop vectorises. The
+    /// jitters are below 2^24, so converting them from u32 gives the same floats as from u64.
+    #[inline(always)]
+    fn positions(&self, lanes: &SampleLanes, fx: &mut [f32; LANES], fy: &mut [f32; LANES]) {
+        if self.n == 1 {
+            for j in 0..LANES {
+                fx[j] = lanes.x[j] as f32 + 0.5;
+                fy[j] = lanes.y[j] as f32 + 0.5;
+            }
+            return;
+        }
+        let (cols, rows) = (self.cols as f32, self.rows as f32);
+        for j in 0..LANES {
+            let hsh = hash3(lanes.x[j], lanes.y[j], lanes.s[j]);
+            let jx = ((hsh >> 40) as u32) as f32 * (1.0 / 16_777_216.0);
+            let jy = (((hsh >> 16) & 0xff_ffff) as u32) as f32 * (1.0 / 16_777_216.0);
+            fx[j] = lanes.x[j] as f32 + (lanes.cx[j] as f32 + jx) / cols;
+            fy[j] = lanes.y[j] as f32 + (lanes.cy[j] as f32 + jy) / rows;
+        }
+    }
 }
 
 /// A 64-bit mix of three integers (SplitMix64 finaliser over a packed key).
-#[inline]
+#[inline(always)]
 fn hash3(x: u32, y: u32, s: u32) -> u64 {
     let mut z = ((x as u64) << 32 | y as u64) ^ (s as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
