@@ -275,14 +275,46 @@ enum Wide {
 }
 
 impl Wide {
+    fn name(self) -> &'static str {
+        match self {
+            Wide::Base => "base",
+            #[cfg(target_arch = "x86_64")]
+            Wide::Avx2 => "avx2",
+            #[cfg(target_arch = "x86_64")]
+            Wide::Avx512 => "avx512",
+        }
+    }
+
+    /// The sets this CPU can run, narrowest first.
+    fn available() -> Vec<Wide> {
+        #[allow(unused_mut)]
+        let mut v = vec![Wide::Base];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                v.push(Wide::Avx2);
+            }
+            if Wide::has_avx512() {
+                v.push(Wide::Avx512);
+            }
+        }
+        v
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    fn has_avx512() -> bool {
+        std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+            && std::arch::is_x86_feature_detected!("avx512bw")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+            && std::arch::is_x86_feature_detected!("avx2")
+    }
+
     fn detect() -> Wide {
         #[cfg(target_arch = "x86_64")]
         {
             let kernel = std::env::var("PHONGRT_KERNEL").unwrap_or_default();
-            let avx512 = std::arch::is_x86_feature_detected!("avx512f")
-                && std::arch::is_x86_feature_detected!("avx512vl")
-                && std::arch::is_x86_feature_detected!("avx512bw")
-                && std::arch::is_x86_feature_detected!("avx512dq");
+            let avx512 = Wide::has_avx512();
             let avx2 = std::arch::is_x86_feature_detected!("avx2");
             match kernel.as_str() {
                 "portable" | "sse2" => Wide::Base,
@@ -643,6 +675,30 @@ impl<'a> Frame<'a> {
             features,
             lean,
             wide: Wide::detect(),
+        }
+    }
+
+    /// Whether [`Frame::pixels`] runs the lean path: a beauty-only render of triangles without
+    /// specular lobes or flat/Gouraud tables, specialised (not the general path).
+    pub fn runs_lean_path(&self) -> bool {
+        self.lean
+    }
+
+    /// The instruction sets the lean path's lanes can be compiled for on this CPU, narrowest
+    /// first: `base` (the target's baseline), `avx2`, `avx512`.
+    pub fn lane_sets() -> Vec<&'static str> {
+        Wide::available().into_iter().map(Wide::name).collect()
+    }
+
+    /// Runs the lean path's lanes on the instruction set `name` (one of [`Frame::lane_sets`]);
+    /// false, changing nothing, for any other name. Every choice gives the same bits.
+    pub fn set_lanes(&mut self, name: &str) -> bool {
+        match Wide::available().into_iter().find(|w| w.name() == name) {
+            Some(w) => {
+                self.wide = w;
+                true
+            }
+            None => false,
         }
     }
 
@@ -1302,4 +1358,39 @@ fn hash3(x: u32, y: u32, s: u32) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{next_down, next_up};
+
+    /// The select forms agree with the standard library on every kind of float: zeros of both
+    /// signs, subnormals, the largest finite values, infinities, NaNs, and a sweep of bit patterns.
+    #[test]
+    fn next_up_and_down_match_std() {
+        let special = [
+            0.0f32,
+            -0.0,
+            f32::from_bits(1),
+            f32::from_bits(0x8000_0001),
+            f32::MIN_POSITIVE,
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            -f32::NAN,
+            1.0,
+            -1.0,
+        ];
+        let sweep = (0..=u32::MAX).step_by(4099).map(f32::from_bits);
+        for x in special.into_iter().chain(sweep) {
+            assert_eq!(next_up(x).to_bits(), x.next_up().to_bits(), "next_up({x:e})");
+            assert_eq!(
+                next_down(x).to_bits(),
+                x.next_down().to_bits(),
+                "next_down({x:e})"
+            );
+        }
+    }
 }

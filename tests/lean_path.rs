@@ -1,0 +1,238 @@
+//! The lean path (beauty-only renders of triangles without specular lobes or flat/Gouraud tables,
+//! shaded in SIMD lanes) gives bit-identical films to the general path on generated scenes: point,
+//! spot, directional and head lights with every attenuation, one-sided and two-sided lighting, fog,
+//! shadows on and off, the terminator fix on and off, 1 to 5 samples, near and far cameras.
+
+use phongrt::film::Film;
+use phongrt::integrator::{Frame, TileScratch};
+use phongrt::render::{RenderOptions, render_with_path};
+use phongrt::scene::Scene;
+use phongrt::scene_file::SceneFile;
+use phongrt::variants::RenderPath;
+use std::path::Path;
+
+/// A small deterministic generator (SplitMix64), so that every run tests the same scenes.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [lo, hi).
+    fn f(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    fn pick<'a>(&mut self, of: &[&'a str]) -> &'a str {
+        of[(self.next() % of.len() as u64) as usize]
+    }
+
+    fn v3(&mut self, lo: f64, hi: f64) -> String {
+        format!(
+            "[{}, {}, {}]",
+            self.f(lo, hi),
+            self.f(lo, hi),
+            self.f(lo, hi)
+        )
+    }
+}
+
+/// A scene of meshes only, diffuse materials only, with random lights, lighting and fog.
+fn scene_text(rng: &mut Rng, far: bool) -> String {
+    let samples = 1 + rng.next() % 5;
+    let eye = if far {
+        // More than 8 bounds-sizes away: the primary rays start near the scene.
+        format!(
+            "[{}, {}, {}]",
+            rng.f(-5.0, 5.0),
+            rng.f(30.0, 60.0),
+            rng.f(150.0, 300.0)
+        )
+    } else {
+        format!(
+            "[{}, {}, {}]",
+            rng.f(-2.0, 2.0),
+            rng.f(1.5, 3.5),
+            rng.f(5.0, 7.0)
+        )
+    };
+    let fov = if far { 2.0 } else { rng.f(30.0, 50.0) };
+    let mut t = format!(
+        "[image]\nwidth = 40\nheight = 30\nsamples = {samples}\nbackground = {}\n\n\
+         [camera]\neye = {eye}\nlook_at = [0, 0.6, 0]\nfov_y = {fov}\n\n\
+         [lighting]\nglobal_ambient = {}\ntwo_sided = {}\n\n",
+        rng.v3(0.0, 0.3),
+        rng.v3(0.0, 0.2),
+        rng.next() % 2 == 0
+    );
+    if rng.next() % 3 == 0 {
+        let mode = rng.pick(&["linear", "exp", "exp2"]);
+        t += &format!("[fog]\nmode = \"{mode}\"\ncolor = {}\n", rng.v3(0.0, 1.0));
+        if mode == "linear" {
+            t += &format!("start = {}\nend = {}\n", rng.f(0.0, 4.0), rng.f(6.0, 12.0));
+        } else {
+            t += &format!("density = {}\n", rng.f(0.02, 0.3));
+        }
+        t += &format!("background = {}\n\n", rng.next() % 2 == 0);
+    }
+    for _ in 0..1 + rng.next() % 3 {
+        let kind = rng.pick(&["point", "point", "spot", "directional", "headlight"]);
+        t += &format!(
+            "[[light]]\nkind = \"{kind}\"\nambient = {}\ndiffuse = {}\nspecular = [0, 0, 0]\nshadows = {}\n",
+            rng.v3(0.0, 0.2),
+            rng.v3(0.3, 1.5),
+            rng.next() % 4 != 0
+        );
+        if kind == "point" || kind == "spot" {
+            t += &format!(
+                "position = [{}, {}, {}]\n",
+                rng.f(-4.0, 4.0),
+                rng.f(1.0, 5.0),
+                rng.f(-3.0, 4.0)
+            );
+        }
+        if kind == "spot" {
+            t += "direction = [0, -1, -0.2]\n";
+            // A cutoff of 180 is a point light with a cone axis: lit in lanes too.
+            let cutoff = rng.pick(&["180", "40", "70"]);
+            t += &format!(
+                "spot_cutoff = {cutoff}\nspot_exponent = {}\n",
+                rng.f(0.0, 8.0)
+            );
+        }
+        if kind == "directional" {
+            t += &format!(
+                "direction = [{}, -1, {}]\n",
+                rng.f(-1.0, 1.0),
+                rng.f(-1.0, 1.0)
+            );
+        }
+        if kind != "directional" {
+            let att = rng.pick(&["[1, 0, 0]", "[0, 0, 1]", "[0.5, 0.2, 0.05]", "[0, 1, 0]"]);
+            t += &format!("attenuation = {att}\n");
+        }
+        t += "\n";
+    }
+    for m in ["a", "b", "floor"] {
+        t += &format!(
+            "[[material]]\nname = \"{m}\"\nambient = {}\ndiffuse = {}\nspecular = [0, 0, 0]\nemission = {}\n\n",
+            rng.v3(0.0, 0.5),
+            rng.v3(0.0, 1.0),
+            if rng.next() % 4 == 0 {
+                rng.v3(0.0, 0.2)
+            } else {
+                "[0, 0, 0]".into()
+            }
+        );
+    }
+    t += "[[object]]\nkind = \"mesh\"\nfile = \"meshes/quad.obj\"\nscale = [4, 1, 4]\nmaterial = \"floor\"\n\n";
+    t += &format!(
+        "[[object]]\nkind = \"mesh\"\nfile = \"meshes/lowpoly_sphere.obj\"\nmaterial = \"a\"\ntranslate = [{}, 1, 0]\n\n",
+        rng.f(-1.6, -0.8)
+    );
+    t += &format!(
+        "[[object]]\nkind = \"mesh\"\nfile = \"meshes/lowpoly_torus.obj\"\nmaterial = \"b\"\nrotate = [{}, {}, 0]\ntranslate = [1.2, 1.05, 0]\n",
+        rng.f(0.0, 90.0),
+        rng.f(0.0, 90.0)
+    );
+    t
+}
+
+fn bits(film: &Film) -> (Vec<[u32; 4]>, usize) {
+    (
+        film.rgba.iter().map(|p| p.map(f32::to_bits)).collect(),
+        film.layers.len(),
+    )
+}
+
+/// The frame's pixels as bit patterns, rendered in 8×8 tiles.
+fn pixels_of(frame: &Frame, scene: &Scene) -> Vec<[u32; 4]> {
+    let (w, h) = (scene.image().width, scene.image().height);
+    let mut out = vec![[0u32; 4]; (w * h) as usize];
+    let mut ts = TileScratch::new(scene.lights().len());
+    for y0 in (0..h).step_by(8) {
+        for x0 in (0..w).step_by(8) {
+            let tile: Vec<(u32, u32)> = (y0..(y0 + 8).min(h))
+                .flat_map(|y| (x0..(x0 + 8).min(w)).map(move |x| (x, y)))
+                .collect();
+            frame.pixels(&tile, &mut ts);
+            for (&(x, y), p) in tile.iter().zip(ts.rgba()) {
+                out[(y * w + x) as usize] = p.map(f32::to_bits);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn lean_path_matches_the_general_path_bit_for_bit() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut rng = Rng(0x1ea4_5eed);
+    let opts = RenderOptions {
+        threads: Some(2),
+        ..Default::default()
+    };
+    let mut lit = 0;
+    for case in 0..200 {
+        let text = scene_text(&mut rng, case % 8 == 7);
+        let file = SceneFile::parse(&dir.join("lean-generated.toml"), text.clone())
+            .unwrap_or_else(|e| panic!("{e}\n{text}"));
+        let mut scene = Scene::compile(&file).unwrap_or_else(|e| panic!("{e}\n{text}"));
+        scene.set_terminator_fix(case % 5 != 4);
+        let frame = Frame::with_path(&scene, &[], None, RenderPath::Specialised);
+        assert!(frame.runs_lean_path(), "case {case} is not lean:\n{text}");
+        let (g, gs) = render_with_path(&scene, &opts, RenderPath::General).unwrap();
+        let (s, ss) = render_with_path(&scene, &opts, RenderPath::Specialised).unwrap();
+        assert!(
+            bits(&g) == bits(&s),
+            "case {case}: the lean path differs from the general path\n{text}"
+        );
+        // Every instruction set of the lanes, tile by tile through `Frame::pixels`.
+        for set in Frame::lane_sets() {
+            let mut frame = Frame::with_path(&scene, &[], None, RenderPath::Specialised);
+            assert!(frame.set_lanes(set));
+            assert_eq!(
+                pixels_of(&frame, &scene),
+                bits(&g).0,
+                "case {case}, lanes {set}\n{text}"
+            );
+        }
+        assert_eq!(gs.primary_rays, ss.primary_rays, "case {case}");
+        assert_eq!(gs.shadow_rays, ss.shadow_rays, "case {case}");
+        lit += g.rgba.iter().filter(|p| p[0] > 0.0 && p[3] > 0.0).count();
+    }
+    // The scenes are lit, not black frames that would agree trivially.
+    assert!(lit > 200 * 200, "only {lit} lit pixels in 200 frames");
+}
+
+#[test]
+fn lean_path_is_taken_only_where_it_applies() {
+    let load = |name: &str| {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("scenes")
+            .join(name);
+        Scene::compile(&SceneFile::load(&p).unwrap()).unwrap()
+    };
+    let bunny = load("bench/bunny-plane.toml");
+    assert!(Frame::with_path(&bunny, &[], None, RenderPath::Specialised).runs_lean_path());
+    // The general path, layers, specular lobes, planes and flat/Gouraud meshes run the full path.
+    assert!(!Frame::with_path(&bunny, &[], None, RenderPath::General).runs_lean_path());
+    let sets = Frame::lane_sets();
+    assert_eq!(sets[0], "base");
+    let mut frame = Frame::with_path(&bunny, &[], None, RenderPath::Specialised);
+    assert!(!frame.set_lanes("avx1024"));
+    let depth = [phongrt::aov::Aov::Depth];
+    assert!(!Frame::with_path(&bunny, &depth, None, RenderPath::Specialised).runs_lean_path());
+    for name in ["phong_specular.toml", "point.toml", "shading_flat.toml"] {
+        let s = load(name);
+        assert!(
+            !Frame::with_path(&s, &[], None, RenderPath::Specialised).runs_lean_path(),
+            "{name}"
+        );
+    }
+}
