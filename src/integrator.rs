@@ -143,7 +143,7 @@ struct LeanScratch {
     /// Per light: its constants where it is a point source (lit in lanes), else `None`.
     point_lights: Vec<Option<PointLight>>,
     /// Per light: the current batch's results where it is a point source.
-    light_lanes: Vec<Box<LightLanes>>,
+    light_lanes: Vec<LightLanes>,
 }
 
 /// Hits shaded together on the lean path; their lanes' arithmetic is written so that the compiler
@@ -349,7 +349,7 @@ impl Wide {
         two_sided: bool,
         lights: &[Option<PointLight>],
         normals: &mut NormalLanes,
-        out: &mut [Box<LightLanes>],
+        out: &mut [LightLanes],
     ) {
         match self {
             Wide::Base => shade_lanes(s, two_sided, lights, normals, out),
@@ -369,7 +369,7 @@ fn shade_lanes_avx2(
     two_sided: bool,
     lights: &[Option<PointLight>],
     normals: &mut NormalLanes,
-    out: &mut [Box<LightLanes>],
+    out: &mut [LightLanes],
 ) {
     shade_lanes(s, two_sided, lights, normals, out)
 }
@@ -381,7 +381,7 @@ fn shade_lanes_avx512(
     two_sided: bool,
     lights: &[Option<PointLight>],
     normals: &mut NormalLanes,
-    out: &mut [Box<LightLanes>],
+    out: &mut [LightLanes],
 ) {
     shade_lanes(s, two_sided, lights, normals, out)
 }
@@ -466,7 +466,7 @@ fn shade_lanes(
     two_sided: bool,
     lights: &[Option<PointLight>],
     normals: &mut NormalLanes,
-    out: &mut [Box<LightLanes>],
+    out: &mut [LightLanes],
 ) {
     for j in 0..LANES {
         let [sx, sy, sz] = [s.n_sum[0][j], s.n_sum[1][j], s.n_sum[2][j]];
@@ -851,8 +851,7 @@ impl<'a> Frame<'a> {
                     terminator_fix: scene.terminator_fix,
                 })
         }));
-        lean.light_lanes
-            .resize_with(nl, || Box::new(LightLanes::default()));
+        lean.light_lanes.resize_with(nl, LightLanes::default);
         // The hits in batches of LANES, in sample order, so that lights and queries are pushed in
         // the order of the general path.
         let mut batch = HitBatch::default();
@@ -1385,7 +1384,11 @@ mod tests {
         ];
         let sweep = (0..=u32::MAX).step_by(4099).map(f32::from_bits);
         for x in special.into_iter().chain(sweep) {
-            assert_eq!(next_up(x).to_bits(), x.next_up().to_bits(), "next_up({x:e})");
+            assert_eq!(
+                next_up(x).to_bits(),
+                x.next_up().to_bits(),
+                "next_up({x:e})"
+            );
             assert_eq!(
                 next_down(x).to_bits(),
                 x.next_down().to_bits(),

@@ -68,9 +68,9 @@ fn scene_text(rng: &mut Rng, far: bool) -> String {
          [lighting]\nglobal_ambient = {}\ntwo_sided = {}\n\n",
         rng.v3(0.0, 0.3),
         rng.v3(0.0, 0.2),
-        rng.next() % 2 == 0
+        rng.next().is_multiple_of(2)
     );
-    if rng.next() % 3 == 0 {
+    if rng.next().is_multiple_of(3) {
         let mode = rng.pick(&["linear", "exp", "exp2"]);
         t += &format!("[fog]\nmode = \"{mode}\"\ncolor = {}\n", rng.v3(0.0, 1.0));
         if mode == "linear" {
@@ -78,7 +78,7 @@ fn scene_text(rng: &mut Rng, far: bool) -> String {
         } else {
             t += &format!("density = {}\n", rng.f(0.02, 0.3));
         }
-        t += &format!("background = {}\n\n", rng.next() % 2 == 0);
+        t += &format!("background = {}\n\n", rng.next().is_multiple_of(2));
     }
     for _ in 0..1 + rng.next() % 3 {
         let kind = rng.pick(&["point", "point", "spot", "directional", "headlight"]);
@@ -86,7 +86,7 @@ fn scene_text(rng: &mut Rng, far: bool) -> String {
             "[[light]]\nkind = \"{kind}\"\nambient = {}\ndiffuse = {}\nspecular = [0, 0, 0]\nshadows = {}\n",
             rng.v3(0.0, 0.2),
             rng.v3(0.3, 1.5),
-            rng.next() % 4 != 0
+            !rng.next().is_multiple_of(4)
         );
         if kind == "point" || kind == "spot" {
             t += &format!(
@@ -123,7 +123,7 @@ fn scene_text(rng: &mut Rng, far: bool) -> String {
             "[[material]]\nname = \"{m}\"\nambient = {}\ndiffuse = {}\nspecular = [0, 0, 0]\nemission = {}\n\n",
             rng.v3(0.0, 0.5),
             rng.v3(0.0, 1.0),
-            if rng.next() % 4 == 0 {
+            if rng.next().is_multiple_of(4) {
                 rng.v3(0.0, 0.2)
             } else {
                 "[0, 0, 0]".into()
