@@ -148,7 +148,7 @@ struct LeanScratch {
 
 /// Hits shaded together on the lean path; their lanes' arithmetic is written so that the compiler
 /// vectorises it (the same IEEE operations in the same order as the one-hit code, so the same bits).
-const LANES: usize = 16;
+const LANES: usize = 32;
 
 /// Rows x, y, z of [`LANES`] values.
 type Lanes3 = [[f32; LANES]; 3];
@@ -243,8 +243,9 @@ struct PointLight {
 }
 
 /// One point light at a batch's lanes: what `eval_light64` (without the specular lobe) and
-/// `shadow_query` compute there.
+/// `shadow_query` compute there. Aligned to cache lines, as are its rows, for the lanes' stores.
 #[derive(Default)]
+#[repr(align(64))]
 struct LightLanes {
     /// spot·att (f64).
     k: [f64; LANES],
