@@ -1,0 +1,509 @@
+//! The lean path's lanes: batches of [`LANES`] samples or hits in SoA, and the loops over them
+//! (sample positions and primary directions; normals, point lights and shadow-ray set-up), written
+//! operation for operation as the one-sample code and without branches so that they vectorise,
+//! compiled for the baseline, AVX2 and AVX-512 ([`Wide`], chosen once per render). IEEE operations
+//! give the same bits in every lane width, so every choice gives the scalar code's bits.
+
+use glam::{DVec3, Vec3A};
+
+use super::SampleGrid;
+use crate::geometry::{Hit, Prim, Ray, SHADOW_T_MAX_FRACTION};
+use crate::scene::Scene;
+
+/// Hits shaded together on the lean path; their lanes' arithmetic is written so that the compiler
+/// vectorises it (the same IEEE operations in the same order as the one-hit code, so the same bits).
+pub(super) const LANES: usize = 32;
+
+/// Rows x, y, z of [`LANES`] values.
+pub(super) type Lanes3 = [[f32; LANES]; 3];
+
+#[inline(always)]
+pub(super) fn lane3(v: &Lanes3, j: usize) -> Vec3A {
+    Vec3A::new(v[0][j], v[1][j], v[2][j])
+}
+
+#[inline(always)]
+pub(super) fn set_lane3(v: &mut Lanes3, j: usize, x: Vec3A) {
+    v[0][j] = x.x;
+    v[1][j] = x.y;
+    v[2][j] = x.z;
+}
+
+/// Up to [`LANES`] triangle hits as `Scene::triangle_point` gives them, with their rays.
+#[derive(Clone, Copy, Default)]
+pub(super) struct SurfLanes {
+    pub(super) p: Lanes3,
+    pub(super) p_error: Lanes3,
+    pub(super) n_sum: Lanes3,
+    pub(super) n_face: Lanes3,
+    pub(super) ray_dir: Lanes3,
+}
+
+/// A batch of hits for [`Frame::shade_batch`]: the lanes and what the scalar part needs.
+#[derive(Default)]
+pub(super) struct HitBatch {
+    pub(super) n: usize,
+    pub(super) lanes: SurfLanes,
+    pub(super) sample: [u32; LANES],
+    pub(super) object: [u32; LANES],
+    pub(super) material: [u32; LANES],
+    /// The triangle index and barycentrics.
+    pub(super) tri: [(u32, [f32; 3]); LANES],
+}
+
+impl HitBatch {
+    /// Adds the triangle hit `hit` of sample `k` along `ray`.
+    #[inline(always)]
+    pub(super) fn push(&mut self, scene: &Scene, k: u32, ray: &Ray, hit: &Hit) {
+        let Prim::Triangle { index, b } = hit.prim else {
+            unreachable!("the lean path runs only on scenes of triangles");
+        };
+        let tp = scene.triangle_point(index, b);
+        let j = self.n;
+        set_lane3(&mut self.lanes.p, j, tp.p);
+        set_lane3(&mut self.lanes.p_error, j, tp.p_error);
+        set_lane3(&mut self.lanes.n_sum, j, tp.n_sum);
+        set_lane3(&mut self.lanes.n_face, j, tp.n_face);
+        set_lane3(&mut self.lanes.ray_dir, j, ray.dir);
+        self.sample[j] = k;
+        self.object[j] = tp.object;
+        self.material[j] = tp.material;
+        self.tri[j] = (index, b);
+        self.n += 1;
+    }
+}
+
+/// The normals of a batch's lanes, as `Scene::surface` and two-sided lighting make them.
+#[derive(Default)]
+pub(super) struct NormalLanes {
+    pub(super) n_shade: Lanes3,
+    pub(super) n_geom: Lanes3,
+}
+
+impl NormalLanes {
+    pub(super) fn n_shade(&self, j: usize) -> Vec3A {
+        lane3(&self.n_shade, j)
+    }
+
+    pub(super) fn n_geom(&self, j: usize) -> Vec3A {
+        lane3(&self.n_geom, j)
+    }
+}
+
+/// A light without a cone at a position, as the lanes read it.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct PointLight {
+    pub(super) position: Vec3A,
+    pub(super) position64: DVec3,
+    /// [constant, linear, quadratic] widened.
+    pub(super) attenuation: [f64; 3],
+    /// Attenuation [1, 0, 0]: the factor is 1 without arithmetic.
+    pub(super) unattenuated: bool,
+    /// The render casts shadow rays for this light.
+    pub(super) shadows: bool,
+    /// `Light::has_colour`.
+    pub(super) colour: bool,
+    pub(super) terminator_fix: bool,
+}
+
+/// One point light at a batch's lanes: what `eval_light64` (without the specular lobe) and
+/// `shadow_query` compute there. Aligned to cache lines, as are its rows, for the lanes' stores.
+#[derive(Default)]
+#[repr(align(64))]
+pub(super) struct LightLanes {
+    /// spot·att (f64).
+    pub(super) k: [f64; LANES],
+    /// (n·l · spot·att) rounded to f32, with n·l in f64.
+    pub(super) diffuse_k: [f32; LANES],
+    pub(super) n_dot_l64_positive: [bool; LANES],
+    /// A shadow ray is asked for (the light reaches the point and it does not face away).
+    pub(super) ask: [bool; LANES],
+    /// The shadow ray exists (the light does not sit on its origin).
+    pub(super) has_ray: [bool; LANES],
+    /// The shadow ray starts in the terminator band: it ignores its own object's exits.
+    pub(super) band: [bool; LANES],
+    pub(super) origin: Lanes3,
+    pub(super) dir: Lanes3,
+    pub(super) t_max: [f32; LANES],
+}
+
+/// The instruction set the lanes are compiled for, chosen once per render: the widest this CPU has,
+/// or the one `PHONGRT_KERNEL` names (as for the ray kernels). Every choice gives the same bits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Wide {
+    /// The target's baseline (SSE2 on x86_64; plain Rust elsewhere).
+    Base,
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+}
+
+impl Wide {
+    pub(super) fn name(self) -> &'static str {
+        match self {
+            Wide::Base => "base",
+            #[cfg(target_arch = "x86_64")]
+            Wide::Avx2 => "avx2",
+            #[cfg(target_arch = "x86_64")]
+            Wide::Avx512 => "avx512",
+        }
+    }
+
+    /// The sets this CPU can run, narrowest first.
+    pub(super) fn available() -> Vec<Wide> {
+        #[allow(unused_mut)]
+        let mut v = vec![Wide::Base];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                v.push(Wide::Avx2);
+            }
+            if Wide::has_avx512() {
+                v.push(Wide::Avx512);
+            }
+        }
+        v
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    pub(super) fn has_avx512() -> bool {
+        std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+            && std::arch::is_x86_feature_detected!("avx512bw")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+            && std::arch::is_x86_feature_detected!("avx2")
+    }
+
+    pub(super) fn detect() -> Wide {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let kernel = std::env::var("PHONGRT_KERNEL").unwrap_or_default();
+            let avx512 = Wide::has_avx512();
+            let avx2 = std::arch::is_x86_feature_detected!("avx2");
+            match kernel.as_str() {
+                "portable" | "sse2" => Wide::Base,
+                "avx2" if avx2 => Wide::Avx2,
+                _ if avx512 && kernel != "avx2" => Wide::Avx512,
+                _ if avx2 => Wide::Avx2,
+                _ => Wide::Base,
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        Wide::Base
+    }
+
+    /// [`primary_dirs`] compiled for this instruction set.
+    #[inline]
+    pub(super) fn primary_dirs(
+        self,
+        scene: &Scene,
+        grid: &SampleGrid,
+        lanes: &SampleLanes,
+        dir: &mut Lanes3,
+    ) {
+        match self {
+            Wide::Base => primary_dirs(scene, grid, lanes, dir),
+            // SAFETY: `detect` picks these only where the CPU has the features.
+            #[cfg(target_arch = "x86_64")]
+            Wide::Avx2 => unsafe { primary_dirs_avx2(scene, grid, lanes, dir) },
+            #[cfg(target_arch = "x86_64")]
+            Wide::Avx512 => unsafe { primary_dirs_avx512(scene, grid, lanes, dir) },
+        }
+    }
+
+    /// [`shade_lanes`] compiled for this instruction set.
+    #[inline]
+    pub(super) fn shade_lanes(
+        self,
+        s: &SurfLanes,
+        two_sided: bool,
+        lights: &[Option<PointLight>],
+        normals: &mut NormalLanes,
+        out: &mut [LightLanes],
+    ) {
+        match self {
+            Wide::Base => shade_lanes(s, two_sided, lights, normals, out),
+            // SAFETY: `detect` picks these only where the CPU has the features.
+            #[cfg(target_arch = "x86_64")]
+            Wide::Avx2 => unsafe { shade_lanes_avx2(s, two_sided, lights, normals, out) },
+            #[cfg(target_arch = "x86_64")]
+            Wide::Avx512 => unsafe { shade_lanes_avx512(s, two_sided, lights, normals, out) },
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+pub(super) fn shade_lanes_avx2(
+    s: &SurfLanes,
+    two_sided: bool,
+    lights: &[Option<PointLight>],
+    normals: &mut NormalLanes,
+    out: &mut [LightLanes],
+) {
+    shade_lanes(s, two_sided, lights, normals, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq,avx2")]
+pub(super) fn shade_lanes_avx512(
+    s: &SurfLanes,
+    two_sided: bool,
+    lights: &[Option<PointLight>],
+    normals: &mut NormalLanes,
+    out: &mut [LightLanes],
+) {
+    shade_lanes(s, two_sided, lights, normals, out)
+}
+
+/// Samples of a tile in lanes: pixel (x, y), sample index s and its cell (cx, cy) in the grid.
+#[derive(Clone, Copy, Default)]
+pub(super) struct SampleLanes {
+    pub(super) x: [u32; LANES],
+    pub(super) y: [u32; LANES],
+    pub(super) s: [u32; LANES],
+    pub(super) cx: [u32; LANES],
+    pub(super) cy: [u32; LANES],
+}
+
+/// The primary directions of the samples in `lanes`: [`SampleGrid::position`] in lanes, then
+/// `Camera::perspective_dirs`.
+#[inline(always)]
+pub(super) fn primary_dirs(
+    scene: &Scene,
+    grid: &SampleGrid,
+    lanes: &SampleLanes,
+    dir: &mut Lanes3,
+) {
+    let (mut fx, mut fy) = ([0.0f32; LANES], [0.0f32; LANES]);
+    grid.positions(lanes, &mut fx, &mut fy);
+    scene.camera.perspective_dirs(&fx, &fy, dir)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+pub(super) fn primary_dirs_avx2(
+    scene: &Scene,
+    grid: &SampleGrid,
+    lanes: &SampleLanes,
+    dir: &mut Lanes3,
+) {
+    primary_dirs(scene, grid, lanes, dir)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq,avx2")]
+pub(super) fn primary_dirs_avx512(
+    scene: &Scene,
+    grid: &SampleGrid,
+    lanes: &SampleLanes,
+    dir: &mut Lanes3,
+) {
+    primary_dirs(scene, grid, lanes, dir)
+}
+
+/// `f32::next_up` as selects, so that it vectorises: the same results for every input.
+#[inline(always)]
+pub(super) fn next_up(x: f32) -> f32 {
+    let bits = x.to_bits();
+    let abs = bits & 0x7fff_ffff;
+    let next = if abs == 0 {
+        1
+    } else if bits == abs {
+        bits.wrapping_add(1)
+    } else {
+        bits.wrapping_sub(1)
+    };
+    if x.is_nan() || bits == f32::INFINITY.to_bits() {
+        x
+    } else {
+        f32::from_bits(next)
+    }
+}
+
+/// `f32::next_down` as selects, so that it vectorises: the same results for every input.
+#[inline(always)]
+pub(super) fn next_down(x: f32) -> f32 {
+    let bits = x.to_bits();
+    let abs = bits & 0x7fff_ffff;
+    let next = if abs == 0 {
+        0x8000_0001
+    } else if bits == abs {
+        bits.wrapping_sub(1)
+    } else {
+        bits.wrapping_add(1)
+    };
+    if x.is_nan() || bits == f32::NEG_INFINITY.to_bits() {
+        x
+    } else {
+        f32::from_bits(next)
+    }
+}
+
+/// The lanes of a batch: the normals of `Scene::surface` turned toward the viewer as
+/// `Frame::prepare` does, then for each point light what `Light::illuminate64`, `eval_light64`
+/// (without the specular lobe), `shadows::classify`'s test and `shadow_query` compute, written
+/// operation for operation as there (glam's dot products are `(x·x' + y·y') + z·z'`), without
+/// branches, so that the loops vectorise.
+#[inline(always)]
+pub(super) fn shade_lanes(
+    s: &SurfLanes,
+    two_sided: bool,
+    lights: &[Option<PointLight>],
+    normals: &mut NormalLanes,
+    out: &mut [LightLanes],
+) {
+    for j in 0..LANES {
+        let [sx, sy, sz] = [s.n_sum[0][j], s.n_sum[1][j], s.n_sum[2][j]];
+        let [fx, fy, fz] = [s.n_face[0][j], s.n_face[1][j], s.n_face[2][j]];
+        // `try_normalize().unwrap_or(n_face)`.
+        let rcp = 1.0 / (sx * sx + sy * sy + sz * sz).sqrt();
+        let ok = rcp.is_finite() && rcp > 0.0;
+        let [nx, ny, nz] = if ok {
+            [sx * rcp, sy * rcp, sz * rcp]
+        } else {
+            [fx, fy, fz]
+        };
+        // The geometric normal on the shading normal's side.
+        let [gx, gy, gz] = if fx * nx + fy * ny + fz * nz < 0.0 {
+            [-fx, -fy, -fz]
+        } else {
+            [fx, fy, fz]
+        };
+        // Two-sided lighting: both toward the viewer (the geometric normal decides).
+        let [dx, dy, dz] = [s.ray_dir[0][j], s.ray_dir[1][j], s.ray_dir[2][j]];
+        let back = two_sided && gx * dx + gy * dy + gz * dz > 0.0;
+        let flip = |v: f32| if back { -v } else { v };
+        [
+            normals.n_shade[0][j],
+            normals.n_shade[1][j],
+            normals.n_shade[2][j],
+        ] = [flip(nx), flip(ny), flip(nz)];
+        [
+            normals.n_geom[0][j],
+            normals.n_geom[1][j],
+            normals.n_geom[2][j],
+        ] = [flip(gx), flip(gy), flip(gz)];
+    }
+    for (pl, out) in lights.iter().zip(out.iter_mut()) {
+        let Some(pl) = pl else { continue };
+        point_light_lanes(s, normals, pl, out);
+    }
+}
+
+/// One point light at every lane (see [`shade_lanes`]).
+#[inline(always)]
+pub(super) fn point_light_lanes(
+    s: &SurfLanes,
+    normals: &NormalLanes,
+    pl: &PointLight,
+    out: &mut LightLanes,
+) {
+    let [c, lin, q] = pl.attenuation;
+    for j in 0..LANES {
+        let [px, py, pz] = [s.p[0][j], s.p[1][j], s.p[2][j]];
+        // `illuminate64`: toward the light in f64 from the f64 point.
+        let vx = pl.position64.x - px as f64;
+        let vy = pl.position64.y - py as f64;
+        let vz = pl.position64.z - pz as f64;
+        let d = (vx * vx + vy * vy + vz * vz).sqrt();
+        let inv = 1.0 / d;
+        let [lx, ly, lz, d] = if d > 0.0 {
+            [vx * inv, vy * inv, vz * inv, d]
+        } else {
+            [0.0; 4]
+        };
+        let denom = c + d * (lin + d * q);
+        let att = if pl.unattenuated {
+            1.0
+        } else if denom > 0.0 {
+            1.0 / denom
+        } else {
+            0.0
+        };
+        let k = 1.0 * att;
+        // `eval_light64`: n·l in f64 with the widened shading normal.
+        let [nx, ny, nz] = [
+            normals.n_shade[0][j],
+            normals.n_shade[1][j],
+            normals.n_shade[2][j],
+        ];
+        let n_dot_l64 = nx as f64 * lx + ny as f64 * ly + nz as f64 * lz;
+        out.k[j] = k;
+        out.diffuse_k[j] = (n_dot_l64 * k) as f32;
+        out.n_dot_l64_positive[j] = n_dot_l64 > 0.0;
+        // `classify`'s test with the f32 cosine of the rounded l.
+        let [lx, ly, lz] = [lx as f32, ly as f32, lz as f32];
+        let n_dot_l = nx * lx + ny * ly + nz * lz;
+        out.ask[j] = pl.shadows && k != 0.0 && pl.colour && !(n_dot_l <= 0.0);
+        // `shadow_query`: the band test, `offset_ray_origin`, then `shadow_ray`'s segment.
+        let [gx, gy, gz] = [
+            normals.n_geom[0][j],
+            normals.n_geom[1][j],
+            normals.n_geom[2][j],
+        ];
+        let g_dot_l = gx * lx + gy * ly + gz * lz;
+        out.band[j] = pl.terminator_fix && g_dot_l <= 0.0;
+        let [ex, ey, ez] = [s.p_error[0][j], s.p_error[1][j], s.p_error[2][j]];
+        let off = gx.abs() * ex + gy.abs() * ey + gz.abs() * ez;
+        // `l·n_geom` is `n_geom·l`: the same products, summed in the same order.
+        let side = |v: f32| if g_dot_l < 0.0 { -(v * off) } else { v * off };
+        let [ox, oy, oz] = [side(gx), side(gy), side(gz)];
+        let round = |x: f32, o: f32| {
+            if o > 0.0 {
+                next_up(x)
+            } else if o < 0.0 {
+                next_down(x)
+            } else {
+                x
+            }
+        };
+        let [ax, ay, az] = [round(px + ox, ox), round(py + oy, oy), round(pz + oz, oz)];
+        let [tx, ty, tz] = [pl.position.x - ax, pl.position.y - ay, pl.position.z - az];
+        let dist = (tx * tx + ty * ty + tz * tz).sqrt();
+        out.has_ray[j] = dist > 0.0;
+        [out.origin[0][j], out.origin[1][j], out.origin[2][j]] = [ax, ay, az];
+        [out.dir[0][j], out.dir[1][j], out.dir[2][j]] = [tx / dist, ty / dist, tz / dist];
+        out.t_max[j] = dist * SHADOW_T_MAX_FRACTION;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{next_down, next_up};
+
+    /// The select forms agree with the standard library on every kind of float: zeros of both
+    /// signs, subnormals, the largest finite values, infinities, NaNs, and a sweep of bit patterns.
+    #[test]
+    fn next_up_and_down_match_std() {
+        let special = [
+            0.0f32,
+            -0.0,
+            f32::from_bits(1),
+            f32::from_bits(0x8000_0001),
+            f32::MIN_POSITIVE,
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            -f32::NAN,
+            1.0,
+            -1.0,
+        ];
+        let sweep = (0..=u32::MAX).step_by(4099).map(f32::from_bits);
+        for x in special.into_iter().chain(sweep) {
+            assert_eq!(
+                next_up(x).to_bits(),
+                x.next_up().to_bits(),
+                "next_up({x:e})"
+            );
+            assert_eq!(
+                next_down(x).to_bits(),
+                x.next_down().to_bits(),
+                "next_down({x:e})"
+            );
+        }
+    }
+}

@@ -1,0 +1,592 @@
+//! The per-pixel path, written once: primary rays → closest hits → each light's unshadowed terms →
+//! shadow rays → classes and visibility → the box-filtered pixel and its layers.
+//!
+//! [`Frame::pixels`] runs it for a list of pixels (the render loop's tiles); a single pixel
+//! ([`Frame::inspect_pixel`], used by `explain`) and a single ray ([`shade_ray`], for tests) are
+//! one-element slices of the same code. The path is compiled in variants that leave out the parts of
+//! the model a render does not use ([`Features`]); every variant gives the same bits as the general
+//! one.
+//!
+//! Sampling: `samples = n` places one sample in each cell of a `rows × cols = n` grid over the pixel
+//! (`rows` the largest divisor of n not above √n; a prime n gives 1 × n strips), jittered within its
+//! cell, and averages them (a box filter). With n = 1 the sample is the pixel centre.
+//!
+//! A sample runs in two halves so that a tile's rays are traced together: [`Frame::prepare`] shades
+//! a hit up to its shadow rays, [`Frame::finish`] completes it once they are answered.
+//!
+//! Beauty-only renders of Phong-shaded triangles without specular lobes take the lean path
+//! (`lean.rs`, its lanes in `lanes.rs`): the same operations in SIMD lanes of hits, holding the
+//! same bits (tests/lean_path.rs). Sample positions are in `sampling.rs`.
+
+use glam::Vec3A;
+use smallvec::SmallVec;
+
+use crate::aov::{Aov, LayerSums, Layout};
+use crate::geometry::Ray;
+use crate::geometry::{ExactRay, Hit, Prim};
+use crate::material::ShadingMode;
+use crate::scene::{OccluderScratch, Scene, ShadowQuery};
+use crate::shading::{self, LightTerms, Terms, eval_light64};
+use crate::shadows::{self, ILLUSTRATION_COLOURS, Illustrate, ShadowClass, shadow_query};
+use crate::variants::{
+    F_ALL, F_FOG, F_LAYERS, F_SHADOWS, F_SPEC, F_VERTEX, Features, RenderPath, with_features,
+};
+use crate::vertex_shading::VertexShading;
+
+mod lanes;
+mod lean;
+mod sampling;
+
+use lanes::Wide;
+use lean::LeanScratch;
+pub use sampling::SampleGrid;
+
+/// What stays fixed during one render.
+pub struct Frame<'a> {
+    pub scene: &'a Scene,
+    /// Where the samples of a pixel lie (`[image] samples`).
+    pub grid: SampleGrid,
+    pub vertex: VertexShading,
+    pub layout: Layout,
+    pub illustrate: Option<Illustrate>,
+    /// What of the model this render evaluates; picks the compiled variant of the per-pixel code.
+    pub features: Features,
+    /// Whether [`Frame::pixels`] runs the lean path (`lean.rs`): a beauty-only render
+    /// of triangles without specular lobes or flat/Gouraud tables.
+    lean: bool,
+    /// The instruction set of the lean path's lanes.
+    wide: Wide,
+}
+
+/// Rays cast while rendering some pixels.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RayCounts {
+    pub primary: u64,
+    pub shadow: u64,
+}
+
+/// One light at one sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightSample {
+    /// spot·att·(ka·La + V·(diffuse + specular)).
+    pub contribution: Vec3A,
+    pub class: ShadowClass,
+    /// The object that blocked the shadow ray (class `Cast`).
+    pub occluder: Option<u32>,
+    /// The contribution's three terms apart, visibility applied: spot·att·ka·La, V·(diffuse), V·(specular).
+    pub terms: LightTerms,
+    /// n·l with the normal that decides "self" (the face normal under flat shading).
+    pub n_dot_l: f32,
+}
+
+impl Default for LightSample {
+    fn default() -> Self {
+        LightSample {
+            contribution: Vec3A::ZERO,
+            class: ShadowClass::None,
+            occluder: None,
+            terms: LightTerms::default(),
+            n_dot_l: 0.0,
+        }
+    }
+}
+
+/// One primary sample that hit a surface.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SampleHit {
+    /// The equation's terms, unfogged.
+    pub terms: Terms,
+    /// The distance from the eye (from the film plane for orthographic cameras).
+    pub t: f32,
+    pub p: Vec3A,
+    /// The shading normal, facing the viewer when lighting is two-sided.
+    pub n: Vec3A,
+    pub v: Vec3A,
+}
+
+/// A primary sample shaded up to its shadow rays ([`Frame::prepare`]).
+#[derive(Clone, Copy, Debug)]
+struct PendingHit {
+    /// The material's own terms; the lights' are added by [`Frame::finish`].
+    terms: Terms,
+    t: f32,
+    p: Vec3A,
+    n: Vec3A,
+    v: Vec3A,
+}
+
+/// One light at a [`PendingHit`].
+#[derive(Clone, Copy, Debug)]
+struct PendingLight {
+    lt: LightTerms,
+    reaches: bool,
+    n_dot_l: f32,
+    /// Index of its shadow ray in the queries, or [`NO_QUERY`].
+    query: u32,
+}
+
+const NO_QUERY: u32 = u32::MAX;
+
+/// Per-thread scratch space of the path, reused from tile to tile, with the rays counted so far and
+/// the last [`Frame::pixels`] call's results.
+pub struct TileScratch {
+    pub counts: RayCounts,
+    /// Per pixel: RGBA, and `layout.channels` interleaved layer samples.
+    rgba: Vec<[f32; 4]>,
+    layers: Vec<f32>,
+    /// The current sample's per-light results.
+    lights: Vec<LightSample>,
+    /// The current pixel's layer sums.
+    sums: LayerSums,
+    pending: Vec<Option<PendingHit>>,
+    plights: SmallVec<[PendingLight; 4]>,
+    queries: SmallVec<[ShadowQuery; 4]>,
+    answers: Vec<Option<u32>>,
+    occluders: OccluderScratch,
+    rays: Vec<Ray>,
+    /// Each ray in f64 before rounding ([`Scene::primary_ray_exact`]).
+    exact: Vec<ExactRay>,
+    hits: Vec<Option<Hit>>,
+    lean: LeanScratch,
+}
+
+impl TileScratch {
+    /// The last [`Frame::pixels`] call's pixels, in order: the box-filtered average of the samples,
+    /// coverage in alpha.
+    pub fn rgba(&self) -> &[[f32; 4]] {
+        &self.rgba
+    }
+
+    /// The last call's layer samples, `layout.channels` per pixel, interleaved as in the layout.
+    pub fn layers(&self) -> &[f32] {
+        &self.layers
+    }
+
+    pub fn new(lights: usize) -> TileScratch {
+        TileScratch {
+            counts: RayCounts::default(),
+            rgba: Vec::new(),
+            layers: Vec::new(),
+            lights: vec![LightSample::default(); lights],
+            sums: LayerSums::new(lights),
+            pending: Vec::new(),
+            plights: SmallVec::new(),
+            queries: SmallVec::new(),
+            answers: Vec::new(),
+            occluders: OccluderScratch::default(),
+            rays: Vec::new(),
+            exact: Vec::new(),
+            hits: Vec::new(),
+            lean: LeanScratch::default(),
+        }
+    }
+}
+
+impl<'a> Frame<'a> {
+    /// Prepares a render with the scene's layers and `extra_aovs`, and `illustrate`: evaluates flat
+    /// faces and Gouraud vertices, lays out the layers, and picks the variant of the per-pixel code
+    /// (the general one when `PHONGRT_GENERAL_PATH` is set).
+    pub fn new(scene: &'a Scene, extra_aovs: &[Aov], illustrate: Option<Illustrate>) -> Frame<'a> {
+        Frame::with_path(scene, extra_aovs, illustrate, RenderPath::from_env())
+    }
+
+    /// [`Frame::new`] with the per-pixel code chosen by `path`.
+    pub fn with_path(
+        scene: &'a Scene,
+        extra_aovs: &[Aov],
+        illustrate: Option<Illustrate>,
+        path: RenderPath,
+    ) -> Frame<'a> {
+        let mut aovs = scene.image.aovs.clone();
+        aovs.extend_from_slice(extra_aovs);
+        aovs.sort();
+        aovs.dedup();
+        let vertex = VertexShading::build(scene);
+        let layout = Layout::new(&aovs);
+        let features = match path {
+            RenderPath::General => Features::ALL,
+            RenderPath::Specialised => Features::of(scene, &layout, illustrate, &vertex),
+        };
+        // The lean path leaves out what such a render cannot use: layers, the illustration, the
+        // viewer direction (only the specular lobe reads it), the f64 primary rays (only spheres,
+        // planes and a local viewer read them) and the flat/Gouraud tables.
+        let lean = path == RenderPath::Specialised
+            && !features.layers
+            && !features.specular
+            && !features.vertex
+            && scene.triangles_only();
+        Frame {
+            scene,
+            grid: SampleGrid::new(scene.image.samples),
+            vertex,
+            layout,
+            illustrate,
+            features,
+            lean,
+            wide: Wide::detect(),
+        }
+    }
+
+    /// Whether [`Frame::pixels`] runs the lean path: a beauty-only render of triangles without
+    /// specular lobes or flat/Gouraud tables, specialised (not the general path).
+    pub fn runs_lean_path(&self) -> bool {
+        self.lean
+    }
+
+    /// The instruction sets the lean path's lanes can be compiled for on this CPU, narrowest
+    /// first: `base` (the target's baseline), `avx2`, `avx512`.
+    pub fn lane_sets() -> Vec<&'static str> {
+        Wide::available().into_iter().map(Wide::name).collect()
+    }
+
+    /// Runs the lean path's lanes on the instruction set `name` (one of [`Frame::lane_sets`]);
+    /// false, changing nothing, for any other name. Every choice gives the same bits.
+    pub fn set_lanes(&mut self, name: &str) -> bool {
+        match Wide::available().into_iter().find(|w| w.name() == name) {
+            Some(w) => {
+                self.wide = w;
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// The pixels `pixels` (x, y), in order, into `ts.rgba()` and `ts.layers()`. Their primary rays
+    /// are traced together ([`Scene::intersect_all`]) and shaded, then their shadow rays are traced
+    /// together ([`Scene::occluders`]), then the samples are finished and summed per pixel in sample
+    /// order.
+    pub fn pixels(&self, pixels: &[(u32, u32)], ts: &mut TileScratch) {
+        if self.lean {
+            return match (self.features.fog, self.features.shadows) {
+                (false, false) => self.pixels_lean::<false, false>(pixels, ts),
+                (false, true) => self.pixels_lean::<false, true>(pixels, ts),
+                (true, false) => self.pixels_lean::<true, false>(pixels, ts),
+                (true, true) => self.pixels_lean::<true, true>(pixels, ts),
+            };
+        }
+        let ignore = &mut |_: Option<&SampleHit>, _: &[LightSample]| {};
+        with_features!(self.features.bits(), F => self.pixels_with::<F>(pixels, ts, ignore))
+    }
+
+    /// Pixel (x, y) through the general path (every part of the model evaluated), calling
+    /// `observe(hit, lights)` for each of its samples in order (`None` for a miss; the per-light
+    /// results are filled only on a hit). Returns the pixel as [`Frame::pixels`] writes it.
+    pub fn inspect_pixel(
+        &self,
+        (x, y): (u32, u32),
+        mut observe: impl FnMut(Option<&SampleHit>, &[LightSample]),
+    ) -> [f32; 4] {
+        let mut ts = TileScratch::new(self.scene.lights.len());
+        self.pixels_with::<F_ALL>(&[(x, y)], &mut ts, &mut observe);
+        ts.rgba[0]
+    }
+
+    #[inline(always)]
+    fn pixels_with<const F: u8>(
+        &self,
+        pixels: &[(u32, u32)],
+        ts: &mut TileScratch,
+        observe: &mut impl FnMut(Option<&SampleHit>, &[LightSample]),
+    ) {
+        let scene = self.scene;
+        let nl = scene.lights.len();
+        let nch = self.layout.channels;
+        let grid = &self.grid;
+        ts.rays.clear();
+        ts.exact.clear();
+        ts.rgba.resize(pixels.len(), [0.0; 4]);
+        ts.layers.resize(pixels.len() * nch, 0.0);
+        for &(x, y) in pixels {
+            for s in 0..grid.n {
+                let (fx, fy) = grid.position(x, y, s);
+                let (ray, exact) = scene.primary_ray_exact(fx, fy);
+                ts.rays.push(ray);
+                ts.exact.push(exact);
+            }
+        }
+        self.trace::<F>(ts);
+        let mut k = 0;
+        let mut at = 0;
+        for p in 0..pixels.len() {
+            let out = &mut ts.layers[p * nch..(p + 1) * nch];
+            ts.rgba[p] =
+                self.accumulate_pixel::<F>(grid.n, &mut ts.lights, &mut ts.sums, out, |lights| {
+                    let h = ts.pending[k].as_ref();
+                    k += 1;
+                    let hit = h.map(|h| {
+                        let pl = &ts.plights[at..at + nl];
+                        at += nl;
+                        self.finish::<F>(h, pl, &ts.answers, lights)
+                    });
+                    observe(hit.as_ref(), lights);
+                    hit
+                });
+        }
+    }
+
+    /// The rays in `ts.rays` (f64 originals in `ts.exact`): closest hits, each hit prepared, the
+    /// shadow rays answered.
+    #[inline(always)]
+    fn trace<const F: u8>(&self, ts: &mut TileScratch) {
+        let scene = self.scene;
+        ts.pending.clear();
+        ts.plights.clear();
+        ts.queries.clear();
+        ts.counts.primary += ts.rays.len() as u64;
+        scene.intersect_all(&ts.rays, &mut ts.hits, &mut ts.occluders);
+        for ((ray, exact), &hit) in ts.rays.iter().zip(&ts.exact).zip(&ts.hits) {
+            let h = self.prepare::<F>(
+                ray,
+                exact,
+                hit,
+                &mut ts.counts,
+                &mut ts.plights,
+                &mut ts.queries,
+            );
+            ts.pending.push(h);
+        }
+        scene.occluders(&ts.queries, &mut ts.answers, &mut ts.occluders);
+    }
+
+    /// One pixel from its `n` samples, `sample(lights)` shading the next one: the box-filtered
+    /// average, coverage in alpha, and the requested layers written into `out`.
+    #[inline(always)]
+    fn accumulate_pixel<const F: u8>(
+        &self,
+        n: u32,
+        lights: &mut [LightSample],
+        sums: &mut LayerSums,
+        out: &mut [f32],
+        mut sample: impl FnMut(&mut [LightSample]) -> Option<SampleHit>,
+    ) -> [f32; 4] {
+        let fog_on = F & F_FOG != 0;
+        let layers_on = F & F_LAYERS != 0;
+        let scene = self.scene;
+        let fog = if fog_on { scene.fog } else { None };
+        let layers = layers_on && !self.layout.aovs.is_empty();
+        let illustrate = if layers_on { self.illustrate } else { None };
+        let mut beauty = Vec3A::ZERO;
+        let mut covered = 0u32;
+        if layers {
+            sums.clear();
+        }
+        for _ in 0..n {
+            let Some(hit) = sample(lights) else {
+                // A miss: the background, fogged as at infinite distance when asked.
+                let (f, bg) = match fog {
+                    Some(fg) if fg.background => (0.0, fg.color),
+                    _ => (1.0, Vec3A::ZERO),
+                };
+                let c = scene.image.background * f + bg;
+                if illustrate.is_none() {
+                    beauty += c;
+                }
+                if layers {
+                    sums.add_miss(scene.image.background * f, bg);
+                }
+                continue;
+            };
+            covered += 1;
+            // Fog by the distance along the primary ray.
+            let f = fog.map_or(1.0, |fg| fg.factor(hit.t));
+            let fog_part = fog.map_or(Vec3A::ZERO, |fg| fg.color * (1.0 - f));
+            match illustrate {
+                None => beauty += hit.terms.total() * f + fog_part,
+                Some(ill) => {
+                    let class = ill.class_at(lights.len(), |i| lights[i].class);
+                    let shade = 0.55 + 0.45 * hit.n.dot(hit.v).abs();
+                    beauty += Vec3A::from(ILLUSTRATION_COLOURS[class as usize]) * shade;
+                }
+            }
+            if !layers {
+                continue;
+            }
+            sums.add_hit(&hit.terms, f, fog_part, hit.t, hit.p, hit.n);
+            if self.layout.per_light {
+                for (i, ls) in lights.iter().enumerate() {
+                    sums.add_light(i, ls.class, ls.contribution * f, ls.occluder);
+                }
+            }
+        }
+        let inv = 1.0 / n as f32;
+        if layers {
+            sums.write(&self.layout, out, inv, covered, scene.origin);
+        }
+        [
+            beauty.x * inv,
+            beauty.y * inv,
+            beauty.z * inv,
+            covered as f32 * inv,
+        ]
+    }
+
+    /// The first half of a sample: the closest hit and each light's unshadowed terms, pushed to
+    /// `plights` (one per light, in order), and the shadow rays the sample needs, pushed to
+    /// `queries`; `None` on a miss. [`Frame::finish`] completes the sample once the shadow rays are
+    /// answered. Without `F_SPEC` no specular lobe, without `F_VERTEX` no flat/Gouraud table lookup,
+    /// without `F_SHADOWS` no shadow rays.
+    #[inline(always)]
+    fn prepare<const F: u8>(
+        &self,
+        ray: &Ray,
+        exact: &ExactRay,
+        hit: Option<Hit>,
+        counts: &mut RayCounts,
+        plights: &mut SmallVec<[PendingLight; 4]>,
+        queries: &mut SmallVec<[ShadowQuery; 4]>,
+    ) -> Option<PendingHit> {
+        let spec_on = F & F_SPEC != 0;
+        let vertex_on = F & F_VERTEX != 0;
+        let shadows_on = F & F_SHADOWS != 0;
+        let scene = self.scene;
+        // 1. The closest hit (`scene.intersect(ray, ∞)`).
+        let hit = hit?;
+        let mut sp = scene.surface(ray, &hit);
+        // Spheres and planes: the point and normal where the f64 ray meets them (the f32 ray's
+        // rounding would otherwise shift a sharp highlight or a silhouette's shading).
+        scene.refine_surface(&mut sp, exact);
+        // 2. Two-sided lighting: turn both normals toward the viewer (the geometric normal decides).
+        let back = scene.lighting.two_sided && sp.n_geom.dot(ray.dir) > 0.0;
+        if back {
+            sp.n_geom = -sp.n_geom;
+            sp.n_shade = -sp.n_shade;
+            sp.n_shade64 = -sp.n_shade64;
+        }
+        // 3. Viewer direction: the primary ray reversed, or OpenGL's infinite viewer (f64 for the
+        //    equation, from the f64 ray: -ray.dir's rounding would shift a sharp highlight).
+        let (v, v64) = shading::viewer(&scene.lighting, &scene.camera, || (-ray.dir, -exact.1));
+        // 4. Where the light terms come from: the flat/Gouraud tables, or the equation right here.
+        let cached = match sp.prim {
+            Prim::Triangle { index, b } if vertex_on && self.vertex.covers(index) => {
+                Some((index, b))
+            }
+            _ => None,
+        };
+        // The normal the shading method lights this point with decides "self".
+        let n_class = match cached {
+            Some((index, _)) if scene.object_shading[sp.object as usize] == ShadingMode::Flat => {
+                let n = scene.triangle(index).n_face;
+                if back { -n } else { n }
+            }
+            _ => sp.n_shade,
+        };
+        let material = &scene.materials[sp.material as usize];
+        let terms = shading::base_terms(&scene.lighting, material);
+        for (i, light) in scene.lights.iter().enumerate() {
+            // 5. This light's unshadowed terms and what reaches the point.
+            let (lt, inc, reaches) = match cached {
+                Some((index, b)) => {
+                    let inc = light.illuminate64(sp.p, sp.p64).to_f32();
+                    let lt = self.vertex.terms(index, b, back as usize, i);
+                    (lt, inc, light.reaches((inc.spot * inc.attenuation) as f64))
+                }
+                None => {
+                    let (lighting, p, p64, n64) = (&scene.lighting, sp.p, sp.p64, sp.n_shade64);
+                    let e = if spec_on {
+                        eval_light64::<true>(lighting, light, material, p, p64, n64, v64)
+                    } else {
+                        eval_light64::<false>(lighting, light, material, p, p64, n64, v64)
+                    };
+                    (e.terms, e.incident, e.reaches)
+                }
+            };
+            // 6. A shadow ray only where light can arrive (the test `finish` repeats with its verdict).
+            let n_dot_l = n_class.dot(inc.l);
+            let mut query = NO_QUERY;
+            shadows::classify(reaches, n_dot_l, || {
+                if !shadows_on || !light.shadows {
+                    return false;
+                }
+                counts.shadow += 1;
+                if let Some(q) = shadow_query(scene, &sp, light.position(), &inc) {
+                    query = queries.len() as u32;
+                    queries.push(q);
+                }
+                false
+            });
+            plights.push(PendingLight {
+                lt,
+                reaches,
+                n_dot_l,
+                query,
+            });
+        }
+        Some(PendingHit {
+            terms,
+            // The distance from the eye: the primary ray may start nearer the scene.
+            t: (hit.t as f64 + scene.primary_offset(ray)) as f32,
+            p: sp.p,
+            n: sp.n_shade,
+            v,
+        })
+    }
+
+    /// The second half of a sample: classes, visibility and the sum of the lights' terms (in light
+    /// order), with `answers[q]` the occluder of shadow query `q`; without `F_LAYERS` no per-light
+    /// samples in `lights`.
+    #[inline(always)]
+    fn finish<const F: u8>(
+        &self,
+        h: &PendingHit,
+        plights: &[PendingLight],
+        answers: &[Option<u32>],
+        lights: &mut [LightSample],
+    ) -> SampleHit {
+        let layers_on = F & F_LAYERS != 0;
+        let mut terms = h.terms;
+        for (i, pl) in plights.iter().enumerate() {
+            let mut occluder = None;
+            let class = shadows::classify(pl.reaches, pl.n_dot_l, || {
+                if pl.query == NO_QUERY {
+                    return false;
+                }
+                occluder = answers[pl.query as usize];
+                occluder.is_some()
+            });
+            let vis = if class == ShadowClass::Cast { 0.0 } else { 1.0 };
+            // 7. Add the light's share: ambient always, diffuse and specular where visible.
+            let lt = &pl.lt;
+            terms.ambient += lt.ambient;
+            terms.diffuse += lt.diffuse * vis;
+            terms.specular += lt.specular * vis;
+            if layers_on {
+                lights[i] = LightSample {
+                    contribution: lt.with_visibility(vis),
+                    class,
+                    occluder,
+                    terms: LightTerms {
+                        ambient: lt.ambient,
+                        diffuse: lt.diffuse * vis,
+                        specular: lt.specular * vis,
+                    },
+                    n_dot_l: pl.n_dot_l,
+                };
+            }
+        }
+        SampleHit {
+            terms,
+            t: h.t,
+            p: h.p,
+            n: h.n,
+            v: h.v,
+        }
+    }
+}
+
+/// The unfogged terms of the first surface along `ray`, or `None` on a miss: the general path on
+/// a one-ray slice (for tests; it prepares a [`Frame`] per call).
+pub fn shade_ray(scene: &Scene, ray: &Ray, counts: &mut RayCounts) -> Option<Terms> {
+    let frame = Frame::new(scene, &[], None);
+    let mut ts = TileScratch::new(scene.lights.len());
+    ts.rays.push(*ray);
+    ts.exact.push((ray.origin.as_dvec3(), ray.dir.as_dvec3()));
+    frame.trace::<F_ALL>(&mut ts);
+    counts.primary += ts.counts.primary;
+    counts.shadow += ts.counts.shadow;
+    let h = ts.pending[0].as_ref()?;
+    Some(
+        frame
+            .finish::<F_ALL>(h, &ts.plights, &ts.answers, &mut ts.lights)
+            .terms,
+    )
+}
