@@ -45,6 +45,8 @@ pub trait Lanes {
     unsafe fn lt(a: Self::V, b: Self::V) -> u64;
     unsafe fn gt(a: Self::V, b: Self::V) -> u64;
     unsafe fn eq(a: Self::V, b: Self::V) -> u64;
+    /// Per lane `i`: `a[i]` where bit `i` of `mask` is set, else `b[i]` (bits moved, not computed).
+    unsafe fn select(mask: u64, a: Self::V, b: Self::V) -> Self::V;
 }
 
 /// A ray prepared for the one-ray node test: origin, reciprocal direction, and which of each axis's
@@ -163,6 +165,10 @@ impl Lanes for Portable {
     unsafe fn eq(a: [f32; 8], b: [f32; 8]) -> u64 {
         mask8(|i| a[i] == b[i])
     }
+    #[inline(always)]
+    unsafe fn select(mask: u64, a: [f32; 8], b: [f32; 8]) -> [f32; 8] {
+        std::array::from_fn(|i| if mask >> i & 1 != 0 { a[i] } else { b[i] })
+    }
 }
 
 #[inline(always)]
@@ -279,6 +285,13 @@ mod x86 {
         unsafe fn eq(a: __m128, b: __m128) -> u64 {
             _mm_movemask_ps(_mm_cmpeq_ps(a, b)) as u64
         }
+        #[inline(always)]
+        unsafe fn select(mask: u64, a: __m128, b: __m128) -> __m128 {
+            let bit = _mm_setr_epi32(1, 2, 4, 8);
+            let m = _mm_and_si128(_mm_set1_epi32(mask as i32), bit);
+            let m = _mm_castsi128_ps(_mm_cmpeq_epi32(m, bit));
+            _mm_or_ps(_mm_and_ps(m, a), _mm_andnot_ps(m, b))
+        }
     }
 
     impl Lanes for Avx2 {
@@ -337,6 +350,12 @@ mod x86 {
         unsafe fn eq(a: __m256, b: __m256) -> u64 {
             _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(a, b)) as u64
         }
+        #[inline(always)]
+        unsafe fn select(mask: u64, a: __m256, b: __m256) -> __m256 {
+            let bit = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+            let m = _mm256_and_si256(_mm256_set1_epi32(mask as i32), bit);
+            _mm256_blendv_ps(b, a, _mm256_castsi256_ps(_mm256_cmpeq_epi32(m, bit)))
+        }
     }
 
     impl Lanes for Avx512 {
@@ -394,6 +413,10 @@ mod x86 {
         #[inline(always)]
         unsafe fn eq(a: __m512, b: __m512) -> u64 {
             _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(a, b) as u64
+        }
+        #[inline(always)]
+        unsafe fn select(mask: u64, a: __m512, b: __m512) -> __m512 {
+            _mm512_mask_blend_ps(mask as u16, b, a)
         }
     }
 

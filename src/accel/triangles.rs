@@ -50,10 +50,10 @@ pub struct PacketScratch {
     /// The packet rays' `tmax` (BVH units).
     tmax: Box<Lanes64>,
     lanes: Box<LaneHits>,
-    /// Per packet ray: the BVH order index of the closest hit so far (`NO_HIT`: none yet) and the
-    /// barycentrics of its last hit (its distance is its `tmax`).
-    best: Box<[u32; MAX_PACKET]>,
-    bary: Box<[[f32; 3]; MAX_PACKET]>,
+    /// Per packet ray: the BVH order index of the closest hit so far (as the bits of an f32;
+    /// `NO_HIT`: none yet) and the barycentrics of its last hit, SoA (its distance is its `tmax`).
+    best: Box<Lanes64>,
+    bary: Box<[Lanes64; 3]>,
 }
 
 /// The number of packet groups: 6 watertight axis orders × 8 octants.
@@ -91,8 +91,8 @@ impl Default for PacketScratch {
             }),
             tmax: Box::new(z),
             lanes: Box::default(),
-            best: Box::new([NO_HIT; MAX_PACKET]),
-            bary: Box::new([[0.0; 3]; MAX_PACKET]),
+            best: Box::new(z),
+            bary: Box::new([z; 3]),
         }
     }
 }
@@ -493,31 +493,26 @@ impl Triangles {
             ..
         } = s;
         let n = p.packet.n;
-        best[..n].fill(NO_HIT);
+        best.0[..n].fill(f32::from_bits(NO_HIT));
         // SAFETY: the caller runs on kernel `L`.
         unsafe {
             walk::closest_packet::<L>(&self.tree.bvh, &p.packet, tmax, |tmax, rays, id| {
                 let tri = &self.tris[id];
                 let hits = tri_lanes::<L, A>(tri, p, tmax, rays, lanes);
-                for i in Bits(hits) {
-                    let h = lanes.hit(i);
-                    bary[i] = [h.b0, h.b1, h.b2];
-                    let t = h.t * INV_DIR_SCALE;
-                    if t < tmax.0[i] {
-                        tmax.0[i] = t;
-                        best[i] = id as u32;
-                    }
+                if hits != 0 {
+                    keep_closer::<L>(hits, id as u32, n, lanes, tmax, best, bary);
                 }
             })
         };
         for r in 0..n {
-            if best[r] != NO_HIT {
+            let index = best.0[r].to_bits();
+            if index != NO_HIT {
                 hit(
                     p.ks[r] as usize,
                     TriHit {
-                        index: best[r],
+                        index,
                         t: tmax.0[r] * DIR_SCALE,
-                        b: bary[r],
+                        b: [bary[0].0[r], bary[1].0[r], bary[2].0[r]],
                     },
                 );
             }
@@ -698,6 +693,52 @@ unsafe fn tri_lanes<L: lanes::Lanes, A: Axes>(
         }
     }
     ok
+}
+
+/// The closest-hit bookkeeping of the one-ray query for the lanes `hits` that hit triangle `id`
+/// (values in `lanes`), `L::W` lanes at a time: each such lane takes the hit's barycentrics, and
+/// where the hit is nearer than its `tmax` (BVH units) also its distance as `tmax` and `id` as
+/// `best`.
+#[inline(always)]
+unsafe fn keep_closer<L: lanes::Lanes>(
+    hits: u64,
+    id: u32,
+    n: usize,
+    lanes: &LaneHits,
+    tmax: &mut Lanes64,
+    best: &mut Lanes64,
+    bary: &mut [Lanes64; 3],
+) {
+    let lane_mask = if L::W == 64 {
+        u64::MAX
+    } else {
+        (1u64 << L::W) - 1
+    };
+    let [t, u, v, w, rcp] = &lanes.v;
+    // SAFETY: the caller runs on kernel `L`; loads and stores stay inside the 64-lane arrays.
+    unsafe {
+        let id = L::splat(f32::from_bits(id));
+        let inv_scale = L::splat(INV_DIR_SCALE);
+        let mut g = 0;
+        while g < n {
+            let h = (hits >> g) & lane_mask;
+            if h != 0 {
+                let r = L::load(rcp.0.as_ptr().add(g));
+                for (b, x) in bary.iter_mut().zip([u, v, w]) {
+                    let at = b.0.as_mut_ptr().add(g);
+                    let x = L::mul(L::load(x.0.as_ptr().add(g)), r);
+                    L::store(at, L::select(h, x, L::load(at)));
+                }
+                let t = L::mul(L::load(t.0.as_ptr().add(g)), inv_scale);
+                let tm = L::load(tmax.0.as_ptr().add(g));
+                let nearer = h & L::lt(t, tm);
+                L::store(tmax.0.as_mut_ptr().add(g), L::select(nearer, t, tm));
+                let at = best.0.as_mut_ptr().add(g);
+                L::store(at, L::select(nearer, id, L::load(at)));
+            }
+            g += L::W;
+        }
+    }
 }
 
 /// The set bits of a mask, lowest first.
