@@ -660,19 +660,27 @@ unsafe fn tri_lanes<L: lanes::Lanes, A: Axes>(
                 let neg = L::lt(u, zero) | L::lt(v, zero) | L::lt(w, zero);
                 let pos = L::gt(u, zero) | L::gt(v, zero) | L::gt(w, zero);
                 let det = L::add(L::add(u, v), w);
-                // 6. Scaled distance, then the real one.
-                let az = L::mul(sz, az0);
-                let bz = L::mul(sz, bz0);
-                let cz = L::mul(sz, cz0);
-                let t_scaled = L::add(L::add(L::mul(u, az), L::mul(v, bz)), L::mul(w, cz));
-                let rcp = L::div(L::splat(1.0), det);
-                let t = L::mul(t_scaled, rcp);
-                let t_max = L::mul(ld(tmax), L::splat(DIR_SCALE));
-                let inside = L::gt(t, zero) & L::lt(t, t_max) & !(neg & pos) & !L::eq(det, zero);
-                ok |= (inside & act & !on_edge) << g;
                 edge |= on_edge << g;
-                for (r, x) in out.v.iter_mut().zip([t, u, v, w, rcp]) {
-                    L::store(r.0.as_mut_ptr().add(g), x);
+                // The lanes still in: most pairs of a ray and a triangle end here, before the
+                // division (the lanes are tested alike either way).
+                let one_sign = act & !on_edge & !(neg & pos) & !L::eq(det, zero);
+                if one_sign != 0 {
+                    // 6. Scaled distance, then the real one.
+                    let az = L::mul(sz, az0);
+                    let bz = L::mul(sz, bz0);
+                    let cz = L::mul(sz, cz0);
+                    let t_scaled = L::add(L::add(L::mul(u, az), L::mul(v, bz)), L::mul(w, cz));
+                    let rcp = L::div(L::splat(1.0), det);
+                    let t = L::mul(t_scaled, rcp);
+                    let t_max = L::mul(ld(tmax), L::splat(DIR_SCALE));
+                    let inside = L::gt(t, zero) & L::lt(t, t_max) & one_sign;
+                    if inside != 0 {
+                        ok |= inside << g;
+                        // (Only the hit lanes are read.)
+                        for (r, x) in out.v.iter_mut().zip([t, u, v, w, rcp]) {
+                            L::store(r.0.as_mut_ptr().add(g), x);
+                        }
+                    }
                 }
             }
             g += L::W;
