@@ -120,6 +120,9 @@ fn main() {
     }
 }
 
+/// The median and the minimum of a query's timings (seconds).
+type Timing = (f64, f64);
+
 /// Medians and minima of `runs` timings on `threads` threads: primary tiles, shadow tiles,
 /// incoherent rays in calls of 64, incoherent rays one by one.
 fn measure(
@@ -129,8 +132,8 @@ fn measure(
     random: &[phongrt::geometry::Ray],
     runs: usize,
     threads: usize,
-) -> ((f64, f64), (f64, f64), (f64, f64), (f64, f64)) {
-    let time = |threads: usize, f: &(dyn Fn() + Sync)| -> (f64, f64) {
+) -> (Timing, Timing, Timing, Timing) {
+    let time = |threads: usize, f: &(dyn Fn() + Sync)| -> Timing {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()

@@ -332,11 +332,11 @@ unsafe fn finish<L: lanes::Lanes, A: Axes>(p: &mut Loaded, key: usize) {
         let (scale, cap) = (L::splat(DIR_SCALE), L::splat(MAX_INV_DIR));
         let mut g = 0;
         while g < pk.n {
-            for c in 0..3 {
+            for (c, capped) in capped.iter_mut().enumerate() {
                 let b = L::add(L::mul(L::load(p.dir[c].0.as_ptr().add(g)), scale), zero);
                 let r = L::div(one, b);
                 // |r| as max(r, 0 - r): NaN stays NaN (not capped), ±∞ becomes +∞ (capped).
-                capped[c] |= L::gt(L::max(r, L::sub(zero, r)), cap) << g;
+                *capped |= L::gt(L::max(r, L::sub(zero, r)), cap) << g;
                 L::store(pk.inv[c].0.as_mut_ptr().add(g), r);
             }
             let dz = L::load(p.dir[A::Z].0.as_ptr().add(g));
