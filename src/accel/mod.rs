@@ -229,7 +229,8 @@ impl Tree {
 
 /// Evaluates `$body` with the type `$l` set to the lanes type of kernel `$k`, inside a function
 /// compiled for that kernel's instruction set (so the generic code inlined into it uses those
-/// instructions). `$body` may call the kernel's unsafe functions: the kernel was checked available
+/// instructions; the closure is forced inline, since one left out of line is compiled without
+/// them and calls every intrinsic: 10-20x slower). `$body` may call the kernel's unsafe functions: the kernel was checked available
 /// when it was chosen.
 macro_rules! dispatch {
     ($k:expr, $l:ident => $body:expr) => {{
@@ -237,9 +238,9 @@ macro_rules! dispatch {
             #[cfg(target_arch = "x86_64")]
             Kernel::Sse2 => dispatch!(@arm $l = lanes::Sse2, $body),
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 => dispatch!(@arm $l = lanes::Avx2, with_avx2(|| $body)),
+            Kernel::Avx2 => dispatch!(@arm $l = lanes::Avx2, with_avx2(#[inline(always)] || $body)),
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx512 => dispatch!(@arm $l = lanes::Avx512, with_avx512(|| $body)),
+            Kernel::Avx512 => dispatch!(@arm $l = lanes::Avx512, with_avx512(#[inline(always)] || $body)),
             _ => dispatch!(@arm $l = Portable, $body),
         }
     }};

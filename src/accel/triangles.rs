@@ -496,13 +496,19 @@ impl Triangles {
         best.0[..n].fill(f32::from_bits(NO_HIT));
         // SAFETY: the caller runs on kernel `L`.
         unsafe {
-            walk::closest_packet::<L>(&self.tree.bvh, &p.packet, tmax, |tmax, rays, id| {
-                let tri = &self.tris[id];
-                let hits = tri_lanes::<L, A>(tri, p, tmax, rays, lanes);
-                if hits != 0 {
-                    keep_closer::<L>(hits, id as u32, n, lanes, tmax, best, bary);
-                }
-            })
+            walk::closest_packet::<L>(
+                &self.tree.bvh,
+                &p.packet,
+                tmax,
+                #[inline(always)]
+                |tmax, rays, id| {
+                    let tri = &self.tris[id];
+                    let hits = tri_lanes::<L, A>(tri, p, tmax, rays, lanes);
+                    if hits != 0 {
+                        keep_closer::<L>(hits, id as u32, n, lanes, tmax, best, bary);
+                    }
+                },
+            )
         };
         for r in 0..n {
             let index = best.0[r].to_bits();
@@ -554,22 +560,28 @@ impl Triangles {
         let PacketScratch { p, tmax, lanes, .. } = s;
         // SAFETY: the caller runs on kernel `L`.
         unsafe {
-            walk::any_packet::<L>(&self.tree.bvh, &p.packet, tmax, |tmax, rays, id| {
-                let tri = &self.tris[id];
-                let hits = tri_lanes::<L, A>(tri, p, tmax, rays, lanes);
-                let mut accepted = 0u64;
-                for i in Bits(hits) {
-                    let k = p.ks[i] as usize;
-                    if let Some(who) = blocker(k, id) {
-                        // Set on every accepted triangle, as the one-ray query sets it.
-                        out[k] = Some(who);
-                        if lanes.hit(i).t * INV_DIR_SCALE < tmax.0[i] {
-                            accepted |= 1 << i;
+            walk::any_packet::<L>(
+                &self.tree.bvh,
+                &p.packet,
+                tmax,
+                #[inline(always)]
+                |tmax, rays, id| {
+                    let tri = &self.tris[id];
+                    let hits = tri_lanes::<L, A>(tri, p, tmax, rays, lanes);
+                    let mut accepted = 0u64;
+                    for i in Bits(hits) {
+                        let k = p.ks[i] as usize;
+                        if let Some(who) = blocker(k, id) {
+                            // Set on every accepted triangle, as the one-ray query sets it.
+                            out[k] = Some(who);
+                            if lanes.hit(i).t * INV_DIR_SCALE < tmax.0[i] {
+                                accepted |= 1 << i;
+                            }
                         }
                     }
-                }
-                accepted
-            })
+                    accepted
+                },
+            )
         };
     }
 }

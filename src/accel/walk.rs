@@ -451,10 +451,17 @@ pub unsafe fn closest_packet<L: Lanes>(
 ) {
     // SAFETY: the caller's kernel is available.
     unsafe {
-        walk_packet::<L>(bvh, pk, tmax, true, |tmax, rays, id| {
-            f(tmax, rays, id);
-            0
-        })
+        walk_packet::<L>(
+            bvh,
+            pk,
+            tmax,
+            true,
+            #[inline(always)]
+            |tmax, rays, id| {
+                f(tmax, rays, id);
+                0
+            },
+        )
     };
 }
 
@@ -469,7 +476,16 @@ pub unsafe fn any_packet<L: Lanes>(
     mut f: impl FnMut(&Lanes64, u64, usize) -> u64,
 ) -> u64 {
     // SAFETY: the caller's kernel is available.
-    unsafe { walk_packet::<L>(bvh, pk, tmax, false, |tmax, rays, id| f(tmax, rays, id)) }
+    unsafe {
+        walk_packet::<L>(
+            bvh,
+            pk,
+            tmax,
+            false,
+            #[inline(always)]
+            |tmax, rays, id| f(tmax, rays, id),
+        )
+    }
 }
 
 /// obvhs's traversal order key of a direction (its private `ray_get_octant_inv4`; a test checks
