@@ -50,10 +50,10 @@ pub struct PacketScratch {
     /// The packet rays' `tmax` (BVH units).
     tmax: Box<Lanes64>,
     lanes: Box<LaneHits>,
-    /// Per packet ray: the BVH order index of the closest hit so far (`NO_HIT`: none yet) and the
-    /// barycentrics of its last hit (its distance is its `tmax`).
-    best: Box<[u32; MAX_PACKET]>,
-    bary: Box<[[f32; 3]; MAX_PACKET]>,
+    /// Per packet ray: the BVH order index of the closest hit so far (as the bits of an f32;
+    /// `NO_HIT`: none yet) and the barycentrics of its last hit, SoA (its distance is its `tmax`).
+    best: Box<Lanes64>,
+    bary: Box<[Lanes64; 3]>,
 }
 
 /// The number of packet groups: 6 watertight axis orders × 8 octants.
@@ -91,8 +91,8 @@ impl Default for PacketScratch {
             }),
             tmax: Box::new(z),
             lanes: Box::default(),
-            best: Box::new([NO_HIT; MAX_PACKET]),
-            bary: Box::new([[0.0; 3]; MAX_PACKET]),
+            best: Box::new(z),
+            bary: Box::new([z; 3]),
         }
     }
 }
@@ -332,11 +332,11 @@ unsafe fn finish<L: lanes::Lanes, A: Axes>(p: &mut Loaded, key: usize) {
         let (scale, cap) = (L::splat(DIR_SCALE), L::splat(MAX_INV_DIR));
         let mut g = 0;
         while g < pk.n {
-            for c in 0..3 {
+            for (c, capped) in capped.iter_mut().enumerate() {
                 let b = L::add(L::mul(L::load(p.dir[c].0.as_ptr().add(g)), scale), zero);
                 let r = L::div(one, b);
                 // |r| as max(r, 0 - r): NaN stays NaN (not capped), ±∞ becomes +∞ (capped).
-                capped[c] |= L::gt(L::max(r, L::sub(zero, r)), cap) << g;
+                *capped |= L::gt(L::max(r, L::sub(zero, r)), cap) << g;
                 L::store(pk.inv[c].0.as_mut_ptr().add(g), r);
             }
             let dz = L::load(p.dir[A::Z].0.as_ptr().add(g));
@@ -493,31 +493,32 @@ impl Triangles {
             ..
         } = s;
         let n = p.packet.n;
-        best[..n].fill(NO_HIT);
+        best.0[..n].fill(f32::from_bits(NO_HIT));
         // SAFETY: the caller runs on kernel `L`.
         unsafe {
-            walk::closest_packet::<L>(&self.tree.bvh, &p.packet, tmax, |tmax, rays, id| {
-                let tri = &self.tris[id];
-                let hits = tri_lanes::<L, A>(tri, p, tmax, rays, lanes);
-                for i in Bits(hits) {
-                    let h = lanes.hit(i);
-                    bary[i] = [h.b0, h.b1, h.b2];
-                    let t = h.t * INV_DIR_SCALE;
-                    if t < tmax.0[i] {
-                        tmax.0[i] = t;
-                        best[i] = id as u32;
+            walk::closest_packet::<L>(
+                &self.tree.bvh,
+                &p.packet,
+                tmax,
+                #[inline(always)]
+                |tmax, rays, id| {
+                    let tri = &self.tris[id];
+                    let hits = tri_lanes::<L, A>(tri, p, tmax, rays, lanes);
+                    if hits != 0 {
+                        keep_closer::<L>(hits, id as u32, n, lanes, tmax, best, bary);
                     }
-                }
-            })
+                },
+            )
         };
         for r in 0..n {
-            if best[r] != NO_HIT {
+            let index = best.0[r].to_bits();
+            if index != NO_HIT {
                 hit(
                     p.ks[r] as usize,
                     TriHit {
-                        index: best[r],
+                        index,
                         t: tmax.0[r] * DIR_SCALE,
-                        b: bary[r],
+                        b: [bary[0].0[r], bary[1].0[r], bary[2].0[r]],
                     },
                 );
             }
@@ -559,22 +560,28 @@ impl Triangles {
         let PacketScratch { p, tmax, lanes, .. } = s;
         // SAFETY: the caller runs on kernel `L`.
         unsafe {
-            walk::any_packet::<L>(&self.tree.bvh, &p.packet, tmax, |tmax, rays, id| {
-                let tri = &self.tris[id];
-                let hits = tri_lanes::<L, A>(tri, p, tmax, rays, lanes);
-                let mut accepted = 0u64;
-                for i in Bits(hits) {
-                    let k = p.ks[i] as usize;
-                    if let Some(who) = blocker(k, id) {
-                        // Set on every accepted triangle, as the one-ray query sets it.
-                        out[k] = Some(who);
-                        if lanes.hit(i).t * INV_DIR_SCALE < tmax.0[i] {
-                            accepted |= 1 << i;
+            walk::any_packet::<L>(
+                &self.tree.bvh,
+                &p.packet,
+                tmax,
+                #[inline(always)]
+                |tmax, rays, id| {
+                    let tri = &self.tris[id];
+                    let hits = tri_lanes::<L, A>(tri, p, tmax, rays, lanes);
+                    let mut accepted = 0u64;
+                    for i in Bits(hits) {
+                        let k = p.ks[i] as usize;
+                        if let Some(who) = blocker(k, id) {
+                            // Set on every accepted triangle, as the one-ray query sets it.
+                            out[k] = Some(who);
+                            if lanes.hit(i).t * INV_DIR_SCALE < tmax.0[i] {
+                                accepted |= 1 << i;
+                            }
                         }
                     }
-                }
-                accepted
-            })
+                    accepted
+                },
+            )
         };
     }
 }
@@ -665,19 +672,27 @@ unsafe fn tri_lanes<L: lanes::Lanes, A: Axes>(
                 let neg = L::lt(u, zero) | L::lt(v, zero) | L::lt(w, zero);
                 let pos = L::gt(u, zero) | L::gt(v, zero) | L::gt(w, zero);
                 let det = L::add(L::add(u, v), w);
-                // 6. Scaled distance, then the real one.
-                let az = L::mul(sz, az0);
-                let bz = L::mul(sz, bz0);
-                let cz = L::mul(sz, cz0);
-                let t_scaled = L::add(L::add(L::mul(u, az), L::mul(v, bz)), L::mul(w, cz));
-                let rcp = L::div(L::splat(1.0), det);
-                let t = L::mul(t_scaled, rcp);
-                let t_max = L::mul(ld(tmax), L::splat(DIR_SCALE));
-                let inside = L::gt(t, zero) & L::lt(t, t_max) & !(neg & pos) & !L::eq(det, zero);
-                ok |= (inside & act & !on_edge) << g;
                 edge |= on_edge << g;
-                for (r, x) in out.v.iter_mut().zip([t, u, v, w, rcp]) {
-                    L::store(r.0.as_mut_ptr().add(g), x);
+                // The lanes still in: most pairs of a ray and a triangle end here, before the
+                // division (the lanes are tested alike either way).
+                let one_sign = act & !on_edge & !(neg & pos) & !L::eq(det, zero);
+                if one_sign != 0 {
+                    // 6. Scaled distance, then the real one.
+                    let az = L::mul(sz, az0);
+                    let bz = L::mul(sz, bz0);
+                    let cz = L::mul(sz, cz0);
+                    let t_scaled = L::add(L::add(L::mul(u, az), L::mul(v, bz)), L::mul(w, cz));
+                    let rcp = L::div(L::splat(1.0), det);
+                    let t = L::mul(t_scaled, rcp);
+                    let t_max = L::mul(ld(tmax), L::splat(DIR_SCALE));
+                    let inside = L::gt(t, zero) & L::lt(t, t_max) & one_sign;
+                    if inside != 0 {
+                        ok |= inside << g;
+                        // (Only the hit lanes are read.)
+                        for (r, x) in out.v.iter_mut().zip([t, u, v, w, rcp]) {
+                            L::store(r.0.as_mut_ptr().add(g), x);
+                        }
+                    }
                 }
             }
             g += L::W;
@@ -698,6 +713,52 @@ unsafe fn tri_lanes<L: lanes::Lanes, A: Axes>(
         }
     }
     ok
+}
+
+/// The closest-hit bookkeeping of the one-ray query for the lanes `hits` that hit triangle `id`
+/// (values in `lanes`), `L::W` lanes at a time: each such lane takes the hit's barycentrics, and
+/// where the hit is nearer than its `tmax` (BVH units) also its distance as `tmax` and `id` as
+/// `best`.
+#[inline(always)]
+unsafe fn keep_closer<L: lanes::Lanes>(
+    hits: u64,
+    id: u32,
+    n: usize,
+    lanes: &LaneHits,
+    tmax: &mut Lanes64,
+    best: &mut Lanes64,
+    bary: &mut [Lanes64; 3],
+) {
+    let lane_mask = if L::W == 64 {
+        u64::MAX
+    } else {
+        (1u64 << L::W) - 1
+    };
+    let [t, u, v, w, rcp] = &lanes.v;
+    // SAFETY: the caller runs on kernel `L`; loads and stores stay inside the 64-lane arrays.
+    unsafe {
+        let id = L::splat(f32::from_bits(id));
+        let inv_scale = L::splat(INV_DIR_SCALE);
+        let mut g = 0;
+        while g < n {
+            let h = (hits >> g) & lane_mask;
+            if h != 0 {
+                let r = L::load(rcp.0.as_ptr().add(g));
+                for (b, x) in bary.iter_mut().zip([u, v, w]) {
+                    let at = b.0.as_mut_ptr().add(g);
+                    let x = L::mul(L::load(x.0.as_ptr().add(g)), r);
+                    L::store(at, L::select(h, x, L::load(at)));
+                }
+                let t = L::mul(L::load(t.0.as_ptr().add(g)), inv_scale);
+                let tm = L::load(tmax.0.as_ptr().add(g));
+                let nearer = h & L::lt(t, tm);
+                L::store(tmax.0.as_mut_ptr().add(g), L::select(nearer, t, tm));
+                let at = best.0.as_mut_ptr().add(g);
+                L::store(at, L::select(nearer, id, L::load(at)));
+            }
+            g += L::W;
+        }
+    }
 }
 
 /// The set bits of a mask, lowest first.
