@@ -303,38 +303,25 @@ pub(super) fn primary_dirs_avx512(
     primary_dirs(scene, grid, lanes, dir)
 }
 
-/// `f32::next_up` as selects, so that it vectorises: the same results for every input.
+/// The next float toward +∞ (`UP`, `f32::next_up`) or toward −∞ (`f32::next_down`), as selects so
+/// that it vectorises: the same results for every input. Away from zero the bits step up by one,
+/// toward zero down by one; from ±0 to the smallest subnormal of the step's sign; NaN and the
+/// infinity in the step's direction stay.
 #[inline(always)]
-pub(super) fn next_up(x: f32) -> f32 {
+pub(super) fn next_float<const UP: bool>(x: f32) -> f32 {
     let bits = x.to_bits();
     let abs = bits & 0x7fff_ffff;
+    // A step away from zero: up for positive x stepping up, negative x stepping down.
+    let away = (bits == abs) == UP;
     let next = if abs == 0 {
-        1
-    } else if bits == abs {
+        if UP { 1 } else { 0x8000_0001 }
+    } else if away {
         bits.wrapping_add(1)
     } else {
         bits.wrapping_sub(1)
     };
-    if x.is_nan() || bits == f32::INFINITY.to_bits() {
-        x
-    } else {
-        f32::from_bits(next)
-    }
-}
-
-/// `f32::next_down` as selects, so that it vectorises: the same results for every input.
-#[inline(always)]
-pub(super) fn next_down(x: f32) -> f32 {
-    let bits = x.to_bits();
-    let abs = bits & 0x7fff_ffff;
-    let next = if abs == 0 {
-        0x8000_0001
-    } else if bits == abs {
-        bits.wrapping_sub(1)
-    } else {
-        bits.wrapping_add(1)
-    };
-    if x.is_nan() || bits == f32::NEG_INFINITY.to_bits() {
+    let end = if UP { f32::INFINITY } else { f32::NEG_INFINITY };
+    if x.is_nan() || bits == end.to_bits() {
         x
     } else {
         f32::from_bits(next)
@@ -452,9 +439,9 @@ pub(super) fn point_light_lanes(
         let [ox, oy, oz] = [side(gx), side(gy), side(gz)];
         let round = |x: f32, o: f32| {
             if o > 0.0 {
-                next_up(x)
+                next_float::<true>(x)
             } else if o < 0.0 {
-                next_down(x)
+                next_float::<false>(x)
             } else {
                 x
             }
@@ -471,7 +458,7 @@ pub(super) fn point_light_lanes(
 
 #[cfg(test)]
 mod tests {
-    use super::{next_down, next_up};
+    use super::next_float;
 
     /// The select forms agree with the standard library on every kind of float: zeros of both
     /// signs, subnormals, the largest finite values, infinities, NaNs, and a sweep of bit patterns.
@@ -495,12 +482,12 @@ mod tests {
         let sweep = (0..=u32::MAX).step_by(4099).map(f32::from_bits);
         for x in special.into_iter().chain(sweep) {
             assert_eq!(
-                next_up(x).to_bits(),
+                next_float::<true>(x).to_bits(),
                 x.next_up().to_bits(),
                 "next_up({x:e})"
             );
             assert_eq!(
-                next_down(x).to_bits(),
+                next_float::<false>(x).to_bits(),
                 x.next_down().to_bits(),
                 "next_down({x:e})"
             );
