@@ -3,6 +3,7 @@
 
 mod common;
 
+use common::Rng;
 use glam::Vec3A;
 use phongrt::accel::Kernel;
 use phongrt::aov::Aov;
@@ -110,17 +111,7 @@ fn every_kernel_renders_every_bundled_scene_like_portable() {
     assert!(rendered >= 20, "only {rendered} scenes rendered");
 }
 
-/// SplitMix64.
-struct Rng(u64);
-
 impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
     /// Uniform in [-1, 1).
     fn signed(&mut self) -> f32 {
         (self.next() >> 40) as f32 / (1u64 << 23) as f32 - 1.0
@@ -225,6 +216,24 @@ fn hit_bits(h: &Option<phongrt::geometry::Hit>) -> Option<(u32, String)> {
     h.map(|h| (h.t.to_bits(), format!("{:?}", h.prim)))
 }
 
+/// The reference answers: the portable kernel's one-ray queries, each hit as [`hit_bits`].
+fn portable_one_ray_answers(
+    scene: &mut Scene,
+    rays: &[Ray],
+    queries: &[ShadowQuery],
+) -> (Vec<Option<(u32, String)>>, Vec<Option<u32>>) {
+    scene.set_kernel(Kernel::Portable);
+    let hits = rays
+        .iter()
+        .map(|r| hit_bits(&scene.intersect(r, f32::INFINITY)))
+        .collect();
+    let occ = queries
+        .iter()
+        .map(|q| scene.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of))
+        .collect();
+    (hits, occ)
+}
+
 #[test]
 fn packets_equal_one_ray_queries_on_every_kernel() {
     let mut scene = test_scene();
@@ -243,16 +252,7 @@ fn packets_equal_one_ray_queries_on_every_kernel() {
             exits_of: (i % 4 == 1).then_some((i % 3) as u32),
         })
         .collect();
-    // The portable one-ray answers are the reference.
-    scene.set_kernel(Kernel::Portable);
-    let want_hits: Vec<_> = rays
-        .iter()
-        .map(|r| scene.intersect(r, f32::INFINITY))
-        .collect();
-    let want_occ: Vec<_> = queries
-        .iter()
-        .map(|q| scene.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of))
-        .collect();
+    let (want_hits, want_occ) = portable_one_ray_answers(&mut scene, &rays, &queries);
     let hits = want_hits.iter().filter(|h| h.is_some()).count();
     let blocked = want_occ.iter().filter(|o| o.is_some()).count();
     assert!(
@@ -270,16 +270,8 @@ fn packets_equal_one_ray_queries_on_every_kernel() {
         scene.occluders(&queries, &mut got_occ, &mut scratch);
         for i in 0..rays.len() {
             let one = scene.intersect(&rays[i], f32::INFINITY);
-            assert_eq!(
-                hit_bits(&one),
-                hit_bits(&want_hits[i]),
-                "{k:?} one-ray hit {i}"
-            );
-            assert_eq!(
-                hit_bits(&got_hits[i]),
-                hit_bits(&want_hits[i]),
-                "{k:?} packet hit {i}"
-            );
+            assert_eq!(hit_bits(&one), want_hits[i], "{k:?} one-ray hit {i}");
+            assert_eq!(hit_bits(&got_hits[i]), want_hits[i], "{k:?} packet hit {i}");
             let q = &queries[i];
             let one = scene.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of);
             assert_eq!(one, want_occ[i], "{k:?} one-ray occluder {i}");
@@ -376,15 +368,7 @@ fn tile_shaped_slices_equal_one_ray_queries_on_every_kernel() {
             });
         }
     }
-    scene.set_kernel(Kernel::Portable);
-    let want_hits: Vec<_> = rays
-        .iter()
-        .map(|r| hit_bits(&scene.intersect(r, f32::INFINITY)))
-        .collect();
-    let want_occ: Vec<_> = queries
-        .iter()
-        .map(|q| scene.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of))
-        .collect();
+    let (want_hits, want_occ) = portable_one_ray_answers(&mut scene, &rays, &queries);
     let hits = want_hits.iter().filter(|h| h.is_some()).count();
     let blocked = want_occ.iter().filter(|o| o.is_some()).count();
     assert!(hits > rays.len() / 2, "{hits} of {} rays hit", rays.len());

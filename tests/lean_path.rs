@@ -3,6 +3,9 @@
 //! spot, directional and head lights with every attenuation, one-sided and two-sided lighting, fog,
 //! shadows on and off, the terminator fix on and off, 1 to 5 samples, near and far cameras.
 
+mod common;
+
+use common::Rng;
 use phongrt::film::Film;
 use phongrt::integrator::{Frame, TileScratch};
 use phongrt::render::{RenderOptions, render_with_path};
@@ -11,18 +14,7 @@ use phongrt::scene_file::SceneFile;
 use phongrt::variants::RenderPath;
 use std::path::Path;
 
-/// A small deterministic generator (SplitMix64), so that every run tests the same scenes.
-struct Rng(u64);
-
 impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
     /// Uniform in [lo, hi).
     fn f(&mut self, lo: f64, hi: f64) -> f64 {
         lo + (hi - lo) * (self.next() >> 11) as f64 / (1u64 << 53) as f64

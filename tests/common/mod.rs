@@ -630,3 +630,17 @@ pub fn wait_until_catching(pid: u32, signal: i32) {
         std::thread::sleep(std::time::Duration::from_millis(1));
     }
 }
+
+/// A small deterministic generator (SplitMix64), so that every run tests the same values; each test
+/// file adds the draws it needs in its own `impl Rng`.
+pub struct Rng(pub u64);
+
+impl Rng {
+    pub fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+}
