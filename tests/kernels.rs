@@ -212,16 +212,19 @@ fn test_rays(rng: &mut Rng) -> Vec<Ray> {
 }
 
 /// Hits compared bit for bit (distance, primitive, barycentrics).
-fn hit_bits(h: &Option<phongrt::geometry::Hit>) -> Option<(u32, String)> {
+fn hit_bits(h: &Option<phongrt::geometry::Hit>) -> HitBits {
     h.map(|h| (h.t.to_bits(), format!("{:?}", h.prim)))
 }
+
+/// A hit as [`hit_bits`] gives it.
+type HitBits = Option<(u32, String)>;
 
 /// The reference answers: the portable kernel's one-ray queries, each hit as [`hit_bits`].
 fn portable_one_ray_answers(
     scene: &mut Scene,
     rays: &[Ray],
     queries: &[ShadowQuery],
-) -> (Vec<Option<(u32, String)>>, Vec<Option<u32>>) {
+) -> (Vec<HitBits>, Vec<Option<u32>>) {
     scene.set_kernel(Kernel::Portable);
     let hits = rays
         .iter()
