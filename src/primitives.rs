@@ -92,6 +92,13 @@ impl Plane {
 
 impl Primitives {
     /// Runs every BVH query on `kernel`; see [`crate::scene::Scene::set_kernel`].
+    /// The kernel the queries run on (the process's where the scene has no BVH).
+    pub(crate) fn kernel(&self) -> Kernel {
+        let tri = self.tri_bvh.as_ref().map(Triangles::kernel);
+        let sphere = self.sphere_bvh.as_ref().map(Boxes::kernel);
+        tri.or(sphere).unwrap_or_else(Kernel::current)
+    }
+
     pub(crate) fn set_kernel(&mut self, kernel: Kernel) {
         if let Some(b) = &mut self.tri_bvh {
             b.set_kernel(kernel);

@@ -206,6 +206,11 @@ impl Scene {
         self.prims.set_kernel(kernel);
     }
 
+    /// The kernel the ray queries run on ([`Scene::set_kernel`]).
+    pub fn kernel(&self) -> Kernel {
+        self.prims.kernel()
+    }
+
     /// The corners of triangle `index` (BVH order).
     #[inline]
     fn tri(&self, index: u32) -> [Vec3A; 3] {

@@ -303,6 +303,11 @@ impl Boxes {
         self.tree.set_kernel(kernel);
     }
 
+    /// The kernel its queries run on.
+    pub fn kernel(&self) -> Kernel {
+        self.tree.kernel
+    }
+
     /// The closest primitive along `ray` in `(0, t_max)`: `f(t_max, i)` tests primitive `i` (BVH
     /// order) for a hit nearer than `t_max` (world units). Returns its index and distance.
     pub fn closest(

@@ -386,6 +386,11 @@ impl Triangles {
         self.tree.set_kernel(kernel);
     }
 
+    /// The kernel its queries run on.
+    pub fn kernel(&self) -> Kernel {
+        self.tree.kernel
+    }
+
     pub fn len(&self) -> usize {
         self.tris.len()
     }

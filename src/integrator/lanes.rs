@@ -127,8 +127,9 @@ pub(super) struct LightLanes {
     pub(super) t_max: [f32; LANES],
 }
 
-/// The instruction set the lanes are compiled for, chosen once per render: the widest this CPU has,
-/// or the one `PHONGRT_KERNEL` names (as for the ray kernels). Every choice gives the same bits.
+/// The instruction set the lanes are compiled for, chosen once per render to match the scene's ray
+/// kernel ([`Wide::for_kernel`]; so `PHONGRT_KERNEL` and `Scene::set_kernel` pick both). Every choice
+/// gives the same bits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(super) enum Wide {
     /// The target's baseline (SSE2 on x86_64; plain Rust elsewhere).
@@ -175,22 +176,23 @@ impl Wide {
             && std::arch::is_x86_feature_detected!("avx2")
     }
 
-    pub(super) fn detect() -> Wide {
+    /// The set that matches the ray kernel named `kernel` (the scene's, see `Scene::kernel`): the
+    /// baseline for `portable` and `sse2`, AVX2 for `avx2`, AVX-512 for `avx512` where the CPU
+    /// also has AVX-512DQ (the lanes' 64-bit multiplies), else AVX2.
+    pub(super) fn for_kernel(kernel: &str) -> Wide {
         #[cfg(target_arch = "x86_64")]
         {
-            let kernel = std::env::var("PHONGRT_KERNEL").unwrap_or_default();
-            let avx512 = Wide::has_avx512();
-            let avx2 = std::arch::is_x86_feature_detected!("avx2");
-            match kernel.as_str() {
-                "portable" | "sse2" => Wide::Base,
-                "avx2" if avx2 => Wide::Avx2,
-                _ if avx512 && kernel != "avx2" => Wide::Avx512,
-                _ if avx2 => Wide::Avx2,
+            match kernel {
+                "avx512" if Wide::has_avx512() => Wide::Avx512,
+                "avx512" | "avx2" => Wide::Avx2,
                 _ => Wide::Base,
             }
         }
         #[cfg(not(target_arch = "x86_64"))]
-        Wide::Base
+        {
+            let _ = kernel;
+            Wide::Base
+        }
     }
 
     /// [`primary_dirs`] compiled for this instruction set.

@@ -223,7 +223,7 @@ impl<'a> Frame<'a> {
             illustrate,
             features,
             lean,
-            wide: Wide::detect(),
+            wide: Wide::for_kernel(scene.kernel().name()),
         }
     }
 
