@@ -12,38 +12,34 @@ use super::lanes::{
 use super::{Frame, NO_QUERY, RayCounts, TileScratch};
 use crate::geometry::{Prim, Ray, SurfacePoint};
 use crate::scene::ShadowQuery;
-use crate::shading::{self, LightTerms, Terms, eval_light64};
+use crate::shading::eval_light64;
 use crate::shadows::shadow_query;
 
-/// One primary sample on the lean path ([`Frame::pixels_lean`]).
-#[derive(Clone, Copy, Debug, Default)]
-pub(super) struct LeanSample {
-    /// The material's own terms; the lights' are added once their shadow rays are answered.
-    pub(super) terms: Terms,
-    /// The distance from the eye (only computed with fog).
-    pub(super) t: f32,
-    pub(super) hit: bool,
-}
-
-/// One light at a [`LeanSample`] that hit: its unshadowed terms and its shadow query.
-#[derive(Clone, Copy, Debug)]
-pub(super) struct LeanLight {
-    pub(super) lt: LightTerms,
-    /// Index of its shadow ray in the queries, or [`NO_QUERY`] (then nothing can block it).
-    pub(super) query: u32,
-}
-
-/// The lean path's buffers, reused from tile to tile.
+/// The lean path's buffers, reused from tile to tile. Per sample and per (sample, light) they hold
+/// only what the pixel's sum reads once the shadow rays are answered, in columns.
 #[derive(Default)]
 pub(super) struct LeanScratch {
-    pub(super) samples: Vec<LeanSample>,
-    /// Per hit sample, one per light, in light order.
-    pub(super) lights: Vec<LeanLight>,
+    /// Per sample: whether its primary ray hit.
+    pub(super) hit: Vec<bool>,
+    /// Per sample: the distance from the eye (only computed with fog).
+    pub(super) t: Vec<f32>,
+    /// Per sample that hit: emission + ambient, every light's ambient term added in light order
+    /// (the part of the terms no shadow ray changes).
+    pub(super) pre: Vec<Vec3A>,
+    /// Per (sample, light), at `sample · lights + light`: the light's unshadowed diffuse term.
+    pub(super) diffuse: Vec<Vec3A>,
+    /// Per (sample, light): index of its shadow ray in the queries, or [`NO_QUERY`] (then nothing
+    /// can block it).
+    pub(super) query: Vec<u32>,
     pub(super) queries: Vec<ShadowQuery>,
     /// Per light: its constants where it is a point source (lit in lanes), else `None`.
     pub(super) point_lights: Vec<Option<PointLight>>,
     /// Per light: the current batch's results where it is a point source.
     pub(super) light_lanes: Vec<LightLanes>,
+    /// Per (material, light), at `material · lights + light`: ka·La and kd·Ld, the products the
+    /// terms start from.
+    pub(super) ka_la: Vec<Vec3A>,
+    pub(super) kd_ld: Vec<Vec3A>,
 }
 
 impl Frame<'_> {
@@ -106,8 +102,16 @@ impl Frame<'_> {
         ts.counts.primary += ts.rays.len() as u64;
         scene.intersect_all(&ts.rays, &mut ts.hits, &mut ts.occluders);
         let lean = &mut ts.lean;
-        lean.samples.clear();
-        lean.lights.clear();
+        let ns = ts.rays.len();
+        lean.hit.clear();
+        lean.hit.resize(ns, false);
+        if FOG {
+            lean.t.clear();
+            lean.t.resize(ns, 0.0);
+        }
+        lean.pre.resize(ns, Vec3A::ZERO);
+        lean.diffuse.resize(ns * nl, Vec3A::ZERO);
+        lean.query.resize(ns * nl, NO_QUERY);
         lean.queries.clear();
         lean.point_lights.clear();
         lean.point_lights.extend(scene.lights.iter().map(|light| {
@@ -124,24 +128,23 @@ impl Frame<'_> {
                 })
         }));
         lean.light_lanes.resize_with(nl, LightLanes::default);
-        // The hits in batches of LANES, in sample order, so that lights and queries are pushed in
-        // the order of the general path.
+        lean.ka_la.clear();
+        lean.kd_ld.clear();
+        for material in &scene.materials {
+            for light in &scene.lights {
+                lean.ka_la.push(material.ambient * light.ambient);
+                lean.kd_ld.push(material.diffuse * light.diffuse);
+            }
+        }
+        // The hits in batches of LANES, in sample order, so that the queries are pushed in the order
+        // of the general path.
         let mut batch = HitBatch::default();
         for (k, (ray, &hit)) in ts.rays.iter().zip(&ts.hits).enumerate() {
-            let Some(hit) = hit else {
-                lean.samples.push(LeanSample::default());
-                continue;
-            };
-            let t = if FOG {
-                (hit.t as f64 + scene.primary_offset(ray)) as f32
-            } else {
-                0.0
-            };
-            lean.samples.push(LeanSample {
-                terms: Terms::default(),
-                t,
-                hit: true,
-            });
+            let Some(hit) = hit else { continue };
+            lean.hit[k] = true;
+            if FOG {
+                lean.t[k] = (hit.t as f64 + scene.primary_offset(ray)) as f32;
+            }
             batch.push(scene, k as u32, ray, &hit);
             if batch.n == LANES {
                 self.shade_batch(&batch, lean, &mut ts.counts);
@@ -152,7 +155,9 @@ impl Frame<'_> {
             self.shade_batch(&batch, lean, &mut ts.counts);
         }
         scene.occluders(&lean.queries, &mut ts.answers, &mut ts.occluders);
-        // Each pixel: its samples' terms completed with the verdicts, summed in sample order.
+        // Each pixel: its samples' terms completed with the verdicts, summed in sample order. The
+        // terms' sum is `Terms::total`: ((emission + ambient) + diffuse) + specular, where no lean
+        // term has a specular part (each light's is +0, and so is their visibility-weighted sum).
         let fog = if FOG { scene.fog } else { None };
         let (f_miss, bg) = match fog {
             Some(fg) if fg.background => (0.0, fg.color),
@@ -163,28 +168,30 @@ impl Frame<'_> {
         let inv = 1.0 / grid.n as f32;
         ts.rgba.resize(pixels.len(), [0.0; 4]);
         ts.layers.resize(pixels.len() * self.layout.channels, 0.0);
-        let mut at = 0;
-        for (rgba, samples) in ts.rgba.iter_mut().zip(lean.samples.chunks_exact(n)) {
+        for (p, rgba) in ts.rgba.iter_mut().enumerate() {
             let mut beauty = Vec3A::ZERO;
             let mut covered = 0u32;
-            for sample in samples {
-                if !sample.hit {
+            for k in p * n..(p + 1) * n {
+                if !lean.hit[k] {
                     beauty += miss;
                     continue;
                 }
                 covered += 1;
-                let mut terms = sample.terms;
-                for ll in &lean.lights[at..at + nl] {
-                    let blocked = ll.query != NO_QUERY && ts.answers[ll.query as usize].is_some();
+                let mut diffuse = Vec3A::ZERO;
+                let at = k * nl;
+                for (d, &query) in lean.diffuse[at..at + nl]
+                    .iter()
+                    .zip(&lean.query[at..at + nl])
+                {
+                    let blocked = query != NO_QUERY && ts.answers[query as usize].is_some();
                     let vis = if blocked { 0.0 } else { 1.0 };
-                    terms.ambient += ll.lt.ambient;
-                    terms.diffuse += ll.lt.diffuse * vis;
-                    terms.specular += ll.lt.specular * vis;
+                    diffuse += *d * vis;
                 }
-                at += nl;
-                let f = fog.map_or(1.0, |fg| fg.factor(sample.t));
+                let total = lean.pre[k] + diffuse + Vec3A::ZERO;
+                let t = if FOG { lean.t[k] } else { 0.0 };
+                let f = fog.map_or(1.0, |fg| fg.factor(t));
                 let fog_part = fog.map_or(Vec3A::ZERO, |fg| fg.color * (1.0 - f));
-                beauty += terms.total() * f + fog_part;
+                beauty += total * f + fog_part;
             }
             *rgba = [
                 beauty.x * inv,
@@ -196,8 +203,8 @@ impl Frame<'_> {
     }
 
     /// The lean path's shading of a batch of hits, in lanes: normals, then each point light at
-    /// every lane ([`shade_lanes`]); then per hit, in order, the material's terms into its sample,
-    /// each light's terms and shadow query pushed (other lights evaluated one hit at a time, as
+    /// every lane ([`shade_lanes`]); then per hit, in order, its terms without the shadow rays'
+    /// verdicts and its shadow queries pushed (other lights evaluated one hit at a time, as
     /// [`Frame::prepare`] does).
     pub(super) fn shade_batch(
         &self,
@@ -206,6 +213,7 @@ impl Frame<'_> {
         counts: &mut RayCounts,
     ) {
         let scene = self.scene;
+        let nl = scene.lights.len();
         let mut normals = NormalLanes::default();
         self.wide.shade_lanes(
             &batch.lanes,
@@ -215,22 +223,22 @@ impl Frame<'_> {
             &mut lean.light_lanes,
         );
         for j in 0..batch.n {
-            let material = &scene.materials[batch.material[j] as usize];
+            let m = batch.material[j] as usize;
+            let material = &scene.materials[m];
             let k = batch.sample[j] as usize;
-            lean.samples[k].terms = shading::base_terms(&scene.lighting, material);
-            let n_shade = normals.n_shade(j);
-            let n_geom = normals.n_geom(j);
+            // `shading::base_terms`, then each light's ambient term added in light order.
+            let mut ambient = material.ambient * scene.lighting.global_ambient;
             for (i, light) in scene.lights.iter().enumerate() {
                 let mut query = NO_QUERY;
-                let lt = match &lean.point_lights[i] {
+                let (a, d) = match &lean.point_lights[i] {
                     Some(_) => {
                         let out = &lean.light_lanes[i];
                         // `eval_light64` without the specular lobe, from the lanes' values.
-                        let mut lt = LightTerms::default();
+                        let (mut a, mut d) = (Vec3A::ZERO, Vec3A::ZERO);
                         if out.k[j] != 0.0 {
-                            lt.ambient = material.ambient * light.ambient * (out.k[j] as f32);
+                            a = lean.ka_la[m * nl + i] * (out.k[j] as f32);
                             if out.n_dot_l64_positive[j] {
-                                lt.diffuse = material.diffuse * light.diffuse * out.diffuse_k[j];
+                                d = lean.kd_ld[m * nl + i] * out.diffuse_k[j];
                             }
                         }
                         if out.ask[j] {
@@ -247,18 +255,19 @@ impl Frame<'_> {
                                 });
                             }
                         }
-                        lt
+                        (a, d)
                     }
                     None => {
                         // Other lights one hit at a time, as `Frame::prepare` does.
                         let p = lane3(&batch.lanes.p, j);
+                        let n_shade = normals.n_shade(j);
                         let n_shade64 = n_shade.as_dvec3();
                         let sp = SurfacePoint {
                             p,
                             p64: p.as_dvec3(),
                             n_shade64,
                             p_error: lane3(&batch.lanes.p_error, j),
-                            n_geom,
+                            n_geom: normals.n_geom(j),
                             n_shade,
                             object: batch.object[j],
                             material: batch.material[j],
@@ -267,14 +276,13 @@ impl Frame<'_> {
                                 b: batch.tri[j].1,
                             },
                         };
-                        let (lighting, p64) = (&scene.lighting, sp.p64);
                         // No specular lobe: the viewer direction is never read.
                         let e = eval_light64::<false>(
-                            lighting,
+                            &scene.lighting,
                             light,
                             material,
                             p,
-                            p64,
+                            sp.p64,
                             n_shade64,
                             DVec3::ZERO,
                         );
@@ -290,11 +298,14 @@ impl Frame<'_> {
                                 lean.queries.push(q);
                             }
                         }
-                        e.terms
+                        (e.terms.ambient, e.terms.diffuse)
                     }
                 };
-                lean.lights.push(LeanLight { lt, query });
+                ambient += a;
+                lean.diffuse[k * nl + i] = d;
+                lean.query[k * nl + i] = query;
             }
+            lean.pre[k] = material.emission + ambient;
         }
     }
 }
