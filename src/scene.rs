@@ -409,6 +409,34 @@ impl Scene {
         );
     }
 
+    /// [`Scene::occluders`] for a scene of triangles only ([`Scene::triangles_only`]), the queries
+    /// named by index: `query(k)` for each `k` of `ks`, the answer written to `out[k]`.
+    pub(crate) fn triangle_occluders(
+        &self,
+        ks: &[u32],
+        query: impl Fn(usize) -> ShadowQuery,
+        out: &mut [Option<u32>],
+        scratch: &mut OccluderScratch,
+    ) {
+        debug_assert!(self.triangles_only());
+        let Some(tris) = &self.prims.tri_bvh else {
+            return;
+        };
+        tris.any_all(
+            ks,
+            |k| {
+                let q = query(k);
+                (q.ray, q.t_max)
+            },
+            |k, id| {
+                let q = query(k);
+                self.blocks(id, q.ray.dir, q.exits_of)
+            },
+            out,
+            &mut scratch.packets,
+        );
+    }
+
     /// The surface point of a hit, with its error bound and both normals. The point comes from the
     /// primitive, in f64: barycentric interpolation of the triangle's vertices, or the f32 ray met
     /// with the f64 sphere or plane; `p` is its rounding.

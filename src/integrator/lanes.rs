@@ -22,6 +22,12 @@ pub(super) fn lane3(v: &Lanes3, j: usize) -> Vec3A {
     Vec3A::new(v[0][j], v[1][j], v[2][j])
 }
 
+/// `v` in every lane.
+#[inline(always)]
+pub(super) fn splat3(v: Vec3A) -> Lanes3 {
+    [[v.x; LANES], [v.y; LANES], [v.z; LANES]]
+}
+
 #[inline(always)]
 pub(super) fn set_lane3(v: &mut Lanes3, j: usize, x: Vec3A) {
     v[0][j] = x.x;
@@ -125,6 +131,27 @@ pub(super) struct LightLanes {
     pub(super) origin: Lanes3,
     pub(super) dir: Lanes3,
     pub(super) t_max: [f32; LANES],
+    /// The unshadowed diffuse term kd·Ld·(n·l · spot·att) (+0 where the light does not reach or
+    /// the point faces away).
+    pub(super) diffuse: Lanes3,
+}
+
+/// What a batch's pixel sums read besides its lights: emission + ambient (every light's ambient
+/// term added in light order), and each hit's object (its shadow rays may ignore its exits).
+#[derive(Default)]
+#[repr(align(64))]
+pub(super) struct BatchTerms {
+    pub(super) pre: Lanes3,
+    pub(super) object: [u32; LANES],
+}
+
+/// A batch's material constants in lanes: emission, and for one light ka·La and kd·Ld.
+#[derive(Default)]
+#[repr(align(64))]
+pub(super) struct MaterialLanes {
+    pub(super) emission: Lanes3,
+    pub(super) ka_la: Lanes3,
+    pub(super) kd_ld: Lanes3,
 }
 
 /// The instruction set the lanes are compiled for, chosen once per render to match the scene's ray
@@ -214,6 +241,19 @@ impl Wide {
         }
     }
 
+    /// [`point_terms`] compiled for this instruction set.
+    #[inline]
+    pub(super) fn point_terms(self, m: &MaterialLanes, out: &mut LightLanes, ambient: &mut Lanes3) {
+        match self {
+            Wide::Base => point_terms(m, out, ambient),
+            // SAFETY: `detect` picks these only where the CPU has the features.
+            #[cfg(target_arch = "x86_64")]
+            Wide::Avx2 => unsafe { point_terms_avx2(m, out, ambient) },
+            #[cfg(target_arch = "x86_64")]
+            Wide::Avx512 => unsafe { point_terms_avx512(m, out, ambient) },
+        }
+    }
+
     /// [`shade_lanes`] compiled for this instruction set.
     #[inline]
     pub(super) fn shade_lanes(
@@ -257,6 +297,43 @@ pub(super) fn shade_lanes_avx512(
     out: &mut [LightLanes],
 ) {
     shade_lanes(s, two_sided, lights, normals, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+pub(super) fn point_terms_avx2(m: &MaterialLanes, out: &mut LightLanes, ambient: &mut Lanes3) {
+    point_terms(m, out, ambient)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq,avx2")]
+pub(super) fn point_terms_avx512(m: &MaterialLanes, out: &mut LightLanes, ambient: &mut Lanes3) {
+    point_terms(m, out, ambient)
+}
+
+/// One point light's terms at every lane from its [`point_light_lanes`] values, as `eval_light64`
+/// (without the specular lobe) makes them: ka·La·(spot·att) added to `ambient`, and the diffuse term
+/// kd·Ld·(n·l · spot·att) into `out.diffuse`, each +0 where spot·att is 0 (the diffuse also where
+/// n·l ≤ 0).
+#[inline(always)]
+pub(super) fn point_terms(m: &MaterialLanes, out: &mut LightLanes, ambient: &mut Lanes3) {
+    for c in 0..3 {
+        for j in 0..LANES {
+            let on = out.k[j] != 0.0;
+            let a = if on {
+                m.ka_la[c][j] * (out.k[j] as f32)
+            } else {
+                0.0
+            };
+            ambient[c][j] += a;
+            let lit = on && out.n_dot_l64_positive[j];
+            out.diffuse[c][j] = if lit {
+                m.kd_ld[c][j] * out.diffuse_k[j]
+            } else {
+                0.0
+            };
+        }
+    }
 }
 
 /// Samples of a tile in lanes: pixel (x, y), sample index s and its cell (cx, cy) in the grid.

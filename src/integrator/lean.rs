@@ -7,40 +7,40 @@
 use glam::{DVec3, Vec3A};
 
 use super::lanes::{
-    HitBatch, LANES, Lanes3, LightLanes, NormalLanes, PointLight, SampleLanes, lane3,
+    BatchTerms, HitBatch, LANES, Lanes3, LightLanes, MaterialLanes, NormalLanes, PointLight,
+    SampleLanes, lane3, set_lane3, splat3,
 };
-use super::{Frame, NO_QUERY, RayCounts, TileScratch};
+use super::{Frame, RayCounts, TileScratch};
 use crate::geometry::{Prim, Ray, SurfacePoint};
 use crate::scene::ShadowQuery;
 use crate::shading::eval_light64;
 use crate::shadows::shadow_query;
 
-/// The lean path's buffers, reused from tile to tile. Per sample and per (sample, light) they hold
-/// only what the pixel's sum reads once the shadow rays are answered, in columns.
+/// The lean path's buffers, reused from tile to tile. Hits are numbered in sample order and shaded
+/// in batches of [`LANES`]; what the pixel sums read once the shadow rays are answered stays in the
+/// batches' lanes.
 #[derive(Default)]
 pub(super) struct LeanScratch {
-    /// Per sample: whether its primary ray hit.
-    pub(super) hit: Vec<bool>,
+    /// Per sample: the number of its hit, or [`NO_HIT`].
+    pub(super) hit_of: Vec<u32>,
     /// Per sample: the distance from the eye (only computed with fog).
     pub(super) t: Vec<f32>,
-    /// Per sample that hit: emission + ambient, every light's ambient term added in light order
-    /// (the part of the terms no shadow ray changes).
-    pub(super) pre: Vec<Vec3A>,
-    /// Per (sample, light), at `sample · lights + light`: the light's unshadowed diffuse term.
-    pub(super) diffuse: Vec<Vec3A>,
-    /// Per (sample, light): index of its shadow ray in the queries, or [`NO_QUERY`] (then nothing
-    /// can block it).
-    pub(super) query: Vec<u32>,
-    pub(super) queries: Vec<ShadowQuery>,
+    /// Per batch of hits.
+    pub(super) batches: Vec<BatchTerms>,
+    /// Per batch and light, at `batch · lights + light`: the light at the batch's hits.
+    pub(super) lights: Vec<LightLanes>,
+    /// The shadow rays to trace, each named `hit · lights + light`.
+    pub(super) todo: Vec<u32>,
     /// Per light: its constants where it is a point source (lit in lanes), else `None`.
     pub(super) point_lights: Vec<Option<PointLight>>,
-    /// Per light: the current batch's results where it is a point source.
-    pub(super) light_lanes: Vec<LightLanes>,
     /// Per (material, light), at `material · lights + light`: ka·La and kd·Ld, the products the
     /// terms start from.
     pub(super) ka_la: Vec<Vec3A>,
     pub(super) kd_ld: Vec<Vec3A>,
 }
+
+/// No hit: the sample's primary ray missed.
+const NO_HIT: u32 = u32::MAX;
 
 impl Frame<'_> {
     /// [`Frame::pixels`] for a beauty-only render of triangles without specular lobes or
@@ -103,16 +103,13 @@ impl Frame<'_> {
         scene.intersect_all(&ts.rays, &mut ts.hits, &mut ts.occluders);
         let lean = &mut ts.lean;
         let ns = ts.rays.len();
-        lean.hit.clear();
-        lean.hit.resize(ns, false);
+        lean.hit_of.clear();
+        lean.hit_of.resize(ns, NO_HIT);
         if FOG {
             lean.t.clear();
             lean.t.resize(ns, 0.0);
         }
-        lean.pre.resize(ns, Vec3A::ZERO);
-        lean.diffuse.resize(ns * nl, Vec3A::ZERO);
-        lean.query.resize(ns * nl, NO_QUERY);
-        lean.queries.clear();
+        lean.todo.clear();
         lean.point_lights.clear();
         lean.point_lights.extend(scene.lights.iter().map(|light| {
             light
@@ -127,7 +124,6 @@ impl Frame<'_> {
                     terminator_fix: scene.terminator_fix,
                 })
         }));
-        lean.light_lanes.resize_with(nl, LightLanes::default);
         lean.ka_la.clear();
         lean.kd_ld.clear();
         for material in &scene.materials {
@@ -136,25 +132,45 @@ impl Frame<'_> {
                 lean.kd_ld.push(material.diffuse * light.diffuse);
             }
         }
-        // The hits in batches of LANES, in sample order, so that the queries are pushed in the order
-        // of the general path.
+        // The hits in batches of LANES, in sample order.
         let mut batch = HitBatch::default();
+        let mut nb = 0;
+        let mut nh = 0u32;
         for (k, (ray, &hit)) in ts.rays.iter().zip(&ts.hits).enumerate() {
             let Some(hit) = hit else { continue };
-            lean.hit[k] = true;
+            lean.hit_of[k] = nh;
+            nh += 1;
             if FOG {
                 lean.t[k] = (hit.t as f64 + scene.primary_offset(ray)) as f32;
             }
             batch.push(scene, k as u32, ray, &hit);
             if batch.n == LANES {
-                self.shade_batch(&batch, lean, &mut ts.counts);
+                self.shade_batch(&batch, nb, lean, &mut ts.counts);
                 batch.n = 0;
+                nb += 1;
             }
         }
         if batch.n > 0 {
-            self.shade_batch(&batch, lean, &mut ts.counts);
+            self.shade_batch(&batch, nb, lean, &mut ts.counts);
         }
-        scene.occluders(&lean.queries, &mut ts.answers, &mut ts.occluders);
+        // The shadow rays, each read from its batch's lanes.
+        ts.answers.clear();
+        ts.answers.resize(nh as usize * nl, None);
+        let (batches, lights) = (&lean.batches, &lean.lights);
+        let query = |q: usize| {
+            let (h, i) = (q / nl, q % nl);
+            let (b, j) = (h / LANES, h % LANES);
+            let ll = &lights[b * nl + i];
+            ShadowQuery {
+                ray: Ray {
+                    origin: lane3(&ll.origin, j),
+                    dir: lane3(&ll.dir, j),
+                },
+                t_max: ll.t_max[j],
+                exits_of: ll.band[j].then_some(batches[b].object[j]),
+            }
+        };
+        scene.triangle_occluders(&lean.todo, query, &mut ts.answers, &mut ts.occluders);
         // Each pixel: its samples' terms completed with the verdicts, summed in sample order. The
         // terms' sum is `Terms::total`: ((emission + ambient) + diffuse) + specular, where no lean
         // term has a specular part (each light's is +0, and so is their visibility-weighted sum).
@@ -172,22 +188,21 @@ impl Frame<'_> {
             let mut beauty = Vec3A::ZERO;
             let mut covered = 0u32;
             for k in p * n..(p + 1) * n {
-                if !lean.hit[k] {
+                let h = lean.hit_of[k];
+                if h == NO_HIT {
                     beauty += miss;
                     continue;
                 }
                 covered += 1;
+                let (b, j) = (h as usize / LANES, h as usize % LANES);
                 let mut diffuse = Vec3A::ZERO;
-                let at = k * nl;
-                for (d, &query) in lean.diffuse[at..at + nl]
-                    .iter()
-                    .zip(&lean.query[at..at + nl])
-                {
-                    let blocked = query != NO_QUERY && ts.answers[query as usize].is_some();
+                for (i, ll) in lean.lights[b * nl..(b + 1) * nl].iter().enumerate() {
+                    // Not asked or no ray: nothing blocks it (its answer stays `None`).
+                    let blocked = ts.answers[h as usize * nl + i].is_some();
                     let vis = if blocked { 0.0 } else { 1.0 };
-                    diffuse += *d * vis;
+                    diffuse += lane3(&ll.diffuse, j) * vis;
                 }
-                let total = lean.pre[k] + diffuse + Vec3A::ZERO;
+                let total = lane3(&lean.batches[b].pre, j) + diffuse + Vec3A::ZERO;
                 let t = if FOG { lean.t[k] } else { 0.0 };
                 let f = fog.map_or(1.0, |fg| fg.factor(t));
                 let fog_part = fog.map_or(Vec3A::ZERO, |fg| fg.color * (1.0 - f));
@@ -202,110 +217,132 @@ impl Frame<'_> {
         }
     }
 
-    /// The lean path's shading of a batch of hits, in lanes: normals, then each point light at
-    /// every lane ([`shade_lanes`]); then per hit, in order, its terms without the shadow rays'
-    /// verdicts and its shadow queries pushed (other lights evaluated one hit at a time, as
-    /// [`Frame::prepare`] does).
+    /// The lean path's shading of batch `b` of the hits, in lanes: normals, then each point light
+    /// at every lane ([`shade_lanes`]); then the terms without the shadow rays' verdicts (other
+    /// lights evaluated one hit at a time, as [`Frame::prepare`] does) and the shadow rays to trace.
     pub(super) fn shade_batch(
         &self,
         batch: &HitBatch,
+        b: usize,
         lean: &mut LeanScratch,
         counts: &mut RayCounts,
     ) {
         let scene = self.scene;
         let nl = scene.lights.len();
+        if lean.batches.len() <= b {
+            lean.batches.resize_with(b + 1, BatchTerms::default);
+            lean.lights.resize_with((b + 1) * nl, LightLanes::default);
+        }
+        let terms = &mut lean.batches[b];
+        let out = &mut lean.lights[b * nl..(b + 1) * nl];
         let mut normals = NormalLanes::default();
         self.wide.shade_lanes(
             &batch.lanes,
             scene.lighting.two_sided,
             &lean.point_lights,
             &mut normals,
-            &mut lean.light_lanes,
+            out,
         );
-        for j in 0..batch.n {
-            let m = batch.material[j] as usize;
-            let material = &scene.materials[m];
-            let k = batch.sample[j] as usize;
-            // `shading::base_terms`, then each light's ambient term added in light order.
-            let mut ambient = material.ambient * scene.lighting.global_ambient;
-            for (i, light) in scene.lights.iter().enumerate() {
-                let mut query = NO_QUERY;
-                let (a, d) = match &lean.point_lights[i] {
-                    Some(_) => {
-                        let out = &lean.light_lanes[i];
-                        // `eval_light64` without the specular lobe, from the lanes' values.
-                        let (mut a, mut d) = (Vec3A::ZERO, Vec3A::ZERO);
-                        if out.k[j] != 0.0 {
-                            a = lean.ka_la[m * nl + i] * (out.k[j] as f32);
-                            if out.n_dot_l64_positive[j] {
-                                d = lean.kd_ld[m * nl + i] * out.diffuse_k[j];
-                            }
-                        }
-                        if out.ask[j] {
-                            counts.shadow += 1;
-                            if out.has_ray[j] {
-                                query = lean.queries.len() as u32;
-                                lean.queries.push(ShadowQuery {
-                                    ray: Ray {
-                                        origin: lane3(&out.origin, j),
-                                        dir: lane3(&out.dir, j),
-                                    },
-                                    t_max: out.t_max[j],
-                                    exits_of: out.band[j].then_some(batch.object[j]),
-                                });
-                            }
-                        }
-                        (a, d)
-                    }
-                    None => {
-                        // Other lights one hit at a time, as `Frame::prepare` does.
-                        let p = lane3(&batch.lanes.p, j);
-                        let n_shade = normals.n_shade(j);
-                        let n_shade64 = n_shade.as_dvec3();
-                        let sp = SurfacePoint {
-                            p,
-                            p64: p.as_dvec3(),
-                            n_shade64,
-                            p_error: lane3(&batch.lanes.p_error, j),
-                            n_geom: normals.n_geom(j),
-                            n_shade,
-                            object: batch.object[j],
-                            material: batch.material[j],
-                            prim: Prim::Triangle {
-                                index: batch.tri[j].0,
-                                b: batch.tri[j].1,
-                            },
-                        };
-                        // No specular lobe: the viewer direction is never read.
-                        let e = eval_light64::<false>(
-                            &scene.lighting,
-                            light,
-                            material,
-                            p,
-                            sp.p64,
-                            n_shade64,
-                            DVec3::ZERO,
-                        );
-                        let inc = e.incident;
-                        // The test of `shadows::classify`: a shadow ray where the light reaches a
-                        // point that does not face away from it (a NaN cosine asks too).
-                        let n_dot_l = n_shade.dot(inc.l);
-                        if self.features.shadows && light.shadows && e.reaches && !(n_dot_l <= 0.0)
-                        {
-                            counts.shadow += 1;
-                            if let Some(q) = shadow_query(scene, &sp, light.position(), &inc) {
-                                query = lean.queries.len() as u32;
-                                lean.queries.push(q);
-                            }
-                        }
-                        (e.terms.ambient, e.terms.diffuse)
-                    }
-                };
-                ambient += a;
-                lean.diffuse[k * nl + i] = d;
-                lean.query[k * nl + i] = query;
+        terms.object = batch.object;
+        // The materials' constants in lanes (`shading::base_terms`: emission, ka·Ga), and per light
+        // ka·La and kd·Ld, broadcast where the batch has one material.
+        let m0 = batch.material[0];
+        let uniform = batch.material[..batch.n].iter().all(|&m| m == m0);
+        let mut consts = MaterialLanes::default();
+        let material_of = |j: usize| batch.material[j.min(batch.n - 1)] as usize;
+        let ga = scene.lighting.global_ambient;
+        if uniform {
+            let m = &scene.materials[m0 as usize];
+            consts.emission = splat3(m.emission);
+            terms.pre = splat3(m.ambient * ga);
+        } else {
+            for j in 0..LANES {
+                let m = &scene.materials[material_of(j)];
+                set_lane3(&mut consts.emission, j, m.emission);
+                set_lane3(&mut terms.pre, j, m.ambient * ga);
             }
-            lean.pre[k] = material.emission + ambient;
+        }
+        // Each light's ambient term added to `pre` in light order, and its diffuse term.
+        for (i, light) in scene.lights.iter().enumerate() {
+            let ll = &mut out[i];
+            if lean.point_lights[i].is_some() {
+                if uniform {
+                    let mi = m0 as usize * nl + i;
+                    consts.ka_la = splat3(lean.ka_la[mi]);
+                    consts.kd_ld = splat3(lean.kd_ld[mi]);
+                } else {
+                    for j in 0..LANES {
+                        let mi = material_of(j) * nl + i;
+                        set_lane3(&mut consts.ka_la, j, lean.ka_la[mi]);
+                        set_lane3(&mut consts.kd_ld, j, lean.kd_ld[mi]);
+                    }
+                }
+                self.wide.point_terms(&consts, ll, &mut terms.pre);
+                for j in 0..batch.n {
+                    if ll.ask[j] {
+                        counts.shadow += 1;
+                        if ll.has_ray[j] {
+                            let h = b * LANES + j;
+                            lean.todo.push((h * nl + i) as u32);
+                        }
+                    }
+                }
+                continue;
+            }
+            // Other lights one hit at a time, as `Frame::prepare` does.
+            for j in 0..batch.n {
+                let material = &scene.materials[batch.material[j] as usize];
+                let p = lane3(&batch.lanes.p, j);
+                let n_shade = normals.n_shade(j);
+                let n_shade64 = n_shade.as_dvec3();
+                let sp = SurfacePoint {
+                    p,
+                    p64: p.as_dvec3(),
+                    n_shade64,
+                    p_error: lane3(&batch.lanes.p_error, j),
+                    n_geom: normals.n_geom(j),
+                    n_shade,
+                    object: batch.object[j],
+                    material: batch.material[j],
+                    prim: Prim::Triangle {
+                        index: batch.tri[j].0,
+                        b: batch.tri[j].1,
+                    },
+                };
+                // No specular lobe: the viewer direction is never read.
+                let e = eval_light64::<false>(
+                    &scene.lighting,
+                    light,
+                    material,
+                    p,
+                    sp.p64,
+                    n_shade64,
+                    DVec3::ZERO,
+                );
+                let inc = e.incident;
+                let pre = lane3(&terms.pre, j) + e.terms.ambient;
+                set_lane3(&mut terms.pre, j, pre);
+                set_lane3(&mut ll.diffuse, j, e.terms.diffuse);
+                // The test of `shadows::classify`: a shadow ray where the light reaches a point
+                // that does not face away from it (a NaN cosine asks too).
+                let n_dot_l = n_shade.dot(inc.l);
+                if self.features.shadows && light.shadows && e.reaches && !(n_dot_l <= 0.0) {
+                    counts.shadow += 1;
+                    if let Some(q) = shadow_query(scene, &sp, light.position(), &inc) {
+                        set_lane3(&mut ll.origin, j, q.ray.origin);
+                        set_lane3(&mut ll.dir, j, q.ray.dir);
+                        ll.t_max[j] = q.t_max;
+                        ll.band[j] = q.exits_of.is_some();
+                        let h = b * LANES + j;
+                        lean.todo.push((h * nl + i) as u32);
+                    }
+                }
+            }
+        }
+        for (pre, emission) in terms.pre.iter_mut().zip(&consts.emission) {
+            for (p, e) in pre.iter_mut().zip(emission) {
+                *p = e + *p;
+            }
         }
     }
 }
