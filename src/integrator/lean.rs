@@ -339,10 +339,9 @@ impl Frame<'_> {
                 }
             }
         }
-        for (pre, emission) in terms.pre.iter_mut().zip(&consts.emission) {
-            for (p, e) in pre.iter_mut().zip(emission) {
-                *p = e + *p;
-            }
+        // emission + ambient in that order (`Terms::total`), as NaNs' payloads depend on the order.
+        for c in 0..3 {
+            terms.pre[c] = std::array::from_fn(|j| consts.emission[c][j] + terms.pre[c][j]);
         }
     }
 }
