@@ -320,10 +320,18 @@ pub(super) fn point_terms(m: &MaterialLanes, out: &mut LightLanes, ambient: &mut
     for (c, ambient) in ambient.iter_mut().enumerate() {
         for (j, sum) in ambient.iter_mut().enumerate() {
             let on = out.k[j] != 0.0;
-            let a = if on { m.ka_la[c][j] * (out.k[j] as f32) } else { 0.0 };
+            let a = if on {
+                m.ka_la[c][j] * (out.k[j] as f32)
+            } else {
+                0.0
+            };
             *sum += a;
             let lit = on && out.n_dot_l64_positive[j];
-            out.diffuse[c][j] = if lit { m.kd_ld[c][j] * out.diffuse_k[j] } else { 0.0 };
+            out.diffuse[c][j] = if lit {
+                m.kd_ld[c][j] * out.diffuse_k[j]
+            } else {
+                0.0
+            };
         }
     }
 }

@@ -29,7 +29,7 @@ pub(super) struct LeanScratch {
     pub(super) batches: Vec<BatchTerms>,
     /// Per batch and light, at `batch · lights + light`: the light at the batch's hits.
     pub(super) lights: Vec<LightLanes>,
-    /// The shadow rays to trace, each named `hit · lights + light`.
+    /// The shadow rays to trace, each named `(batch · lights + light) · LANES + lane`.
     pub(super) todo: Vec<u32>,
     /// Per light: its constants where it is a point source (lit in lanes), else `None`.
     pub(super) point_lights: Vec<Option<PointLight>>,
@@ -155,19 +155,18 @@ impl Frame<'_> {
         }
         // The shadow rays, each read from its batch's lanes.
         ts.answers.clear();
-        ts.answers.resize(nh as usize * nl, None);
+        ts.answers.resize(lean.lights.len() * LANES, None);
         let (batches, lights) = (&lean.batches, &lean.lights);
         let query = |q: usize| {
-            let (h, i) = (q / nl, q % nl);
-            let (b, j) = (h / LANES, h % LANES);
-            let ll = &lights[b * nl + i];
+            let (l, j) = (q / LANES, q % LANES);
+            let ll = &lights[l];
             ShadowQuery {
                 ray: Ray {
                     origin: lane3(&ll.origin, j),
                     dir: lane3(&ll.dir, j),
                 },
                 t_max: ll.t_max[j],
-                exits_of: ll.band[j].then_some(batches[b].object[j]),
+                exits_of: ll.band[j].then(|| batches[l / nl].object[j]),
             }
         };
         scene.triangle_occluders(&lean.todo, query, &mut ts.answers, &mut ts.occluders);
@@ -198,7 +197,7 @@ impl Frame<'_> {
                 let mut diffuse = Vec3A::ZERO;
                 for (i, ll) in lean.lights[b * nl..(b + 1) * nl].iter().enumerate() {
                     // Not asked or no ray: nothing blocks it (its answer stays `None`).
-                    let blocked = ts.answers[h as usize * nl + i].is_some();
+                    let blocked = ts.answers[(b * nl + i) * LANES + j].is_some();
                     let vis = if blocked { 0.0 } else { 1.0 };
                     diffuse += lane3(&ll.diffuse, j) * vis;
                 }
@@ -282,8 +281,7 @@ impl Frame<'_> {
                     if ll.ask[j] {
                         counts.shadow += 1;
                         if ll.has_ray[j] {
-                            let h = b * LANES + j;
-                            lean.todo.push((h * nl + i) as u32);
+                            lean.todo.push(((b * nl + i) * LANES + j) as u32);
                         }
                     }
                 }
@@ -333,8 +331,7 @@ impl Frame<'_> {
                         set_lane3(&mut ll.dir, j, q.ray.dir);
                         ll.t_max[j] = q.t_max;
                         ll.band[j] = q.exits_of.is_some();
-                        let h = b * LANES + j;
-                        lean.todo.push((h * nl + i) as u32);
+                        lean.todo.push(((b * nl + i) * LANES + j) as u32);
                     }
                 }
             }
