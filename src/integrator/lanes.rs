@@ -389,6 +389,51 @@ pub(super) fn point_light_lanes(
     pl: &PointLight,
     out: &mut LightLanes,
 ) {
+    // The rows as separate references: stores into rows of different element sizes within one
+    // struct would otherwise need run-time overlap checks before the loop vectorises.
+    let LightLanes {
+        k,
+        diffuse_k,
+        n_dot_l64_positive,
+        ask,
+        has_ray,
+        band,
+        origin,
+        dir,
+        t_max,
+    } = out;
+    point_light_rows(
+        s,
+        normals,
+        pl,
+        k,
+        diffuse_k,
+        n_dot_l64_positive,
+        ask,
+        has_ray,
+        band,
+        origin,
+        dir,
+        t_max,
+    )
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn point_light_rows(
+    s: &SurfLanes,
+    normals: &NormalLanes,
+    pl: &PointLight,
+    out_k: &mut [f64; LANES],
+    diffuse_k: &mut [f32; LANES],
+    n_dot_l64_positive: &mut [bool; LANES],
+    ask: &mut [bool; LANES],
+    has_ray: &mut [bool; LANES],
+    band: &mut [bool; LANES],
+    origin: &mut Lanes3,
+    dir: &mut Lanes3,
+    t_max: &mut [f32; LANES],
+) {
     let [c, lin, q] = pl.attenuation;
     for j in 0..LANES {
         let [px, py, pz] = [s.p[0][j], s.p[1][j], s.p[2][j]];
@@ -419,13 +464,13 @@ pub(super) fn point_light_lanes(
             normals.n_shade[2][j],
         ];
         let n_dot_l64 = nx as f64 * lx + ny as f64 * ly + nz as f64 * lz;
-        out.k[j] = k;
-        out.diffuse_k[j] = (n_dot_l64 * k) as f32;
-        out.n_dot_l64_positive[j] = n_dot_l64 > 0.0;
+        out_k[j] = k;
+        diffuse_k[j] = (n_dot_l64 * k) as f32;
+        n_dot_l64_positive[j] = n_dot_l64 > 0.0;
         // `classify`'s test with the f32 cosine of the rounded l.
         let [lx, ly, lz] = [lx as f32, ly as f32, lz as f32];
         let n_dot_l = nx * lx + ny * ly + nz * lz;
-        out.ask[j] = pl.shadows && k != 0.0 && pl.colour && !(n_dot_l <= 0.0);
+        ask[j] = pl.shadows && k != 0.0 && pl.colour && !(n_dot_l <= 0.0);
         // `shadow_query`: the band test, `offset_ray_origin`, then `shadow_ray`'s segment.
         let [gx, gy, gz] = [
             normals.n_geom[0][j],
@@ -433,7 +478,7 @@ pub(super) fn point_light_lanes(
             normals.n_geom[2][j],
         ];
         let g_dot_l = gx * lx + gy * ly + gz * lz;
-        out.band[j] = pl.terminator_fix && g_dot_l <= 0.0;
+        band[j] = pl.terminator_fix && g_dot_l <= 0.0;
         let [ex, ey, ez] = [s.p_error[0][j], s.p_error[1][j], s.p_error[2][j]];
         let off = gx.abs() * ex + gy.abs() * ey + gz.abs() * ez;
         // `l·n_geom` is `n_geom·l`: the same products, summed in the same order.
@@ -451,10 +496,10 @@ pub(super) fn point_light_lanes(
         let [ax, ay, az] = [round(px + ox, ox), round(py + oy, oy), round(pz + oz, oz)];
         let [tx, ty, tz] = [pl.position.x - ax, pl.position.y - ay, pl.position.z - az];
         let dist = (tx * tx + ty * ty + tz * tz).sqrt();
-        out.has_ray[j] = dist > 0.0;
-        [out.origin[0][j], out.origin[1][j], out.origin[2][j]] = [ax, ay, az];
-        [out.dir[0][j], out.dir[1][j], out.dir[2][j]] = [tx / dist, ty / dist, tz / dist];
-        out.t_max[j] = dist * SHADOW_T_MAX_FRACTION;
+        has_ray[j] = dist > 0.0;
+        [origin[0][j], origin[1][j], origin[2][j]] = [ax, ay, az];
+        [dir[0][j], dir[1][j], dir[2][j]] = [tx / dist, ty / dist, tz / dist];
+        t_max[j] = dist * SHADOW_T_MAX_FRACTION;
     }
 }
 
