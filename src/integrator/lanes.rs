@@ -305,29 +305,26 @@ pub(super) fn primary_dirs_avx512(
     primary_dirs(scene, grid, lanes, dir)
 }
 
-/// The next float toward +∞ (`UP`, `f32::next_up`) or toward −∞ (`f32::next_down`), as selects so
-/// that it vectorises: the same results for every input. Away from zero the bits step up by one,
-/// toward zero down by one; from ±0 to the smallest subnormal of the step's sign; NaN and the
-/// infinity in the step's direction stay.
+/// `offset_ray_origin`'s rounding of one coordinate: `x.next_up()` where `o > 0`, `x.next_down()`
+/// where `o < 0`, else `x` (o zero or NaN), as integer operations and one select so that it
+/// vectorises: the same results for every input. Away from zero the bits step up by one, toward
+/// zero down by one (o's sign bit, xor x's, says which); from ±0 to the smallest subnormal of o's
+/// sign; NaN stays, and so does the infinity in the step's direction (stepping it would give a
+/// NaN pattern, which no other finite or infinite x can reach).
 #[inline(always)]
-pub(super) fn next_float<const UP: bool>(x: f32) -> f32 {
+pub(super) fn next_float(x: f32, o: f32) -> f32 {
     let bits = x.to_bits();
-    let abs = bits & 0x7fff_ffff;
-    // A step away from zero: up for positive x stepping up, negative x stepping down.
-    let away = (bits == abs) == UP;
-    let next = if abs == 0 {
-        if UP { 1 } else { 0x8000_0001 }
-    } else if away {
-        bits.wrapping_add(1)
+    let o_bits = o.to_bits();
+    // +1 where x and o have the same sign bit, else -1.
+    let delta = ((((bits ^ o_bits) as i32) >> 31) | 1) as u32;
+    let stepped = if bits & 0x7fff_ffff == 0 {
+        (o_bits & 0x8000_0000) | 1
     } else {
-        bits.wrapping_sub(1)
+        bits.wrapping_add(delta)
     };
-    let end = if UP { f32::INFINITY } else { f32::NEG_INFINITY };
-    if x.is_nan() || bits == end.to_bits() {
-        x
-    } else {
-        f32::from_bits(next)
-    }
+    // `o.abs() > 0.0`: o neither zero nor NaN.
+    let keep = !(o.abs() > 0.0) || x.is_nan() || f32::from_bits(stepped).is_nan();
+    if keep { x } else { f32::from_bits(stepped) }
 }
 
 /// The lanes of a batch: the normals of `Scene::surface` turned toward the viewer as
@@ -484,16 +481,11 @@ fn point_light_rows(
         // `l·n_geom` is `n_geom·l`: the same products, summed in the same order.
         let side = |v: f32| if g_dot_l < 0.0 { -(v * off) } else { v * off };
         let [ox, oy, oz] = [side(gx), side(gy), side(gz)];
-        let round = |x: f32, o: f32| {
-            if o > 0.0 {
-                next_float::<true>(x)
-            } else if o < 0.0 {
-                next_float::<false>(x)
-            } else {
-                x
-            }
-        };
-        let [ax, ay, az] = [round(px + ox, ox), round(py + oy, oy), round(pz + oz, oz)];
+        let [ax, ay, az] = [
+            next_float(px + ox, ox),
+            next_float(py + oy, oy),
+            next_float(pz + oz, oz),
+        ];
         let [tx, ty, tz] = [pl.position.x - ax, pl.position.y - ay, pl.position.z - az];
         let dist = (tx * tx + ty * ty + tz * tz).sqrt();
         has_ray[j] = dist > 0.0;
@@ -507,10 +499,11 @@ fn point_light_rows(
 mod tests {
     use super::next_float;
 
-    /// The select forms agree with the standard library on every kind of float: zeros of both
-    /// signs, subnormals, the largest finite values, infinities, NaNs, and a sweep of bit patterns.
+    /// The select form agrees with `offset_ray_origin`'s rounding by the standard library on every
+    /// kind of float, for offsets of both signs, both zeros and NaN: zeros of both signs,
+    /// subnormals, the largest finite values, infinities, NaNs, and a sweep of bit patterns.
     #[test]
-    fn next_up_and_down_match_std() {
+    fn next_float_matches_std() {
         let special = [
             0.0f32,
             -0.0,
@@ -523,21 +516,41 @@ mod tests {
             f32::NEG_INFINITY,
             f32::NAN,
             -f32::NAN,
+            f32::from_bits(0x7f80_0001),
+            f32::from_bits(0xff80_0001),
             1.0,
             -1.0,
         ];
+        let offsets = [
+            1e-3f32,
+            -1e-3,
+            0.0,
+            -0.0,
+            f32::NAN,
+            -f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::from_bits(1),
+            f32::from_bits(0x8000_0001),
+        ];
+        let reference = |x: f32, o: f32| {
+            if o > 0.0 {
+                x.next_up()
+            } else if o < 0.0 {
+                x.next_down()
+            } else {
+                x
+            }
+        };
         let sweep = (0..=u32::MAX).step_by(4099).map(f32::from_bits);
         for x in special.into_iter().chain(sweep) {
-            assert_eq!(
-                next_float::<true>(x).to_bits(),
-                x.next_up().to_bits(),
-                "next_up({x:e})"
-            );
-            assert_eq!(
-                next_float::<false>(x).to_bits(),
-                x.next_down().to_bits(),
-                "next_down({x:e})"
-            );
+            for o in offsets {
+                assert_eq!(
+                    next_float(x, o).to_bits(),
+                    reference(x, o).to_bits(),
+                    "next_float({x:e}, {o:e})"
+                );
+            }
         }
     }
 }
