@@ -195,22 +195,22 @@ impl Wide {
         }
     }
 
-    /// [`primary_dirs`] compiled for this instruction set.
+    /// [`primary_rays`] compiled for this instruction set.
     #[inline]
-    pub(super) fn primary_dirs(
+    pub(super) fn primary_rays(
         self,
         scene: &Scene,
         grid: &SampleGrid,
-        lanes: &SampleLanes,
-        dir: &mut Lanes3,
+        pixels: &[(u32, u32)],
+        rays: &mut Vec<Ray>,
     ) {
         match self {
-            Wide::Base => primary_dirs(scene, grid, lanes, dir),
+            Wide::Base => primary_rays(scene, grid, pixels, rays),
             // SAFETY: `detect` picks these only where the CPU has the features.
             #[cfg(target_arch = "x86_64")]
-            Wide::Avx2 => unsafe { primary_dirs_avx2(scene, grid, lanes, dir) },
+            Wide::Avx2 => unsafe { primary_rays_avx2(scene, grid, pixels, rays) },
             #[cfg(target_arch = "x86_64")]
-            Wide::Avx512 => unsafe { primary_dirs_avx512(scene, grid, lanes, dir) },
+            Wide::Avx512 => unsafe { primary_rays_avx512(scene, grid, pixels, rays) },
         }
     }
 
@@ -283,26 +283,105 @@ pub(super) fn primary_dirs(
     scene.camera.perspective_dirs(&fx, &fy, dir)
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-pub(super) fn primary_dirs_avx2(
+/// The primary rays of every sample of `pixels`, pixel by pixel and in sample order, appended to
+/// `rays`, where they all leave the eye (`Scene::primary_rays_from_eye`): `Scene::primary_ray`
+/// of [`SampleGrid::position`], in lanes of [`LANES`] samples ([`primary_dirs`]).
+#[inline(always)]
+pub(super) fn primary_rays(
     scene: &Scene,
     grid: &SampleGrid,
-    lanes: &SampleLanes,
-    dir: &mut Lanes3,
+    pixels: &[(u32, u32)],
+    rays: &mut Vec<Ray>,
 ) {
-    primary_dirs(scene, grid, lanes, dir)
+    // The first `m` lanes' rays. A function, not a closure, so that it is inlined into (and
+    // compiled for the instruction set of) each caller.
+    #[inline(always)]
+    fn flush(scene: &Scene, grid: &SampleGrid, m: usize, lanes: &SampleLanes, rays: &mut Vec<Ray>) {
+        let origin = scene.camera.exact.eye.as_vec3a();
+        let mut dir: Lanes3 = [[0.0; LANES]; 3];
+        primary_dirs(scene, grid, lanes, &mut dir);
+        let ray = |j: usize| Ray {
+            origin,
+            dir: lane3(&dir, j),
+        };
+        if m == LANES {
+            rays.extend((0..LANES).map(ray));
+        } else {
+            rays.extend((0..m).map(ray));
+        }
+    }
+    let mut lanes = SampleLanes::default();
+    let n = grid.n as usize;
+    if LANES.is_multiple_of(n) {
+        // Whole pixels in every batch: each lane's sample and cell are the same from batch to
+        // batch, and only the pixels are filled in.
+        let mut cell = (0, 0);
+        for j in 0..LANES {
+            if j % n == 0 {
+                cell = (0, 0);
+            }
+            lanes.s[j] = (j % n) as u32;
+            [lanes.cx[j], lanes.cy[j]] = [cell.0, cell.1];
+            cell.0 += 1;
+            if cell.0 == grid.cols {
+                cell = (0, cell.1 + 1);
+            }
+        }
+        for chunk in pixels.chunks(LANES / n) {
+            for (q, &(x, y)) in chunk.iter().enumerate() {
+                lanes.x[q * n..(q + 1) * n].fill(x);
+                lanes.y[q * n..(q + 1) * n].fill(y);
+            }
+            flush(scene, grid, chunk.len() * n, &lanes, rays);
+        }
+        return;
+    }
+    let mut m = 0;
+    for &(x, y) in pixels {
+        // Sample s's cell, counted instead of divided.
+        let (mut cx, mut cy) = (0, 0);
+        for s in 0..grid.n {
+            lanes.x[m] = x;
+            lanes.y[m] = y;
+            lanes.s[m] = s;
+            lanes.cx[m] = cx;
+            lanes.cy[m] = cy;
+            cx += 1;
+            if cx == grid.cols {
+                (cx, cy) = (0, cy + 1);
+            }
+            m += 1;
+            if m == LANES {
+                flush(scene, grid, m, &lanes, rays);
+                m = 0;
+            }
+        }
+    }
+    if m > 0 {
+        flush(scene, grid, m, &lanes, rays);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+pub(super) fn primary_rays_avx2(
+    scene: &Scene,
+    grid: &SampleGrid,
+    pixels: &[(u32, u32)],
+    rays: &mut Vec<Ray>,
+) {
+    primary_rays(scene, grid, pixels, rays)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq,avx2")]
-pub(super) fn primary_dirs_avx512(
+pub(super) fn primary_rays_avx512(
     scene: &Scene,
     grid: &SampleGrid,
-    lanes: &SampleLanes,
-    dir: &mut Lanes3,
+    pixels: &[(u32, u32)],
+    rays: &mut Vec<Ray>,
 ) {
-    primary_dirs(scene, grid, lanes, dir)
+    primary_rays(scene, grid, pixels, rays)
 }
 
 /// `offset_ray_origin`'s rounding of one coordinate: `x.next_up()` where `o > 0`, `x.next_down()`

@@ -6,9 +6,7 @@
 
 use glam::{DVec3, Vec3A};
 
-use super::lanes::{
-    HitBatch, LANES, Lanes3, LightLanes, NormalLanes, PointLight, SampleLanes, lane3,
-};
+use super::lanes::{HitBatch, LANES, LightLanes, NormalLanes, PointLight, lane3};
 use super::{Frame, NO_QUERY, RayCounts, TileScratch};
 use crate::geometry::{Prim, Ray, SurfacePoint};
 use crate::scene::ShadowQuery;
@@ -60,41 +58,8 @@ impl Frame<'_> {
         let nl = scene.lights.len();
         ts.rays.clear();
         if scene.primary_rays_from_eye() {
-            // Film positions and directions in lanes of LANES samples.
-            let origin = scene.camera.exact.eye.as_vec3a();
-            let mut lanes = SampleLanes::default();
-            let mut dir: Lanes3 = [[0.0; LANES]; 3];
-            let mut n = 0;
-            let mut flush = |n: usize, lanes: &SampleLanes, rays: &mut Vec<Ray>| {
-                self.wide.primary_dirs(scene, grid, lanes, &mut dir);
-                rays.extend((0..n).map(|j| Ray {
-                    origin,
-                    dir: lane3(&dir, j),
-                }));
-            };
-            for &(x, y) in pixels {
-                // Sample s's cell, counted instead of divided.
-                let (mut cx, mut cy) = (0, 0);
-                for s in 0..grid.n {
-                    lanes.x[n] = x;
-                    lanes.y[n] = y;
-                    lanes.s[n] = s;
-                    lanes.cx[n] = cx;
-                    lanes.cy[n] = cy;
-                    cx += 1;
-                    if cx == grid.cols {
-                        (cx, cy) = (0, cy + 1);
-                    }
-                    n += 1;
-                    if n == LANES {
-                        flush(n, &lanes, &mut ts.rays);
-                        n = 0;
-                    }
-                }
-            }
-            if n > 0 {
-                flush(n, &lanes, &mut ts.rays);
-            }
+            // Film positions and directions in lanes of samples.
+            self.wide.primary_rays(scene, grid, pixels, &mut ts.rays);
         } else {
             for &(x, y) in pixels {
                 for s in 0..grid.n {

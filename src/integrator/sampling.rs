@@ -60,12 +60,27 @@ impl SampleGrid {
             return;
         }
         let (cols, rows) = (self.cols as f32, self.rows as f32);
-        for j in 0..LANES {
+        let jitter = |j: usize| {
             let hsh = hash3(lanes.x[j], lanes.y[j], lanes.s[j]);
             let jx = ((hsh >> 40) as u32) as f32 * (1.0 / 16_777_216.0);
             let jy = (((hsh >> 16) & 0xff_ffff) as u32) as f32 * (1.0 / 16_777_216.0);
-            fx[j] = lanes.x[j] as f32 + (lanes.cx[j] as f32 + jx) / cols;
-            fy[j] = lanes.y[j] as f32 + (lanes.cy[j] as f32 + jy) / rows;
+            (lanes.cx[j] as f32 + jx, lanes.cy[j] as f32 + jy)
+        };
+        if self.cols.is_power_of_two() && self.rows.is_power_of_two() {
+            // Dividing by a power of two and multiplying by its (exact) reciprocal round the
+            // same real number: the same bits, without the divider.
+            let (rcp_cols, rcp_rows) = (1.0 / cols, 1.0 / rows);
+            for j in 0..LANES {
+                let (ux, uy) = jitter(j);
+                fx[j] = lanes.x[j] as f32 + ux * rcp_cols;
+                fy[j] = lanes.y[j] as f32 + uy * rcp_rows;
+            }
+        } else {
+            for j in 0..LANES {
+                let (ux, uy) = jitter(j);
+                fx[j] = lanes.x[j] as f32 + ux / cols;
+                fy[j] = lanes.y[j] as f32 + uy / rows;
+            }
         }
     }
 }
@@ -77,4 +92,41 @@ pub(super) fn hash3(x: u32, y: u32, s: u32) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::lanes::{LANES, SampleLanes};
+    use super::SampleGrid;
+
+    /// The lanes give [`SampleGrid::position`]'s bits in every lane, for grids with power-of-two
+    /// sides (multiplied by the reciprocal) and others (divided), over a spread of pixels.
+    #[test]
+    fn positions_match_position() {
+        for n in 1..=40u32 {
+            let grid = SampleGrid::new(n);
+            for round in 0..64u32 {
+                let mut lanes = SampleLanes::default();
+                for j in 0..LANES {
+                    let k = round * LANES as u32 + j as u32;
+                    let s = k.wrapping_mul(2_654_435_761) % n;
+                    lanes.x[j] = k.wrapping_mul(40_503) % 8192;
+                    lanes.y[j] = k.wrapping_mul(9_973) % 4096;
+                    lanes.s[j] = s;
+                    lanes.cx[j] = s % grid.cols;
+                    lanes.cy[j] = s / grid.cols;
+                }
+                let (mut fx, mut fy) = ([0.0f32; LANES], [0.0f32; LANES]);
+                grid.positions(&lanes, &mut fx, &mut fy);
+                for j in 0..LANES {
+                    let (px, py) = grid.position(lanes.x[j], lanes.y[j], lanes.s[j]);
+                    assert_eq!(
+                        (fx[j].to_bits(), fy[j].to_bits()),
+                        (px.to_bits(), py.to_bits()),
+                        "n = {n}, lane {j}"
+                    );
+                }
+            }
+        }
+    }
 }
