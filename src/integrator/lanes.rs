@@ -222,22 +222,22 @@ impl Wide {
         }
     }
 
-    /// [`primary_dirs`] compiled for this instruction set.
+    /// [`primary_rays`] compiled for this instruction set.
     #[inline]
-    pub(super) fn primary_dirs(
+    pub(super) fn primary_rays(
         self,
         scene: &Scene,
         grid: &SampleGrid,
-        lanes: &SampleLanes,
-        dir: &mut Lanes3,
+        pixels: &[(u32, u32)],
+        rays: &mut Vec<Ray>,
     ) {
         match self {
-            Wide::Base => primary_dirs(scene, grid, lanes, dir),
+            Wide::Base => primary_rays(scene, grid, pixels, rays),
             // SAFETY: `detect` picks these only where the CPU has the features.
             #[cfg(target_arch = "x86_64")]
-            Wide::Avx2 => unsafe { primary_dirs_avx2(scene, grid, lanes, dir) },
+            Wide::Avx2 => unsafe { primary_rays_avx2(scene, grid, pixels, rays) },
             #[cfg(target_arch = "x86_64")]
-            Wide::Avx512 => unsafe { primary_dirs_avx512(scene, grid, lanes, dir) },
+            Wide::Avx512 => unsafe { primary_rays_avx512(scene, grid, pixels, rays) },
         }
     }
 
@@ -360,51 +360,127 @@ pub(super) fn primary_dirs(
     scene.camera.perspective_dirs(&fx, &fy, dir)
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-pub(super) fn primary_dirs_avx2(
+/// The primary rays of every sample of `pixels`, pixel by pixel and in sample order, appended to
+/// `rays`, where they all leave the eye (`Scene::primary_rays_from_eye`): `Scene::primary_ray`
+/// of [`SampleGrid::position`], in lanes of [`LANES`] samples ([`primary_dirs`]).
+#[inline(always)]
+pub(super) fn primary_rays(
     scene: &Scene,
     grid: &SampleGrid,
-    lanes: &SampleLanes,
-    dir: &mut Lanes3,
+    pixels: &[(u32, u32)],
+    rays: &mut Vec<Ray>,
 ) {
-    primary_dirs(scene, grid, lanes, dir)
+    // The first `m` lanes' rays. A function, not a closure, so that it is inlined into (and
+    // compiled for the instruction set of) each caller.
+    #[inline(always)]
+    fn flush(scene: &Scene, grid: &SampleGrid, m: usize, lanes: &SampleLanes, rays: &mut Vec<Ray>) {
+        let origin = scene.camera.exact.eye.as_vec3a();
+        let mut dir: Lanes3 = [[0.0; LANES]; 3];
+        primary_dirs(scene, grid, lanes, &mut dir);
+        let ray = |j: usize| Ray {
+            origin,
+            dir: lane3(&dir, j),
+        };
+        if m == LANES {
+            rays.extend((0..LANES).map(ray));
+        } else {
+            rays.extend((0..m).map(ray));
+        }
+    }
+    let mut lanes = SampleLanes::default();
+    let n = grid.n as usize;
+    if LANES.is_multiple_of(n) {
+        // Whole pixels in every batch: each lane's sample and cell are the same from batch to
+        // batch, and only the pixels are filled in.
+        let mut cell = (0, 0);
+        for j in 0..LANES {
+            if j % n == 0 {
+                cell = (0, 0);
+            }
+            lanes.s[j] = (j % n) as u32;
+            [lanes.cx[j], lanes.cy[j]] = [cell.0, cell.1];
+            cell.0 += 1;
+            if cell.0 == grid.cols {
+                cell = (0, cell.1 + 1);
+            }
+        }
+        for chunk in pixels.chunks(LANES / n) {
+            for (q, &(x, y)) in chunk.iter().enumerate() {
+                lanes.x[q * n..(q + 1) * n].fill(x);
+                lanes.y[q * n..(q + 1) * n].fill(y);
+            }
+            flush(scene, grid, chunk.len() * n, &lanes, rays);
+        }
+        return;
+    }
+    let mut m = 0;
+    for &(x, y) in pixels {
+        // Sample s's cell, counted instead of divided.
+        let (mut cx, mut cy) = (0, 0);
+        for s in 0..grid.n {
+            lanes.x[m] = x;
+            lanes.y[m] = y;
+            lanes.s[m] = s;
+            lanes.cx[m] = cx;
+            lanes.cy[m] = cy;
+            cx += 1;
+            if cx == grid.cols {
+                (cx, cy) = (0, cy + 1);
+            }
+            m += 1;
+            if m == LANES {
+                flush(scene, grid, m, &lanes, rays);
+                m = 0;
+            }
+        }
+    }
+    if m > 0 {
+        flush(scene, grid, m, &lanes, rays);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+pub(super) fn primary_rays_avx2(
+    scene: &Scene,
+    grid: &SampleGrid,
+    pixels: &[(u32, u32)],
+    rays: &mut Vec<Ray>,
+) {
+    primary_rays(scene, grid, pixels, rays)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq,avx2")]
-pub(super) fn primary_dirs_avx512(
+pub(super) fn primary_rays_avx512(
     scene: &Scene,
     grid: &SampleGrid,
-    lanes: &SampleLanes,
-    dir: &mut Lanes3,
+    pixels: &[(u32, u32)],
+    rays: &mut Vec<Ray>,
 ) {
-    primary_dirs(scene, grid, lanes, dir)
+    primary_rays(scene, grid, pixels, rays)
 }
 
-/// The next float toward +∞ (`UP`, `f32::next_up`) or toward −∞ (`f32::next_down`), as selects so
-/// that it vectorises: the same results for every input. Away from zero the bits step up by one,
-/// toward zero down by one; from ±0 to the smallest subnormal of the step's sign; NaN and the
-/// infinity in the step's direction stay.
+/// `offset_ray_origin`'s rounding of one coordinate: `x.next_up()` where `o > 0`, `x.next_down()`
+/// where `o < 0`, else `x` (o zero or NaN), as integer operations and one select so that it
+/// vectorises: the same results for every input. Away from zero the bits step up by one, toward
+/// zero down by one (o's sign bit, xor x's, says which); from ±0 to the smallest subnormal of o's
+/// sign; NaN stays, and so does the infinity in the step's direction (stepping it would give a
+/// NaN pattern, which no other finite or infinite x can reach).
 #[inline(always)]
-pub(super) fn next_float<const UP: bool>(x: f32) -> f32 {
+pub(super) fn next_float(x: f32, o: f32) -> f32 {
     let bits = x.to_bits();
-    let abs = bits & 0x7fff_ffff;
-    // A step away from zero: up for positive x stepping up, negative x stepping down.
-    let away = (bits == abs) == UP;
-    let next = if abs == 0 {
-        if UP { 1 } else { 0x8000_0001 }
-    } else if away {
-        bits.wrapping_add(1)
+    let o_bits = o.to_bits();
+    // +1 where x and o have the same sign bit, else -1.
+    let delta = ((((bits ^ o_bits) as i32) >> 31) | 1) as u32;
+    let stepped = if bits & 0x7fff_ffff == 0 {
+        (o_bits & 0x8000_0000) | 1
     } else {
-        bits.wrapping_sub(1)
+        bits.wrapping_add(delta)
     };
-    let end = if UP { f32::INFINITY } else { f32::NEG_INFINITY };
-    if x.is_nan() || bits == end.to_bits() {
-        x
-    } else {
-        f32::from_bits(next)
-    }
+    // `o.abs() > 0.0`: o neither zero nor NaN.
+    let keep = !(o.abs() > 0.0) || x.is_nan() || f32::from_bits(stepped).is_nan();
+    if keep { x } else { f32::from_bits(stepped) }
 }
 
 /// The lanes of a batch: the normals of `Scene::surface` turned toward the viewer as
@@ -466,6 +542,53 @@ pub(super) fn point_light_lanes(
     pl: &PointLight,
     out: &mut LightLanes,
 ) {
+    // The rows as separate references: stores into rows of different element sizes within one
+    // struct would otherwise need run-time overlap checks before the loop vectorises.
+    let LightLanes {
+        k,
+        diffuse_k,
+        n_dot_l64_positive,
+        ask,
+        has_ray,
+        band,
+        origin,
+        dir,
+        t_max,
+        // Written by `point_terms`.
+        diffuse: _,
+    } = out;
+    point_light_rows(
+        s,
+        normals,
+        pl,
+        k,
+        diffuse_k,
+        n_dot_l64_positive,
+        ask,
+        has_ray,
+        band,
+        origin,
+        dir,
+        t_max,
+    )
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn point_light_rows(
+    s: &SurfLanes,
+    normals: &NormalLanes,
+    pl: &PointLight,
+    out_k: &mut [f64; LANES],
+    diffuse_k: &mut [f32; LANES],
+    n_dot_l64_positive: &mut [bool; LANES],
+    ask: &mut [bool; LANES],
+    has_ray: &mut [bool; LANES],
+    band: &mut [bool; LANES],
+    origin: &mut Lanes3,
+    dir: &mut Lanes3,
+    t_max: &mut [f32; LANES],
+) {
     let [c, lin, q] = pl.attenuation;
     for j in 0..LANES {
         let [px, py, pz] = [s.p[0][j], s.p[1][j], s.p[2][j]];
@@ -496,13 +619,13 @@ pub(super) fn point_light_lanes(
             normals.n_shade[2][j],
         ];
         let n_dot_l64 = nx as f64 * lx + ny as f64 * ly + nz as f64 * lz;
-        out.k[j] = k;
-        out.diffuse_k[j] = (n_dot_l64 * k) as f32;
-        out.n_dot_l64_positive[j] = n_dot_l64 > 0.0;
+        out_k[j] = k;
+        diffuse_k[j] = (n_dot_l64 * k) as f32;
+        n_dot_l64_positive[j] = n_dot_l64 > 0.0;
         // `classify`'s test with the f32 cosine of the rounded l.
         let [lx, ly, lz] = [lx as f32, ly as f32, lz as f32];
         let n_dot_l = nx * lx + ny * ly + nz * lz;
-        out.ask[j] = pl.shadows && k != 0.0 && pl.colour && !(n_dot_l <= 0.0);
+        ask[j] = pl.shadows && k != 0.0 && pl.colour && !(n_dot_l <= 0.0);
         // `shadow_query`: the band test, `offset_ray_origin`, then `shadow_ray`'s segment.
         let [gx, gy, gz] = [
             normals.n_geom[0][j],
@@ -510,28 +633,23 @@ pub(super) fn point_light_lanes(
             normals.n_geom[2][j],
         ];
         let g_dot_l = gx * lx + gy * ly + gz * lz;
-        out.band[j] = pl.terminator_fix && g_dot_l <= 0.0;
+        band[j] = pl.terminator_fix && g_dot_l <= 0.0;
         let [ex, ey, ez] = [s.p_error[0][j], s.p_error[1][j], s.p_error[2][j]];
         let off = gx.abs() * ex + gy.abs() * ey + gz.abs() * ez;
         // `l·n_geom` is `n_geom·l`: the same products, summed in the same order.
         let side = |v: f32| if g_dot_l < 0.0 { -(v * off) } else { v * off };
         let [ox, oy, oz] = [side(gx), side(gy), side(gz)];
-        let round = |x: f32, o: f32| {
-            if o > 0.0 {
-                next_float::<true>(x)
-            } else if o < 0.0 {
-                next_float::<false>(x)
-            } else {
-                x
-            }
-        };
-        let [ax, ay, az] = [round(px + ox, ox), round(py + oy, oy), round(pz + oz, oz)];
+        let [ax, ay, az] = [
+            next_float(px + ox, ox),
+            next_float(py + oy, oy),
+            next_float(pz + oz, oz),
+        ];
         let [tx, ty, tz] = [pl.position.x - ax, pl.position.y - ay, pl.position.z - az];
         let dist = (tx * tx + ty * ty + tz * tz).sqrt();
-        out.has_ray[j] = dist > 0.0;
-        [out.origin[0][j], out.origin[1][j], out.origin[2][j]] = [ax, ay, az];
-        [out.dir[0][j], out.dir[1][j], out.dir[2][j]] = [tx / dist, ty / dist, tz / dist];
-        out.t_max[j] = dist * SHADOW_T_MAX_FRACTION;
+        has_ray[j] = dist > 0.0;
+        [origin[0][j], origin[1][j], origin[2][j]] = [ax, ay, az];
+        [dir[0][j], dir[1][j], dir[2][j]] = [tx / dist, ty / dist, tz / dist];
+        t_max[j] = dist * SHADOW_T_MAX_FRACTION;
     }
 }
 
@@ -539,10 +657,11 @@ pub(super) fn point_light_lanes(
 mod tests {
     use super::next_float;
 
-    /// The select forms agree with the standard library on every kind of float: zeros of both
-    /// signs, subnormals, the largest finite values, infinities, NaNs, and a sweep of bit patterns.
+    /// The select form agrees with `offset_ray_origin`'s rounding by the standard library on every
+    /// kind of float, for offsets of both signs, both zeros and NaN: zeros of both signs,
+    /// subnormals, the largest finite values, infinities, NaNs, and a sweep of bit patterns.
     #[test]
-    fn next_up_and_down_match_std() {
+    fn next_float_matches_std() {
         let special = [
             0.0f32,
             -0.0,
@@ -555,21 +674,41 @@ mod tests {
             f32::NEG_INFINITY,
             f32::NAN,
             -f32::NAN,
+            f32::from_bits(0x7f80_0001),
+            f32::from_bits(0xff80_0001),
             1.0,
             -1.0,
         ];
+        let offsets = [
+            1e-3f32,
+            -1e-3,
+            0.0,
+            -0.0,
+            f32::NAN,
+            -f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::from_bits(1),
+            f32::from_bits(0x8000_0001),
+        ];
+        let reference = |x: f32, o: f32| {
+            if o > 0.0 {
+                x.next_up()
+            } else if o < 0.0 {
+                x.next_down()
+            } else {
+                x
+            }
+        };
         let sweep = (0..=u32::MAX).step_by(4099).map(f32::from_bits);
         for x in special.into_iter().chain(sweep) {
-            assert_eq!(
-                next_float::<true>(x).to_bits(),
-                x.next_up().to_bits(),
-                "next_up({x:e})"
-            );
-            assert_eq!(
-                next_float::<false>(x).to_bits(),
-                x.next_down().to_bits(),
-                "next_down({x:e})"
-            );
+            for o in offsets {
+                assert_eq!(
+                    next_float(x, o).to_bits(),
+                    reference(x, o).to_bits(),
+                    "next_float({x:e}, {o:e})"
+                );
+            }
         }
     }
 }
