@@ -33,6 +33,7 @@ pub mod outputs;
 pub mod overrides;
 pub mod parallel;
 pub mod plot;
+mod primary;
 mod primitives;
 pub mod render;
 pub mod report;
