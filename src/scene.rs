@@ -263,6 +263,35 @@ impl Scene {
         }
     }
 
+    /// [`Scene::intersect_all`] for rays that share an origin, given as rows: ray `k` leaves
+    /// `origin` along the unit direction `(dir[0][k], dir[1][k], dir[2][k])` (the rows have one
+    /// length). The same answers; the triangles' packets are loaded row by row
+    /// ([`Triangles::closest_rows`]).
+    pub fn intersect_rows(
+        &self,
+        origin: Vec3A,
+        dir: [&[f32]; 3],
+        out: &mut Vec<Option<Hit>>,
+        scratch: &mut OccluderScratch,
+    ) {
+        out.clear();
+        out.resize(dir[0].len(), None);
+        if let Some(tris) = &self.prims.tri_bvh {
+            tris.closest_rows(origin, dir, &mut scratch.packets, |k, h| {
+                out[k] = Some(triangle_hit(h))
+            });
+        }
+        if !self.triangles_only() {
+            for (k, best) in out.iter_mut().enumerate() {
+                let ray = Ray {
+                    origin,
+                    dir: Vec3A::new(dir[0][k], dir[1][k], dir[2][k]),
+                };
+                self.intersect_rest(&ray, f32::INFINITY, best);
+            }
+        }
+    }
+
     /// The closest hit along `ray` (unit direction) in `(0, t_max)`.
     pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
         // 1. Triangles (watertight test).

@@ -395,14 +395,26 @@ fn tile_shaped_slices_equal_one_ray_queries_on_every_kernel() {
         scene.set_kernel(k);
         let mut scratch = OccluderScratch::default();
         let (mut got_hits, mut got_occ) = (Vec::new(), Vec::new());
+        let mut got_rows = Vec::new();
         for &(at, len) in &slices {
             scene.intersect_all(&rays[at..at + len], &mut got_hits, &mut scratch);
             scene.occluders(&queries[at..at + len], &mut got_occ, &mut scratch);
+            // The same rays as rows from their common origin.
+            let rows: [Vec<f32>; 3] =
+                std::array::from_fn(|c| rays[at..at + len].iter().map(|r| r.dir[c]).collect());
+            let [x, y, z] = rows.each_ref().map(|r| r.as_slice());
+            scene.intersect_rows(eye, [x, y, z], &mut got_rows, &mut scratch);
+            assert_eq!(got_rows.len(), len);
             for i in 0..len {
                 assert_eq!(
                     hit_bits(&got_hits[i]),
                     want_hits[at + i],
                     "{k:?} slice ({at}, {len}) hit {i}"
+                );
+                assert_eq!(
+                    hit_bits(&got_rows[i]),
+                    want_hits[at + i],
+                    "{k:?} slice ({at}, {len}) hit {i} from rows"
                 );
                 assert_eq!(
                     got_occ[i],

@@ -178,8 +178,8 @@ impl PacketScratch {
 
 /// Gathers the rays `ray(k)` of the caller's indices `k = ks(i)`, `i < n`, into packets one after
 /// another, calling `trace(s, key)` for each (its group `key`): every run of [`MAX_PACKET`]
-/// consecutive rays that share a group as it comes (the rays of a tile nearly always do), then the
-/// rays of the other runs, grouped. (One call site of `trace`, so that the kernels' closures inside
+/// consecutive rays that share a group as it comes (the rays of a tile nearly always do; `load_run`
+/// loads the run `i..j` as [`gather`] would), then the rays of the other runs, grouped. (One call site of `trace`, so that the kernels' closures inside
 /// it are inlined into the function compiled for their instruction set.)
 #[inline(always)]
 fn for_each_packet(
@@ -188,6 +188,7 @@ fn for_each_packet(
     n: usize,
     ks: impl Fn(usize) -> u32,
     ray: &impl Fn(usize) -> (Ray, f32),
+    load_run: impl Fn(&mut Loaded, &mut Lanes64, std::ops::Range<usize>),
     mut trace: impl FnMut(&mut PacketScratch, usize),
 ) {
     s.rest.clear();
@@ -198,7 +199,7 @@ fn for_each_packet(
         let key = if run < n {
             let lanes = run..(run + MAX_PACKET).min(n);
             run = lanes.end;
-            gather(&mut s.p, &mut s.tmax, lanes.clone().map(&ks), ray);
+            load_run(&mut s.p, &mut s.tmax, lanes.clone());
             match dispatch!(kernel, L => common_key::<L>(&s.p)) {
                 Some(key) => key,
                 None => {
@@ -475,6 +476,49 @@ impl Triangles {
             rays.len(),
             |i| i as u32,
             &ray,
+            |p, tmax, lanes| gather(p, tmax, lanes.map(|i| i as u32), &ray),
+            |s, key| crate::with_axes!(KeyAxes(key), A => dispatch!(self.tree.kernel, L => self.closest_packet::<L, A>(s, key, &mut hit))),
+        );
+    }
+
+    /// [`Triangles::closest_all`] for rays given as rows: ray `k` leaves `origin` along the unit
+    /// direction `(dir[0][k], dir[1][k], dir[2][k])`. A run of rays is loaded into a packet as
+    /// whole rows (the same values as from [`Ray`]s, so the same hits).
+    pub fn closest_rows(
+        &self,
+        origin: Vec3A,
+        dir: [&[f32]; 3],
+        s: &mut PacketScratch,
+        mut hit: impl FnMut(usize, TriHit),
+    ) {
+        let n = dir[0].len();
+        assert!(dir[1].len() == n && dir[2].len() == n);
+        let ray = |k: usize| {
+            let ray = Ray {
+                origin,
+                dir: Vec3A::new(dir[0][k], dir[1][k], dir[2][k]),
+            };
+            (ray, f32::INFINITY)
+        };
+        let load_run = |p: &mut Loaded, tmax: &mut Lanes64, lanes: std::ops::Range<usize>| {
+            let m = lanes.len();
+            for (i, k) in p.ks[..m].iter_mut().zip(lanes.clone()) {
+                *i = k as u32;
+            }
+            for c in 0..3 {
+                p.packet.o[c].0[..m].fill(origin[c]);
+                p.dir[c].0[..m].copy_from_slice(&dir[c][lanes.clone()]);
+            }
+            tmax.0[..m].fill(f32::INFINITY * INV_DIR_SCALE);
+            p.packet.n = m;
+        };
+        for_each_packet(
+            s,
+            self.tree.kernel,
+            n,
+            |i| i as u32,
+            &ray,
+            load_run,
             |s, key| crate::with_axes!(KeyAxes(key), A => dispatch!(self.tree.kernel, L => self.closest_packet::<L, A>(s, key, &mut hit))),
         );
     }
@@ -547,6 +591,7 @@ impl Triangles {
             ks.len(),
             |i| ks[i],
             &segment,
+            |p, tmax, lanes| gather(p, tmax, lanes.map(|i| ks[i]), &segment),
             |s, key| crate::with_axes!(KeyAxes(key), A => dispatch!(self.tree.kernel, L => self.any_packet::<L, A>(s, key, &mut blocker, out))),
         );
     }

@@ -229,15 +229,15 @@ impl Wide {
         scene: &Scene,
         grid: &SampleGrid,
         pixels: &[(u32, u32)],
-        rays: &mut Vec<Ray>,
+        dirs: &mut [Vec<f32>; 3],
     ) {
         match self {
-            Wide::Base => primary_rays(scene, grid, pixels, rays),
+            Wide::Base => primary_rays(scene, grid, pixels, dirs),
             // SAFETY: `detect` picks these only where the CPU has the features.
             #[cfg(target_arch = "x86_64")]
-            Wide::Avx2 => unsafe { primary_rays_avx2(scene, grid, pixels, rays) },
+            Wide::Avx2 => unsafe { primary_rays_avx2(scene, grid, pixels, dirs) },
             #[cfg(target_arch = "x86_64")]
-            Wide::Avx512 => unsafe { primary_rays_avx512(scene, grid, pixels, rays) },
+            Wide::Avx512 => unsafe { primary_rays_avx512(scene, grid, pixels, dirs) },
         }
     }
 
@@ -360,31 +360,31 @@ pub(super) fn primary_dirs(
     scene.camera.perspective_dirs(&fx, &fy, dir)
 }
 
-/// The primary rays of every sample of `pixels`, pixel by pixel and in sample order, appended to
-/// `rays`, where they all leave the eye (`Scene::primary_rays_from_eye`): `Scene::primary_ray`
-/// of [`SampleGrid::position`], in lanes of [`LANES`] samples ([`primary_dirs`]).
+/// The directions of the primary rays of every sample of `pixels`, pixel by pixel and in sample
+/// order, appended to the rows `dirs`, where they all leave the eye
+/// (`Scene::primary_rays_from_eye`): `Scene::primary_ray` of [`SampleGrid::position`], in lanes of
+/// [`LANES`] samples ([`primary_dirs`]).
 #[inline(always)]
 pub(super) fn primary_rays(
     scene: &Scene,
     grid: &SampleGrid,
     pixels: &[(u32, u32)],
-    rays: &mut Vec<Ray>,
+    dirs: &mut [Vec<f32>; 3],
 ) {
     // The first `m` lanes' rays. A function, not a closure, so that it is inlined into (and
     // compiled for the instruction set of) each caller.
     #[inline(always)]
-    fn flush(scene: &Scene, grid: &SampleGrid, m: usize, lanes: &SampleLanes, rays: &mut Vec<Ray>) {
-        let origin = scene.camera.exact.eye.as_vec3a();
+    fn flush(
+        scene: &Scene,
+        grid: &SampleGrid,
+        m: usize,
+        lanes: &SampleLanes,
+        dirs: &mut [Vec<f32>; 3],
+    ) {
         let mut dir: Lanes3 = [[0.0; LANES]; 3];
         primary_dirs(scene, grid, lanes, &mut dir);
-        let ray = |j: usize| Ray {
-            origin,
-            dir: lane3(&dir, j),
-        };
-        if m == LANES {
-            rays.extend((0..LANES).map(ray));
-        } else {
-            rays.extend((0..m).map(ray));
+        for (row, lane) in dirs.iter_mut().zip(&dir) {
+            row.extend_from_slice(&lane[..m]);
         }
     }
     let mut lanes = SampleLanes::default();
@@ -409,7 +409,7 @@ pub(super) fn primary_rays(
                 lanes.x[q * n..(q + 1) * n].fill(x);
                 lanes.y[q * n..(q + 1) * n].fill(y);
             }
-            flush(scene, grid, chunk.len() * n, &lanes, rays);
+            flush(scene, grid, chunk.len() * n, &lanes, dirs);
         }
         return;
     }
@@ -429,13 +429,13 @@ pub(super) fn primary_rays(
             }
             m += 1;
             if m == LANES {
-                flush(scene, grid, m, &lanes, rays);
+                flush(scene, grid, m, &lanes, dirs);
                 m = 0;
             }
         }
     }
     if m > 0 {
-        flush(scene, grid, m, &lanes, rays);
+        flush(scene, grid, m, &lanes, dirs);
     }
 }
 
@@ -445,9 +445,9 @@ pub(super) fn primary_rays_avx2(
     scene: &Scene,
     grid: &SampleGrid,
     pixels: &[(u32, u32)],
-    rays: &mut Vec<Ray>,
+    dirs: &mut [Vec<f32>; 3],
 ) {
-    primary_rays(scene, grid, pixels, rays)
+    primary_rays(scene, grid, pixels, dirs)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -456,9 +456,9 @@ pub(super) fn primary_rays_avx512(
     scene: &Scene,
     grid: &SampleGrid,
     pixels: &[(u32, u32)],
-    rays: &mut Vec<Ray>,
+    dirs: &mut [Vec<f32>; 3],
 ) {
-    primary_rays(scene, grid, pixels, rays)
+    primary_rays(scene, grid, pixels, dirs)
 }
 
 /// `offset_ray_origin`'s rounding of one coordinate: `x.next_up()` where `o > 0`, `x.next_down()`

@@ -31,6 +31,8 @@ pub(super) struct LeanScratch {
     pub(super) lights: Vec<LightLanes>,
     /// The shadow rays to trace, each named `(batch · lights + light) · LANES + lane`.
     pub(super) todo: Vec<u32>,
+    /// The primary rays' directions as rows, where they all leave the eye.
+    pub(super) dirs: [Vec<f32>; 3],
     /// Per light: its constants where it is a point source (lit in lanes), else `None`.
     pub(super) point_lights: Vec<Option<PointLight>>,
     /// Per (material, light), at `material · lights + light`: ka·La and kd·Ld, the products the
@@ -55,9 +57,19 @@ impl Frame<'_> {
         let grid = &self.grid;
         let nl = scene.lights.len();
         ts.rays.clear();
-        if scene.primary_rays_from_eye() {
-            // Film positions and directions in lanes of samples.
-            self.wide.primary_rays(scene, grid, pixels, &mut ts.rays);
+        let eye = scene.camera.exact.eye.as_vec3a();
+        let from_eye = scene.primary_rays_from_eye();
+        // Taken for the call (the rest of the scratch is borrowed beside it), put back at the end.
+        let mut dirs = std::mem::take(&mut ts.lean.dirs);
+        for row in dirs.iter_mut() {
+            row.clear();
+        }
+        if from_eye {
+            // Film positions and directions in lanes of samples, kept as rows that go into the
+            // packets whole.
+            self.wide.primary_rays(scene, grid, pixels, &mut dirs);
+            let [x, y, z] = dirs.each_ref().map(|row| row.as_slice());
+            scene.intersect_rows(eye, [x, y, z], &mut ts.hits, &mut ts.occluders);
         } else {
             for &(x, y) in pixels {
                 for s in 0..grid.n {
@@ -65,11 +77,23 @@ impl Frame<'_> {
                     ts.rays.push(scene.primary_ray(fx, fy));
                 }
             }
+            scene.intersect_all(&ts.rays, &mut ts.hits, &mut ts.occluders);
         }
-        ts.counts.primary += ts.rays.len() as u64;
-        scene.intersect_all(&ts.rays, &mut ts.hits, &mut ts.occluders);
+        let ns = ts.hits.len();
+        ts.counts.primary += ns as u64;
+        // Primary ray `k`, from the rows or the list.
+        let rays = &ts.rays;
+        let ray_of = |k: usize| {
+            if from_eye {
+                Ray {
+                    origin: eye,
+                    dir: Vec3A::new(dirs[0][k], dirs[1][k], dirs[2][k]),
+                }
+            } else {
+                rays[k]
+            }
+        };
         let lean = &mut ts.lean;
-        let ns = ts.rays.len();
         lean.hit_of.clear();
         lean.hit_of.resize(ns, NO_HIT);
         if FOG {
@@ -103,8 +127,9 @@ impl Frame<'_> {
         let mut batch = HitBatch::default();
         let mut nb = 0;
         let mut nh = 0u32;
-        for (k, (ray, &hit)) in ts.rays.iter().zip(&ts.hits).enumerate() {
+        for (k, &hit) in ts.hits.iter().enumerate() {
             let Some(hit) = hit else { continue };
+            let ray = &ray_of(k);
             lean.hit_of[k] = nh;
             nh += 1;
             if FOG {
@@ -181,6 +206,7 @@ impl Frame<'_> {
                 covered as f32 * inv,
             ];
         }
+        ts.lean.dirs = dirs;
     }
 
     /// The lean path's shading of batch `b` of the hits, in lanes: normals, then each point light
