@@ -50,7 +50,6 @@ pub(super) struct SurfLanes {
 pub(super) struct HitBatch {
     pub(super) n: usize,
     pub(super) lanes: SurfLanes,
-    pub(super) sample: [u32; LANES],
     pub(super) object: [u32; LANES],
     pub(super) material: [u32; LANES],
     /// The triangle index and barycentrics.
@@ -58,9 +57,9 @@ pub(super) struct HitBatch {
 }
 
 impl HitBatch {
-    /// Adds the triangle hit `hit` of sample `k` along `ray`.
+    /// Adds the triangle hit `hit` along `ray`.
     #[inline(always)]
-    pub(super) fn push(&mut self, scene: &Scene, k: u32, ray: &Ray, hit: &Hit) {
+    pub(super) fn push(&mut self, scene: &Scene, ray: &Ray, hit: &Hit) {
         let Prim::Triangle { index, b } = hit.prim else {
             unreachable!("the lean path runs only on scenes of triangles");
         };
@@ -71,7 +70,6 @@ impl HitBatch {
         set_lane3(&mut self.lanes.n_sum, j, tp.n_sum);
         set_lane3(&mut self.lanes.n_face, j, tp.n_face);
         set_lane3(&mut self.lanes.ray_dir, j, ray.dir);
-        self.sample[j] = k;
         self.object[j] = tp.object;
         self.material[j] = tp.material;
         self.tri[j] = (index, b);

@@ -12,6 +12,7 @@ use super::lanes::{
 };
 use super::{Frame, RayCounts, TileScratch};
 use crate::geometry::{Prim, Ray, SurfacePoint};
+use crate::scene::Scene;
 use crate::scene::ShadowQuery;
 use crate::shading::eval_light64;
 use crate::shadows::shadow_query;
@@ -33,12 +34,50 @@ pub(super) struct LeanScratch {
     pub(super) todo: Vec<u32>,
     /// The primary rays' directions as rows, where they all leave the eye.
     pub(super) dirs: [Vec<f32>; 3],
+}
+
+/// What the lean path reads of the lights and materials, fixed for a render ([`LeanLights::new`]).
+pub(super) struct LeanLights {
     /// Per light: its constants where it is a point source (lit in lanes), else `None`.
-    pub(super) point_lights: Vec<Option<PointLight>>,
+    point_lights: Vec<Option<PointLight>>,
     /// Per (material, light), at `material · lights + light`: ka·La and kd·Ld, the products the
     /// terms start from.
-    pub(super) ka_la: Vec<Vec3A>,
-    pub(super) kd_ld: Vec<Vec3A>,
+    ka_la: Vec<Vec3A>,
+    kd_ld: Vec<Vec3A>,
+}
+
+impl LeanLights {
+    /// The scene's, for a render that casts shadow rays where `shadows` (the features' switch).
+    pub(super) fn new(scene: &Scene, shadows: bool) -> LeanLights {
+        let point_lights = scene
+            .lights
+            .iter()
+            .map(|light| {
+                light
+                    .point_source()
+                    .map(|(position, position64)| PointLight {
+                        position,
+                        position64,
+                        attenuation: light.attenuation.map(|a| a as f64),
+                        unattenuated: light.attenuation == [1.0, 0.0, 0.0],
+                        shadows: shadows && light.shadows,
+                        colour: light.has_colour(),
+                        terminator_fix: scene.terminator_fix,
+                    })
+            })
+            .collect();
+        let pairs = || {
+            scene
+                .materials
+                .iter()
+                .flat_map(|m| scene.lights.iter().map(move |l| (m, l)))
+        };
+        LeanLights {
+            point_lights,
+            ka_la: pairs().map(|(m, l)| m.ambient * l.ambient).collect(),
+            kd_ld: pairs().map(|(m, l)| m.diffuse * l.diffuse).collect(),
+        }
+    }
 }
 
 /// No hit: the sample's primary ray missed.
@@ -46,10 +85,12 @@ const NO_HIT: u32 = u32::MAX;
 
 impl Frame<'_> {
     /// [`Frame::pixels`] for a beauty-only render of triangles without specular lobes or
-    /// flat/Gouraud tables, with fog (`FOG`) and shadow rays (`SHADOWS`) as the features say: the same
-    /// operations on the same values as the general path, without what such a render never reads.
-    pub(super) fn pixels_lean<const FOG: bool, const SHADOWS: bool>(
+    /// flat/Gouraud tables, with fog (`FOG`) as the features say and the shadow rays `lights` asks
+    /// for: the same operations on the same values as the general path, without what such a render
+    /// never reads.
+    pub(super) fn pixels_lean<const FOG: bool>(
         &self,
+        lights: &LeanLights,
         pixels: &[(u32, u32)],
         ts: &mut TileScratch,
     ) {
@@ -101,28 +142,6 @@ impl Frame<'_> {
             lean.t.resize(ns, 0.0);
         }
         lean.todo.clear();
-        lean.point_lights.clear();
-        lean.point_lights.extend(scene.lights.iter().map(|light| {
-            light
-                .point_source()
-                .map(|(position, position64)| PointLight {
-                    position,
-                    position64,
-                    attenuation: light.attenuation.map(|a| a as f64),
-                    unattenuated: light.attenuation == [1.0, 0.0, 0.0],
-                    shadows: SHADOWS && light.shadows,
-                    colour: light.has_colour(),
-                    terminator_fix: scene.terminator_fix,
-                })
-        }));
-        lean.ka_la.clear();
-        lean.kd_ld.clear();
-        for material in &scene.materials {
-            for light in &scene.lights {
-                lean.ka_la.push(material.ambient * light.ambient);
-                lean.kd_ld.push(material.diffuse * light.diffuse);
-            }
-        }
         // The hits in batches of LANES, in sample order.
         let mut batch = HitBatch::default();
         let mut nb = 0;
@@ -135,15 +154,15 @@ impl Frame<'_> {
             if FOG {
                 lean.t[k] = (hit.t as f64 + scene.primary_offset(ray)) as f32;
             }
-            batch.push(scene, k as u32, ray, &hit);
+            batch.push(scene, ray, &hit);
             if batch.n == LANES {
-                self.shade_batch(&batch, nb, lean, &mut ts.counts);
+                self.shade_batch(lights, &batch, nb, lean, &mut ts.counts);
                 batch.n = 0;
                 nb += 1;
             }
         }
         if batch.n > 0 {
-            self.shade_batch(&batch, nb, lean, &mut ts.counts);
+            self.shade_batch(lights, &batch, nb, lean, &mut ts.counts);
         }
         // The shadow rays, each read from its batch's lanes.
         ts.answers.clear();
@@ -214,6 +233,7 @@ impl Frame<'_> {
     /// lights evaluated one hit at a time, as [`Frame::prepare`] does) and the shadow rays to trace.
     pub(super) fn shade_batch(
         &self,
+        consts: &LeanLights,
         batch: &HitBatch,
         b: usize,
         lean: &mut LeanScratch,
@@ -231,7 +251,7 @@ impl Frame<'_> {
         self.wide.shade_lanes(
             &batch.lanes,
             scene.lighting.two_sided,
-            &lean.point_lights,
+            &consts.point_lights,
             &mut normals,
             out,
         );
@@ -240,36 +260,36 @@ impl Frame<'_> {
         // ka·La and kd·Ld, broadcast where the batch has one material.
         let m0 = batch.material[0];
         let uniform = batch.material[..batch.n].iter().all(|&m| m == m0);
-        let mut consts = MaterialLanes::default();
+        let mut mat = MaterialLanes::default();
         let material_of = |j: usize| batch.material[j.min(batch.n - 1)] as usize;
         let ga = scene.lighting.global_ambient;
         if uniform {
             let m = &scene.materials[m0 as usize];
-            consts.emission = splat3(m.emission);
+            mat.emission = splat3(m.emission);
             terms.pre = splat3(m.ambient * ga);
         } else {
             for j in 0..LANES {
                 let m = &scene.materials[material_of(j)];
-                set_lane3(&mut consts.emission, j, m.emission);
+                set_lane3(&mut mat.emission, j, m.emission);
                 set_lane3(&mut terms.pre, j, m.ambient * ga);
             }
         }
         // Each light's ambient term added to `pre` in light order, and its diffuse term.
         for (i, light) in scene.lights.iter().enumerate() {
             let ll = &mut out[i];
-            if lean.point_lights[i].is_some() {
+            if consts.point_lights[i].is_some() {
                 if uniform {
                     let mi = m0 as usize * nl + i;
-                    consts.ka_la = splat3(lean.ka_la[mi]);
-                    consts.kd_ld = splat3(lean.kd_ld[mi]);
+                    mat.ka_la = splat3(consts.ka_la[mi]);
+                    mat.kd_ld = splat3(consts.kd_ld[mi]);
                 } else {
                     for j in 0..LANES {
                         let mi = material_of(j) * nl + i;
-                        set_lane3(&mut consts.ka_la, j, lean.ka_la[mi]);
-                        set_lane3(&mut consts.kd_ld, j, lean.kd_ld[mi]);
+                        set_lane3(&mut mat.ka_la, j, consts.ka_la[mi]);
+                        set_lane3(&mut mat.kd_ld, j, consts.kd_ld[mi]);
                     }
                 }
-                self.wide.point_terms(&consts, ll, &mut terms.pre);
+                self.wide.point_terms(&mat, ll, &mut terms.pre);
                 for j in 0..batch.n {
                     if ll.ask[j] {
                         counts.shadow += 1;
@@ -331,7 +351,7 @@ impl Frame<'_> {
         }
         // emission + ambient in that order (`Terms::total`), as NaNs' payloads depend on the order.
         for c in 0..3 {
-            terms.pre[c] = std::array::from_fn(|j| consts.emission[c][j] + terms.pre[c][j]);
+            terms.pre[c] = std::array::from_fn(|j| mat.emission[c][j] + terms.pre[c][j]);
         }
     }
 }

@@ -38,7 +38,7 @@ mod lean;
 mod sampling;
 
 use lanes::Wide;
-use lean::LeanScratch;
+use lean::{LeanLights, LeanScratch};
 pub use sampling::SampleGrid;
 
 /// What stays fixed during one render.
@@ -51,9 +51,9 @@ pub struct Frame<'a> {
     pub illustrate: Option<Illustrate>,
     /// What of the model this render evaluates; picks the compiled variant of the per-pixel code.
     pub features: Features,
-    /// Whether [`Frame::pixels`] runs the lean path (`lean.rs`): a beauty-only render
-    /// of triangles without specular lobes or flat/Gouraud tables.
-    lean: bool,
+    /// Where [`Frame::pixels`] runs the lean path (`lean.rs`; a beauty-only render of triangles
+    /// without specular lobes or flat/Gouraud tables): what it reads of the lights.
+    lean: Option<LeanLights>,
     /// The instruction set of the lean path's lanes.
     wide: Wide,
 }
@@ -210,11 +210,12 @@ impl<'a> Frame<'a> {
         // The lean path leaves out what such a render cannot use: layers, the illustration, the
         // viewer direction (only the specular lobe reads it), the f64 primary rays (only spheres,
         // planes and a local viewer read them) and the flat/Gouraud tables.
-        let lean = path == RenderPath::Specialised
+        let lean = (path == RenderPath::Specialised
             && !features.layers
             && !features.specular
             && !features.vertex
-            && scene.triangles_only();
+            && scene.triangles_only())
+        .then(|| LeanLights::new(scene, features.shadows));
         Frame {
             scene,
             grid: SampleGrid::new(scene.image.samples),
@@ -230,7 +231,7 @@ impl<'a> Frame<'a> {
     /// Whether [`Frame::pixels`] runs the lean path: a beauty-only render of triangles without
     /// specular lobes or flat/Gouraud tables, specialised (not the general path).
     pub fn runs_lean_path(&self) -> bool {
-        self.lean
+        self.lean.is_some()
     }
 
     /// The instruction sets the lean path's lanes can be compiled for on this CPU, narrowest
@@ -256,12 +257,11 @@ impl<'a> Frame<'a> {
     /// together ([`Scene::occluders`]), then the samples are finished and summed per pixel in sample
     /// order.
     pub fn pixels(&self, pixels: &[(u32, u32)], ts: &mut TileScratch) {
-        if self.lean {
-            return match (self.features.fog, self.features.shadows) {
-                (false, false) => self.pixels_lean::<false, false>(pixels, ts),
-                (false, true) => self.pixels_lean::<false, true>(pixels, ts),
-                (true, false) => self.pixels_lean::<true, false>(pixels, ts),
-                (true, true) => self.pixels_lean::<true, true>(pixels, ts),
+        if let Some(lights) = &self.lean {
+            return if self.features.fog {
+                self.pixels_lean::<true>(lights, pixels, ts)
+            } else {
+                self.pixels_lean::<false>(lights, pixels, ts)
             };
         }
         let ignore = &mut |_: Option<&SampleHit>, _: &[LightSample]| {};
