@@ -21,11 +21,6 @@ pub const NODE_EPSILON: f32 = 0.0001;
 /// available (the dispatch in `accel::Kernel` ensures it).
 pub trait Lanes {
     const W: usize;
-    /// Whether packets cull children by interval bounds first (`accel::cull`): measured to pay
-    /// where the per-ray box tests are dear (portable: 1.6-1.8x the packet ray rates on
-    /// bunny-plane), not on the SIMD kernels (within noise on SSE2/AVX2, shadow packets slower on
-    /// AVX-512).
-    const CULL: bool;
     type V: Copy;
     unsafe fn splat(x: f32) -> Self::V;
     /// `W` floats from `p` (any alignment).
@@ -47,6 +42,34 @@ pub trait Lanes {
     unsafe fn eq(a: Self::V, b: Self::V) -> u64;
     /// Per lane `i`: `a[i]` where bit `i` of `mask` is set, else `b[i]` (bits moved, not computed).
     unsafe fn select(mask: u64, a: Self::V, b: Self::V) -> Self::V;
+    /// The smallest lane of `v`, which holds no NaN (so the order of the comparisons is free).
+    #[inline(always)]
+    unsafe fn hmin(v: Self::V) -> f32 {
+        let mut a = [0.0f32; 64];
+        // SAFETY: as for the other methods.
+        unsafe { Self::store(a.as_mut_ptr(), v) };
+        a[1..Self::W]
+            .iter()
+            .fold(a[0], |m, &x| if x < m { x } else { m })
+    }
+    /// The largest lane of `v`, which holds no NaN.
+    #[inline(always)]
+    unsafe fn hmax(v: Self::V) -> f32 {
+        let mut a = [0.0f32; 64];
+        // SAFETY: as for the other methods.
+        unsafe { Self::store(a.as_mut_ptr(), v) };
+        a[1..Self::W]
+            .iter()
+            .fold(a[0], |m, &x| if x > m { x } else { m })
+    }
+    /// The sum of the lanes of `v` in some order (for a test of finiteness).
+    #[inline(always)]
+    unsafe fn hsum(v: Self::V) -> f32 {
+        let mut a = [0.0f32; 64];
+        // SAFETY: as for the other methods.
+        unsafe { Self::store(a.as_mut_ptr(), v) };
+        a[..Self::W].iter().sum()
+    }
 }
 
 /// A ray prepared for the one-ray node test: origin, reciprocal direction, and which of each axis's
@@ -109,7 +132,6 @@ pub struct Portable;
 
 impl Lanes for Portable {
     const W: usize = 8;
-    const CULL: bool = true;
     type V = [f32; 8];
     #[inline(always)]
     unsafe fn splat(x: f32) -> [f32; 8] {
@@ -231,7 +253,6 @@ mod x86 {
     // SAFETY (all blocks below): the dispatch runs these only where the kernel's features exist.
     impl Lanes for Sse2 {
         const W: usize = 4;
-        const CULL: bool = false;
         type V = __m128;
         #[inline(always)]
         unsafe fn splat(x: f32) -> __m128 {
@@ -296,7 +317,6 @@ mod x86 {
 
     impl Lanes for Avx2 {
         const W: usize = 8;
-        const CULL: bool = false;
         type V = __m256;
         #[inline(always)]
         unsafe fn splat(x: f32) -> __m256 {
@@ -360,7 +380,6 @@ mod x86 {
 
     impl Lanes for Avx512 {
         const W: usize = 16;
-        const CULL: bool = false;
         type V = __m512;
         #[inline(always)]
         unsafe fn splat(x: f32) -> __m512 {
@@ -417,6 +436,18 @@ mod x86 {
         #[inline(always)]
         unsafe fn select(mask: u64, a: __m512, b: __m512) -> __m512 {
             _mm512_mask_blend_ps(mask as u16, b, a)
+        }
+        #[inline(always)]
+        unsafe fn hmin(v: __m512) -> f32 {
+            _mm512_reduce_min_ps(v)
+        }
+        #[inline(always)]
+        unsafe fn hmax(v: __m512) -> f32 {
+            _mm512_reduce_max_ps(v)
+        }
+        #[inline(always)]
+        unsafe fn hsum(v: __m512) -> f32 {
+            _mm512_reduce_add_ps(v)
         }
     }
 

@@ -15,7 +15,6 @@
 
 mod cull;
 mod lanes;
-mod walk;
 
 use glam::Vec3A;
 use obvhs::BvhBuildParams;
@@ -275,7 +274,9 @@ unsafe fn with_avx512<R>(f: impl FnOnce() -> R) -> R {
     f()
 }
 
+// (After `dispatch!`, which their tests use too.)
 mod triangles;
+mod walk;
 pub use triangles::{PacketScratch, TriHit, Triangles};
 
 /// An axis-aligned box as obvhs's builder takes it.

@@ -182,8 +182,8 @@ impl Packet {
 
 /// A node's child planes as floats in near/far order for one octant, and its hit bits.
 struct Decoded {
-    near: [[f32; 8]; 3],
-    far: [[f32; 8]; 3],
+    /// Per axis: the near planes of the eight child slots, then their far planes.
+    planes: [[f32; 16]; 3],
     p: Vec3A,
     extent: Vec3A,
     /// Slots that hold a child.
@@ -194,14 +194,18 @@ impl Decoded {
     #[inline(always)]
     fn new(node: &CwBvhNode, neg: [bool; 3]) -> Decoded {
         let (near_w, far_w) = super::lanes::plane_words(node, neg);
-        let f = |w: u64| std::array::from_fn(|c| ((w >> (8 * c)) & 0xff) as u8 as f32);
+        let f = |k: usize| {
+            std::array::from_fn(|i| {
+                let w = if i < 8 { near_w[k] } else { far_w[k] };
+                ((w >> (8 * (i % 8))) & 0xff) as u8 as f32
+            })
+        };
         let mut occupied = 0;
         for (c, &m) in node.child_meta.iter().enumerate() {
             occupied |= ((m != 0) as u32) << c;
         }
         Decoded {
-            near: near_w.map(f),
-            far: far_w.map(f),
+            planes: [f(0), f(1), f(2)],
             p: Vec3A::from(node.p),
             extent: node.compute_extent(),
             occupied,
@@ -247,12 +251,12 @@ unsafe fn slot_rays<L: Lanes>(
                     slots &= slots - 1;
                     let t = |q: f32, k: usize| L::add(L::mul(L::splat(q), adj_inv[k]), adj_o[k]);
                     let tmin = L::max(
-                        t(d.near[0][c], 0),
-                        L::max(t(d.near[1][c], 1), t(d.near[2][c], 2)),
+                        t(d.planes[0][c], 0),
+                        L::max(t(d.planes[1][c], 1), t(d.planes[2][c], 2)),
                     );
                     let tmx = L::min(
-                        t(d.far[0][c], 0),
-                        L::min(t(d.far[1][c], 1), t(d.far[2][c], 2)),
+                        t(d.planes[0][8 + c], 0),
+                        L::min(t(d.planes[1][8 + c], 1), t(d.planes[2][8 + c], 2)),
                     );
                     let tmin = L::max(tmin, eps);
                     let tmx = L::min(tmx, tm);
@@ -277,11 +281,8 @@ unsafe fn lanes_max<L: Lanes>(a: &Lanes64, n: usize) -> f32 {
             m = L::max(L::load(a.0.as_ptr().add(g)), m);
             g += L::W;
         }
-        let mut out = [f32::NEG_INFINITY; MAX_PACKET];
-        L::store(out.as_mut_ptr(), m);
-        out[..L::W]
-            .iter()
-            .fold(f32::NEG_INFINITY, |m, &x| if x > m { x } else { m })
+        // (No NaN lane is left in `m`.)
+        L::hmax(m)
     }
 }
 
@@ -314,7 +315,8 @@ unsafe fn visit<L: Lanes>(
     let d = Decoded::new(node, pk.neg);
     // Children no ray of the packet can enter are dropped before the per-ray tests.
     let candidates = match cull {
-        Some(b) => b.keep(d.p, d.extent, &d.near, &d.far, d.occupied, tmax_hi),
+        // SAFETY: the caller's kernel is available.
+        Some(b) => unsafe { b.keep_lanes::<L>(d.p, d.extent, &d.planes, d.occupied, tmax_hi) },
         None => d.occupied,
     };
     // SAFETY: the caller's kernel is available.
@@ -392,8 +394,10 @@ unsafe fn walk_packet<L: Lanes>(
     if pk.n == 0 || bvh.nodes.is_empty() {
         return 0;
     }
-    // Interval culling, where it pays (see `Lanes::CULL`) and the packet is coherent.
-    let bounds = L::CULL.then(|| Bounds::of(pk)).filter(Bounds::coherent);
+    // Interval culling of whole packets where their rays are coherent (on bunny-plane at 16 spp it
+    // leaves 15 % of the per-ray child tests).
+    // SAFETY: the caller's kernel is available.
+    let bounds = Some(unsafe { Bounds::of_lanes::<L>(pk) }).filter(Bounds::coherent);
     let cull = bounds.as_ref();
     // At least every ray's `tmax`: the lanes after the last ray are set to -∞ so that they do not
     // count, and a NaN lane (whose ray enters nothing) is passed over by `L::max`.
@@ -500,7 +504,9 @@ pub fn oct_inv4(d: Vec3A) -> u32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::accel::{Boxes, Portable, bvh_ray};
+    use crate::accel::{Boxes, Kernel, Portable, bvh_ray};
+    #[cfg(target_arch = "x86_64")]
+    use crate::accel::{lanes, with_avx2, with_avx512};
     use crate::geometry::Ray;
 
     /// The packet interval test never drops a child that one of the packet's rays enters by the
@@ -569,10 +575,20 @@ mod tests {
                 rays.push(node_ray);
             }
             let tmax_hi = rays.iter().fold(f32::NEG_INFINITY, |m, r| m.max(r.tmax));
+            let bounds = Bounds::of(&pk);
+            // The lanes' bounds are the scalar ones on every kernel.
+            for kernel in Kernel::available_all() {
+                let of = dispatch!(kernel, L => Bounds::of_lanes::<L>(&pk));
+                assert_eq!(of.hull(), bounds.hull(), "trial {trial}, {kernel:?}");
+                assert_eq!(of.finite(), bounds.finite());
+            }
             for node in &bvh.nodes {
                 let d = Decoded::new(node, pk.neg);
-                let keep =
-                    Bounds::of(&pk).keep(d.p, d.extent, &d.near, &d.far, d.occupied, tmax_hi);
+                let keep = bounds.keep(d.p, d.extent, &d.planes, d.occupied, tmax_hi);
+                for kernel in Kernel::available_all() {
+                    let lanes = dispatch!(kernel, L => bounds.keep_lanes::<L>(d.p, d.extent, &d.planes, d.occupied, tmax_hi));
+                    assert_eq!(lanes, keep, "trial {trial}, {kernel:?}");
+                }
                 let mut entered = 0u32;
                 for r in &rays {
                     // SAFETY: the portable kernel runs everywhere.
