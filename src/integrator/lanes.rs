@@ -22,10 +22,12 @@ pub(super) fn lane3(v: &Lanes3, j: usize) -> Vec3A {
     Vec3A::new(v[0][j], v[1][j], v[2][j])
 }
 
-/// `v` in every lane.
+/// Sets every lane of `v` to `x` (in place: a returned 384-byte array is copied by `memcpy`).
 #[inline(always)]
-pub(super) fn splat3(v: Vec3A) -> Lanes3 {
-    [[v.x; LANES], [v.y; LANES], [v.z; LANES]]
+pub(super) fn fill3(v: &mut Lanes3, x: Vec3A) {
+    for (row, x) in v.iter_mut().zip(x.to_array()) {
+        row.fill(x);
+    }
 }
 
 #[inline(always)]

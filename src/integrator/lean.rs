@@ -7,8 +7,8 @@
 use glam::{DVec3, Vec3A};
 
 use super::lanes::{
-    BatchTerms, HitBatch, LANES, LightLanes, MaterialLanes, NormalLanes, PointLight, lane3,
-    set_lane3, splat3,
+    BatchTerms, HitBatch, LANES, LightLanes, MaterialLanes, NormalLanes, PointLight, fill3, lane3,
+    set_lane3,
 };
 use super::{Frame, RayCounts, TileScratch};
 use crate::geometry::{Prim, Ray, SurfacePoint};
@@ -34,6 +34,10 @@ pub(super) struct LeanScratch {
     pub(super) todo: Vec<u32>,
     /// The primary rays' directions as rows, where they all leave the eye.
     pub(super) dirs: [Vec<f32>; 3],
+    /// The batch being shaded: its normals and material constants (every lane is written for each
+    /// batch, so they are kept rather than zeroed).
+    normals: NormalLanes,
+    mat: MaterialLanes,
 }
 
 /// What the lean path reads of the lights and materials, fixed for a render ([`LeanLights::new`]).
@@ -245,14 +249,21 @@ impl Frame<'_> {
             lean.batches.resize_with(b + 1, BatchTerms::default);
             lean.lights.resize_with((b + 1) * nl, LightLanes::default);
         }
-        let terms = &mut lean.batches[b];
-        let out = &mut lean.lights[b * nl..(b + 1) * nl];
-        let mut normals = NormalLanes::default();
+        let LeanScratch {
+            batches,
+            lights,
+            todo,
+            normals,
+            mat,
+            ..
+        } = lean;
+        let terms = &mut batches[b];
+        let out = &mut lights[b * nl..(b + 1) * nl];
         self.wide.shade_lanes(
             &batch.lanes,
             scene.lighting.two_sided,
             &consts.point_lights,
-            &mut normals,
+            normals,
             out,
         );
         terms.object = batch.object;
@@ -260,13 +271,12 @@ impl Frame<'_> {
         // ka·La and kd·Ld, broadcast where the batch has one material.
         let m0 = batch.material[0];
         let uniform = batch.material[..batch.n].iter().all(|&m| m == m0);
-        let mut mat = MaterialLanes::default();
         let material_of = |j: usize| batch.material[j.min(batch.n - 1)] as usize;
         let ga = scene.lighting.global_ambient;
         if uniform {
             let m = &scene.materials[m0 as usize];
-            mat.emission = splat3(m.emission);
-            terms.pre = splat3(m.ambient * ga);
+            fill3(&mut mat.emission, m.emission);
+            fill3(&mut terms.pre, m.ambient * ga);
         } else {
             for j in 0..LANES {
                 let m = &scene.materials[material_of(j)];
@@ -280,8 +290,8 @@ impl Frame<'_> {
             if consts.point_lights[i].is_some() {
                 if uniform {
                     let mi = m0 as usize * nl + i;
-                    mat.ka_la = splat3(consts.ka_la[mi]);
-                    mat.kd_ld = splat3(consts.kd_ld[mi]);
+                    fill3(&mut mat.ka_la, consts.ka_la[mi]);
+                    fill3(&mut mat.kd_ld, consts.kd_ld[mi]);
                 } else {
                     for j in 0..LANES {
                         let mi = material_of(j) * nl + i;
@@ -289,12 +299,12 @@ impl Frame<'_> {
                         set_lane3(&mut mat.kd_ld, j, consts.kd_ld[mi]);
                     }
                 }
-                self.wide.point_terms(&mat, ll, &mut terms.pre);
+                self.wide.point_terms(mat, ll, &mut terms.pre);
                 for j in 0..batch.n {
                     if ll.ask[j] {
                         counts.shadow += 1;
                         if ll.has_ray[j] {
-                            lean.todo.push(((b * nl + i) * LANES + j) as u32);
+                            todo.push(((b * nl + i) * LANES + j) as u32);
                         }
                     }
                 }
@@ -344,14 +354,16 @@ impl Frame<'_> {
                         set_lane3(&mut ll.dir, j, q.ray.dir);
                         ll.t_max[j] = q.t_max;
                         ll.band[j] = q.exits_of.is_some();
-                        lean.todo.push(((b * nl + i) * LANES + j) as u32);
+                        todo.push(((b * nl + i) * LANES + j) as u32);
                     }
                 }
             }
         }
         // emission + ambient in that order (`Terms::total`), as NaNs' payloads depend on the order.
-        for c in 0..3 {
-            terms.pre[c] = std::array::from_fn(|j| mat.emission[c][j] + terms.pre[c][j]);
+        for (pre, emission) in terms.pre.iter_mut().zip(&mat.emission) {
+            for (p, e) in pre.iter_mut().zip(emission) {
+                *p = e + *p;
+            }
         }
     }
 }
