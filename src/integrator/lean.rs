@@ -362,7 +362,11 @@ impl Frame<'_> {
         // emission + ambient in that order (`Terms::total`), as NaNs' payloads depend on the order.
         for (pre, emission) in terms.pre.iter_mut().zip(&mat.emission) {
             for (p, e) in pre.iter_mut().zip(emission) {
-                *p = e + *p;
+                // (Not `+=`: that would add them the other way round.)
+                #[allow(clippy::assign_op_pattern)]
+                {
+                    *p = e + *p;
+                }
             }
         }
     }
