@@ -18,7 +18,7 @@
 
 use glam::{DVec3, Vec3A};
 
-use crate::accel::{Kernel, PacketScratch, Triangles};
+use crate::accel::{HitRows, Kernel, PacketScratch, Triangles};
 use crate::aov::Aov;
 use crate::camera::Camera;
 use crate::fog::Fog;
@@ -41,6 +41,8 @@ pub struct ShadowQuery {
 #[derive(Default)]
 pub struct OccluderScratch {
     packets: PacketScratch,
+    /// The triangles' hits of [`Scene::intersect_rows`].
+    rows: HitRows,
     /// Queries left for the triangle packets.
     todo: Vec<u32>,
 }
@@ -277,9 +279,11 @@ impl Scene {
         out.clear();
         out.resize(dir[0].len(), None);
         if let Some(tris) = &self.prims.tri_bvh {
-            tris.closest_rows(origin, dir, &mut scratch.packets, |k, h| {
-                out[k] = Some(triangle_hit(h))
-            });
+            let rows = &mut scratch.rows;
+            tris.closest_rows(origin, dir, &mut scratch.packets, rows);
+            for (k, out) in out.iter_mut().enumerate() {
+                *out = rows.get(k).map(triangle_hit);
+            }
         }
         if !self.triangles_only() {
             for (k, best) in out.iter_mut().enumerate() {
@@ -288,6 +292,29 @@ impl Scene {
                     dir: Vec3A::new(dir[0][k], dir[1][k], dir[2][k]),
                 };
                 self.intersect_rest(&ray, f32::INFINITY, best);
+            }
+        }
+    }
+
+    /// [`Scene::intersect_rows`] for a scene of triangles only, the hits left as rows (`rows.tri[k]`
+    /// is [`HitRows::MISS`] where ray `k` meets nothing; a hit's `Hit::prim` is
+    /// `Prim::Triangle { index: rows.tri[k], b: [rows.b[0][k], ..] }` and its `Hit::t` is `rows.t[k]`).
+    pub fn triangle_rows(
+        &self,
+        origin: Vec3A,
+        dir: [&[f32]; 3],
+        rows: &mut HitRows,
+        scratch: &mut OccluderScratch,
+    ) {
+        assert!(
+            self.triangles_only(),
+            "triangle_rows needs a scene of triangles only"
+        );
+        match &self.prims.tri_bvh {
+            Some(tris) => tris.closest_rows(origin, dir, &mut scratch.packets, rows),
+            None => {
+                rows.tri.clear();
+                rows.tri.resize(dir[0].len(), HitRows::MISS);
             }
         }
     }

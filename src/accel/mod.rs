@@ -277,7 +277,7 @@ unsafe fn with_avx512<R>(f: impl FnOnce() -> R) -> R {
 // (After `dispatch!`, which their tests use too.)
 mod triangles;
 mod walk;
-pub use triangles::{PacketScratch, TriHit, Triangles};
+pub use triangles::{HitRows, PacketScratch, TriHit, Triangles};
 
 /// An axis-aligned box as obvhs's builder takes it.
 struct BoxPrim(Vec3A, Vec3A);

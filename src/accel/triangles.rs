@@ -140,7 +140,94 @@ impl KeyAxes {
     }
 }
 
+/// Closest hits as rows, one entry per ray ([`Triangles::closest_rows`]): where `tri[k]` is not
+/// [`HitRows::MISS`], ray `k` hit that triangle (BVH order) at distance `t[k]` with barycentrics
+/// `b[..][k]` (the values [`TriHit`] carries; the other rows are unset where it missed).
+#[derive(Default)]
+pub struct HitRows {
+    pub tri: Vec<u32>,
+    pub t: Vec<f32>,
+    pub b: [Vec<f32>; 3],
+}
+
+impl HitRows {
+    /// [`HitRows::tri`] of a ray that missed.
+    pub const MISS: u32 = NO_HIT;
+
+    /// `n` misses.
+    fn clear(&mut self, n: usize) {
+        self.tri.clear();
+        self.tri.resize(n, NO_HIT);
+        self.t.resize(n, 0.0);
+        for row in &mut self.b {
+            row.resize(n, 0.0);
+        }
+    }
+
+    /// The hit of ray `k`, if it hit.
+    pub fn get(&self, k: usize) -> Option<TriHit> {
+        (self.tri[k] != NO_HIT).then(|| TriHit {
+            index: self.tri[k],
+            t: self.t[k],
+            b: [self.b[0][k], self.b[1][k], self.b[2][k]],
+        })
+    }
+}
+
 impl PacketScratch {
+    /// Hands each hit of the traced packet to `hit(k, ..)`, `k` the ray's index.
+    #[inline(always)]
+    fn hand_back(&self, hit: &mut impl FnMut(usize, TriHit)) {
+        let (p, tmax, best, bary) = (&self.p, &self.tmax, &self.best, &self.bary);
+        for r in 0..p.packet.n {
+            let index = best.0[r].to_bits();
+            if index != NO_HIT {
+                hit(
+                    p.ks[r] as usize,
+                    TriHit {
+                        index,
+                        t: tmax.0[r] * DIR_SCALE,
+                        b: [bary[0].0[r], bary[1].0[r], bary[2].0[r]],
+                    },
+                );
+            }
+        }
+    }
+
+    /// [`PacketScratch::hand_back`] into rows: whole lanes where the packet's rays are consecutive
+    /// (a run), one entry at a time otherwise.
+    #[inline(always)]
+    fn store_rows(&self, out: &mut HitRows) {
+        let (p, tmax, best, bary) = (&self.p, &self.tmax, &self.best, &self.bary);
+        let n = p.packet.n;
+        if n == 0 {
+            return;
+        }
+        let k0 = p.ks[0] as usize;
+        // The indices of a packet increase, so equal spans mean consecutive indices.
+        debug_assert!(p.ks[..n].windows(2).all(|w| w[0] < w[1]));
+        if p.ks[n - 1] as usize - k0 == n - 1 {
+            let at = k0..k0 + n;
+            for (o, b) in out.tri[at.clone()].iter_mut().zip(&best.0[..n]) {
+                *o = b.to_bits();
+            }
+            for (o, t) in out.t[at.clone()].iter_mut().zip(&tmax.0[..n]) {
+                *o = t * DIR_SCALE;
+            }
+            for (row, b) in out.b.iter_mut().zip(bary.iter()) {
+                row[at.clone()].copy_from_slice(&b.0[..n]);
+            }
+        } else {
+            self.hand_back(&mut |k, h| {
+                out.tri[k] = h.index;
+                out.t[k] = h.t;
+                for (row, b) in out.b.iter_mut().zip(h.b) {
+                    row[k] = b;
+                }
+            });
+        }
+    }
+
     /// Sorts the rays `(k, direction)` into packet groups (a counting sort): rays that share the
     /// axis order of their watertight test and their octant, in the order given.
     fn group(&mut self, rays: impl Iterator<Item = (u32, Vec3A)>) {
@@ -477,22 +564,27 @@ impl Triangles {
             |i| i as u32,
             &ray,
             |p, tmax, lanes| gather(p, tmax, lanes.map(|i| i as u32), &ray),
-            |s, key| crate::with_axes!(KeyAxes(key), A => dispatch!(self.tree.kernel, L => self.closest_packet::<L, A>(s, key, &mut hit))),
+            |s, key| {
+                crate::with_axes!(KeyAxes(key), A => dispatch!(self.tree.kernel, L => self.closest_packet::<L, A>(s, key)));
+                s.hand_back(&mut hit);
+            },
         );
     }
 
     /// [`Triangles::closest_all`] for rays given as rows: ray `k` leaves `origin` along the unit
     /// direction `(dir[0][k], dir[1][k], dir[2][k])`. A run of rays is loaded into a packet as
-    /// whole rows (the same values as from [`Ray`]s, so the same hits).
+    /// whole rows (the same values as from [`Ray`]s, so the same hits), and the hits are written
+    /// as rows too: `out` holds one entry per ray.
     pub fn closest_rows(
         &self,
         origin: Vec3A,
         dir: [&[f32]; 3],
         s: &mut PacketScratch,
-        mut hit: impl FnMut(usize, TriHit),
+        out: &mut HitRows,
     ) {
         let n = dir[0].len();
         assert!(dir[1].len() == n && dir[2].len() == n);
+        out.clear(n);
         let ray = |k: usize| {
             let ray = Ray {
                 origin,
@@ -519,18 +611,17 @@ impl Triangles {
             |i| i as u32,
             &ray,
             load_run,
-            |s, key| crate::with_axes!(KeyAxes(key), A => dispatch!(self.tree.kernel, L => self.closest_packet::<L, A>(s, key, &mut hit))),
+            |s, key| {
+                crate::with_axes!(KeyAxes(key), A => dispatch!(self.tree.kernel, L => self.closest_packet::<L, A>(s, key)));
+                s.store_rows(out);
+            },
         );
     }
 
-    /// Traces the gathered packet of group `key` (whose axis order is `A`).
+    /// Traces the gathered packet of group `key` (whose axis order is `A`), leaving each ray's
+    /// closest hit in `s` (`best`, `tmax`, `bary`; see [`PacketScratch::hand_back`]).
     #[inline(always)]
-    unsafe fn closest_packet<L: lanes::Lanes, A: Axes>(
-        &self,
-        s: &mut PacketScratch,
-        key: usize,
-        hit: &mut impl FnMut(usize, TriHit),
-    ) {
+    unsafe fn closest_packet<L: lanes::Lanes, A: Axes>(&self, s: &mut PacketScratch, key: usize) {
         // SAFETY: the caller runs on kernel `L`.
         unsafe { finish::<L, A>(&mut s.p, key) };
         let PacketScratch {
@@ -559,19 +650,6 @@ impl Triangles {
                 },
             )
         };
-        for r in 0..n {
-            let index = best.0[r].to_bits();
-            if index != NO_HIT {
-                hit(
-                    p.ks[r] as usize,
-                    TriHit {
-                        index,
-                        t: tmax.0[r] * DIR_SCALE,
-                        b: [bary[0].0[r], bary[1].0[r], bary[2].0[r]],
-                    },
-                );
-            }
-        }
     }
 
     /// [`Triangles::any`] for the segments `segment(k) = (ray, t_max)` of the indices `ks`, the

@@ -7,7 +7,7 @@
 use glam::{DVec3, Vec3A};
 
 use super::SampleGrid;
-use crate::geometry::{Hit, Prim, Ray, SHADOW_T_MAX_FRACTION};
+use crate::geometry::SHADOW_T_MAX_FRACTION;
 use crate::scene::Scene;
 
 /// Hits shaded together on the lean path; their lanes' arithmetic is written so that the compiler
@@ -45,38 +45,6 @@ pub(super) struct SurfLanes {
     pub(super) n_sum: Lanes3,
     pub(super) n_face: Lanes3,
     pub(super) ray_dir: Lanes3,
-}
-
-/// A batch of hits for [`Frame::shade_batch`]: the lanes and what the scalar part needs.
-#[derive(Default)]
-pub(super) struct HitBatch {
-    pub(super) n: usize,
-    pub(super) lanes: SurfLanes,
-    pub(super) object: [u32; LANES],
-    pub(super) material: [u32; LANES],
-    /// The triangle index and barycentrics.
-    pub(super) tri: [(u32, [f32; 3]); LANES],
-}
-
-impl HitBatch {
-    /// Adds the triangle hit `hit` along `ray`.
-    #[inline(always)]
-    pub(super) fn push(&mut self, scene: &Scene, ray: &Ray, hit: &Hit) {
-        let Prim::Triangle { index, b } = hit.prim else {
-            unreachable!("the lean path runs only on scenes of triangles");
-        };
-        let tp = scene.triangle_point(index, b);
-        let j = self.n;
-        set_lane3(&mut self.lanes.p, j, tp.p);
-        set_lane3(&mut self.lanes.p_error, j, tp.p_error);
-        set_lane3(&mut self.lanes.n_sum, j, tp.n_sum);
-        set_lane3(&mut self.lanes.n_face, j, tp.n_face);
-        set_lane3(&mut self.lanes.ray_dir, j, ray.dir);
-        self.object[j] = tp.object;
-        self.material[j] = tp.material;
-        self.tri[j] = (index, b);
-        self.n += 1;
-    }
 }
 
 /// The normals of a batch's lanes, as `Scene::surface` and two-sided lighting make them.

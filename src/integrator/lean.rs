@@ -6,12 +6,13 @@
 
 use glam::{DVec3, Vec3A};
 
+use super::hits::{HitBatch, HitList, hit_points};
 use super::lanes::{
-    BatchTerms, HitBatch, LANES, LightLanes, MaterialLanes, NormalLanes, PointLight, fill3, lane3,
-    set_lane3,
+    BatchTerms, LANES, LightLanes, MaterialLanes, NormalLanes, PointLight, fill3, lane3, set_lane3,
 };
 use super::{Frame, RayCounts, TileScratch};
-use crate::geometry::{Prim, Ray, SurfacePoint};
+use crate::accel::HitRows;
+use crate::geometry::{Hit, Prim, Ray, SurfacePoint};
 use crate::scene::Scene;
 use crate::scene::ShadowQuery;
 use crate::shading::eval_light64;
@@ -32,8 +33,12 @@ pub(super) struct LeanScratch {
     pub(super) lights: Vec<LightLanes>,
     /// The shadow rays to trace, each named `(batch · lights + light) · LANES + lane`.
     pub(super) todo: Vec<u32>,
-    /// The primary rays' directions as rows, where they all leave the eye.
+    /// The primary rays' directions as rows.
     pub(super) dirs: [Vec<f32>; 3],
+    /// The primary rays' hits, one entry per ray, and the hits in sample order.
+    rows: HitRows,
+    list: HitList,
+    batch: HitBatch,
     /// The batch being shaded: its normals and material constants (every lane is written for each
     /// batch, so they are kept rather than zeroed).
     normals: NormalLanes,
@@ -109,12 +114,13 @@ impl Frame<'_> {
         for row in dirs.iter_mut() {
             row.clear();
         }
+        let mut rows = std::mem::take(&mut ts.lean.rows);
         if from_eye {
             // Film positions and directions in lanes of samples, kept as rows that go into the
             // packets whole.
             self.wide.primary_rays(scene, grid, pixels, &mut dirs);
             let [x, y, z] = dirs.each_ref().map(|row| row.as_slice());
-            scene.intersect_rows(eye, [x, y, z], &mut ts.hits, &mut ts.occluders);
+            scene.triangle_rows(eye, [x, y, z], &mut rows, &mut ts.occluders);
         } else {
             for &(x, y) in pixels {
                 for s in 0..grid.n {
@@ -123,51 +129,65 @@ impl Frame<'_> {
                 }
             }
             scene.intersect_all(&ts.rays, &mut ts.hits, &mut ts.occluders);
-        }
-        let ns = ts.hits.len();
-        ts.counts.primary += ns as u64;
-        // Primary ray `k`, from the rows or the list.
-        let rays = &ts.rays;
-        let ray_of = |k: usize| {
-            if from_eye {
-                Ray {
-                    origin: eye,
-                    dir: Vec3A::new(dirs[0][k], dirs[1][k], dirs[2][k]),
-                }
-            } else {
-                rays[k]
+            // As rows.
+            rows.tri.clear();
+            rows.t.clear();
+            for row in rows.b.iter_mut() {
+                row.clear();
             }
-        };
+            for (ray, hit) in ts.rays.iter().zip(&ts.hits) {
+                for (row, d) in dirs.iter_mut().zip(ray.dir.to_array()) {
+                    row.push(d);
+                }
+                let (tri, t, b) = match *hit {
+                    Some(Hit {
+                        t,
+                        prim: Prim::Triangle { index, b },
+                    }) => (index, t, b),
+                    None => (HitRows::MISS, 0.0, [0.0; 3]),
+                    Some(_) => unreachable!("the lean path runs only on scenes of triangles"),
+                };
+                rows.tri.push(tri);
+                rows.t.push(t);
+                for (row, b) in rows.b.iter_mut().zip(b) {
+                    row.push(b);
+                }
+            }
+        }
+        let ns = rows.tri.len();
+        ts.counts.primary += ns as u64;
         let lean = &mut ts.lean;
-        lean.hit_of.clear();
-        lean.hit_of.resize(ns, NO_HIT);
+        lean.list
+            .compact(self.wide, &rows, &dirs, &mut lean.hit_of, NO_HIT);
         if FOG {
+            // Primary ray `k`, from the rows or the list.
+            let ray_of = |k: usize| {
+                if from_eye {
+                    Ray {
+                        origin: eye,
+                        dir: Vec3A::new(dirs[0][k], dirs[1][k], dirs[2][k]),
+                    }
+                } else {
+                    ts.rays[k]
+                }
+            };
             lean.t.clear();
             lean.t.resize(ns, 0.0);
+            for k in 0..ns {
+                if rows.tri[k] != HitRows::MISS {
+                    lean.t[k] = (rows.t[k] as f64 + scene.primary_offset(&ray_of(k))) as f32;
+                }
+            }
         }
         lean.todo.clear();
         // The hits in batches of LANES, in sample order.
-        let mut batch = HitBatch::default();
-        let mut nb = 0;
-        let mut nh = 0u32;
-        for (k, &hit) in ts.hits.iter().enumerate() {
-            let Some(hit) = hit else { continue };
-            let ray = &ray_of(k);
-            lean.hit_of[k] = nh;
-            nh += 1;
-            if FOG {
-                lean.t[k] = (hit.t as f64 + scene.primary_offset(ray)) as f32;
-            }
-            batch.push(scene, ray, &hit);
-            if batch.n == LANES {
-                self.shade_batch(lights, &batch, nb, lean, &mut ts.counts);
-                batch.n = 0;
-                nb += 1;
-            }
-        }
-        if batch.n > 0 {
+        let mut batch = std::mem::take(&mut lean.batch);
+        for (nb, start) in (0..lean.list.n).step_by(LANES).enumerate() {
+            lean.list.load(start, &mut batch);
+            hit_points(scene, &mut batch);
             self.shade_batch(lights, &batch, nb, lean, &mut ts.counts);
         }
+        lean.batch = batch;
         // The shadow rays, each read from its batch's lanes.
         ts.answers.clear();
         ts.answers.resize(lean.lights.len() * LANES, None);
@@ -230,6 +250,7 @@ impl Frame<'_> {
             ];
         }
         ts.lean.dirs = dirs;
+        ts.lean.rows = rows;
     }
 
     /// The lean path's shading of batch `b` of the hits, in lanes: normals, then each point light
@@ -325,10 +346,7 @@ impl Frame<'_> {
                     n_shade,
                     object: batch.object[j],
                     material: batch.material[j],
-                    prim: Prim::Triangle {
-                        index: batch.tri[j].0,
-                        b: batch.tri[j].1,
-                    },
+                    prim: batch.prim(j),
                 };
                 // No specular lobe: the viewer direction is never read.
                 let e = eval_light64::<false>(

@@ -33,6 +33,7 @@ use crate::variants::{
 };
 use crate::vertex_shading::VertexShading;
 
+mod hits;
 mod lanes;
 mod lean;
 mod sampling;
