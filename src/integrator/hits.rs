@@ -210,9 +210,11 @@ mod tests {
                     assert_eq!(list.n, want.len(), "{ns} {density} {wide:?}");
                     for (i, &k) in want.iter().enumerate() {
                         assert_eq!(list.tri[i], rows.tri[k]);
-                        for c in 0..3 {
-                            assert_eq!(list.b[c][i], rows.b[c][k]);
-                            assert_eq!(list.dir[c][i], dirs[c][k]);
+                        for (got, want) in list.b.iter().zip(&rows.b) {
+                            assert_eq!(got[i], want[k]);
+                        }
+                        for (got, want) in list.dir.iter().zip(&dirs) {
+                            assert_eq!(got[i], want[k]);
                         }
                     }
                     let numbers: Vec<u32> = (0..ns)
