@@ -904,3 +904,73 @@ impl Iterator for Bits {
         Some(i)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A packet's set-up gives each ray `bvh_ray`'s reciprocals and `WatertightRay`'s shears bit
+    /// for bit on every kernel: unit directions, and degenerate ones (zeros of both signs, tiny and
+    /// subnormal components along the dominant axis, infinities, NaN), which take the caps.
+    #[test]
+    fn packet_set_up_is_the_one_ray_set_up() {
+        let mut seed = 0x853c49e6748fea9bu64;
+        let mut rnd = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+        };
+        let mut dirs: Vec<Vec3A> = (0..400)
+            .map(|_| Vec3A::new(rnd(), rnd(), rnd()).normalize())
+            .collect();
+        for x in [
+            0.0,
+            -0.0,
+            1e-20,
+            -1e-25,
+            3e-31,
+            1e-38,
+            f32::from_bits(5),
+            f32::INFINITY,
+        ] {
+            for (a, b) in [
+                (0.0, 0.0),
+                (-0.0, 0.0),
+                (x * 0.5, -0.0),
+                (0.25 * x, 0.5 * x),
+            ] {
+                dirs.push(Vec3A::new(x, a, b));
+                dirs.push(Vec3A::new(a, -x, b));
+                dirs.push(Vec3A::new(b, a, x));
+            }
+        }
+        dirs.push(Vec3A::new(f32::NAN, 0.5, 0.25));
+        dirs.push(Vec3A::new(0.1, 0.2, f32::NAN));
+        let origin = Vec3A::new(0.5, -1.0, 2.0);
+        for kernel in Kernel::available_all() {
+            for &d in &dirs {
+                let r = Ray { origin, dir: d };
+                let key = packet_key(d);
+                let mut s = PacketScratch::default();
+                gather(&mut s.p, &mut s.tmax, [0u32].into_iter(), &|_| {
+                    (r, f32::INFINITY)
+                });
+                crate::with_axes!(KeyAxes(key), A => dispatch!(kernel, L => finish::<L, A>(&mut s.p, key)));
+                let bits = |a: &[Lanes64; 3]| [0, 1, 2].map(|c| a[c].0[0].to_bits());
+                let want = bvh_ray(&r, f32::INFINITY).inv_direction.to_array();
+                assert_eq!(
+                    bits(&s.p.packet.inv),
+                    want.map(f32::to_bits),
+                    "{d:?} {kernel:?}"
+                );
+                let shear = WatertightRay::new(&r).shear();
+                assert_eq!(
+                    bits(&s.p.shear),
+                    shear.map(f32::to_bits),
+                    "{d:?} {kernel:?}"
+                );
+            }
+        }
+    }
+}
