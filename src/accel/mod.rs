@@ -274,10 +274,12 @@ unsafe fn with_avx512<R>(f: impl FnOnce() -> R) -> R {
     f()
 }
 
-// (After `dispatch!`, which their tests use too.)
+// (After `dispatch!`, which they and their tests use.)
+mod packets;
 mod triangles;
 mod walk;
-pub use triangles::{HitRows, PacketScratch, TriHit, Triangles};
+pub use packets::{HitRows, PacketScratch};
+pub use triangles::{TriHit, Triangles};
 
 /// An axis-aligned box as obvhs's builder takes it.
 struct BoxPrim(Vec3A, Vec3A);
