@@ -18,7 +18,7 @@
 
 use glam::{DVec3, Vec3A};
 
-use crate::accel::{HitRows, Kernel, PacketScratch, Triangles};
+use crate::accel::{HitRows, Kernel, PacketScratch, RayBlock, Triangles};
 use crate::aov::Aov;
 use crate::camera::Camera;
 use crate::fog::Fog;
@@ -464,10 +464,13 @@ impl Scene {
     }
 
     /// [`Scene::occluders`] for a scene of triangles only ([`Scene::triangles_only`]), the queries
-    /// named by index: `query(k)` for each `k` of `ks`, the answer written to `out[k]`.
-    pub(crate) fn triangle_occluders(
+    /// named by index and stored as rows in blocks of 32: query `k` is `query(k)`, whose ray and
+    /// `t_max` are lane `k % 32` of `block(k / 32)`; the answer for each `k` of `ks` (ascending) is
+    /// written to `out[k]`.
+    pub(crate) fn triangle_occluders<'a>(
         &self,
         ks: &[u32],
+        block: impl Fn(usize) -> RayBlock<'a>,
         query: impl Fn(usize) -> ShadowQuery,
         out: &mut [Option<u32>],
         scratch: &mut OccluderScratch,
@@ -476,12 +479,9 @@ impl Scene {
         let Some(tris) = &self.prims.tri_bvh else {
             return;
         };
-        tris.any_all(
+        tris.any_blocks(
             ks,
-            |k| {
-                let q = query(k);
-                (q.ray, q.t_max)
-            },
+            block,
             |k, id| {
                 let q = query(k);
                 self.blocks(id, q.ray.dir, q.exits_of)

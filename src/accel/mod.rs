@@ -278,7 +278,7 @@ unsafe fn with_avx512<R>(f: impl FnOnce() -> R) -> R {
 mod packets;
 mod triangles;
 mod walk;
-pub use packets::{HitRows, PacketScratch};
+pub use packets::{HitRows, PacketScratch, RayBlock};
 pub use triangles::{TriHit, Triangles};
 
 /// An axis-aligned box as obvhs's builder takes it.

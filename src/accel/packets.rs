@@ -324,6 +324,104 @@ pub(super) fn gather(
     p.packet.n = n;
 }
 
+/// Up to 32 segments stored as rows, as [`Triangles::any_blocks`](super::Triangles::any_blocks)
+/// reads them: lane `j`'s origin, unit direction and `t_max`.
+#[derive(Clone, Copy)]
+pub struct RayBlock<'a> {
+    pub origin: [&'a [f32; 32]; 3],
+    pub dir: [&'a [f32; 32]; 3],
+    pub t_max: &'a [f32; 32],
+}
+
+/// Loads the segments named `ks` (at most [`MAX_PACKET`]; each `block · 32 + lane`, ascending)
+/// into `p` as [`gather`] would: per block, its named lanes in lane order. With AVX-512, 16 lanes
+/// of a row at a time by compress instructions.
+#[inline(always)]
+pub(super) fn load_blocks<'a>(
+    p: &mut Loaded,
+    tmax: &mut Lanes64,
+    ks: &[u32],
+    block: &impl Fn(usize) -> RayBlock<'a>,
+    kernel: Kernel,
+) {
+    assert!(ks.len() <= MAX_PACKET);
+    let mut n = 0;
+    let mut i = 0;
+    while i < ks.len() {
+        let b = ks[i] / 32;
+        let start = i;
+        let mut lanes = 0u32;
+        while i < ks.len() && ks[i] / 32 == b {
+            lanes |= 1 << (ks[i] % 32);
+            i += 1;
+        }
+        debug_assert_eq!(
+            lanes.count_ones() as usize,
+            i - start,
+            "names not ascending"
+        );
+        p.ks[n..n + i - start].copy_from_slice(&ks[start..i]);
+        let r = block(b as usize);
+        let rows = [
+            r.origin[0],
+            r.origin[1],
+            r.origin[2],
+            r.dir[0],
+            r.dir[1],
+            r.dir[2],
+            r.t_max,
+        ];
+        let Loaded { packet, dir, .. } = p;
+        let [o0, o1, o2] = &mut packet.o;
+        let [d0, d1, d2] = dir;
+        let to = [o0, o1, o2, d0, d1, d2, &mut *tmax].map(|row| &mut row.0[n..]);
+        #[cfg(target_arch = "x86_64")]
+        if kernel == Kernel::Avx512 {
+            // SAFETY: the kernel was checked available when it was chosen.
+            unsafe { compress_avx512(&rows, lanes, to) };
+            n += i - start;
+            continue;
+        }
+        let _ = kernel;
+        for (from, to) in rows.iter().zip(to) {
+            for (to, j) in to.iter_mut().zip(Bits(lanes as u64)) {
+                *to = from[j];
+            }
+        }
+        n += i - start;
+    }
+    for t in &mut tmax.0[..n] {
+        *t *= INV_DIR_SCALE;
+    }
+    p.packet.n = n;
+}
+
+/// [`load_blocks`]' copy of one block: the lanes `lanes` of each row of `from`, in order, to the
+/// start of the row of `to` (each long enough).
+///
+/// # Safety
+/// The CPU must have AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn compress_avx512(from: &[&[f32; 32]; 7], lanes: u32, to: [&mut [f32]; 7]) {
+    use std::arch::x86_64::*;
+    let halves = [lanes as u16, (lanes >> 16) as u16];
+    let counts = halves.map(|h| h.count_ones() as usize);
+    assert!(to.iter().all(|t| t.len() >= counts[0] + counts[1]));
+    for (from, to) in from.iter().zip(to) {
+        let mut at = 0;
+        for (h, (&m, &c)) in halves.iter().zip(&counts).enumerate() {
+            // SAFETY: the loads read 16 of the row's 32 floats; the masked store writes `c`
+            // floats at `at`, inside `to` (checked above).
+            unsafe {
+                let v = _mm512_maskz_compress_ps(m, _mm512_loadu_ps(from.as_ptr().add(16 * h)));
+                _mm512_mask_storeu_ps(to.as_mut_ptr().add(at), ((1u32 << c) - 1) as u16, v);
+            }
+            at += c;
+        }
+    }
+}
+
 /// The packet group of the gathered rays of `p` when they all share one, `L::W` rays at a time:
 /// [`packet_key`]'s comparisons as lane masks, each of which must be all set or all clear.
 #[inline(always)]

@@ -4,7 +4,8 @@
 use glam::Vec3A;
 
 use super::packets::{
-    Bits, HitRows, KeyAxes, Loaded, NO_HIT, PacketScratch, finish, for_each_packet, gather,
+    Bits, HitRows, KeyAxes, Loaded, NO_HIT, PacketScratch, RayBlock, finish, for_each_packet,
+    gather, load_blocks,
 };
 use super::walk::{self, Lanes64, MAX_PACKET};
 use super::{DIR_SCALE, INV_DIR_SCALE, Kernel, Portable, Tree, bvh_ray, lanes};
@@ -249,6 +250,38 @@ impl Triangles {
             |i| ks[i],
             &segment,
             |p, tmax, lanes| gather(p, tmax, lanes.map(|i| ks[i]), &segment),
+            |s, key| crate::with_axes!(KeyAxes(key), A => dispatch!(self.tree.kernel, L => self.any_packet::<L, A>(s, key, &mut blocker, out))),
+        );
+    }
+
+    /// [`Triangles::any_all`] for segments stored as rows in blocks of 32: `k` names lane `k % 32`
+    /// of `block(k / 32)`, and `ks` ascend. A run of segments is loaded into a packet a block at a
+    /// time, its named lanes taken in order (the same values, so the same answers).
+    pub fn any_blocks<'a>(
+        &self,
+        ks: &[u32],
+        block: impl Fn(usize) -> RayBlock<'a>,
+        mut blocker: impl FnMut(usize, usize) -> Option<u32>,
+        out: &mut [Option<u32>],
+        s: &mut PacketScratch,
+    ) {
+        let segment = |k: usize| {
+            let (b, j) = (block(k / 32), k % 32);
+            let lane = |r: [&[f32; 32]; 3]| Vec3A::new(r[0][j], r[1][j], r[2][j]);
+            let ray = Ray {
+                origin: lane(b.origin),
+                dir: lane(b.dir),
+            };
+            (ray, b.t_max[j])
+        };
+        let kernel = self.tree.kernel;
+        for_each_packet(
+            s,
+            kernel,
+            ks.len(),
+            |i| ks[i],
+            &segment,
+            |p, tmax, lanes| load_blocks(p, tmax, &ks[lanes], &block, kernel),
             |s, key| crate::with_axes!(KeyAxes(key), A => dispatch!(self.tree.kernel, L => self.any_packet::<L, A>(s, key, &mut blocker, out))),
         );
     }
@@ -536,5 +569,85 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// Segments loaded block by block (`any_blocks`, AVX-512 compress where the kernel is
+    /// AVX-512) get the one-ray query's answers on every kernel: a random subset of each block's
+    /// lanes named, short and long segments among random triangles.
+    #[test]
+    fn block_loading_gives_the_one_ray_answers() {
+        let mut seed = 0x9e3779b97f4a7c15u64;
+        let mut rnd = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        fn v3(rnd: &mut impl FnMut() -> f32, s: f32) -> Vec3A {
+            Vec3A::new(rnd(), rnd(), rnd()) * 2.0 * s - s
+        }
+        let tris: Vec<[Vec3A; 3]> = (0..2000)
+            .map(|_| {
+                let c = v3(&mut rnd, 1.0);
+                [
+                    c + v3(&mut rnd, 0.08),
+                    c + v3(&mut rnd, 0.08),
+                    c + v3(&mut rnd, 0.08),
+                ]
+            })
+            .collect();
+        let (mut t, _) = Triangles::build(tris);
+        // Eight blocks of 32 segments into the triangles.
+        let mut blocks = vec![[[[0.0f32; 32]; 3]; 2]; 8];
+        let mut t_maxes = vec![[0.0f32; 32]; 8];
+        let mut names = Vec::new();
+        for (b, (rows, t_max)) in blocks.iter_mut().zip(&mut t_maxes).enumerate() {
+            for j in 0..32 {
+                // One packet group (+z dominant, every sign positive), so that runs are loaded
+                // from the blocks rather than grouped and gathered.
+                let o = Vec3A::new(2.0 * rnd() - 1.0, 2.0 * rnd() - 1.0, -1.6);
+                let d = (Vec3A::new(0.3, 0.2, 1.0) + v3(&mut rnd, 0.2)).normalize();
+                for c in 0..3 {
+                    rows[0][c][j] = o[c];
+                    rows[1][c][j] = d[c];
+                }
+                t_max[j] = 0.5 + 3.0 * rnd();
+                if rnd() < 0.7 {
+                    names.push((b * 32 + j) as u32);
+                }
+            }
+        }
+        let block = |b: usize| RayBlock {
+            origin: blocks[b][0].each_ref(),
+            dir: blocks[b][1].each_ref(),
+            t_max: &t_maxes[b],
+        };
+        let segment = |k: usize| {
+            let (r, j) = (block(k / 32), k % 32);
+            let lane = |x: [&[f32; 32]; 3]| Vec3A::new(x[0][j], x[1][j], x[2][j]);
+            let ray = Ray {
+                origin: lane(r.origin),
+                dir: lane(r.dir),
+            };
+            (ray, r.t_max[j])
+        };
+        let mut blocked = 0;
+        for kernel in Kernel::available_all() {
+            t.set_kernel(kernel);
+            let mut out = vec![None; 8 * 32];
+            let mut s = PacketScratch::default();
+            t.any_blocks(&names, block, |_, id| Some(id as u32), &mut out, &mut s);
+            for &k in &names {
+                let (ray, t_max) = segment(k as usize);
+                let want = t.any(&ray, t_max, |id| Some(id as u32));
+                assert_eq!(out[k as usize], want, "segment {k}, {kernel:?}");
+                blocked += want.is_some() as usize;
+            }
+        }
+        let asked = names.len() * Kernel::available_all().len();
+        assert!(
+            blocked > asked / 10 && blocked < asked * 9 / 10,
+            "{blocked} of {asked}"
+        );
     }
 }

@@ -11,7 +11,7 @@ use super::lanes::{
     BatchTerms, LANES, LightLanes, MaterialLanes, NormalLanes, PointLight, fill3, lane3, set_lane3,
 };
 use super::{Frame, RayCounts, TileScratch};
-use crate::accel::HitRows;
+use crate::accel::{HitRows, RayBlock};
 use crate::geometry::{Hit, Prim, Ray, SurfacePoint};
 use crate::scene::Scene;
 use crate::scene::ShadowQuery;
@@ -204,7 +204,15 @@ impl Frame<'_> {
                 exits_of: ll.band[j].then(|| batches[l / nl].object[j]),
             }
         };
-        scene.triangle_occluders(&lean.todo, query, &mut ts.answers, &mut ts.occluders);
+        let block = |l: usize| {
+            let ll = &lights[l];
+            RayBlock {
+                origin: ll.origin.each_ref(),
+                dir: ll.dir.each_ref(),
+                t_max: &ll.t_max,
+            }
+        };
+        scene.triangle_occluders(&lean.todo, block, query, &mut ts.answers, &mut ts.occluders);
         // Each pixel: its samples' terms completed with the verdicts, summed in sample order. The
         // terms' sum is `Terms::total`: ((emission + ambient) + diffuse) + specular, where no lean
         // term has a specular part (each light's is +0, and so is their visibility-weighted sum).
