@@ -18,7 +18,10 @@
 
 use glam::{DVec3, Vec3A};
 
-use crate::accel::{HitRows, Kernel, PacketScratch, RayBlock, Triangles};
+/// The rows the scene's row queries answer in and read from ([`Scene::triangle_rows`],
+/// [`Scene::triangle_occluders`]).
+pub use crate::accel::{HitRows, RayBlock};
+use crate::accel::{Kernel, PacketScratch, Triangles};
 use crate::aov::Aov;
 use crate::camera::Camera;
 use crate::fog::Fog;
@@ -312,10 +315,7 @@ impl Scene {
         );
         match &self.prims.tri_bvh {
             Some(tris) => tris.closest_rows(origin, dir, &mut scratch.packets, rows),
-            None => {
-                rows.tri.clear();
-                rows.tri.resize(dir[0].len(), HitRows::MISS);
-            }
+            None => rows.clear(dir[0].len()),
         }
     }
 

@@ -138,7 +138,7 @@ impl HitRows {
     pub const MISS: u32 = NO_HIT;
 
     /// `n` misses.
-    pub(super) fn clear(&mut self, n: usize) {
+    pub fn clear(&mut self, n: usize) {
         self.tri.clear();
         self.tri.resize(n, NO_HIT);
         self.t.resize(n, 0.0);

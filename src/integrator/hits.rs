@@ -3,9 +3,8 @@
 //! values for each hit).
 
 use super::lanes::{LANES, SurfLanes, Wide, set_lane3};
-use crate::accel::HitRows;
 use crate::geometry::Prim;
-use crate::scene::Scene;
+use crate::scene::{HitRows, Scene};
 
 /// A tile's hits in sample order: triangle, barycentrics and ray direction as rows.
 #[derive(Default)]

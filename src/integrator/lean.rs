@@ -11,10 +11,9 @@ use super::lanes::{
     BatchTerms, LANES, LightLanes, MaterialLanes, NormalLanes, PointLight, fill3, lane3, set_lane3,
 };
 use super::{Frame, RayCounts, TileScratch};
-use crate::accel::{HitRows, RayBlock};
 use crate::geometry::{Hit, Prim, Ray, SurfacePoint};
-use crate::scene::Scene;
 use crate::scene::ShadowQuery;
+use crate::scene::{HitRows, RayBlock, Scene};
 use crate::shading::eval_light64;
 use crate::shadows::shadow_query;
 
