@@ -18,8 +18,8 @@
 
 use glam::{DVec3, Vec3A};
 
-/// The rows the scene's row queries answer in and read from ([`Scene::triangle_rows`],
-/// [`Scene::triangle_occluders`]).
+/// The rows the scene's row queries answer in and read from ([`Scene::triangle_rows`]; the lean
+/// path's shadow rays).
 pub use crate::accel::{HitRows, RayBlock};
 use crate::accel::{Kernel, PacketScratch, Triangles};
 use crate::aov::Aov;

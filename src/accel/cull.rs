@@ -4,7 +4,7 @@
 //! child whose interval proves that every ray misses it is dropped before the per-ray tests.
 //!
 //! The test must never drop a child that some ray's exact f32 test would enter, or the per-ray
-//! results (and so the images) would change. [`Bounds::keep`] states why its margin is enough.
+//! results (and so the images) would change. [`Bounds::keep_lanes`] states why its margin is enough.
 
 use glam::Vec3A;
 
@@ -145,30 +145,8 @@ impl Bounds {
         self.sum += o.abs() + inv.abs();
     }
 
-    /// The child slots of `occupied` that some ray of the packet may enter, given the node's origin
-    /// `p`, its extent `e` (a power of two, or 0) and its quantised near and far planes per axis in
-    /// the packet's octant (as the per-ray test reads them), and `tmax_hi`, at least every ray's
-    /// `tmax` (NaN lanes aside: their test fails anyway).
-    ///
-    /// Why it is conservative. A ray's test computes, per axis and plane `q` (an integer 0..255),
-    /// `t = fl(fl(q·A) + fl(fl(p − o)·v))` with `A = e·v` exact (`e` is a power of two), where
-    /// `o`, `v` are its origin and reciprocal direction, then `tmin = max(t_near.., NODE_EPSILON)`,
-    /// `tmx = min(t_far.., tmax)` and enters when `tmin <= tmx`. With unit roundoff `u = 2^-24`, the
-    /// computed `t` is within `3.0001·u·S` of the real `T(o, v) = q·e·v + (p − o)·v`, where
-    /// `S = |q·e·v| + |(p − o)·v|` (three roundings on the second term, two on the first). `T` is
-    /// bilinear in `(o, v)`, so over the box `[o_lo, o_hi] × [v_lo, v_hi]` it lies between its
-    /// values at the four corners, which we compute with the same operations, each again within
-    /// `3.0001·u·S` of the corner's `T`. So every ray's `t` lies within `6.0002·u·S_max` of the
-    /// corners' computed min and max, with `S_max = 255·e·max|v| + max over the corners |fl(p−o)·v|`
-    /// (up to its own few roundings). We widen by `M = 2^-20·S_max = 16·u·S_max` (plus
-    /// `f32::MIN_POSITIVE` for subnormal results): more than twice what is needed, leaving room for
-    /// the rounding of `min − M` and `max + M` (at most `u·(S_max + M)` each). Then the lower bound
-    /// of every near plane and the upper bound of every far plane hold for every ray; `max` and
-    /// `min` are monotone and exact, so `lb = max(lb_x, lb_y, lb_z, NODE_EPSILON) <= tmin` and
-    /// `ub = min(ub_x, ub_y, ub_z, tmax_hi) >= tmx` for every ray, and `lb > ub` proves that every
-    /// ray misses. All of this needs finite values: a packet with a non-finite origin or reciprocal,
-    /// or an axis whose `M` is not below 1e30 (so nothing the rays compute can overflow), culls
-    /// nothing.
+    /// [`Bounds::keep_lanes`] one child and one axis at a time, as the scalar reference the tests
+    /// hold the lanes to.
     #[cfg(test)]
     pub fn keep(
         &self,
@@ -183,7 +161,7 @@ impl Bounds {
         }
         // Per axis: the four corners' `A` and `fl(p − o)·v`, and the margin. All finite here (the
         // margin check bounds every `q·A + B` below 1e36), so `min`/`max` may be spelled as
-        // comparisons, which the eight children's loops below turn into lane-wise instructions.
+        // comparisons.
         let mut a = [[0.0f32; 4]; 3];
         let mut b = [[0.0f32; 4]; 3];
         let mut margin = [0.0f32; 3];
@@ -227,10 +205,35 @@ impl Bounds {
         occupied & keep
     }
 
-    /// [`Bounds::keep`] with the sixteen planes of an axis (the eight near, then the eight far)
-    /// in lanes, `L::W` at a time: each far plane's bound is computed negated, as the near planes'
-    /// are (`fl(q·(−A) + (−B)) = −fl(q·A + B)` and `min(−x..) = −max(x..)` exactly), so that every
-    /// lane does the same operations. The same values, so the same children.
+    /// The child slots of `occupied` that some ray of the packet may enter, given the node's origin
+    /// `p`, its extent `e` (a power of two, or 0) and its quantised near and far planes per axis in
+    /// the packet's octant (as the per-ray test reads them), and `tmax_hi`, at least every ray's
+    /// `tmax` (NaN lanes aside: their test fails anyway).
+    ///
+    /// Why it is conservative. A ray's test computes, per axis and plane `q` (an integer 0..255),
+    /// `t = fl(fl(q·A) + fl(fl(p − o)·v))` with `A = e·v` exact (`e` is a power of two), where
+    /// `o`, `v` are its origin and reciprocal direction, then `tmin = max(t_near.., NODE_EPSILON)`,
+    /// `tmx = min(t_far.., tmax)` and enters when `tmin <= tmx`. With unit roundoff `u = 2^-24`, the
+    /// computed `t` is within `3.0001·u·S` of the real `T(o, v) = q·e·v + (p − o)·v`, where
+    /// `S = |q·e·v| + |(p − o)·v|` (three roundings on the second term, two on the first). `T` is
+    /// bilinear in `(o, v)`, so over the box `[o_lo, o_hi] × [v_lo, v_hi]` it lies between its
+    /// values at the four corners, which we compute with the same operations, each again within
+    /// `3.0001·u·S` of the corner's `T`. So every ray's `t` lies within `6.0002·u·S_max` of the
+    /// corners' computed min and max, with `S_max = 255·e·max|v| + max over the corners |fl(p−o)·v|`
+    /// (up to its own few roundings). We widen by `M = 2^-20·S_max = 16·u·S_max` (plus
+    /// `f32::MIN_POSITIVE` for subnormal results): more than twice what is needed, leaving room for
+    /// the rounding of `min − M` and `max + M` (at most `u·(S_max + M)` each). Then the lower bound
+    /// of every near plane and the upper bound of every far plane hold for every ray; `max` and
+    /// `min` are monotone and exact, so `lb = max(lb_x, lb_y, lb_z, NODE_EPSILON) <= tmin` and
+    /// `ub = min(ub_x, ub_y, ub_z, tmax_hi) >= tmx` for every ray, and `lb > ub` proves that every
+    /// ray misses. All of this needs finite values: a packet with a non-finite origin or reciprocal,
+    /// or an axis whose `M` is not below 1e30 (so nothing the rays compute can overflow), culls
+    /// nothing.
+    ///
+    /// The sixteen planes of an axis (the eight near, then the eight far) are one row of lanes,
+    /// `L::W` at a time: each far plane's bound is computed negated, as the near planes' are
+    /// (`fl(q·(−A) + (−B)) = −fl(q·A + B)` and `min(−x..) = −max(x..)` exactly), so that every lane
+    /// does the same operations.
     ///
     /// # Safety
     /// Kernel `L` must be available.
