@@ -29,11 +29,12 @@ impl HitList {
     ) {
         let ns = rows.tri.len();
         assert!(rows.b.iter().chain(dirs).all(|r| r.len() == ns));
-        // Room for a whole group of 16 written at the last hit: each group's (or ray's) entries
-        // are written whether or not they hit, and the next hits overwrite the misses.
-        self.tri.resize(ns + 16, 0);
+        // Room for a whole group of 16 written at the last hit (each group's or ray's entries are
+        // written whether or not they hit, and the next hits overwrite the misses), and for a
+        // whole batch read from the last hit (`load`).
+        self.tri.resize(ns + LANES, 0);
         for row in self.b.iter_mut().chain(self.dir.iter_mut()) {
-            row.resize(ns + 16, 0.0);
+            row.resize(ns + LANES, 0.0);
         }
         hit_of.clear();
         hit_of.resize(ns, miss);
@@ -110,16 +111,17 @@ impl HitList {
 
     /// Hits `start..start + batch.n` into `batch` (its triangles, barycentrics and ray
     /// directions; [`hit_points`] completes it).
+    /// (Whole batches are copied, a fixed length the compiler copies inline, where a variable one
+    /// calls `memmove`; the lanes after `n` are never read.)
     pub(super) fn load(&self, start: usize, batch: &mut HitBatch) {
-        let m = (self.n - start).min(LANES);
-        let at = start..start + m;
-        batch.n = m;
-        batch.tri[..m].copy_from_slice(&self.tri[at.clone()]);
+        batch.n = (self.n - start).min(LANES);
+        let at = start..start + LANES;
+        batch.tri.copy_from_slice(&self.tri[at.clone()]);
         for (to, from) in batch.b.iter_mut().zip(&self.b) {
-            to[..m].copy_from_slice(&from[at.clone()]);
+            to.copy_from_slice(&from[at.clone()]);
         }
         for (to, from) in batch.lanes.ray_dir.iter_mut().zip(&self.dir) {
-            to[..m].copy_from_slice(&from[at.clone()]);
+            to.copy_from_slice(&from[at.clone()]);
         }
     }
 }

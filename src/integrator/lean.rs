@@ -37,7 +37,8 @@ pub(super) struct LeanScratch {
     /// The primary rays' hits, one entry per ray, and the hits in sample order.
     rows: HitRows,
     list: HitList,
-    batch: HitBatch,
+    /// (Boxed: taken out for the loop over batches by moving a pointer, not 2.5 KB.)
+    batch: Option<Box<HitBatch>>,
     /// The batch being shaded: its normals and material constants (every lane is written for each
     /// batch, so they are kept rather than zeroed).
     normals: NormalLanes,
@@ -180,13 +181,13 @@ impl Frame<'_> {
         }
         lean.todo.clear();
         // The hits in batches of LANES, in sample order.
-        let mut batch = std::mem::take(&mut lean.batch);
+        let mut batch = lean.batch.take().unwrap_or_default();
         for (nb, start) in (0..lean.list.n).step_by(LANES).enumerate() {
             lean.list.load(start, &mut batch);
             hit_points(scene, &mut batch);
             self.shade_batch(lights, &batch, nb, lean, &mut ts.counts);
         }
-        lean.batch = batch;
+        lean.batch = Some(batch);
         // The shadow rays, each read from its batch's lanes.
         ts.answers.clear();
         ts.answers.resize(lean.lights.len() * LANES, None);
