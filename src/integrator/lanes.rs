@@ -1,14 +1,12 @@
-//! The lean path's lanes: batches of [`LANES`] samples or hits in SoA, and the loops over them
-//! (sample positions and primary directions; normals, point lights and shadow-ray set-up), written
+//! The lean path's lanes: batches of [`LANES`] hits in SoA, and the loops over them (normals,
+//! point lights and their terms, shadow-ray set-up; the primary rays' are in `primary_lanes.rs`), written
 //! operation for operation as the one-sample code and without branches so that they vectorise,
 //! compiled for the baseline, AVX2 and AVX-512 ([`Wide`], chosen once per render). IEEE operations
 //! give the same bits in every lane width, so every choice gives the scalar code's bits.
 
 use glam::{DVec3, Vec3A};
 
-use super::SampleGrid;
 use crate::geometry::SHADOW_T_MAX_FRACTION;
-use crate::scene::Scene;
 
 /// Hits shaded together on the lean path; their lanes' arithmetic is written so that the compiler
 /// vectorises it (the same IEEE operations in the same order as the one-hit code, so the same bits).
@@ -190,25 +188,6 @@ impl Wide {
         }
     }
 
-    /// [`primary_rays`] compiled for this instruction set.
-    #[inline]
-    pub(super) fn primary_rays(
-        self,
-        scene: &Scene,
-        grid: &SampleGrid,
-        pixels: &[(u32, u32)],
-        dirs: &mut [Vec<f32>; 3],
-    ) {
-        match self {
-            Wide::Base => primary_rays(scene, grid, pixels, dirs),
-            // SAFETY: `detect` picks these only where the CPU has the features.
-            #[cfg(target_arch = "x86_64")]
-            Wide::Avx2 => unsafe { primary_rays_avx2(scene, grid, pixels, dirs) },
-            #[cfg(target_arch = "x86_64")]
-            Wide::Avx512 => unsafe { primary_rays_avx512(scene, grid, pixels, dirs) },
-        }
-    }
-
     /// [`point_terms`] compiled for this instruction set.
     #[inline]
     pub(super) fn point_terms(self, m: &MaterialLanes, out: &mut LightLanes, ambient: &mut Lanes3) {
@@ -302,131 +281,6 @@ pub(super) fn point_terms(m: &MaterialLanes, out: &mut LightLanes, ambient: &mut
             };
         }
     }
-}
-
-/// Samples of a tile in lanes: pixel (x, y), sample index s and its cell (cx, cy) in the grid.
-#[derive(Clone, Copy, Default)]
-pub(super) struct SampleLanes {
-    pub(super) x: [u32; LANES],
-    pub(super) y: [u32; LANES],
-    pub(super) s: [u32; LANES],
-    pub(super) cx: [u32; LANES],
-    pub(super) cy: [u32; LANES],
-}
-
-/// The primary directions of the samples in `lanes`: [`SampleGrid::position`] in lanes, then
-/// `Camera::perspective_dirs`.
-#[inline(always)]
-pub(super) fn primary_dirs(
-    scene: &Scene,
-    grid: &SampleGrid,
-    lanes: &SampleLanes,
-    dir: &mut Lanes3,
-) {
-    let (mut fx, mut fy) = ([0.0f32; LANES], [0.0f32; LANES]);
-    grid.positions(lanes, &mut fx, &mut fy);
-    scene.camera.perspective_dirs(&fx, &fy, dir)
-}
-
-/// The directions of the primary rays of every sample of `pixels`, pixel by pixel and in sample
-/// order, appended to the rows `dirs`, where they all leave the eye
-/// (`Scene::primary_rays_from_eye`): `Scene::primary_ray` of [`SampleGrid::position`], in lanes of
-/// [`LANES`] samples ([`primary_dirs`]).
-#[inline(always)]
-pub(super) fn primary_rays(
-    scene: &Scene,
-    grid: &SampleGrid,
-    pixels: &[(u32, u32)],
-    dirs: &mut [Vec<f32>; 3],
-) {
-    // The first `m` lanes' rays. A function, not a closure, so that it is inlined into (and
-    // compiled for the instruction set of) each caller.
-    #[inline(always)]
-    fn flush(
-        scene: &Scene,
-        grid: &SampleGrid,
-        m: usize,
-        lanes: &SampleLanes,
-        dirs: &mut [Vec<f32>; 3],
-    ) {
-        let mut dir: Lanes3 = [[0.0; LANES]; 3];
-        primary_dirs(scene, grid, lanes, &mut dir);
-        for (row, lane) in dirs.iter_mut().zip(&dir) {
-            row.extend_from_slice(&lane[..m]);
-        }
-    }
-    let mut lanes = SampleLanes::default();
-    let n = grid.n as usize;
-    if LANES.is_multiple_of(n) {
-        // Whole pixels in every batch: each lane's sample and cell are the same from batch to
-        // batch, and only the pixels are filled in.
-        let mut cell = (0, 0);
-        for j in 0..LANES {
-            if j % n == 0 {
-                cell = (0, 0);
-            }
-            lanes.s[j] = (j % n) as u32;
-            [lanes.cx[j], lanes.cy[j]] = [cell.0, cell.1];
-            cell.0 += 1;
-            if cell.0 == grid.cols {
-                cell = (0, cell.1 + 1);
-            }
-        }
-        for chunk in pixels.chunks(LANES / n) {
-            for (q, &(x, y)) in chunk.iter().enumerate() {
-                lanes.x[q * n..(q + 1) * n].fill(x);
-                lanes.y[q * n..(q + 1) * n].fill(y);
-            }
-            flush(scene, grid, chunk.len() * n, &lanes, dirs);
-        }
-        return;
-    }
-    let mut m = 0;
-    for &(x, y) in pixels {
-        // Sample s's cell, counted instead of divided.
-        let (mut cx, mut cy) = (0, 0);
-        for s in 0..grid.n {
-            lanes.x[m] = x;
-            lanes.y[m] = y;
-            lanes.s[m] = s;
-            lanes.cx[m] = cx;
-            lanes.cy[m] = cy;
-            cx += 1;
-            if cx == grid.cols {
-                (cx, cy) = (0, cy + 1);
-            }
-            m += 1;
-            if m == LANES {
-                flush(scene, grid, m, &lanes, dirs);
-                m = 0;
-            }
-        }
-    }
-    if m > 0 {
-        flush(scene, grid, m, &lanes, dirs);
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-pub(super) fn primary_rays_avx2(
-    scene: &Scene,
-    grid: &SampleGrid,
-    pixels: &[(u32, u32)],
-    dirs: &mut [Vec<f32>; 3],
-) {
-    primary_rays(scene, grid, pixels, dirs)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq,avx2")]
-pub(super) fn primary_rays_avx512(
-    scene: &Scene,
-    grid: &SampleGrid,
-    pixels: &[(u32, u32)],
-    dirs: &mut [Vec<f32>; 3],
-) {
-    primary_rays(scene, grid, pixels, dirs)
 }
 
 /// `offset_ray_origin`'s rounding of one coordinate: `x.next_up()` where `o > 0`, `x.next_down()`

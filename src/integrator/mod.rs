@@ -36,6 +36,7 @@ use crate::vertex_shading::VertexShading;
 mod hits;
 mod lanes;
 mod lean;
+mod primary_lanes;
 mod sampling;
 
 use lanes::Wide;

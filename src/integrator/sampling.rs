@@ -1,7 +1,8 @@
 //! Where a pixel's samples lie: a stratified grid, one jittered sample per cell
 //! ([`SampleGrid::position`], and [`SampleGrid::positions`] for the lean path's lanes).
 
-use super::lanes::{LANES, SampleLanes};
+use super::lanes::LANES;
+use super::primary_lanes::SampleLanes;
 
 /// Stratified sample positions within a pixel.
 #[derive(Clone, Copy, Debug)]
@@ -96,7 +97,8 @@ pub(super) fn hash3(x: u32, y: u32, s: u32) -> u64 {
 
 #[cfg(test)]
 mod tests {
-    use super::super::lanes::{LANES, SampleLanes};
+    use super::super::lanes::LANES;
+    use super::super::primary_lanes::SampleLanes;
     use super::SampleGrid;
 
     /// The lanes give [`SampleGrid::position`]'s bits in every lane, for grids with power-of-two
