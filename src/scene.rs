@@ -319,6 +319,19 @@ impl Scene {
         }
     }
 
+    /// [`Scene::intersect_all`] for a scene of triangles only, the hits left as rows (as
+    /// [`Scene::triangle_rows`] leaves them).
+    pub fn triangle_hits(&self, rays: &[Ray], rows: &mut HitRows, scratch: &mut OccluderScratch) {
+        assert!(
+            self.triangles_only(),
+            "triangle_hits needs a scene of triangles only"
+        );
+        rows.clear(rays.len());
+        if let Some(tris) = &self.prims.tri_bvh {
+            tris.closest_all(rays, &mut scratch.packets, |k, h| rows.set(k, h));
+        }
+    }
+
     /// The closest hit along `ray` (unit direction) in `(0, t_max)`.
     pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
         // 1. Triangles (watertight test).

@@ -100,7 +100,8 @@ pub(super) fn packet_key(d: Vec3A) -> usize {
 }
 
 /// The watertight axis order `(kx, ky, kz)` of the rays of packet group `key`, as
-/// [`WatertightRay::new`](crate::geometry::WatertightRay::new) picks it from a direction of that group (for `with_axes!`).
+/// [`WatertightRay::new`](crate::geometry::WatertightRay::new) picks it from a direction of that
+/// group (for `with_axes!`).
 #[derive(Clone, Copy)]
 pub(super) struct KeyAxes(pub(super) usize);
 
@@ -123,7 +124,8 @@ impl KeyAxes {
     }
 }
 
-/// Closest hits as rows, one entry per ray ([`Triangles::closest_rows`](super::Triangles::closest_rows)): where `tri[k]` is not
+/// Closest hits as rows, one entry per ray
+/// ([`Triangles::closest_rows`](super::Triangles::closest_rows)): where `tri[k]` is not
 /// [`HitRows::MISS`], ray `k` hit that triangle (BVH order) at distance `t[k]` with barycentrics
 /// `b[..][k]` (the values [`TriHit`] carries; the other rows are unset where it missed).
 #[derive(Default)]
@@ -144,6 +146,16 @@ impl HitRows {
         self.t.resize(n, 0.0);
         for row in &mut self.b {
             row.resize(n, 0.0);
+        }
+    }
+
+    /// Ray `k`'s hit is `h`.
+    #[inline(always)]
+    pub fn set(&mut self, k: usize, h: TriHit) {
+        self.tri[k] = h.index;
+        self.t[k] = h.t;
+        for (row, b) in self.b.iter_mut().zip(h.b) {
+            row[k] = b;
         }
     }
 
@@ -201,13 +213,7 @@ impl PacketScratch {
                 row[at.clone()].copy_from_slice(&b.0[..n]);
             }
         } else {
-            self.hand_back(&mut |k, h| {
-                out.tri[k] = h.index;
-                out.t[k] = h.t;
-                for (row, b) in out.b.iter_mut().zip(h.b) {
-                    row[k] = b;
-                }
-            });
+            self.hand_back(&mut |k, h| out.set(k, h));
         }
     }
 
@@ -249,8 +255,9 @@ impl PacketScratch {
 /// Gathers the rays `ray(k)` of the caller's indices `k = ks(i)`, `i < n`, into packets one after
 /// another, calling `trace(s, key)` for each (its group `key`): every run of [`MAX_PACKET`]
 /// consecutive rays that share a group as it comes (the rays of a tile nearly always do; `load_run`
-/// loads the run `i..j` as [`gather`] would), then the rays of the other runs, grouped. (One call site of `trace`, so that the kernels' closures inside
-/// it are inlined into the function compiled for their instruction set.)
+/// loads the run `i..j` as [`gather`] would), then the rays of the other runs, grouped. (One call
+/// site of `trace`, so that the kernels' closures inside it are inlined into the function compiled
+/// for their instruction set.)
 #[inline(always)]
 pub(super) fn for_each_packet(
     s: &mut PacketScratch,
@@ -333,6 +340,19 @@ pub struct RayBlock<'a> {
     pub t_max: &'a [f32; 32],
 }
 
+impl RayBlock<'_> {
+    /// Lane `j`'s segment: its ray and `t_max`.
+    #[inline(always)]
+    pub fn segment(&self, j: usize) -> (Ray, f32) {
+        let lane = |r: [&[f32; 32]; 3]| Vec3A::new(r[0][j], r[1][j], r[2][j]);
+        let ray = Ray {
+            origin: lane(self.origin),
+            dir: lane(self.dir),
+        };
+        (ray, self.t_max[j])
+    }
+}
+
 /// Loads the segments named `ks` (at most [`MAX_PACKET`]; each `block · 32 + lane`, ascending)
 /// into `p` as [`gather`] would: per block, its named lanes in lane order. With AVX-512, 16 lanes
 /// of a row at a time by compress instructions.
@@ -375,19 +395,7 @@ pub(super) fn load_blocks<'a>(
         let [o0, o1, o2] = &mut packet.o;
         let [d0, d1, d2] = dir;
         let to = [o0, o1, o2, d0, d1, d2, &mut *tmax].map(|row| &mut row.0[n..]);
-        #[cfg(target_arch = "x86_64")]
-        if kernel == Kernel::Avx512 {
-            // SAFETY: the kernel was checked available when it was chosen.
-            unsafe { compress_avx512(&rows, lanes, to) };
-            n += i - start;
-            continue;
-        }
-        let _ = kernel;
-        for (from, to) in rows.iter().zip(to) {
-            for (to, j) in to.iter_mut().zip(Bits(lanes as u64)) {
-                *to = from[j];
-            }
-        }
+        copy_lanes(&rows, lanes, to, kernel);
         n += i - start;
     }
     for t in &mut tmax.0[..n] {
@@ -397,7 +405,23 @@ pub(super) fn load_blocks<'a>(
 }
 
 /// [`load_blocks`]' copy of one block: the lanes `lanes` of each row of `from`, in order, to the
-/// start of the row of `to` (each long enough).
+/// start of the row of `to` (each long enough); by compress instructions on AVX-512.
+#[inline(always)]
+fn copy_lanes(from: &[&[f32; 32]; 7], lanes: u32, to: [&mut [f32]; 7], kernel: Kernel) {
+    #[cfg(target_arch = "x86_64")]
+    if kernel == Kernel::Avx512 {
+        // SAFETY: the kernel was checked available when it was chosen.
+        return unsafe { compress_avx512(from, lanes, to) };
+    }
+    let _ = kernel;
+    for (from, to) in from.iter().zip(to) {
+        for (to, j) in to.iter_mut().zip(Bits(lanes as u64)) {
+            *to = from[j];
+        }
+    }
+}
+
+/// [`copy_lanes`] with AVX-512 compress instructions.
 ///
 /// # Safety
 /// The CPU must have AVX-512F.

@@ -265,15 +265,7 @@ impl Triangles {
         out: &mut [Option<u32>],
         s: &mut PacketScratch,
     ) {
-        let segment = |k: usize| {
-            let (b, j) = (block(k / 32), k % 32);
-            let lane = |r: [&[f32; 32]; 3]| Vec3A::new(r[0][j], r[1][j], r[2][j]);
-            let ray = Ray {
-                origin: lane(b.origin),
-                dir: lane(b.dir),
-            };
-            (ray, b.t_max[j])
-        };
+        let segment = |k: usize| block(k / 32).segment(k % 32);
         let kernel = self.tree.kernel;
         for_each_packet(
             s,
@@ -622,15 +614,7 @@ mod tests {
             dir: blocks[b][1].each_ref(),
             t_max: &t_maxes[b],
         };
-        let segment = |k: usize| {
-            let (r, j) = (block(k / 32), k % 32);
-            let lane = |x: [&[f32; 32]; 3]| Vec3A::new(x[0][j], x[1][j], x[2][j]);
-            let ray = Ray {
-                origin: lane(r.origin),
-                dir: lane(r.dir),
-            };
-            (ray, r.t_max[j])
-        };
+        let segment = |k: usize| block(k / 32).segment(k % 32);
         let mut blocked = 0;
         for kernel in Kernel::available_all() {
             t.set_kernel(kernel);

@@ -42,7 +42,7 @@ impl HitList {
         #[cfg(target_arch = "x86_64")]
         if wide == Wide::Avx512 {
             // SAFETY: `Wide::Avx512` is picked only where the CPU has the features; the rows
-            // hold `ns` entries and the list's `ns + 16`.
+            // hold `ns` entries and the list's `ns + LANES` (at least 16 more).
             done = unsafe { self.compact_avx512(rows, dirs, hit_of, miss) };
         }
         #[cfg(not(target_arch = "x86_64"))]
@@ -110,9 +110,8 @@ impl HitList {
     }
 
     /// Hits `start..start + batch.n` into `batch` (its triangles, barycentrics and ray
-    /// directions; [`hit_points`] completes it).
-    /// (Whole batches are copied, a fixed length the compiler copies inline, where a variable one
-    /// calls `memmove`; the lanes after `n` are never read.)
+    /// directions; [`hit_points`] completes it). Whole batches are copied: a fixed length is
+    /// copied inline, where a variable one calls `memmove`; the lanes after `n` are never read.
     pub(super) fn load(&self, start: usize, batch: &mut HitBatch) {
         batch.n = (self.n - start).min(LANES);
         let at = start..start + LANES;

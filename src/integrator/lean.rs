@@ -11,7 +11,7 @@ use super::lanes::{
     BatchTerms, LANES, LightLanes, MaterialLanes, NormalLanes, PointLight, fill3, lane3, set_lane3,
 };
 use super::{Frame, RayCounts, TileScratch};
-use crate::geometry::{Hit, Prim, Ray, SurfacePoint};
+use crate::geometry::{Ray, SurfacePoint};
 use crate::scene::ShadowQuery;
 use crate::scene::{HitRows, RayBlock, Scene};
 use crate::shading::eval_light64;
@@ -128,31 +128,12 @@ impl Frame<'_> {
                     ts.rays.push(scene.primary_ray(fx, fy));
                 }
             }
-            scene.intersect_all(&ts.rays, &mut ts.hits, &mut ts.occluders);
-            // As rows.
-            rows.tri.clear();
-            rows.t.clear();
-            for row in rows.b.iter_mut() {
-                row.clear();
-            }
-            for (ray, hit) in ts.rays.iter().zip(&ts.hits) {
+            for ray in &ts.rays {
                 for (row, d) in dirs.iter_mut().zip(ray.dir.to_array()) {
                     row.push(d);
                 }
-                let (tri, t, b) = match *hit {
-                    Some(Hit {
-                        t,
-                        prim: Prim::Triangle { index, b },
-                    }) => (index, t, b),
-                    None => (HitRows::MISS, 0.0, [0.0; 3]),
-                    Some(_) => unreachable!("the lean path runs only on scenes of triangles"),
-                };
-                rows.tri.push(tri);
-                rows.t.push(t);
-                for (row, b) in rows.b.iter_mut().zip(b) {
-                    row.push(b);
-                }
             }
+            scene.triangle_hits(&ts.rays, &mut rows, &mut ts.occluders);
         }
         let ns = rows.tri.len();
         ts.counts.primary += ns as u64;
