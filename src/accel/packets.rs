@@ -169,6 +169,19 @@ impl HitRows {
     }
 }
 
+impl Loaded {
+    /// Lane `i`'s ray and `t_max` as loaded (before [`finish`]).
+    #[inline(always)]
+    pub(super) fn segment(&self, i: usize, tmax: &Lanes64) -> (Ray, f32) {
+        let lane = |r: &[Lanes64; 3]| Vec3A::new(r[0].0[i], r[1].0[i], r[2].0[i]);
+        let ray = Ray {
+            origin: lane(&self.packet.o),
+            dir: lane(&self.dir),
+        };
+        (ray, tmax.0[i] * DIR_SCALE)
+    }
+}
+
 impl PacketScratch {
     /// Hands each hit of the traced packet to `hit(k, ..)`, `k` the ray's index.
     #[inline(always)]

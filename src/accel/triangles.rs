@@ -3,6 +3,7 @@
 
 use glam::Vec3A;
 
+use super::cull::Bounds;
 use super::packets::{
     Bits, HitRows, KeyAxes, Loaded, NO_HIT, PacketScratch, RayBlock, finish, for_each_packet,
     gather, load_blocks,
@@ -203,7 +204,23 @@ impl Triangles {
     #[inline(always)]
     unsafe fn closest_packet<L: lanes::Lanes, A: Axes>(&self, s: &mut PacketScratch, key: usize) {
         // SAFETY: the caller runs on kernel `L`.
-        unsafe { finish::<L, A>(&mut s.p, key) };
+        let Some(cull) = (unsafe { set_up::<L, A>(&mut s.p, key) }) else {
+            // The same answers one ray at a time, left where the packet leaves them.
+            for i in 0..s.p.packet.n {
+                let (ray, t_max) = s.p.segment(i, &s.tmax);
+                match self.closest(&ray, t_max) {
+                    Some(h) => {
+                        s.best.0[i] = f32::from_bits(h.index);
+                        s.tmax.0[i] = h.t * INV_DIR_SCALE;
+                        for (row, b) in s.bary.iter_mut().zip(h.b) {
+                            row.0[i] = b;
+                        }
+                    }
+                    None => s.best.0[i] = f32::from_bits(NO_HIT),
+                }
+            }
+            return;
+        };
         let PacketScratch {
             p,
             tmax,
@@ -219,6 +236,7 @@ impl Triangles {
             walk::closest_packet::<L>(
                 &self.tree.bvh,
                 &p.packet,
+                &cull,
                 tmax,
                 #[inline(always)]
                 |tmax, rays, id| {
@@ -288,13 +306,24 @@ impl Triangles {
         out: &mut [Option<u32>],
     ) {
         // SAFETY: the caller runs on kernel `L`.
-        unsafe { finish::<L, A>(&mut s.p, key) };
+        let Some(cull) = (unsafe { set_up::<L, A>(&mut s.p, key) }) else {
+            // The same answers one ray at a time.
+            for i in 0..s.p.packet.n {
+                let (ray, t_max) = s.p.segment(i, &s.tmax);
+                let k = s.p.ks[i] as usize;
+                if let Some(who) = self.any(&ray, t_max, |id| blocker(k, id)) {
+                    out[k] = Some(who);
+                }
+            }
+            return;
+        };
         let PacketScratch { p, tmax, lanes, .. } = s;
         // SAFETY: the caller runs on kernel `L`.
         unsafe {
             walk::any_packet::<L>(
                 &self.tree.bvh,
                 &p.packet,
+                &cull,
                 tmax,
                 #[inline(always)]
                 |tmax, rays, id| {
@@ -315,6 +344,29 @@ impl Triangles {
                 },
             )
         };
+    }
+}
+
+/// The fewest rays traced as a packet: fewer are traced one at a time. (Rays from the eye toward
+/// the bunny, 1 thread, `Scene::intersect_all` in calls of `n`: packets of 2 ran at 0.68× the
+/// one-ray queries, of 4 at 1.3×, of 8 at 2.4×.)
+const MIN_PACKET: usize = 4;
+
+/// Sets up the loaded packet of group `key` ([`finish`]) and returns its hull for interval culling,
+/// or `None` for rays better traced one at a time: fewer than [`MIN_PACKET`], or too far apart to
+/// share nodes ([`walk::coherent_bounds`]; random rays in calls of 64: 1.17× as fast as packets).
+///
+/// # Safety
+/// The CPU must have kernel `L`'s instruction set.
+#[inline(always)]
+unsafe fn set_up<L: lanes::Lanes, A: Axes>(p: &mut Loaded, key: usize) -> Option<Bounds> {
+    if p.packet.n < MIN_PACKET {
+        return None;
+    }
+    // SAFETY: the caller's kernel is available.
+    unsafe {
+        finish::<L, A>(p, key);
+        walk::coherent_bounds::<L>(&p.packet)
     }
 }
 

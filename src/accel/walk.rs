@@ -308,17 +308,14 @@ unsafe fn visit<L: Lanes>(
     node: &CwBvhNode,
     pk: &Packet,
     tmax: &Lanes64,
-    cull: Option<&Bounds>,
+    cull: &Bounds,
     tmax_hi: f32,
     active: u64,
 ) -> Visit {
     let d = Decoded::new(node, pk.neg);
     // Children no ray of the packet can enter are dropped before the per-ray tests.
-    let candidates = match cull {
-        // SAFETY: the caller's kernel is available.
-        Some(b) => unsafe { b.keep_lanes::<L>(d.p, d.extent, &d.planes, d.occupied, tmax_hi) },
-        None => d.occupied,
-    };
+    // SAFETY: the caller's kernel is available.
+    let candidates = unsafe { cull.keep_lanes::<L>(d.p, d.extent, &d.planes, d.occupied, tmax_hi) };
     // SAFETY: the caller's kernel is available.
     let slots = unsafe { slot_rays::<L>(&d, candidates, pk, tmax, active) };
     let (child_bits8, bit_index8) = node.get_child_and_index_bits(pk.oct_inv4);
@@ -379,14 +376,28 @@ fn next(stack: &mut Stack, oct_inv4: u32) -> Option<(usize, u64)> {
     Some(((base + relative_index) as usize, rays))
 }
 
-/// The packet walk: `f(tmax, rays, id)` tests primitive `id` for the rays `rays` (bits into the
-/// packet), may lower their `tmax` (only if `lowers`), and returns the rays it finishes; a finished
-/// ray meets no more nodes or primitives, and the walk stops once all are finished. Returns the
-/// finished rays.
+/// The hull of a packet's rays for interval culling ([`Bounds::of_lanes`]), where the rays are
+/// coherent enough for a packet walk to pay ([`Bounds::coherent`]); `None` for rays that are better
+/// traced one at a time.
+///
+/// # Safety
+/// The CPU must have kernel `L`'s instruction set.
+#[inline(always)]
+pub unsafe fn coherent_bounds<L: Lanes>(pk: &Packet) -> Option<Bounds> {
+    // SAFETY: the caller's kernel is available.
+    Some(unsafe { Bounds::of_lanes::<L>(pk) }).filter(Bounds::coherent)
+}
+
+/// The packet walk, culling whole children by the packet's hull `cull` ([`coherent_bounds`]; on
+/// bunny-plane at 16 spp it leaves 15 % of the per-ray child tests): `f(tmax, rays, id)` tests
+/// primitive `id` for the rays `rays` (bits into the packet), may lower their `tmax` (only if
+/// `lowers`), and returns the rays it finishes; a finished ray meets no more nodes or primitives,
+/// and the walk stops once all are finished. Returns the finished rays.
 #[inline(always)]
 unsafe fn walk_packet<L: Lanes>(
     bvh: &CwBvh,
     pk: &Packet,
+    cull: &Bounds,
     tmax: &mut Lanes64,
     lowers: bool,
     mut f: impl FnMut(&mut Lanes64, u64, usize) -> u64,
@@ -394,19 +405,11 @@ unsafe fn walk_packet<L: Lanes>(
     if pk.n == 0 || bvh.nodes.is_empty() {
         return 0;
     }
-    // Interval culling of whole packets where their rays are coherent (on bunny-plane at 16 spp it
-    // leaves 15 % of the per-ray child tests).
-    // SAFETY: the caller's kernel is available.
-    let bounds = Some(unsafe { Bounds::of_lanes::<L>(pk) }).filter(Bounds::coherent);
-    let cull = bounds.as_ref();
     // At least every ray's `tmax`: the lanes after the last ray are set to -∞ so that they do not
     // count, and a NaN lane (whose ray enters nothing) is passed over by `L::max`.
-    let mut tmax_hi = f32::INFINITY;
-    if cull.is_some() {
-        tmax.0[pk.n..].fill(f32::NEG_INFINITY);
-        // SAFETY: the caller's kernel is available.
-        tmax_hi = unsafe { lanes_max::<L>(tmax, pk.n) };
-    }
+    tmax.0[pk.n..].fill(f32::NEG_INFINITY);
+    // SAFETY: the caller's kernel is available.
+    let mut tmax_hi = unsafe { lanes_max::<L>(tmax, pk.n) };
     let all = pk.all();
     let mut done = 0u64;
     let mut stack = Stack::new();
@@ -427,7 +430,7 @@ unsafe fn walk_packet<L: Lanes>(
                     done |= f(tmax, m, id);
                 }
             }
-            if cull.is_some() && lowers && v.prims != 0 {
+            if lowers && v.prims != 0 {
                 // SAFETY: as above.
                 tmax_hi = unsafe { lanes_max::<L>(tmax, pk.n) };
             }
@@ -445,11 +448,12 @@ unsafe fn walk_packet<L: Lanes>(
 
 /// [`closest`] for every ray of `pk`: `f(tmax, rays, id)` tests primitive `id` for the rays `rays`
 /// (bits into the packet) as [`closest`]'s callback does for each, lowering `tmax[i]` of each ray
-/// `i` that it accepts.
+/// `i` that it accepts. `cull` is the packet's [`coherent_bounds`].
 #[inline(always)]
 pub unsafe fn closest_packet<L: Lanes>(
     bvh: &CwBvh,
     pk: &Packet,
+    cull: &Bounds,
     tmax: &mut Lanes64,
     mut f: impl FnMut(&mut Lanes64, u64, usize),
 ) {
@@ -458,6 +462,7 @@ pub unsafe fn closest_packet<L: Lanes>(
         walk_packet::<L>(
             bvh,
             pk,
+            cull,
             tmax,
             true,
             #[inline(always)]
@@ -471,11 +476,13 @@ pub unsafe fn closest_packet<L: Lanes>(
 
 /// [`any`] for every ray of `pk`, stopping each ray at its first accepted primitive and the packet
 /// once all are done: `f(tmax, rays, id)` tests primitive `id` for the rays `rays` as [`any`]'s
-/// callback does for each and returns those it accepts. Returns the rays that hit.
+/// callback does for each and returns those it accepts. Returns the rays that hit. `cull` is the
+/// packet's [`coherent_bounds`].
 #[inline(always)]
 pub unsafe fn any_packet<L: Lanes>(
     bvh: &CwBvh,
     pk: &Packet,
+    cull: &Bounds,
     tmax: &mut Lanes64,
     mut f: impl FnMut(&Lanes64, u64, usize) -> u64,
 ) -> u64 {
@@ -484,6 +491,7 @@ pub unsafe fn any_packet<L: Lanes>(
         walk_packet::<L>(
             bvh,
             pk,
+            cull,
             tmax,
             false,
             #[inline(always)]
