@@ -111,9 +111,10 @@ impl Bounds {
         }
     }
 
-    /// Whether the rays' directions are close enough for culling to pay: the spread of each
-    /// direction component (of the unit direction, from the reciprocals of its scaled copy) is at
-    /// most `SPREAD`. A wider packet would rarely prove a miss and only pay for the test.
+    /// Whether the rays' directions are close enough for a packet walk and its culling to pay: the
+    /// spread of each direction component (of the unit direction, from the reciprocals of its
+    /// scaled copy) is at most `SPREAD`. A wider packet would rarely prove a miss and would visit
+    /// the union of its rays' nodes: it is traced one ray at a time.
     #[inline(always)]
     pub fn coherent(&self) -> bool {
         // Components of the unit direction, from `inv = 1 / (d · DIR_SCALE)`.
