@@ -425,3 +425,79 @@ fn tile_shaped_slices_equal_one_ray_queries_on_every_kernel() {
         }
     }
 }
+
+/// `Scene::intersect_rows` on a scene with spheres and planes beside the triangles: the rows'
+/// triangle hits, then the spheres and planes tested ray by ray, give the one-ray query's hit bit
+/// for bit on every kernel (triangles, spheres, planes and misses all occur).
+#[test]
+fn rows_with_spheres_and_planes_equal_one_ray_queries_on_every_kernel() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes");
+    let mut scene = common::compile_in(
+        &dir,
+        r#"
+[image]
+width = 64
+height = 64
+[camera]
+eye = [0, 2, 5]
+look_at = [0, 0, 0]
+up = [0, 1, 0]
+fov_y = 40
+[[light]]
+kind = "point"
+position = [2, 4, 3]
+[[object]]
+kind = "mesh"
+file = "torus.obj"
+rotate = [30, 20, 0]
+[[object]]
+kind = "mesh"
+file = "quad.obj"
+scale = [2, 1, 2]
+translate = [0, -1, 0]
+[[object]]
+kind = "sphere"
+center = [-0.8, 0.1, 1.2]
+radius = 0.5
+[[object]]
+kind = "plane"
+point = [0, -1.5, 0]
+normal = [0, 1, 0]
+"#,
+    );
+    let eye = Vec3A::new(0.0, 2.0, 5.0);
+    let mut rng = Rng(5);
+    let dirs: Vec<Vec3A> = (0..2048)
+        .map(|i| {
+            let (u, v) = ((i % 64) as f32 / 32.0 - 1.0, (i / 64) as f32 / 16.0 - 1.0);
+            let jitter = Vec3A::new(rng.signed(), rng.signed(), 0.0) * 0.01;
+            (Vec3A::new(u * 1.5, v * 2.0 + 1.0, 0.0) + jitter - eye).normalize()
+        })
+        .collect();
+    let rows: [Vec<f32>; 3] = std::array::from_fn(|c| dirs.iter().map(|d| d[c]).collect());
+    let [x, y, z] = rows.each_ref().map(|r| r.as_slice());
+    let want: Vec<HitBits> = {
+        scene.set_kernel(Kernel::Portable);
+        dirs.iter()
+            .map(|&dir| hit_bits(&scene.intersect(&Ray { origin: eye, dir }, f32::INFINITY)))
+            .collect()
+    };
+    for kind in ["Triangle", "Sphere", "Plane"] {
+        let n = want
+            .iter()
+            .filter(|h| h.as_ref().is_some_and(|(_, p)| p.starts_with(kind)))
+            .count();
+        assert!(n > 50, "{n} rays hit a {kind}");
+    }
+    assert!(want.iter().filter(|h| h.is_none()).count() > 50);
+    for k in Kernel::available_all() {
+        scene.set_kernel(k);
+        let mut scratch = OccluderScratch::default();
+        let mut got = Vec::new();
+        scene.intersect_rows(eye, [x, y, z], &mut got, &mut scratch);
+        assert_eq!(got.len(), dirs.len());
+        for (i, (got, want)) in got.iter().zip(&want).enumerate() {
+            assert_eq!(&hit_bits(got), want, "{k:?} ray {i}");
+        }
+    }
+}
