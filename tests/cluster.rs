@@ -122,9 +122,43 @@ fn assert_same_images(
 // Slurm
 // ---------------------------------------------------------------------------------------------------
 
+/// The daemons of the local cluster that are up (`local-cluster.sh --running`).
+fn slurm_daemons_up() -> Vec<String> {
+    Command::new(repo().join("deploy/slurm/local-cluster.sh"))
+        .arg("--running")
+        .output()
+        .map(|o| {
+            String::from_utf8_lossy(&o.stdout)
+                .lines()
+                .map(str::to_string)
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// The daemons [`start_slurm`] started; dropped (at the test's end, or when it panics), it stops
+/// them again, leaving running only what ran before the test.
+struct SlurmStarted(Vec<String>);
+
+impl Drop for SlurmStarted {
+    fn drop(&mut self) {
+        if self.0.is_empty() {
+            return;
+        }
+        let stopped = Command::new(repo().join("deploy/slurm/local-cluster.sh"))
+            .arg("--stop")
+            .args(&self.0)
+            .output();
+        match stopped {
+            Ok(o) if o.status.success() => {}
+            other => eprintln!("could not stop {:?}: {other:?}", self.0),
+        }
+    }
+}
+
 /// Starts the local cluster, or says why it cannot (then the test is skipped, or fails where
-/// PHONGRT_REQUIRE_SLURM is set).
-fn start_slurm() -> Result<(), String> {
+/// PHONGRT_REQUIRE_SLURM is set). The guard stops what it started.
+fn start_slurm() -> Result<SlurmStarted, String> {
     let uid = Command::new("id")
         .arg("-u")
         .output()
@@ -152,14 +186,21 @@ fn start_slurm() -> Result<(), String> {
             ));
         }
     }
+    let before = slurm_daemons_up();
     let o = Command::new(repo().join("deploy/slurm/local-cluster.sh"))
         .env("LOCAL_SLURM_INSTALL", "0")
         .output()
         .map_err(|e| format!("cannot run local-cluster.sh: {e}"))?;
+    let started = SlurmStarted(
+        slurm_daemons_up()
+            .into_iter()
+            .filter(|d| !before.contains(d))
+            .collect(),
+    );
     if !o.status.success() {
         return Err(format!("local-cluster.sh failed: {}", show(&o)));
     }
-    Ok(())
+    Ok(started)
 }
 
 /// sbatch with the array script's environment; logs go to `dir`.
@@ -212,14 +253,17 @@ fn summary(out: &Path, join: &Path) -> (Output, serde_json::Value) {
 
 #[test]
 fn slurm_array_equals_local_batch_and_resumes_after_scancel() {
-    if let Err(why) = start_slurm() {
-        assert!(
-            std::env::var_os("PHONGRT_REQUIRE_SLURM").is_none(),
-            "PHONGRT_REQUIRE_SLURM is set but the local Slurm cluster cannot start: {why}"
-        );
-        eprintln!("skipped: {why}");
-        return;
-    }
+    let _cluster = match start_slurm() {
+        Ok(started) => started,
+        Err(why) => {
+            assert!(
+                std::env::var_os("PHONGRT_REQUIRE_SLURM").is_none(),
+                "PHONGRT_REQUIRE_SLURM is set but the local Slurm cluster cannot start: {why}"
+            );
+            eprintln!("skipped: {why}");
+            return;
+        }
+    };
     let dir = TestDir::new("slurm");
     let name = format!("phongrt-test-{}", std::process::id());
     let scenes = repo().join("scenes");

@@ -6,6 +6,8 @@
 #
 #   sudo deploy/slurm/local-cluster.sh            # install if missing, configure, start, wait for the node
 #   sudo deploy/slurm/local-cluster.sh --stop     # stop slurmd, slurmctld and munged again
+#   sudo deploy/slurm/local-cluster.sh --stop slurmd slurmctld   # stop only these
+#   deploy/slurm/local-cluster.sh --running       # print the daemons that are up, one per line
 #
 # Environment: LOCAL_SLURM_INSTALL=0 never runs apt-get (fails instead when a package is missing);
 # LOCAL_SLURM_CONF (default /etc/slurm/slurm.conf) is where the configuration goes.
@@ -17,11 +19,6 @@ set -euo pipefail
 
 conf=${LOCAL_SLURM_CONF:-/etc/slurm/slurm.conf}
 say() { echo "local-cluster: $*" >&2; }
-
-if [ "$(id -u)" != 0 ]; then
-  say "must run as root (it writes $conf and starts munged, slurmctld and slurmd)"
-  exit 2
-fi
 
 # Each daemon is known by its pid file (never by name, so other processes are left alone).
 pidfile() {
@@ -46,13 +43,32 @@ stop() {
   for _ in $(seq 50); do kill -0 "$pid" 2>/dev/null || return 0; sleep 0.1; done
 }
 
-stop_all() {
-  for d in slurmd slurmctld munged; do stop "$d"; done
-  say "stopped"
-}
+daemons=(slurmd slurmctld munged)
+
+if [ "${1:-}" = "--running" ]; then
+  for d in "${daemons[@]}"; do running "$d" && echo "$d"; done
+  exit 0
+fi
+
+if [ "$(id -u)" != 0 ]; then
+  say "must run as root (it writes $conf and starts munged, slurmctld and slurmd)"
+  exit 2
+fi
 
 if [ "${1:-}" = "--stop" ]; then
-  stop_all
+  shift
+  [ $# -gt 0 ] || set -- "${daemons[@]}"
+  for d in "$@"; do
+    case "$d" in
+      slurmd | slurmctld | munged) ;;
+      *) say "--stop: unknown daemon '$d' (known: ${daemons[*]})"; exit 2 ;;
+    esac
+  done
+  # In this order whatever order they were named in: slurmd, slurmctld, then munged.
+  for d in "${daemons[@]}"; do
+    for want in "$@"; do [ "$d" = "$want" ] && stop "$d"; done
+  done
+  say "stopped: $*"
   exit 0
 fi
 
