@@ -128,10 +128,15 @@ impl Rng {
 
 /// A torus above a ground quad and a sphere-free scene, so that every query runs in packets.
 fn test_scene() -> Scene {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes");
-    common::compile_in(
-        &dir,
-        r#"
+    common::compile_in(&meshes(), TEST_SCENE)
+}
+
+fn meshes() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes")
+}
+
+/// [`test_scene`]'s description.
+const TEST_SCENE: &str = r#"
 [image]
 width = 64
 height = 64
@@ -157,9 +162,7 @@ kind = "mesh"
 file = "lowpoly_sphere.obj"
 scale = 0.5
 translate = [1.2, 0.3, 0.4]
-"#,
-    )
-}
+"#;
 
 /// Rays: bundles of 64 nearly parallel rays from one point (primary-like), bundles ending at one
 /// point (shadow-like), fully random rays, and axis-aligned rays with ±0 components.
@@ -431,30 +434,8 @@ fn tile_shaped_slices_equal_one_ray_queries_on_every_kernel() {
 /// for bit on every kernel (triangles, spheres, planes and misses all occur).
 #[test]
 fn rows_with_spheres_and_planes_equal_one_ray_queries_on_every_kernel() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes");
-    let mut scene = common::compile_in(
-        &dir,
-        r#"
-[image]
-width = 64
-height = 64
-[camera]
-eye = [0, 2, 5]
-look_at = [0, 0, 0]
-up = [0, 1, 0]
-fov_y = 40
-[[light]]
-kind = "point"
-position = [2, 4, 3]
-[[object]]
-kind = "mesh"
-file = "torus.obj"
-rotate = [30, 20, 0]
-[[object]]
-kind = "mesh"
-file = "quad.obj"
-scale = [2, 1, 2]
-translate = [0, -1, 0]
+    // The test scene with an analytic sphere and a plane below its ground quad.
+    let extra = r#"
 [[object]]
 kind = "sphere"
 center = [-0.8, 0.1, 1.2]
@@ -463,8 +444,8 @@ radius = 0.5
 kind = "plane"
 point = [0, -1.5, 0]
 normal = [0, 1, 0]
-"#,
-    );
+"#;
+    let mut scene = common::compile_in(&meshes(), &format!("{TEST_SCENE}{extra}"));
     let eye = Vec3A::new(0.0, 2.0, 5.0);
     let mut rng = Rng(5);
     let dirs: Vec<Vec3A> = (0..2048)
