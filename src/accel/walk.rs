@@ -194,22 +194,25 @@ impl Decoded {
     #[inline(always)]
     fn new(node: &CwBvhNode, neg: [bool; 3]) -> Decoded {
         let (near_w, far_w) = super::lanes::plane_words(node, neg);
-        let f = |k: usize| {
-            std::array::from_fn(|i| {
-                let w = if i < 8 { near_w[k] } else { far_w[k] };
-                ((w >> (8 * (i % 8))) & 0xff) as u8 as f32
-            })
-        };
         let mut occupied = 0;
         for (c, &m) in node.child_meta.iter().enumerate() {
             occupied |= ((m != 0) as u32) << c;
         }
-        Decoded {
-            planes: [f(0), f(1), f(2)],
+        let mut d = Decoded {
+            planes: [[0.0; 16]; 3],
             p: Vec3A::from(node.p),
             extent: node.compute_extent(),
             occupied,
+        };
+        // Written in place (built apart and moved in, the planes were a 192-byte `memcpy` call per
+        // node on the baseline instruction set).
+        for (k, row) in d.planes.iter_mut().enumerate() {
+            for (i, v) in row.iter_mut().enumerate() {
+                let w = if i < 8 { near_w[k] } else { far_w[k] };
+                *v = ((w >> (8 * (i % 8))) & 0xff) as u8 as f32;
+            }
         }
+        d
     }
 }
 
