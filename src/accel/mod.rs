@@ -335,6 +335,18 @@ impl Boxes {
     }
 }
 
+/// The accel tests' random numbers: a 64-bit linear congruential generator (Knuth's MMIX
+/// constants) from `seed`, each call a float in [0, 1) from the state's top 24 bits.
+#[cfg(test)]
+pub(crate) fn test_rng(mut seed: u64) -> impl FnMut() -> f32 {
+    move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 40) as f32 / (1u64 << 24) as f32
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -555,13 +555,8 @@ mod tests {
     /// subnormal components along the dominant axis, infinities, NaN), which take the caps.
     #[test]
     fn packet_set_up_is_the_one_ray_set_up() {
-        let mut seed = 0x853c49e6748fea9bu64;
-        let mut rnd = move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
-        };
+        let mut next = crate::accel::test_rng(0x853c49e6748fea9b);
+        let mut rnd = move || next() * 2.0 - 1.0;
         let mut dirs: Vec<Vec3A> = (0..400)
             .map(|_| Vec3A::new(rnd(), rnd(), rnd()).normalize())
             .collect();
@@ -620,13 +615,7 @@ mod tests {
     /// lanes named, short and long segments among random triangles.
     #[test]
     fn block_loading_gives_the_one_ray_answers() {
-        let mut seed = 0x9e3779b97f4a7c15u64;
-        let mut rnd = move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut rnd = crate::accel::test_rng(0x9e3779b97f4a7c15);
         fn v3(rnd: &mut impl FnMut() -> f32, s: f32) -> Vec3A {
             Vec3A::new(rnd(), rnd(), rnd()) * 2.0 * s - s
         }

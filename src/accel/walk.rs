@@ -526,13 +526,7 @@ mod tests {
     /// direction component exactly 0, finite and infinite `tmax`).
     #[test]
     fn interval_culling_keeps_every_child_a_ray_enters() {
-        let mut seed = 0x9e3779b97f4a7c15u64;
-        let mut rnd = move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut rnd = crate::accel::test_rng(0x9e3779b97f4a7c15);
         fn v3(rnd: &mut impl FnMut() -> f32, s: f32) -> Vec3A {
             (Vec3A::new(rnd(), rnd(), rnd()) * 2.0 - 1.0) * s
         }
