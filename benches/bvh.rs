@@ -36,13 +36,13 @@ use criterion::{
 };
 use glam::Vec3A;
 use phongrt::accel::Kernel;
+use phongrt::description::SceneFile;
 use phongrt::geometry::Ray;
 use phongrt::geometry::SurfacePoint;
 use phongrt::lights::Incident;
-use phongrt::mesh::{TriMesh, area_weighted_normals};
 use phongrt::render::{RenderOptions, render};
+use phongrt::scene::mesh::{TriMesh, area_weighted_normals};
 use phongrt::scene::{OccluderScratch, Scene, ShadowQuery};
-use phongrt::scene_file::SceneFile;
 use phongrt::shadows::{shadow_occluder, shadow_query};
 use rayon::prelude::*;
 use std::f32::consts::{PI, TAU};

@@ -20,8 +20,8 @@
 
 use glam::{DVec3, Vec3A};
 
+use crate::description::{CameraDesc, ProjectionDesc, dvec3};
 use crate::geometry::Ray;
-use crate::scene_file::{CameraDesc, ProjectionDesc, dvec3};
 
 /// The least sine of the angle between `up` and the view direction (about 0.057°): nearer, the
 /// rounding error of the cross product (≈ 1e-7) would turn the image by more than 1e-4 rad.

@@ -1,7 +1,7 @@
 //! Pixel planes and image files: EXR (the only user of `exr`) and PNG (the only user of `image`).
 //!
 //! Every file is written atomically: to a hidden temporary file in the target's folder (named by
-//! [`crate::outputs::temp_path`]), flushed, then renamed over the target ([`Staged`]). A failed or
+//! [`crate::util::outputs::temp_path`]), flushed, then renamed over the target ([`Staged`]). A failed or
 //! interrupted write never leaves a truncated file and never touches an existing one.
 //!
 //! EXR files are byte-reproducible: header attributes in name order, pixel blocks in increasing order,
@@ -148,7 +148,7 @@ fn try_vec(path: &Path, n: usize) -> Result<Vec<f32>> {
         file: path.to_path_buf(),
         msg: format!(
             "out of memory: cannot allocate {} for an image plane",
-            crate::limits::human(n as u64 * 4)
+            crate::util::limits::human(n as u64 * 4)
         ),
     })?;
     Ok(v)
@@ -325,7 +325,7 @@ pub struct Staged {
 impl Staged {
     fn write(path: &Path, write: impl FnOnce(&Path) -> std::io::Result<()>) -> Result<Staged> {
         let staged = Staged {
-            tmp: crate::outputs::temp_path(path),
+            tmp: crate::util::outputs::temp_path(path),
             path: path.to_path_buf(),
             done: false,
         };
@@ -386,10 +386,10 @@ impl ExrData {
 }
 
 /// Reads the first layer of an EXR file, every channel as f32. Only a regular file is read (see
-/// [`crate::limits`]), and only when the planes its header declares fit in memory.
+/// [`crate::util::limits`]), and only when the planes its header declares fit in memory.
 pub fn read_exr(path: &Path) -> Result<ExrData> {
     use std::io::{Seek, SeekFrom};
-    let (file, _) = crate::limits::open_regular(path, crate::limits::Kind::Exr)?;
+    let (file, _) = crate::util::limits::open_regular(path, crate::util::limits::Kind::Exr)?;
     let mut reader = std::io::BufReader::new(file);
     let bad = |e: exr::error::Error| Error::input(path, format!("cannot read EXR: {e}"));
     let meta = exr::meta::MetaData::read_from_buffered(&mut reader, false).map_err(bad)?;
@@ -399,7 +399,7 @@ pub fn read_exr(path: &Path) -> Result<ExrData> {
         .iter()
         .map(|h| h.layer_size.area() as u64 * h.channels.list.len() as u64)
         .sum();
-    crate::limits::check_memory(path, "reading this EXR", samples.saturating_mul(8))?;
+    crate::util::limits::check_memory(path, "reading this EXR", samples.saturating_mul(8))?;
     reader
         .seek(SeekFrom::Start(0))
         .map_err(|e| Error::io(path, e))?;
@@ -501,7 +501,7 @@ impl ExrPlace {
 
 /// Reads the header of an EXR: windows and typed attributes.
 pub fn read_place(path: &Path) -> Result<ExrPlace> {
-    let (file, _) = crate::limits::open_regular(path, crate::limits::Kind::Exr)?;
+    let (file, _) = crate::util::limits::open_regular(path, crate::util::limits::Kind::Exr)?;
     let meta = exr::meta::MetaData::read_from_buffered(std::io::BufReader::new(file), false)
         .map_err(|e| Error::input(path, format!("cannot read EXR header: {e}")))?;
     let h = meta

@@ -16,7 +16,7 @@
 
 use glam::Vec3A;
 
-use crate::scene_file::{FogDesc, FogModeDesc};
+use crate::description::{FogDesc, FogModeDesc};
 
 /// Compiled fog settings.
 #[derive(Clone, Copy, Debug, PartialEq)]

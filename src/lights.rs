@@ -29,7 +29,7 @@
 
 use glam::{DVec3, Vec3A};
 
-use crate::scene_file::{
+use crate::description::{
     Finite, LightDesc, LightKindDesc, Vec3Desc, check_kind_keys, dvec3, vec3a,
 };
 

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     exit_1_on_abort();
-    let cli = phongrt::cli::Cli::parse();
+    let cli = phongrt::cmd::Cli::parse();
     // A bad PHONGRT_KERNEL is bad input: say so before any work (the library would panic on it).
     // The same for the developer switch PHONGRT_BVH.
     let env_checks = [
@@ -19,7 +19,7 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     }
-    match phongrt::cli::run(cli) {
+    match phongrt::cmd::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("phongrt: error: {e}");

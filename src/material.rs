@@ -17,13 +17,13 @@
 
 use glam::Vec3A;
 
-pub use crate::scene_file::SpecularWeight;
-use crate::scene_file::{MaterialDesc, vec3a};
+pub use crate::description::SpecularWeight;
+use crate::description::{MaterialDesc, vec3a};
 
 /// How a mesh is shaded: `Flat` (the equation once per face, at its centroid, with the face normal),
 /// `Gouraud` (once per vertex, colours interpolated) or `Phong` (normals interpolated, the equation at
 /// every hit). Analytic spheres and planes are always Phong-shaded.
-pub type ShadingMode = crate::scene_file::ShadingDesc;
+pub type ShadingMode = crate::description::ShadingDesc;
 
 /// A material with OpenGL's parameter names; colours per RGB channel, unclamped.
 #[derive(Clone, Copy, Debug, PartialEq)]

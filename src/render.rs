@@ -1,5 +1,5 @@
 //! The render loop: options, statistics, regions, and the loop over bands of rows, run in parallel
-//! ([`crate::parallel`], in a pool built once per render), that hands tiles of pixels to the
+//! ([`crate::util::parallel`], in a pool built once per render), that hands tiles of pixels to the
 //! per-pixel path ([`crate::integrator`]).
 //!
 //! Deterministic: each pixel depends only on its (x, y) and the scene. Sample positions come from a
@@ -12,12 +12,12 @@ use std::time::{Duration, Instant};
 use crate::aov::Aov;
 use crate::error::Error;
 use crate::film::Film;
+use crate::integrator::variants::RenderPath;
 use crate::integrator::{Frame, TileScratch};
-use crate::parallel::{self, PoolError};
 use crate::scene::Scene;
 use crate::shadows::Illustrate;
-use crate::ui::RowProgress;
-use crate::variants::RenderPath;
+use crate::util::parallel::{self, PoolError};
+use crate::util::ui::RowProgress;
 
 /// How to run a render.
 #[derive(Clone, Debug, Default)]

@@ -22,9 +22,9 @@
 use glam::{DVec3, Vec3A};
 
 use crate::camera::{Camera, Projection};
+use crate::description::SpecularModel;
 use crate::lights::{Incident, Light};
 use crate::material::Material;
-use crate::scene_file::SpecularModel;
 
 /// The terms of the equation at one point; `total()` is the radiance written to the image.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

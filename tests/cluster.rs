@@ -793,10 +793,10 @@ fn scene_memory_probe() {
             if p.is_dir() {
                 stack.push(p);
             } else if p.extension().is_some_and(|x| x == "toml") {
-                let file = phongrt::scene_file::SceneFile::load(&p).unwrap();
+                let file = phongrt::description::SceneFile::load(&p).unwrap();
                 let scene = phongrt::scene::Scene::compile(&file).unwrap();
                 let channels = scene.image().aovs.iter().map(|a| a.channels().len()).sum();
-                let image = phongrt::limits::image_bytes(
+                let image = phongrt::util::limits::image_bytes(
                     scene.image().width,
                     scene.image().height,
                     channels,

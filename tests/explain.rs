@@ -6,10 +6,10 @@ mod common;
 
 use common::*;
 use glam::Vec3A;
-use phongrt::explain::{self, Explanation};
+use phongrt::cmd::explain::{self, Explanation};
+use phongrt::description::SceneFile;
 use phongrt::render::{RenderOptions, render};
 use phongrt::scene::Scene;
-use phongrt::scene_file::SceneFile;
 use phongrt::shadows::ShadowClass;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -37,7 +37,7 @@ fn bundled_scenes() -> Vec<PathBuf> {
 /// The scene, compiled as `explain` compiles it; the 1080p timing scenes of scenes/bench at a tenth of
 /// their size (the same overrides `--size` gives), to keep the test short.
 fn load(path: &Path) -> (Scene, Vec<&'static str>) {
-    let mut small = phongrt::scene_file::Overrides::default();
+    let mut small = phongrt::description::Overrides::default();
     if path.parent().is_some_and(|d| d.ends_with("bench")) {
         small.size(192, 108);
     }

@@ -2,13 +2,13 @@
 //! to the general path, on every bundled scene, with and without layers and illustrations.
 
 use phongrt::aov::Aov;
+use phongrt::description::SceneFile;
 use phongrt::film::Film;
 use phongrt::integrator::Frame;
+use phongrt::integrator::variants::{Features, RenderPath};
 use phongrt::render::{RenderOptions, render_with_path};
 use phongrt::scene::Scene;
-use phongrt::scene_file::SceneFile;
 use phongrt::shadows::Illustrate;
-use phongrt::variants::{Features, RenderPath};
 use std::path::{Path, PathBuf};
 
 fn bundled_scenes() -> Vec<PathBuf> {
@@ -67,7 +67,7 @@ fn specialised_path_is_bit_identical_on_bundled_scenes() {
             &name,
         );
         // 2. Smaller, with every layer, and as a shadow illustration.
-        let mut small = phongrt::scene_file::Overrides::default();
+        let mut small = phongrt::description::Overrides::default();
         small.size(96, 72);
         let scene = Scene::load_with(&path, &small).unwrap_or_else(|e| panic!("{e}"));
         let mut aovs: Vec<String> = [

@@ -27,9 +27,9 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use phongrt::mesh::TriMesh;
+use phongrt::description::SceneFile;
 use phongrt::scene::Scene;
-use phongrt::scene_file::SceneFile;
+use phongrt::scene::mesh::TriMesh;
 
 // ---------------------------------------------------------------------------------------------
 // Bounds.

@@ -9,10 +9,10 @@
 //! `PHONGRT_GOLDEN_UPDATE=1 cargo test --release --test golden` and commit them.
 
 use phongrt::aov::Aov;
+use phongrt::description::SceneFile;
 use phongrt::film::{self, Film};
 use phongrt::render::{RenderOptions, render};
 use phongrt::scene::Scene;
-use phongrt::scene_file::SceneFile;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -30,7 +30,10 @@ fn bundled_scenes() -> Vec<String> {
         for e in std::fs::read_dir(root().join(dir)).unwrap() {
             let p = e.unwrap().path();
             if p.extension().is_some_and(|x| x == "toml") {
-                v.push(format!("{dir}/{}", p.file_name().unwrap().to_string_lossy()));
+                v.push(format!(
+                    "{dir}/{}",
+                    p.file_name().unwrap().to_string_lossy()
+                ));
             }
         }
     }
@@ -117,7 +120,9 @@ fn read_table() -> BTreeMap<String, String> {
     text.lines()
         .filter(|l| !l.trim().is_empty() && !l.starts_with('#'))
         .map(|l| {
-            let (scene, hash) = l.split_once(' ').expect("hashes.txt: `scene hash` per line");
+            let (scene, hash) = l
+                .split_once(' ')
+                .expect("hashes.txt: `scene hash` per line");
             (scene.to_string(), hash.trim().to_string())
         })
         .collect()
@@ -163,8 +168,12 @@ fn every_bundled_scene_matches_its_golden_hash() {
         new_table.push_str(&format!("{rel} {hash}\n"));
         if update {
             let header = film::header(Some(Path::new(rel)), None);
-            film::write_exr(&golden_dir().join(image_name(rel)), &beauty_only(&film), &header)
-                .unwrap();
+            film::write_exr(
+                &golden_dir().join(image_name(rel)),
+                &beauty_only(&film),
+                &header,
+            )
+            .unwrap();
             continue;
         }
         match table.get(rel) {
@@ -185,7 +194,9 @@ fn every_bundled_scene_matches_its_golden_hash() {
         return;
     }
     for stale in table.keys().filter(|k| !scenes.contains(k)) {
-        failures.push(format!("{stale}: in tests/golden/hashes.txt but not a bundled scene"));
+        failures.push(format!(
+            "{stale}: in tests/golden/hashes.txt but not a bundled scene"
+        ));
     }
     assert!(
         failures.is_empty(),
@@ -202,7 +213,10 @@ fn every_bundled_scene_matches_its_golden_hash() {
 /// failure are against the golden state).
 #[test]
 fn committed_images_are_the_golden_renders() {
-    for rel in ["scenes/spot_30.toml", "scenes/lecture/01_shadows_cast_self.toml"] {
+    for rel in [
+        "scenes/spot_30.toml",
+        "scenes/lecture/01_shadows_cast_self.toml",
+    ] {
         let film = render_small(rel);
         let old = film::read_exr(&golden_dir().join(image_name(rel))).unwrap();
         assert_eq!((old.width, old.height), (WIDTH as usize, HEIGHT as usize));

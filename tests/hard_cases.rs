@@ -9,13 +9,13 @@ mod common;
 
 use common::*;
 use glam::{DVec3, Vec3A};
+use phongrt::description::{SceneFile, SpecularModel};
 use phongrt::geometry::{Prim, SurfacePoint};
 use phongrt::geometry::{Ray, SHADOW_T_MAX_FRACTION, intersect_plane, offset_ray_origin};
 use phongrt::integrator::{RayCounts, shade_ray};
 use phongrt::lights::{Light, LightKind};
 use phongrt::material::{Material, SpecularWeight};
 use phongrt::scene::Scene;
-use phongrt::scene_file::{SceneFile, SpecularModel};
 use phongrt::shading::Lighting;
 use phongrt::shading::Terms;
 use phongrt::shadows::{shadow_occluder, shadow_query};

@@ -7,11 +7,11 @@ use common::Rng;
 use glam::Vec3A;
 use phongrt::accel::Kernel;
 use phongrt::aov::Aov;
+use phongrt::description::SceneFile;
 use phongrt::film::Film;
 use phongrt::geometry::Ray;
 use phongrt::render::{RenderOptions, render};
 use phongrt::scene::{OccluderScratch, Scene, ShadowQuery};
-use phongrt::scene_file::SceneFile;
 use std::path::{Path, PathBuf};
 
 /// Loads a scene file at a reduced size (a multiple of the tile size plus a ragged edge), or `None`

@@ -6,12 +6,12 @@
 mod common;
 
 use common::Rng;
+use phongrt::description::SceneFile;
 use phongrt::film::Film;
+use phongrt::integrator::variants::RenderPath;
 use phongrt::integrator::{Frame, TileScratch};
 use phongrt::render::{RenderOptions, render_with_path};
 use phongrt::scene::Scene;
-use phongrt::scene_file::SceneFile;
-use phongrt::variants::RenderPath;
 use std::path::Path;
 
 impl Rng {

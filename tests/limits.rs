@@ -641,7 +641,7 @@ fn up_parallel_to_view_is_refused_with_a_tolerance() {
                 up.x, up.y, up.z
             ),
         );
-        let file = phongrt::scene_file::SceneFile::parse(Path::new("cam.toml"), text).unwrap();
+        let file = phongrt::description::SceneFile::parse(Path::new("cam.toml"), text).unwrap();
         match phongrt::scene::Scene::compile(&file) {
             Ok(_) => assert!(ok, "{name}: accepted"),
             Err(e) => {
@@ -909,7 +909,7 @@ fn fog_keys_must_apply_to_the_mode() {
     ];
     for (keys, bad) in cases {
         let text = format!("{SCENE}[fog]\n{keys}");
-        let file = phongrt::scene_file::SceneFile::parse(Path::new("fog.toml"), text).unwrap();
+        let file = phongrt::description::SceneFile::parse(Path::new("fog.toml"), text).unwrap();
         match (phongrt::scene::Scene::compile(&file), bad) {
             (Ok(_), None) => {}
             (Err(e), Some(key)) => {

@@ -5,7 +5,7 @@
 mod common;
 
 use common::TestDir;
-use phongrt::mesh::TriMesh;
+use phongrt::scene::mesh::TriMesh;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::Command;

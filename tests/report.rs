@@ -11,7 +11,7 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 use phongrt::film::{self, Film};
-use phongrt::mesh::TriMesh;
+use phongrt::scene::mesh::TriMesh;
 
 const W: usize = 48;
 const H: usize = 32;
@@ -258,7 +258,7 @@ fn report_rows_errors_and_plot() {
 
     // report.png decodes as a PNG of the documented size, and is not blank.
     let png = image::open(dir.join("out/report.png")).unwrap().to_rgb8();
-    assert_eq!(png.dimensions(), phongrt::report_outputs::PLOT_SIZE);
+    assert_eq!(png.dimensions(), phongrt::cmd::report::outputs::PLOT_SIZE);
     let non_white = png.pixels().filter(|p| p.0 != [255, 255, 255]).count();
     assert!(non_white > 1000, "{non_white} non-white pixels");
 

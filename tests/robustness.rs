@@ -10,8 +10,8 @@ use obvhs::{
     BvhBuildParams, cwbvh::builder::build_cwbvh_from_tris, ray::RayHit, triangle::Triangle,
 };
 use phongrt::geometry::Ray;
-use phongrt::mesh::TriMesh;
 use phongrt::scene::Scene;
+use phongrt::scene::mesh::TriMesh;
 use std::path::Path;
 use std::time::{Duration, Instant};
 

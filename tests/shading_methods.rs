@@ -7,11 +7,11 @@ use glam::{DVec3, Vec3A};
 use phongrt::aov::Aov;
 use phongrt::film::Film;
 use phongrt::geometry::Prim;
-use phongrt::mesh::TriMesh;
+use phongrt::integrator::vertex_shading::VertexShading;
 use phongrt::render::{RenderOptions, render};
 use phongrt::scene::Scene;
+use phongrt::scene::mesh::TriMesh;
 use phongrt::shadows::Illustrate;
-use phongrt::vertex_shading::VertexShading;
 use std::path::Path;
 
 fn render_opts(scene: &Scene, aovs: &[&str], illustrate: Option<Illustrate>) -> Film {

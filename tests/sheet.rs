@@ -5,7 +5,7 @@
 mod common;
 
 use common::TestDir;
-use phongrt::diff::colormap;
+use phongrt::cmd::diff::colormap;
 use phongrt::film::{Film, srgb8, write_exr};
 use std::path::Path;
 use std::process::Command;

@@ -5,9 +5,9 @@ mod common;
 
 use common::*;
 use glam::{DVec3, Vec3A};
+use phongrt::integrator::vertex_shading::VertexShading;
 use phongrt::material::{Material, SpecularWeight};
-use phongrt::mesh::TriMesh;
-use phongrt::vertex_shading::VertexShading;
+use phongrt::scene::mesh::TriMesh;
 
 /// The weight itself against the closed form in f64, over the whole range of cos θ and of ks.
 #[test]

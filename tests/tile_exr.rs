@@ -8,8 +8,8 @@
 mod common;
 
 use common::TestDir;
+use phongrt::cmd::batch::tiles;
 use phongrt::film::{self, Film, Placement};
-use phongrt::tiles;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

@@ -24,20 +24,22 @@ use smallvec::SmallVec;
 use crate::aov::{Aov, LayerSums, Layout};
 use crate::geometry::Ray;
 use crate::geometry::{ExactRay, Hit, Prim};
+use crate::integrator::variants::{
+    F_ALL, F_FOG, F_LAYERS, F_SHADOWS, F_SPEC, F_VERTEX, Features, RenderPath, with_features,
+};
+use crate::integrator::vertex_shading::VertexShading;
 use crate::material::ShadingMode;
 use crate::scene::{OccluderScratch, Scene, ShadowQuery};
 use crate::shading::{self, LightTerms, Terms, eval_light64};
 use crate::shadows::{self, ILLUSTRATION_COLOURS, Illustrate, ShadowClass, shadow_query};
-use crate::variants::{
-    F_ALL, F_FOG, F_LAYERS, F_SHADOWS, F_SPEC, F_VERTEX, Features, RenderPath, with_features,
-};
-use crate::vertex_shading::VertexShading;
 
 mod hits;
 mod lanes;
 mod lean;
 mod primary_lanes;
 mod sampling;
+pub mod variants;
+pub mod vertex_shading;
 
 use lanes::Wide;
 use lean::{LeanLights, LeanScratch};

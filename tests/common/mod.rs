@@ -5,12 +5,12 @@
 #![allow(dead_code)]
 
 use glam::{DVec3, Vec3A};
+use phongrt::description::SceneFile;
 use phongrt::film::Film;
 use phongrt::lights::{Incident, Light};
 use phongrt::material::Material;
 use phongrt::render::{RenderOptions, render};
 use phongrt::scene::Scene;
-use phongrt::scene_file::SceneFile;
 use phongrt::shading::Lighting;
 use phongrt::shading::{Terms, base_terms, eval_light};
 use std::fmt::Write;

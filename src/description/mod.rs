@@ -15,6 +15,9 @@
 //! (a cutoff on a spot, a radius on a sphere) happen in [`crate::scene::Scene::compile`] (`scene_compile.rs`), which reports
 //! the file, the line of the table and the key.
 
+pub mod diagnostics;
+pub mod overrides;
+
 use glam::{DVec3, Vec3A};
 use serde::Deserialize;
 use serde::de::{self, Deserializer, SeqAccess, Visitor};
@@ -23,9 +26,9 @@ use std::path::{Path, PathBuf};
 use toml::Spanned;
 use toml::de::DeTable;
 
-use crate::diagnostics::{self, KeyIndex};
+pub use crate::description::overrides::Overrides;
 use crate::error::{Error, Result};
-pub use crate::overrides::Overrides;
+use diagnostics::KeyIndex;
 
 /// A finite number read from the scene file, kept in f64 (the precision TOML gives it) so that
 /// coordinates can be rebased to the render origin before they are rounded to f32; NaN, infinities
@@ -383,7 +386,7 @@ impl SceneFile {
 
     /// [`SceneFile::load`] with `overrides` applied to the description before it is read.
     pub fn load_with(path: &Path, overrides: &Overrides) -> Result<SceneFile> {
-        let text = crate::limits::read_regular_text(path, crate::limits::Kind::Scene)?;
+        let text = crate::util::limits::read_regular_text(path, crate::util::limits::Kind::Scene)?;
         Self::parse_with(path, text, overrides)
     }
 

@@ -14,17 +14,19 @@
 //! Under flat and Gouraud shading the light terms are interpolated from the faces' or vertices'
 //! values (as in the image); h/r and S are then shown at the pixel's point for reference only.
 
+pub mod figure;
+
 use glam::Vec3A;
 use std::fmt::Write;
 use std::path::Path;
 
+use crate::description::{LightKindDesc, SceneFile, SpecularModel};
 use crate::error::{Error, Result};
 use crate::film;
 use crate::geometry::Prim;
 use crate::integrator::{Frame, LightSample};
 use crate::material::{Material, ShadingMode};
 use crate::scene::Scene;
-use crate::scene_file::{LightKindDesc, SceneFile, SpecularModel};
 use crate::shading;
 use crate::shadows::ShadowClass;
 
@@ -525,14 +527,14 @@ pub fn json(e: &Explanation) -> String {
 /// `phongrt explain`: loads, explains, prints (text or JSON) and optionally writes the figure.
 pub fn run(
     scene_path: &Path,
-    overrides: &crate::scene_file::Overrides,
+    overrides: &crate::description::Overrides,
     pixel: &str,
     as_json: bool,
     figure_path: Option<&Path>,
 ) -> Result<()> {
     let (x, y) = parse_pixel(pixel).map_err(Error::Usage)?;
     if let Some(p) = figure_path {
-        crate::outputs::check_output(p, "png")?;
+        crate::util::outputs::check_output(p, "png")?;
     }
     let file = SceneFile::load_with(scene_path, overrides)?;
     let kinds = light_kinds(&file);
@@ -541,7 +543,7 @@ pub fn run(
     let staged = match figure_path {
         Some(p) => {
             let (w, h, bytes) =
-                crate::figure::figure(&scene, &e).map_err(|m| Error::input(p, m))?;
+                crate::cmd::explain::figure::figure(&scene, &e).map_err(|m| Error::input(p, m))?;
             Some(film::stage_png_rgb8(p, w, h, &bytes)?)
         }
         None => None,

@@ -1,17 +1,17 @@
 //! What a finished `phongrt report` sweep is written as: `report.md` (a header on the scene, the
 //! machine, the reference and the definitions, then one table row per run), `report.csv` (one line per
 //! run, numbers in full precision) and the content of `report.png` (render seconds against RMSE, one
-//! line per shading method), which [`crate::plot`] draws.
+//! line per shading method), which [`crate::util::plot`] draws.
 
 use std::fmt::Write as _;
 
-use crate::diff::fmt_num;
-use crate::material::ShadingMode;
-use crate::plot::{self, Crosses, Line, LogLogChart, Rgb};
-use crate::report_sweep::{
+use crate::cmd::diff::fmt_num;
+use crate::cmd::report::sweep::{
     MAX_REPEATS, REFERENCE_SAMPLES, REPEAT_BELOW, REPEAT_BUDGET, ReportInfo, RunResult, SHADINGS,
     reference_spec, shading_name,
 };
+use crate::material::ShadingMode;
+use crate::util::plot::{self, Crosses, Line, LogLogChart, Rgb};
 
 /// The size of `report.png` in pixels.
 pub const PLOT_SIZE: (u32, u32) = (900, 600);

@@ -21,7 +21,7 @@ impl Rgb {
 
 /// The font every text is drawn with (DejaVu Sans, shipped in assets/fonts with its licence), so that
 /// pictures do not depend on the fonts of the machine.
-static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 const FAMILY: &str = "sans-serif";
 
 fn register_font() -> Result<(), String> {

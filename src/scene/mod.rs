@@ -16,6 +16,12 @@
 //! `scene_compile.rs` writes them, apart from the two switches [`Scene::set_kernel`] and
 //! [`Scene::set_terminator_fix`].
 
+pub mod compile;
+pub mod lint;
+pub mod mesh;
+mod primary;
+mod primitives;
+
 use glam::{DVec3, Vec3A};
 
 /// The rows the scene's row queries answer in and read from ([`Scene::triangle_rows`]; the lean
@@ -28,8 +34,8 @@ use crate::fog::Fog;
 use crate::geometry::{self, Hit, Prim, Ray, SurfacePoint, gamma};
 use crate::lights::Light;
 use crate::material::{Material, ShadingMode};
-pub(crate) use crate::primary::FAR_EYE;
-use crate::primitives::Primitives;
+pub(crate) use crate::scene::primary::FAR_EYE;
+use crate::scene::primitives::Primitives;
 use crate::shading::Lighting;
 
 /// One shadow ray for [`Scene::occluders`]: the arguments of [`Scene::occluder_ignoring_exits`].
@@ -87,7 +93,7 @@ pub struct TriangleData {
     pub material: u32,
 }
 
-pub use crate::primitives::SceneStats;
+pub use crate::scene::primitives::SceneStats;
 
 /// A point on a triangle before its normals are normalised ([`Scene::triangle_point`]).
 #[derive(Clone, Copy, Debug)]

@@ -198,7 +198,7 @@ pub fn mesh_bytes(obj_bytes: u64) -> u64 {
 /// Refuses a scene whose image buffers (with the layers the file asks for) and meshes (by the size of
 /// their OBJ files) need more memory than the process can get. Commands that add layers or a PNG
 /// check again with [`image_bytes`].
-pub fn check_scene_memory(file: &crate::scene_file::SceneFile) -> Result<()> {
+pub fn check_scene_memory(file: &crate::description::SceneFile) -> Result<()> {
     let d = &file.desc;
     let im = &d.image;
     let layer_channels: usize =

@@ -1,12 +1,12 @@
 //! The sweep of `phongrt report`: its runs (shading flat / Gouraud / Phong × 1, 4, 16, 64 spp, Phong at
 //! 1 spp without shadow rays, and the Phong 256-spp reference), how often a fast run is repeated, and
-//! what one run yields. Plain data, shared by the command ([`crate::report`]) and what it writes
-//! ([`crate::report_outputs`]).
+//! what one run yields. Plain data, shared by the command ([`crate::cmd::report`]) and what it writes
+//! ([`crate::cmd::report::outputs`]).
 
 use std::path::PathBuf;
 use std::time::Duration;
 
-use crate::diff;
+use crate::cmd::diff;
 use crate::material::ShadingMode;
 use crate::render::RenderStats;
 

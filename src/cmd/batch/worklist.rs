@@ -1,10 +1,10 @@
 //! The work list of `phongrt batch`: inputs → jobs → items → this shard's items.
 //!
 //! Inputs: a `.toml` file is a scene; a folder is searched recursively for `.toml` files (hidden
-//! entries and symlinked folders are skipped); any other file is a job list ([`crate::joblist`]).
+//! entries and symlinked folders are skipped); any other file is a job list ([`crate::cmd::batch::joblist`]).
 //! Output names: OUTDIR/<path relative to the input, `.toml` → `.exr`>. A scene given directly on the
 //! command line uses its file name; a scene in a folder its path inside the folder; a job-list line
-//! its own ([`crate::joblist`]). Two items with one output name (compared case-insensitively) are an
+//! its own ([`crate::cmd::batch::joblist`]). Two items with one output name (compared case-insensitively) are an
 //! error.
 //!
 //! The jobs are sorted by output name, then (with `--tiles RxC`) each is split into R·C tiles in
@@ -14,9 +14,9 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
+use crate::cmd::batch::joblist::{Job, is_scene_path, read_job_list};
+use crate::cmd::batch::tiles::{TileGrid, tile_name};
 use crate::error::{Error, Result};
-use crate::joblist::{Job, is_scene_path, read_job_list};
-use crate::tiles::{TileGrid, tile_name};
 
 /// `--shard K/N`: the K-th (0-based) of N parts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

@@ -1,6 +1,6 @@
 //! The summary of a batch: one [`Record`] per item, printed as a table on stdout and written as
 //! OUTDIR/summary.json and summary.csv (per shard of N > 1: summary.shard-K-of-N.json and .csv);
-//! `phongrt summary` joins the shards' JSON files into one ([`crate::summary_join`]).
+//! `phongrt summary` joins the shards' JSON files into one ([`crate::cmd::batch::join`]).
 //!
 //! The records are serde types: serde_json writes and reads the JSON, the `csv` crate (its only user)
 //! writes the CSV. summary.json keeps one item per line: the top object and its `items` list are
@@ -13,9 +13,9 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::cmd::batch::tiles::TileGrid;
+use crate::cmd::batch::worklist::Shard;
 use crate::render::Region;
-use crate::tiles::TileGrid;
-use crate::worklist::Shard;
 
 /// Status of one item in the summary.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

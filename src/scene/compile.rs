@@ -5,7 +5,7 @@
 //! 2. camera; 3. lighting; 4. lights; 5. layers (they need the light count); 6. fog; 7. materials;
 //! 8. objects in world coordinates (f64);
 //! 9. the render origin, to which the camera, lights and primitives move (in f64, then rounded once);
-//! 10. the radiance range; 11. the BVHs ([`crate::primitives`]).
+//! 10. the radiance range; 11. the BVHs ([`crate::scene::primitives`]).
 //!
 //! Errors name the file, the line of the table and the key. Objects are transformed to world space
 //! (scale, then rotate about x, y, z, then translate); triangles and spheres go into two CWBVHs,
@@ -18,16 +18,16 @@ use std::time::Instant;
 
 use crate::aov::Aov;
 use crate::camera::{Camera, Projection};
+use crate::description::{
+    ObjectDesc, ObjectKindDesc, Overrides, ScaleDesc, SceneFile, check_kind_keys, dvec3, vec3a,
+};
 use crate::error::{Error, Result};
 use crate::fog::Fog;
 use crate::lights::Light;
 use crate::material::{Material, ShadingMode};
-use crate::mesh::{NO_MATERIAL, TriMesh};
-use crate::primitives::Builder;
+use crate::scene::mesh::{NO_MATERIAL, TriMesh};
+use crate::scene::primitives::Builder;
 use crate::scene::{FAR_EYE, ImageSettings, Scene, SceneStats};
-use crate::scene_file::{
-    ObjectDesc, ObjectKindDesc, Overrides, ScaleDesc, SceneFile, check_kind_keys, dvec3, vec3a,
-};
 use crate::shading::Lighting;
 
 /// Largest world coordinate of a sphere's bounds or a mesh vertex: far inside f32's range, so that
@@ -87,7 +87,7 @@ impl Scene {
         place(&mut builder, world_objects, origin, &mut stats);
 
         // Values whose products leave f32's range (refused before the expensive build).
-        crate::limits::check_radiance(
+        crate::util::limits::check_radiance(
             &file.path,
             &lights,
             &materials,
@@ -148,7 +148,7 @@ fn compile_image(file: &SceneFile) -> Result<ImageSettings> {
             format!("must be in 1..=65536, got {}", im.samples),
         ));
     }
-    crate::limits::check_scene_memory(file)?;
+    crate::util::limits::check_scene_memory(file)?;
     Ok(ImageSettings {
         width: im.width,
         height: im.height,

@@ -16,8 +16,8 @@
 
 use std::path::{Component, Path, PathBuf};
 
+use crate::description::overrides::Overrides;
 use crate::error::{Error, Result};
-use crate::overrides::Overrides;
 
 /// One scene of the batch: a job-list line, or a scene named on the command line or found in a folder
 /// (then without overrides).
@@ -172,7 +172,7 @@ fn setting(k: &str, v: &str) -> std::result::Result<Setting, String> {
 
 /// Reads a job list (see the module docs).
 pub fn read_job_list(list: &Path) -> Result<Vec<Job>> {
-    let text = crate::limits::read_regular_text(list, crate::limits::Kind::JobList)?;
+    let text = crate::util::limits::read_regular_text(list, crate::util::limits::Kind::JobList)?;
     let base = list.parent().unwrap_or(Path::new(""));
     let mut jobs = Vec::new();
     for (i, line) in text.lines().enumerate() {

@@ -46,7 +46,7 @@ impl TriMesh {
     /// Loads an OBJ file (and its MTL, if any). Polygons are fan-triangulated.
     pub fn load_obj(path: &Path) -> Result<TriMesh> {
         use std::io::Read;
-        let (file, len) = crate::limits::open_regular(path, crate::limits::Kind::Obj)?;
+        let (file, len) = crate::util::limits::open_regular(path, crate::util::limits::Kind::Obj)?;
         let dir = path.parent().unwrap_or(Path::new("."));
         // A bad value inside an MTL file is an error; tobj's loader callback can only say "parse
         // error", so the message travels beside it.
@@ -341,10 +341,11 @@ pub struct MtlLibrary {
 /// whichever the loader opens is listed. Errors: the OBJ itself cannot be read.
 pub fn mtl_paths(obj_path: &Path) -> Result<Vec<MtlLibrary>> {
     let text = if is_gzip_name(obj_path) {
-        let (file, _) = crate::limits::open_regular(obj_path, crate::limits::Kind::Obj)?;
+        let (file, _) =
+            crate::util::limits::open_regular(obj_path, crate::util::limits::Kind::Obj)?;
         gunzip_capped(file, MAX_GUNZIPPED_OBJ_BYTES).map_err(|m| Error::input(obj_path, m))?
     } else {
-        crate::limits::read_regular(obj_path, crate::limits::Kind::Obj)?
+        crate::util::limits::read_regular(obj_path, crate::util::limits::Kind::Obj)?
     };
     let dir = obj_path.parent().unwrap_or(Path::new(""));
     let mut libraries = Vec::new();
@@ -407,7 +408,7 @@ fn gunzip_capped(file: std::fs::File, cap: u64) -> std::result::Result<Vec<u8>, 
 /// `OpenFileFailed`: a warning, and the default material. A wrong value is an error: its message,
 /// naming the file, line and key, goes to `value_error`.
 fn load_mtl(path: &Path, value_error: &std::cell::RefCell<Option<String>>) -> tobj::MTLLoadResult {
-    let text = crate::limits::read_regular(path, crate::limits::Kind::Mtl)
+    let text = crate::util::limits::read_regular(path, crate::util::limits::Kind::Mtl)
         .map_err(|_| tobj::LoadError::OpenFileFailed)?;
     for (i, line) in text.split(|&b| b == b'\n').enumerate() {
         let line = String::from_utf8_lossy(line);

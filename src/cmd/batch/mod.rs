@@ -1,10 +1,10 @@
 //! `phongrt batch INPUTS... -o OUTDIR`: many scenes, one after another (each with all cores),
 //! resumable (`--skip-existing`), splittable across a cluster's job scheduler (`--shard K/N`, `--tiles`).
-//! The inputs become a sorted list of items ([`crate::worklist`], job lists in [`crate::joblist`]);
-//! this module renders this shard's items and writes the summary ([`crate::summary`]).
+//! The inputs become a sorted list of items ([`crate::cmd::batch::worklist`], job lists in [`crate::cmd::batch::joblist`]);
+//! this module renders this shard's items and writes the summary ([`crate::cmd::batch::summary`]).
 //!
 //! Each output EXR carries `phongrt.batch.hash`: FNV-1a 64 over the phongrt version, the scene text,
-//! the overrides and the bytes of every OBJ (and its MTL files, as [`crate::mesh::mtl_paths`] lists
+//! the overrides and the bytes of every OBJ (and its MTL files, as [`crate::scene::mesh::mtl_paths`] lists
 //! them) the scene names. `--skip-existing` skips an item whose output decodes completely and carries
 //! the same hash, size (and tile).
 //!
@@ -13,20 +13,26 @@
 //! 130: interrupted. The summary (a table on stdout, OUTDIR/summary.json and summary.csv; with a shard
 //! of N > 1, summary.shard-K-of-N.json/.csv) is written in every case.
 
+pub mod joblist;
+pub mod join;
+pub mod summary;
+pub mod tiles;
+pub mod worklist;
+
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use crate::cmd::batch::joblist::Job;
+use crate::cmd::batch::summary::{Record, Status, Summary, summary_names, table};
+use crate::cmd::batch::tiles::{HASH_KEY, TileGrid};
+use crate::cmd::batch::worklist::{Item, Shard, collect_jobs, expand, select_shard};
+use crate::description::{ObjectKindDesc, SceneFile};
 use crate::error::{Error, Result};
 use crate::film;
-use crate::joblist::Job;
 use crate::render::{Hooks, Region, RenderOptions, render_region};
 use crate::scene::Scene;
-use crate::scene_file::{ObjectKindDesc, SceneFile};
-use crate::summary::{Record, Status, Summary, summary_names, table};
-use crate::tiles::{HASH_KEY, TileGrid};
-use crate::ui::BatchProgress;
-use crate::worklist::{Item, Shard, collect_jobs, expand, select_shard};
+use crate::util::ui::BatchProgress;
 
 /// What `phongrt batch` was asked to do.
 #[derive(Clone, Debug, Default)]
@@ -38,7 +44,7 @@ pub struct BatchOptions {
     pub tiles: Option<TileGrid>,
     pub threads: Option<usize>,
     /// `--size`, `--samples` and `--set`, applied to every scene before its job-list overrides.
-    pub overrides: crate::scene_file::Overrides,
+    pub overrides: crate::description::Overrides,
 }
 
 /// FNV-1a, 64 bit (stable across Rust versions and platforms, unlike `DefaultHasher`).
@@ -68,7 +74,7 @@ impl Fnv1a64 {
 
 /// The hash that identifies a scene's output (see the module docs), as 16 hex digits.
 /// `listed` is the job-list line's overrides ([`Job::listed`]), `set` the command line's.
-pub fn job_hash(file: &SceneFile, listed: &str, set: &crate::scene_file::Overrides) -> String {
+pub fn job_hash(file: &SceneFile, listed: &str, set: &crate::description::Overrides) -> String {
     let mut h = Fnv1a64::default();
     h.field(b"phongrt-batch-v1");
     h.field(env!("CARGO_PKG_VERSION").as_bytes());
@@ -78,7 +84,7 @@ pub fn job_hash(file: &SceneFile, listed: &str, set: &crate::scene_file::Overrid
         h.field(b"set");
         h.field(set.canonical().as_bytes());
     }
-    use crate::limits::{Kind, read_regular};
+    use crate::util::limits::{Kind, read_regular};
     // Whether the file was there to hash.
     let mut hash_file = |tag: &[u8], name: &str, path: &Path, kind: Kind| -> bool {
         h.field(tag);
@@ -104,7 +110,7 @@ pub fn job_hash(file: &SceneFile, listed: &str, set: &crate::scene_file::Overrid
         if !hash_file(b"obj", rel, &obj_path, Kind::Obj) {
             continue;
         }
-        for lib in crate::mesh::mtl_paths(&obj_path).unwrap_or_default() {
+        for lib in crate::scene::mesh::mtl_paths(&obj_path).unwrap_or_default() {
             hash_file(b"mtl", &lib.name, &lib.path, Kind::Mtl);
         }
     }
@@ -115,7 +121,7 @@ pub fn job_hash(file: &SceneFile, listed: &str, set: &crate::scene_file::Overrid
 pub fn run_batch(opts: &BatchOptions) -> Result<()> {
     crate::render::check_threads(opts.threads)?;
     // 1. Everything that can be checked before rendering (exit code 2 on error).
-    crate::outputs::prepare_outdir(&opts.outdir)?;
+    crate::util::outputs::prepare_outdir(&opts.outdir)?;
     let jobs = collect_jobs(&opts.inputs)?;
     if jobs.is_empty() {
         return Err(Error::Usage(
@@ -125,12 +131,12 @@ pub fn run_batch(opts: &BatchOptions) -> Result<()> {
     let all = expand(&jobs, opts.tiles)?;
     let total = all.len();
     let items = select_shard(all, opts.shard);
-    crate::interrupt::install();
+    crate::util::interrupt::install();
     for item in &items {
-        crate::outputs::remove_stale_temps(&opts.outdir.join(&item.output));
+        crate::util::outputs::remove_stale_temps(&opts.outdir.join(&item.output));
     }
     for summary in summary_names(opts.shard) {
-        crate::outputs::remove_stale_temps(&opts.outdir.join(summary));
+        crate::util::outputs::remove_stale_temps(&opts.outdir.join(summary));
     }
 
     // 2. Render, one item after another.
@@ -146,7 +152,7 @@ pub fn run_batch(opts: &BatchOptions) -> Result<()> {
     let mut records = Vec::with_capacity(items.len());
     for (n, item) in items.iter().enumerate() {
         let job = &jobs[item.job];
-        if crate::interrupt::requested() {
+        if crate::util::interrupt::requested() {
             records.push(Record::blank(&job.scene, &item.output, Status::NotStarted));
             continue;
         }
@@ -157,7 +163,7 @@ pub fn run_batch(opts: &BatchOptions) -> Result<()> {
         records.push(rec);
     }
     ui.finish();
-    let interrupted = crate::interrupt::requested();
+    let interrupted = crate::util::interrupt::requested();
     if interrupted {
         ui.line("interrupted: stopped cleanly; finished outputs are complete, nothing partial was written");
     }
@@ -253,7 +259,7 @@ fn render_item(
 
     // Compile, render (a panic in the renderer fails this scene only), write.
     let scene = Scene::compile(&file)?;
-    for w in crate::lint::warnings(&scene, &[]) {
+    for w in crate::scene::lint::warnings(&scene, &[]) {
         ui.line(&format!("warning: {}: {w}", job.scene.display()));
     }
     let render_opts = RenderOptions {
@@ -264,7 +270,7 @@ fn render_item(
     ui.scene_rows(region.height as u64);
     let on_row = || ui.row_done();
     let hooks = Hooks {
-        cancel: Some(&crate::interrupt::CANCEL),
+        cancel: Some(&crate::util::interrupt::CANCEL),
         on_row: Some(&on_row),
     };
     let rendered = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
@@ -313,8 +319,9 @@ fn up_to_date(path: &Path, hash: &str, region: Region, place: &film::Placement) 
             .iter()
             .all(|c| data.channel(c).is_some_and(|v| v.len() == n))
         && get(HASH_KEY) == Some(hash)
-        && film::read_place(path)
-            .is_ok_and(|p| crate::tiles::placed_as(&p, place, region.width, region.height))
+        && film::read_place(path).is_ok_and(|p| {
+            crate::cmd::batch::tiles::placed_as(&p, place, region.width, region.height)
+        })
 }
 
 #[cfg(test)]

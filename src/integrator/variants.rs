@@ -3,9 +3,9 @@
 //! dispatch from a render's bits to the variant compiled for them.
 
 use crate::aov::Layout;
+use crate::integrator::vertex_shading::VertexShading;
 use crate::scene::Scene;
 use crate::shadows::Illustrate;
-use crate::vertex_shading::VertexShading;
 
 /// The parts of the lighting model a render needs, decided once per render from the scene and the
 /// options, so that the per-pixel code does no work for what the scene does not use. Each flag that
@@ -86,7 +86,7 @@ macro_rules! with_features {
                 const $f: u8 = $b;
                 $body
             })*
-            _ => unreachable!("feature bits above {}", $crate::variants::F_ALL),
+            _ => unreachable!("feature bits above {}", $crate::integrator::variants::F_ALL),
         }
     };
 }

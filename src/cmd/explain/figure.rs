@@ -1,17 +1,17 @@
 //! The figure of `phongrt explain --figure`: the 1-spp image with the vectors of the lecture's "Local
 //! illumination – point P" figure drawn at the explained point (n, v, and per light l_i and h_i or
-//! r_i), plus a side view in the plane of n and v, drawn with [`crate::plot`] into the image's sRGB
+//! r_i), plus a side view in the plane of n and v, drawn with [`crate::util::plot`] into the image's sRGB
 //! bytes.
 
 use glam::Vec3A;
 
 use crate::camera::Projection;
-use crate::explain::Explanation;
+use crate::cmd::explain::Explanation;
+use crate::description::SpecularModel;
 use crate::film::{self, Film};
-use crate::plot::{self, Canvas, Fill, Rgb};
 use crate::render::{RenderOptions, render};
 use crate::scene::Scene;
-use crate::scene_file::SpecularModel;
+use crate::util::plot::{self, Canvas, Fill, Rgb};
 
 /// Film position (pixels from the top-left corner) of world point `q`, or `None` behind the eye.
 fn project(scene: &Scene, q: Vec3A) -> Option<(f32, f32)> {

@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+use crate::cmd::batch::summary::{Counts, Record, Status, Summary};
 use crate::error::{Error, Result};
-use crate::summary::{Counts, Record, Status, Summary};
 
 /// What [`join_summaries`] found: the shards present, missing and incomplete, and the joined JSON.
 #[derive(Clone, Debug, PartialEq)]
@@ -109,7 +109,7 @@ struct JoinedItem<'a> {
 
 /// Reads one shard's summary.json.
 fn read_summary(path: &Path) -> Result<Summary> {
-    let text = crate::limits::read_regular_text(path, crate::limits::Kind::Summary)?;
+    let text = crate::util::limits::read_regular_text(path, crate::util::limits::Kind::Summary)?;
     let s: Summary = serde_json::from_str(&text).map_err(|e| {
         let what = match e.classify() {
             serde_json::error::Category::Data => "not a phongrt batch summary",
@@ -138,7 +138,7 @@ pub fn join_summaries(inputs: &[PathBuf]) -> Result<Joined> {
     }
     let mut shards: Vec<Summary> = Vec::new();
     for path in inputs {
-        if crate::interrupt::requested() {
+        if crate::util::interrupt::requested() {
             return Err(Error::Interrupted(
                 "interrupted: nothing was written".into(),
             ));
@@ -254,15 +254,15 @@ pub fn join_summaries(inputs: &[PathBuf]) -> Result<Joined> {
 /// found, and fails (exit code 1) when a shard is missing, failed or was interrupted. SIGINT, SIGTERM
 /// and SIGHUP stop it before the output is committed: nothing is written, exit code 130.
 pub fn run_summary(inputs: &[PathBuf], output: &Path) -> Result<()> {
-    crate::interrupt::install();
-    crate::outputs::check_output(output, "json")?;
+    crate::util::interrupt::install();
+    crate::util::outputs::check_output(output, "json")?;
     let interrupted = || Error::Interrupted("interrupted: nothing was written".into());
     let joined = join_summaries(inputs)?;
-    if crate::interrupt::requested() {
+    if crate::util::interrupt::requested() {
         return Err(interrupted());
     }
     let staged = crate::film::stage_bytes(output, joined.json.as_bytes())?;
-    if crate::interrupt::requested() {
+    if crate::util::interrupt::requested() {
         return Err(interrupted());
     }
     staged.commit()?;

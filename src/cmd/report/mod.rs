@@ -2,37 +2,40 @@
 //! Phong (on every mesh) × 1, 4, 16, 64 samples per pixel, plus Phong at 1 spp with every light's shadow
 //! rays off — and compares each run with a reference (Phong at 256 spp, or `--reference FILE.exr`).
 //!
-//! Error is measured over R, G and B together with [`crate::diff::compare`], i.e. exactly `phongrt
+//! Error is measured over R, G and B together with [`crate::cmd::diff::compare`], i.e. exactly `phongrt
 //! diff`'s RMSE, PSNR (peak = max |reference|) and max |reference − run|; alpha is not compared.
 //!
 //! Outputs, all staged before any is committed (so an existing report is replaced whole or not at all):
 //! `DIR/report.md` (a header and a table), `DIR/report.csv` (one row per run), `DIR/report.png` (a
 //! log–log plot of render seconds against RMSE), and with `--keep-images` each run's EXR
-//! (`DIR/<run>.exr`); their content is made in [`crate::report_outputs`]. SIGINT, SIGTERM and SIGHUP
+//! (`DIR/<run>.exr`); their content is made in [`crate::cmd::report::outputs`]. SIGINT, SIGTERM and SIGHUP
 //! stop the sweep (exit code 130): the staged files are removed, an existing report is left as it
 //! was, and an output folder the report created is removed again.
 
+pub mod outputs;
+pub mod sweep;
+
 use std::path::{Path, PathBuf};
 
-use crate::diff::{self, fmt_num};
-use crate::error::{Error, Result};
-use crate::film::{self, ExrData, Film, Staged};
-use crate::render::{Hooks, Region, RenderOptions, RenderStats, render_region};
-use crate::report_outputs::{self, PLOT_SIZE};
-use crate::report_sweep::{
+use crate::cmd::diff::{self, fmt_num};
+use crate::cmd::report::sweep::{
     MAX_REPEATS, REPEAT_BELOW, REPEAT_BUDGET, ReportInfo, RunResult, RunSpec, reference_spec,
     shading_name, sweep,
 };
+use crate::description::{ObjectKindDesc, Overrides, SceneFile};
+use crate::error::{Error, Result};
+use crate::film::{self, ExrData, Film, Staged};
+use crate::render::{Hooks, Region, RenderOptions, RenderStats, render_region};
 use crate::scene::Scene;
-use crate::scene_file::{ObjectKindDesc, Overrides, SceneFile};
-use crate::ui::ReportProgress;
+use crate::util::ui::ReportProgress;
+use outputs::PLOT_SIZE;
 
 /// What `phongrt report` was asked to do.
 #[derive(Clone, Debug)]
 pub struct ReportOptions {
     pub scene: PathBuf,
     /// `--size` and `--set` (applied before the sweep's own samples and shading).
-    pub overrides: crate::scene_file::Overrides,
+    pub overrides: crate::description::Overrides,
     /// The output folder; default `./report-<scene file stem>/`.
     pub outdir: Option<PathBuf>,
     /// A reference image to compare with instead of rendering Phong at 256 spp.
@@ -153,7 +156,7 @@ fn render_once(
     };
     let full = Region::full(scene.image.width, scene.image.height);
     let hooks = Hooks {
-        cancel: Some(&crate::interrupt::CANCEL),
+        cancel: Some(&crate::util::interrupt::CANCEL),
         on_row,
     };
     render_region(scene, &opts, full, hooks)
@@ -188,7 +191,7 @@ impl Drop for CreatedFolder {
 /// Runs `phongrt report`.
 pub fn run(opts: &ReportOptions) -> Result<()> {
     // SIGINT, SIGTERM and SIGHUP stop the sweep between image rows and before any output is committed.
-    crate::interrupt::install();
+    crate::util::interrupt::install();
     if opts.threads == Some(0) {
         return Err(Error::Usage("--threads must be at least 1".into()));
     }
@@ -206,7 +209,7 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
         .clone()
         .unwrap_or_else(|| default_outdir(&opts.scene));
     let existed = outdir.is_dir();
-    crate::outputs::prepare_outdir(&outdir)?;
+    crate::util::outputs::prepare_outdir(&outdir)?;
     let created = CreatedFolder((!existed).then(|| outdir.clone()));
 
     // Mesh objects take the run's shading; spheres and planes keep Phong shading.
@@ -292,12 +295,12 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
     ui.finish();
 
     // 3. Outputs: stage all, then commit all.
-    let md = report_outputs::markdown(&info, &results);
+    let md = outputs::markdown(&info, &results);
     let md_path = outdir.join("report.md");
     let csv_path = outdir.join("report.csv");
     let png_path = outdir.join("report.png");
-    let csv_text = report_outputs::csv(&results);
-    let png_bytes = report_outputs::plot(&info, &results)
+    let csv_text = outputs::csv(&results);
+    let png_bytes = outputs::plot(&info, &results)
         .map_err(|m| Error::io(&png_path, std::io::Error::other(m)))?;
     staged.push(film::stage_bytes(&md_path, md.as_bytes())?);
     staged.push(film::stage_bytes(&csv_path, csv_text.as_bytes())?);
@@ -307,7 +310,7 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
         PLOT_SIZE.1,
         &png_bytes,
     )?);
-    if crate::interrupt::requested() {
+    if crate::util::interrupt::requested() {
         return Err(interrupted());
     }
     for s in staged {

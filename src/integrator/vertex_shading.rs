@@ -20,9 +20,9 @@ use glam::Vec3A;
 use std::collections::HashMap;
 
 use crate::material::ShadingMode;
-use crate::parallel;
 use crate::scene::Scene;
 use crate::shading::{self, LightTerms, eval_light};
+use crate::util::parallel;
 
 /// Per-face and per-vertex lighting, computed once per render.
 #[derive(Debug, Default)]

@@ -3,17 +3,17 @@
 //!
 //! Tiles are the EXRs found below DIR (recursively, hidden entries skipped), sorted by their path
 //! relative to DIR, each shown as its R, G, B in 8-bit sRGB (clamped to [0, 1], as `--png`), shrunk
-//! (nearest pixel) to fit a cell of `--tile-width` × ¾ of it, and labelled (with [`crate::plot`]) with
+//! (nearest pixel) to fit a cell of `--tile-width` × ¾ of it, and labelled (with [`crate::util::plot`]) with
 //! its path without `.exr` (underscores as spaces). `--diff A,B` adds a tile after the later of A and
 //! B: mean(R, G, B) of A minus that of B in `phongrt diff`'s diverging colour map, scaled by
 //! 1 / max |A − B|.
 
 use std::path::{Path, PathBuf};
 
-use crate::diff::colormap;
+use crate::cmd::diff::colormap;
 use crate::error::{Error, Result};
 use crate::film::{self, ExrData, read_exr};
-use crate::plot::{self, Rgb};
+use crate::util::plot::{self, Rgb};
 
 /// What `phongrt sheet` was asked for.
 #[derive(Clone, Debug)]
@@ -233,7 +233,7 @@ fn draw(
 
 /// Runs `phongrt sheet`.
 pub fn run(opts: &SheetOptions) -> Result<()> {
-    crate::outputs::check_output(&opts.output, "png")?;
+    crate::util::outputs::check_output(&opts.output, "png")?;
     if opts.columns == 0 || opts.tile_width < 16 {
         return Err(Error::Usage(
             "--columns must be at least 1 and --tile-width at least 16".into(),

@@ -24,7 +24,7 @@ pub const TILE_ROW: &str = "phongrt.tile.row";
 pub const TILE_COL: &str = "phongrt.tile.col";
 /// Header key (EXR `int`) of a merged image: how many tiles it was joined from.
 pub const MERGED_TILES: &str = "phongrt.merged.tiles";
-/// The header key of the batch hash (see [`crate::batch`]).
+/// The header key of the batch hash (see [`crate::cmd::batch`]).
 pub const HASH_KEY: &str = "phongrt.batch.hash";
 
 /// `--tiles RxC` (R rows by C columns of tiles) or `--tiles N` (N horizontal strips, i.e. N×1).
@@ -201,13 +201,13 @@ fn tile_of(path: &Path, place: &ExrPlace) -> Result<TileOf> {
 /// tiles), then [`merge`]s. SIGINT, SIGTERM and SIGHUP stop it between tiles or before the outputs
 /// are committed: nothing is written, exit code 130.
 pub fn run_merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()> {
-    crate::interrupt::install();
-    crate::outputs::check_output(output, "exr")?;
+    crate::util::interrupt::install();
+    crate::util::outputs::check_output(output, "exr")?;
     if let Some(p) = png {
-        crate::outputs::check_output(p, "png")?;
+        crate::util::outputs::check_output(p, "png")?;
     }
     for out in std::iter::once(output).chain(png) {
-        crate::outputs::refuse_input_as_output(out, tiles)?;
+        crate::util::outputs::refuse_input_as_output(out, tiles)?;
     }
     merge(tiles, output, png)
 }
@@ -215,7 +215,7 @@ pub fn run_merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result
 /// Joins tile EXRs into the full image. The tiles must all belong to one image (same display window,
 /// grid and batch hash), each must be the tile of the grid its header names (data window = that
 /// tile's rectangle), they must not overlap, and together cover every pixel; otherwise nothing is
-/// written. A stop signal ([`crate::interrupt`]) ends it before the next tile or before the commit.
+/// written. A stop signal ([`crate::util::interrupt`]) ends it before the next tile or before the commit.
 pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()> {
     let first_path = tiles
         .first()
@@ -226,7 +226,7 @@ pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()>
     let mut owner: Vec<u32> = Vec::new();
     let interrupted = || Error::Interrupted("interrupted: nothing was written".into());
     for (i, path) in tiles.iter().enumerate() {
-        if crate::interrupt::requested() {
+        if crate::util::interrupt::requested() {
             return Err(interrupted());
         }
         let place = film::read_place(path)?;
@@ -390,7 +390,7 @@ pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()>
     // Both files are staged first; a signal until the commit removes them (dropping a Staged does).
     let staged_exr = film::stage_exr_placed(output, &film, &header, &place)?;
     let staged_png = png.map(|p| film::stage_png(p, &film)).transpose()?;
-    if crate::interrupt::requested() {
+    if crate::util::interrupt::requested() {
         return Err(interrupted());
     }
     staged_exr.commit()?;

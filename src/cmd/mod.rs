@@ -3,21 +3,27 @@
 //! `phongrt report SCENE [-o DIR] [--reference FILE.exr]` and
 //! `phongrt explain SCENE --pixel X,Y [--json] [--figure OUT.png]` and `phongrt sheet DIR -o SHEET.png`.
 
+pub mod batch;
+pub mod diff;
+pub mod explain;
+pub mod report;
+pub mod sheet;
+
 use clap::{Parser, Subcommand};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 use crate::aov::Aov;
-use crate::batch::BatchOptions;
+use crate::cmd::batch::BatchOptions;
+use crate::cmd::batch::tiles::TileGrid;
+use crate::cmd::batch::worklist::Shard;
+use crate::description::Overrides;
 use crate::error::{Error, Result};
 use crate::film;
-use crate::outputs::{check_output, refuse_input_as_output};
 use crate::render::{Hooks, Region, RenderOptions, check_threads, render_region};
 use crate::scene::Scene;
-use crate::scene_file::Overrides;
 use crate::shadows::Illustrate;
-use crate::tiles::TileGrid;
-use crate::worklist::Shard;
+use crate::util::outputs::{check_output, refuse_input_as_output};
 
 /// phongrt: OpenGL-style Phong local illumination with cast and self shadows, ray traced, HDR output.
 #[derive(Debug, Parser)]
@@ -224,7 +230,7 @@ pub enum Command {
         #[arg(long, default_value_t = 320)]
         tile_width: u32,
         /// Add a difference tile A − B (names: paths below DIR without .exr); may be repeated.
-        #[arg(long, value_name = "A,B", value_parser = crate::sheet::parse_pair)]
+        #[arg(long, value_name = "A,B", value_parser = crate::cmd::sheet::parse_pair)]
         diff: Vec<(String, String)>,
     },
 }
@@ -259,7 +265,7 @@ pub fn run(cli: Cli) -> Result<()> {
             tiles,
             threads,
             overrides,
-        } => crate::batch::run_batch(&BatchOptions {
+        } => crate::cmd::batch::run_batch(&BatchOptions {
             inputs,
             outdir: output,
             skip_existing,
@@ -269,10 +275,10 @@ pub fn run(cli: Cli) -> Result<()> {
             overrides: overrides.overrides()?,
         }),
         Command::Merge { tiles, output, png } => {
-            crate::tiles::run_merge(&tiles, &output, png.as_deref())
+            crate::cmd::batch::tiles::run_merge(&tiles, &output, png.as_deref())
         }
         Command::Summary { summaries, output } => {
-            crate::summary_join::run_summary(&summaries, &output)
+            crate::cmd::batch::join::run_summary(&summaries, &output)
         }
         Command::Report {
             scene,
@@ -284,7 +290,7 @@ pub fn run(cli: Cli) -> Result<()> {
             set,
         } => {
             check_threads(threads)?;
-            crate::report::run(&crate::report::ReportOptions {
+            crate::cmd::report::run(&crate::cmd::report::ReportOptions {
                 overrides: OverrideArgs {
                     samples: None,
                     size,
@@ -307,7 +313,7 @@ pub fn run(cli: Cli) -> Result<()> {
             figure,
             size,
             set,
-        } => crate::explain::run(
+        } => crate::cmd::explain::run(
             &scene,
             &OverrideArgs {
                 samples: None,
@@ -325,7 +331,7 @@ pub fn run(cli: Cli) -> Result<()> {
             columns,
             tile_width,
             diff,
-        } => crate::sheet::run(&crate::sheet::SheetOptions {
+        } => crate::cmd::sheet::run(&crate::cmd::sheet::SheetOptions {
             dir,
             output,
             columns,
@@ -349,7 +355,7 @@ pub fn run(cli: Cli) -> Result<()> {
             for out in output.iter().chain(&png) {
                 refuse_input_as_output(out, &inputs)?;
             }
-            crate::diff::run(&crate::diff::DiffOptions {
+            crate::cmd::diff::run(&crate::cmd::diff::DiffOptions {
                 a,
                 b,
                 output,
@@ -458,12 +464,12 @@ fn render_command(
     illustrate: Option<Option<u32>>,
 ) -> Result<()> {
     // SIGINT, SIGTERM and SIGHUP stop the render between rows and before any output is committed.
-    crate::interrupt::install();
+    crate::util::interrupt::install();
     // 1. Load and compile (all input errors surface here, before anything is written).
     let scene = Scene::load_with(scene_path, overrides)?;
     let aovs = Aov::parse_list(aov_args.iter().map(String::as_str), scene.lights.len())
         .map_err(|m| Error::Usage(format!("--aov: {m}")))?;
-    for w in crate::lint::warnings(&scene, &aovs) {
+    for w in crate::scene::lint::warnings(&scene, &aovs) {
         eprintln!("phongrt: warning: {}: {w}", scene_path.display());
     }
     if let Some(Some(i)) = illustrate
@@ -497,13 +503,13 @@ fn render_command(
         .chain(&aovs)
         .map(|a| a.channels().len())
         .sum();
-    crate::limits::check_memory(
+    crate::util::limits::check_memory(
         scene_path,
         &format!(
             "rendering {}x{} with {layer_channels} layer channels",
             scene.image.width, scene.image.height
         ),
-        crate::limits::image_bytes(
+        crate::util::limits::image_bytes(
             scene.image.width,
             scene.image.height,
             layer_channels,
@@ -519,7 +525,7 @@ fn render_command(
     };
     let full = Region::full(scene.image.width, scene.image.height);
     let hooks = Hooks {
-        cancel: Some(&crate::interrupt::CANCEL),
+        cancel: Some(&crate::util::interrupt::CANCEL),
         on_row: None,
     };
     let interrupted = || Error::Interrupted("interrupted: nothing was written".into());
@@ -536,7 +542,7 @@ fn render_command(
         .as_ref()
         .map(|(p, ev)| film::stage_png_exposed(p, &film, *ev))
         .transpose()?;
-    if crate::interrupt::requested() {
+    if crate::util::interrupt::requested() {
         return Err(interrupted());
     }
     staged_exr.commit()?;

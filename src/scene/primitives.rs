@@ -10,7 +10,7 @@ use std::collections::HashSet;
 use std::time::Duration;
 
 use crate::accel::{Boxes, Kernel, Triangles};
-use crate::mesh::TriMesh;
+use crate::scene::mesh::TriMesh;
 
 /// What the shader needs of a triangle besides its vertices.
 #[derive(Clone, Copy, Debug)]
