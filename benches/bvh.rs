@@ -15,7 +15,7 @@
 //! |---|---|---|
 //! | `bvh_build` | obvhs `build_cwbvh_from_tris` with the renderer's preset, on the scene's triangles | triangles |
 //! | `primary_1t`, `primary_2t` | `Scene::intersect` over one ray per pixel centre, 1 or 2 threads | rays |
-//! | `shadow_1t`, `shadow_2t` | `shadows::shadow_occluder` from those hits toward the point light | rays |
+//! | `shadow_1t`, `shadow_2t` | `Scene::shadow_occluder` from those hits toward the point light | rays |
 //! | `frame` | `render::render` on 2 threads (primary rays, shading, shadow rays) | primary + shadow rays |
 //! | `frame_pixels` | the 100k frame at 320×240, 640×480, 1280×960 | rays |
 //! | `frame_lights` | the 100k frame with 1, 2, 4 shadowed point lights | rays |
@@ -43,7 +43,7 @@ use phongrt::lights::Incident;
 use phongrt::render::{RenderOptions, render};
 use phongrt::scene::mesh::{TriMesh, area_weighted_normals};
 use phongrt::scene::{OccluderScratch, Scene, ShadowQuery};
-use phongrt::shadows::{shadow_occluder, shadow_query};
+use phongrt::shadows::shadow_query;
 use rayon::prelude::*;
 use std::f32::consts::{PI, TAU};
 use std::hint::black_box;
@@ -248,11 +248,14 @@ impl Fixture {
     fn count_occluded(&self, jobs: &[(SurfacePoint, Incident)]) -> usize {
         jobs.iter()
             .filter(|(sp, inc)| {
-                shadow_occluder(
-                    &self.scene,
-                    shadow_query(&self.scene, sp, self.light_position, inc),
-                )
-                .is_some()
+                self.scene
+                    .shadow_occluder(shadow_query(
+                        self.scene.terminator_fix(),
+                        sp,
+                        self.light_position,
+                        inc,
+                    ))
+                    .is_some()
             })
             .count()
     }
@@ -490,7 +493,7 @@ fn bench_kernels(c: &mut Criterion) {
                     let sp = scene.surface(ray, hit.as_ref()?);
                     let inc = light.illuminate(sp.p);
                     (sp.n_shade.dot(inc.l) > 0.0)
-                        .then(|| shadow_query(&scene, &sp, light.position(), &inc))
+                        .then(|| shadow_query(scene.terminator_fix(), &sp, light.position(), &inc))
                         .flatten()
                 })
                 .collect()

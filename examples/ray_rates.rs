@@ -58,7 +58,7 @@ fn main() {
                     }
                     let inc = light.illuminate(sp.p);
                     (sp.n_shade.dot(inc.l) > 0.0)
-                        .then(|| shadow_query(&scene, &sp, light.position(), &inc))
+                        .then(|| shadow_query(scene.terminator_fix(), &sp, light.position(), &inc))
                         .flatten()
                 })
                 .collect()

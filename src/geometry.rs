@@ -367,3 +367,12 @@ pub struct SurfacePoint {
     /// What was hit (triangle index and barycentrics for meshes).
     pub prim: Prim,
 }
+
+/// One shadow ray: the segment toward the light and the object whose exits it ignores (the scene's
+/// occlusion queries take it; see `shadows::shadow_query`).
+#[derive(Clone, Copy, Debug)]
+pub struct ShadowQuery {
+    pub ray: Ray,
+    pub t_max: f32,
+    pub exits_of: Option<u32>,
+}

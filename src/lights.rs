@@ -30,7 +30,7 @@
 use glam::{DVec3, Vec3A};
 
 use crate::description::{
-    Finite, LightDesc, LightKindDesc, Vec3Desc, check_kind_keys, dvec3, vec3a,
+    Finite, LightDesc, LightKindDesc, SpecularModel, Vec3Desc, check_kind_keys, dvec3, vec3a,
 };
 
 /// Where a light is and how its intensity falls off; derived values (unit vectors, cosines) are cached.
@@ -444,4 +444,13 @@ impl Light {
             }
         }
     }
+}
+
+/// Scene-wide lighting settings from `[lighting]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lighting {
+    pub global_ambient: Vec3A,
+    pub specular_model: SpecularModel,
+    pub local_viewer: bool,
+    pub two_sided: bool,
 }

@@ -23,7 +23,7 @@ use glam::{DVec3, Vec3A};
 
 use crate::camera::{Camera, Projection};
 use crate::description::SpecularModel;
-use crate::lights::{Incident, Light};
+use crate::lights::{Incident, Light, Lighting};
 use crate::material::Material;
 
 /// The terms of the equation at one point; `total()` is the radiance written to the image.
@@ -212,13 +212,4 @@ pub fn specular_factor64(
         SpecularModel::Phong => (n * (2.0 * n.dot(l)) - l).dot(v),
     };
     cos.max(0.0).powf(shininess as f64)
-}
-
-/// Scene-wide lighting settings from `[lighting]`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Lighting {
-    pub global_ambient: Vec3A,
-    pub specular_model: SpecularModel,
-    pub local_viewer: bool,
-    pub two_sided: bool,
 }

@@ -21,9 +21,8 @@
 use glam::Vec3A;
 
 use crate::geometry::shadow_ray;
-use crate::geometry::{Prim, SurfacePoint};
+use crate::geometry::{Prim, ShadowQuery, SurfacePoint};
 use crate::lights::Incident;
-use crate::scene::{Scene, ShadowQuery};
 
 /// The class of one light at one point.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -101,27 +100,20 @@ impl Illustrate {
 /// terminator band of a smooth mesh (the shading normal faces the light, the facet does not) that side
 /// is behind the facet, inside the object; there the object's own facets count only where the ray
 /// enters it, not where it leaves, so a convex object never shadows itself while a torus still shadows
-/// its own far side (`Scene::occluder_ignoring_exits`).
+/// its own far side (`Scene::occluder_ignoring_exits`). `terminator_fix` is the scene's switch
+/// (`Scene::terminator_fix`; off only in tests that show the band).
 pub fn shadow_query(
-    scene: &Scene,
+    terminator_fix: bool,
     sp: &SurfacePoint,
     light_position: Option<Vec3A>,
     inc: &Incident,
 ) -> Option<ShadowQuery> {
-    let band = scene.terminator_fix
-        && matches!(sp.prim, Prim::Triangle { .. })
-        && sp.n_geom.dot(inc.l) <= 0.0;
+    let band =
+        terminator_fix && matches!(sp.prim, Prim::Triangle { .. }) && sp.n_geom.dot(inc.l) <= 0.0;
     let (ray, t_max) = shadow_ray(sp.p, sp.p_error, sp.n_geom, inc.l, light_position)?;
     Some(ShadowQuery {
         ray,
         t_max,
         exits_of: band.then_some(sp.object),
     })
-}
-
-/// The object blocking the shadow ray of [`shadow_query`], if any (one ray at a time, for tests and
-/// tools; the render path answers a tile's shadow rays together).
-pub fn shadow_occluder(scene: &Scene, query: Option<ShadowQuery>) -> Option<u32> {
-    let q = query?;
-    scene.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of)
 }

@@ -1,8 +1,13 @@
-//! docs/architecture.md's module list is the map of `src/`; this test keeps it true. Every `src/` file
-//! (lib.rs and main.rs aside) has an entry, every entry is a file, and a file names (`crate::NAME`)
-//! only the modules its entry's "may touch" allows, itself, and `error`. Entries are the lines of the
-//! "## Modules" section indented by four spaces (six for the files of a folder entry such as
-//! `accel/`, which share the folder's "may touch"); longer indents continue the entry above.
+//! docs/architecture.md's module list is the map of `src/`, bottom-up; this test keeps it true.
+//! Every `src/` file (lib.rs and main.rs aside) has exactly one entry, every entry is a file, and a
+//! file imports only files listed before it: no cycle, no import that runs back up.
+//!
+//! Entries are the lines of the "## Modules" section indented by four spaces whose first word is a
+//! `src/`-relative `.rs` path; longer indents continue the entry above. An import is a path in code
+//! (comments stripped) that starts with `crate::`, `super::` or `self::` (braced `use` groups
+//! expanded), or with the name of a child module the file declares (`mod walk;` … `walk::closest`),
+//! resolved to the file that defines the module it names. A folder's `pub use child::…` re-exports
+//! are wiring, not imports.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -11,103 +16,225 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// What an entry allows: `None` for "every ... module", else the module names.
-type Allowed = Option<BTreeSet<String>>;
-
-/// The module list: `src/`-relative file (or `dir/` for a folder entry) → its text.
-fn entries(doc: &str) -> Vec<(String, String)> {
+/// The module list, in order: `src/`-relative files.
+fn entries(doc: &str) -> Vec<String> {
     let start = doc
         .find("## Modules")
         .expect("docs/architecture.md has a ## Modules section");
     let rest = &doc[start + 3..];
     let section = &rest[..rest.find("\n## ").unwrap_or(rest.len())];
-    let mut out: Vec<(String, String)> = Vec::new();
-    let mut folder = String::new();
-    for line in section.lines() {
-        let indent = line.len() - line.trim_start().len();
-        let word = line.split_whitespace().next().unwrap_or("");
-        match indent {
-            4 => {
-                folder = if word.ends_with('/') {
-                    word.to_string()
-                } else {
-                    String::new()
-                };
-                out.push((
-                    word.to_string(),
-                    line.trim_start()[word.len()..].to_string(),
-                ));
-            }
-            6 if word.ends_with(".rs") && !folder.is_empty() => {
-                out.push((
-                    format!("{folder}{word}"),
-                    line.trim_start()[word.len()..].to_string(),
-                ));
-            }
-            n if n > 6 && !out.is_empty() => {
-                let last = out.len() - 1;
-                out[last].1.push(' ');
-                out[last].1.push_str(line.trim());
-            }
-            _ => {}
-        }
-    }
-    out
+    section
+        .lines()
+        .filter(|line| line.len() - line.trim_start().len() == 4)
+        .filter_map(|line| line.split_whitespace().next())
+        .filter(|word| word.ends_with(".rs"))
+        .map(str::to_string)
+        .collect()
 }
 
-/// The modules an entry's text allows.
-fn allowed(text: &str) -> Allowed {
-    let text = text.split_whitespace().collect::<Vec<_>>().join(" ");
-    if text.contains("touches no phongrt module") || text.contains("touches glam only") {
-        return Some(BTreeSet::new());
+/// The source without `//` comments (line and doc comments).
+fn strip_comments(source: &str) -> String {
+    source
+        .lines()
+        .map(|l| l.split("//").next().unwrap_or(""))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+fn is_word(c: char) -> bool {
+    c.is_ascii_alphanumeric() || c == '_'
+}
+
+/// The module path of a `src/`-relative file (`scene/mod.rs` → `[scene]`, `accel/walk.rs` →
+/// `[accel, walk]`).
+fn module_path(file: &str) -> Vec<String> {
+    let mut p: Vec<String> = file
+        .trim_end_matches(".rs")
+        .split('/')
+        .map(String::from)
+        .collect();
+    if matches!(p.last().map(String::as_str), Some("mod" | "lib" | "main")) {
+        p.pop();
     }
-    let after = &text[text.find("may touch ")? + "may touch ".len()..];
-    if after.starts_with("every ") {
-        return None;
+    p
+}
+
+/// The file that defines the longest prefix of `segs` that is a module (`lib.rs` for none).
+fn resolve(files: &BTreeSet<String>, segs: &[String]) -> String {
+    let mut best = "lib.rs".to_string();
+    for i in 1..=segs.len() {
+        let base = segs[..i].join("/");
+        if let Some(f) = [format!("{base}.rs"), format!("{base}/mod.rs")]
+            .into_iter()
+            .find(|f| files.contains(f))
+        {
+            best = f;
+        } else {
+            break;
+        }
     }
-    // "a, b (why), c; rest of the sentence" — names up to the first ';'.
-    let mut names = BTreeSet::new();
+    best
+}
+
+/// The identifiers after `at` separated by `::`, and the rest of the text after them.
+fn segments(text: &str) -> (Vec<String>, &str) {
+    let mut segs = Vec::new();
+    let mut rest = text;
+    while let Some(r) = rest.strip_prefix("::") {
+        let name: String = r.chars().take_while(|&c| is_word(c)).collect();
+        if name.is_empty() {
+            break;
+        }
+        rest = &r[name.len()..];
+        segs.push(name);
+    }
+    (segs, rest)
+}
+
+/// The first names of the items of a braced `use` group starting after `{` (nested groups
+/// expanded into prefix + names).
+fn group_items(text: &str, prefix: &[String], out: &mut Vec<Vec<String>>) {
     let mut depth = 0;
-    let mut word = String::new();
-    for c in after.chars().chain(std::iter::once(',')) {
+    let mut item = String::new();
+    let mut i = 0;
+    let b = text.as_bytes();
+    while i < b.len() {
+        let c = b[i] as char;
         match c {
-            '(' => depth += 1,
-            ')' => depth -= 1,
-            ',' | ';' if depth == 0 => {
-                if let Some(w) = word.split_whitespace().next() {
-                    names.insert(w.trim_end_matches('.').to_string());
+            '{' => {
+                if depth == 0 {
+                    // A nested group: prefix::item::{…}
+                    let mut p = prefix.to_vec();
+                    p.extend(
+                        item.split("::")
+                            .filter(|s| !s.trim().is_empty())
+                            .map(|s| s.trim().to_string()),
+                    );
+                    group_items(&text[i + 1..], &p, out);
+                    item.clear();
                 }
-                word.clear();
-                if c == ';' {
-                    break;
-                }
+                depth += 1;
             }
-            _ if depth == 0 => word.push(c),
+            '}' if depth == 0 => break,
+            '}' => depth -= 1,
+            ',' if depth == 0 => {
+                push_item(&item, prefix, out);
+                item.clear();
+            }
+            _ if depth == 0 => item.push(c),
             _ => {}
         }
+        i += 1;
     }
-    Some(names)
+    push_item(&item, prefix, out);
 }
 
-/// The phongrt modules a source file names outside comments (`crate::NAME`).
-fn named_modules(source: &str) -> BTreeSet<String> {
-    let mut out = BTreeSet::new();
-    for line in source.lines() {
-        let code = line.split("//").next().unwrap_or("");
-        let mut rest = code;
-        while let Some(i) = rest.find("crate::") {
-            rest = &rest[i + "crate::".len()..];
-            let name: String = rest
-                .chars()
-                .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
-                .collect();
-            // `crate::name!` is a macro, not a module.
-            if !name.is_empty() && !rest[name.len()..].starts_with('!') {
-                out.insert(name);
+fn push_item(item: &str, prefix: &[String], out: &mut Vec<Vec<String>>) {
+    let item = item.trim();
+    let item = item.split(" as ").next().unwrap_or("").trim();
+    if item.is_empty() || item == "self" || item == "*" {
+        if !prefix.is_empty() {
+            out.push(prefix.to_vec());
+        }
+        return;
+    }
+    let mut p = prefix.to_vec();
+    p.extend(
+        item.split("::")
+            .map(|s| s.trim().to_string())
+            .filter(|s| !s.is_empty() && s != "self"),
+    );
+    out.push(p);
+}
+
+/// The files `file` imports (itself excluded).
+fn imports(files: &BTreeSet<String>, file: &str, source: &str) -> BTreeSet<String> {
+    let code = strip_comments(source);
+    let me = module_path(file);
+    // Inline modules (`mod tests {`): a path after one is relative to it.
+    let mut inline: Vec<(usize, String)> = Vec::new();
+    let mut children: Vec<String> = Vec::new();
+    let mut offset = 0;
+    for line in code.lines() {
+        let t = line.trim_start();
+        let t = t
+            .strip_prefix("pub(crate) ")
+            .or_else(|| t.strip_prefix("pub(super) "))
+            .or_else(|| t.strip_prefix("pub "))
+            .unwrap_or(t);
+        if let Some(r) = t.strip_prefix("mod ") {
+            let name: String = r.chars().take_while(|&c| is_word(c)).collect();
+            let after = r[name.len()..].trim_start();
+            if after.starts_with('{') {
+                inline.push((offset, name));
+            } else if after.starts_with(';') {
+                children.push(name);
             }
         }
+        offset += line.len() + 1;
     }
-    out
+    let scope_at = |pos: usize| -> Vec<String> {
+        let mut s = me.clone();
+        if let Some((_, name)) = inline.iter().rev().find(|(at, _)| *at < pos) {
+            s.push(name.clone());
+        }
+        s
+    };
+    let mut paths: Vec<Vec<String>> = Vec::new();
+    let chars: Vec<(usize, char)> = code.char_indices().collect();
+    for (k, &(pos, _)) in chars.iter().enumerate() {
+        let prev = if k == 0 { ' ' } else { chars[k - 1].1 };
+        if is_word(prev) || prev == ':' {
+            continue;
+        }
+        let rest = &code[pos..];
+        let head = ["crate", "super", "self"]
+            .into_iter()
+            .find(|h| rest.starts_with(h) && rest[h.len()..].starts_with("::"));
+        let child = children
+            .iter()
+            .find(|c| rest.starts_with(c.as_str()) && rest[c.len()..].starts_with("::"));
+        let (base, after_head) = match (head, child) {
+            (Some("crate"), _) => (Vec::new(), &rest["crate".len()..]),
+            (Some("self"), _) => (scope_at(pos), &rest["self".len()..]),
+            (Some(_), _) => {
+                let mut b = scope_at(pos);
+                b.pop();
+                (b, &rest["super".len()..])
+            }
+            (None, Some(c)) => {
+                // A re-export of a child (`pub use child::…`) is the folder's wiring.
+                let line_start = code[..pos].rfind('\n').map_or(0, |i| i + 1);
+                let line = code[line_start..pos].trim_start();
+                if line.starts_with("pub use") || line.starts_with("pub(crate) use") {
+                    continue;
+                }
+                let mut b = scope_at(pos);
+                b.push(c.clone());
+                (b, &rest[c.len()..])
+            }
+            _ => continue,
+        };
+        let (mut segs, after) = segments(after_head);
+        // `super::super::x`
+        let mut base = base;
+        while segs.first().map(String::as_str) == Some("super") {
+            segs.remove(0);
+            base.pop();
+        }
+        let mut full = base.clone();
+        full.extend(segs);
+        if let Some(group) = after.strip_prefix("::{") {
+            group_items(group, &full, &mut paths);
+        } else {
+            paths.push(full);
+        }
+    }
+    paths
+        .iter()
+        .map(|p| resolve(files, p))
+        .filter(|f| f != file && f != "lib.rs")
+        .collect()
 }
 
 fn source_files(dir: &Path, prefix: &str, out: &mut BTreeSet<String>) {
@@ -122,71 +249,116 @@ fn source_files(dir: &Path, prefix: &str, out: &mut BTreeSet<String>) {
     }
 }
 
-#[test]
-fn the_module_list_parser_reads_what_it_should() {
-    let doc = "## Modules\n\n    a.rs    one thing — may touch b, c (why, not d), e; rest\n    \
-               d/      a folder — may touch a\n      x.rs    inside\n    b.rs    \
-               long line\n                 continued — touches no phongrt module\n    \
-               c.rs    the top — may touch every module\n## Next\n    z.rs  not an entry\n";
-    let e = entries(doc);
-    let names: Vec<&str> = e.iter().map(|(n, _)| n.as_str()).collect();
-    assert_eq!(names, ["a.rs", "d/", "d/x.rs", "b.rs", "c.rs"]);
-    let set = |v: &[&str]| Some(v.iter().map(|s| s.to_string()).collect::<BTreeSet<_>>());
-    assert_eq!(allowed(&e[0].1), set(&["b", "c", "e"]));
-    assert_eq!(allowed(&e[1].1), set(&["a"]));
-    assert_eq!(allowed(&e[3].1), set(&[]));
-    assert_eq!(allowed(&e[4].1), None);
-    let src = "use crate::a::X;\n// crate::comment\nlet y = crate::b::f(crate::with!(1));\n";
-    let named: Vec<String> = named_modules(src).into_iter().collect();
-    assert_eq!(named, ["a", "b"]);
+/// The imports of every listed file that run up (to a file listed at or after it).
+fn upward_imports(
+    order: &[String],
+    files: &BTreeSet<String>,
+    read: impl Fn(&str) -> String,
+) -> Vec<String> {
+    let rank: BTreeMap<&str, usize> = order
+        .iter()
+        .enumerate()
+        .map(|(i, f)| (f.as_str(), i))
+        .collect();
+    let mut wrong = Vec::new();
+    for (i, file) in order.iter().enumerate() {
+        for target in imports(files, file, &read(file)) {
+            match rank.get(target.as_str()) {
+                Some(&j) if j < i => {}
+                Some(_) => wrong.push(format!("src/{file} imports src/{target}, listed after it")),
+                None => wrong.push(format!("src/{file} imports src/{target}, not listed")),
+            }
+        }
+    }
+    wrong
 }
 
 #[test]
-fn the_module_list_matches_the_tree_and_the_imports() {
-    let doc = std::fs::read_to_string(repo().join("docs/architecture.md")).unwrap();
-    let entries = entries(&doc);
-    let mut documented: BTreeMap<String, Allowed> = BTreeMap::new();
-    let mut folder_allows: BTreeMap<String, Allowed> = BTreeMap::new();
-    for (name, text) in &entries {
-        if let Some(folder) = name.strip_suffix('/') {
-            folder_allows.insert(folder.to_string(), allowed(text));
-        } else {
-            let inherited = name
-                .split_once('/')
-                .and_then(|(folder, _)| folder_allows.get(folder).cloned());
-            let own = allowed(text);
-            documented.insert(name.clone(), inherited.unwrap_or(own));
-        }
-    }
+fn the_import_reader_reads_what_it_should() {
+    let files: BTreeSet<String> = ["a.rs", "b/mod.rs", "b/x.rs", "b/y.rs", "c.rs", "d.rs"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let got =
+        |file: &str, src: &str| -> Vec<String> { imports(&files, file, src).into_iter().collect() };
+    // Plain, braced and nested groups, `as`, a macro-free path in an expression.
+    assert_eq!(
+        got(
+            "d.rs",
+            "use crate::a::Thing;\nuse crate::{c::{self, C}, b::x::X as Y};\nfn f() { crate::b::y::g() }\n"
+        ),
+        ["a.rs", "b/x.rs", "b/y.rs", "c.rs"]
+    );
+    // Comments are not imports; `super` from a folder file; a child module's bare path; a
+    // re-export of a child is wiring.
+    assert_eq!(
+        got("b/x.rs", "// crate::a::X\nuse super::y::Z;\n"),
+        ["b/y.rs"]
+    );
+    assert_eq!(
+        got(
+            "b/mod.rs",
+            "mod x;\nmod y;\npub use x::X;\nfn f() { y::g() }\n"
+        ),
+        ["b/y.rs"]
+    );
+    // Inside an inline test module, `super` is the file itself.
+    assert_eq!(
+        got(
+            "c.rs",
+            "fn g() {}\n#[cfg(test)]\nmod tests {\n    use super::g;\n    use super::super::a::A;\n}\n"
+        ),
+        ["a.rs"]
+    );
+    // The order check: an import of a file listed later is reported; one listed earlier is not.
+    let order: Vec<String> = ["a.rs", "c.rs", "d.rs"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let sources = |f: &str| match f {
+        "a.rs" => "use crate::d::D;\n".to_string(),
+        "c.rs" => "use crate::a::A;\n".to_string(),
+        _ => String::new(),
+    };
+    assert_eq!(
+        upward_imports(&order, &files, sources),
+        ["src/a.rs imports src/d.rs, listed after it"]
+    );
+}
 
+#[test]
+fn the_module_list_matches_the_tree_and_imports_run_one_way() {
+    let doc = std::fs::read_to_string(repo().join("docs/architecture.md")).unwrap();
+    let order = entries(&doc);
     let mut files = BTreeSet::new();
     source_files(&repo().join("src"), "", &mut files);
-    files.remove("lib.rs");
-    files.remove("main.rs");
-    let listed: BTreeSet<String> = documented.keys().cloned().collect();
-    let missing: Vec<_> = files.difference(&listed).collect();
-    let stale: Vec<_> = listed.difference(&files).collect();
+    let mut listed = BTreeSet::new();
+    let twice: Vec<&String> = order
+        .iter()
+        .filter(|f| !listed.insert(f.to_string()))
+        .collect();
+    assert!(
+        twice.is_empty(),
+        "listed twice in docs/architecture.md: {twice:?}"
+    );
+    let mut sources = files.clone();
+    sources.remove("lib.rs");
+    sources.remove("main.rs");
+    let missing: Vec<_> = sources.difference(&listed).collect();
+    let stale: Vec<_> = listed.difference(&sources).collect();
     assert!(
         missing.is_empty() && stale.is_empty(),
         "docs/architecture.md's module list and src/ differ: not listed {missing:?}, listed but \
          not a file {stale:?}"
     );
-
-    let mut wrong = Vec::new();
-    for (file, allows) in &documented {
-        let Some(allows) = allows else { continue };
-        let this = file.split(['/', '.']).next().unwrap();
-        let source = std::fs::read_to_string(repo().join("src").join(file)).unwrap();
-        for module in named_modules(&source) {
-            if module != this && module != "error" && !allows.contains(&module) {
-                wrong.push(format!("src/{file} names crate::{module}"));
-            }
-        }
-    }
+    assert!(order.len() >= 40, "only {} entries read", order.len());
+    let wrong = upward_imports(&order, &files, |f| {
+        std::fs::read_to_string(repo().join("src").join(f)).unwrap()
+    });
     assert!(
         wrong.is_empty(),
-        "imports that docs/architecture.md does not allow (fix the code or the entry's \"may \
-         touch\"):\n  {}",
+        "imports that run back up docs/architecture.md's module list (each file may import only \
+         files listed before it):\n  {}",
         wrong.join("\n  ")
     );
 }

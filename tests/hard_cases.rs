@@ -13,12 +13,12 @@ use phongrt::description::{SceneFile, SpecularModel};
 use phongrt::geometry::{Prim, SurfacePoint};
 use phongrt::geometry::{Ray, SHADOW_T_MAX_FRACTION, intersect_plane, offset_ray_origin};
 use phongrt::integrator::{RayCounts, shade_ray};
+use phongrt::lights::Lighting;
 use phongrt::lights::{Light, LightKind};
 use phongrt::material::{Material, SpecularWeight};
 use phongrt::scene::Scene;
-use phongrt::shading::Lighting;
 use phongrt::shading::Terms;
-use phongrt::shadows::{shadow_occluder, shadow_query};
+use phongrt::shadows::shadow_query;
 use std::path::Path;
 
 // ---------------------------------------------------------------------------------------------
@@ -873,11 +873,14 @@ fn precision(scene: &Scene) -> (usize, usize, f64, String) {
                 v,
                 |i, inc| {
                     let lv = if !scene.lights()[i].shadows
-                        || shadow_occluder(
-                            scene,
-                            shadow_query(scene, &sp, scene.lights()[i].position(), inc),
-                        )
-                        .is_none()
+                        || scene
+                            .shadow_occluder(shadow_query(
+                                scene.terminator_fix(),
+                                &sp,
+                                scene.lights()[i].position(),
+                                inc,
+                            ))
+                            .is_none()
                     {
                         1.0
                     } else {

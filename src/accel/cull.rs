@@ -10,7 +10,9 @@ use glam::Vec3A;
 
 use super::lanes::Lanes;
 use super::lanes::NODE_EPSILON;
-use super::walk::Packet;
+#[cfg(test)]
+use super::rays::Lanes64;
+use super::rays::Packet;
 
 /// [`Bounds::keep_lanes`]' lane signs: the eight near planes, then the eight far ones.
 static SIGNS: [f32; 16] = [
@@ -52,7 +54,7 @@ impl Bounds {
     pub fn of(pk: &Packet) -> Bounds {
         let mut b = Bounds::default();
         for i in 0..pk.n {
-            let lane = |a: &[super::walk::Lanes64; 3]| Vec3A::new(a[0].0[i], a[1].0[i], a[2].0[i]);
+            let lane = |a: &[Lanes64; 3]| Vec3A::new(a[0].0[i], a[1].0[i], a[2].0[i]);
             b.push(lane(&pk.o), lane(&pk.inv));
         }
         b
@@ -118,7 +120,7 @@ impl Bounds {
     #[inline(always)]
     pub fn coherent(&self) -> bool {
         // Components of the unit direction, from `inv = 1 / (d · DIR_SCALE)`.
-        let d = |inv: Vec3A| Vec3A::splat(super::INV_DIR_SCALE) / inv;
+        let d = |inv: Vec3A| Vec3A::splat(super::bvh::INV_DIR_SCALE) / inv;
         let spread = (d(self.inv_lo) - d(self.inv_hi)).abs();
         spread.max_element() <= SPREAD
     }

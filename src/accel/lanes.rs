@@ -7,7 +7,7 @@
 //! SSE's `maxps`/`minps` (`a > b ? a : b`, `a < b ? a : b`), which every x86 width shares and the
 //! portable code spells out. So every kernel computes the same child masks bit for bit.
 
-use super::{BvhRay, CwBvhNode};
+use super::bvh::{BvhRay, CwBvhNode};
 use glam::Vec3A;
 
 /// obvhs's clamp on a child's entry distance (its `cwbvh::node::EPSILON` is private): children
@@ -544,4 +544,52 @@ mod x86 {
             unsafe { child_mask8(node, r, tmax) }
         }
     }
+}
+
+/// Evaluates `$body` with the type `$l` set to the lanes type of kernel `$k`, inside a function
+/// compiled for that kernel's instruction set (so the generic code inlined into it uses those
+/// instructions; the closure is forced inline, since one left out of line is compiled without
+/// them and calls every intrinsic: 10-20x slower). `$body` may call the kernel's unsafe functions: the kernel was checked available
+/// when it was chosen.
+macro_rules! dispatch {
+    ($k:expr, $l:ident => $body:expr) => {{
+        match $k {
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Sse2 => dispatch!(@arm $l = lanes::Sse2, $body),
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => dispatch!(@arm $l = lanes::Avx2, with_avx2(#[inline(always)] || $body)),
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => dispatch!(@arm $l = lanes::Avx512, with_avx512(#[inline(always)] || $body)),
+            _ => dispatch!(@arm $l = Portable, $body),
+        }
+    }};
+    (@arm $l:ident = $t:ty, $e:expr) => {{
+        type $l = $t;
+        #[allow(unused_unsafe)]
+        unsafe {
+            $e
+        }
+    }};
+}
+
+/// Runs `f` inside a function compiled with AVX2 enabled, so that `f` (inlined) is too.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(super) unsafe fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
+    f()
+}
+
+/// Runs `f` inside a function compiled with AVX-512F/BW/VL enabled.
+///
+/// # Safety
+/// The CPU must have AVX-512F, BW and VL.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx512f,avx512bw,avx512vl")]
+#[inline]
+pub(super) unsafe fn with_avx512<R>(f: impl FnOnce() -> R) -> R {
+    f()
 }

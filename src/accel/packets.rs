@@ -5,15 +5,17 @@
 
 use glam::Vec3A;
 
-use super::triangles::{LaneHits, TriHit};
-use super::walk::{self, Lanes64, MAX_PACKET, Packet};
-use super::{DIR_SCALE, INV_DIR_SCALE, Kernel, MAX_INV_DIR, Portable, lanes};
+use super::bvh::{DIR_SCALE, INV_DIR_SCALE, MAX_INV_DIR};
+use super::lanes::{self, Portable};
+use super::rays::{LaneHits, Lanes64, MAX_PACKET, Packet, TriHit};
+use super::walk;
 use crate::geometry::{Axes, Ray};
+use crate::util::cpu::Kernel;
 #[cfg(debug_assertions)]
-use {super::bvh_ray, crate::geometry::WatertightRay};
+use {super::bvh::bvh_ray, crate::geometry::WatertightRay};
 
 #[cfg(target_arch = "x86_64")]
-use super::{with_avx2, with_avx512};
+use super::lanes::{with_avx2, with_avx512};
 
 /// Buffers reused by the packet queries.
 pub struct PacketScratch {

@@ -3,17 +3,20 @@
 
 use glam::Vec3A;
 
+use super::bvh::{DIR_SCALE, INV_DIR_SCALE, Tree, bvh_ray};
 use super::cull::Bounds;
+use super::lanes::{self, Portable};
 use super::packets::{
     Bits, HitRows, KeyAxes, Loaded, NO_HIT, PacketScratch, RayBlock, finish, for_each_packet,
     gather, load_blocks,
 };
-use super::walk::{self, Lanes64, MAX_PACKET};
-use super::{DIR_SCALE, INV_DIR_SCALE, Kernel, Portable, Tree, bvh_ray, lanes};
-use crate::geometry::{Axes, Ray, TriangleHit, WatertightRay};
+use super::rays::{LaneHits, Lanes64, TriHit};
+use super::walk;
+use crate::geometry::{Axes, Ray, WatertightRay};
+use crate::util::cpu::Kernel;
 
 #[cfg(target_arch = "x86_64")]
-use super::{with_avx2, with_avx512};
+use super::lanes::{with_avx2, with_avx512};
 
 /// A triangle's vertices.
 #[derive(Clone, Copy, Debug)]
@@ -21,14 +24,6 @@ struct Tri {
     v0: Vec3A,
     v1: Vec3A,
     v2: Vec3A,
-}
-
-/// A triangle hit: BVH-order index, distance along the unit ray, barycentric weights of v0, v1, v2.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct TriHit {
-    pub index: u32,
-    pub t: f32,
-    pub b: [f32; 3],
 }
 
 /// Mesh triangles in BVH order with their CWBVH.
@@ -370,43 +365,6 @@ unsafe fn set_up<L: lanes::Lanes, A: Axes>(p: &mut Loaded, key: usize) -> Option
     }
 }
 
-/// Per-lane values of [`tri_lanes`]: distance, scaled barycentrics and the determinant's reciprocal
-/// (for a lane the one-ray test decided: its barycentrics and 1, which gives them back exactly).
-pub(super) struct LaneHits {
-    v: [Lanes64; 5],
-}
-
-impl Default for LaneHits {
-    fn default() -> Self {
-        LaneHits {
-            v: [Lanes64([0.0; MAX_PACKET]); 5],
-        }
-    }
-}
-
-impl LaneHits {
-    /// The hit of lane `i`, as the one-ray test computes it from the same values.
-    #[inline(always)]
-    fn hit(&self, i: usize) -> TriangleHit {
-        let [t, u, v, w, rcp] = &self.v;
-        let r = rcp.0[i];
-        TriangleHit {
-            t: t.0[i],
-            b0: u.0[i] * r,
-            b1: v.0[i] * r,
-            b2: w.0[i] * r,
-        }
-    }
-
-    /// Stores the one-ray test's hit for lane `i`, so that [`LaneHits::hit`] returns it.
-    #[inline(always)]
-    fn set(&mut self, i: usize, h: TriangleHit) {
-        for (r, x) in self.v.iter_mut().zip([h.t, h.b0, h.b1, h.b2, 1.0]) {
-            r.0[i] = x;
-        }
-    }
-}
-
 /// The watertight test ([`WatertightRay::intersect_axes`]) of one triangle against the packet rays
 /// `rays`, `L::W` at a time, each searching up to its `tmax` (BVH units). Returns the rays that hit,
 /// their values in `out`.
@@ -555,7 +513,7 @@ mod tests {
     /// subnormal components along the dominant axis, infinities, NaN), which take the caps.
     #[test]
     fn packet_set_up_is_the_one_ray_set_up() {
-        let mut next = crate::accel::test_rng(0x853c49e6748fea9b);
+        let mut next = crate::accel::bvh::test_rng(0x853c49e6748fea9b);
         let mut rnd = move || next() * 2.0 - 1.0;
         let mut dirs: Vec<Vec3A> = (0..400)
             .map(|_| Vec3A::new(rnd(), rnd(), rnd()).normalize())
@@ -615,7 +573,7 @@ mod tests {
     /// lanes named, short and long segments among random triangles.
     #[test]
     fn block_loading_gives_the_one_ray_answers() {
-        let mut rnd = crate::accel::test_rng(0x9e3779b97f4a7c15);
+        let mut rnd = crate::accel::bvh::test_rng(0x9e3779b97f4a7c15);
         fn v3(rnd: &mut impl FnMut() -> f32, s: f32) -> Vec3A {
             Vec3A::new(rnd(), rnd(), rnd()) * 2.0 * s - s
         }

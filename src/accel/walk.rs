@@ -14,9 +14,10 @@
 // `UVec2` is named by obvhs's `traverse!` expansion.
 use glam::{UVec2, Vec3A};
 
+use super::bvh::{BvhRay, CwBvh, CwBvhNode, traverse};
 use super::cull::Bounds;
 use super::lanes::{Lanes, NODE_EPSILON, NodeRay, OneRay};
-use super::{BvhRay, CwBvh, CwBvhNode, traverse};
+use super::rays::{Lanes64, Packet};
 
 /// The one-ray walk in obvhs's order: `f(tmax, id)` tests primitive `id` (BVH order), may lower
 /// `tmax` (the nodes after it are then tested against the lower value), and returns true to stop.
@@ -107,77 +108,6 @@ fn node_hits(node: &CwBvhNode, slots: u32, oct_inv4: u32) -> u32 {
         hit_mask |= child_bits << bit_index;
     }
     hit_mask
-}
-
-/// The most rays a packet holds.
-pub const MAX_PACKET: usize = 64;
-
-/// 64 floats, aligned for the widest loads.
-#[derive(Clone, Copy)]
-#[repr(C, align(64))]
-pub struct Lanes64(pub [f32; MAX_PACKET]);
-
-/// The rays of a packet in SoA layout (the obvhs rays' origin and reciprocal direction; their
-/// `tmax` lives beside it, as the one part that changes during a traversal).
-pub struct Packet {
-    pub n: usize,
-    pub oct_inv4: u32,
-    /// Direction signs, the same for every ray of the packet.
-    pub neg: [bool; 3],
-    pub o: [Lanes64; 3],
-    pub inv: [Lanes64; 3],
-}
-
-impl Default for Packet {
-    fn default() -> Self {
-        let z = Lanes64([0.0; MAX_PACKET]);
-        Packet {
-            n: 0,
-            oct_inv4: 0,
-            neg: [false; 3],
-            o: [z; 3],
-            inv: [z; 3],
-        }
-    }
-}
-
-impl Packet {
-    /// Empties the packet for rays of octant `oct_inv4`.
-    #[cfg(test)]
-    pub fn clear(&mut self, oct_inv4: u32, neg: [bool; 3]) {
-        self.n = 0;
-        self.oct_inv4 = oct_inv4;
-        self.neg = neg;
-    }
-
-    /// Appends `r` (its `tmax` goes to `tmax[i]` for the returned `i`).
-    #[cfg(test)]
-    pub fn push(&mut self, r: &BvhRay) -> usize {
-        let i = self.n;
-        debug_assert!(i < MAX_PACKET);
-        debug_assert_eq!(
-            [
-                r.direction.x < 0.0,
-                r.direction.y < 0.0,
-                r.direction.z < 0.0
-            ],
-            self.neg
-        );
-        for k in 0..3 {
-            self.o[k].0[i] = r.origin[k];
-            self.inv[k].0[i] = r.inv_direction[k];
-        }
-        self.n = i + 1;
-        i
-    }
-
-    fn all(&self) -> u64 {
-        if self.n == MAX_PACKET {
-            u64::MAX
-        } else {
-            (1u64 << self.n) - 1
-        }
-    }
 }
 
 /// A node's child planes as floats in near/far order for one octant, and its hit bits.
@@ -515,10 +445,13 @@ pub fn oct_inv4(d: Vec3A) -> u32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::accel::{Boxes, Kernel, Portable, bvh_ray};
+    use crate::accel::bvh::{Tree, bvh_ray};
+    use crate::accel::lanes::Portable;
     #[cfg(target_arch = "x86_64")]
-    use crate::accel::{lanes, with_avx2, with_avx512};
+    use crate::accel::lanes::{self, with_avx2, with_avx512};
+    use crate::accel::rays::MAX_PACKET;
     use crate::geometry::Ray;
+    use crate::util::cpu::Kernel;
 
     /// The packet interval test never drops a child that one of the packet's rays enters by the
     /// one-ray test, and it does drop some (or it would test nothing): every node of a BVH over
@@ -526,7 +459,7 @@ mod tests {
     /// direction component exactly 0, finite and infinite `tmax`).
     #[test]
     fn interval_culling_keeps_every_child_a_ray_enters() {
-        let mut rnd = crate::accel::test_rng(0x9e3779b97f4a7c15);
+        let mut rnd = crate::accel::bvh::test_rng(0x9e3779b97f4a7c15);
         fn v3(rnd: &mut impl FnMut() -> f32, s: f32) -> Vec3A {
             (Vec3A::new(rnd(), rnd(), rnd()) * 2.0 - 1.0) * s
         }
@@ -537,8 +470,8 @@ mod tests {
                 (c - h, c + h)
             })
             .collect();
-        let (b, _) = Boxes::build(&boxes);
-        let bvh = &b.tree.bvh;
+        let (tree, _) = Tree::boxes(&boxes);
+        let bvh = &tree.bvh;
         let (mut kept_hits, mut culled) = (0u64, 0u64);
         for trial in 0..120 {
             let o0 = v3(&mut rnd, 1.0).normalize_or(Vec3A::X) * 3.0;

@@ -2,7 +2,12 @@
 //! completed into surface points in batches of [`LANES`] ([`HitBatch`], `Scene::triangle_point`'s
 //! values for each hit).
 
-use super::lanes::{LANES, SurfLanes, Wide, set_lane3};
+use glam::Vec3A;
+
+use super::lanes::{
+    BatchTerms, LANES, LightLanes, MaterialLanes, NormalLanes, PointLight, SurfLanes, Wide,
+    set_lane3,
+};
 use crate::geometry::Prim;
 use crate::scene::{HitRows, Scene};
 
@@ -163,6 +168,78 @@ pub(super) fn hit_points(scene: &Scene, batch: &mut HitBatch) {
         set_lane3(&mut s.n_face, j, tp.n_face);
         batch.object[j] = tp.object;
         batch.material[j] = tp.material;
+    }
+}
+
+/// The lean path's buffers, reused from tile to tile. Hits are numbered in sample order and shaded
+/// in batches of [`LANES`]; what the pixel sums read once the shadow rays are answered stays in the
+/// batches' lanes.
+#[derive(Default)]
+pub(super) struct LeanScratch {
+    /// Per sample: the number of its hit, or [`NO_HIT`].
+    pub(super) hit_of: Vec<u32>,
+    /// Per sample: the distance from the eye (only computed with fog).
+    pub(super) t: Vec<f32>,
+    /// Per batch of hits.
+    pub(super) batches: Vec<BatchTerms>,
+    /// Per batch and light, at `batch · lights + light`: the light at the batch's hits.
+    pub(super) lights: Vec<LightLanes>,
+    /// The shadow rays to trace, each named `(batch · lights + light) · LANES + lane`.
+    pub(super) todo: Vec<u32>,
+    /// The primary rays' directions as rows.
+    pub(super) dirs: [Vec<f32>; 3],
+    /// The primary rays' hits, one entry per ray, and the hits in sample order.
+    pub(super) rows: HitRows,
+    pub(super) list: HitList,
+    /// (Boxed: taken out for the loop over batches by moving a pointer, not 2.5 KB.)
+    pub(super) batch: Option<Box<HitBatch>>,
+    /// The batch being shaded: its normals and material constants (every lane is written for each
+    /// batch, so they are kept rather than zeroed).
+    pub(super) normals: NormalLanes,
+    pub(super) mat: MaterialLanes,
+}
+
+/// What the lean path reads of the lights and materials, fixed for a render ([`LeanLights::new`]).
+pub(super) struct LeanLights {
+    /// Per light: its constants where it is a point source (lit in lanes), else `None`.
+    pub(super) point_lights: Vec<Option<PointLight>>,
+    /// Per (material, light), at `material · lights + light`: ka·La and kd·Ld, the products the
+    /// terms start from.
+    pub(super) ka_la: Vec<Vec3A>,
+    pub(super) kd_ld: Vec<Vec3A>,
+}
+
+impl LeanLights {
+    /// The scene's, for a render that casts shadow rays where `shadows` (the features' switch).
+    pub(super) fn new(scene: &Scene, shadows: bool) -> LeanLights {
+        let point_lights = scene
+            .lights
+            .iter()
+            .map(|light| {
+                light
+                    .point_source()
+                    .map(|(position, position64)| PointLight {
+                        position,
+                        position64,
+                        attenuation: light.attenuation.map(|a| a as f64),
+                        unattenuated: light.attenuation == [1.0, 0.0, 0.0],
+                        shadows: shadows && light.shadows,
+                        colour: light.has_colour(),
+                        terminator_fix: scene.terminator_fix,
+                    })
+            })
+            .collect();
+        let pairs = || {
+            scene
+                .materials
+                .iter()
+                .flat_map(|m| scene.lights.iter().map(move |l| (m, l)))
+        };
+        LeanLights {
+            point_lights,
+            ka_la: pairs().map(|(m, l)| m.ambient * l.ambient).collect(),
+            kd_ld: pairs().map(|(m, l)| m.diffuse * l.diffuse).collect(),
+        }
     }
 }
 

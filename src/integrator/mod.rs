@@ -29,10 +29,11 @@ use crate::integrator::variants::{
 };
 use crate::integrator::vertex_shading::VertexShading;
 use crate::material::ShadingMode;
-use crate::scene::{OccluderScratch, Scene, ShadowQuery};
+use crate::scene::{Scene, ShadowQuery};
 use crate::shading::{self, LightTerms, Terms, eval_light64};
 use crate::shadows::{self, ILLUSTRATION_COLOURS, Illustrate, ShadowClass, shadow_query};
 
+mod frame;
 mod hits;
 mod lanes;
 mod lean;
@@ -41,150 +42,11 @@ mod sampling;
 pub mod variants;
 pub mod vertex_shading;
 
+pub use frame::{Frame, LightSample, RayCounts, SampleHit, TileScratch};
+use frame::{NO_QUERY, PendingHit, PendingLight};
+use hits::LeanLights;
 use lanes::Wide;
-use lean::{LeanLights, LeanScratch};
 pub use sampling::SampleGrid;
-
-/// What stays fixed during one render.
-pub struct Frame<'a> {
-    pub scene: &'a Scene,
-    /// Where the samples of a pixel lie (`[image] samples`).
-    pub grid: SampleGrid,
-    pub vertex: VertexShading,
-    pub layout: Layout,
-    pub illustrate: Option<Illustrate>,
-    /// What of the model this render evaluates; picks the compiled variant of the per-pixel code.
-    pub features: Features,
-    /// Where [`Frame::pixels`] runs the lean path (`lean.rs`; a beauty-only render of triangles
-    /// without specular lobes or flat/Gouraud tables): what it reads of the lights.
-    lean: Option<LeanLights>,
-    /// The instruction set of the lean path's lanes.
-    wide: Wide,
-}
-
-/// Rays cast while rendering some pixels.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct RayCounts {
-    pub primary: u64,
-    pub shadow: u64,
-}
-
-/// One light at one sample.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LightSample {
-    /// spot·att·(ka·La + V·(diffuse + specular)).
-    pub contribution: Vec3A,
-    pub class: ShadowClass,
-    /// The object that blocked the shadow ray (class `Cast`).
-    pub occluder: Option<u32>,
-    /// The contribution's three terms apart, visibility applied: spot·att·ka·La, V·(diffuse), V·(specular).
-    pub terms: LightTerms,
-    /// n·l with the normal that decides "self" (the face normal under flat shading).
-    pub n_dot_l: f32,
-}
-
-impl Default for LightSample {
-    fn default() -> Self {
-        LightSample {
-            contribution: Vec3A::ZERO,
-            class: ShadowClass::None,
-            occluder: None,
-            terms: LightTerms::default(),
-            n_dot_l: 0.0,
-        }
-    }
-}
-
-/// One primary sample that hit a surface.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SampleHit {
-    /// The equation's terms, unfogged.
-    pub terms: Terms,
-    /// The distance from the eye (from the film plane for orthographic cameras).
-    pub t: f32,
-    pub p: Vec3A,
-    /// The shading normal, facing the viewer when lighting is two-sided.
-    pub n: Vec3A,
-    pub v: Vec3A,
-}
-
-/// A primary sample shaded up to its shadow rays ([`Frame::prepare`]).
-#[derive(Clone, Copy, Debug)]
-struct PendingHit {
-    /// The material's own terms; the lights' are added by [`Frame::finish`].
-    terms: Terms,
-    t: f32,
-    p: Vec3A,
-    n: Vec3A,
-    v: Vec3A,
-}
-
-/// One light at a [`PendingHit`].
-#[derive(Clone, Copy, Debug)]
-struct PendingLight {
-    lt: LightTerms,
-    reaches: bool,
-    n_dot_l: f32,
-    /// Index of its shadow ray in the queries, or [`NO_QUERY`].
-    query: u32,
-}
-
-const NO_QUERY: u32 = u32::MAX;
-
-/// Per-thread scratch space of the path, reused from tile to tile, with the rays counted so far and
-/// the last [`Frame::pixels`] call's results.
-pub struct TileScratch {
-    pub counts: RayCounts,
-    /// Per pixel: RGBA, and `layout.channels` interleaved layer samples.
-    rgba: Vec<[f32; 4]>,
-    layers: Vec<f32>,
-    /// The current sample's per-light results.
-    lights: Vec<LightSample>,
-    /// The current pixel's layer sums.
-    sums: LayerSums,
-    pending: Vec<Option<PendingHit>>,
-    plights: SmallVec<[PendingLight; 4]>,
-    queries: SmallVec<[ShadowQuery; 4]>,
-    answers: Vec<Option<u32>>,
-    occluders: OccluderScratch,
-    rays: Vec<Ray>,
-    /// Each ray in f64 before rounding ([`Scene::primary_ray_exact`]).
-    exact: Vec<ExactRay>,
-    hits: Vec<Option<Hit>>,
-    lean: LeanScratch,
-}
-
-impl TileScratch {
-    /// The last [`Frame::pixels`] call's pixels, in order: the box-filtered average of the samples,
-    /// coverage in alpha.
-    pub fn rgba(&self) -> &[[f32; 4]] {
-        &self.rgba
-    }
-
-    /// The last call's layer samples, `layout.channels` per pixel, interleaved as in the layout.
-    pub fn layers(&self) -> &[f32] {
-        &self.layers
-    }
-
-    pub fn new(lights: usize) -> TileScratch {
-        TileScratch {
-            counts: RayCounts::default(),
-            rgba: Vec::new(),
-            layers: Vec::new(),
-            lights: vec![LightSample::default(); lights],
-            sums: LayerSums::new(lights),
-            pending: Vec::new(),
-            plights: SmallVec::new(),
-            queries: SmallVec::new(),
-            answers: Vec::new(),
-            occluders: OccluderScratch::default(),
-            rays: Vec::new(),
-            exact: Vec::new(),
-            hits: Vec::new(),
-            lean: LeanScratch::default(),
-        }
-    }
-}
 
 impl<'a> Frame<'a> {
     /// Prepares a render with the scene's layers and `extra_aovs`, and `illustrate`: evaluates flat
@@ -502,7 +364,7 @@ impl<'a> Frame<'a> {
                     return false;
                 }
                 counts.shadow += 1;
-                if let Some(q) = shadow_query(scene, &sp, light.position(), &inc) {
+                if let Some(q) = shadow_query(scene.terminator_fix(), &sp, light.position(), &inc) {
                     query = queries.len() as u32;
                     queries.push(q);
                 }

@@ -2,8 +2,8 @@
 //! directions (`SampleGrid::position` and `Camera::perspective_dirs`, the same operations as one
 //! sample at a time), appended to rows, compiled for the baseline, AVX2 and AVX-512 ([`Wide`]).
 
-use super::SampleGrid;
 use super::lanes::{LANES, Lanes3, Wide};
+use super::sampling::{SampleGrid, SampleLanes};
 use crate::scene::Scene;
 
 impl Wide {
@@ -25,16 +25,6 @@ impl Wide {
             Wide::Avx512 => unsafe { primary_rays_avx512(scene, grid, pixels, dirs) },
         }
     }
-}
-
-/// Samples of a tile in lanes: pixel (x, y), sample index s and its cell (cx, cy) in the grid.
-#[derive(Clone, Copy, Default)]
-pub(super) struct SampleLanes {
-    pub(super) x: [u32; LANES],
-    pub(super) y: [u32; LANES],
-    pub(super) s: [u32; LANES],
-    pub(super) cx: [u32; LANES],
-    pub(super) cy: [u32; LANES],
 }
 
 /// The primary directions of the samples in `lanes`: [`SampleGrid::position`] in lanes, then

@@ -2,7 +2,16 @@
 //! ([`SampleGrid::position`], and [`SampleGrid::positions`] for the lean path's lanes).
 
 use super::lanes::LANES;
-use super::primary_lanes::SampleLanes;
+
+/// Samples of a tile in lanes: pixel (x, y), sample index s and its cell (cx, cy) in the grid.
+#[derive(Clone, Copy, Default)]
+pub(super) struct SampleLanes {
+    pub(super) x: [u32; LANES],
+    pub(super) y: [u32; LANES],
+    pub(super) s: [u32; LANES],
+    pub(super) cx: [u32; LANES],
+    pub(super) cy: [u32; LANES],
+}
 
 /// Stratified sample positions within a pixel.
 #[derive(Clone, Copy, Debug)]
@@ -98,8 +107,8 @@ pub(super) fn hash3(x: u32, y: u32, s: u32) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::super::lanes::LANES;
-    use super::super::primary_lanes::SampleLanes;
     use super::SampleGrid;
+    use super::SampleLanes;
 
     /// The lanes give [`SampleGrid::position`]'s bits in every lane, for grids with power-of-two
     /// sides (multiplied by the reciprocal) and others (divided), over a spread of pixels.

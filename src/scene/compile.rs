@@ -14,6 +14,7 @@
 
 use glam::{DAffine3, DMat3, DQuat, DVec3, Mat3A, Vec3, Vec3A};
 use std::collections::HashMap;
+use std::path::Path;
 use std::time::Instant;
 
 use crate::aov::Aov;
@@ -23,12 +24,12 @@ use crate::description::{
 };
 use crate::error::{Error, Result};
 use crate::fog::Fog;
-use crate::lights::Light;
+use crate::lights::{Light, LightKind, Lighting};
 use crate::material::{Material, ShadingMode};
 use crate::scene::mesh::{NO_MATERIAL, TriMesh};
 use crate::scene::primitives::Builder;
 use crate::scene::{FAR_EYE, ImageSettings, Scene, SceneStats};
-use crate::shading::Lighting;
+use crate::util::limits;
 
 /// Largest world coordinate of a sphere's bounds or a mesh vertex: far inside f32's range, so that
 /// extents, differences and squares stay finite (obvhs's CWBVH build panics on infinite bounds).
@@ -87,7 +88,7 @@ impl Scene {
         place(&mut builder, world_objects, origin, &mut stats);
 
         // Values whose products leave f32's range (refused before the expensive build).
-        crate::util::limits::check_radiance(
+        check_radiance(
             &file.path,
             &lights,
             &materials,
@@ -148,7 +149,7 @@ fn compile_image(file: &SceneFile) -> Result<ImageSettings> {
             format!("must be in 1..=65536, got {}", im.samples),
         ));
     }
-    crate::util::limits::check_scene_memory(file)?;
+    check_scene_memory(file)?;
     Ok(ImageSettings {
         width: im.width,
         height: im.height,
@@ -487,4 +488,125 @@ fn place(builder: &mut Builder, objects: Vec<WorldObject>, origin: DVec3, stats:
             }
         }
     }
+}
+
+/// Refuses a scene whose image buffers (with the layers the file asks for) and meshes (by the size of
+/// their OBJ files) need more memory than the process can get. Commands that add layers or a PNG
+/// check again with [`image_bytes`].
+fn check_scene_memory(file: &SceneFile) -> Result<()> {
+    let d = &file.desc;
+    let im = &d.image;
+    let layer_channels: usize = Aov::parse_list(im.aovs.iter().map(String::as_str), d.lights.len())
+        .map(|list| list.iter().map(|a| a.channels().len()).sum())
+        .unwrap_or(0);
+    let mut obj_bytes = 0u64;
+    for o in &d.objects {
+        if let Some(rel) = &o.get_ref().file
+            && let Ok(meta) = std::fs::metadata(file.resolve(rel))
+            && meta.is_file()
+        {
+            // A gzipped OBJ is read as text of about 3–5 times its size (the shipped models: 2.9×
+            // and 4.8×).
+            let gz = rel.to_ascii_lowercase().ends_with(".gz");
+            let text = if gz {
+                meta.len().saturating_mul(5)
+            } else {
+                meta.len()
+            };
+            obj_bytes = obj_bytes.saturating_add(text);
+        }
+    }
+    let need = limits::image_bytes(im.width, im.height, layer_channels, false)
+        .saturating_add(limits::mesh_bytes(obj_bytes));
+    let what = if obj_bytes > 0 {
+        format!(
+            "[image] {}x{} with {layer_channels} layer channels and {} of OBJ files",
+            im.width,
+            im.height,
+            limits::human(obj_bytes)
+        )
+    } else {
+        format!(
+            "[image] {}x{} with {layer_channels} layer channels",
+            im.width, im.height
+        )
+    };
+    limits::check_memory(&file.path, &what, need)
+}
+
+/// Refuses a scene whose lighting must overflow f32 somewhere: a light's attenuation `1/constant`
+/// beyond f32's range (e.g. `attenuation = [1e-45, 0, 0]`), or a material under a light whose colour
+/// products, or whose largest possible pixel sum over all samples, leave it (colours near 3e38). The
+/// bound per channel, in f64, for material m: |e_m| + |a_m·a_g| + Σ_l A_l·(|a_m·a_l| + |d_m·d_l| +
+/// |s_m·s_l|), with A_l = 1/constant the largest attenuation (n·l, (n·h)^s and the spot factor are at
+/// most 1), times the samples summed per pixel. A light with constant = 0 has no finite bound (it
+/// grows without limit near the light): its overflow cannot be predicted, and is reported after the
+/// render by a count of non-finite pixels instead.
+fn check_radiance(
+    file: &Path,
+    lights: &[Light],
+    materials: &[Material],
+    global_ambient: glam::Vec3A,
+    samples: u32,
+) -> Result<()> {
+    let max = f32::MAX as f64;
+    let v = |x: glam::Vec3A| [x.x as f64, x.y as f64, x.z as f64].map(f64::abs);
+    let mut peak_att = Vec::with_capacity(lights.len());
+    for (i, l) in lights.iter().enumerate() {
+        let [c, lin, quad] = l.attenuation.map(|x| x as f64);
+        let is_directional = matches!(l.kind, LightKind::Directional { .. });
+        let a = if is_directional || (lin == 0.0 && quad == 0.0 && c == 1.0) {
+            Some(1.0)
+        } else if c > 0.0 {
+            Some(1.0 / c)
+        } else {
+            None
+        };
+        if let Some(a) = a
+            && a > max
+        {
+            return Err(Error::input(
+                file,
+                format!(
+                    "light[{i}]: attenuation constant {c:e} makes the light's factor 1/constant = {a:e}, beyond f32's range ({max:e}): every lit pixel would be infinite"
+                ),
+            ));
+        }
+        peak_att.push(a);
+    }
+    let g = v(global_ambient);
+    for (m_index, m) in materials.iter().enumerate() {
+        let (e, am, dm, sm) = (v(m.emission), v(m.ambient), v(m.diffuse), v(m.specular));
+        for ch in 0..3 {
+            let mut bound = e[ch] + am[ch] * g[ch];
+            for (i, l) in lights.iter().enumerate() {
+                let (al, dl, sl) = (v(l.ambient), v(l.diffuse), v(l.specular));
+                let term = am[ch] * al[ch] + dm[ch] * dl[ch] + sm[ch] * sl[ch];
+                let what = if m_index == 0 {
+                    "the default material".to_string()
+                } else {
+                    format!("material {m_index}")
+                };
+                if term > max {
+                    return Err(Error::input(
+                        file,
+                        format!(
+                            "{what} lit by light[{i}]: colour products reach {term:e}, beyond f32's range ({max:e}): its pixels would be infinite"
+                        ),
+                    ));
+                }
+                bound += peak_att[i].unwrap_or(0.0) * term;
+            }
+            if bound * samples as f64 > max {
+                return Err(Error::input(
+                    file,
+                    format!(
+                        "material {m_index}: its pixels can reach {bound:e} per sample, {:e} summed over {samples} samples, beyond f32's range ({max:e}): lower the colours",
+                        bound * samples as f64
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
 }

@@ -31,20 +31,12 @@ use crate::accel::{Kernel, PacketScratch, Triangles};
 use crate::aov::Aov;
 use crate::camera::Camera;
 use crate::fog::Fog;
+pub use crate::geometry::ShadowQuery;
 use crate::geometry::{self, Hit, Prim, Ray, SurfacePoint, gamma};
 use crate::lights::Light;
+use crate::lights::Lighting;
 use crate::material::{Material, ShadingMode};
-pub(crate) use crate::scene::primary::FAR_EYE;
 use crate::scene::primitives::Primitives;
-use crate::shading::Lighting;
-
-/// One shadow ray for [`Scene::occluders`]: the arguments of [`Scene::occluder_ignoring_exits`].
-#[derive(Clone, Copy, Debug)]
-pub struct ShadowQuery {
-    pub ray: Ray,
-    pub t_max: f32,
-    pub exits_of: Option<u32>,
-}
 
 /// Buffers reused by [`Scene::intersect_all`] and [`Scene::occluders`].
 #[derive(Default)]
@@ -66,6 +58,10 @@ fn triangle_hit(h: crate::accel::TriHit) -> Hit {
         },
     }
 }
+
+/// A primary ray starts nearer the scene where the first thing it can meet is more than this many
+/// bounds-sizes away (then the eye's rounding, not the scene's, would dominate the ray's).
+pub(crate) const FAR_EYE: f64 = 8.0;
 
 /// Image settings from `[image]`.
 #[derive(Clone, Debug, PartialEq)]
@@ -444,6 +440,14 @@ impl Scene {
             }
         }
         Some(i.object)
+    }
+
+    /// The object blocking `query` ([`shadow_query`](crate::shadows::shadow_query)), if any; `None`
+    /// for no query (a light on the point). One ray at a time, for tests and tools; the render path
+    /// answers a tile's shadow rays together ([`Scene::occluders`]).
+    pub fn shadow_occluder(&self, query: Option<ShadowQuery>) -> Option<u32> {
+        let q = query?;
+        self.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of)
     }
 
     /// [`Scene::occluder_ignoring_exits`] for each of `queries`, answers in `out` (cleared first,

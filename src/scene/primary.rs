@@ -6,11 +6,7 @@ use glam::DVec3;
 
 use crate::camera::Projection;
 use crate::geometry::{ExactRay, Prim, Ray, SurfacePoint};
-use crate::scene::Scene;
-
-/// A primary ray starts nearer the scene where the first thing it can meet is more than this many
-/// bounds-sizes away (then the eye's rounding, not the scene's, would dominate the ray's).
-pub(crate) const FAR_EYE: f64 = 8.0;
+use crate::scene::{FAR_EYE, Scene};
 
 impl Scene {
     /// The primary ray through film position `(fx, fy)`: [`Camera::ray64`](crate::camera::Camera::ray64), and where the eye is far

@@ -2,6 +2,7 @@
 //! user), progress bars (indicatif's), the interrupt flag (ctrlc's), output staging and temporary
 //! names, plotting (plotters').
 
+pub mod cpu;
 pub mod interrupt;
 pub mod limits;
 pub mod outputs;

@@ -7,11 +7,11 @@
 use glam::{DVec3, Vec3A};
 use phongrt::description::SceneFile;
 use phongrt::film::Film;
+use phongrt::lights::Lighting;
 use phongrt::lights::{Incident, Light};
 use phongrt::material::Material;
 use phongrt::render::{RenderOptions, render};
 use phongrt::scene::Scene;
-use phongrt::shading::Lighting;
 use phongrt::shading::{Terms, base_terms, eval_light};
 use std::fmt::Write;
 use std::path::Path;

@@ -15,6 +15,8 @@
 //! values (as in the image); h/r and S are then shown at the pixel's point for reference only.
 
 pub mod figure;
+mod run;
+pub use run::run;
 
 use glam::Vec3A;
 use std::fmt::Write;
@@ -22,7 +24,6 @@ use std::path::Path;
 
 use crate::description::{LightKindDesc, SceneFile, SpecularModel};
 use crate::error::{Error, Result};
-use crate::film;
 use crate::geometry::Prim;
 use crate::integrator::{Frame, LightSample};
 use crate::material::{Material, ShadingMode};
@@ -522,39 +523,4 @@ pub fn json(e: &Explanation) -> String {
         "\n  ]\n}\n"
     });
     s
-}
-
-/// `phongrt explain`: loads, explains, prints (text or JSON) and optionally writes the figure.
-pub fn run(
-    scene_path: &Path,
-    overrides: &crate::description::Overrides,
-    pixel: &str,
-    as_json: bool,
-    figure_path: Option<&Path>,
-) -> Result<()> {
-    let (x, y) = parse_pixel(pixel).map_err(Error::Usage)?;
-    if let Some(p) = figure_path {
-        crate::util::outputs::check_output(p, "png")?;
-    }
-    let file = SceneFile::load_with(scene_path, overrides)?;
-    let kinds = light_kinds(&file);
-    let scene = compile_one_sample(file)?;
-    let e = explain(&scene, &kinds, x, y)?;
-    let staged = match figure_path {
-        Some(p) => {
-            let (w, h, bytes) =
-                crate::cmd::explain::figure::figure(&scene, &e).map_err(|m| Error::input(p, m))?;
-            Some(film::stage_png_rgb8(p, w, h, &bytes)?)
-        }
-        None => None,
-    };
-    if as_json {
-        print!("{}", json(&e));
-    } else {
-        print!("{}", text(&e, scene_path));
-    }
-    if let Some(s) = staged {
-        s.commit()?;
-    }
-    Ok(())
 }
