@@ -15,10 +15,13 @@
 //! | `normal` | `normal.X/Y/Z` | the shading normal, world space, facing the viewer (mean over covered samples, renormalised) |
 //! | `depth` | `depth.Z` | distance along the primary ray to the nearest sample's hit; 0 where nothing was hit |
 //! | `position` | `position.X/Y/Z` | world position of that nearest hit; 0 where nothing was hit |
+//! | `object` | `object.id` | index of the object at that nearest hit, −1 where nothing was hit |
 //! | `light<i>` | `light<i>.R/G/B` | light i's contribution: spot·att·(ka·La + V·(diffuse + specular)) |
 //! | `light<i>.shadow` | `light<i>.shadow` | the class: 0 lit, 1 self, 2 cast, 3 none (majority of samples; ties go to the lower code; 3 where nothing was hit) |
 //! | `light<i>.visibility` | `light<i>.visibility` | fraction of the pixel's covered samples that light i reaches (class lit) |
 //! | `light<i>.occluder` | `light<i>.occluder` | index of the object casting the shadow (the most frequent among the cast samples), −1 where none |
+//! | `light<i>.unshadowed` | `light<i>.unshadowed.R/G/B` | light i's contribution as if nothing blocked it: spot·att·(ka·La + diffuse + specular) |
+//! | `light<i>.ambient` | `light<i>.ambient.R/G/B` | light i's ambient share spot·att·ka·La (what a blocked light still gives) |
 //!
 //! emission + ambient + diffuse + specular (+ fog) add up to the beauty image (R, G, B), pixel by pixel.
 //! Geometric layers (normal, depth, position, shadow, visibility, occluder) are never fogged or
@@ -44,10 +47,13 @@ pub enum Aov {
     Normal,
     Depth,
     Position,
+    Object,
     Light(u32),
     LightShadow(u32),
     LightVisibility(u32),
     LightOccluder(u32),
+    LightUnshadowed(u32),
+    LightAmbient(u32),
 }
 
 impl Aov {
@@ -62,6 +68,7 @@ impl Aov {
             "normal" => Some(Aov::Normal),
             "depth" => Some(Aov::Depth),
             "position" => Some(Aov::Position),
+            "object" => Some(Aov::Object),
             _ => None,
         };
         if let Some(a) = simple {
@@ -70,7 +77,8 @@ impl Aov {
         let unknown = || {
             format!(
                 "unknown layer '{name}'; known: emission, ambient, diffuse, specular, fog, normal, depth, position, \
-                 light<i>, light<i>.shadow, light<i>.visibility, light<i>.occluder"
+                 object, light<i>, light<i>.shadow, light<i>.visibility, light<i>.occluder, \
+                 light<i>.unshadowed, light<i>.ambient"
             )
         };
         let rest = name.strip_prefix("light").ok_or_else(unknown)?;
@@ -95,6 +103,8 @@ impl Aov {
             Some("shadow") => Ok(Aov::LightShadow(i)),
             Some("visibility") => Ok(Aov::LightVisibility(i)),
             Some("occluder") => Ok(Aov::LightOccluder(i)),
+            Some("unshadowed") => Ok(Aov::LightUnshadowed(i)),
+            Some("ambient") => Ok(Aov::LightAmbient(i)),
             Some(_) => Err(unknown()),
         }
     }
@@ -124,10 +134,13 @@ impl Aov {
             Aov::Normal => xyz("normal"),
             Aov::Depth => vec!["depth.Z".into()],
             Aov::Position => xyz("position"),
+            Aov::Object => vec!["object.id".into()],
             Aov::Light(i) => rgb(&format!("light{i}")),
             Aov::LightShadow(i) => vec![format!("light{i}.shadow")],
             Aov::LightVisibility(i) => vec![format!("light{i}.visibility")],
             Aov::LightOccluder(i) => vec![format!("light{i}.occluder")],
+            Aov::LightUnshadowed(i) => rgb(&format!("light{i}.unshadowed")),
+            Aov::LightAmbient(i) => rgb(&format!("light{i}.ambient")),
         }
     }
 
@@ -172,6 +185,8 @@ impl Layout {
                     | Aov::LightShadow(_)
                     | Aov::LightVisibility(_)
                     | Aov::LightOccluder(_)
+                    | Aov::LightUnshadowed(_)
+                    | Aov::LightAmbient(_)
             );
         }
         l
@@ -184,11 +199,14 @@ pub struct LayerSums {
     terms: Terms,
     fog: Vec3A,
     normal: Vec3A,
-    /// (t, p) of the nearest hit.
-    nearest: Option<(f32, Vec3A)>,
-    /// Per light: samples per shadow class, the fogged contribution, the cast samples' occluders.
+    /// (t, p, object) of the nearest hit.
+    nearest: Option<(f32, Vec3A, u32)>,
+    /// Per light: samples per shadow class, the fogged contribution (as rendered, as if unshadowed,
+    /// and its ambient share), the cast samples' occluders.
     class_counts: Vec<[u32; 4]>,
     contributions: Vec<Vec3A>,
+    unshadowed: Vec<Vec3A>,
+    ambients: Vec<Vec3A>,
     occluders: Vec<Vec<u32>>,
 }
 
@@ -201,6 +219,8 @@ impl LayerSums {
             nearest: None,
             class_counts: vec![[0; 4]; lights],
             contributions: vec![Vec3A::ZERO; lights],
+            unshadowed: vec![Vec3A::ZERO; lights],
+            ambients: vec![Vec3A::ZERO; lights],
             occluders: vec![Vec::new(); lights],
         }
     }
@@ -215,6 +235,8 @@ impl LayerSums {
         for i in 0..self.class_counts.len() {
             self.class_counts[i] = [0; 4];
             self.contributions[i] = Vec3A::ZERO;
+            self.unshadowed[i] = Vec3A::ZERO;
+            self.ambients[i] = Vec3A::ZERO;
             self.occluders[i].clear();
         }
     }
@@ -226,32 +248,45 @@ impl LayerSums {
         self.fog += fog;
     }
 
-    /// A sample that hit a surface at distance `t`, point `p` with normal `n`: its unfogged `terms`,
+    /// A sample that hit `object` at distance `t`, point `p` with normal `n`: its unfogged `terms`,
     /// fog factor `f` and fog share `fog`.
     #[inline]
-    pub fn add_hit(&mut self, terms: &Terms, f: f32, fog: Vec3A, t: f32, p: Vec3A, n: Vec3A) {
+    #[allow(clippy::too_many_arguments)]
+    pub fn add_hit(
+        &mut self,
+        terms: &Terms,
+        f: f32,
+        fog: Vec3A,
+        t: f32,
+        p: Vec3A,
+        n: Vec3A,
+        object: u32,
+    ) {
         self.terms.emission += terms.emission * f;
         self.terms.ambient += terms.ambient * f;
         self.terms.diffuse += terms.diffuse * f;
         self.terms.specular += terms.specular * f;
         self.fog += fog;
         self.normal += n;
-        if self.nearest.is_none_or(|(t_near, _)| t < t_near) {
-            self.nearest = Some((t, p));
+        if self.nearest.is_none_or(|(t_near, _, _)| t < t_near) {
+            self.nearest = Some((t, p, object));
         }
     }
 
-    /// Light `i` at a sample that hit: its class, fogged contribution and occluder.
+    /// Light `i` at a sample that hit: its class, fogged contribution (as rendered, as if
+    /// unshadowed, its ambient share) and occluder.
     #[inline]
     pub fn add_light(
         &mut self,
         i: usize,
         class: ShadowClass,
-        contribution: Vec3A,
+        [contribution, unshadowed, ambient]: [Vec3A; 3],
         occluder: Option<u32>,
     ) {
         self.class_counts[i][class as usize] += 1;
         self.contributions[i] += contribution;
+        self.unshadowed[i] += unshadowed;
+        self.ambients[i] += ambient;
         if let Some(o) = occluder {
             self.occluders[i].push(o);
         }
@@ -278,13 +313,14 @@ impl LayerSums {
                 Aov::Specular => put3(out, at, self.terms.specular * inv),
                 Aov::Fog => put3(out, at, self.fog * inv),
                 Aov::Normal => put3(out, at, self.normal.normalize_or_zero()),
-                Aov::Depth => out[at] = self.nearest.map_or(0.0, |(t, _)| t),
+                Aov::Depth => out[at] = self.nearest.map_or(0.0, |(t, _, _)| t),
                 Aov::Position => put3(
                     out,
                     at,
                     self.nearest
-                        .map_or(Vec3A::ZERO, |(_, p)| (p.as_dvec3() + origin).as_vec3a()),
+                        .map_or(Vec3A::ZERO, |(_, p, _)| (p.as_dvec3() + origin).as_vec3a()),
                 ),
+                Aov::Object => out[at] = self.nearest.map_or(-1.0, |(_, _, o)| o as f32),
                 Aov::Light(i) => put3(out, at, self.contributions[i as usize] * inv),
                 Aov::LightShadow(i) => {
                     out[at] = if covered == 0 {
@@ -304,6 +340,8 @@ impl LayerSums {
                     out[at] =
                         most_frequent(&mut self.occluders[i as usize]).map_or(-1.0, |o| o as f32)
                 }
+                Aov::LightUnshadowed(i) => put3(out, at, self.unshadowed[i as usize] * inv),
+                Aov::LightAmbient(i) => put3(out, at, self.ambients[i as usize] * inv),
             }
         }
     }

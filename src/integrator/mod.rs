@@ -74,6 +74,8 @@ pub struct RayCounts {
 pub struct LightSample {
     /// spot·att·(ka·La + V·(diffuse + specular)).
     pub contribution: Vec3A,
+    /// The same with V = 1: as if nothing blocked the light.
+    pub unshadowed: Vec3A,
     pub class: ShadowClass,
     /// The object that blocked the shadow ray (class `Cast`).
     pub occluder: Option<u32>,
@@ -87,6 +89,7 @@ impl Default for LightSample {
     fn default() -> Self {
         LightSample {
             contribution: Vec3A::ZERO,
+            unshadowed: Vec3A::ZERO,
             class: ShadowClass::None,
             occluder: None,
             terms: LightTerms::default(),
@@ -106,6 +109,8 @@ pub struct SampleHit {
     /// The shading normal, facing the viewer when lighting is two-sided.
     pub n: Vec3A,
     pub v: Vec3A,
+    /// The object hit.
+    pub object: u32,
 }
 
 /// A primary sample shaded up to its shadow rays ([`Frame::prepare`]).
@@ -117,6 +122,7 @@ struct PendingHit {
     p: Vec3A,
     n: Vec3A,
     v: Vec3A,
+    object: u32,
 }
 
 /// One light at a [`PendingHit`].
@@ -405,10 +411,11 @@ impl<'a> Frame<'a> {
             if !layers {
                 continue;
             }
-            sums.add_hit(&hit.terms, f, fog_part, hit.t, hit.p, hit.n);
+            sums.add_hit(&hit.terms, f, fog_part, hit.t, hit.p, hit.n, hit.object);
             if self.layout.per_light {
                 for (i, ls) in lights.iter().enumerate() {
-                    sums.add_light(i, ls.class, ls.contribution * f, ls.occluder);
+                    let parts = [ls.contribution, ls.unshadowed, ls.terms.ambient].map(|c| c * f);
+                    sums.add_light(i, ls.class, parts, ls.occluder);
                 }
             }
         }
@@ -522,6 +529,7 @@ impl<'a> Frame<'a> {
             p: sp.p,
             n: sp.n_shade,
             v,
+            object: sp.object,
         })
     }
 
@@ -556,6 +564,7 @@ impl<'a> Frame<'a> {
             if layers_on {
                 lights[i] = LightSample {
                     contribution: lt.with_visibility(vis),
+                    unshadowed: lt.with_visibility(1.0),
                     class,
                     occluder,
                     terms: LightTerms {
@@ -573,6 +582,7 @@ impl<'a> Frame<'a> {
             p: h.p,
             n: h.n,
             v: h.v,
+            object: h.object,
         }
     }
 }
