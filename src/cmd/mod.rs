@@ -4,6 +4,7 @@
 //! `phongrt explain SCENE --pixel X,Y [--json] [--figure OUT.png]` and `phongrt sheet DIR -o SHEET.png`.
 
 pub mod batch;
+pub mod compare;
 pub mod diff;
 pub mod explain;
 pub mod report;

@@ -1,0 +1,3 @@
+//! phongrt compare: another renderer's image judged against a phongrt reference.
+
+pub mod flip;
