@@ -35,6 +35,10 @@ pub enum Error {
     /// scene failed and 130 when a signal (SIGINT, SIGTERM) stopped it.
     #[error("{msg}")]
     Batch { msg: String, code: u8 },
+    /// `phongrt compare` ran and the images differ beyond a `--fail` threshold: exit code 3, used
+    /// for nothing else.
+    #[error("{0}")]
+    Threshold(String),
 }
 
 impl Error {
@@ -61,6 +65,7 @@ impl Error {
             Error::Io { .. } | Error::Limit { .. } => 1,
             Error::Interrupted(_) => 130,
             Error::Batch { code, .. } => *code,
+            Error::Threshold(_) => 3,
         }
     }
 }

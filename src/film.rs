@@ -437,6 +437,32 @@ pub fn read_exr(path: &Path) -> Result<ExrData> {
     })
 }
 
+/// Reads a PNG or JPEG image (the format from its contents) as RGB in [0, 1]: each channel's code
+/// value over its maximum (255 for 8 bits, 65535 for 16), not decoded from sRGB; grey images give
+/// R = G = B, alpha is dropped. Returns (width, height, pixels row-major).
+pub fn read_image(path: &Path) -> Result<(usize, usize, Vec<[f32; 3]>)> {
+    let (file, _) = crate::limits::open_regular(path, crate::limits::Kind::Image)?;
+    let reader = image::ImageReader::new(std::io::BufReader::new(file))
+        .with_guessed_format()
+        .map_err(|e| Error::io(path, e))?;
+    if !matches!(
+        reader.format(),
+        Some(image::ImageFormat::Png | image::ImageFormat::Jpeg)
+    ) {
+        return Err(Error::input(
+            path,
+            "cannot read image: not a PNG or JPEG file",
+        ));
+    }
+    let img = reader
+        .decode()
+        .map_err(|e| Error::input(path, format!("cannot read image: {e}")))?;
+    let rgb = img.to_rgb32f();
+    let (w, h) = (rgb.width() as usize, rgb.height() as usize);
+    let px = rgb.pixels().map(|p| p.0).collect();
+    Ok((w, h, px))
+}
+
 /// Writes channels of any names (e.g. `R`, `diffuse.R`, `depth.Z`) as one float32 EXR layer; each plane
 /// is row-major with `width * height` samples. [`Staged::commit`] moves it into place. Header values
 /// are written as UTF-8, whatever characters they hold.

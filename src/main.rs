@@ -21,6 +21,10 @@ fn main() -> ExitCode {
     }
     match phongrt::cmd::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e @ phongrt::error::Error::Threshold(_)) => {
+            eprintln!("phongrt: {e}");
+            ExitCode::from(e.exit_code())
+        }
         Err(e) => {
             eprintln!("phongrt: error: {e}");
             ExitCode::from(e.exit_code())

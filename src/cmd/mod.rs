@@ -234,6 +234,69 @@ pub enum Command {
         #[arg(long, value_name = "A,B", value_parser = crate::cmd::sheet::parse_pair)]
         diff: Vec<(String, String)>,
     },
+    /// Judge another renderer's image against a phongrt reference: pixel metrics, FLIP, and which
+    /// light's shadow it got wrong (false and missing shadows); thresholds for CI (see
+    /// docs/compare.md).
+    ///
+    /// Exit code 0: compared, no --fail threshold crossed (--warn ones may be); 3: compared, and
+    /// the images differ beyond a --fail threshold (nothing else gives 3); 2: bad input (a file that
+    /// cannot be read, sizes that differ, a missing layer, a NaN in an image); 1: other failures.
+    Compare {
+        /// The reference: a phongrt EXR (its layers are used when present) or a scene (.toml),
+        /// rendered here with every layer the comparison needs.
+        reference: PathBuf,
+        /// The image to judge: an EXR (R, G, B or --layer) or a PNG/JPEG (sRGB unless --linear).
+        test: PathBuf,
+        /// For an EXR test image: compare this layer (e.g. `diffuse` reads diffuse.R/G/B).
+        #[arg(long, value_name = "NAME")]
+        layer: Option<String>,
+        /// A PNG/JPEG test image holds linear values, not sRGB.
+        #[arg(long)]
+        linear: bool,
+        /// Multiply the test image by 2^EV before comparing.
+        #[arg(long, value_name = "EV", default_value_t = 0.0, allow_negative_numbers = true)]
+        exposure: f32,
+        /// Compare only where this PNG/JPEG is white (grey value at least one half).
+        #[arg(long, value_name = "MASK.png")]
+        mask: Option<PathBuf>,
+        /// Silhouette pixels (the reference's object index changes): include, exclude, or apart
+        /// (measured on their own). exclude and apart need the object layer.
+        #[arg(long, value_name = "HOW", default_value = "include")]
+        silhouettes: crate::cmd::compare::Silhouettes,
+        /// A pixel is over the tolerance when its largest channel |test - reference| exceeds this.
+        #[arg(long, value_name = "T", default_value_t = 0.01)]
+        tolerance: f64,
+        /// Exit 3 when METRIC crosses VALUE, e.g. 'rmse>0.01', 'psnr<30', 'flip>0.05',
+        /// 'light0.false_shadow>0.5' (repeatable; see docs/compare.md for the metrics).
+        #[arg(long, value_name = "METRIC>VALUE", value_parser = crate::cmd::compare::metrics::Check::parse)]
+        fail: Vec<crate::cmd::compare::metrics::Check>,
+        /// Exit 3 when more than P percent of the pixels are over the tolerance ('over>P').
+        #[arg(long, value_name = "P")]
+        fail_percent: Option<f64>,
+        /// Like --fail, but only warn (exit code unchanged).
+        #[arg(long, value_name = "METRIC>VALUE", value_parser = crate::cmd::compare::metrics::Check::parse)]
+        warn: Vec<crate::cmd::compare::metrics::Check>,
+        /// Warn when more than P percent of the pixels are over the tolerance.
+        #[arg(long, value_name = "P")]
+        warn_percent: Option<f64>,
+        /// FLIP's pixels per degree of visual angle (default: 67.02, a 0.7 m wide 4K monitor at 0.7 m).
+        #[arg(long)]
+        ppd: Option<f32>,
+        /// Print every figure and the verdict as one JSON object instead of the text.
+        #[arg(long)]
+        json: bool,
+        /// Write the per-pixel layers here (EXR): difference, FLIP, per-light verdicts and distances.
+        #[arg(short, long, value_name = "OUT.exr")]
+        output: Option<PathBuf>,
+        /// Write the colour-coded breakdown here (PNG; legend in docs/compare.md).
+        #[arg(long, value_name = "OUT.png")]
+        png: Option<PathBuf>,
+        /// Worker threads for a scene reference's render.
+        #[arg(long)]
+        threads: Option<usize>,
+        #[command(flatten)]
+        overrides: OverrideArgs,
+    },
 }
 
 /// Runs a parsed command line.
@@ -339,6 +402,75 @@ pub fn run(cli: Cli) -> Result<()> {
             tile_width,
             diffs: diff,
         }),
+        Command::Compare {
+            reference,
+            test,
+            layer,
+            linear,
+            exposure,
+            mask,
+            silhouettes,
+            tolerance,
+            mut fail,
+            fail_percent,
+            mut warn,
+            warn_percent,
+            ppd,
+            json,
+            output,
+            png,
+            threads,
+            overrides,
+        } => {
+            if !(tolerance >= 0.0 && tolerance.is_finite()) {
+                return Err(Error::Usage(format!("--tolerance {tolerance}: must be finite and >= 0")));
+            }
+            if !exposure.is_finite() {
+                return Err(Error::Usage(format!("--exposure {exposure}: must be finite")));
+            }
+            let ppd = ppd.unwrap_or_else(crate::cmd::compare::flip::default_ppd);
+            if !(ppd > 0.0 && ppd.is_finite()) {
+                return Err(Error::Usage(format!("--ppd {ppd}: must be finite and > 0")));
+            }
+            for (p, list, flag) in [(fail_percent, &mut fail, "--fail-percent"), (warn_percent, &mut warn, "--warn-percent")] {
+                if let Some(p) = p {
+                    let c = crate::cmd::compare::metrics::Check::parse(&format!("over>{p}"))
+                        .map_err(|m| Error::Usage(format!("{flag}: {m}")))?;
+                    list.push(c);
+                }
+            }
+            if let Some(p) = &output {
+                check_output(p, "exr")?;
+            }
+            if let Some(p) = &png {
+                check_output(p, "png")?;
+            }
+            let mut inputs = vec![reference.clone(), test.clone()];
+            inputs.extend(mask.iter().cloned());
+            for out in output.iter().chain(&png) {
+                refuse_input_as_output(out, &inputs)?;
+            }
+            crate::cmd::compare::run(&crate::cmd::compare::CompareOptions {
+                reference,
+                overrides: overrides.overrides()?,
+                threads,
+                test: crate::cmd::compare::inputs::TestSpec {
+                    path: test,
+                    layer: layer.unwrap_or_default(),
+                    linear,
+                    exposure,
+                },
+                mask,
+                silhouettes,
+                tolerance,
+                fail,
+                warn,
+                ppd,
+                json,
+                output,
+                png,
+            })
+        }
         Command::Diff {
             a,
             b,

@@ -27,6 +27,8 @@ pub enum Kind {
     Exr,
     /// A batch's `summary.json`, read by `phongrt summary`.
     Summary,
+    /// A PNG or JPEG image (`phongrt compare`'s test image or mask).
+    Image,
 }
 
 impl Kind {
@@ -37,7 +39,7 @@ impl Kind {
             Kind::Scene | Kind::JobList | Kind::Mtl => 64 << 20,
             Kind::Obj => 8 << 30,
             Kind::Exr => 16 << 30,
-            Kind::Summary => 1 << 30,
+            Kind::Summary | Kind::Image => 1 << 30,
         }
     }
 
@@ -50,6 +52,7 @@ impl Kind {
             Kind::Mtl => "MTL file",
             Kind::Exr => "EXR file",
             Kind::Summary => "batch summary",
+            Kind::Image => "image file",
         }
     }
 }
