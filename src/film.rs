@@ -441,7 +441,7 @@ pub fn read_exr(path: &Path) -> Result<ExrData> {
 /// value over its maximum (255 for 8 bits, 65535 for 16), not decoded from sRGB; grey images give
 /// R = G = B, alpha is dropped. Returns (width, height, pixels row-major).
 pub fn read_image(path: &Path) -> Result<(usize, usize, Vec<[f32; 3]>)> {
-    let (file, _) = crate::limits::open_regular(path, crate::limits::Kind::Image)?;
+    let (file, _) = crate::util::limits::open_regular(path, crate::util::limits::Kind::Image)?;
     let reader = image::ImageReader::new(std::io::BufReader::new(file))
         .with_guessed_format()
         .map_err(|e| Error::io(path, e))?;

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::aov::Aov;
-use crate::scene_file::Overrides;
+use crate::description::Overrides;
 use crate::error::{Error, Result};
 use crate::film;
 use crate::render::{Hooks, Region, RenderOptions, render_region};
@@ -134,18 +134,18 @@ pub fn reference(path: &Path, overrides: &Overrides, threads: Option<usize>) -> 
 }
 
 fn render_reference(path: &Path, overrides: &Overrides, threads: Option<usize>) -> Result<Reference> {
-    crate::interrupt::install();
+    crate::util::interrupt::install();
     let scene = Scene::load_with(path, overrides)?;
     crate::render::check_threads(threads)?;
     let aovs = layers_for(scene.lights.len());
     let channels: usize = aovs.iter().map(|a| a.channels().len()).sum();
-    crate::limits::check_memory(
+    crate::util::limits::check_memory(
         path,
         &format!(
             "rendering {}x{} with {channels} layer channels",
             scene.image.width, scene.image.height
         ),
-        crate::limits::image_bytes(scene.image.width, scene.image.height, channels, false),
+        crate::util::limits::image_bytes(scene.image.width, scene.image.height, channels, false),
     )?;
     let opts = RenderOptions {
         threads,
@@ -155,7 +155,7 @@ fn render_reference(path: &Path, overrides: &Overrides, threads: Option<usize>) 
     };
     let full = Region::full(scene.image.width, scene.image.height);
     let hooks = Hooks {
-        cancel: Some(&crate::interrupt::CANCEL),
+        cancel: Some(&crate::util::interrupt::CANCEL),
         on_row: None,
     };
     let (film, _) = render_region(&scene, &opts, full, hooks)

@@ -18,7 +18,7 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use crate::error::{Error, Result};
-use crate::scene_file::Overrides;
+use crate::description::Overrides;
 use inputs::TestSpec;
 use metrics::{Check, Metrics};
 use shadows::Breakdown;
@@ -341,7 +341,7 @@ fn silhouette_map(obj: &[f32], w: usize, h: usize) -> Vec<bool> {
 }
 
 fn num(x: f64) -> String {
-    crate::diff::fmt_num(x)
+    crate::cmd::diff::fmt_num(x)
 }
 
 /// The text report.
