@@ -44,6 +44,8 @@ pub struct RayCounts {
 pub struct LightSample {
     /// spot·att·(ka·La + V·(diffuse + specular)).
     pub contribution: Vec3A,
+    /// The same with V = 1: as if nothing blocked the light.
+    pub unshadowed: Vec3A,
     pub class: ShadowClass,
     /// The object that blocked the shadow ray (class `Cast`).
     pub occluder: Option<u32>,
@@ -57,6 +59,7 @@ impl Default for LightSample {
     fn default() -> Self {
         LightSample {
             contribution: Vec3A::ZERO,
+            unshadowed: Vec3A::ZERO,
             class: ShadowClass::None,
             occluder: None,
             terms: LightTerms::default(),
@@ -76,6 +79,8 @@ pub struct SampleHit {
     /// The shading normal, facing the viewer when lighting is two-sided.
     pub n: Vec3A,
     pub v: Vec3A,
+    /// The object hit.
+    pub object: u32,
 }
 
 /// A primary sample shaded up to its shadow rays ([`Frame::prepare`]).
@@ -87,6 +92,7 @@ pub(super) struct PendingHit {
     pub(super) p: Vec3A,
     pub(super) n: Vec3A,
     pub(super) v: Vec3A,
+    pub(super) object: u32,
 }
 
 /// One light at a [`PendingHit`].

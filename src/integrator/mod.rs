@@ -267,10 +267,11 @@ impl<'a> Frame<'a> {
             if !layers {
                 continue;
             }
-            sums.add_hit(&hit.terms, f, fog_part, hit.t, hit.p, hit.n);
+            sums.add_hit(&hit.terms, f, fog_part, hit.t, hit.p, hit.n, hit.object);
             if self.layout.per_light {
                 for (i, ls) in lights.iter().enumerate() {
-                    sums.add_light(i, ls.class, ls.contribution * f, ls.occluder);
+                    let parts = [ls.contribution, ls.unshadowed, ls.terms.ambient].map(|c| c * f);
+                    sums.add_light(i, ls.class, parts, ls.occluder);
                 }
             }
         }
@@ -384,6 +385,7 @@ impl<'a> Frame<'a> {
             p: sp.p,
             n: sp.n_shade,
             v,
+            object: sp.object,
         })
     }
 
@@ -418,6 +420,7 @@ impl<'a> Frame<'a> {
             if layers_on {
                 lights[i] = LightSample {
                     contribution: lt.with_visibility(vis),
+                    unshadowed: lt.with_visibility(1.0),
                     class,
                     occluder,
                     terms: LightTerms {
@@ -435,6 +438,7 @@ impl<'a> Frame<'a> {
             p: h.p,
             n: h.n,
             v: h.v,
+            object: h.object,
         }
     }
 }
