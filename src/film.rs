@@ -24,8 +24,9 @@ pub struct Film {
     pub width: u32,
     pub height: u32,
     pub rgba: Vec<[f32; 4]>,
-    /// Extra channels (AOV layers) by EXR channel name, each a row-major plane.
-    pub layers: Vec<(String, Vec<f32>)>,
+    /// Extra channels (AOV layers) by EXR channel name, each a row-major plane; names unique and
+    /// none of R, G, B, A ([`Film::add_layer`] refuses the rest).
+    layers: Vec<(String, Vec<f32>)>,
 }
 
 impl Film {
@@ -34,6 +35,43 @@ impl Film {
             width,
             height,
             rgba: vec![[0.0; 4]; width as usize * height as usize],
+            layers: Vec::new(),
+        }
+    }
+
+    /// Adds the layer `name` with its row-major plane. Refuses a name the film already has (or R, G,
+    /// B, A, the beauty's channels) and a plane of another size than the image's.
+    pub fn add_layer(&mut self, name: &str, plane: Vec<f32>) -> std::result::Result<(), String> {
+        if ["R", "G", "B", "A"].contains(&name) || self.layer(name).is_some() {
+            return Err(format!("the film already has a channel named {name}"));
+        }
+        let pixels = self.width as usize * self.height as usize;
+        if plane.len() != pixels {
+            return Err(format!(
+                "layer {name} has {} values for {pixels} pixels",
+                plane.len()
+            ));
+        }
+        self.layers.push((name.to_string(), plane));
+        Ok(())
+    }
+
+    /// The layers in the order they were added: (EXR channel name, plane).
+    pub fn layers(&self) -> &[(String, Vec<f32>)] {
+        &self.layers
+    }
+
+    /// The layers' planes, to write pixels into (names and sizes stay as they are).
+    pub fn layer_planes_mut(&mut self) -> impl Iterator<Item = &mut [f32]> {
+        self.layers.iter_mut().map(|(_, v)| v.as_mut_slice())
+    }
+
+    /// The same image without its layers.
+    pub fn beauty(&self) -> Film {
+        Film {
+            width: self.width,
+            height: self.height,
+            rgba: self.rgba.clone(),
             layers: Vec::new(),
         }
     }
@@ -126,7 +164,7 @@ pub fn stage_exr_placed(
         AnyChannel::new("B", plane(2)?),
         AnyChannel::new("A", plane(3)?),
     ];
-    for (name, data) in &film.layers {
+    for (name, data) in film.layers() {
         let mut v = try_vec(path, data.len())?;
         v.extend_from_slice(data);
         list.push(AnyChannel::new(name.as_str(), FlatSamples::F32(v)));
@@ -555,4 +593,23 @@ pub fn read_place(path: &Path) -> Result<ExrPlace> {
         ints,
         texts,
     })
+}
+
+#[cfg(test)]
+mod layer_tests {
+    use super::Film;
+
+    /// Layers are held by name: a second layer of the same name, one named like a beauty channel,
+    /// and a plane of the wrong size are refused, and nothing is added.
+    #[test]
+    fn the_film_refuses_duplicate_and_misfit_layers() {
+        let mut f = Film::new(3, 2);
+        assert_eq!(f.add_layer("depth", vec![1.0; 6]), Ok(()));
+        assert!(f.add_layer("depth", vec![2.0; 6]).is_err());
+        assert!(f.add_layer("R", vec![2.0; 6]).is_err());
+        assert!(f.add_layer("normal.X", vec![2.0; 5]).is_err());
+        assert_eq!(f.layers().len(), 1);
+        assert_eq!(f.layer("depth"), Some(&[1.0f32; 6][..]));
+        assert!(f.beauty().layers().is_empty());
+    }
 }

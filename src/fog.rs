@@ -18,10 +18,29 @@ use glam::Vec3A;
 
 use crate::description::{FogDesc, FogModeDesc};
 
+/// GL's fog factor f of the eye distance z: linear (end − z)/(end − start), exp e^(−density·z),
+/// exp2 e^(−(density·z)²).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FogMode {
+    Linear,
+    Exp,
+    Exp2,
+}
+
+impl From<FogModeDesc> for FogMode {
+    fn from(d: FogModeDesc) -> FogMode {
+        match d {
+            FogModeDesc::Linear => FogMode::Linear,
+            FogModeDesc::Exp => FogMode::Exp,
+            FogModeDesc::Exp2 => FogMode::Exp2,
+        }
+    }
+}
+
 /// Compiled fog settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Fog {
-    pub mode: FogModeDesc,
+    pub mode: FogMode,
     pub color: Vec3A,
     pub start: f32,
     pub end: f32,
@@ -63,7 +82,7 @@ impl Fog {
             return Err(format!("density must be ≥ 0, got {density}"));
         }
         Ok(Fog {
-            mode: desc.mode,
+            mode: desc.mode.into(),
             color: Vec3A::new(
                 desc.color[0].f32(),
                 desc.color[1].f32(),
@@ -80,15 +99,15 @@ impl Fog {
     #[inline]
     pub fn factor(&self, z: f32) -> f32 {
         let f = match self.mode {
-            FogModeDesc::Linear => {
+            FogMode::Linear => {
                 if z.is_infinite() {
                     0.0
                 } else {
                     (self.end - z) / (self.end - self.start)
                 }
             }
-            FogModeDesc::Exp => (-self.density * z).exp(),
-            FogModeDesc::Exp2 => {
+            FogMode::Exp => (-self.density * z).exp(),
+            FogMode::Exp2 => {
                 let dz = self.density * z;
                 (-(dz * dz)).exp()
             }

@@ -23,7 +23,27 @@ use crate::description::{MaterialDesc, vec3a};
 /// How a mesh is shaded: `Flat` (the equation once per face, at its centroid, with the face normal),
 /// `Gouraud` (once per vertex, colours interpolated) or `Phong` (normals interpolated, the equation at
 /// every hit). Analytic spheres and planes are always Phong-shaded.
-pub type ShadingMode = crate::description::ShadingDesc;
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum ShadingMode {
+    /// One normal per face; the equation once per face, at its centroid.
+    Flat,
+    /// The equation once per vertex; colours interpolated.
+    Gouraud,
+    /// Normals interpolated; the equation at every hit.
+    #[default]
+    Phong,
+}
+
+impl From<crate::description::ShadingDesc> for ShadingMode {
+    fn from(d: crate::description::ShadingDesc) -> ShadingMode {
+        use crate::description::ShadingDesc;
+        match d {
+            ShadingDesc::Flat => ShadingMode::Flat,
+            ShadingDesc::Gouraud => ShadingMode::Gouraud,
+            ShadingDesc::Phong => ShadingMode::Phong,
+        }
+    }
+}
 
 /// A material with OpenGL's parameter names; colours per RGB channel, unclamped.
 #[derive(Clone, Copy, Debug, PartialEq)]

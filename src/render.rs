@@ -194,10 +194,8 @@ fn render_rows(
     progress.finish();
     // 3. Interleaved layer samples → one plane per EXR channel.
     for (c, name) in frame.layout.names.iter().enumerate() {
-        film.layers.push((
-            name.clone(),
-            aov.iter().skip(c).step_by(nch).copied().collect(),
-        ));
+        film.add_layer(name, aov.iter().skip(c).step_by(nch).copied().collect())
+            .expect("a layout's channel names are unique (Aov::parse_list dedups the layers)");
     }
     let stats = RenderStats {
         primary_rays: primary.into_inner(),

@@ -33,7 +33,7 @@ type FilmBits = (Vec<[u32; 4]>, Vec<(String, Vec<u32>)>);
 fn bits(film: &Film) -> FilmBits {
     (
         film.rgba.iter().map(|p| p.map(f32::to_bits)).collect(),
-        film.layers
+        film.layers()
             .iter()
             .map(|(n, v)| (n.clone(), v.iter().map(|x| x.to_bits()).collect()))
             .collect(),

@@ -87,7 +87,7 @@ fn film_hash(film: &Film) -> u64 {
             eat(&v.to_bits().to_le_bytes());
         }
     }
-    for (name, values) in &film.layers {
+    for (name, values) in film.layers() {
         eat(&(name.len() as u64).to_le_bytes());
         eat(name.as_bytes());
         eat(&(values.len() as u64).to_le_bytes());
@@ -110,9 +110,7 @@ fn image_name(rel: &str) -> String {
 }
 
 fn beauty_only(film: &Film) -> Film {
-    let mut f = film.clone();
-    f.layers.clear();
-    f
+    film.beauty()
 }
 
 fn read_table() -> BTreeMap<String, String> {

@@ -67,8 +67,8 @@ fn assert_same_bits(a: &Film, b: &Film, what: &str) {
     for (i, (pa, pb)) in a.rgba.iter().zip(&b.rgba).enumerate() {
         assert_eq!(bits(pa), bits(pb), "{what}: pixel {i}: {pa:?} vs {pb:?}");
     }
-    assert_eq!(a.layers.len(), b.layers.len(), "{what}: layer count");
-    for ((na, la), (nb, lb)) in a.layers.iter().zip(&b.layers) {
+    assert_eq!(a.layers().len(), b.layers().len(), "{what}: layer count");
+    for ((na, la), (nb, lb)) in a.layers().iter().zip(b.layers()) {
         assert_eq!(na, nb);
         if let Some(i) = (0..la.len()).find(|&i| la[i].to_bits() != lb[i].to_bits()) {
             panic!("{what}: layer {na} pixel {i}: {} vs {}", la[i], lb[i]);

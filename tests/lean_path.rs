@@ -138,7 +138,7 @@ fn scene_text(rng: &mut Rng, far: bool) -> String {
 fn bits(film: &Film) -> (Vec<[u32; 4]>, usize) {
     (
         film.rgba.iter().map(|p| p.map(f32::to_bits)).collect(),
-        film.layers.len(),
+        film.layers().len(),
     )
 }
 

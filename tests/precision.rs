@@ -32,7 +32,7 @@ fn render_classes(scene: &RScene) -> Film {
     );
     let film = render_with(&compile(&toml), 2);
     assert_all_finite(&film);
-    for (name, values) in &film.layers {
+    for (name, values) in film.layers() {
         assert!(values.iter().all(|v| v.is_finite()), "layer {name}");
     }
     film

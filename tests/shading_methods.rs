@@ -474,7 +474,7 @@ fn layer_channel_names() {
         "light1.occluder",
     ];
     let film = render_opts(&scene, &all, None);
-    let names: Vec<&str> = film.layers.iter().map(|(n, _)| n.as_str()).collect();
+    let names: Vec<&str> = film.layers().iter().map(|(n, _)| n.as_str()).collect();
     let want = [
         "emission.R",
         "emission.G",
@@ -507,7 +507,7 @@ fn layer_channel_names() {
     ];
     assert_eq!(names, want);
     // Nothing is allocated that was not asked for.
-    assert!(render_opts(&scene, &[], None).layers.is_empty());
+    assert!(render_opts(&scene, &[], None).layers().is_empty());
     assert!(Aov::parse("light2", 2).is_err());
     assert!(Aov::parse("light01", 2).is_err());
     assert!(Aov::parse("light0.colour", 2).is_err());

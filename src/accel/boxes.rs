@@ -5,7 +5,7 @@ use glam::Vec3A;
 use super::bvh::{DIR_SCALE, INV_DIR_SCALE, Tree, bvh_ray};
 use super::lanes::Portable;
 #[cfg(target_arch = "x86_64")]
-use super::lanes::{self, with_avx2, with_avx512};
+use super::lanes::{self};
 use super::walk;
 use crate::geometry::Ray;
 use crate::util::cpu::Kernel;

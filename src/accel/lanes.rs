@@ -557,9 +557,9 @@ macro_rules! dispatch {
             #[cfg(target_arch = "x86_64")]
             Kernel::Sse2 => dispatch!(@arm $l = lanes::Sse2, $body),
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 => dispatch!(@arm $l = lanes::Avx2, with_avx2(#[inline(always)] || $body)),
+            Kernel::Avx2 => dispatch!(@arm $l = lanes::Avx2, $crate::util::cpu::with_avx2(#[inline(always)] || $body)),
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx512 => dispatch!(@arm $l = lanes::Avx512, with_avx512(#[inline(always)] || $body)),
+            Kernel::Avx512 => dispatch!(@arm $l = lanes::Avx512, $crate::util::cpu::with_avx512(#[inline(always)] || $body)),
             _ => dispatch!(@arm $l = Portable, $body),
         }
     }};
@@ -570,26 +570,4 @@ macro_rules! dispatch {
             $e
         }
     }};
-}
-
-/// Runs `f` inside a function compiled with AVX2 enabled, so that `f` (inlined) is too.
-///
-/// # Safety
-/// The CPU must have AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline]
-pub(super) unsafe fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
-    f()
-}
-
-/// Runs `f` inside a function compiled with AVX-512F/BW/VL enabled.
-///
-/// # Safety
-/// The CPU must have AVX-512F, BW and VL.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,avx512f,avx512bw,avx512vl")]
-#[inline]
-pub(super) unsafe fn with_avx512<R>(f: impl FnOnce() -> R) -> R {
-    f()
 }

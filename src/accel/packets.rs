@@ -14,9 +14,6 @@ use crate::util::cpu::Kernel;
 #[cfg(debug_assertions)]
 use {super::bvh::bvh_ray, crate::geometry::WatertightRay};
 
-#[cfg(target_arch = "x86_64")]
-use super::lanes::{with_avx2, with_avx512};
-
 /// Buffers reused by the packet queries.
 pub struct PacketScratch {
     /// The caller's indices of the rays left for grouping (those of runs that mix groups).

@@ -15,9 +15,6 @@ use super::walk;
 use crate::geometry::{Axes, Ray, WatertightRay};
 use crate::util::cpu::Kernel;
 
-#[cfg(target_arch = "x86_64")]
-use super::lanes::{with_avx2, with_avx512};
-
 /// A triangle's vertices.
 #[derive(Clone, Copy, Debug)]
 struct Tri {

@@ -446,9 +446,9 @@ pub fn oct_inv4(d: Vec3A) -> u32 {
 mod tests {
     use super::*;
     use crate::accel::bvh::{Tree, bvh_ray};
-    use crate::accel::lanes::Portable;
     #[cfg(target_arch = "x86_64")]
-    use crate::accel::lanes::{self, with_avx2, with_avx512};
+    use crate::accel::lanes;
+    use crate::accel::lanes::Portable;
     use crate::accel::rays::MAX_PACKET;
     use crate::geometry::Ray;
     use crate::util::cpu::Kernel;

@@ -7,6 +7,7 @@
 use glam::{DVec3, Vec3A};
 
 use crate::geometry::SHADOW_T_MAX_FRACTION;
+use crate::util::cpu::Kernel;
 
 /// Hits shaded together on the lean path; their lanes' arithmetic is written so that the compiler
 /// vectorises it (the same IEEE operations in the same order as the one-hit code, so the same bits).
@@ -120,8 +121,35 @@ pub(super) struct MaterialLanes {
     pub(super) kd_ld: Lanes3,
 }
 
+/// Evaluates `$call` (a call of an `#[inline(always)]` function) compiled for the instruction set
+/// `$wide`, through the crate's one pair of trampolines (`util::cpu::with_avx2`/`with_avx512`).
+macro_rules! wide_call {
+    ($wide:expr, $call:expr) => {
+        match $wide {
+            Wide::Base => $call,
+            // SAFETY: a `Wide::Avx2` or `Wide::Avx512` comes only from `Wide::for_kernel` of a
+            // `Kernel` that `util::cpu` found this CPU able to run (AVX2; AVX-512F/BW/VL/DQ).
+            #[cfg(target_arch = "x86_64")]
+            Wide::Avx2 => unsafe {
+                crate::util::cpu::with_avx2(
+                    #[inline(always)]
+                    || $call,
+                )
+            },
+            #[cfg(target_arch = "x86_64")]
+            Wide::Avx512 => unsafe {
+                crate::util::cpu::with_avx512(
+                    #[inline(always)]
+                    || $call,
+                )
+            },
+        }
+    };
+}
+pub(super) use wide_call;
+
 /// The instruction set the lanes are compiled for, chosen once per render to match the scene's ray
-/// kernel ([`Wide::for_kernel`]; so `PHONGRT_KERNEL` and `Scene::set_kernel` pick both). Every choice
+/// kernel ([`Wide::for_kernel`] of `Scene::kernel`; so `PHONGRT_KERNEL` and `Scene::set_kernel` pick both). Every choice
 /// gives the same bits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(super) enum Wide {
@@ -144,61 +172,32 @@ impl Wide {
         }
     }
 
-    /// The sets this CPU can run, narrowest first.
+    /// The sets this CPU can run, narrowest first (from the one CPU probe, [`Kernel::available_all`]).
     pub(super) fn available() -> Vec<Wide> {
-        #[allow(unused_mut)]
-        let mut v = vec![Wide::Base];
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                v.push(Wide::Avx2);
-            }
-            if Wide::has_avx512() {
-                v.push(Wide::Avx512);
-            }
-        }
+        let mut v: Vec<Wide> = Kernel::available_all()
+            .into_iter()
+            .map(Wide::for_kernel)
+            .collect();
+        v.dedup();
         v
     }
 
-    #[cfg(target_arch = "x86_64")]
-    pub(super) fn has_avx512() -> bool {
-        std::arch::is_x86_feature_detected!("avx512f")
-            && std::arch::is_x86_feature_detected!("avx512vl")
-            && std::arch::is_x86_feature_detected!("avx512bw")
-            && std::arch::is_x86_feature_detected!("avx512dq")
-            && std::arch::is_x86_feature_detected!("avx2")
-    }
-
-    /// The set that matches the ray kernel named `kernel` (the scene's, see `Scene::kernel`): the
-    /// baseline for `portable` and `sse2`, AVX2 for `avx2`, AVX-512 for `avx512` where the CPU
-    /// also has AVX-512DQ (the lanes' 64-bit multiplies), else AVX2.
-    pub(super) fn for_kernel(kernel: &str) -> Wide {
-        #[cfg(target_arch = "x86_64")]
-        {
-            match kernel {
-                "avx512" if Wide::has_avx512() => Wide::Avx512,
-                "avx512" | "avx2" => Wide::Avx2,
-                _ => Wide::Base,
-            }
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            let _ = kernel;
-            Wide::Base
+    /// The set that matches the ray kernel `kernel` (the scene's, see `Scene::kernel`): the
+    /// baseline for portable and SSE2, AVX2 for AVX2, AVX-512 for AVX-512.
+    pub(super) fn for_kernel(kernel: Kernel) -> Wide {
+        match kernel {
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => Wide::Avx2,
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => Wide::Avx512,
+            _ => Wide::Base,
         }
     }
 
     /// [`point_terms`] compiled for this instruction set.
     #[inline]
     pub(super) fn point_terms(self, m: &MaterialLanes, out: &mut LightLanes, ambient: &mut Lanes3) {
-        match self {
-            Wide::Base => point_terms(m, out, ambient),
-            // SAFETY: `detect` picks these only where the CPU has the features.
-            #[cfg(target_arch = "x86_64")]
-            Wide::Avx2 => unsafe { point_terms_avx2(m, out, ambient) },
-            #[cfg(target_arch = "x86_64")]
-            Wide::Avx512 => unsafe { point_terms_avx512(m, out, ambient) },
-        }
+        wide_call!(self, point_terms(m, out, ambient))
     }
 
     /// [`shade_lanes`] compiled for this instruction set.
@@ -211,51 +210,8 @@ impl Wide {
         normals: &mut NormalLanes,
         out: &mut [LightLanes],
     ) {
-        match self {
-            Wide::Base => shade_lanes(s, two_sided, lights, normals, out),
-            // SAFETY: `detect` picks these only where the CPU has the features.
-            #[cfg(target_arch = "x86_64")]
-            Wide::Avx2 => unsafe { shade_lanes_avx2(s, two_sided, lights, normals, out) },
-            #[cfg(target_arch = "x86_64")]
-            Wide::Avx512 => unsafe { shade_lanes_avx512(s, two_sided, lights, normals, out) },
-        }
+        wide_call!(self, shade_lanes(s, two_sided, lights, normals, out))
     }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-pub(super) fn shade_lanes_avx2(
-    s: &SurfLanes,
-    two_sided: bool,
-    lights: &[Option<PointLight>],
-    normals: &mut NormalLanes,
-    out: &mut [LightLanes],
-) {
-    shade_lanes(s, two_sided, lights, normals, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq,avx2")]
-pub(super) fn shade_lanes_avx512(
-    s: &SurfLanes,
-    two_sided: bool,
-    lights: &[Option<PointLight>],
-    normals: &mut NormalLanes,
-    out: &mut [LightLanes],
-) {
-    shade_lanes(s, two_sided, lights, normals, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-pub(super) fn point_terms_avx2(m: &MaterialLanes, out: &mut LightLanes, ambient: &mut Lanes3) {
-    point_terms(m, out, ambient)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq,avx2")]
-pub(super) fn point_terms_avx512(m: &MaterialLanes, out: &mut LightLanes, ambient: &mut Lanes3) {
-    point_terms(m, out, ambient)
 }
 
 /// One point light's terms at every lane from its [`point_light_lanes`] values, as `eval_light64`

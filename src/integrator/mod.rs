@@ -90,7 +90,7 @@ impl<'a> Frame<'a> {
             illustrate,
             features,
             lean,
-            wide: Wide::for_kernel(scene.kernel().name()),
+            wide: Wide::for_kernel(scene.kernel()),
         }
     }
 

@@ -2,7 +2,7 @@
 //! directions (`SampleGrid::position` and `Camera::perspective_dirs`, the same operations as one
 //! sample at a time), appended to rows, compiled for the baseline, AVX2 and AVX-512 ([`Wide`]).
 
-use super::lanes::{LANES, Lanes3, Wide};
+use super::lanes::{LANES, Lanes3, Wide, wide_call};
 use super::sampling::{SampleGrid, SampleLanes};
 use crate::scene::Scene;
 
@@ -16,14 +16,7 @@ impl Wide {
         pixels: &[(u32, u32)],
         dirs: &mut [Vec<f32>; 3],
     ) {
-        match self {
-            Wide::Base => primary_rays(scene, grid, pixels, dirs),
-            // SAFETY: `detect` picks these only where the CPU has the features.
-            #[cfg(target_arch = "x86_64")]
-            Wide::Avx2 => unsafe { primary_rays_avx2(scene, grid, pixels, dirs) },
-            #[cfg(target_arch = "x86_64")]
-            Wide::Avx512 => unsafe { primary_rays_avx512(scene, grid, pixels, dirs) },
-        }
+        wide_call!(self, primary_rays(scene, grid, pixels, dirs))
     }
 }
 
@@ -118,26 +111,4 @@ pub(super) fn primary_rays(
     if m > 0 {
         flush(scene, grid, m, &lanes, dirs);
     }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-pub(super) fn primary_rays_avx2(
-    scene: &Scene,
-    grid: &SampleGrid,
-    pixels: &[(u32, u32)],
-    dirs: &mut [Vec<f32>; 3],
-) {
-    primary_rays(scene, grid, pixels, dirs)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq,avx2")]
-pub(super) fn primary_rays_avx512(
-    scene: &Scene,
-    grid: &SampleGrid,
-    pixels: &[(u32, u32)],
-    dirs: &mut [Vec<f32>; 3],
-) {
-    primary_rays(scene, grid, pixels, dirs)
 }

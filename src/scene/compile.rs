@@ -156,7 +156,7 @@ fn compile_image(file: &SceneFile) -> Result<ImageSettings> {
         samples: im.samples,
         background: vec3a(im.background),
         output: im.output.as_deref().map(|o| file.resolve(o)),
-        shading: im.shading,
+        shading: im.shading.into(),
         aovs: Vec::new(),
     })
 }
@@ -263,7 +263,7 @@ fn compile_objects(
             ));
         }
         object_shading.push(match desc.kind {
-            ObjectKindDesc::Mesh => desc.shading.unwrap_or(default_shading),
+            ObjectKindDesc::Mesh => desc.shading.map_or(default_shading, ShadingMode::from),
             _ => ShadingMode::Phong,
         });
         let missing = |key: &str| e(format!("missing key `{key}`"));

@@ -13,7 +13,7 @@ pub enum Kernel {
     Sse2,
     /// 8 rays per instruction.
     Avx2,
-    /// AVX-512F/BW/VL: 16 rays per instruction.
+    /// AVX-512F/BW/VL/DQ (with AVX2): 16 rays per instruction.
     Avx512,
 }
 
@@ -42,6 +42,7 @@ impl Kernel {
                         && std::arch::is_x86_feature_detected!("avx512f")
                         && std::arch::is_x86_feature_detected!("avx512bw")
                         && std::arch::is_x86_feature_detected!("avx512vl")
+                        && std::arch::is_x86_feature_detected!("avx512dq")
                 }
             }
         }
@@ -92,4 +93,31 @@ impl Kernel {
         static K: OnceLock<Kernel> = OnceLock::new();
         *K.get_or_init(|| Kernel::from_env().unwrap_or_else(|m| panic!("{m}")))
     }
+}
+
+/// Runs `f` inside a function compiled with AVX2 enabled, so that `f` (forced inline:
+/// `with_avx2(#[inline(always)] || …)`) and what it inlines use AVX2. The one AVX2 trampoline of
+/// the crate: the ray kernels' `dispatch!` and the integrator's lanes both call it.
+///
+/// # Safety
+/// The CPU must have AVX2: call it only for [`Kernel::Avx2`] or [`Kernel::Avx512`] values, which
+/// [`Kernel::from_env`], [`Kernel::best`] and [`Kernel::available_all`] give only where
+/// [`Kernel::available`] found the features (and `set_kernel` asserts `available`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub unsafe fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
+    f()
+}
+
+/// [`with_avx2`] for AVX-512F/BW/VL/DQ (with AVX2).
+///
+/// # Safety
+/// The CPU must have those features: call it only for a [`Kernel::Avx512`] value (see
+/// [`with_avx2`] for where such values come from).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx512f,avx512bw,avx512vl,avx512dq")]
+#[inline]
+pub unsafe fn with_avx512<R>(f: impl FnOnce() -> R) -> R {
+    f()
 }

@@ -239,12 +239,12 @@ pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()>
                 full = Some((img_w, img_h, tile.grid, hash.clone()));
                 film = Film::new(img_w, img_h);
                 // Layers (AOVs) travel with the tiles: every channel besides R, G, B, A.
-                film.layers = data
-                    .channels
-                    .iter()
-                    .filter(|(n, _)| !["R", "G", "B", "A"].contains(&n.as_str()))
-                    .map(|(n, _)| (n.clone(), vec![0.0; img_w as usize * img_h as usize]))
-                    .collect();
+                for (n, _) in &data.channels {
+                    if !["R", "G", "B", "A"].contains(&n.as_str()) {
+                        film.add_layer(n, vec![0.0; img_w as usize * img_h as usize])
+                            .map_err(|m| Error::input(path, m))?;
+                    }
+                }
                 owner = vec![u32::MAX; img_w as usize * img_h as usize];
                 header = place
                     .texts
@@ -323,7 +323,7 @@ pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()>
             v.sort();
             v
         };
-        let mut want: Vec<String> = film.layers.iter().map(|(n, _)| n.clone()).collect();
+        let mut want: Vec<String> = film.layers().iter().map(|(n, _)| n.clone()).collect();
         want.sort();
         if names(&data) != want {
             return Err(Error::input(
@@ -337,7 +337,7 @@ pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()>
             ));
         }
         let layer_src: Vec<&[f32]> = film
-            .layers
+            .layers()
             .iter()
             .map(|(n, _)| data.channel(n).unwrap_or(&[]))
             .collect();
@@ -362,8 +362,8 @@ pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()>
                     planes[2][src],
                     planes[3][src],
                 ];
-                for (layer, src_plane) in film.layers.iter_mut().zip(&layer_src) {
-                    layer.1[at] = src_plane[src];
+                for (plane, src_plane) in film.layer_planes_mut().zip(&layer_src) {
+                    plane[at] = src_plane[src];
                 }
             }
         }
