@@ -121,32 +121,38 @@ pub(super) struct MaterialLanes {
     pub(super) kd_ld: Lanes3,
 }
 
-/// Evaluates `$call` (a call of an `#[inline(always)]` function) compiled for the instruction set
-/// `$wide`, through the crate's one pair of trampolines (`util::cpu::with_avx2`/`with_avx512`).
-macro_rules! wide_call {
-    ($wide:expr, $call:expr) => {
-        match $wide {
-            Wide::Base => $call,
-            // SAFETY: a `Wide::Avx2` or `Wide::Avx512` comes only from `Wide::for_kernel` of a
-            // `Kernel` that `util::cpu` found this CPU able to run (AVX2; AVX-512F/BW/VL/DQ).
+/// Defines the `Wide` method `$name(self, args)` that runs `$f(args)` (an `#[inline(always)]`
+/// function) compiled for the instruction set `self`: the baseline, or inside a function compiled
+/// for AVX2 or AVX-512, so that `$f` inlined into it uses those instructions. The crate's one
+/// generator of per-instruction-set copies of the integrator's lanes.
+macro_rules! wide_fn {
+    ($(#[$doc:meta])* $name:ident => $f:ident($($a:ident: $t:ty),* $(,)?)) => {
+        $(#[$doc])*
+        #[inline]
+        pub(super) fn $name(self, $($a: $t),*) {
             #[cfg(target_arch = "x86_64")]
-            Wide::Avx2 => unsafe {
-                crate::util::cpu::with_avx2(
-                    #[inline(always)]
-                    || $call,
-                )
-            },
+            #[target_feature(enable = "avx2")]
+            fn avx2($($a: $t),*) {
+                $f($($a),*)
+            }
             #[cfg(target_arch = "x86_64")]
-            Wide::Avx512 => unsafe {
-                crate::util::cpu::with_avx512(
-                    #[inline(always)]
-                    || $call,
-                )
-            },
+            #[target_feature(enable = "avx2,avx512f,avx512bw,avx512vl,avx512dq")]
+            fn avx512($($a: $t),*) {
+                $f($($a),*)
+            }
+            match self {
+                Wide::Base => $f($($a),*),
+                // SAFETY: a `Wide::Avx2` or `Wide::Avx512` comes only from `Wide::for_kernel` of
+                // a `Kernel` that `util::cpu` found this CPU able to run (AVX2; AVX-512F/BW/VL/DQ).
+                #[cfg(target_arch = "x86_64")]
+                Wide::Avx2 => unsafe { avx2($($a),*) },
+                #[cfg(target_arch = "x86_64")]
+                Wide::Avx512 => unsafe { avx512($($a),*) },
+            }
         }
     };
 }
-pub(super) use wide_call;
+pub(super) use wide_fn;
 
 /// The instruction set the lanes are compiled for, chosen once per render to match the scene's ray
 /// kernel ([`Wide::for_kernel`] of `Scene::kernel`; so `PHONGRT_KERNEL` and `Scene::set_kernel` pick both). Every choice
@@ -194,24 +200,21 @@ impl Wide {
         }
     }
 
-    /// [`point_terms`] compiled for this instruction set.
-    #[inline]
-    pub(super) fn point_terms(self, m: &MaterialLanes, out: &mut LightLanes, ambient: &mut Lanes3) {
-        wide_call!(self, point_terms(m, out, ambient))
-    }
+    wide_fn!(
+        /// [`point_terms`] compiled for this instruction set.
+        point_terms => point_terms(m: &MaterialLanes, out: &mut LightLanes, ambient: &mut Lanes3)
+    );
 
-    /// [`shade_lanes`] compiled for this instruction set.
-    #[inline]
-    pub(super) fn shade_lanes(
-        self,
-        s: &SurfLanes,
-        two_sided: bool,
-        lights: &[Option<PointLight>],
-        normals: &mut NormalLanes,
-        out: &mut [LightLanes],
-    ) {
-        wide_call!(self, shade_lanes(s, two_sided, lights, normals, out))
-    }
+    wide_fn!(
+        /// [`shade_lanes`] compiled for this instruction set.
+        shade_lanes => shade_lanes(
+            s: &SurfLanes,
+            two_sided: bool,
+            lights: &[Option<PointLight>],
+            normals: &mut NormalLanes,
+            out: &mut [LightLanes],
+        )
+    );
 }
 
 /// One point light's terms at every lane from its [`point_light_lanes`] values, as `eval_light64`

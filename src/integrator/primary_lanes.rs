@@ -2,22 +2,20 @@
 //! directions (`SampleGrid::position` and `Camera::perspective_dirs`, the same operations as one
 //! sample at a time), appended to rows, compiled for the baseline, AVX2 and AVX-512 ([`Wide`]).
 
-use super::lanes::{LANES, Lanes3, Wide, wide_call};
+use super::lanes::{LANES, Lanes3, Wide, wide_fn};
 use super::sampling::{SampleGrid, SampleLanes};
 use crate::scene::Scene;
 
 impl Wide {
-    /// [`primary_rays`] compiled for this instruction set.
-    #[inline]
-    pub(super) fn primary_rays(
-        self,
-        scene: &Scene,
-        grid: &SampleGrid,
-        pixels: &[(u32, u32)],
-        dirs: &mut [Vec<f32>; 3],
-    ) {
-        wide_call!(self, primary_rays(scene, grid, pixels, dirs))
-    }
+    wide_fn!(
+        /// [`primary_rays`] compiled for this instruction set.
+        primary_rays => primary_rays(
+            scene: &Scene,
+            grid: &SampleGrid,
+            pixels: &[(u32, u32)],
+            dirs: &mut [Vec<f32>; 3],
+        )
+    );
 }
 
 /// The primary directions of the samples in `lanes`: [`SampleGrid::position`] in lanes, then
