@@ -3,11 +3,8 @@
 //!
 //! The reference knows, per pixel and light i, its contribution as rendered C_i (`light<i>`), as if
 //! unblocked U_i (`light<i>.unshadowed`) and as if blocked A_i (`light<i>.ambient`). Giving light i
-//! one of three states changes the reference's pixel B by
-//!
-//!     keep: 0        lit: U_i − C_i        blocked: A_i − C_i
-//!
-//! and a pattern (one state per light) predicts B + Σ_i δ_i. The pattern chosen is the one whose
+//! one of three states changes the reference's pixel B by δ_i: 0 to keep it, U_i − C_i for lit,
+//! A_i − C_i for blocked. A pattern (one state per light) predicts B + Σ_i δ_i. The pattern chosen is the one whose
 //! prediction is nearest the test pixel T (squared distance over R, G, B), each light not kept
 //! costing tol² more so that a change is taken only when it explains the difference; a state whose
 //! change is at most the tolerance in every channel is the same as keeping. Exhaustive over all
