@@ -47,7 +47,36 @@ pub enum LightKind {
         cos_cutoff: f32,
         exponent: f32,
         cone: bool,
+        /// glTF's smooth falloff between an inner and the outer cone instead of GL's exponent.
+        smooth: Option<SmoothCone>,
     },
+}
+
+/// glTF's spot falloff (`KHR_lights_punctual`): with cd = cos of the angle from the axis,
+/// `scale = 1 / max(0.001, cos_inner − cos_outer)`, `offset = −cos_outer · scale`, the factor is
+/// `clamp(cd · scale + offset, 0, 1)²`. In f64 (the constants of the spec's formula).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SmoothCone {
+    pub scale: f64,
+    pub offset: f64,
+}
+
+impl SmoothCone {
+    /// The cone between half angles `inner` and `outer` (radians).
+    pub fn new(inner: f64, outer: f64) -> SmoothCone {
+        let scale = 1.0 / (inner.cos() - outer.cos()).max(0.001);
+        SmoothCone {
+            scale,
+            offset: -outer.cos() * scale,
+        }
+    }
+
+    /// The factor at cd = cos(angle from the axis).
+    #[inline]
+    pub fn factor(&self, cd: f64) -> f64 {
+        let s = (cd * self.scale + self.offset).clamp(0.0, 1.0);
+        s * s
+    }
 }
 
 /// A compiled light.
@@ -59,6 +88,8 @@ pub struct Light {
     pub specular: Vec3A,
     /// [constant, linear, quadratic]
     pub attenuation: [f32; 3],
+    /// Point and spot lights: glTF's range window clamp(1 − (d/range)⁴, 0, 1)² on the attenuation.
+    pub range: Option<f64>,
     pub shadows: bool,
     /// The position (point, spot) or unit direction toward the light (directional) and the unit
     /// cone axis (spot) in f64, in render coordinates; the f32 values in `kind` are their roundings.
@@ -139,7 +170,10 @@ impl Light {
             Some(true) => {
                 let w = (position - p).as_dvec3();
                 let cos64 = -w.dot(self.axis64()) / w.length();
-                cos64.max(0.0).powf(exponent as f64) as f32
+                match self.smooth() {
+                    Some(c) => c.factor(cos64) as f32,
+                    None => cos64.max(0.0).powf(exponent as f64) as f32,
+                }
             }
             Some(false) => 0.0,
         };
@@ -181,7 +215,10 @@ impl Light {
         };
         let spot = match self.inside_cone(|| toward(p, position).0) {
             None => 1.0,
-            Some(true) => (-l.dot(self.exact_axis())).max(0.0).powf(exponent as f64),
+            Some(true) => match self.smooth() {
+                Some(c) => c.factor(-l.dot(self.exact_axis())),
+                None => (-l.dot(self.exact_axis())).max(0.0).powf(exponent as f64),
+            },
             Some(false) => 0.0,
         };
         Incident64 {
@@ -220,6 +257,29 @@ impl Light {
         }
     }
 
+    /// The smooth cone of a glTF spot.
+    #[inline]
+    fn smooth(&self) -> Option<SmoothCone> {
+        match self.kind {
+            LightKind::Spot { smooth, .. } => smooth,
+            _ => None,
+        }
+    }
+
+    /// glTF's range window at distance `d`: clamp(1 − (d/range)⁴, 0, 1)², 1 without a range.
+    #[inline]
+    pub fn window(&self, d: f64) -> f64 {
+        match self.range {
+            None => 1.0,
+            Some(r) => {
+                let x = d / r;
+                let x2 = x * x;
+                let w = (1.0 - x2 * x2).clamp(0.0, 1.0);
+                w * w
+            }
+        }
+    }
+
     /// The spot axis widened to f64 (as the f32 spot factor's f64 value uses it).
     #[inline]
     fn axis64(&self) -> DVec3 {
@@ -250,6 +310,10 @@ impl Light {
     #[inline]
     fn attenuate64(&self, d: f64) -> f64 {
         let [c, l, q] = self.attenuation;
+        if self.range.is_some() {
+            let denom = c as f64 + d * (l as f64 + d * q as f64);
+            return if denom > 0.0 { self.window(d) / denom } else { 0.0 };
+        }
         if c == 1.0 && l == 0.0 && q == 0.0 {
             return 1.0;
         }
@@ -260,6 +324,9 @@ impl Light {
     /// 1/(c + l·d + q·d²), or 0 where the denominator is 0 (only possible at d = 0 with c = 0).
     #[inline]
     fn attenuate(&self, d: f32) -> f32 {
+        if self.range.is_some() {
+            return self.attenuate64(d as f64) as f32;
+        }
         let [c, l, q] = self.attenuation;
         if c == 1.0 && l == 0.0 && q == 0.0 {
             return 1.0;
@@ -274,6 +341,9 @@ impl Light {
     /// per-kind `match`.
     #[inline]
     pub fn point_source(&self) -> Option<(Vec3A, DVec3)> {
+        if self.range.is_some() {
+            return None;
+        }
         let position = match self.kind {
             LightKind::Directional { .. } => return None,
             LightKind::Spot { cone: true, .. } => return None,
@@ -327,13 +397,15 @@ impl Light {
         };
         let allowed: &[&str] = match desc.kind {
             LightKindDesc::Directional => &["direction"],
-            LightKindDesc::Point => &["position", "attenuation"],
+            LightKindDesc::Point => &["position", "attenuation", "range"],
             LightKindDesc::Spot => &[
                 "position",
                 "direction",
                 "attenuation",
                 "spot_cutoff",
                 "spot_exponent",
+                "spot_inner_cutoff",
+                "range",
             ],
             LightKindDesc::Headlight => &["attenuation"],
         };
@@ -343,6 +415,8 @@ impl Light {
             ("attenuation", desc.attenuation.is_some()),
             ("spot_cutoff", desc.spot_cutoff.is_some()),
             ("spot_exponent", desc.spot_exponent.is_some()),
+            ("spot_inner_cutoff", desc.spot_inner_cutoff.is_some()),
+            ("range", desc.range.is_some()),
         ];
         check_kind_keys(&present, allowed, kind_name)?;
         let need = |v: Option<Vec3Desc>, key: &str| {
@@ -365,6 +439,11 @@ impl Light {
                 }
                 a
             }
+        };
+        let range = match desc.range {
+            None => None,
+            Some(Finite(r)) if r > 0.0 => Some(r),
+            Some(Finite(r)) => return Err(format!("range must be > 0, got {r}")),
         };
         let (kind, exact) = match desc.kind {
             LightKindDesc::Directional => {
@@ -405,6 +484,20 @@ impl Light {
                 if exponent < 0.0 {
                     return Err(format!("spot_exponent must be ≥ 0, got {exponent}"));
                 }
+                let smooth = match desc.spot_inner_cutoff {
+                    None => None,
+                    Some(Finite(inner)) => {
+                        if desc.spot_exponent.is_some() {
+                            return Err("spot_inner_cutoff (glTF's smooth falloff) and spot_exponent (GL's) exclude each other".into());
+                        }
+                        if cutoff_deg == 180.0 || !(inner >= 0.0 && inner < cutoff_deg) {
+                            return Err(format!(
+                                "spot_inner_cutoff must be in [0, spot_cutoff) degrees with spot_cutoff ≤ 90, got {inner} with spot_cutoff {cutoff_deg}"
+                            ));
+                        }
+                        Some(SmoothCone::new(inner.to_radians(), cutoff_deg.to_radians()))
+                    }
+                };
                 let position = need(desc.position, "position")?;
                 let axis = unit(need(desc.direction, "direction")?, "direction")?;
                 (
@@ -414,6 +507,7 @@ impl Light {
                         cos_cutoff: cutoff_deg.to_radians().cos() as f32,
                         exponent,
                         cone: cutoff_deg != 180.0,
+                        smooth,
                     },
                     LightExact { position, axis },
                 )
@@ -425,6 +519,7 @@ impl Light {
             diffuse: desc.diffuse.map(vec3a).unwrap_or(Vec3A::ONE),
             specular: desc.specular.map(vec3a).unwrap_or(Vec3A::ONE),
             attenuation,
+            range,
             shadows: desc.shadows.unwrap_or(true),
             exact: Some(exact),
         })

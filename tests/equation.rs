@@ -251,11 +251,13 @@ fn spot_cone_boundary_counts_as_inside() {
                 cos_cutoff,
                 exponent,
                 cone: true,
+                smooth: None,
             },
             ambient: Vec3A::ZERO,
             diffuse: Vec3A::ONE,
             specular: Vec3A::ONE,
             attenuation: [1.0, 0.0, 0.0],
+            range: None,
             shadows: false,
             exact: None,
         };
@@ -283,6 +285,7 @@ fn spot_cone_boundary_counts_as_inside() {
                 cos_cutoff: 1.0,
                 exponent,
                 cone: true,
+                smooth: None,
             },
             ..light
         };

@@ -58,6 +58,7 @@ fn point_light(position: Vec3A, attenuation: [f32; 3]) -> Light {
         diffuse: Vec3A::ONE,
         specular: Vec3A::ONE,
         attenuation,
+        range: None,
         shadows: false,
         exact: None,
     }
@@ -349,6 +350,7 @@ fn spot_exponent_0_and_128() {
             cos_cutoff: cutoff.to_radians().cos(),
             exponent,
             cone: true,
+            smooth: None,
         },
         ..point_light(Vec3A::ZERO, [1.0, 0.0, 0.0])
     };

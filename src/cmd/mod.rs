@@ -18,7 +18,7 @@ use crate::aov::Aov;
 use crate::cmd::batch::BatchOptions;
 use crate::cmd::batch::tiles::TileGrid;
 use crate::cmd::batch::worklist::Shard;
-use crate::description::Overrides;
+use crate::description::{Overrides, SceneFile};
 use crate::error::{Error, Result};
 use crate::film;
 use crate::render::{Hooks, Region, RenderOptions, check_threads, render_region};
@@ -216,6 +216,16 @@ pub enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Print a scene's phongrt description (TOML) to stdout: for a glTF file (.gltf, .glb) what the
+    /// mapping makes of it (docs/gltf.md), which renders to the same pixels as the file itself; for a
+    /// TOML file, the file.
+    Describe {
+        /// The scene file (.gltf, .glb or .toml).
+        scene: PathBuf,
+        /// glTF options only, e.g. gltf.camera=NAME|INDEX|frame (other overrides apply when rendering).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
     /// A labelled contact sheet (PNG) of the EXRs under a folder, e.g. the lecture deck rendered by
     /// `phongrt batch scenes/lecture/deck.txt -o deck` (see docs/lecture.md).
     Sheet {
@@ -375,6 +385,7 @@ pub fn run(cli: Cli) -> Result<()> {
         }
         Command::Completions { shell } => print_help_file(Some(shell)),
         Command::Man => print_help_file(None),
+        Command::Describe { scene, set } => describe(&scene, &set),
         Command::Explain {
             scene,
             pixel,
@@ -552,6 +563,29 @@ pub enum IllustrateWhat {
     Shadows,
 }
 
+/// `phongrt describe`: the description's text, checked (a glTF file is read and its description
+/// compiled, so that what is printed is known to render).
+fn describe(scene_path: &std::path::Path, set: &[String]) -> Result<()> {
+    let mut ov = Overrides::default();
+    for s in set {
+        ov.set(s).map_err(Error::Usage)?;
+    }
+    let (_, rest) = ov.split_table("gltf");
+    if !rest.is_empty() {
+        return Err(Error::Usage(format!(
+            "describe: only gltf.* options are applied here (got {}); give the others to render",
+            rest.canonical()
+        )));
+    }
+    let file = SceneFile::load_with(scene_path, &ov)?;
+    Scene::compile(&file)?;
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(file.text.as_bytes())
+        .map_err(|e| Error::io("stdout", e))?;
+    Ok(())
+}
+
 /// Changes to the scene description, for `render` and `batch` (see `overrides.rs`).
 #[derive(Debug, Default, clap::Args)]
 pub struct OverrideArgs {
@@ -679,6 +713,7 @@ fn render_command(
         .ok_or_else(interrupted)?;
     // 3. Write: both files are staged; a signal until then removes them (dropping a Staged does).
     let mut header = film::header(Some(scene_path), Some(scene.image.samples));
+    header.extend(scene.provenance().iter().cloned());
     if !overrides.is_empty() {
         header.push(("phongrt.overrides".to_string(), overrides.canonical()));
     }

@@ -16,6 +16,7 @@
 //! the file, the line of the table and the key.
 
 pub mod diagnostics;
+pub mod gltf;
 pub mod overrides;
 
 use glam::{DVec3, Vec3A};
@@ -322,6 +323,12 @@ pub struct LightDesc {
     pub attenuation: Option<Vec3Desc>,
     pub spot_cutoff: Option<Finite>,
     pub spot_exponent: Option<Finite>,
+    /// Spots: the inner cone's half angle (degrees); set, the spot factor is glTF's smooth ramp
+    /// between the inner cone and `spot_cutoff` instead of GL's (s·l)^spot_exponent.
+    pub spot_inner_cutoff: Option<Finite>,
+    /// Point and spot lights: the distance at which the light ends, glTF's smooth window
+    /// clamp(1 − (d/range)⁴, 0, 1)² on the attenuation.
+    pub range: Option<Finite>,
     pub shadows: Option<bool>,
 }
 
@@ -346,6 +353,8 @@ pub enum ObjectKindDesc {
     Sphere,
     Plane,
     Mesh,
+    /// A glTF file's default scene, or one mesh (one primitive) of it.
+    Gltf,
 }
 
 /// `[[object]]`. Which keys a kind accepts is checked when the scene is compiled.
@@ -358,6 +367,13 @@ pub struct ObjectDesc {
     pub point: Option<Vec3Desc>,
     pub normal: Option<Vec3Desc>,
     pub file: Option<String>,
+    /// glTF objects: the mesh (`/meshes/N`) to place; without it, the file's whole default scene.
+    pub mesh: Option<u32>,
+    /// glTF objects with `mesh`: one primitive of it; without it, all of them.
+    pub primitive: Option<u32>,
+    /// Meshes and glTF objects: the object-to-world matrix, 16 numbers in column-major order
+    /// (glTF's and OpenGL's), instead of scale/rotate/translate.
+    pub matrix: Option<Vec<Finite>>,
     pub material: Option<String>,
     pub scale: Option<ScaleDesc>,
     pub rotate: Option<Vec3Desc>,
@@ -376,6 +392,11 @@ pub struct SceneFile {
     /// The command-line overrides applied to the description (empty for a plain load).
     pub overrides: Overrides,
     keys: KeyIndex,
+    /// For a description made from a glTF file: the file as read (its objects use it instead of
+    /// reading it again) and what the header records of it.
+    pub gltf: Option<std::sync::Arc<crate::description::gltf::GltfFile>>,
+    /// Header attributes about where the description came from (source file, hash, camera).
+    pub provenance: Vec<(String, String)>,
 }
 
 impl SceneFile {
@@ -386,6 +407,9 @@ impl SceneFile {
 
     /// [`SceneFile::load`] with `overrides` applied to the description before it is read.
     pub fn load_with(path: &Path, overrides: &Overrides) -> Result<SceneFile> {
+        if crate::description::gltf::is_gltf_path(path) {
+            return Self::load_gltf(path, overrides);
+        }
         let text = crate::util::limits::read_regular_text(path, crate::util::limits::Kind::Scene)?;
         Self::parse_with(path, text, overrides)
     }
@@ -420,7 +444,39 @@ impl SceneFile {
             desc,
             overrides: overrides.clone(),
             keys,
+            gltf: None,
+            provenance: Vec::new(),
         })
+    }
+
+    /// A glTF file as its description ([`crate::description::gltf::describe`]): the `gltf.*`
+    /// overrides choose how it is made (`gltf.camera`), the others apply to it as to a TOML file.
+    pub fn load_gltf(path: &Path, overrides: &Overrides) -> Result<SceneFile> {
+        use crate::description::gltf::{GltfFile, describe};
+        let (options, rest) = overrides.split_table("gltf");
+        let mut opts = describe::Options::default();
+        for (key, value, origin) in options {
+            match key.as_str() {
+                "camera" => opts.camera = Some(value),
+                other => {
+                    return Err(Error::input(
+                        path,
+                        format!("{origin}: unknown glTF option `gltf.{other}` (there is `gltf.camera`)"),
+                    ));
+                }
+            }
+        }
+        let file = GltfFile::load(path)?;
+        file.warn();
+        let (text, camera) = describe::describe(&file, &opts)?;
+        let mut scene = Self::parse_with(path, text, &rest)?;
+        scene.provenance = vec![
+            ("phongrt.source".into(), path.display().to_string()),
+            ("phongrt.source.fnv1a64".into(), format!("{:016x}", file.hash)),
+            ("phongrt.camera".into(), camera),
+        ];
+        scene.gltf = Some(std::sync::Arc::new(file));
+        Ok(scene)
     }
 
     /// 1-based line number of a byte offset into the file.

@@ -89,6 +89,27 @@ impl Overrides {
         self.list.extend(other.list.iter().cloned());
     }
 
+    /// Splits off the overrides of table `table` (`table.key=value`): their keys after the dot, values
+    /// (a quoted TOML string unquoted) and origins, and the overrides that remain.
+    pub fn split_table(&self, table: &str) -> (Vec<(String, String, String)>, Overrides) {
+        let mut taken = Vec::new();
+        let mut rest = Overrides::default();
+        for o in &self.list {
+            match o.key.strip_prefix(table).and_then(|k| k.strip_prefix('.')) {
+                Some(k) => {
+                    let v = o.value.trim();
+                    let v = v
+                        .strip_prefix('"')
+                        .and_then(|v| v.strip_suffix('"'))
+                        .unwrap_or(v);
+                    taken.push((k.to_string(), v.to_string(), o.origin.clone()));
+                }
+                None => rest.list.push(o.clone()),
+            }
+        }
+        (taken, rest)
+    }
+
     pub fn is_empty(&self) -> bool {
         self.list.is_empty()
     }

@@ -30,6 +30,7 @@ use crate::scene::mesh::{NO_MATERIAL, TriMesh};
 use crate::scene::primitives::Builder;
 use crate::scene::{FAR_EYE, ImageSettings, Scene, SceneStats};
 use crate::util::limits;
+use crate::description::gltf::GltfFile;
 
 /// Largest world coordinate of a sphere's bounds or a mesh vertex: far inside f32's range, so that
 /// extents, differences and squares stay finite (obvhs's CWBVH build panics on infinite bounds).
@@ -116,6 +117,7 @@ impl Scene {
             finite_bounds,
             far_eye,
             prims,
+            provenance: file.provenance.clone(),
         })
     }
 }
@@ -235,6 +237,8 @@ fn compile_objects(
     let objects = &file.desc.objects;
     let mut world_objects = Vec::with_capacity(objects.len());
     let mut object_shading = Vec::with_capacity(objects.len());
+    // Each glTF file read once per compile (the description's own file is read already).
+    let mut gltf_files: HashMap<std::path::PathBuf, std::sync::Arc<GltfFile>> = HashMap::new();
     for (i, o) in objects.iter().enumerate() {
         let what = format!("object[{i}]");
         let desc = o.get_ref();
@@ -256,15 +260,17 @@ fn compile_objects(
             ),
         };
         let xf = transform(desc).map_err(e)?;
-        if desc.shading.is_some() && desc.kind != ObjectKindDesc::Mesh {
+        let is_mesh = matches!(desc.kind, ObjectKindDesc::Mesh | ObjectKindDesc::Gltf);
+        if desc.shading.is_some() && !is_mesh {
             return Err(e(
                 "`shading` applies to meshes only: spheres and planes are always Phong-shaded"
                     .into(),
             ));
         }
-        object_shading.push(match desc.kind {
-            ObjectKindDesc::Mesh => desc.shading.map_or(default_shading, ShadingMode::from),
-            _ => ShadingMode::Phong,
+        object_shading.push(if is_mesh {
+            desc.shading.map_or(default_shading, ShadingMode::from)
+        } else {
+            ShadingMode::Phong
         });
         let missing = |key: &str| e(format!("missing key `{key}`"));
         match desc.kind {
@@ -310,8 +316,61 @@ fn compile_objects(
                     material: material.unwrap_or(0),
                 });
             }
+            ObjectKindDesc::Gltf => {
+                kind_keys(desc, &["file", "mesh", "primitive", "matrix"]).map_err(e)?;
+                let rel = desc
+                    .file
+                    .as_ref()
+                    .ok_or_else(|| e("missing key `file` (a .gltf or .glb path)".into()))?;
+                let path = file.resolve(rel);
+                let gltf = match gltf_files.get(&path) {
+                    Some(g) => g.clone(),
+                    None => {
+                        let g = match &file.gltf {
+                            Some(g) if g.path == path => g.clone(),
+                            _ => {
+                                let g = GltfFile::load(&path).map_err(|err| match err {
+                                    Error::Input { file: f, msg } => Error::input(f, in_mesh(msg)),
+                                    other => other,
+                                })?;
+                                g.warn();
+                                std::sync::Arc::new(g)
+                            }
+                        };
+                        gltf_files.insert(path.clone(), g.clone());
+                        g
+                    }
+                };
+                let mesh = crate::scene::gltf_mesh::tri_mesh(&gltf, desc.mesh, desc.primitive)
+                    .map_err(|m| {
+                        if m.starts_with('/') {
+                            Error::input(&path, in_mesh(m))
+                        } else {
+                            e(m)
+                        }
+                    })?;
+                let world: Vec<DVec3> = mesh
+                    .exact
+                    .iter()
+                    .map(|&p| xf.m.transform_point3(p))
+                    .collect();
+                if !world.iter().all(|p| p.abs().max_element() <= MAX_COORD) {
+                    return Err(Error::input(path, in_mesh(out_of_range())));
+                }
+                let first_mtl = materials.len() as u32;
+                if material.is_none() {
+                    materials.extend_from_slice(&mesh.materials);
+                }
+                world_objects.push(WorldObject::Mesh {
+                    mesh,
+                    world,
+                    normal_matrix: xf.normal_matrix.as_mat3().into(),
+                    material,
+                    first_mtl,
+                });
+            }
             ObjectKindDesc::Mesh => {
-                kind_keys(desc, &["file"]).map_err(e)?;
+                kind_keys(desc, &["file", "matrix"]).map_err(e)?;
                 let rel = desc
                     .file
                     .as_ref()
@@ -357,11 +416,15 @@ fn kind_keys(o: &ObjectDesc, allowed: &[&str]) -> std::result::Result<(), String
         ("point", o.point.is_some()),
         ("normal", o.normal.is_some()),
         ("file", o.file.is_some()),
+        ("mesh", o.mesh.is_some()),
+        ("primitive", o.primitive.is_some()),
+        ("matrix", o.matrix.is_some()),
     ];
     let kind = match o.kind {
         ObjectKindDesc::Sphere => "sphere",
         ObjectKindDesc::Plane => "plane",
         ObjectKindDesc::Mesh => "mesh",
+        ObjectKindDesc::Gltf => "gltf",
     };
     check_kind_keys(&present, allowed, kind)
 }
@@ -375,6 +438,9 @@ struct Transform {
 }
 
 fn transform(o: &ObjectDesc) -> std::result::Result<Transform, String> {
+    if let Some(m) = &o.matrix {
+        return matrix_transform(o, m);
+    }
     let scale = match o.scale {
         None => DVec3::ONE,
         Some(ScaleDesc::Uniform(s)) => DVec3::splat(s),
@@ -395,6 +461,37 @@ fn transform(o: &ObjectDesc) -> std::result::Result<Transform, String> {
         m,
         normal_matrix,
         scale,
+    })
+}
+
+/// `matrix = [16 numbers]`, column-major; its last row must be 0, 0, 0, 1 and its 3×3 part
+/// invertible.
+fn matrix_transform(o: &ObjectDesc, m: &[crate::description::Finite]) -> std::result::Result<Transform, String> {
+    if o.scale.is_some() || o.rotate.is_some() || o.translate.is_some() {
+        return Err("`matrix` replaces scale, rotate and translate; give one or the other".into());
+    }
+    if m.len() != 16 {
+        return Err(format!("matrix must have 16 numbers (column-major 4×4), got {}", m.len()));
+    }
+    let a: Vec<f64> = m.iter().map(|x| x.0).collect();
+    if a[3] != 0.0 || a[7] != 0.0 || a[11] != 0.0 || a[15] != 1.0 {
+        return Err("matrix must be affine: its last row (elements 4, 8, 12, 16) must be 0, 0, 0, 1".into());
+    }
+    let m4 = glam::DMat4::from_cols_slice(&a);
+    let m = DAffine3::from_mat4(m4);
+    let det = m.matrix3.determinant();
+    if !(det.abs() > 0.0) || !(det as f32).is_normal() {
+        return Err(format!("matrix's 3×3 part must be invertible, its determinant is {det:e}"));
+    }
+    let normal_matrix = m.matrix3.inverse().transpose();
+    Ok(Transform {
+        m,
+        normal_matrix,
+        scale: DVec3::new(
+            m.matrix3.x_axis.length(),
+            m.matrix3.y_axis.length(),
+            m.matrix3.z_axis.length(),
+        ),
     })
 }
 

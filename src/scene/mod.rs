@@ -17,6 +17,7 @@
 //! [`Scene::set_terminator_fix`].
 
 pub mod compile;
+pub mod gltf_mesh;
 pub mod lint;
 pub mod mesh;
 mod primary;
@@ -129,10 +130,16 @@ pub struct Scene {
     /// the bounds (always checked per ray for orthographic cameras).
     pub(crate) far_eye: bool,
     pub(crate) prims: Primitives,
+    /// Header attributes about the scene's source (a glTF file's name, hash and camera).
+    pub(crate) provenance: Vec<(String, String)>,
 }
 
 // Reading the compiled scene from outside the crate (tests, benches, tools).
 impl Scene {
+    pub fn provenance(&self) -> &[(String, String)] {
+        &self.provenance
+    }
+
     pub fn image(&self) -> &ImageSettings {
         &self.image
     }

@@ -24,6 +24,8 @@ pub enum Kind {
     JobList,
     Obj,
     Mtl,
+    /// A glTF file or one of its external buffers.
+    Gltf,
     Exr,
     /// A batch's `summary.json`, read by `phongrt summary`.
     Summary,
@@ -37,7 +39,7 @@ impl Kind {
     pub fn cap(self) -> u64 {
         match self {
             Kind::Scene | Kind::JobList | Kind::Mtl => 64 << 20,
-            Kind::Obj => 8 << 30,
+            Kind::Obj | Kind::Gltf => 8 << 30,
             Kind::Exr => 16 << 30,
             Kind::Summary | Kind::Image => 1 << 30,
         }
@@ -49,6 +51,7 @@ impl Kind {
             Kind::Scene => "scene file",
             Kind::JobList => "job list",
             Kind::Obj => "OBJ file",
+            Kind::Gltf => "glTF file",
             Kind::Mtl => "MTL file",
             Kind::Exr => "EXR file",
             Kind::Summary => "batch summary",

@@ -50,8 +50,11 @@ impl Job {
 
 /// Whether `p` names a scene file (`.toml`, any case).
 pub fn is_scene_path(p: &Path) -> bool {
-    p.extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("toml"))
+    p.extension().is_some_and(|e| {
+        ["toml", "gltf", "glb"]
+            .iter()
+            .any(|x| e.eq_ignore_ascii_case(x))
+    })
 }
 
 /// The settings a line may give besides `output`, in the order [`Job::listed`] writes them, with the
@@ -209,7 +212,7 @@ pub fn read_job_list(list: &Path) -> Result<Vec<Job>> {
         }
         let rel = PathBuf::from(path);
         if !is_scene_path(&rel) {
-            return Err(err(format!("'{path}' is not a scene file (.toml)")));
+            return Err(err(format!("'{path}' is not a scene file (.toml, .gltf, .glb)")));
         }
         let scene = if rel.is_absolute() {
             rel.clone()

@@ -103,6 +103,10 @@ pub fn job_hash(file: &SceneFile, listed: &str, set: &crate::description::Overri
     };
     for o in &file.desc.objects {
         let o = o.get_ref();
+        if let (ObjectKindDesc::Gltf, Some(rel)) = (o.kind, &o.file) {
+            hash_file(b"gltf", rel, &file.resolve(rel), Kind::Gltf);
+            continue;
+        }
         let (ObjectKindDesc::Mesh, Some(rel)) = (o.kind, &o.file) else {
             continue;
         };
@@ -235,6 +239,7 @@ fn render_item(
     // The region and the header.
     let mut header = film::header(Some(&job.scene), Some(spp));
     header.push((HASH_KEY.to_string(), hash.clone()));
+    header.extend(file.provenance.iter().cloned());
     if !job.listed.is_empty() {
         header.push(("phongrt.batch.overrides".to_string(), job.listed.clone()));
     }

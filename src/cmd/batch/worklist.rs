@@ -124,7 +124,9 @@ fn scan_folder(dir: &Path) -> Result<Vec<PathBuf>> {
                 .map_err(|e| Error::input(here.join(&name), e.to_string()))?;
             if ft.is_dir() {
                 stack.push(child);
-            } else if is_scene_path(&child)
+            } else if child
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("toml"))
                 && (ft.is_file() || (ft.is_symlink() && here.join(&name).is_file()))
             {
                 out.push(child);

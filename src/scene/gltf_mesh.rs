@@ -1,0 +1,125 @@
+//! A glTF object's triangles as a [`TriMesh`]: one primitive, one mesh, or the file's whole default
+//! scene (each node's world matrix applied in f64), with the file's materials mapped to GL's.
+//!
+//! Normals: the file's `NORMAL` (through each node's normal matrix), unit; a zero one gets the
+//! area-weighted normal of the faces around its position. A primitive without `NORMAL` is flat, as
+//! the glTF specification requires: its triangles get their own vertices carrying the face normal.
+
+use glam::{DMat3, DMat4, DVec3, Vec3A};
+
+use crate::description::gltf::{GltfFile, Primitive, describe};
+use crate::material::Material;
+use crate::scene::mesh::{TriMesh, area_weighted_normals};
+
+/// The triangles of `mesh` (its primitive `primitive`, or all), or of the whole default scene when
+/// `mesh` is `None`. Errors: a message for the object's table, or (starting with `/`) one about a
+/// place in the file.
+pub fn tri_mesh(
+    file: &GltfFile,
+    mesh: Option<u32>,
+    primitive: Option<u32>,
+) -> Result<TriMesh, String> {
+    let mut parts: Vec<(&Primitive, Option<DMat4>)> = Vec::new();
+    match mesh {
+        Some(m) => {
+            let prims = file.meshes.get(m as usize).ok_or_else(|| {
+                format!("mesh = {m}: the file has {} meshes", file.meshes.len())
+            })?;
+            match primitive {
+                Some(p) => {
+                    let prim = prims.get(p as usize).ok_or_else(|| {
+                        format!("primitive = {p}: mesh {m} has {} primitives", prims.len())
+                    })?;
+                    let prim = prim.as_ref().ok_or_else(|| {
+                        format!("primitive = {p}: primitive {p} of mesh {m} is points or lines")
+                    })?;
+                    parts.push((prim, None));
+                }
+                None => parts.extend(prims.iter().flatten().map(|p| (p, None))),
+            }
+        }
+        None => {
+            if primitive.is_some() {
+                return Err("`primitive` needs `mesh`".into());
+            }
+            let nodes: Vec<gltf::Node> = file.doc.nodes().collect();
+            for placed in &file.nodes {
+                if let Some(m) = nodes[placed.node].mesh() {
+                    parts.extend(
+                        file.meshes[m.index()]
+                            .iter()
+                            .flatten()
+                            .map(|p| (p, Some(placed.world))),
+                    );
+                }
+            }
+        }
+    }
+    let descs = describe::materials(file);
+    let default = (descs.len() - 1) as u32;
+    let materials = descs
+        .iter()
+        .map(Material::compile)
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut out = TriMesh {
+        materials,
+        ..TriMesh::default()
+    };
+    let mut given: Vec<bool> = Vec::new();
+    for (prim, world) in parts {
+        let material = prim.material.map_or(default, |m| m as u32);
+        let normal_matrix = world.map(|w| DMat3::from_mat4(w).inverse().transpose());
+        let place = |p: DVec3| world.map_or(p, |w| w.transform_point3(p));
+        let base = out.exact.len() as u32;
+        if prim.normals.is_empty() {
+            // Flat: three vertices of its own per triangle, with the face normal.
+            for t in &prim.triangles {
+                let [a, b, c] = t.map(|i| place(prim.positions[i as usize]));
+                let n = (b - a).cross(c - a).normalize_or_zero().as_vec3a();
+                let n = n.try_normalize();
+                let k = out.exact.len() as u32;
+                for p in [a, b, c] {
+                    out.exact.push(p);
+                    out.positions.push(p.as_vec3a());
+                    out.normals.push(n.unwrap_or(Vec3A::ZERO));
+                    given.push(n.is_some());
+                }
+                out.triangles.push([k, k + 1, k + 2]);
+                out.material_ids.push(material);
+            }
+            continue;
+        }
+        for (i, &p) in prim.positions.iter().enumerate() {
+            let p = place(p);
+            out.exact.push(p);
+            out.positions.push(p.as_vec3a());
+            let n = prim.normals[i];
+            let n = match normal_matrix {
+                Some(nm) => (nm * n.as_dvec3()).as_vec3a(),
+                None => n,
+            };
+            let n = n.try_normalize();
+            out.normals.push(n.unwrap_or(Vec3A::ZERO));
+            given.push(n.is_some());
+        }
+        for t in &prim.triangles {
+            out.triangles.push(t.map(|i| base + i));
+            out.material_ids.push(material);
+        }
+    }
+    if out.triangles.is_empty() {
+        return Err(match mesh {
+            Some(m) => format!("mesh = {m}: no triangles"),
+            None => "the file's default scene has no triangles".into(),
+        });
+    }
+    if given.iter().any(|g| !g) {
+        let smooth = area_weighted_normals(&out.positions, &out.triangles);
+        for (i, g) in given.iter().enumerate() {
+            if !g {
+                out.normals[i] = smooth[i];
+            }
+        }
+    }
+    Ok(out)
+}
