@@ -6,7 +6,7 @@
 
 - scene.gltf (pygltflib, buffers as a data: URI) and scene.glb (the same document, binary chunk):
   a floor, a cube under a parent (TRS parent, matrix child), a flat strip without normals, an
-  indexed fan, a points primitive (skipped), five materials (metallic-roughness with
+  indexed fan, a points primitive beside the slab (skipped), five materials (metallic-roughness with
   KHR_materials_specular, specular-glossiness, unlit, emissive strength), a perspective and an
   orthographic camera, and one light of each KHR_lights_punctual kind.
 - trimesh_scene.glb (trimesh's exporter): an icosphere and a box under two transforms, no camera
@@ -131,8 +131,8 @@ def scene():
         g.Mesh(name="floor", primitives=[floor]),
         g.Mesh(name="cube", primitives=[cube_prim]),
         g.Mesh(name="strip", primitives=[strip]),
-        g.Mesh(name="fan", primitives=[fan, points]),
-        g.Mesh(name="slab", primitives=[slab]),
+        g.Mesh(name="fan", primitives=[fan]),
+        g.Mesh(name="slab", primitives=[slab, points]),
     ]
     materials = [
         g.Material(
