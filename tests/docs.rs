@@ -114,7 +114,7 @@ fn run_document(doc: &Path) -> usize {
         "docs-{}",
         doc.file_stem().unwrap().to_string_lossy()
     ));
-    for sub in ["scenes", "docs"] {
+    for sub in ["scenes", "docs", "tests"] {
         std::os::unix::fs::symlink(repo().join(sub), dir.join(sub)).unwrap();
     }
     let bin = PathBuf::from(env!("CARGO_BIN_EXE_phongrt"));

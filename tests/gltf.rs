@@ -603,7 +603,7 @@ fn light_layers_match_the_f64_formulas() {
 #[test]
 fn spot_falloff_and_range_window_match_the_spec() {
     use phongrt::lights::Light;
-    use phongrt::scene_file::{Finite, LightDesc, LightKindDesc};
+    use phongrt::description::{Finite, LightDesc, LightKindDesc};
     let (inner, outer) = (12.0f64, 35.0f64);
     let desc = LightDesc {
         kind: LightKindDesc::Spot,

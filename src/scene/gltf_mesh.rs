@@ -8,6 +8,7 @@
 use glam::{DMat3, DMat4, DVec3, Vec3A};
 
 use crate::description::gltf::{GltfFile, Primitive, describe};
+use crate::description::{Finite, MaterialDesc, SpecularWeight};
 use crate::material::Material;
 use crate::scene::mesh::{TriMesh, area_weighted_normals};
 
@@ -42,11 +43,10 @@ pub fn tri_mesh(
             if primitive.is_some() {
                 return Err("`primitive` needs `mesh`".into());
             }
-            let nodes: Vec<gltf::Node> = file.doc.nodes().collect();
             for placed in &file.nodes {
-                if let Some(m) = nodes[placed.node].mesh() {
+                if let Some(m) = file.node_mesh(placed.node) {
                     parts.extend(
-                        file.meshes[m.index()]
+                        file.meshes[m]
                             .iter()
                             .flatten()
                             .map(|p| (p, Some(placed.world))),
@@ -55,11 +55,23 @@ pub fn tri_mesh(
             }
         }
     }
+    // Through the description's type, as the printed `[[material]]` tables are compiled.
     let descs = describe::materials(file);
     let default = (descs.len() - 1) as u32;
     let materials = descs
         .iter()
-        .map(Material::compile)
+        .map(|(name, m)| {
+            let v = |c: [f64; 3]| Some(c.map(Finite));
+            Material::compile(&MaterialDesc {
+                name: name.clone(),
+                emission: v(m.emission),
+                ambient: v(m.ambient),
+                diffuse: v(m.diffuse),
+                specular: v(m.specular),
+                shininess: Some(Finite(m.shininess)),
+                specular_weight: SpecularWeight::Constant,
+            })
+        })
         .collect::<Result<Vec<_>, _>>()?;
     let mut out = TriMesh {
         materials,

@@ -7,7 +7,6 @@ use std::fmt::Write;
 
 use super::{GltfFile, gltf_error};
 use crate::error::Result;
-use crate::description::{Finite, MaterialDesc, SpecularWeight};
 
 /// The scale from glTF light intensities (candela for point and spot lights, lux for directional
 /// ones) to the equation's light colours: with it, GL's diffuse term kd·Ld·max(n·l, 0)·att equals the
@@ -41,22 +40,6 @@ pub struct Phong {
     pub diffuse: [f64; 3],
     pub specular: [f64; 3],
     pub shininess: f64,
-}
-
-impl Phong {
-    /// As a `[[material]]` description named `name`.
-    pub fn desc(&self, name: &str) -> MaterialDesc {
-        let v = |c: [f64; 3]| Some(c.map(Finite));
-        MaterialDesc {
-            name: name.to_string(),
-            emission: v(self.emission),
-            ambient: v(self.ambient),
-            diffuse: v(self.diffuse),
-            specular: v(self.specular),
-            shininess: Some(Finite(self.shininess)),
-            specular_weight: SpecularWeight::Constant,
-        }
-    }
 }
 
 /// GL shininess from glTF roughness r: the Blinn-Phong exponent whose lobe matches GGX with
@@ -136,9 +119,9 @@ pub fn default_phong() -> Phong {
     }
 }
 
-/// The file's materials in index order, then the default material, as descriptions with unique
-/// names: the glTF name where it is unique and not empty, else `material N` (`default` for the last).
-pub fn materials(file: &GltfFile) -> Vec<MaterialDesc> {
+/// The file's materials in index order, then the default material, with unique names: the glTF
+/// name where it is unique and not empty, else `material N` (`default` for the last).
+pub fn materials(file: &GltfFile) -> Vec<(String, Phong)> {
     let mut names: Vec<String> = Vec::new();
     let all: Vec<gltf::Material> = file.doc.materials().collect();
     let count = |n: &str| all.iter().filter(|m| m.name() == Some(n)).count();
@@ -156,12 +139,8 @@ pub fn materials(file: &GltfFile) -> Vec<MaterialDesc> {
     while names.contains(&default) {
         default.push('\'');
     }
-    let mut out: Vec<MaterialDesc> = all
-        .iter()
-        .zip(&names)
-        .map(|(m, n)| phong(m).desc(n))
-        .collect();
-    out.push(default_phong().desc(&default));
+    let mut out: Vec<(String, Phong)> = names.into_iter().zip(all.iter().map(phong)).collect();
+    out.push((default, default_phong()));
     out
 }
 
@@ -201,20 +180,19 @@ pub fn describe(file: &GltfFile, opts: &Options) -> Result<(String, String)> {
     let _ = writeln!(s, "global_ambient = [0.0, 0.0, 0.0]");
     lights(file, &mut s);
     let materials = materials(file);
-    for (i, m) in materials.iter().enumerate() {
+    for (i, (name, m)) in materials.iter().enumerate() {
         let from = if i + 1 == materials.len() {
             "glTF's default material".to_string()
         } else {
             format!("/materials/{i}")
         };
-        let f = |v: Option<[Finite; 3]>| vec3(v.unwrap_or([Finite(0.0); 3]).map(|x| x.0));
         let _ = writeln!(s, "\n[[material]]  # {from}");
-        let _ = writeln!(s, "name = {}", quote(&m.name));
-        let _ = writeln!(s, "emission = {}", f(m.emission));
-        let _ = writeln!(s, "ambient = {}", f(m.ambient));
-        let _ = writeln!(s, "diffuse = {}", f(m.diffuse));
-        let _ = writeln!(s, "specular = {}", f(m.specular));
-        let _ = writeln!(s, "shininess = {:?}", m.shininess.unwrap_or(Finite(0.0)).0);
+        let _ = writeln!(s, "name = {}", quote(name));
+        let _ = writeln!(s, "emission = {}", vec3(m.emission));
+        let _ = writeln!(s, "ambient = {}", vec3(m.ambient));
+        let _ = writeln!(s, "diffuse = {}", vec3(m.diffuse));
+        let _ = writeln!(s, "specular = {}", vec3(m.specular));
+        let _ = writeln!(s, "shininess = {}", num(m.shininess));
     }
     let nodes: Vec<gltf::Node> = file.doc.nodes().collect();
     for placed in &file.nodes {
@@ -236,7 +214,7 @@ pub fn describe(file: &GltfFile, opts: &Options) -> Result<(String, String)> {
             let _ = writeln!(s, "file = {}", quote(&name));
             let _ = writeln!(s, "mesh = {}\nprimitive = {p}", mesh.index());
             let _ = writeln!(s, "matrix = {}", matrix(placed.world));
-            let _ = writeln!(s, "material = {}", quote(&materials[material].name));
+            let _ = writeln!(s, "material = {}", quote(&materials[material].0));
         }
     }
     Ok((s, cam.origin))

@@ -11,12 +11,12 @@
 pub mod describe;
 mod read;
 
-use glam::{DMat4, DQuat, DVec3, Vec3A};
+use glam::{DMat4, DQuat, DVec3};
 use std::path::{Path, PathBuf};
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 
-pub use read::{Fnv1a64, decode_base64};
+pub use read::{Fnv1a64, Primitive, decode_base64, gltf_error};
 
 /// The extensions phongrt reads (or may ignore without changing the geometry): a file that requires
 /// another one is refused, naming it.
@@ -33,17 +33,6 @@ pub fn is_gltf_path(path: &Path) -> bool {
     path.extension()
         .and_then(|e| e.to_str())
         .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"))
-}
-
-/// One triangle primitive: its vertices as read (f32 data widened to f64), its normals (empty when
-/// the file gives none: then the faces are flat, as the glTF specification requires), its triangles
-/// after strips and fans are unrolled, and its material (`None`: glTF's default material).
-#[derive(Clone, Debug, Default)]
-pub struct Primitive {
-    pub positions: Vec<DVec3>,
-    pub normals: Vec<Vec3A>,
-    pub triangles: Vec<[u32; 3]>,
-    pub material: Option<usize>,
 }
 
 /// A node of the default scene that carries something, with its world matrix (f64).
@@ -123,6 +112,11 @@ impl GltfFile {
         })
     }
 
+    /// The mesh (`/meshes/N`) node `node` carries, if any.
+    pub fn node_mesh(&self, node: usize) -> Option<usize> {
+        self.doc.nodes().nth(node).and_then(|n| n.mesh()).map(|m| m.index())
+    }
+
     /// Prints the file's warnings (`phongrt: warning: FILE: ...`) to stderr.
     pub fn warn(&self) {
         for w in &self.warnings {
@@ -147,15 +141,6 @@ impl GltfFile {
             }
         }
         lo.cmple(hi).all().then_some((lo, hi))
-    }
-}
-
-/// An error in glTF file `path` at JSON pointer `ptr` (empty: the file as a whole).
-pub fn gltf_error(path: &Path, ptr: &str, msg: String) -> Error {
-    if ptr.is_empty() {
-        Error::input(path, msg)
-    } else {
-        Error::input(path, format!("{ptr}: {msg}"))
     }
 }
 

@@ -5,9 +5,28 @@
 use glam::{DVec3, Vec3A};
 use std::path::Path;
 
-use super::{Primitive, gltf_error};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use gltf::json;
+
+/// One triangle primitive: its vertices as read (f32 data widened to f64), its normals (empty when
+/// the file gives none: then the faces are flat, as the glTF specification requires), its triangles
+/// after strips and fans are unrolled, and its material (`None`: glTF's default material).
+#[derive(Clone, Debug, Default)]
+pub struct Primitive {
+    pub positions: Vec<DVec3>,
+    pub normals: Vec<Vec3A>,
+    pub triangles: Vec<[u32; 3]>,
+    pub material: Option<usize>,
+}
+
+/// An error in glTF file `path` at JSON pointer `ptr` (empty: the file as a whole).
+pub fn gltf_error(path: &Path, ptr: &str, msg: String) -> Error {
+    if ptr.is_empty() {
+        Error::input(path, msg)
+    } else {
+        Error::input(path, format!("{ptr}: {msg}"))
+    }
+}
 
 /// FNV-1a 64 over length-prefixed fields (the glTF file and its buffers, for provenance).
 #[derive(Clone, Copy, Debug)]
@@ -127,7 +146,7 @@ pub(super) fn buffers(
     path: &Path,
     doc: &gltf::Document,
     blob: Option<Vec<u8>>,
-    hash: &mut super::Fnv1a64,
+    hash: &mut Fnv1a64,
 ) -> Result<Vec<Vec<u8>>> {
     let mut blob = blob;
     let mut out = Vec::new();
@@ -165,7 +184,7 @@ pub(super) fn uri_bytes(
     path: &Path,
     uri: &str,
     ptr: &str,
-    hash: &mut super::Fnv1a64,
+    hash: &mut Fnv1a64,
 ) -> Result<Vec<u8>> {
     if let Some(rest) = uri.strip_prefix("data:") {
         let (head, payload) = rest
