@@ -312,7 +312,11 @@ impl Light {
         let [c, l, q] = self.attenuation;
         if self.range.is_some() {
             let denom = c as f64 + d * (l as f64 + d * q as f64);
-            return if denom > 0.0 { self.window(d) / denom } else { 0.0 };
+            return if denom > 0.0 {
+                self.window(d) / denom
+            } else {
+                0.0
+            };
         }
         if c == 1.0 && l == 0.0 && q == 0.0 {
             return 1.0;

@@ -110,11 +110,20 @@ print(json.dumps(out))
             std::env::var_os("PHONGRT_REQUIRE_GLTF_TOOLS").is_none(),
             "trimesh is required (PHONGRT_REQUIRE_GLTF_TOOLS is set): {why}"
         );
-        common::skip("gltf", &format!("python3 with trimesh is not available: {why}"));
+        common::skip(
+            "gltf",
+            &format!("python3 with trimesh is not available: {why}"),
+        );
         return None;
     }
     let v: Value = serde_json::from_slice(&out.unwrap().stdout).expect("trimesh's JSON");
-    let p = |x: &Value| DVec3::new(x[0].as_f64().unwrap(), x[1].as_f64().unwrap(), x[2].as_f64().unwrap());
+    let p = |x: &Value| {
+        DVec3::new(
+            x[0].as_f64().unwrap(),
+            x[1].as_f64().unwrap(),
+            x[2].as_f64().unwrap(),
+        )
+    };
     let mut tris: Vec<Tri> = v
         .as_array()
         .unwrap()
@@ -131,10 +140,17 @@ print(json.dumps(out))
         let at = DVec3::new(1.0, 1.8f32 as f64, -1.5);
         let rim = |k: usize| {
             let a = k as f64 * std::f64::consts::PI / 3.0;
-            DVec3::new((0.6 * a.cos()) as f32 as f64, (0.6 * a.sin()) as f32 as f64, 0.0) + at
+            DVec3::new(
+                (0.6 * a.cos()) as f32 as f64,
+                (0.6 * a.sin()) as f32 as f64,
+                0.0,
+            ) + at
         };
         for i in 1..7 {
-            tris.push(Tri { geom: "fan".into(), v: [rim(i - 1), rim(i), at] });
+            tris.push(Tri {
+                geom: "fan".into(),
+                v: [rim(i - 1), rim(i), at],
+            });
         }
     }
     Some(tris)
@@ -199,9 +215,21 @@ fn local(node: &Value) -> DMat4 {
     let n = (x * x + y * y + z * z + w * w).sqrt();
     let (x, y, z, w) = (x / n, y / n, z / n, w / n);
     let r = DMat3::from_cols(
-        DVec3::new(1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + z * w), 2.0 * (x * z - y * w)),
-        DVec3::new(2.0 * (x * y - z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + x * w)),
-        DVec3::new(2.0 * (x * z + y * w), 2.0 * (y * z - x * w), 1.0 - 2.0 * (x * x + y * y)),
+        DVec3::new(
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y + z * w),
+            2.0 * (x * z - y * w),
+        ),
+        DVec3::new(
+            2.0 * (x * y - z * w),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z + x * w),
+        ),
+        DVec3::new(
+            2.0 * (x * z + y * w),
+            2.0 * (y * z - x * w),
+            1.0 - 2.0 * (x * x + y * y),
+        ),
     );
     let s = get("scale", [1.0; 4]);
     let rs = r * DMat3::from_diagonal(DVec3::new(s[0], s[1], s[2]));
@@ -276,7 +304,13 @@ impl Cam {
                 let yfov = camera["perspective"]["yfov"].as_f64().unwrap() as f32 as f64;
                 Cam::new(eye, forward, up, Some((yfov / 2.0).tan()), 0.0)
             }
-            _ => Cam::new(eye, forward, up, None, camera["orthographic"]["ymag"].as_f64().unwrap() as f32 as f64),
+            _ => Cam::new(
+                eye,
+                forward,
+                up,
+                None,
+                camera["orthographic"]["ymag"].as_f64().unwrap() as f32 as f64,
+            ),
         }
     }
 
@@ -316,17 +350,21 @@ fn compare_layers(exr: &ExrData, tris: &[Tri], cam: &Cam, flat: &[&str]) -> (usi
             let i = (y * w + x) as usize;
             let (o, d) = cam.ray(x as f64 + 0.5, y as f64 + 0.5, w, h);
             let centre = cast(tris, o, d);
-            let corners: Vec<Option<(f64, usize)>> = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)]
-                .iter()
-                .map(|&(a, b)| {
-                    let (o, d) = cam.ray(x as f64 + a, y as f64 + b, w, h);
-                    cast(tris, o, d)
-                })
-                .collect();
+            let corners: Vec<Option<(f64, usize)>> =
+                [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)]
+                    .iter()
+                    .map(|&(a, b)| {
+                        let (o, d) = cam.ray(x as f64 + a, y as f64 + b, w, h);
+                        cast(tris, o, d)
+                    })
+                    .collect();
             match centre {
                 None => {
                     if corners.iter().all(Option::is_none) {
-                        assert_eq!(depth[i], 0.0, "pixel ({x}, {y}): phongrt hit, the ray cast missed");
+                        assert_eq!(
+                            depth[i], 0.0,
+                            "pixel ({x}, {y}): phongrt hit, the ray cast missed"
+                        );
                     }
                 }
                 Some((t, k)) => {
@@ -347,7 +385,11 @@ fn compare_layers(exr: &ExrData, tris: &[Tri], cam: &Cam, flat: &[&str]) -> (usi
                         continue;
                     }
                     let dd = (depth[i] as f64 - t).abs() / t;
-                    assert!(dd <= 1e-4, "pixel ({x}, {y}): depth {} vs ray cast {t}", depth[i]);
+                    assert!(
+                        dd <= 1e-4,
+                        "pixel ({x}, {y}): depth {} vs ray cast {t}",
+                        depth[i]
+                    );
                     worst_d = worst_d.max(dd);
                     if same_plane && flat.iter().any(|g| tris[k].geom.contains(g)) {
                         let n = if n.dot(d) > 0.0 { -n } else { n };
@@ -370,8 +412,14 @@ const FLAT_GEOMS: &[&str] = &["floor", "cube", "strip", "fan", "slab", "box"];
 fn depth_and_normals_match_a_ray_cast_of_trimesh_triangles() {
     let dir = TestDir::new("gltf-layers");
     let (w, h) = (72, 48);
-    for (file, camera_node) in [("scene.gltf", "persp"), ("scene.gltf", "ortho"), ("scene.glb", "persp")] {
-        let Some(tris) = trimesh_triangles(&data(file)) else { return };
+    for (file, camera_node) in [
+        ("scene.gltf", "persp"),
+        ("scene.gltf", "ortho"),
+        ("scene.glb", "persp"),
+    ] {
+        let Some(tris) = trimesh_triangles(&data(file)) else {
+            return;
+        };
         let json = gltf_json("scene.gltf");
         let node = node_named(&json, camera_node);
         let cam_index = json["nodes"][node]["camera"].as_u64().unwrap() as usize;
@@ -380,10 +428,15 @@ fn depth_and_normals_match_a_ray_cast_of_trimesh_triangles() {
         let exr = render(&dir, &data(file), w, h, "depth,normal", &["--set", &set]);
         let (n, wd, wn) = compare_layers(&exr, &tris, &cam, FLAT_GEOMS);
         eprintln!("{file} {camera_node}: {n} pixels, worst depth {wd:.2e}, normal {wn:.2e}");
-        assert!(n > (w * h / 3) as usize, "{file} {camera_node}: only {n} pixels compared");
+        assert!(
+            n > (w * h / 3) as usize,
+            "{file} {camera_node}: only {n} pixels compared"
+        );
     }
     // trimesh's own file: no camera, so the framing camera of docs/gltf.md.
-    let Some(tris) = trimesh_triangles(&data("trimesh_scene.glb")) else { return };
+    let Some(tris) = trimesh_triangles(&data("trimesh_scene.glb")) else {
+        return;
+    };
     let mut lo = DVec3::INFINITY;
     let mut hi = DVec3::NEG_INFINITY;
     for t in &tris {
@@ -394,7 +447,13 @@ fn depth_and_normals_match_a_ray_cast_of_trimesh_triangles() {
     }
     let (c, r) = ((lo + hi) * 0.5, (hi - lo).length() * 0.5);
     let eye = c + DVec3::new(0.0, 0.0, r / 22.5f64.to_radians().sin());
-    let cam = Cam::new(eye, c - eye, DVec3::Y, Some(22.5f64.to_radians().tan()), 0.0);
+    let cam = Cam::new(
+        eye,
+        c - eye,
+        DVec3::Y,
+        Some(22.5f64.to_radians().tan()),
+        0.0,
+    );
     let exr = render(&dir, &data("trimesh_scene.glb"), w, h, "depth,normal", &[]);
     let (n, wd, wn) = compare_layers(&exr, &tris, &cam, &["box"]);
     eprintln!("trimesh_scene.glb: {n} pixels, worst depth {wd:.2e}, normal {wn:.2e}");
@@ -405,7 +464,9 @@ fn depth_and_normals_match_a_ray_cast_of_trimesh_triangles() {
 fn khronos_cameras_sample_both_cameras() {
     let dir = TestDir::new("gltf-khronos");
     let file = data("khronos/Cameras/Cameras.gltf");
-    let Some(tris) = trimesh_triangles(&file) else { return };
+    let Some(tris) = trimesh_triangles(&file) else {
+        return;
+    };
     let json: Value = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
     for (cam_index, node) in [(0usize, 1usize), (1, 2)] {
         let cam = Cam::from_node(world(&json, node), &json["cameras"][cam_index]);
@@ -421,42 +482,84 @@ fn khronos_cameras_sample_both_cameras() {
 #[test]
 fn describe_follows_the_mapping_formulas() {
     let json = gltf_json("scene.gltf");
-    let text = ok(&phongrt(&["describe", data("scene.gltf").to_str().unwrap()]));
+    let text = ok(&phongrt(&[
+        "describe",
+        data("scene.gltf").to_str().unwrap(),
+    ]));
     let d: toml::Table = text.parse().expect("describe prints TOML");
     let v3 = |v: &toml::Value| {
         let a = v.as_array().unwrap();
-        DVec3::new(a[0].as_float().unwrap(), a[1].as_float().unwrap(), a[2].as_float().unwrap())
+        DVec3::new(
+            a[0].as_float().unwrap(),
+            a[1].as_float().unwrap(),
+            a[2].as_float().unwrap(),
+        )
     };
     let close = |a: DVec3, b: DVec3, what: &str| {
-        assert!((a - b).length() <= 1e-12 * (1.0 + b.length()), "{what}: {a} vs {b}")
+        assert!(
+            (a - b).length() <= 1e-12 * (1.0 + b.length()),
+            "{what}: {a} vs {b}"
+        )
     };
     // Image and camera (the first camera: persp).
     let pn = node_named(&json, "persp");
     let cam = Cam::from_node(world(&json, pn), &json["cameras"][0]);
-    assert_eq!(d["image"]["width"].as_integer(), Some(720), "480 × aspectRatio 1.5");
+    assert_eq!(
+        d["image"]["width"].as_integer(),
+        Some(720),
+        "480 × aspectRatio 1.5"
+    );
     assert_eq!(d["image"]["height"].as_integer(), Some(480));
     let c = &d["camera"];
     close(v3(&c["eye"]), cam.eye, "eye");
     close(v3(&c["look_at"]) - v3(&c["eye"]), cam.forward, "forward");
-    close(v3(&c["up"]), DMat3::from_mat4(world(&json, pn)) * DVec3::Y, "up");
+    close(
+        v3(&c["up"]),
+        DMat3::from_mat4(world(&json, pn)) * DVec3::Y,
+        "up",
+    );
     let fov = c["fov_y"].as_float().unwrap();
     assert!((fov - 0.8f32 as f64 * 180.0 / std::f64::consts::PI).abs() < 1e-12);
     // Objects: the node's world matrix (the cube's is the group's T·R·S times its own matrix).
     let objects = d["object"].as_array().unwrap();
-    let cube = objects.iter().find(|o| o["mesh"].as_integer() == Some(1)).unwrap();
-    let m: Vec<f64> = cube["matrix"].as_array().unwrap().iter().map(|x| x.as_float().unwrap()).collect();
+    let cube = objects
+        .iter()
+        .find(|o| o["mesh"].as_integer() == Some(1))
+        .unwrap();
+    let m: Vec<f64> = cube["matrix"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_float().unwrap())
+        .collect();
     let want = world(&json, node_named(&json, "cube")).to_cols_array();
     for k in 0..16 {
-        assert!((m[k] - want[k]).abs() <= 1e-7, "cube matrix[{k}] {} vs {}", m[k], want[k]);
+        assert!(
+            (m[k] - want[k]).abs() <= 1e-7,
+            "cube matrix[{k}] {} vs {}",
+            m[k],
+            want[k]
+        );
     }
-    assert_eq!(objects.len(), 5, "floor, cube, strip, fan, slab (its points skipped)");
+    assert_eq!(
+        objects.len(),
+        5,
+        "floor, cube, strip, fan, slab (its points skipped)"
+    );
     // Lights: colour·intensity/π; directions the node's −Z; positions its origin.
     let lights = d["light"].as_array().unwrap();
-    let jl = json["extensions"]["KHR_lights_punctual"]["lights"].as_array().unwrap();
+    let jl = json["extensions"]["KHR_lights_punctual"]["lights"]
+        .as_array()
+        .unwrap();
     for (i, name) in ["sun", "bulb", "spot"].iter().enumerate() {
         let l = &lights[i];
         let wm = world(&json, node_named(&json, name));
-        let col: Vec<f64> = jl[i]["color"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap() as f32 as f64).collect();
+        let col: Vec<f64> = jl[i]["color"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap() as f32 as f64)
+            .collect();
         let int = jl[i]["intensity"].as_f64().unwrap() as f32 as f64;
         let want = DVec3::new(col[0], col[1], col[2]) * int / std::f64::consts::PI;
         close(v3(&l["diffuse"]), want, "light colour");
@@ -466,7 +569,11 @@ fn describe_follows_the_mapping_formulas() {
             "sun" => close(v3(&l["direction"]), dir, "sun direction"),
             "bulb" => {
                 close(v3(&l["position"]), wm.w_axis.truncate(), "bulb position");
-                close(v3(&l["attenuation"]), DVec3::new(0.0, 0.0, 1.0), "inverse square");
+                close(
+                    v3(&l["attenuation"]),
+                    DVec3::new(0.0, 0.0, 1.0),
+                    "inverse square",
+                );
                 assert_eq!(l["range"].as_float(), Some(6.0));
             }
             _ => {
@@ -480,7 +587,11 @@ fn describe_follows_the_mapping_formulas() {
     }
     // Materials: the fit of docs/gltf.md.
     let mats = d["material"].as_array().unwrap();
-    let mat = |name: &str| mats.iter().find(|m| m["name"].as_str() == Some(name)).unwrap();
+    let mat = |name: &str| {
+        mats.iter()
+            .find(|m| m["name"].as_str() == Some(name))
+            .unwrap()
+    };
     let f = |x: f32| x as f64;
     // red: base (0.8, 0.1, 0.1), metallic 0.3, roughness 0.4, specular 0.5 × colour (1, 0.8, 0.6).
     let red = mat("red");
@@ -505,14 +616,20 @@ fn describe_follows_the_mapping_formulas() {
     assert_eq!(unlit["diffuse"][0].as_float(), Some(0.0));
     let glow = mat("glow");
     assert_eq!(glow["emission"][1].as_float(), Some(0.5 * 2.5));
-    assert_eq!(mat("floor")["specular"][0].as_float(), Some(0.0), "specularFactor 0");
+    assert_eq!(
+        mat("floor")["specular"][0].as_float(),
+        Some(0.0),
+        "specularFactor 0"
+    );
 }
 
 /// Each light's layer on the floor against the f64 evaluation of its mapped terms.
 #[test]
 fn light_layers_match_the_f64_formulas() {
     let dir = TestDir::new("gltf-lights");
-    let Some(tris) = trimesh_triangles(&data("scene.gltf")) else { return };
+    let Some(tris) = trimesh_triangles(&data("scene.gltf")) else {
+        return;
+    };
     let json = gltf_json("scene.gltf");
     let pn = node_named(&json, "persp");
     let cam = Cam::from_node(world(&json, pn), &json["cameras"][0]);
@@ -525,16 +642,27 @@ fn light_layers_match_the_f64_formulas() {
         "light0,light1,light2,light0.visibility,light1.visibility,light2.visibility",
         &[],
     );
-    let jl = json["extensions"]["KHR_lights_punctual"]["lights"].as_array().unwrap();
+    let jl = json["extensions"]["KHR_lights_punctual"]["lights"]
+        .as_array()
+        .unwrap();
     let colour = |i: usize| {
-        let c: Vec<f64> = jl[i]["color"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap() as f32 as f64).collect();
-        DVec3::new(c[0], c[1], c[2]) * (jl[i]["intensity"].as_f64().unwrap() as f32 as f64) / std::f64::consts::PI
+        let c: Vec<f64> = jl[i]["color"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap() as f32 as f64)
+            .collect();
+        DVec3::new(c[0], c[1], c[2]) * (jl[i]["intensity"].as_f64().unwrap() as f32 as f64)
+            / std::f64::consts::PI
     };
     let kd = 0.8f32 as f64;
     let n = DVec3::Y;
     let frame = |name: &str| {
         let wm = world(&json, node_named(&json, name));
-        (wm.w_axis.truncate(), (DMat3::from_mat4(wm) * DVec3::NEG_Z).normalize())
+        (
+            wm.w_axis.truncate(),
+            (DMat3::from_mat4(wm) * DVec3::NEG_Z).normalize(),
+        )
     };
     let (_, sun_dir) = frame("sun");
     let (bulb, _) = frame("bulb");
@@ -545,7 +673,9 @@ fn light_layers_match_the_f64_formulas() {
     for y in 0..h {
         for x in 0..w {
             let (o, d) = cam.ray(x as f64 + 0.5, y as f64 + 0.5, w, h);
-            let Some((t, k)) = cast(&tris, o, d) else { continue };
+            let Some((t, k)) = cast(&tris, o, d) else {
+                continue;
+            };
             if !tris[k].geom.contains("floor") {
                 continue;
             }
@@ -556,7 +686,9 @@ fn light_layers_match_the_f64_formulas() {
                     1 => {
                         let v = bulb - p;
                         let dist = v.length();
-                        let win = (1.0 - (dist / 6.0f32 as f64).powi(4)).clamp(0.0, 1.0).powi(2);
+                        let win = (1.0 - (dist / 6.0f32 as f64).powi(4))
+                            .clamp(0.0, 1.0)
+                            .powi(2);
                         n.dot(v / dist).max(0.0) * win / (dist * dist)
                     }
                     _ => {
@@ -574,14 +706,16 @@ fn light_layers_match_the_f64_formulas() {
                 }
             };
             for i in 0..3 {
-                let vis = exr.channel(&format!("light{i}.visibility")).unwrap()[(y * w + x) as usize];
+                let vis =
+                    exr.channel(&format!("light{i}.visibility")).unwrap()[(y * w + x) as usize];
                 if vis != 1.0 {
                     continue;
                 }
                 let want = colour(i) * kd * expect(i);
                 let peak = colour(i).max_element() * kd;
                 for (c, ch) in ["R", "G", "B"].iter().enumerate() {
-                    let got = exr.channel(&format!("light{i}.{ch}")).unwrap()[(y * w + x) as usize] as f64;
+                    let got = exr.channel(&format!("light{i}.{ch}")).unwrap()[(y * w + x) as usize]
+                        as f64;
                     let err = (got - want[c]).abs();
                     assert!(
                         err <= 1e-4 * want[c] + 1e-5 * peak,
@@ -595,15 +729,18 @@ fn light_layers_match_the_f64_formulas() {
         }
     }
     eprintln!("lights: pixels {counts:?}, worst relative {worst:?}");
-    assert!(counts.iter().all(|&c| c > 150), "too few lit floor pixels: {counts:?}");
+    assert!(
+        counts.iter().all(|&c| c > 150),
+        "too few lit floor pixels: {counts:?}"
+    );
 }
 
 /// The spot falloff of `spot_inner_cutoff` against the specification's formula, and the range
 /// window against its formula, through the light's own evaluation.
 #[test]
 fn spot_falloff_and_range_window_match_the_spec() {
-    use phongrt::lights::Light;
     use phongrt::description::{Finite, LightDesc, LightKindDesc};
+    use phongrt::lights::Light;
     let (inner, outer) = (12.0f64, 35.0f64);
     let desc = LightDesc {
         kind: LightKindDesc::Spot,
@@ -634,9 +771,15 @@ fn spot_falloff_and_range_window_match_the_spec() {
         let cd = -(v / d).dot(DVec3::NEG_Y);
         let scale = 1.0 / (ci - co).max(0.001);
         let offset = -co * scale;
-        let want_spot = if cd >= co { (cd * scale + offset).clamp(0.0, 1.0).powi(2) } else { 0.0 };
+        let want_spot = if cd >= co {
+            (cd * scale + offset).clamp(0.0, 1.0).powi(2)
+        } else {
+            0.0
+        };
         let want_att = (1.0 - (d / 7.5).powi(4)).clamp(0.0, 1.0).powi(2) / (d * d);
-        worst = worst.max((inc.spot - want_spot).abs()).max((inc.attenuation - want_att).abs() / want_att);
+        worst = worst
+            .max((inc.spot - want_spot).abs())
+            .max((inc.attenuation - want_att).abs() / want_att);
         if want_spot > 0.0 && want_spot < 1.0 {
             inside += 1;
         }
@@ -659,7 +802,12 @@ fn describe_round_trips_bit_identically() {
         let name = src.file_name().unwrap().to_str().unwrap().to_string();
         let copy = dir.join(&name);
         std::fs::copy(&src, &copy).unwrap();
-        let text = ok(&phongrt(&["describe", copy.to_str().unwrap(), "--set", set]));
+        let text = ok(&phongrt(&[
+            "describe",
+            copy.to_str().unwrap(),
+            "--set",
+            set,
+        ]));
         let toml = dir.write(&format!("{name}.toml"), &text);
         let layers = "depth,normal,diffuse,specular,light0";
         let a = render(&dir, &copy, 48, 32, layers, &["--set", set]);
@@ -679,9 +827,17 @@ fn gltf_and_glb_give_the_same_pixels_and_the_header_records_the_source() {
     let a = render(&dir, &data("scene.gltf"), 40, 30, "", &[]);
     let b = render(&dir, &data("scene.glb"), 40, 30, "", &[]);
     assert_eq!(a.channels, b.channels);
-    let attr = |e: &ExrData, k: &str| e.attributes.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone());
+    let attr = |e: &ExrData, k: &str| {
+        e.attributes
+            .iter()
+            .find(|(n, _)| n == k)
+            .map(|(_, v)| v.clone())
+    };
     assert!(attr(&a, "phongrt.source").unwrap().ends_with("scene.gltf"));
-    assert_eq!(attr(&a, "phongrt.camera").as_deref(), Some("/cameras/0 'persp' on /nodes/6 'persp'"));
+    assert_eq!(
+        attr(&a, "phongrt.camera").as_deref(),
+        Some("/cameras/0 'persp' on /nodes/6 'persp'")
+    );
     // The hash is FNV-1a 64 of the file's bytes (length-prefixed), computed here.
     let bytes = std::fs::read(data("scene.gltf")).unwrap();
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
@@ -689,14 +845,19 @@ fn gltf_and_glb_give_the_same_pixels_and_the_header_records_the_source() {
         h ^= b as u64;
         h = h.wrapping_mul(0x0000_0100_0000_01b3);
     }
-    assert_eq!(attr(&a, "phongrt.source.fnv1a64"), Some(format!("{h:016x}")));
+    assert_eq!(
+        attr(&a, "phongrt.source.fnv1a64"),
+        Some(format!("{h:016x}"))
+    );
 }
 
 /// A TOML scene places a glTF file's default scene under its transform and lights it its own way.
 #[test]
 fn a_toml_scene_places_a_gltf_file() {
     let dir = TestDir::new("gltf-toml");
-    let Some(tris) = trimesh_triangles(&data("scene.gltf")) else { return };
+    let Some(tris) = trimesh_triangles(&data("scene.gltf")) else {
+        return;
+    };
     let gltf = data("scene.gltf");
     let toml = format!(
         r#"
@@ -728,7 +889,10 @@ translate = [0.5, 1.0, -1.0]
     );
     let placed: Vec<Tri> = tris
         .iter()
-        .map(|t| Tri { geom: t.geom.clone(), v: t.v.map(|p| xf.transform_point3(p)) })
+        .map(|t| Tri {
+            geom: t.geom.clone(),
+            v: t.v.map(|p| xf.transform_point3(p)),
+        })
         .collect();
     let cam = Cam::new(
         DVec3::new(1.0, 6.0, 9.0),
@@ -750,13 +914,24 @@ translate = [0.5, 1.0, -1.0]
 fn refused(dir: &TestDir, name: &str, bytes: &[u8], expect: &str, extra: &[&str]) {
     let file = dir.write(name, bytes);
     let out = dir.join(&format!("{name}.exr"));
-    let mut args = vec!["render", file.to_str().unwrap(), "-o", out.to_str().unwrap()];
+    let mut args = vec![
+        "render",
+        file.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ];
     args.extend(extra);
     let o = phongrt(&args);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{name}: {err}");
-    assert!(err.contains(&file.display().to_string()), "{name}: the file is not named: {err}");
-    assert!(err.contains(expect), "{name}: expected `{expect}` in: {err}");
+    assert!(
+        err.contains(&file.display().to_string()),
+        "{name}: the file is not named: {err}"
+    );
+    assert!(
+        err.contains(expect),
+        "{name}: expected `{expect}` in: {err}"
+    );
     assert!(!err.contains("panicked"), "{name}: {err}");
     assert!(!out.exists(), "{name}: an output was written");
     // describe refuses it the same way.
@@ -800,7 +975,10 @@ fn bad_files_name_the_file_and_the_json_path() {
     refused(
         &dir,
         "meshopt.gltf",
-        &edited(|v| v["extensionsRequired"] = serde_json::json!(["KHR_lights_punctual", "EXT_meshopt_compression"])),
+        &edited(|v| {
+            v["extensionsRequired"] =
+                serde_json::json!(["KHR_lights_punctual", "EXT_meshopt_compression"])
+        }),
         "/extensionsRequired/1: the file requires the extension EXT_meshopt_compression",
         &[],
     );
@@ -815,7 +993,11 @@ fn bad_files_name_the_file_and_the_json_path() {
         &dir,
         "data_uri.gltf",
         &edited(|v| {
-            let uri = v["buffers"][0]["uri"].as_str().unwrap().replacen("base64,", "base64,@@@@", 1);
+            let uri =
+                v["buffers"][0]["uri"]
+                    .as_str()
+                    .unwrap()
+                    .replacen("base64,", "base64,@@@@", 1);
             v["buffers"][0]["uri"] = uri.into();
         }),
         "/buffers/0/uri: data: URI: not base64: byte 0 is '@'",
@@ -835,7 +1017,13 @@ fn bad_files_name_the_file_and_the_json_path() {
         "/bufferViews/0: bytes 99999..",
         &[],
     );
-    refused(&dir, "not_json.gltf", b"{ \"asset\": ", "not glTF 2.0 JSON", &[]);
+    refused(
+        &dir,
+        "not_json.gltf",
+        b"{ \"asset\": ",
+        "not glTF 2.0 JSON",
+        &[],
+    );
     // Indices past the vertex count: Khronos' Cameras sample with one vertex fewer.
     let cams = std::fs::read_to_string(data("khronos/Cameras/Cameras.gltf")).unwrap();
     let mut v: Value = serde_json::from_str(&cams).unwrap();
@@ -849,34 +1037,76 @@ fn bad_files_name_the_file_and_the_json_path() {
     );
     // A truncated .glb: its binary chunk cut short.
     let glb = std::fs::read(data("scene.glb")).unwrap();
-    refused(&dir, "truncated.glb", &glb[..glb.len() - 100], "not a readable .glb (truncated or malformed)", &[]);
+    refused(
+        &dir,
+        "truncated.glb",
+        &glb[..glb.len() - 100],
+        "not a readable .glb (truncated or malformed)",
+        &[],
+    );
     refused(&dir, "header.glb", &glb[..10], "not a readable .glb", &[]);
     // Options: an unknown one, a camera that is not there.
     let good = std::fs::read(data("scene.gltf")).unwrap();
-    refused(&dir, "opt.gltf", &good, "unknown glTF option `gltf.fov`", &["--set", "gltf.fov=3"]);
-    refused(&dir, "cam.gltf", &good, "/cameras: gltf.camera=nope: no camera", &["--set", "gltf.camera=nope"]);
+    refused(
+        &dir,
+        "opt.gltf",
+        &good,
+        "unknown glTF option `gltf.fov`",
+        &["--set", "gltf.fov=3"],
+    );
+    refused(
+        &dir,
+        "cam.gltf",
+        &good,
+        "/cameras: gltf.camera=nope: no camera",
+        &["--set", "gltf.camera=nope"],
+    );
     // An override of the description is checked like one of a TOML file.
-    refused(&dir, "fov.gltf", &good, "--set camera.fov_y=500", &["--set", "camera.fov_y=500"]);
+    refused(
+        &dir,
+        "fov.gltf",
+        &good,
+        "--set camera.fov_y=500",
+        &["--set", "camera.fov_y=500"],
+    );
 }
 
 #[test]
 fn skipped_primitives_are_warned_about() {
     let dir = TestDir::new("gltf-warn");
     let out = dir.join("w.exr");
-    let o = phongrt(&["render", data("scene.gltf").to_str().unwrap(), "--size", "8x8", "-o", out.to_str().unwrap()]);
+    let o = phongrt(&[
+        "render",
+        data("scene.gltf").to_str().unwrap(),
+        "--size",
+        "8x8",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success());
-    assert!(err.contains("/meshes/4/primitives/1: a points primitive is skipped"), "{err}");
+    assert!(
+        err.contains("/meshes/4/primitives/1: a points primitive is skipped"),
+        "{err}"
+    );
     // What changes only the look is named, and the file still renders: a normal map and a base
     // colour texture on material 1, a skin on node 2.
     let bytes = edited(|v| {
         v["images"] = serde_json::json!([{ "uri": "none.png" }]);
         v["textures"] = serde_json::json!([{ "source": 0 }]);
         v["materials"][1]["normalTexture"] = serde_json::json!({ "index": 0 });
-        v["materials"][1]["pbrMetallicRoughness"]["baseColorTexture"] = serde_json::json!({ "index": 0 });
+        v["materials"][1]["pbrMetallicRoughness"]["baseColorTexture"] =
+            serde_json::json!({ "index": 0 });
     });
     let file = dir.write("textured.gltf", bytes);
-    let o = phongrt(&["render", file.to_str().unwrap(), "--size", "8x8", "-o", out.to_str().unwrap()]);
+    let o = phongrt(&[
+        "render",
+        file.to_str().unwrap(),
+        "--size",
+        "8x8",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     assert!(

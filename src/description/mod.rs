@@ -461,7 +461,9 @@ impl SceneFile {
                 other => {
                     return Err(Error::input(
                         path,
-                        format!("{origin}: unknown glTF option `gltf.{other}` (there is `gltf.camera`)"),
+                        format!(
+                            "{origin}: unknown glTF option `gltf.{other}` (there is `gltf.camera`)"
+                        ),
                     ));
                 }
             }
@@ -472,7 +474,10 @@ impl SceneFile {
         let mut scene = Self::parse_with(path, text, &rest)?;
         scene.provenance = vec![
             ("phongrt.source".into(), path.display().to_string()),
-            ("phongrt.source.fnv1a64".into(), format!("{:016x}", file.hash)),
+            (
+                "phongrt.source.fnv1a64".into(),
+                format!("{:016x}", file.hash),
+            ),
             ("phongrt.camera".into(), camera),
         ];
         scene.gltf = Some(std::sync::Arc::new(file));

@@ -19,6 +19,7 @@ use std::time::Instant;
 
 use crate::aov::Aov;
 use crate::camera::{Camera, Projection};
+use crate::description::gltf::GltfFile;
 use crate::description::{
     ObjectDesc, ObjectKindDesc, Overrides, ScaleDesc, SceneFile, check_kind_keys, dvec3, vec3a,
 };
@@ -30,7 +31,6 @@ use crate::scene::mesh::{NO_MATERIAL, TriMesh};
 use crate::scene::primitives::Builder;
 use crate::scene::{FAR_EYE, ImageSettings, Scene, SceneStats};
 use crate::util::limits;
-use crate::description::gltf::GltfFile;
 
 /// Largest world coordinate of a sphere's bounds or a mesh vertex: far inside f32's range, so that
 /// extents, differences and squares stay finite (obvhs's CWBVH build panics on infinite bounds).
@@ -466,22 +466,32 @@ fn transform(o: &ObjectDesc) -> std::result::Result<Transform, String> {
 
 /// `matrix = [16 numbers]`, column-major; its last row must be 0, 0, 0, 1 and its 3×3 part
 /// invertible.
-fn matrix_transform(o: &ObjectDesc, m: &[crate::description::Finite]) -> std::result::Result<Transform, String> {
+fn matrix_transform(
+    o: &ObjectDesc,
+    m: &[crate::description::Finite],
+) -> std::result::Result<Transform, String> {
     if o.scale.is_some() || o.rotate.is_some() || o.translate.is_some() {
         return Err("`matrix` replaces scale, rotate and translate; give one or the other".into());
     }
     if m.len() != 16 {
-        return Err(format!("matrix must have 16 numbers (column-major 4×4), got {}", m.len()));
+        return Err(format!(
+            "matrix must have 16 numbers (column-major 4×4), got {}",
+            m.len()
+        ));
     }
     let a: Vec<f64> = m.iter().map(|x| x.0).collect();
     if a[3] != 0.0 || a[7] != 0.0 || a[11] != 0.0 || a[15] != 1.0 {
-        return Err("matrix must be affine: its last row (elements 4, 8, 12, 16) must be 0, 0, 0, 1".into());
+        return Err(
+            "matrix must be affine: its last row (elements 4, 8, 12, 16) must be 0, 0, 0, 1".into(),
+        );
     }
     let m4 = glam::DMat4::from_cols_slice(&a);
     let m = DAffine3::from_mat4(m4);
     let det = m.matrix3.determinant();
     if !(det.abs() > 0.0) || !(det as f32).is_normal() {
-        return Err(format!("matrix's 3×3 part must be invertible, its determinant is {det:e}"));
+        return Err(format!(
+            "matrix's 3×3 part must be invertible, its determinant is {det:e}"
+        ));
     }
     let normal_matrix = m.matrix3.inverse().transpose();
     Ok(Transform {

@@ -23,9 +23,10 @@ pub fn tri_mesh(
     let mut parts: Vec<(&Primitive, Option<DMat4>)> = Vec::new();
     match mesh {
         Some(m) => {
-            let prims = file.meshes.get(m as usize).ok_or_else(|| {
-                format!("mesh = {m}: the file has {} meshes", file.meshes.len())
-            })?;
+            let prims = file
+                .meshes
+                .get(m as usize)
+                .ok_or_else(|| format!("mesh = {m}: the file has {} meshes", file.meshes.len()))?;
             match primitive {
                 Some(p) => {
                     let prim = prims.get(p as usize).ok_or_else(|| {

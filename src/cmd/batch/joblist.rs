@@ -212,7 +212,9 @@ pub fn read_job_list(list: &Path) -> Result<Vec<Job>> {
         }
         let rel = PathBuf::from(path);
         if !is_scene_path(&rel) {
-            return Err(err(format!("'{path}' is not a scene file (.toml, .gltf, .glb)")));
+            return Err(err(format!(
+                "'{path}' is not a scene file (.toml, .gltf, .glb)"
+            )));
         }
         let scene = if rel.is_absolute() {
             rel.clone()

@@ -114,7 +114,11 @@ impl GltfFile {
 
     /// The mesh (`/meshes/N`) node `node` carries, if any.
     pub fn node_mesh(&self, node: usize) -> Option<usize> {
-        self.doc.nodes().nth(node).and_then(|n| n.mesh()).map(|m| m.index())
+        self.doc
+            .nodes()
+            .nth(node)
+            .and_then(|n| n.mesh())
+            .map(|m| m.index())
     }
 
     /// Prints the file's warnings (`phongrt: warning: FILE: ...`) to stderr.

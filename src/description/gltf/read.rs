@@ -56,7 +56,10 @@ pub(super) fn container(path: &Path, bytes: &[u8]) -> Result<(json::Root, Option
             gltf_error(
                 path,
                 "",
-                format!("not a readable .glb (truncated or malformed): {}", glb_message(&e)),
+                format!(
+                    "not a readable .glb (truncated or malformed): {}",
+                    glb_message(&e)
+                ),
             )
         })?;
         text = &glb.json;
@@ -69,7 +72,11 @@ pub(super) fn container(path: &Path, bytes: &[u8]) -> Result<(json::Root, Option
         gltf_error(
             path,
             "",
-            format!("not glTF 2.0 JSON: {e} (line {}, column {})", e.line(), e.column()),
+            format!(
+                "not glTF 2.0 JSON: {e} (line {}, column {})",
+                e.line(),
+                e.column()
+            ),
         )
     })?;
     if !root.asset.version.starts_with("2.") {
@@ -180,12 +187,7 @@ pub(super) fn buffers(
 
 /// The bytes a buffer or image URI names: a `data:` URI's base64 payload, or a file relative to the
 /// glTF file (percent-encoding decoded).
-pub(super) fn uri_bytes(
-    path: &Path,
-    uri: &str,
-    ptr: &str,
-    hash: &mut Fnv1a64,
-) -> Result<Vec<u8>> {
+pub(super) fn uri_bytes(path: &Path, uri: &str, ptr: &str, hash: &mut Fnv1a64) -> Result<Vec<u8>> {
     if let Some(rest) = uri.strip_prefix("data:") {
         let (head, payload) = rest
             .split_once(',')
@@ -197,7 +199,8 @@ pub(super) fn uri_bytes(
                 format!("data:{head} URI: only base64 data: URIs are read"),
             ));
         }
-        return decode_base64(payload).map_err(|m| gltf_error(path, ptr, format!("data: URI: {m}")));
+        return decode_base64(payload)
+            .map_err(|m| gltf_error(path, ptr, format!("data: URI: {m}")));
     }
     if uri.contains("://") {
         return Err(gltf_error(
@@ -208,9 +211,14 @@ pub(super) fn uri_bytes(
     }
     let rel = percent_decode(uri).map_err(|m| gltf_error(path, ptr, m))?;
     let file = path.parent().unwrap_or(Path::new(".")).join(rel);
-    let bytes = crate::util::limits::read_regular(&file, crate::util::limits::Kind::Gltf).map_err(|e| {
-        gltf_error(path, ptr, format!("{uri}: {}", e.to_string().trim_start_matches("error: ")))
-    })?;
+    let bytes =
+        crate::util::limits::read_regular(&file, crate::util::limits::Kind::Gltf).map_err(|e| {
+            gltf_error(
+                path,
+                ptr,
+                format!("{uri}: {}", e.to_string().trim_start_matches("error: ")),
+            )
+        })?;
     hash.field(&bytes);
     Ok(bytes)
 }
@@ -260,13 +268,8 @@ pub fn decode_base64(s: &str) -> std::result::Result<Vec<u8>, String> {
     for (k, chunk) in bytes.chunks(4).enumerate() {
         let mut acc = 0u32;
         for (j, &c) in chunk.iter().enumerate() {
-            let v = value(c).ok_or_else(|| {
-                format!(
-                    "not base64: byte {} is {:?}",
-                    k * 4 + j,
-                    char::from(c)
-                )
-            })?;
+            let v = value(c)
+                .ok_or_else(|| format!("not base64: byte {} is {:?}", k * 4 + j, char::from(c)))?;
             acc |= v << (18 - 6 * j);
         }
         let n = chunk.len() * 6 / 8;
