@@ -144,6 +144,24 @@ impl Aov {
         }
     }
 
+    /// The layer's name as `--aov` takes it (`normal`, `light1.shadow`).
+    pub fn name(&self) -> String {
+        match *self {
+            Aov::Emission => "emission".into(),
+            Aov::Ambient => "ambient".into(),
+            Aov::Diffuse => "diffuse".into(),
+            Aov::Specular => "specular".into(),
+            Aov::Fog => "fog".into(),
+            Aov::Normal => "normal".into(),
+            Aov::Depth => "depth".into(),
+            Aov::Position => "position".into(),
+            Aov::Light(i) => format!("light{i}"),
+            Aov::LightShadow(i) => format!("light{i}.shadow"),
+            Aov::LightVisibility(i) => format!("light{i}.visibility"),
+            Aov::LightOccluder(i) => format!("light{i}.occluder"),
+        }
+    }
+
     /// Parses a list of names (from `[image] aovs` and `--aov a,b`), dropping repeats, in a fixed order.
     pub fn parse_list<'a>(
         names: impl IntoIterator<Item = &'a str>,

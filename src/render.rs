@@ -63,10 +63,73 @@ pub fn render_with_path(
     path: RenderPath,
 ) -> Result<(Film, RenderStats), PoolError> {
     let full = Region::full(scene.image.width, scene.image.height);
-    let (film, stats, _complete) = parallel::in_pool(opts.threads, || {
+    let (r, _complete) = parallel::in_pool(opts.threads, || {
         render_rows(scene, opts, full, Hooks::default(), path)
     })?;
-    Ok((film, stats))
+    Ok(r.into_film())
+}
+
+/// A render as the loop leaves it: the film's RGBA (without layers) and the layer samples
+/// interleaved, pixel by pixel.
+pub struct Rendered {
+    /// R, G, B, A; the film has no layers (they are in `layers`).
+    pub film: Film,
+    pub layers: InterleavedLayers,
+    pub stats: RenderStats,
+}
+
+/// Layer samples as the render loop writes them: `channels` values per pixel, row 0 first, in the
+/// order of `names` (the EXR channel names); `groups` are the layers asked for, each its name (as
+/// `--aov` takes it), its first channel and its channel count.
+#[derive(Clone, Debug, Default)]
+pub struct InterleavedLayers {
+    pub names: Vec<String>,
+    pub channels: usize,
+    pub groups: Vec<(String, usize, usize)>,
+    pub data: Vec<f32>,
+}
+
+impl InterleavedLayers {
+    /// One plane per EXR channel, as [`Film::layers`] lists them.
+    pub fn planes(&self) -> Vec<(String, Vec<f32>)> {
+        let nch = self.channels;
+        self.names
+            .iter()
+            .enumerate()
+            .map(|(c, name)| {
+                (
+                    name.clone(),
+                    self.data.iter().skip(c).step_by(nch).copied().collect(),
+                )
+            })
+            .collect()
+    }
+}
+
+impl Rendered {
+    /// The film with its layers as planes, and the statistics (what [`render`] returns).
+    pub fn into_film(self) -> (Film, RenderStats) {
+        let mut film = self.film;
+        for (name, plane) in self.layers.planes() {
+            film.add_layer(&name, plane)
+                .expect("a layout's channel names are unique (Aov::parse_list dedups the layers)");
+        }
+        (film, self.stats)
+    }
+}
+
+/// [`render_region`] of the whole image, returning the layers interleaved as computed (no plane per
+/// channel is made): for callers that hand the buffers on as they are, such as the Python module.
+pub fn render_interleaved(
+    scene: &Scene,
+    opts: &RenderOptions,
+    hooks: Hooks,
+) -> Result<Option<Rendered>, PoolError> {
+    let full = Region::full(scene.image.width, scene.image.height);
+    let (r, complete) = parallel::in_pool(opts.threads, || {
+        render_rows(scene, opts, full, hooks, RenderPath::from_env())
+    })?;
+    Ok(complete.then_some(r))
 }
 
 /// A rectangle of the image: pixels `x0..x0 + width` × `y0..y0 + height`.
@@ -116,10 +179,10 @@ pub fn render_region(
         scene.image.width,
         scene.image.height
     );
-    let (film, stats, complete) = parallel::in_pool(opts.threads, || {
+    let (r, complete) = parallel::in_pool(opts.threads, || {
         render_rows(scene, opts, region, hooks, RenderPath::from_env())
     })?;
-    Ok(complete.then_some((film, stats)))
+    Ok(complete.then(|| r.into_film()))
 }
 
 /// The render loop over the rows of a region; the flag says whether every row was rendered.
@@ -129,7 +192,7 @@ fn render_rows(
     region: Region,
     hooks: Hooks,
     path: RenderPath,
-) -> (Film, RenderStats, bool) {
+) -> (Rendered, bool) {
     let start = Instant::now();
     // 1. Per-render work: flat faces and Gouraud vertices, the layer layout, the feature set.
     let frame = Frame::with_path(scene, &opts.aovs, opts.illustrate, path);
@@ -192,17 +255,32 @@ fn render_rows(
         },
     );
     progress.finish();
-    // 3. Interleaved layer samples → one plane per EXR channel.
-    for (c, name) in frame.layout.names.iter().enumerate() {
-        film.add_layer(name, aov.iter().skip(c).step_by(nch).copied().collect())
-            .expect("a layout's channel names are unique (Aov::parse_list dedups the layers)");
-    }
+    // 3. The interleaved layer samples (the callers make one plane per EXR channel of them).
+    aov.truncate(w * nch * region.height as usize);
+    let layers = InterleavedLayers {
+        names: frame.layout.names.clone(),
+        channels: nch,
+        groups: frame
+            .layout
+            .aovs
+            .iter()
+            .map(|&(a, first)| (a.name(), first, a.channels().len()))
+            .collect(),
+        data: aov,
+    };
     let stats = RenderStats {
         primary_rays: primary.into_inner(),
         shadow_rays: shadow.into_inner(),
         render_time: start.elapsed(),
     };
-    (film, stats, !skipped.into_inner())
+    (
+        Rendered {
+            film,
+            layers,
+            stats,
+        },
+        !skipped.into_inner(),
+    )
 }
 
 /// Side of the square tiles the render loop walks (and the height of the bands it runs in parallel).

@@ -358,7 +358,7 @@ pub enum ObjectKindDesc {
 }
 
 /// `[[object]]`. Which keys a kind accepts is checked when the scene is compiled.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ObjectDesc {
     pub kind: ObjectKindDesc,

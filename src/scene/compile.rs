@@ -15,6 +15,7 @@
 use glam::{DAffine3, DMat3, DQuat, DVec3, Mat3A, Vec3, Vec3A};
 use std::collections::HashMap;
 use std::path::Path;
+use std::sync::Arc;
 use std::time::Instant;
 
 use crate::aov::Aov;
@@ -29,7 +30,7 @@ use crate::lights::{Light, LightKind, Lighting};
 use crate::material::{Material, ShadingMode};
 use crate::scene::mesh::{NO_MATERIAL, TriMesh};
 use crate::scene::primitives::Builder;
-use crate::scene::{FAR_EYE, ImageSettings, Scene, SceneStats};
+use crate::scene::{FAR_EYE, Geometry, GeometryKey, ImageSettings, Scene, SceneStats};
 use crate::util::limits;
 
 /// Largest world coordinate of a sphere's bounds or a mesh vertex: far inside f32's range, so that
@@ -53,6 +54,25 @@ impl Scene {
 
     /// Checks every value of the description and builds the render scene.
     pub fn compile(file: &SceneFile) -> Result<Scene> {
+        Scene::compile_reusing(file, None)
+    }
+
+    /// [`Scene::compile`] for a description that may differ from the one `self` was compiled from:
+    /// where its objects (and the material names they use, and the folder their paths are relative
+    /// to) are the same, the new scene shares `self`'s primitives and BVHs, and meshes are neither
+    /// read nor built again (a mesh is taken as it was read for `self`). Camera, lights, lighting,
+    /// materials' values, fog and `[image]` are compiled from `file` as [`Scene::compile`] does, in
+    /// the same operations, so the image is the same bit for bit.
+    pub fn recompile(&self, file: &SceneFile) -> Result<Scene> {
+        Scene::compile_reusing(file, Some(self))
+    }
+
+    /// Whether [`Scene::recompile`] of `file` would share this scene's primitives.
+    pub fn same_geometry(&self, file: &SceneFile) -> bool {
+        self.geometry.key == GeometryKey::of(file)
+    }
+
+    fn compile_reusing(file: &SceneFile, base: Option<&Scene>) -> Result<Scene> {
         let d = &file.desc;
         let mut image = compile_image(file)?;
         let mut camera = Camera::compile(d.camera.get_ref(), image.width, image.height)
@@ -74,8 +94,55 @@ impl Scene {
             ),
         };
         let (mut materials, by_name) = compile_materials(file)?;
+        let key = GeometryKey::of(file);
+        if let Some(base) = base.filter(|b| b.geometry.key == key) {
+            // Steps 8 and 11 done before: the base's objects, origin, bounds and BVHs.
+            materials.extend_from_slice(&base.geometry.mesh_materials);
+            let object_shading = d
+                .objects
+                .iter()
+                .map(|o| shading_of(o.get_ref(), image.shading))
+                .collect();
+            let origin = base.origin;
+            camera.rebase(origin);
+            for light in &mut lights {
+                light.rebase(origin);
+            }
+            check_radiance(
+                &file.path,
+                &lights,
+                &materials,
+                lighting.global_ambient,
+                image.samples,
+            )?;
+            let far_eye = is_far_eye(&camera, base.finite_bounds);
+            return Ok(Scene {
+                image,
+                camera,
+                lighting,
+                lights,
+                materials,
+                object_count: d.objects.len(),
+                stats: SceneStats {
+                    load_time: Default::default(),
+                    build_time: Default::default(),
+                    ..base.stats.clone()
+                },
+                object_shading,
+                fog,
+                terminator_fix: true,
+                origin,
+                finite_bounds: base.finite_bounds,
+                far_eye,
+                prims: base.prims.clone(),
+                provenance: file.provenance.clone(),
+                geometry: base.geometry.clone(),
+            });
+        }
+        let file_materials = materials.len();
         let (world_objects, object_shading) =
             compile_objects(file, &by_name, &mut materials, image.shading)?;
+        let mesh_materials = materials[file_materials..].to_vec();
 
         // The render origin, and everything moved to render coordinates (in f64, then rounded).
         let bounds = finite_bounds(&world_objects);
@@ -116,9 +183,43 @@ impl Scene {
             origin,
             finite_bounds,
             far_eye,
-            prims,
+            prims: Arc::new(prims),
             provenance: file.provenance.clone(),
+            geometry: Arc::new(Geometry {
+                key,
+                mesh_materials,
+            }),
         })
+    }
+}
+
+impl GeometryKey {
+    fn of(file: &SceneFile) -> GeometryKey {
+        GeometryKey {
+            objects: file
+                .desc
+                .objects
+                .iter()
+                .map(|o| o.get_ref().clone())
+                .collect(),
+            material_names: file
+                .desc
+                .materials
+                .iter()
+                .map(|m| m.get_ref().name.clone())
+                .collect(),
+            folder: file.path.parent().map(|p| p.to_path_buf()),
+        }
+    }
+}
+
+/// An object's shading method: a mesh's own or the image's default; spheres and planes are Phong.
+fn shading_of(desc: &ObjectDesc, default_shading: ShadingMode) -> ShadingMode {
+    match desc.kind {
+        ObjectKindDesc::Mesh | ObjectKindDesc::Gltf => {
+            desc.shading.map_or(default_shading, ShadingMode::from)
+        }
+        _ => ShadingMode::Phong,
     }
 }
 
@@ -267,11 +368,7 @@ fn compile_objects(
                     .into(),
             ));
         }
-        object_shading.push(if is_mesh {
-            desc.shading.map_or(default_shading, ShadingMode::from)
-        } else {
-            ShadingMode::Phong
-        });
+        object_shading.push(shading_of(desc, default_shading));
         let missing = |key: &str| e(format!("missing key `{key}`"));
         match desc.kind {
             ObjectKindDesc::Sphere => {

@@ -105,6 +105,24 @@ pub(crate) struct TrianglePoint {
     pub(crate) material: u32,
 }
 
+/// What a scene's primitives and BVHs are built from (`compile.rs`, [`Scene::recompile`]): the
+/// objects as described, the names of the file's materials in order (objects name them; meshes' MTL
+/// materials are numbered after them), and the folder that mesh paths are relative to.
+#[derive(Debug, PartialEq)]
+pub(crate) struct GeometryKey {
+    pub(crate) objects: Vec<crate::description::ObjectDesc>,
+    pub(crate) material_names: Vec<String>,
+    pub(crate) folder: Option<std::path::PathBuf>,
+}
+
+/// The part of a compiled scene that [`Scene::recompile`] takes over besides the primitives: what
+/// they were built from, and the meshes' MTL materials (appended after the file's materials).
+#[derive(Debug)]
+pub(crate) struct Geometry {
+    pub(crate) key: GeometryKey,
+    pub(crate) mesh_materials: Vec<Material>,
+}
+
 /// The compiled scene.
 pub struct Scene {
     pub(crate) image: ImageSettings,
@@ -129,7 +147,10 @@ pub struct Scene {
     /// Whether primary rays may need moving: the eye is farther than [`FAR_EYE`] bounds-sizes from
     /// the bounds (always checked per ray for orthographic cameras).
     pub(crate) far_eye: bool,
-    pub(crate) prims: Primitives,
+    /// Shared with the scenes [`Scene::recompile`] makes from this one.
+    pub(crate) prims: std::sync::Arc<Primitives>,
+    /// What the primitives were built from (`scene_compile.rs`).
+    pub(crate) geometry: std::sync::Arc<Geometry>,
     /// Header attributes about the scene's source (a glTF file's name, hash and camera).
     pub(crate) provenance: Vec<(String, String)>,
 }
@@ -187,6 +208,11 @@ impl Scene {
         self.origin
     }
 
+    /// Whether `other` shares this scene's primitives and BVHs ([`Scene::recompile`]).
+    pub fn shares_bvh(&self, other: &Scene) -> bool {
+        std::sync::Arc::ptr_eq(&self.prims, &other.prims)
+    }
+
     /// Whether shadow rays of smooth meshes' terminator band are spawned past their own facet.
     pub fn terminator_fix(&self) -> bool {
         self.terminator_fix
@@ -213,9 +239,12 @@ impl Scene {
     }
 
     /// Runs every ray query on `kernel` (which this CPU must support); by default the process's
-    /// [`Kernel::current`]. Every kernel gives the same answers.
+    /// [`Kernel::current`]. Every kernel gives the same answers. A test switch, for a scene of its
+    /// own: it panics on one whose BVHs are shared with a scene from [`Scene::recompile`].
     pub fn set_kernel(&mut self, kernel: Kernel) {
-        self.prims.set_kernel(kernel);
+        std::sync::Arc::get_mut(&mut self.prims)
+            .expect("set_kernel on a scene whose BVHs are shared with a recompiled scene")
+            .set_kernel(kernel);
     }
 
     /// The kernel the ray queries run on ([`Scene::set_kernel`]).

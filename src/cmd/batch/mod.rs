@@ -121,10 +121,21 @@ pub fn job_hash(file: &SceneFile, listed: &str, set: &crate::description::Overri
     format!("{:016x}", h.0)
 }
 
-/// Runs a batch. `Ok(())` when every item was rendered or skipped.
-pub fn run_batch(opts: &BatchOptions) -> Result<()> {
+/// A batch's work, decided before anything renders: the jobs, this shard's items and the size of the
+/// whole batch. [`run_batch`] is [`plan`], [`run_one`] for each item and [`write_summary`]; other
+/// schedulers (the Python module's Dask example) call the three themselves, so that their outputs,
+/// names and summaries are those of `phongrt batch`.
+pub struct Plan {
+    pub jobs: Vec<Job>,
+    pub items: Vec<Item>,
+    /// Items in the whole batch (all shards).
+    pub total: usize,
+}
+
+/// Step 1: everything that can be checked before rendering (exit code 2 on error); creates OUTDIR
+/// and removes dead runs' temporary files of this shard's outputs and summaries.
+pub fn plan(opts: &BatchOptions) -> Result<Plan> {
     crate::render::check_threads(opts.threads)?;
-    // 1. Everything that can be checked before rendering (exit code 2 on error).
     crate::util::outputs::prepare_outdir(&opts.outdir)?;
     let jobs = collect_jobs(&opts.inputs)?;
     if jobs.is_empty() {
@@ -135,13 +146,45 @@ pub fn run_batch(opts: &BatchOptions) -> Result<()> {
     let all = expand(&jobs, opts.tiles)?;
     let total = all.len();
     let items = select_shard(all, opts.shard);
-    crate::util::interrupt::install();
     for item in &items {
         crate::util::outputs::remove_stale_temps(&opts.outdir.join(&item.output));
     }
     for summary in summary_names(opts.shard) {
         crate::util::outputs::remove_stale_temps(&opts.outdir.join(summary));
     }
+    Ok(Plan { jobs, items, total })
+}
+
+/// Step 2 for item `n` of the plan, without progress output: loads, checks, renders and writes it;
+/// every failure ends up in the record.
+pub fn run_one(plan: &Plan, n: usize, opts: &BatchOptions) -> Record {
+    let item = &plan.items[n];
+    let ui = BatchProgress::new(false, 1);
+    run_item(&plan.jobs[item.job], item, opts, &ui)
+}
+
+/// Step 3: the summary of this shard's records (in the plan's order), written to OUTDIR's
+/// summary.json and summary.csv (or their shard names).
+pub fn write_summary(
+    opts: &BatchOptions,
+    records: Vec<Record>,
+    total: usize,
+    interrupted: bool,
+) -> Result<Summary> {
+    let [json_name, csv_name] = summary_names(opts.shard);
+    let json_path = opts.outdir.join(json_name);
+    let csv_path = opts.outdir.join(csv_name);
+    let summary = Summary::new(records, opts.shard, opts.tiles, interrupted, total);
+    film::atomic_write(&json_path, |tmp| std::fs::write(tmp, summary.json()?))?;
+    film::atomic_write(&csv_path, |tmp| std::fs::write(tmp, summary.csv()?))?;
+    Ok(summary)
+}
+
+/// Runs a batch. `Ok(())` when every item was rendered or skipped.
+pub fn run_batch(opts: &BatchOptions) -> Result<()> {
+    // 1. Everything that can be checked before rendering (exit code 2 on error).
+    let Plan { jobs, items, total } = plan(opts)?;
+    crate::util::interrupt::install();
 
     // 2. Render, one item after another.
     let ui = BatchProgress::new(std::io::stderr().is_terminal(), items.len() as u64);
@@ -174,12 +217,8 @@ pub fn run_batch(opts: &BatchOptions) -> Result<()> {
 
     // 3. Summary.
     print!("{}", table(&records));
-    let [json_name, csv_name] = summary_names(opts.shard);
-    let json_path = opts.outdir.join(json_name);
-    let csv_path = opts.outdir.join(csv_name);
-    let summary = Summary::new(records, opts.shard, opts.tiles, interrupted, total);
-    film::atomic_write(&json_path, |tmp| std::fs::write(tmp, summary.json()?))?;
-    film::atomic_write(&csv_path, |tmp| std::fs::write(tmp, summary.csv()?))?;
+    let summary = write_summary(opts, records, total, interrupted)?;
+    let csv_path = opts.outdir.join(&summary_names(opts.shard)[1]);
 
     let c = &summary.counts;
     let (failed, done, all) = (c.failed, c.rendered + c.skipped, summary.items.len());
