@@ -209,6 +209,8 @@ struct PyScene {
     scene: Scene,
     /// How long reading and compiling took, less the BVH build.
     load_time: Duration,
+    /// Set by the first render of the scene as compiled (which reports the load and the build).
+    rendered: AtomicBool,
 }
 
 impl PyScene {
@@ -277,6 +279,7 @@ impl PyScene {
             base,
             scene,
             load_time,
+            rendered: AtomicBool::new(false),
         })
     }
 
@@ -362,21 +365,23 @@ impl PyScene {
         st.set_item("render_time", s.render_time.as_secs_f64())?;
         st.set_item("mrays_per_s", s.mrays_per_s())?;
         st.set_item("triangles", ss.triangles)?;
-        // Loading and building as this render needed them: the base scene's on its first render
-        // without overrides, else the recompilation's (no BVH build when the objects are unchanged).
-        let (load, build) = match &recompiled {
+        // Loading and building as this render needed them: the scene's own on its first render
+        // without overrides (nothing on later ones), else the recompilation's (no BVH build when
+        // the objects are unchanged).
+        let (load, build, reused) = match &recompiled {
             Some(r) => (
                 compile_time.saturating_sub(r.stats().build_time),
                 r.stats().build_time,
+                self.scene.shares_bvh(r),
             ),
-            None => (self.load_time, ss.build_time),
+            None if !self.rendered.swap(true, Ordering::SeqCst) => {
+                (self.load_time, ss.build_time, false)
+            }
+            None => (compile_time, Duration::ZERO, true),
         };
         st.set_item("load_time", load.as_secs_f64())?;
         st.set_item("build_time", build.as_secs_f64())?;
-        st.set_item(
-            "bvh_reused",
-            recompiled.is_some() && self.scene.shares_bvh(scene),
-        )?;
+        st.set_item("bvh_reused", reused)?;
 
         let mut header = film::header(
             (!self.from_text).then_some(self.path.as_path()),

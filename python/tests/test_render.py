@@ -83,7 +83,10 @@ def test_scene_overrides_reuse_the_bvh_and_equal_fresh_renders():
     scene = phongrt.Scene("scenes/shadows_cast_self.toml", size=(48, 36))
     assert scene.triangles > 0 and scene.build_time > 0
     first = scene.render()
-    assert first.stats["bvh_reused"] is False
+    assert first.stats["bvh_reused"] is False and first.stats["build_time"] == scene.build_time
+    second = scene.render()
+    assert second.stats["bvh_reused"] is True and second.stats["build_time"] == 0.0
+    assert np.array_equal(bits(second.rgba), bits(first.rgba))
     cases = [
         {"camera.eye": [1.0, 3.0, 9.0]},
         {"light[0].diffuse": [0.2, 0.9, 0.3]},
@@ -250,5 +253,8 @@ def test_a_thousand_renders_neither_leak_nor_slow_down():
     del img
     grown = rss_mb() - start_rss
     assert grown <= 20, f"RSS grew by {grown:.1f} MB over 950 renders"
-    first, last = np.median(times[50:150]), np.median(times[-100:])
-    assert last <= first * 1.3, (first, last)
+    # Per render at the end against the start: the fastest of 100 renders (other processes on a
+    # shared machine slow whole stretches of renders, never the fastest one) and the 10th percentile.
+    first, last = times[50:150], times[-100:]
+    assert min(last) <= 1.25 * min(first), (min(first), min(last))
+    assert np.percentile(last, 10) <= 2 * np.percentile(first, 10), (first, last)
