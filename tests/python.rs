@@ -114,14 +114,17 @@ fn python_module_builds_installs_and_passes_its_tests() {
             .arg(&wheel),
         "pip install the wheel",
     );
-    eprintln!("wheel {name} built in {build_s:.1} s");
+    let _ = std::io::Write::write_all(
+        &mut std::io::stderr(),
+        format!("\nwheel {name} built in {build_s:.1} s\n").as_bytes(),
+    );
 
     // 2. pytest, from the repository root (the tests use scenes/ and docs/ by relative path).
     let out = Command::new(venv_python(&venv))
         .args([
             "-m",
             "pytest",
-            "-q",
+            "-v",
             "-p",
             "no:cacheprovider",
             "python/tests",
@@ -136,8 +139,10 @@ fn python_module_builds_installs_and_passes_its_tests() {
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
-    println!("{text}");
-    eprintln!("{text}");
+    // Straight to the process's stderr, past the test harness's capture, so that pytest's report
+    // is part of `cargo test`'s output whether or not the test passes.
+    use std::io::Write;
+    let _ = std::io::stderr().write_all(format!("\n--- pytest python/tests ---\n{text}").as_bytes());
     let _ = std::fs::remove_dir_all(&tmp);
     assert!(out.status.success(), "pytest failed (output above)");
 }

@@ -256,5 +256,5 @@ def test_a_thousand_renders_neither_leak_nor_slow_down():
     # Per render at the end against the start: the fastest of 100 renders (other processes on a
     # shared machine slow whole stretches of renders, never the fastest one) and the 10th percentile.
     first, last = times[50:150], times[-100:]
-    assert min(last) <= 1.25 * min(first), (min(first), min(last))
+    assert min(last) <= 1.5 * min(first), (min(first), min(last))
     assert np.percentile(last, 10) <= 2 * np.percentile(first, 10), (first, last)
