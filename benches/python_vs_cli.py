@@ -48,7 +48,9 @@ for i in range(a.runs):
 
 m = statistics.median
 print(f"{a.scene}, {a.threads} threads, medians of {a.runs} alternating runs")
-print(f"render loop:  CLI {m(cli_render):.3f} s  Python {m(py_render):.3f} s  ratio {m(py_render) / m(cli_render):.3f}")
+pairs = sorted(p / c for p, c in zip(py_render, cli_render))
+print(f"render loop:  CLI {m(cli_render):.3f} s  Python {m(py_render):.3f} s  ratio {m(py_render) / m(cli_render):.3f}"
+      f"  (run by run: median {m(pairs):.3f}, range {pairs[0]:.3f}-{pairs[-1]:.3f})")
 print(f"Scene.render (render + numpy handover) {m(py_call):.3f} s  / CLI render {m(cli_render):.3f} s  ratio {m(py_call) / m(cli_render):.3f}")
 print(f"whole job (load, build, render, write EXR): CLI process {m(cli_wall):.3f} s  Python phongrt.render+write_exr {m(py_oneshot):.3f} s  ratio {m(py_oneshot) / m(cli_wall):.3f}")
 
