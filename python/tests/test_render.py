@@ -184,12 +184,13 @@ def test_threads_give_the_same_image_and_two_renders_run_at_once():
     two = scene.render(threads=2)
     assert np.array_equal(bits(one.rgba), bits(two.rgba))
     other = phongrt.Scene("scenes/spot_30.toml", size=(96, 72))
-    ref_other = other.render(threads=1)
+    ref_other = other.render(threads=1, samples=16)
+    ref_one = scene.render(threads=2, samples=16)
     results = {}
     ticks = []
 
     def job(name, s):
-        results[name] = s.render(threads=1, samples=4)
+        results[name] = s.render(threads=1, samples=16)
 
     def ticker(stop):
         while not stop.is_set():
@@ -206,7 +207,7 @@ def test_threads_give_the_same_image_and_two_renders_run_at_once():
         w.join()
     stop.set()
     t.join()
-    assert np.array_equal(bits(results["a"].rgba), bits(one.rgba))
+    assert np.array_equal(bits(results["a"].rgba), bits(ref_one.rgba))
     assert np.array_equal(bits(results["b"].rgba), bits(ref_other.rgba))
     # Python ran while the renders did (the GIL was released).
     assert len(ticks) > 5
@@ -241,11 +242,17 @@ def rss_mb():
 
 
 def test_a_thousand_renders_neither_leak_nor_slow_down():
+    # Every other render loads the scene anew; the others re-render one loaded Scene with a new
+    # camera each time (recompiled against its BVHs); every fourth asks for layers.
+    scene = phongrt.Scene("scenes/spot_30.toml", size=(16, 12), samples=1)
     times = []
     for i in range(1000):
         t0 = time.perf_counter()
-        img = phongrt.render("scenes/spot_30.toml", size=(16, 12), samples=1, threads=1,
-                             aovs=["depth"] if i % 2 else ())
+        aovs = ["depth", "light0.shadow"] if i % 4 < 2 else ()
+        if i % 2:
+            img = scene.render(threads=1, aovs=aovs, set={"camera.eye": [i / 1000, 2.6, 6.5]})
+        else:
+            img = phongrt.render("scenes/spot_30.toml", size=(16, 12), samples=1, threads=1, aovs=aovs)
         times.append(time.perf_counter() - t0)
         assert img.rgb.shape == (12, 16, 3)
         if i == 49:
