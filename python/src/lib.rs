@@ -161,23 +161,29 @@ fn interruptible<T: Send>(
             done.1.notify_all();
             out
         });
-        let wait = |limit: Option<Duration>| {
+        // Up to 20 ms without the GIL, or until the render ends.
+        let wait = || {
             let guard = done.0.lock().unwrap_or_else(|p| p.into_inner());
-            match limit {
-                Some(t) => drop(done.1.wait_timeout_while(guard, t, |d| !*d)),
-                None => drop(done.1.wait_while(guard, |d| !*d)),
-            }
+            drop(
+                done.1
+                    .wait_timeout_while(guard, Duration::from_millis(20), |d| !*d),
+            );
         };
+        // (A panicking render never sets `done`; its thread is finished all the same.)
+        let finished =
+            || *done.0.lock().unwrap_or_else(|p| p.into_inner()) || handle.is_finished();
         let mut pending = None;
         loop {
-            py.detach(|| wait(Some(Duration::from_millis(20))));
-            if *done.0.lock().unwrap_or_else(|p| p.into_inner()) {
+            py.detach(wait);
+            if finished() {
                 break;
             }
             if let Err(e) = py.check_signals() {
                 cancel.store(true, Ordering::SeqCst);
                 pending = Some(e);
-                py.detach(|| wait(None));
+                while !finished() {
+                    py.detach(wait);
+                }
                 break;
             }
         }
