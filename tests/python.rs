@@ -142,7 +142,8 @@ fn python_module_builds_installs_and_passes_its_tests() {
     // Straight to the process's stderr, past the test harness's capture, so that pytest's report
     // is part of `cargo test`'s output whether or not the test passes.
     use std::io::Write;
-    let _ = std::io::stderr().write_all(format!("\n--- pytest python/tests ---\n{text}").as_bytes());
+    let _ =
+        std::io::stderr().write_all(format!("\n--- pytest python/tests ---\n{text}").as_bytes());
     let _ = std::fs::remove_dir_all(&tmp);
     assert!(out.status.success(), "pytest failed (output above)");
 }

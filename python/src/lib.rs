@@ -170,8 +170,7 @@ fn interruptible<T: Send>(
             );
         };
         // (A panicking render never sets `done`; its thread is finished all the same.)
-        let finished =
-            || *done.0.lock().unwrap_or_else(|p| p.into_inner()) || handle.is_finished();
+        let finished = || *done.0.lock().unwrap_or_else(|p| p.into_inner()) || handle.is_finished();
         let mut pending = None;
         loop {
             py.detach(wait);
