@@ -155,10 +155,13 @@ impl Aov {
             Aov::Normal => "normal".into(),
             Aov::Depth => "depth".into(),
             Aov::Position => "position".into(),
+            Aov::Object => "object".into(),
             Aov::Light(i) => format!("light{i}"),
             Aov::LightShadow(i) => format!("light{i}.shadow"),
             Aov::LightVisibility(i) => format!("light{i}.visibility"),
             Aov::LightOccluder(i) => format!("light{i}.occluder"),
+            Aov::LightUnshadowed(i) => format!("light{i}.unshadowed"),
+            Aov::LightAmbient(i) => format!("light{i}.ambient"),
         }
     }
 

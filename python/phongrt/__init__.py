@@ -76,8 +76,9 @@ class Image:
     ``rgba``: H×W×4 float32 (row 0 at the top; A = fraction of samples that hit a surface), owning
     the renderer's buffer; ``rgb`` and ``alpha`` are views of it. ``layers``: name → array for the
     layers asked for (``depth`` H×W, ``normal`` H×W×3, ``light0.shadow`` H×W uint8, ``light0.occluder``
-    H×W int32, ``diffuse`` H×W×3, ...), views of one H×W×C float32 buffer (``layer_data``, channels
-    ``channels``) except the shadow classes and occluder ids, converted to integers. ``stats``: rays,
+    and ``object`` H×W int32, ``diffuse`` H×W×3, ...), views of one H×W×C float32 buffer
+    (``layer_data``, channels ``channels``) except the shadow classes and object ids, converted to
+    integers. ``stats``: rays,
     times, size. ``write_exr(path)`` writes the EXR ``phongrt render`` writes for the same scene and
     options.
     """
@@ -99,7 +100,7 @@ class Image:
                 a = layer_data[:, :, first]
                 if name.endswith(".shadow"):
                     a = a.astype(np.uint8)
-                elif name.endswith(".occluder"):
+                elif name.endswith(".occluder") or name == "object":
                     a = a.astype(np.int32)
             else:
                 a = layer_data[:, :, first:first + count]

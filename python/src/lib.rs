@@ -56,6 +56,7 @@ fn py_err(py: Python<'_>, e: Error) -> PyErr {
         Error::Limit { .. } => PyMemoryError::new_err(text),
         Error::Interrupted(_) => PyKeyboardInterrupt::new_err(text),
         Error::Batch { .. } => PyOSError::new_err(text),
+        Error::Threshold(_) => PyValueError::new_err(text),
     }
 }
 

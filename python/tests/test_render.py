@@ -15,7 +15,7 @@ import phongrt
 from conftest import bits, cli
 
 LAYERS = ["depth", "normal", "diffuse", "specular", "light0", "light0.shadow", "light0.occluder",
-          "light0.visibility"]
+          "light0.visibility", "object"]
 
 
 def test_readme_command_prints_the_shape():
@@ -60,6 +60,8 @@ def test_beauty_and_layers_equal_the_cli_exr_bit_for_bit(tmp_path):
     # the sphere, object 1); lit pixels with no cast sample name none.
     assert np.all(occ[shadow == 2] >= 0) and set(np.unique(occ[shadow == 2])) <= {1, 2}
     assert np.all(occ[(shadow == 0) & (img.layers["light0.visibility"] == 1)] == -1)
+    obj = img.layers["object"]
+    assert obj.dtype == np.int32 and {0, 1, 2} <= set(np.unique(obj)) <= {-1, 0, 1, 2}
     # The file write_exr writes is the command's, byte for byte.
     mine = tmp_path / "py.exr"
     img.write_exr(mine)
