@@ -498,7 +498,7 @@ fn write_exr(
                 .iter()
                 .copied()
                 .collect();
-            film.layers.push((name.clone(), plane));
+            film.add_layer(name, plane).map_err(PyValueError::new_err)?;
         }
     }
     py.detach(|| film::write_exr(&path, &film, &header))
