@@ -393,6 +393,8 @@ impl PyScene {
             (!self.from_text).then_some(self.path.as_path()),
             Some(im.samples),
         );
+        // A glTF scene's source file, its hash and the camera used, as the command writes them.
+        header.extend(scene.provenance().iter().cloned());
         if !ov.is_empty() {
             header.push(("phongrt.overrides".to_string(), ov.canonical()));
         }

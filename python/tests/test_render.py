@@ -69,6 +69,28 @@ def test_beauty_and_layers_equal_the_cli_exr_bit_for_bit(tmp_path):
     assert header["phongrt.scene"] == "scenes/shadows_cast_self.toml"
 
 
+def test_a_gltf_scene_equals_the_cli_exr_and_reuses_its_bvh(tmp_path):
+    """A glTF file is a scene here too: the same file as the command's, and a camera override on a
+    loaded glTF scene reuses its BVHs and equals a fresh render."""
+    scene = "tests/data/gltf/scene.gltf"
+    out = tmp_path / "cli.exr"
+    cli("render", scene, "--size", "48x36", "--aov", "depth,normal", "-o", out)
+    img = phongrt.render(scene, size=(48, 36), aovs=("depth", "normal"))
+    mine = tmp_path / "py.exr"
+    img.write_exr(mine)
+    assert mine.read_bytes() == out.read_bytes()
+    channels, header = phongrt.read_exr(out)
+    assert np.array_equal(bits(img.rgba[:, :, 0]), bits(channels["R"]))
+    assert header["phongrt.source"].endswith("scene.gltf")
+    # Covered pixels exist, so the comparison says something.
+    assert (img.rgba[:, :, 3] > 0).sum() > 100
+    loaded = phongrt.Scene(scene)
+    fresh = phongrt.render(scene, size=(48, 36), set={"camera.fov_y": 50})
+    again = loaded.render(size=(48, 36), set={"camera.fov_y": 50})
+    assert again.stats["bvh_reused"]
+    assert np.array_equal(bits(again.rgba), bits(fresh.rgba))
+
+
 def test_write_exr_is_the_cli_file_with_overrides(tmp_path):
     out = tmp_path / "cli.exr"
     cli("render", "scenes/spot_30.toml", "--size", "64x48", "--samples", "2", "--set",
