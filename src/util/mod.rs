@@ -3,6 +3,7 @@
 //! names, plotting (plotters').
 
 pub mod cpu;
+pub mod hash;
 pub mod interrupt;
 pub mod limits;
 pub mod outputs;

@@ -47,30 +47,7 @@ pub struct BatchOptions {
     pub overrides: crate::description::Overrides,
 }
 
-/// FNV-1a, 64 bit (stable across Rust versions and platforms, unlike `DefaultHasher`).
-#[derive(Clone, Copy, Debug)]
-pub struct Fnv1a64(pub u64);
-
-impl Default for Fnv1a64 {
-    fn default() -> Self {
-        Fnv1a64(0xcbf2_9ce4_8422_2325)
-    }
-}
-
-impl Fnv1a64 {
-    pub fn bytes(&mut self, data: &[u8]) {
-        for &b in data {
-            self.0 ^= b as u64;
-            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-
-    /// A length-prefixed field, so that field boundaries cannot shift.
-    pub fn field(&mut self, data: &[u8]) {
-        self.bytes(&(data.len() as u64).to_le_bytes());
-        self.bytes(data);
-    }
-}
+pub use crate::util::hash::Fnv1a64;
 
 /// The hash that identifies a scene's output (see the module docs), as 16 hex digits.
 /// `listed` is the job-list line's overrides ([`Job::listed`]), `set` the command line's.

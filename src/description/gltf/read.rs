@@ -28,24 +28,7 @@ pub fn gltf_error(path: &Path, ptr: &str, msg: String) -> Error {
     }
 }
 
-/// FNV-1a 64 over length-prefixed fields (the glTF file and its buffers, for provenance).
-#[derive(Clone, Copy, Debug)]
-pub struct Fnv1a64(pub u64);
-
-impl Default for Fnv1a64 {
-    fn default() -> Self {
-        Fnv1a64(0xcbf2_9ce4_8422_2325)
-    }
-}
-
-impl Fnv1a64 {
-    pub fn field(&mut self, bytes: &[u8]) {
-        for &b in (bytes.len() as u64).to_le_bytes().iter().chain(bytes) {
-            self.0 ^= b as u64;
-            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-}
+pub use crate::util::hash::Fnv1a64;
 
 /// The JSON root and, for a `.glb`, its binary chunk.
 pub(super) fn container(path: &Path, bytes: &[u8]) -> Result<(json::Root, Option<Vec<u8>>)> {
