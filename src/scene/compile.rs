@@ -95,65 +95,35 @@ impl Scene {
         };
         let (mut materials, by_name) = compile_materials(file)?;
         let key = GeometryKey::of(file);
-        if let Some(base) = base.filter(|b| b.geometry.key == key) {
-            // Steps 8 and 11 done before: the base's objects, origin, bounds and BVHs.
-            materials.extend_from_slice(&base.geometry.mesh_materials);
-            let object_shading = d
-                .objects
-                .iter()
-                .map(|o| shading_of(o.get_ref(), image.shading))
-                .collect();
-            let origin = base.origin;
-            camera.rebase(origin);
-            for light in &mut lights {
-                light.rebase(origin);
-            }
-            check_radiance(
-                &file.path,
-                &lights,
-                &materials,
-                lighting.global_ambient,
-                image.samples,
-            )?;
-            let far_eye = is_far_eye(&camera, base.finite_bounds);
-            return Ok(Scene {
-                image,
-                camera,
-                lighting,
-                lights,
-                materials,
-                object_count: d.objects.len(),
-                stats: SceneStats {
-                    load_time: Default::default(),
-                    build_time: Default::default(),
-                    ..base.stats.clone()
-                },
-                object_shading,
-                fog,
-                terminator_fix: true,
-                origin,
-                finite_bounds: base.finite_bounds,
-                far_eye,
-                prims: base.prims.clone(),
-                provenance: file.provenance.clone(),
-                geometry: base.geometry.clone(),
-            });
-        }
+        // Step 8, unless the base has the same objects: they are then taken as compiled there.
         let file_materials = materials.len();
-        let (world_objects, object_shading) =
-            compile_objects(file, &by_name, &mut materials, image.shading)?;
-        let mesh_materials = materials[file_materials..].to_vec();
+        let (objects, object_shading) = match base.filter(|b| b.geometry.key == key) {
+            Some(base) => {
+                materials.extend_from_slice(&base.geometry.mesh_materials);
+                let shading = d
+                    .objects
+                    .iter()
+                    .map(|o| shading_of(o.get_ref(), image.shading))
+                    .collect();
+                (Objects::Reused(base), shading)
+            }
+            None => {
+                let (world_objects, shading) =
+                    compile_objects(file, &by_name, &mut materials, image.shading)?;
+                let bounds = finite_bounds(&world_objects);
+                (Objects::Fresh(world_objects, bounds), shading)
+            }
+        };
 
         // The render origin, and everything moved to render coordinates (in f64, then rounded).
-        let bounds = finite_bounds(&world_objects);
-        let origin = render_origin(bounds);
+        let origin = match &objects {
+            Objects::Reused(base) => base.origin,
+            Objects::Fresh(_, bounds) => render_origin(*bounds),
+        };
         camera.rebase(origin);
         for light in &mut lights {
             light.rebase(origin);
         }
-        let mut stats = SceneStats::default();
-        let mut builder = Builder::default();
-        place(&mut builder, world_objects, origin, &mut stats);
 
         // Values whose products leave f32's range (refused before the expensive build).
         check_radiance(
@@ -164,11 +134,37 @@ impl Scene {
             image.samples,
         )?;
 
-        let t_build = Instant::now();
-        let prims = builder.build(&mut stats);
-        let finite_bounds = bounds.map(|(lo, hi)| (lo - origin, hi - origin));
+        // Step 11: the primitives and their BVHs, built, or shared with the base.
+        let (prims, finite_bounds, stats, geometry) = match objects {
+            Objects::Reused(base) => {
+                let stats = SceneStats {
+                    load_time: Default::default(),
+                    build_time: Default::default(),
+                    ..base.stats.clone()
+                };
+                (
+                    base.prims.clone(),
+                    base.finite_bounds,
+                    stats,
+                    base.geometry.clone(),
+                )
+            }
+            Objects::Fresh(world_objects, bounds) => {
+                let mut stats = SceneStats::default();
+                let mut builder = Builder::default();
+                place(&mut builder, world_objects, origin, &mut stats);
+                let t_build = Instant::now();
+                let prims = builder.build(&mut stats);
+                stats.build_time = t_build.elapsed();
+                let geometry = Geometry {
+                    key,
+                    mesh_materials: materials[file_materials..].to_vec(),
+                };
+                let bounds = bounds.map(|(lo, hi)| (lo - origin, hi - origin));
+                (Arc::new(prims), bounds, stats, Arc::new(geometry))
+            }
+        };
         let far_eye = is_far_eye(&camera, finite_bounds);
-        stats.build_time = t_build.elapsed();
         Ok(Scene {
             image,
             camera,
@@ -183,12 +179,9 @@ impl Scene {
             origin,
             finite_bounds,
             far_eye,
-            prims: Arc::new(prims),
+            prims,
             provenance: file.provenance.clone(),
-            geometry: Arc::new(Geometry {
-                key,
-                mesh_materials,
-            }),
+            geometry,
         })
     }
 }
@@ -326,6 +319,13 @@ enum WorldObject {
     },
 }
 
+/// A compile's objects: a base scene's, whose primitives it shares, or its own in world coordinates
+/// with their finite bounds.
+enum Objects<'a> {
+    Reused(&'a Scene),
+    Fresh(Vec<WorldObject>, Option<(DVec3, DVec3)>),
+}
+
 /// Step 8: the `[[object]]` tables in world coordinates (f64: the render origin depends on all of
 /// them), with each object's shading method. Meshes are loaded here; their MTL materials are appended
 /// to `materials` unless the object names one.
@@ -446,25 +446,9 @@ fn compile_objects(
                             e(m)
                         }
                     })?;
-                let world: Vec<DVec3> = mesh
-                    .exact
-                    .iter()
-                    .map(|&p| xf.m.transform_point3(p))
-                    .collect();
-                if !world.iter().all(|p| p.abs().max_element() <= MAX_COORD) {
-                    return Err(Error::input(path, in_mesh(out_of_range())));
-                }
-                let first_mtl = materials.len() as u32;
-                if material.is_none() {
-                    materials.extend_from_slice(&mesh.materials);
-                }
-                world_objects.push(WorldObject::Mesh {
-                    mesh,
-                    world,
-                    normal_matrix: xf.normal_matrix.as_mat3().into(),
-                    material,
-                    first_mtl,
-                });
+                let placed = place_mesh(mesh, &xf, material, materials)
+                    .ok_or_else(|| Error::input(&path, in_mesh(out_of_range())))?;
+                world_objects.push(placed);
             }
             ObjectKindDesc::Mesh => {
                 kind_keys(desc, &["file", "matrix"]).map_err(e)?;
@@ -476,29 +460,43 @@ fn compile_objects(
                     Error::Input { file: obj, msg } => Error::input(obj, in_mesh(msg)),
                     other => other,
                 })?;
-                let world: Vec<DVec3> = mesh
-                    .exact
-                    .iter()
-                    .map(|&p| xf.m.transform_point3(p))
-                    .collect();
-                if !world.iter().all(|p| p.abs().max_element() <= MAX_COORD) {
-                    return Err(Error::input(file.resolve(rel), in_mesh(out_of_range())));
-                }
-                let first_mtl = materials.len() as u32;
-                if material.is_none() {
-                    materials.extend_from_slice(&mesh.materials);
-                }
-                world_objects.push(WorldObject::Mesh {
-                    mesh,
-                    world,
-                    normal_matrix: xf.normal_matrix.as_mat3().into(),
-                    material,
-                    first_mtl,
-                });
+                let placed = place_mesh(mesh, &xf, material, materials)
+                    .ok_or_else(|| Error::input(file.resolve(rel), in_mesh(out_of_range())))?;
+                world_objects.push(placed);
             }
         }
     }
     Ok((world_objects, object_shading))
+}
+
+/// A loaded mesh (OBJ or glTF) placed in world space: its vertices through the object's transform,
+/// `None` where one lies beyond ±MAX_COORD; its own materials are appended to `materials` unless
+/// the object names one.
+fn place_mesh(
+    mesh: TriMesh,
+    xf: &Transform,
+    material: Option<u32>,
+    materials: &mut Vec<Material>,
+) -> Option<WorldObject> {
+    let world: Vec<DVec3> = mesh
+        .exact
+        .iter()
+        .map(|&p| xf.m.transform_point3(p))
+        .collect();
+    if !world.iter().all(|p| p.abs().max_element() <= MAX_COORD) {
+        return None;
+    }
+    let first_mtl = materials.len() as u32;
+    if material.is_none() {
+        materials.extend_from_slice(&mesh.materials);
+    }
+    Some(WorldObject::Mesh {
+        mesh,
+        world,
+        normal_matrix: xf.normal_matrix.as_mat3().into(),
+        material,
+        first_mtl,
+    })
 }
 
 fn out_of_range() -> String {
