@@ -76,8 +76,12 @@ pub struct SampleHit {
     /// The distance from the eye (from the film plane for orthographic cameras).
     pub t: f32,
     pub p: Vec3A,
-    /// The shading normal, facing the viewer when lighting is two-sided.
+    /// The normal the point was shaded with (the face normal under flat shading, else the shading
+    /// normal), facing the viewer when lighting is two-sided: the `normal` layer.
     pub n: Vec3A,
+    /// The shading normal (interpolated vertex normals for meshes), facing the viewer when lighting
+    /// is two-sided: the shade of the shadow illustration.
+    pub n_shade: Vec3A,
     pub v: Vec3A,
     /// The object hit.
     pub object: u32,
@@ -91,6 +95,7 @@ pub(super) struct PendingHit {
     pub(super) t: f32,
     pub(super) p: Vec3A,
     pub(super) n: Vec3A,
+    pub(super) n_shade: Vec3A,
     pub(super) v: Vec3A,
     pub(super) object: u32,
 }

@@ -260,7 +260,7 @@ impl<'a> Frame<'a> {
                 None => beauty += hit.terms.total() * f + fog_part,
                 Some(ill) => {
                     let class = ill.class_at(lights.len(), |i| lights[i].class);
-                    let shade = 0.55 + 0.45 * hit.n.dot(hit.v).abs();
+                    let shade = 0.55 + 0.45 * hit.n_shade.dot(hit.v).abs();
                     beauty += Vec3A::from(ILLUSTRATION_COLOURS[class as usize]) * shade;
                 }
             }
@@ -383,7 +383,9 @@ impl<'a> Frame<'a> {
             // The distance from the eye: the primary ray may start nearer the scene.
             t: (hit.t as f64 + scene.primary_offset(ray)) as f32,
             p: sp.p,
-            n: sp.n_shade,
+            // The normal the point was shaded with: the face normal under flat shading.
+            n: n_class,
+            n_shade: sp.n_shade,
             v,
             object: sp.object,
         })
@@ -437,6 +439,7 @@ impl<'a> Frame<'a> {
             t: h.t,
             p: h.p,
             n: h.n,
+            n_shade: h.n_shade,
             v: h.v,
             object: h.object,
         }

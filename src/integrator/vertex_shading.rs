@@ -99,16 +99,10 @@ impl VertexShading {
             }
         }
         // 2. The equation at every slot, per light and side, in parallel.
-        let backward = scene.camera.backward();
         let mut terms = vec![LightTerms::default(); slots.len() * sides * lights];
         parallel::for_each_chunk(&mut terms, sides * lights, &slots, |out, s| {
             let m = &scene.materials[s.material as usize];
-            // The viewer as in the per-pixel path, toward the eye from the slot's point. The tables
-            // take their inputs in f32 (widened by `eval_light`), so only the f32 direction is used.
-            let (v, _) = shading::viewer(&scene.lighting, &scene.camera, || {
-                let v = (scene.camera.eye - s.p).normalize_or(backward);
-                (v, v.as_dvec3())
-            });
+            let v = Self::viewer_at(scene, s.p);
             for side in 0..sides {
                 let n = if side == 0 { s.n } else { -s.n };
                 for (i, light) in scene.lights.iter().enumerate() {
@@ -124,6 +118,33 @@ impl VertexShading {
             terms,
             points,
         }
+    }
+
+    /// The viewer direction a face or vertex is evaluated with: as in the per-pixel path, toward the
+    /// eye from the slot's point `p`. The tables take their inputs in f32 (widened by `eval_light`),
+    /// so only the f32 direction is used.
+    pub fn viewer_at(scene: &Scene, p: Vec3A) -> Vec3A {
+        let backward = scene.camera.backward();
+        shading::viewer(&scene.lighting, &scene.camera, || {
+            let v = (scene.camera.eye - p).normalize_or(backward);
+            (v, v.as_dvec3())
+        })
+        .0
+    }
+
+    /// Where the three corners of triangle `index` were evaluated: (point, front normal) of each
+    /// corner's slot (the same slot three times for a flat face); `None` for a Phong-shaded triangle.
+    pub fn corners(&self, index: u32) -> Option<[(Vec3A, Vec3A); 3]> {
+        let c = *self.corners.get(index as usize)?;
+        (c[0] != NONE).then(|| c.map(|slot| self.points[slot as usize]))
+    }
+
+    /// Light `light`'s unshadowed terms at the three corners of triangle `index`, seen from `side`
+    /// (as [`VertexShading::terms`] blends them); `index` must be covered.
+    pub fn corner_terms(&self, index: u32, side: usize, light: usize) -> [LightTerms; 3] {
+        let c = self.corners[index as usize];
+        let side = side.min(self.sides - 1);
+        c.map(|slot| self.terms[(slot as usize * self.sides + side) * self.lights + light])
     }
 
     /// Whether any triangle takes its lighting from here.

@@ -18,13 +18,14 @@ pub mod figure;
 mod run;
 pub use run::run;
 
-use glam::Vec3A;
+use glam::{DVec3, Vec3A};
 use std::fmt::Write;
 use std::path::Path;
 
 use crate::description::{LightKindDesc, SceneFile, SpecularModel};
 use crate::error::{Error, Result};
 use crate::geometry::Prim;
+use crate::integrator::vertex_shading::VertexShading;
 use crate::integrator::{Frame, LightSample};
 use crate::material::{Material, ShadingMode};
 use crate::scene::Scene;
@@ -53,6 +54,29 @@ pub struct FogTerm {
     pub color: Vec3A,
 }
 
+/// Where the light terms of a pixel were evaluated, by shading method.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Evaluated {
+    /// Phong shading (and every sphere and plane): at the pixel's point P, with the shading normal.
+    Point,
+    /// Flat shading: once per face, at its centroid with the face normal; every pixel of the face
+    /// takes that value.
+    Face { centroid: Vec3A },
+    /// Gouraud shading: at the triangle's three vertices with their normals; the pixel takes the
+    /// vertices' terms blended with its barycentric weights `b` (colours are interpolated, not
+    /// normals).
+    Vertices { b: [f32; 3], corners: [Corner; 3] },
+}
+
+/// One vertex of a Gouraud-shaded triangle, as its terms were evaluated.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Corner {
+    pub point: Vec3A,
+    /// The vertex normal (toward the viewer's side when lighting is two-sided).
+    pub normal: Vec3A,
+    pub v: Vec3A,
+}
+
 /// The surface the pixel's ray hits, and the terms of the equation there.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Surface {
@@ -65,16 +89,53 @@ pub struct Surface {
     pub shading: ShadingMode,
     /// Distance along the primary ray.
     pub t: f32,
+    /// The pixel's point (world coordinates).
     pub point: Vec3A,
-    /// The shading normal, toward the viewer when lighting is two-sided.
+    /// The normal the image was shaded with, toward the viewer when lighting is two-sided: the
+    /// shading normal at P (Phong), the face normal (flat), the interpolated vertex normal at P
+    /// (Gouraud, where it decides only "self"; the terms come from the vertices' own normals).
     pub normal: Vec3A,
-    /// Toward the viewer.
+    /// The viewer direction the terms used: at P (Phong, Gouraud's shadow decision), at the
+    /// centroid (flat).
     pub v: Vec3A,
+    /// Where the light terms were evaluated.
+    pub evaluated: Evaluated,
     /// ke
     pub emission: Vec3A,
     /// ka·Lag
     pub global_ambient: Vec3A,
     pub lights: Vec<LightTerm>,
+}
+
+/// One light's geometry and unshadowed terms at one evaluation point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightAt {
+    pub l: Vec3A,
+    /// `None` for directional lights (infinitely far).
+    pub distance: Option<f32>,
+    pub attenuation: f32,
+    pub spot: f32,
+    /// n·l with the evaluation point's normal: the cosine of the diffuse term.
+    pub n_dot_l: f32,
+    /// Blinn's h = normalize(l + v) or Phong's r = 2(n·l)n − l.
+    pub h_or_r: Vec3A,
+    /// The specular cosine n·h (Blinn) or r·v (Phong) of unit n, l, v in f64, as S raises it to
+    /// the α-th power (an f32 rounding would be amplified α-fold).
+    pub cos_specular: f64,
+    /// S = max(n·h, 0)^α or max(r·v, 0)^α; 0 where n·l ≤ 0.
+    pub specular_base: f32,
+    /// ks, or W(θ) with `specular_weight = "schlick"`.
+    pub ks: Vec3A,
+}
+
+/// One vertex's share of a Gouraud-shaded pixel: its geometry and unshadowed terms.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VertexLight {
+    pub at: LightAt,
+    /// spot·att·ka·La, spot·att·kd·Ld·max(n·l, 0), spot·att·ks·Ls·S (no visibility).
+    pub ambient: Vec3A,
+    pub diffuse: Vec3A,
+    pub specular: Vec3A,
 }
 
 /// One light at the point.
@@ -83,19 +144,26 @@ pub struct LightTerm {
     pub light: u32,
     /// "directional", "point", "spot" or "headlight", as written in the scene.
     pub kind: &'static str,
+    /// The light's colours La, Ld, Ls.
+    pub colors: [Vec3A; 3],
+    /// The geometry at the evaluation point (P, or the face's centroid; at P for Gouraud, where
+    /// the terms come from `vertices`).
     pub l: Vec3A,
-    /// `None` for directional lights (infinitely far).
     pub distance: Option<f32>,
     pub attenuation: f32,
     pub spot: f32,
-    /// n·l with the normal that decides "self" (the face normal under flat shading).
+    /// The diffuse term's cosine (Phong, flat); for Gouraud the one that decides "self".
     pub n_dot_l: f32,
-    /// Blinn's h = normalize(l + v) or Phong's r = 2(n·l)n − l.
     pub h_or_r: Vec3A,
-    /// S = max(n·h, 0)^α or max(r·v, 0)^α; 0 where n·l ≤ 0.
+    pub cos_specular: f64,
     pub specular_base: f32,
-    /// ks, or W(θ) with `specular_weight = "schlick"`.
     pub ks: Vec3A,
+    /// The shadow decision at the pixel's point P: the direction toward the light there and n·l
+    /// with the shading method's normal (the face normal under flat shading); n·l ≤ 0 is "self".
+    pub self_l: Vec3A,
+    pub self_n_dot_l: f32,
+    /// Gouraud: the three vertices' shares.
+    pub vertices: Option<[VertexLight; 3]>,
     /// V_i as the equation uses it: 0 in a cast shadow, else 1.
     pub visibility: f32,
     pub shadow: ShadowClass,
@@ -108,6 +176,17 @@ pub struct LightTerm {
     pub specular: Vec3A,
 }
 
+impl Surface {
+    /// emission + global_ambient + Σ (ambient + diffuse + specular), before fog.
+    pub fn unfogged(&self) -> Vec3A {
+        let mut i = self.emission + self.global_ambient;
+        for l in &self.lights {
+            i += l.ambient + l.diffuse + l.specular;
+        }
+        i
+    }
+}
+
 impl Explanation {
     /// emission + global_ambient + Σ (ambient + diffuse + specular), fogged where there is fog; the
     /// background on a miss.
@@ -118,10 +197,7 @@ impl Explanation {
                 None => self.background,
             };
         };
-        let mut i = s.emission + s.global_ambient;
-        for l in &s.lights {
-            i += l.ambient + l.diffuse + l.specular;
-        }
+        let i = s.unfogged();
         match self.fog {
             Some(f) => i * f.factor + f.color,
             None => i,
@@ -170,6 +246,7 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
     // 2. The same primary ray (the pixel centre), for what it hits.
     let (fx, fy) = frame.grid.position(x, y, 0);
     let (ray, _) = scene.primary_ray_exact(fx, fy);
+    let world = |p: Vec3A| (p.as_dvec3() + scene.origin).as_vec3a();
     let fog = scene.fog.map(|f| {
         let factor = hit.map_or(0.0, |h| f.factor(h.t));
         if hit.is_none() && !f.background {
@@ -196,8 +273,19 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
     let (Some(sh), Some(closest)) = (hit, scene.intersect(&ray, f32::INFINITY)) else {
         return Ok(e);
     };
-    // 3. What was hit (the same closest-hit query), and the material's own terms.
-    let sp = scene.surface(&ray, &closest);
+    // 3. What was hit (the same closest-hit query), prepared as the per-pixel path prepares it: the
+    //    f64 point and normal of spheres and planes, both normals toward the viewer when two-sided,
+    //    the viewer direction.
+    let (_, exact) = scene.primary_ray_exact(fx, fy);
+    let mut sp = scene.surface(&ray, &closest);
+    scene.refine_surface(&mut sp, &exact);
+    let back = scene.lighting.two_sided && sp.n_geom.dot(ray.dir) > 0.0;
+    if back {
+        sp.n_geom = -sp.n_geom;
+        sp.n_shade = -sp.n_shade;
+        sp.n_shade64 = -sp.n_shade64;
+    }
+    let (_, v64) = shading::viewer(&scene.lighting, &scene.camera, || (-ray.dir, -exact.1));
     let object_kind = match sp.prim {
         Prim::Triangle { .. } => "mesh",
         Prim::Sphere { .. } => "sphere",
@@ -205,43 +293,129 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
     };
     let m = scene.materials[sp.material as usize];
     let base = shading::base_terms(&scene.lighting, &m);
-    // 4. Per light: what arrives, the specular base, and the sample's own terms and verdict.
+    let shading_mode = scene.object_shading[sp.object as usize];
+    let side = |n: Vec3A| if back { -n } else { n };
+    // 4. Where the image evaluated the light terms: at P, at the face's centroid (flat), or at the
+    //    three vertices (Gouraud), read from the same tables the image was shaded from.
+    let cached = match sp.prim {
+        Prim::Triangle { index, b } => frame.vertex.corners(index).map(|c| (index, b, c)),
+        _ => None,
+    };
+    let evaluated = match cached {
+        None => Evaluated::Point,
+        Some((_, _, c)) if shading_mode == ShadingMode::Flat => Evaluated::Face { centroid: c[0].0 },
+        Some((_, b, c)) => Evaluated::Vertices {
+            b,
+            corners: c.map(|(p, n)| Corner {
+                point: p,
+                normal: side(n),
+                v: VertexShading::viewer_at(scene, p),
+            }),
+        },
+    };
+    // The normal and viewer the terms (and, at P, the shadow decision) used.
+    let (normal, v) = match evaluated {
+        Evaluated::Face { centroid } => {
+            let n = side(cached.map_or(sp.n_shade, |(_, _, c)| c[0].1));
+            (n, VertexShading::viewer_at(scene, centroid))
+        }
+        _ => (sp.n_shade, sh.v),
+    };
+    // One light's geometry at a point (f64, as `eval_light64` forms it) and its unshadowed specular
+    // base; `p64`, `n64`, `v64` as the image used them.
+    let model = scene.lighting.specular_model;
+    let light_at = |light: &crate::lights::Light, p: Vec3A, p64: DVec3, n64: DVec3, v64: DVec3| {
+        let inc = light.illuminate64(p, p64);
+        let n_dot_l = n64.dot(inc.l);
+        let h_or_r = match model {
+            SpecularModel::Blinn => (inc.l + v64).normalize_or_zero(),
+            SpecularModel::Phong => n64 * (2.0 * n64.dot(inc.l)) - inc.l,
+        };
+        // The cosine S raises to the α-th power, of unit vectors (as `specular_factor64` forms it).
+        let (nu, lu, vu) = (
+            n64.normalize_or_zero(),
+            inc.l.normalize_or_zero(),
+            v64.normalize_or_zero(),
+        );
+        let cos_specular = match model {
+            SpecularModel::Blinn => nu.dot((lu + vu).normalize_or_zero()),
+            SpecularModel::Phong => (nu * (2.0 * nu.dot(lu)) - lu).dot(vu),
+        };
+        let specular_base = if n_dot_l > 0.0 {
+            shading::specular_factor64(model, n64, inc.l, v64, m.shininess) as f32
+        } else {
+            0.0
+        };
+        let f = inc.to_f32();
+        LightAt {
+            l: f.l,
+            distance: f.distance.is_finite().then_some(f.distance),
+            attenuation: f.attenuation,
+            spot: f.spot,
+            n_dot_l: n_dot_l as f32,
+            h_or_r: h_or_r.as_vec3a(),
+            cos_specular,
+            specular_base,
+            ks: m.specular_at(n_dot_l as f32),
+        }
+    };
+    // 5. Per light: what arrives where the terms were evaluated, the specular base, the shadow
+    //    decision at P, and the sample's own terms and verdict.
     let lights = scene
         .lights
         .iter()
         .zip(&samples)
         .enumerate()
         .map(|(i, (light, s))| {
-            let inc = light.illuminate(sh.p);
-            let n_dot_l = s.n_dot_l;
-            let h_or_r = match scene.lighting.specular_model {
-                SpecularModel::Blinn => (inc.l + sh.v).normalize_or_zero(),
-                SpecularModel::Phong => sh.n * (2.0 * sh.n.dot(inc.l)) - inc.l,
+            let at_p = light_at(light, sp.p, sp.p64, sp.n_shade64, v64);
+            let main = match evaluated {
+                Evaluated::Face { centroid } => light_at(
+                    light,
+                    centroid,
+                    centroid.as_dvec3(),
+                    normal.as_dvec3(),
+                    v.as_dvec3(),
+                ),
+                _ => at_p,
             };
-            let n_dot_l_shade = sh.n.dot(inc.l);
-            let specular_base = if n_dot_l_shade > 0.0 {
-                shading::specular_factor(
-                    scene.lighting.specular_model,
-                    sh.n,
-                    inc.l,
-                    sh.v,
-                    n_dot_l_shade,
-                    m.shininess,
-                )
-            } else {
-                0.0
+            let vertices = match (evaluated, cached) {
+                (Evaluated::Vertices { corners, .. }, Some((index, _, _))) => {
+                    let terms = frame.vertex.corner_terms(index, back as usize, i);
+                    Some(std::array::from_fn(|k| {
+                        let c = &corners[k];
+                        VertexLight {
+                            at: light_at(
+                                light,
+                                c.point,
+                                c.point.as_dvec3(),
+                                c.normal.as_dvec3(),
+                                c.v.as_dvec3(),
+                            ),
+                            ambient: terms[k].ambient,
+                            diffuse: terms[k].diffuse,
+                            specular: terms[k].specular,
+                        }
+                    }))
+                }
+                _ => None,
             };
+            let self_l = light.illuminate64(sp.p, sp.p64).to_f32().l;
             LightTerm {
                 light: i as u32,
                 kind: kinds.get(i).copied().unwrap_or("point"),
-                l: inc.l,
-                distance: inc.distance.is_finite().then_some(inc.distance),
-                attenuation: inc.attenuation,
-                spot: inc.spot,
-                n_dot_l,
-                h_or_r,
-                specular_base,
-                ks: m.specular_at(n_dot_l_shade),
+                colors: [light.ambient, light.diffuse, light.specular],
+                l: main.l,
+                distance: main.distance,
+                attenuation: main.attenuation,
+                spot: main.spot,
+                n_dot_l: main.n_dot_l,
+                h_or_r: main.h_or_r,
+                cos_specular: main.cos_specular,
+                specular_base: main.specular_base,
+                ks: main.ks,
+                self_l,
+                self_n_dot_l: s.n_dot_l,
+                vertices,
                 visibility: if s.class == ShadowClass::Cast {
                     0.0
                 } else {
@@ -260,12 +434,25 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
         object_kind,
         material_index: sp.material,
         material: m,
-        shading: scene.object_shading[sp.object as usize],
+        shading: shading_mode,
         t: sh.t,
         // World coordinates: the render origin added back.
         point: (sh.p.as_dvec3() + scene.origin).as_vec3a(),
-        normal: sh.n,
-        v: sh.v,
+        normal,
+        v,
+        evaluated: match evaluated {
+            Evaluated::Face { centroid } => Evaluated::Face {
+                centroid: world(centroid),
+            },
+            Evaluated::Vertices { b, corners } => Evaluated::Vertices {
+                b,
+                corners: corners.map(|c| Corner {
+                    point: world(c.point),
+                    ..c
+                }),
+            },
+            Evaluated::Point => Evaluated::Point,
+        },
         emission: base.emission,
         global_ambient: base.ambient,
         lights,
@@ -297,8 +484,62 @@ pub fn shadow_name(c: ShadowClass) -> &'static str {
     }
 }
 
+/// A number as the image holds it: the shortest decimal that reads back as the same f32 (so that
+/// every printed value is exact, and the printed factors multiply to the printed terms); -0 as 0.
+fn num(x: f32) -> String {
+    format!("{}", x + 0.0)
+}
+
 fn v3(v: Vec3A) -> String {
-    format!("({:.6}, {:.6}, {:.6})", v.x, v.y, v.z)
+    format!("({}, {}, {})", num(v.x), num(v.y), num(v.z))
+}
+
+/// `l = …, d = …, att = …, spot = …, n·l = …, h = …, S = …, ks = …` at one evaluation point; on
+/// two lines unless `one_line`.
+fn light_at_text(a: &LightAt, sname: &str, one_line: bool) -> String {
+    let d = a
+        .distance
+        .map_or("∞ (directional)".to_string(), |d| num(d));
+    format!(
+        "l = {}, d = {d}, att = {}, spot = {}, n·l = {}{}{sname} = {}, {} = {}, S = {}, ks = {}",
+        v3(a.l),
+        num(a.attenuation),
+        num(a.spot),
+        num(a.n_dot_l),
+        if one_line { ", " } else { "\n    " },
+        v3(a.h_or_r),
+        if sname == "h" { "n·h" } else { "r·v" },
+        a.cos_specular + 0.0,
+        num(a.specular_base),
+        v3(a.ks)
+    )
+}
+
+/// The shading method, worded apart from the specular model (Phong *shading* interpolates normals;
+/// Phong's *specular* is the r·v lobe).
+pub fn shading_words(mode: ShadingMode) -> &'static str {
+    match mode {
+        ShadingMode::Flat => {
+            "flat shading: the equation once per face, at its centroid P_c with the face normal n; \
+             every pixel of the face takes that value"
+        }
+        ShadingMode::Gouraud => {
+            "Gouraud shading: the equation at the triangle's vertices with their normals; the pixel \
+             blends the vertices' colours (not their normals) with its barycentric weights b"
+        }
+        ShadingMode::Phong => {
+            "Phong shading (normal interpolation): the equation at this point P with the shading \
+             normal n"
+        }
+    }
+}
+
+/// The specular model, worded apart from the shading method.
+pub fn specular_words(model: SpecularModel) -> &'static str {
+    match model {
+        SpecularModel::Blinn => "Blinn–Phong specular: h = normalize(l + v), S = max(n·h, 0)^α",
+        SpecularModel::Phong => "Phong specular: r = 2(n·l)n − l, S = max(r·v, 0)^α",
+    }
 }
 
 /// The lecture's equation with every number substituted.
@@ -321,31 +562,48 @@ pub fn text(e: &Explanation, scene_path: &Path) -> String {
         if let Some(f) = e.fog {
             let _ = writeln!(
                 s,
-                "fog at infinite distance: f = {:.6}, rgb = f·background + (1 − f)·C_fog = {}",
-                f.factor,
+                "fog at infinite distance: f = {}, rgb = f·background + (1 − f)·C_fog = {}",
+                num(f.factor),
                 v3(e.sum())
             );
         }
         return s;
     };
     let m = &sf.material;
-    let shading = match sf.shading {
-        ShadingMode::Flat => "flat (terms from the face's centroid)",
-        ShadingMode::Gouraud => "Gouraud (terms interpolated from the vertices)",
-        ShadingMode::Phong => "Phong (the equation at this point)",
+    let method = match sf.shading {
+        ShadingMode::Flat => "flat",
+        ShadingMode::Gouraud => "Gouraud",
+        ShadingMode::Phong => "Phong",
     };
     let _ = writeln!(
         s,
-        "hit: object {} ({}), material {}, t = {:.6}, shading: {}",
-        sf.object, sf.object_kind, sf.material_index, sf.t, shading
+        "hit: object {} ({}), material {}, t = {}, shading: {method}",
+        sf.object,
+        sf.object_kind,
+        sf.material_index,
+        num(sf.t)
     );
-    let _ = writeln!(
-        s,
-        "  P = {}\n  n = {}\n  v = {}",
-        v3(sf.point),
-        v3(sf.normal),
-        v3(sf.v)
-    );
+    let _ = writeln!(s, "  {}", shading_words(sf.shading));
+    let _ = writeln!(s, "  P = {}", v3(sf.point));
+    match &sf.evaluated {
+        Evaluated::Point => {}
+        Evaluated::Face { centroid } => {
+            let _ = writeln!(s, "  P_c = {}", v3(*centroid));
+        }
+        Evaluated::Vertices { b, corners } => {
+            for (k, c) in corners.iter().enumerate() {
+                let _ = writeln!(
+                    s,
+                    "  vertex {k}: P = {}, n = {}, v = {}, b = {}",
+                    v3(c.point),
+                    v3(c.normal),
+                    v3(c.v),
+                    num(b[k])
+                );
+            }
+        }
+    }
+    let _ = writeln!(s, "  n = {}\n  v = {}", v3(sf.normal), v3(sf.v));
     let _ = writeln!(
         s,
         "  ke = {}, ka = {}, kd = {}, ks = {}, α = {}{}",
@@ -353,43 +611,80 @@ pub fn text(e: &Explanation, scene_path: &Path) -> String {
         v3(m.ambient),
         v3(m.diffuse),
         v3(m.specular),
-        m.shininess,
+        num(m.shininess),
         if m.has_specular() && m.specular_weight == crate::material::SpecularWeight::Schlick {
             ", ks(θ) = W(θ) = ks + (1 − ks)(1 − cos θ)^5"
         } else {
             ""
         }
     );
-    let (sname, sdef) = match e.specular_model {
-        SpecularModel::Blinn => ("h", "h = normalize(l + v), S = max(n·h, 0)^α"),
-        SpecularModel::Phong => ("r", "r = 2(n·l)n − l, S = max(r·v, 0)^α"),
+    let sname = match e.specular_model {
+        SpecularModel::Blinn => "h",
+        SpecularModel::Phong => "r",
     };
     let _ = writeln!(
         s,
-        "\nI = ke + ka·Lag + Σ_i spot_i·att_i·[ka·La_i + V_i·(kd·Ld_i·max(n·l_i, 0) + ks·Ls_i·S_i)]   ({sdef})"
+        "\nI = ke + ka·Lag + Σ_i spot_i·att_i·[ka·La_i + V_i·(kd·Ld_i·max(n·l_i, 0) + ks·Ls_i·S_i)]   ({})",
+        specular_words(e.specular_model)
     );
     let _ = writeln!(s, "  ke     = {}", v3(sf.emission));
     let _ = writeln!(s, "  ka·Lag = {}", v3(sf.global_ambient));
     for l in &sf.lights {
-        let d = l
-            .distance
-            .map_or("∞ (directional)".to_string(), |d| format!("{d:.6}"));
-        let _ = writeln!(s, "light {} ({}):", l.light, l.kind);
+        let [la, ld, ls] = l.colors;
         let _ = writeln!(
             s,
-            "    l = {}, d = {d}, att = {:.6}, spot = {:.6}, n·l = {:.6}",
-            v3(l.l),
-            l.attenuation,
-            l.spot,
-            l.n_dot_l
+            "light {} ({}): La = {}, Ld = {}, Ls = {}",
+            l.light,
+            l.kind,
+            v3(la),
+            v3(ld),
+            v3(ls)
         );
-        let _ = writeln!(
-            s,
-            "    {sname} = {}, S = {:.6}, ks = {}",
-            v3(l.h_or_r),
-            l.specular_base,
-            v3(l.ks)
-        );
+        let own = LightAt {
+            l: l.l,
+            distance: l.distance,
+            attenuation: l.attenuation,
+            spot: l.spot,
+            n_dot_l: l.n_dot_l,
+            h_or_r: l.h_or_r,
+            cos_specular: l.cos_specular,
+            specular_base: l.specular_base,
+            ks: l.ks,
+        };
+        match sf.shading {
+            ShadingMode::Phong => {
+                let _ = writeln!(s, "    {}", light_at_text(&own, sname, false));
+            }
+            ShadingMode::Flat => {
+                let _ = writeln!(s, "    at P_c: {}", light_at_text(&own, sname, false));
+                let _ = writeln!(
+                    s,
+                    "    shadow ray from P: l = {}, n·l = {} (n·l ≤ 0 is a self shadow)",
+                    v3(l.self_l),
+                    num(l.self_n_dot_l)
+                );
+            }
+            ShadingMode::Gouraud => {
+                let _ = writeln!(
+                    s,
+                    "    shadow ray from P: l = {}, n·l = {} (n·l ≤ 0 is a self shadow)",
+                    v3(l.self_l),
+                    num(l.self_n_dot_l)
+                );
+            }
+        }
+        if let Some(vs) = &l.vertices {
+            for (k, vl) in vs.iter().enumerate() {
+                let _ = writeln!(
+                    s,
+                    "    vertex {k}: {}\n        ambient = {}, diffuse = {}, specular = {}",
+                    light_at_text(&vl.at, sname, true),
+                    v3(vl.ambient),
+                    v3(vl.diffuse),
+                    v3(vl.specular)
+                );
+            }
+        }
         let verdict = match l.shadow {
             ShadowClass::Lit => "lit: the shadow ray is free".to_string(),
             ShadowClass::SelfShadow => "self: the surface faces away (n·l ≤ 0)".to_string(),
@@ -400,21 +695,22 @@ pub fn text(e: &Explanation, scene_path: &Path) -> String {
             ShadowClass::None => "none: no light arrives (spot·att = 0 or no colour)".to_string(),
         };
         let _ = writeln!(s, "    shadow: {verdict}; V = {}", l.visibility);
-        let _ = writeln!(
-            s,
-            "    ambient  spot·att·ka·La                = {}",
-            v3(l.ambient)
-        );
-        let _ = writeln!(
-            s,
-            "    diffuse  spot·att·V·kd·Ld·max(n·l, 0)  = {}",
-            v3(l.diffuse)
-        );
-        let _ = writeln!(
-            s,
-            "    specular spot·att·V·ks·Ls·S            = {}",
-            v3(l.specular)
-        );
+        let (ambient, diffuse, specular) = if l.vertices.is_some() {
+            (
+                "Σ_k b_k·ambient_k          ",
+                "V·Σ_k b_k·diffuse_k        ",
+                "V·Σ_k b_k·specular_k       ",
+            )
+        } else {
+            (
+                "spot·att·ka·La              ",
+                "spot·att·V·kd·Ld·max(n·l, 0)",
+                "spot·att·V·ks·Ls·S          ",
+            )
+        };
+        let _ = writeln!(s, "    ambient  {ambient}  = {}", v3(l.ambient));
+        let _ = writeln!(s, "    diffuse  {diffuse}  = {}", v3(l.diffuse));
+        let _ = writeln!(s, "    specular {specular}  = {}", v3(l.specular));
     }
     match e.fog {
         None => {
@@ -423,8 +719,10 @@ pub fn text(e: &Explanation, scene_path: &Path) -> String {
         Some(f) => {
             let _ = writeln!(
                 s,
-                "\nfog: f = {:.6}, rgb = f·I + (1 − f)·C_fog = {} (the pixel: {})",
-                f.factor,
+                "\nI = {}\nfog: f = {}, (1 − f)·C_fog = {}, rgb = f·I + (1 − f)·C_fog = {} (the pixel: {})",
+                v3(sf.unfogged()),
+                num(f.factor),
+                v3(f.color),
                 v3(e.sum()),
                 v3(e.rgb)
             );
@@ -485,6 +783,32 @@ pub fn json(e: &Explanation) -> String {
     let _ = writeln!(s, "  \"point\": {},", jv3(sf.point));
     let _ = writeln!(s, "  \"normal\": {},", jv3(sf.normal));
     let _ = writeln!(s, "  \"v\": {},", jv3(sf.v));
+    let evaluated = match &sf.evaluated {
+        Evaluated::Point => "{\"at\": \"point\"}".to_string(),
+        Evaluated::Face { centroid } => {
+            format!("{{\"at\": \"centroid\", \"point\": {}}}", jv3(*centroid))
+        }
+        Evaluated::Vertices { b, corners } => {
+            let list: Vec<String> = corners
+                .iter()
+                .zip(b)
+                .map(|(c, &w)| {
+                    format!(
+                        "{{\"point\": {}, \"normal\": {}, \"v\": {}, \"b\": {}}}",
+                        jv3(c.point),
+                        jv3(c.normal),
+                        jv3(c.v),
+                        jnum(w)
+                    )
+                })
+                .collect();
+            format!(
+                "{{\"at\": \"vertices\", \"vertices\": [{}]}}",
+                list.join(", ")
+            )
+        }
+    };
+    let _ = writeln!(s, "  \"evaluated\": {evaluated},");
     let _ = writeln!(s, "  \"emission\": {},", jv3(sf.emission));
     let _ = writeln!(s, "  \"global_ambient\": {},", jv3(sf.global_ambient));
     s.push_str("  \"lights\": [");
@@ -492,23 +816,68 @@ pub fn json(e: &Explanation) -> String {
         if k > 0 {
             s.push(',');
         }
-        let hr = match e.specular_model {
-            SpecularModel::Blinn => "h",
-            SpecularModel::Phong => "r",
+        let (hr, cos) = match e.specular_model {
+            SpecularModel::Blinn => ("h", "n_dot_h"),
+            SpecularModel::Phong => ("r", "r_dot_v"),
+        };
+        let at = |a: &LightAt| {
+            format!(
+                "\"l\": {}, \"distance\": {}, \"attenuation\": {}, \"spot\": {}, \"n_dot_l\": {}, \"{hr}\": {}, \"{cos}\": {}, \"specular_base\": {}, \"ks\": {}",
+                jv3(a.l),
+                a.distance.map_or("null".into(), jnum),
+                jnum(a.attenuation),
+                jnum(a.spot),
+                jnum(a.n_dot_l),
+                jv3(a.h_or_r),
+                if a.cos_specular.is_finite() {
+                    format!("{:?}", a.cos_specular)
+                } else {
+                    "null".into()
+                },
+                jnum(a.specular_base),
+                jv3(a.ks)
+            )
+        };
+        let own = LightAt {
+            l: l.l,
+            distance: l.distance,
+            attenuation: l.attenuation,
+            spot: l.spot,
+            n_dot_l: l.n_dot_l,
+            h_or_r: l.h_or_r,
+            cos_specular: l.cos_specular,
+            specular_base: l.specular_base,
+            ks: l.ks,
+        };
+        let vertices = match &l.vertices {
+            None => "null".to_string(),
+            Some(vs) => {
+                let list: Vec<String> = vs
+                    .iter()
+                    .map(|v| {
+                        format!(
+                            "{{{}, \"ambient\": {}, \"diffuse\": {}, \"specular\": {}}}",
+                            at(&v.at),
+                            jv3(v.ambient),
+                            jv3(v.diffuse),
+                            jv3(v.specular)
+                        )
+                    })
+                    .collect();
+                format!("[{}]", list.join(", "))
+            }
         };
         let _ = write!(
             s,
-            "\n    {{\"light\": {}, \"kind\": \"{}\", \"l\": {}, \"distance\": {}, \"attenuation\": {}, \"spot\": {}, \"n_dot_l\": {}, \"{hr}\": {}, \"specular_base\": {}, \"ks\": {}, \"visibility\": {}, \"shadow\": \"{}\", \"occluder\": {}, \"ambient\": {}, \"diffuse\": {}, \"specular\": {}}}",
+            "\n    {{\"light\": {}, \"kind\": \"{}\", \"La\": {}, \"Ld\": {}, \"Ls\": {}, {}, \"self_l\": {}, \"self_n_dot_l\": {}, \"vertices\": {vertices}, \"visibility\": {}, \"shadow\": \"{}\", \"occluder\": {}, \"ambient\": {}, \"diffuse\": {}, \"specular\": {}}}",
             l.light,
             l.kind,
-            jv3(l.l),
-            l.distance.map_or("null".into(), jnum),
-            jnum(l.attenuation),
-            jnum(l.spot),
-            jnum(l.n_dot_l),
-            jv3(l.h_or_r),
-            jnum(l.specular_base),
-            jv3(l.ks),
+            jv3(l.colors[0]),
+            jv3(l.colors[1]),
+            jv3(l.colors[2]),
+            at(&own),
+            jv3(l.self_l),
+            jnum(l.self_n_dot_l),
             l.visibility as u32,
             shadow_name(l.shadow),
             l.occluder.map_or("null".into(), |o| o.to_string()),
