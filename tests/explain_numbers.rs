@@ -14,7 +14,10 @@ use phongrt::description::SceneFile;
 use std::path::Path;
 
 const LIGHTS: [(&str, &str); 4] = [
-    ("directional", "kind = \"directional\"\ndirection = [-0.6, -1, -0.4]"),
+    (
+        "directional",
+        "kind = \"directional\"\ndirection = [-0.6, -1, -0.4]",
+    ),
     (
         "point",
         "kind = \"point\"\nposition = [2.5, 3, 2]\nattenuation = [1, 0.1, 0.05]",
@@ -23,7 +26,10 @@ const LIGHTS: [(&str, &str); 4] = [
         "spot",
         "kind = \"spot\"\nposition = [1.5, 3, 2]\ndirection = [-1.5, -2.5, -2]\nspot_cutoff = 30\nspot_exponent = 4",
     ),
-    ("headlight", "kind = \"headlight\"\nattenuation = [1, 0.05, 0]"),
+    (
+        "headlight",
+        "kind = \"headlight\"\nattenuation = [1, 0.05, 0]",
+    ),
 ];
 
 fn scene_text(shading: &str, light: &str, model: &str, sphere: &Path) -> String {
@@ -213,7 +219,12 @@ fn recompute_at(
 /// Recomputes one explained pixel from its text; returns the shading method's word.
 fn recompute(text: &str) -> Option<String> {
     let lines: Vec<&str> = text.lines().collect();
-    let find = |prefix: &str| lines.iter().find(|l| l.trim_start().starts_with(prefix)).copied();
+    let find = |prefix: &str| {
+        lines
+            .iter()
+            .find(|l| l.trim_start().starts_with(prefix))
+            .copied()
+    };
     let rgb = v3(lines[1], "rgb");
     let hit = find("hit:")?;
     let method = hit.rsplit("shading: ").next().unwrap().to_string();
@@ -234,7 +245,11 @@ fn recompute(text: &str) -> Option<String> {
         .filter(|l| l.starts_with("  vertex "))
         .map(|l| (v3(l, "n"), v3(l, "v"), num(l, "b")))
         .collect();
-    assert_eq!(vertices.len(), if method == "Gouraud" { 3 } else { 0 }, "{text}");
+    assert_eq!(
+        vertices.len(),
+        if method == "Gouraud" { 3 } else { 0 },
+        "{text}"
+    );
     let lag = v3(find("ka·Lag = ").unwrap(), "ka·Lag");
     let mut sum = ke + lag;
     let starts: Vec<usize> = (0..lines.len())
@@ -260,7 +275,12 @@ fn recompute(text: &str) -> Option<String> {
         let printed = [term("ambient"), term("diffuse"), term("specular")];
         // The shadow decision at P uses the method's normal (the face normal under flat shading).
         if let Some(sl) = block.iter().find(|l| l.contains("shadow ray from P:")) {
-            same("shadow n·l = dot(n, l at P)", num(sl, "n·l"), n.dot(v3(sl, "l")), &ctx);
+            same(
+                "shadow n·l = dot(n, l at P)",
+                num(sl, "n·l"),
+                n.dot(v3(sl, "l")),
+                &ctx,
+            );
         }
         let unshadowed = if method == "Gouraud" {
             let rows: Vec<usize> = (0..block.len())
@@ -270,7 +290,8 @@ fn recompute(text: &str) -> Option<String> {
             let mut blended = [DVec3::ZERO; 3];
             for (k, &r) in rows.iter().enumerate() {
                 let (nk, vk, bk) = vertices[k];
-                let terms = recompute_at(&at(block[r], sname), nk, vk, &m, colours, phong_model, &ctx);
+                let terms =
+                    recompute_at(&at(block[r], sname), nk, vk, &m, colours, phong_model, &ctx);
                 let tl = block[r + 1];
                 let vt = [v3(tl, "ambient"), v3(tl, "diffuse"), v3(tl, "specular")];
                 for t in 0..3 {
@@ -290,7 +311,12 @@ fn recompute(text: &str) -> Option<String> {
         };
         let with_v = [unshadowed[0], unshadowed[1] * vis, unshadowed[2] * vis];
         for t in 0..3 {
-            same3(["ambient", "diffuse", "specular"][t], printed[t], with_v[t], &ctx);
+            same3(
+                ["ambient", "diffuse", "specular"][t],
+                printed[t],
+                with_v[t],
+                &ctx,
+            );
         }
         sum += printed[0] + printed[1] + printed[2];
     }
@@ -332,7 +358,10 @@ fn every_printed_pixel_follows_from_its_printed_numbers() {
     for method in ["flat", "Gouraud", "Phong"] {
         for (kind, _) in LIGHTS {
             let k = format!("{method} {kind}");
-            assert!(checked.get(&k).copied().unwrap_or(0) >= 10, "{k}: {checked:?}");
+            assert!(
+                checked.get(&k).copied().unwrap_or(0) >= 10,
+                "{k}: {checked:?}"
+            );
         }
     }
     eprintln!("{checked:?}");
@@ -375,8 +404,10 @@ fn the_normal_layer_of_a_flat_mesh_is_its_face_normal() {
     let dir = TestDir::new("explain-numbers-layer");
     let sphere = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes/lowpoly_sphere.obj");
     let faces = face_normals(&std::fs::read_to_string(&sphere).unwrap(), DVec3::ZERO);
-    let text = scene_text("flat", LIGHTS[0].1, "blinn", &sphere)
-        .replace("height = 36", "height = 36\nsamples = 1\naovs = [\"normal\", \"object\"]");
+    let text = scene_text("flat", LIGHTS[0].1, "blinn", &sphere).replace(
+        "height = 36",
+        "height = 36\nsamples = 1\naovs = [\"normal\", \"object\"]",
+    );
     let path = dir.write("flat.toml", text);
     let scene = phongrt::scene::Scene::compile(&SceneFile::load(&path).unwrap()).unwrap();
     let film = common::render_with(&scene, 1);

@@ -380,6 +380,23 @@ pub struct ObjectDesc {
     pub translate: Option<Vec3Desc>,
     /// Meshes only: overrides `[image] shading`.
     pub shading: Option<ShadingDesc>,
+    /// OBJ meshes: where the vertex normals come from (default "file").
+    pub normals: Option<NormalsDesc>,
+    /// OBJ meshes: the crease angle of computed normals, degrees in [0, 180] (default 180).
+    pub crease_angle: Option<Finite>,
+}
+
+/// `normals = "file" | "smooth" | "flat"`
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NormalsDesc {
+    /// The file's vertex normals; computed with the crease angle where it has none.
+    #[default]
+    File,
+    /// Computed from the faces with the crease angle, whatever the file has.
+    Smooth,
+    /// Each face's own normal.
+    Flat,
 }
 
 /// A parsed scene file together with where it came from.

@@ -22,13 +22,14 @@ use crate::aov::Aov;
 use crate::camera::{Camera, Projection};
 use crate::description::gltf::GltfFile;
 use crate::description::{
-    ObjectDesc, ObjectKindDesc, Overrides, ScaleDesc, SceneFile, check_kind_keys, dvec3, vec3a,
+    NormalsDesc, ObjectDesc, ObjectKindDesc, Overrides, ScaleDesc, SceneFile, check_kind_keys,
+    dvec3, vec3a,
 };
 use crate::error::{Error, Result};
 use crate::fog::Fog;
 use crate::lights::{Light, LightKind, Lighting};
 use crate::material::{Material, ShadingMode};
-use crate::scene::mesh::{NO_MATERIAL, TriMesh};
+use crate::scene::mesh::{NO_MATERIAL, NormalsMode, TriMesh};
 use crate::scene::primitives::Builder;
 use crate::scene::{FAR_EYE, Geometry, GeometryKey, ImageSettings, Scene, SceneStats};
 use crate::util::limits;
@@ -451,15 +452,17 @@ fn compile_objects(
                 world_objects.push(placed);
             }
             ObjectKindDesc::Mesh => {
-                kind_keys(desc, &["file", "matrix"]).map_err(e)?;
+                kind_keys(desc, &["file", "matrix", "normals", "crease_angle"]).map_err(e)?;
                 let rel = desc
                     .file
                     .as_ref()
                     .ok_or_else(|| e("missing key `file` (an OBJ path)".into()))?;
-                let mesh = TriMesh::load_obj(&file.resolve(rel)).map_err(|err| match err {
+                let (normals, crease) = mesh_normals(desc).map_err(e)?;
+                let mut mesh = TriMesh::load_obj(&file.resolve(rel)).map_err(|err| match err {
                     Error::Input { file: obj, msg } => Error::input(obj, in_mesh(msg)),
                     other => other,
                 })?;
+                mesh.apply_normals(normals, crease);
                 let placed = place_mesh(mesh, &xf, material, materials)
                     .ok_or_else(|| Error::input(file.resolve(rel), in_mesh(out_of_range())))?;
                 world_objects.push(placed);
@@ -514,6 +517,8 @@ fn kind_keys(o: &ObjectDesc, allowed: &[&str]) -> std::result::Result<(), String
         ("mesh", o.mesh.is_some()),
         ("primitive", o.primitive.is_some()),
         ("matrix", o.matrix.is_some()),
+        ("normals", o.normals.is_some()),
+        ("crease_angle", o.crease_angle.is_some()),
     ];
     let kind = match o.kind {
         ObjectKindDesc::Sphere => "sphere",
@@ -522,6 +527,31 @@ fn kind_keys(o: &ObjectDesc, allowed: &[&str]) -> std::result::Result<(), String
         ObjectKindDesc::Gltf => "gltf",
     };
     check_kind_keys(&present, allowed, kind)
+}
+
+/// A mesh's `normals` and `crease_angle` (degrees, default 180), checked.
+fn mesh_normals(o: &ObjectDesc) -> std::result::Result<(NormalsMode, f64), String> {
+    let mode = match o.normals.unwrap_or_default() {
+        NormalsDesc::File => NormalsMode::File,
+        NormalsDesc::Smooth => NormalsMode::Smooth,
+        NormalsDesc::Flat => NormalsMode::Flat,
+    };
+    let Some(c) = o.crease_angle else {
+        return Ok((mode, 180.0));
+    };
+    if mode == NormalsMode::Flat {
+        return Err(
+            "`crease_angle` does not apply to normals = \"flat\" (every face keeps its own normal)"
+                .into(),
+        );
+    }
+    if !(0.0..=180.0).contains(&c.0) {
+        return Err(format!(
+            "crease_angle must be in [0, 180] degrees, got {}",
+            c.0
+        ));
+    }
+    Ok((mode, c.0))
 }
 
 /// Object-to-world transform with its normal matrix, in f64 (so that a translation to survey

@@ -14,6 +14,18 @@
 //! Vertex normals: taken from the file where it has them; where it has none, or a normal is zero-length
 //! or not finite, the vertex gets the area-weighted sum of the face normals around its *position* (so
 //! vertices split by texture seams still share one smooth normal).
+//!
+//! ```toml
+//! normals = "file"       # "file" (default): the file's normals, computed where it has none;
+//!                        # "smooth": always computed; "flat": each face's own normal
+//! crease_angle = 180     # degrees in [0, 180], for computed normals: a corner sums only the faces
+//!                        # around its position within this angle of its own face (default 180: all)
+//! ```
+//!
+//! With a crease angle below 180, a vertex whose faces meet at a sharper edge is split into one
+//! vertex per distinct normal ([`TriMesh::apply_normals`]), as DCC tools' "auto smooth" does: a
+//! hand-written cube with `crease_angle = 30` keeps its six face normals, a scanned model stays
+//! smooth wherever its faces meet at less than the angle.
 
 use glam::{DVec3, Vec3A};
 use std::collections::HashMap;
@@ -32,6 +44,9 @@ pub struct TriMesh {
     pub exact: Vec<DVec3>,
     /// One unit normal per position.
     pub normals: Vec<Vec3A>,
+    /// Per position: whether its normal came from the file (empty: every normal was given, as for
+    /// generated meshes).
+    pub file_normals: Vec<bool>,
     pub triangles: Vec<[u32; 3]>,
     /// Per triangle: an index into `materials`, or `u32::MAX` for "no material from the file".
     pub material_ids: Vec<u32>,
@@ -150,6 +165,7 @@ impl TriMesh {
         if mesh.triangles.is_empty() {
             return Err(Error::input(path, "OBJ has no triangles"));
         }
+        mesh.file_normals = given_normals.iter().map(Option::is_some).collect();
         mesh.normals = if given_normals.iter().all(Option::is_some) {
             given_normals.into_iter().flatten().collect()
         } else {
@@ -271,8 +287,122 @@ impl TriMesh {
             triangles,
             material_ids,
             materials: Vec::new(),
+            file_normals: Vec::new(),
         }
     }
+
+    /// Chooses the vertex normals by `mode` and `crease_deg` (see the module's header): normals the
+    /// mode keeps stay as they are; the others become, per triangle corner, the area-weighted sum of
+    /// the face normals around the corner's position that lie within `crease_deg` of the corner's
+    /// own face (its own face normal under [`NormalsMode::Flat`]). A vertex whose corners get
+    /// different normals is split, the first normal staying with the vertex. With `File` and 180°
+    /// nothing changes (the loader's smooth normals are this rule at 180°, bit for bit).
+    pub fn apply_normals(&mut self, mode: NormalsMode, crease_deg: f64) {
+        let n = self.positions.len();
+        let keep =
+            |i: usize| mode == NormalsMode::File && self.file_normals.get(i).is_none_or(|&g| g);
+        if (mode == NormalsMode::File && crease_deg >= 180.0) || (0..n).all(keep) {
+            return;
+        }
+        let keep: Vec<bool> = (0..n).map(keep).collect();
+        // Face normals (length = 2 × area) and the faces around each welded position, one entry
+        // per corner, in triangle order (the order the smooth sum adds them in).
+        let face: Vec<Vec3A> = self
+            .triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| self.positions[i as usize]);
+                (b - a).cross(c - a)
+            })
+            .collect();
+        let key = |p: Vec3A| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()];
+        let mut weld: HashMap<[u32; 3], usize> = HashMap::with_capacity(n);
+        let slot: Vec<usize> = self
+            .positions
+            .iter()
+            .map(|&p| {
+                let next = weld.len();
+                *weld.entry(key(p)).or_insert(next)
+            })
+            .collect();
+        let mut around: Vec<Vec<u32>> = vec![Vec::new(); weld.len()];
+        for (t, tri) in self.triangles.iter().enumerate() {
+            for &i in tri {
+                around[slot[i as usize]].push(t as u32);
+            }
+        }
+        let cos_crease = crease_deg.to_radians().cos();
+        let corner_normal = |t: usize, i: usize| -> Vec3A {
+            let own = face[t].as_dvec3().try_normalize();
+            if mode == NormalsMode::Flat
+                && let Some(own) = own
+            {
+                return own.as_vec3a();
+            }
+            let mut sum = Vec3A::ZERO;
+            let mut first = None;
+            for &g in &around[slot[i]] {
+                let ng = face[g as usize];
+                let within = match (own, ng.as_dvec3().try_normalize()) {
+                    (Some(a), Some(b)) => a.dot(b) >= cos_crease,
+                    _ => true, // a degenerate face has no direction to crease at
+                };
+                if within {
+                    sum += ng;
+                    if first.is_none() {
+                        first = ng.try_normalize();
+                    }
+                }
+            }
+            sum.try_normalize().or(first).unwrap_or(Vec3A::Y)
+        };
+        // New vertex per (vertex, normal): the first normal stays at the vertex's index.
+        let mut assigned: Vec<Option<Vec3A>> = vec![None; n];
+        let mut split: HashMap<(u32, [u32; 3]), u32> = HashMap::new();
+        let mut triangles = std::mem::take(&mut self.triangles);
+        for (t, tri) in triangles.iter_mut().enumerate() {
+            for corner in tri.iter_mut() {
+                let i = *corner as usize;
+                if keep[i] {
+                    continue;
+                }
+                let nc = corner_normal(t, i);
+                match assigned[i] {
+                    None => {
+                        assigned[i] = Some(nc);
+                        self.normals[i] = nc;
+                    }
+                    Some(a) if key(a) == key(nc) => {}
+                    Some(_) => {
+                        let next = self.positions.len() as u32;
+                        let v = *split.entry((i as u32, key(nc))).or_insert(next);
+                        if v == next {
+                            self.positions.push(self.positions[i]);
+                            self.exact.push(self.exact[i]);
+                            self.normals.push(nc);
+                            if !self.file_normals.is_empty() {
+                                self.file_normals.push(false);
+                            }
+                        }
+                        *corner = v;
+                    }
+                }
+            }
+        }
+        self.triangles = triangles;
+    }
+}
+
+/// `normals = "file" | "smooth" | "flat"`: where a mesh's vertex normals come from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum NormalsMode {
+    /// The file's normals; computed (with the crease angle) only where it has none.
+    #[default]
+    File,
+    /// Always computed from the faces, with the crease angle.
+    Smooth,
+    /// Each face's own normal (a vertex is split per face).
+    Flat,
 }
 
 /// Two triangles per cell of a grid of `rows` × `cols` cells whose `(rows + 1)·(cols + 1)` vertices

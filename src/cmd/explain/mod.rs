@@ -303,7 +303,9 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
     };
     let evaluated = match cached {
         None => Evaluated::Point,
-        Some((_, _, c)) if shading_mode == ShadingMode::Flat => Evaluated::Face { centroid: c[0].0 },
+        Some((_, _, c)) if shading_mode == ShadingMode::Flat => {
+            Evaluated::Face { centroid: c[0].0 }
+        }
         Some((_, b, c)) => Evaluated::Vertices {
             b,
             corners: c.map(|(p, n)| Corner {
@@ -497,9 +499,7 @@ fn v3(v: Vec3A) -> String {
 /// `l = …, d = …, att = …, spot = …, n·l = …, h = …, S = …, ks = …` at one evaluation point; on
 /// two lines unless `one_line`.
 fn light_at_text(a: &LightAt, sname: &str, one_line: bool) -> String {
-    let d = a
-        .distance
-        .map_or("∞ (directional)".to_string(), |d| num(d));
+    let d = a.distance.map_or("∞ (directional)".to_string(), |d| num(d));
     format!(
         "l = {}, d = {d}, att = {}, spot = {}, n·l = {}{}{sname} = {}, {} = {}, S = {}, ks = {}",
         v3(a.l),
