@@ -18,7 +18,7 @@
 //! to f32 once ([`Camera::ray64`]), so a narrow field of view or an eye far from the scene does not
 //! lose the digits that the f32 sums `forward + x·right + y·up` would drop.
 
-use glam::{DVec3, Vec3A};
+use glam::{DMat4, DVec3, DVec4, Vec3A};
 
 use crate::description::{CameraDesc, ProjectionDesc, dvec3};
 use crate::geometry::Ray;
@@ -264,5 +264,56 @@ impl Camera {
     /// The viewer direction OpenGL uses with `local_viewer = false`: the camera's backward axis.
     pub fn backward(&self) -> Vec3A {
         -self.forward
+    }
+
+    /// World to camera space (OpenEXR's and RenderMan's: x right, y up, z forward, left-handed; a
+    /// point in front of the camera has z > 0), in f64, as a column-vector matrix (`m * p`). The
+    /// camera is in render coordinates: `origin` (the scene's render origin) is added back.
+    pub fn world_to_camera(&self, origin: DVec3) -> DMat4 {
+        let e = &self.exact;
+        let eye = e.eye + origin;
+        DMat4::from_cols(
+            DVec4::new(e.right.x, e.up.x, e.forward.x, 0.0),
+            DVec4::new(e.right.y, e.up.y, e.forward.y, 0.0),
+            DVec4::new(e.right.z, e.up.z, e.forward.z, 0.0),
+            DVec4::new(-e.right.dot(eye), -e.up.dot(eye), -e.forward.dot(eye), 1.0),
+        )
+    }
+
+    /// Camera space to OpenEXR's (RenderMan's) NDC, a column-vector matrix: after the homogeneous
+    /// divide, x runs 0 → 1 from the image's left edge to its right edge and y 0 → 1 from its top
+    /// edge to its bottom edge, so a film position (fx, fy) is (x·W, y·H). Perspective: x = ½ +
+    /// ½·(x_c/z_c)/(tan(fov_y/2)·W/H), y = ½ − ½·(y_c/z_c)/tan(fov_y/2), and z = 1/z_c (w = z_c);
+    /// orthographic: the same with half the view height for tan(fov_y/2)·z_c, z = z_c.
+    pub fn camera_to_ndc(&self) -> DMat4 {
+        let e = &self.exact;
+        let (sx, sy) = (0.5 / (e.half_extent * e.aspect), -0.5 / e.half_extent);
+        match self.projection {
+            Projection::Perspective { .. } => DMat4::from_cols(
+                DVec4::new(sx, 0.0, 0.0, 0.0),
+                DVec4::new(0.0, sy, 0.0, 0.0),
+                DVec4::new(0.5, 0.5, 0.0, 1.0),
+                DVec4::new(0.0, 0.0, 1.0, 0.0),
+            ),
+            Projection::Orthographic { .. } => DMat4::from_cols(
+                DVec4::new(sx, 0.0, 0.0, 0.0),
+                DVec4::new(0.0, sy, 0.0, 0.0),
+                DVec4::new(0.0, 0.0, 1.0, 0.0),
+                DVec4::new(0.5, 0.5, 0.0, 1.0),
+            ),
+        }
+    }
+
+    /// World to NDC: [`Camera::camera_to_ndc`] after [`Camera::world_to_camera`].
+    pub fn world_to_ndc(&self, origin: DVec3) -> DMat4 {
+        self.camera_to_ndc() * self.world_to_camera(origin)
+    }
+
+    /// OpenEXR's `screenWindowWidth`: the width of the image's window in screen space, which is the
+    /// plane z = 1 of camera space (x_c/z_c, y_c/z_c) for a perspective camera, 2·tan(fov_y/2)·W/H,
+    /// and camera space's x itself for an orthographic one, the view's height·W/H. The window is
+    /// centred on the view axis (`screenWindowCenter` = (0, 0)).
+    pub fn screen_window_width(&self) -> f64 {
+        2.0 * self.exact.half_extent * self.exact.aspect
     }
 }

@@ -13,9 +13,10 @@ use exr::prelude::{
     ImageAttributes, IntegerBounds, Layer, LayerAttributes, ReadChannels, ReadLayers, Text,
     WritableImage,
 };
-use glam::Vec3A;
+use glam::{DMat4, DVec3, Vec3A};
 use std::path::{Path, PathBuf};
 
+use crate::camera::{Camera, Projection};
 use crate::error::{Error, Result};
 
 /// An RGBA float image, row-major from the top-left pixel. A = coverage.
@@ -27,6 +28,16 @@ pub struct Film {
     /// Extra channels (AOV layers) by EXR channel name, each a row-major plane; names unique and
     /// none of R, G, B, A ([`Film::add_layer`] refuses the rest).
     layers: Vec<(String, Vec<f32>)>,
+    /// The camera the image was rendered with (written into the EXR header), if any.
+    pub camera: Option<FilmCamera>,
+}
+
+/// A render's camera and the scene's render origin (the camera's frame is in render coordinates):
+/// what the EXR header's camera attributes are computed from ([`camera_attributes`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FilmCamera {
+    pub camera: Camera,
+    pub origin: DVec3,
 }
 
 impl Film {
@@ -36,6 +47,7 @@ impl Film {
             height,
             rgba: vec![[0.0; 4]; width as usize * height as usize],
             layers: Vec::new(),
+            camera: None,
         }
     }
 
@@ -73,6 +85,7 @@ impl Film {
             height: self.height,
             rgba: self.rgba.clone(),
             layers: Vec::new(),
+            camera: self.camera,
         }
     }
 
@@ -176,7 +189,56 @@ pub fn stage_exr_placed(
         list,
         header,
         place,
+        film.camera.as_ref(),
     )
+}
+
+/// OpenEXR's standard camera attributes and phongrt's exact (f64) camera, for a film rendered with
+/// `c` (see docs/scene-format.md, "The camera as GL matrices and in the EXR header"):
+///
+/// - `worldToCamera`, `worldToNDC` (m44f, OpenEXR's row-vector convention: `p · M`, translation in
+///   the last row), `screenWindowWidth` and `screenWindowCenter` (set on the layer by the caller);
+/// - `phongrt.camera.worldToCamera`, `phongrt.camera.worldToNDC` (m44d, the same in f64),
+///   `phongrt.camera.eye`, `.forward`, `.right`, `.up` (v3d, world space), `phongrt.camera.projection`
+///   ("perspective" | "orthographic") and `phongrt.camera.tanHalfFovY` or `phongrt.camera.halfHeight`
+///   (double).
+pub fn camera_attributes(c: &FilmCamera) -> Vec<(String, AttributeValue)> {
+    // A column-vector matrix's columns are the rows of OpenEXR's (Imath's) row-vector matrix, which
+    // is stored row by row.
+    let m44f = |m: DMat4| AttributeValue::Matrix4x4(m.to_cols_array().map(|x| x as f32));
+    let custom = |kind: &str, values: &[f64]| AttributeValue::Custom {
+        kind: exr_text(kind),
+        bytes: values.iter().flat_map(|x| x.to_le_bytes()).collect(),
+    };
+    let e = &c.camera.exact;
+    let to_camera = c.camera.world_to_camera(c.origin);
+    let to_ndc = c.camera.world_to_ndc(c.origin);
+    let v3d = |v: DVec3| custom("v3d", &v.to_array());
+    let (projection, extent_key) = match c.camera.projection {
+        Projection::Perspective { .. } => ("perspective", "phongrt.camera.tanHalfFovY"),
+        Projection::Orthographic { .. } => ("orthographic", "phongrt.camera.halfHeight"),
+    };
+    vec![
+        ("worldToCamera".into(), m44f(to_camera)),
+        ("worldToNDC".into(), m44f(to_ndc)),
+        (
+            "phongrt.camera.worldToCamera".into(),
+            custom("m44d", &to_camera.to_cols_array()),
+        ),
+        (
+            "phongrt.camera.worldToNDC".into(),
+            custom("m44d", &to_ndc.to_cols_array()),
+        ),
+        ("phongrt.camera.eye".into(), v3d(e.eye + c.origin)),
+        ("phongrt.camera.forward".into(), v3d(e.forward)),
+        ("phongrt.camera.right".into(), v3d(e.right)),
+        ("phongrt.camera.up".into(), v3d(e.up)),
+        (
+            "phongrt.camera.projection".into(),
+            AttributeValue::Text(exr_text(projection)),
+        ),
+        (extent_key.into(), AttributeValue::F64(e.half_extent)),
+    ]
 }
 
 /// A `Vec` with room for `n` samples, or an out-of-memory error naming the output.
@@ -224,6 +286,7 @@ fn write_layer(
     list: smallvec::SmallVec<[AnyChannel<FlatSamples>; 4]>,
     header: &Header,
     place: &Placement,
+    camera: Option<&FilmCamera>,
 ) -> Result<Staged> {
     let origin = exr::math::Vec2(place.origin.0 as i32, place.origin.1 as i32);
     let mut layer = Layer::new(
@@ -246,6 +309,23 @@ fn write_layer(
             .attributes
             .other
             .insert(exr_text(k), AttributeValue::I32(*v));
+    }
+    if let Some(c) = camera {
+        layer.attributes.screen_window_width = c.camera.screen_window_width() as f32;
+        layer.attributes.screen_window_center = exr::math::Vec2(0.0, 0.0);
+        for (k, v) in camera_attributes(c) {
+            match (k.as_str(), v) {
+                ("worldToCamera", AttributeValue::Matrix4x4(m)) => {
+                    layer.attributes.world_to_camera = Some(m)
+                }
+                ("worldToNDC", AttributeValue::Matrix4x4(m)) => {
+                    layer.attributes.world_to_normalized_device = Some(m)
+                }
+                (_, v) => {
+                    layer.attributes.other.insert(exr_text(&k), v);
+                }
+            }
+        }
     }
     let display = match place.full {
         Some((w, h)) => IntegerBounds::from_dimensions((w as usize, h as usize)),
@@ -532,7 +612,15 @@ pub fn stage_exr_channels(
         v.extend_from_slice(plane);
         list.push(AnyChannel::new(name, FlatSamples::F32(v)));
     }
-    write_layer(path, width, height, list, header, &Placement::default())
+    write_layer(
+        path,
+        width,
+        height,
+        list,
+        header,
+        &Placement::default(),
+        None,
+    )
 }
 
 /// An EXR's windows and attributes, read from its header alone.

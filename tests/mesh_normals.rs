@@ -119,8 +119,15 @@ fn a_hand_written_cube_keeps_its_face_normals() {
     for i in 0..12 {
         let t = s.triangle(i);
         for (p, n) in t.positions.iter().zip(t.normals) {
-            assert!(n.dot(t.n_face) < 0.9, "{p}: {n} is near the face normal {}", t.n_face);
-            assert!(n.dot(p.normalize()) > 0.9, "{p}: {n} does not point out of the corner");
+            assert!(
+                n.dot(t.n_face) < 0.9,
+                "{p}: {n} is near the face normal {}",
+                t.n_face
+            );
+            assert!(
+                n.dot(p.normalize()) > 0.9,
+                "{p}: {n} does not point out of the corner"
+            );
         }
     }
 }
@@ -169,7 +176,9 @@ fn bad_normals_keys_are_errors() {
         e.contains("crease_angle must be in [0, 180] degrees, got 200"),
         "{e}"
     );
-    let e = scene(&dir, CUBE, "normals = \"flat\"\ncrease_angle = 30").err().unwrap();
+    let e = scene(&dir, CUBE, "normals = \"flat\"\ncrease_angle = 30")
+        .err()
+        .unwrap();
     assert!(
         e.contains("`crease_angle` does not apply to normals = \"flat\""),
         "{e}"
