@@ -16,6 +16,8 @@
 //! | `depth` | `depth.Z` | distance along the primary ray to the nearest sample's hit; 0 where nothing was hit |
 //! | `position` | `position.X/Y/Z` | world position of that nearest hit; 0 where nothing was hit |
 //! | `object` | `object.id` | index of the object at that nearest hit, −1 where nothing was hit |
+//! | `primitive` | `primitive.id` | at that nearest hit: the triangle's index within its mesh, −1 for spheres, planes and where nothing was hit |
+//! | `material` | `material.id` | the material index at that nearest hit (0 is GL's default), −1 where nothing was hit |
 //! | `light<i>` | `light<i>.R/G/B` | light i's contribution: spot·att·(ka·La + V·(diffuse + specular)) |
 //! | `light<i>.shadow` | `light<i>.shadow` | the class: 0 lit, 1 self, 2 cast, 3 none (majority of samples; ties go to the lower code; 3 where nothing was hit) |
 //! | `light<i>.visibility` | `light<i>.visibility` | fraction of the pixel's covered samples that light i reaches (class lit) |
@@ -48,6 +50,8 @@ pub enum Aov {
     Depth,
     Position,
     Object,
+    Primitive,
+    Material,
     Light(u32),
     LightShadow(u32),
     LightVisibility(u32),
@@ -69,6 +73,8 @@ impl Aov {
             "depth" => Some(Aov::Depth),
             "position" => Some(Aov::Position),
             "object" => Some(Aov::Object),
+            "primitive" => Some(Aov::Primitive),
+            "material" => Some(Aov::Material),
             _ => None,
         };
         if let Some(a) = simple {
@@ -77,7 +83,7 @@ impl Aov {
         let unknown = || {
             format!(
                 "unknown layer '{name}'; known: emission, ambient, diffuse, specular, fog, normal, depth, position, \
-                 object, light<i>, light<i>.shadow, light<i>.visibility, light<i>.occluder, \
+                 object, primitive, material, light<i>, light<i>.shadow, light<i>.visibility, light<i>.occluder, \
                  light<i>.unshadowed, light<i>.ambient"
             )
         };
@@ -135,6 +141,8 @@ impl Aov {
             Aov::Depth => vec!["depth.Z".into()],
             Aov::Position => xyz("position"),
             Aov::Object => vec!["object.id".into()],
+            Aov::Primitive => vec!["primitive.id".into()],
+            Aov::Material => vec!["material.id".into()],
             Aov::Light(i) => rgb(&format!("light{i}")),
             Aov::LightShadow(i) => vec![format!("light{i}.shadow")],
             Aov::LightVisibility(i) => vec![format!("light{i}.visibility")],
@@ -156,6 +164,8 @@ impl Aov {
             Aov::Depth => "depth".into(),
             Aov::Position => "position".into(),
             Aov::Object => "object".into(),
+            Aov::Primitive => "primitive".into(),
+            Aov::Material => "material".into(),
             Aov::Light(i) => format!("light{i}"),
             Aov::LightShadow(i) => format!("light{i}.shadow"),
             Aov::LightVisibility(i) => format!("light{i}.visibility"),
@@ -214,14 +224,23 @@ impl Layout {
     }
 }
 
+/// What a sample hit, for the id layers: the object, the triangle within its mesh (−1 for spheres
+/// and planes), the material.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct HitIds {
+    pub object: u32,
+    pub primitive: i32,
+    pub material: u32,
+}
+
 /// One pixel's layer values summed over its samples, in sample order, then written out by
 /// [`LayerSums::write`]. Colour sums are fogged (each sample's terms times its fog factor f).
 pub struct LayerSums {
     terms: Terms,
     fog: Vec3A,
     normal: Vec3A,
-    /// (t, p, object) of the nearest hit.
-    nearest: Option<(f32, Vec3A, u32)>,
+    /// (t, p, ids) of the nearest hit.
+    nearest: Option<(f32, Vec3A, HitIds)>,
     /// Per light: samples per shadow class, the fogged contribution (as rendered, as if unshadowed,
     /// and its ambient share), the cast samples' occluders.
     class_counts: Vec<[u32; 4]>,
@@ -269,8 +288,8 @@ impl LayerSums {
         self.fog += fog;
     }
 
-    /// A sample that hit `object` at distance `t`, point `p` with normal `n`: its unfogged `terms`,
-    /// fog factor `f` and fog share `fog`.
+    /// A sample that hit `ids` at distance `t`, point `p` with normal `n`: its unfogged `terms`, fog
+    /// factor `f` and fog share `fog`.
     #[inline]
     #[allow(clippy::too_many_arguments)]
     pub fn add_hit(
@@ -281,7 +300,7 @@ impl LayerSums {
         t: f32,
         p: Vec3A,
         n: Vec3A,
-        object: u32,
+        ids: HitIds,
     ) {
         self.terms.emission += terms.emission * f;
         self.terms.ambient += terms.ambient * f;
@@ -290,7 +309,7 @@ impl LayerSums {
         self.fog += fog;
         self.normal += n;
         if self.nearest.is_none_or(|(t_near, _, _)| t < t_near) {
-            self.nearest = Some((t, p, object));
+            self.nearest = Some((t, p, ids));
         }
     }
 
@@ -341,7 +360,11 @@ impl LayerSums {
                     self.nearest
                         .map_or(Vec3A::ZERO, |(_, p, _)| (p.as_dvec3() + origin).as_vec3a()),
                 ),
-                Aov::Object => out[at] = self.nearest.map_or(-1.0, |(_, _, o)| o as f32),
+                Aov::Object => out[at] = self.nearest.map_or(-1.0, |(_, _, h)| h.object as f32),
+                Aov::Primitive => {
+                    out[at] = self.nearest.map_or(-1.0, |(_, _, h)| h.primitive as f32)
+                }
+                Aov::Material => out[at] = self.nearest.map_or(-1.0, |(_, _, h)| h.material as f32),
                 Aov::Light(i) => put3(out, at, self.contributions[i as usize] * inv),
                 Aov::LightShadow(i) => {
                     out[at] = if covered == 0 {

@@ -202,7 +202,11 @@ fn an_image_against_itself_is_exactly_zero() {
     assert!(stderr.is_empty(), "{stderr}");
     let rows = parse_table(&stdout);
     let names: Vec<&str> = rows.iter().map(|r| r.0.as_str()).collect();
-    assert_eq!(names, ["A", "B", "G", "R", "all"]);
+    assert_eq!(
+        names,
+        ["R", "G", "B", "A", "all"],
+        "the beauty in R, G, B, A order first"
+    );
     for (name, r) in &rows {
         assert_eq!(
             (
@@ -380,7 +384,7 @@ fn layer_channels_are_compared_by_name() {
     let (stdout, _) = expect_ok(&dir, &["diff", s(&a), s(&b), "-o", s(&d)]);
     let rows = parse_table(&stdout);
     let names: Vec<&str> = rows.iter().map(|r| r.0.as_str()).collect();
-    assert_eq!(names, ["B", "G", "R", "depth.Z", "diffuse.R", "all"]);
+    assert_eq!(names, ["R", "G", "B", "depth.Z", "diffuse.R", "all"]);
     let z = row(&rows, "depth.Z");
     assert_close(&z.rmse, (4.0f64 / 6.0).sqrt(), "depth rmse");
     assert_eq!((z.max.as_str(), z.at.as_str()), ("2", "1,2"));

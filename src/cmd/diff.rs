@@ -50,7 +50,8 @@ pub struct ChannelStats {
     pub psnr: Option<f64>,
 }
 
-/// The comparison of two images: one entry per channel, sorted by name, and the "all" entry.
+/// The comparison of two images: one entry per channel (R, G, B, A, then the rest by name), and
+/// the "all" entry.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Comparison {
     pub width: usize,
@@ -153,14 +154,21 @@ pub fn check_compatible(a: &ExrData, a_path: &Path, b: &ExrData, b_path: &Path) 
     Ok(())
 }
 
-/// The channels of `d` sorted by name.
+/// The channels of `d` in table order: the beauty's R, G, B, A first (in that order), then the
+/// layers' channels by name (EXR files keep them sorted by name, which would put A first).
 fn sorted(d: &ExrData) -> Vec<(&str, &[f32])> {
     let mut v: Vec<(&str, &[f32])> = d
         .channels
         .iter()
         .map(|(n, p)| (n.as_str(), p.as_slice()))
         .collect();
-    v.sort_by(|x, y| x.0.cmp(y.0));
+    let rank = |n: &str| {
+        ["R", "G", "B", "A"]
+            .iter()
+            .position(|&b| b == n)
+            .unwrap_or(4)
+    };
+    v.sort_by(|x, y| (rank(x.0), x.0).cmp(&(rank(y.0), y.0)));
     v
 }
 
@@ -190,8 +198,8 @@ pub fn compare(a: &ExrData, b: &ExrData) -> Comparison {
         all.count += acc.count;
         all.non_finite += acc.non_finite;
         all.peak = all.peak.max(acc.peak);
-        // Channels come in name order, so on a tie the first channel by name wins; within a channel,
-        // the first pixel in row-major order.
+        // Channels come in table order, so on a tie the first channel of the table wins; within a
+        // channel, the first pixel in row-major order.
         let better = acc.max_abs > all.max_abs
             || (acc.max_abs == all.max_abs
                 && acc.max_abs > 0.0

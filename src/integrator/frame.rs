@@ -85,6 +85,10 @@ pub struct SampleHit {
     pub v: Vec3A,
     /// The object hit.
     pub object: u32,
+    /// The triangle's index within its mesh (−1 for spheres and planes, and where the render has no
+    /// layers) and the material, for the id layers.
+    pub primitive: i32,
+    pub material: u32,
 }
 
 /// A primary sample shaded up to its shadow rays ([`Frame::prepare`]).
@@ -98,6 +102,8 @@ pub(super) struct PendingHit {
     pub(super) n_shade: Vec3A,
     pub(super) v: Vec3A,
     pub(super) object: u32,
+    pub(super) primitive: i32,
+    pub(super) material: u32,
 }
 
 /// One light at a [`PendingHit`].

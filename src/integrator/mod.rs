@@ -21,7 +21,7 @@
 use glam::Vec3A;
 use smallvec::SmallVec;
 
-use crate::aov::{Aov, LayerSums, Layout};
+use crate::aov::{Aov, HitIds, LayerSums, Layout};
 use crate::geometry::Ray;
 use crate::geometry::{ExactRay, Hit, Prim};
 use crate::integrator::variants::{
@@ -267,7 +267,12 @@ impl<'a> Frame<'a> {
             if !layers {
                 continue;
             }
-            sums.add_hit(&hit.terms, f, fog_part, hit.t, hit.p, hit.n, hit.object);
+            let ids = HitIds {
+                object: hit.object,
+                primitive: hit.primitive,
+                material: hit.material,
+            };
+            sums.add_hit(&hit.terms, f, fog_part, hit.t, hit.p, hit.n, ids);
             if self.layout.per_light {
                 for (i, ls) in lights.iter().enumerate() {
                     let parts = [ls.contribution, ls.unshadowed, ls.terms.ambient].map(|c| c * f);
@@ -388,6 +393,13 @@ impl<'a> Frame<'a> {
             n_shade: sp.n_shade,
             v,
             object: sp.object,
+            // The id layers' primitive (a table lookup only where layers are written).
+            primitive: if F & F_LAYERS != 0 {
+                scene.primitive_in_mesh(&sp.prim)
+            } else {
+                -1
+            },
+            material: sp.material,
         })
     }
 
@@ -442,6 +454,8 @@ impl<'a> Frame<'a> {
             n_shade: h.n_shade,
             v: h.v,
             object: h.object,
+            primitive: h.primitive,
+            material: h.material,
         }
     }
 }

@@ -277,6 +277,16 @@ impl Scene {
         }
     }
 
+    /// What the `primitive` layer says of a hit: a triangle's index within its mesh, −1 for spheres
+    /// and planes.
+    #[inline]
+    pub fn primitive_in_mesh(&self, prim: &Prim) -> i32 {
+        match *prim {
+            Prim::Triangle { index, .. } => self.prims.tri_info[index as usize].in_mesh as i32,
+            _ => -1,
+        }
+    }
+
     /// World position and unit normal of mesh vertex `i` (indices as in [`TriangleData::vertices`]).
     pub fn vertex(&self, i: u32) -> (Vec3A, Vec3A) {
         (

@@ -21,6 +21,9 @@ pub(crate) struct TriInfo {
     pub(crate) material: u32,
     /// The winding normal (v1−v0)×(v2−v0) points away from the vertex normals' side.
     pub(crate) flipped: bool,
+    /// The triangle's index within its mesh (the mesh's triangles in file order, polygons
+    /// fan-triangulated), for the `primitive` layer.
+    pub(crate) in_mesh: u32,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -164,7 +167,7 @@ impl Builder {
                 .map(|&n| (normal_matrix * n).try_normalize().unwrap_or(Vec3A::Y)),
         );
         self.positions.extend_from_slice(world);
-        for (t, &mat) in mesh.triangles.iter().zip(&mesh.material_ids) {
+        for (in_mesh, (t, &mat)) in mesh.triangles.iter().zip(&mesh.material_ids).enumerate() {
             let [v0, v1, v2] = t.map(|i| world[i as usize]);
             // Zero-area triangles can never be hit; leave them out of the BVH.
             let n = (v1 - v0).cross(v2 - v0);
@@ -186,6 +189,7 @@ impl Builder {
                 object,
                 material: material(mat),
                 flipped: n.dot(vn[0] + vn[1] + vn[2]) < 0.0,
+                in_mesh: in_mesh as u32,
             });
         }
     }
