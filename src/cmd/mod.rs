@@ -54,12 +54,15 @@ pub enum Command {
         #[arg(long)]
         threads: Option<usize>,
         /// Extra EXR layers, added to `[image] aovs` (repeat or separate by commas): emission, ambient,
-        /// diffuse, specular, fog, normal, depth, position, light<i>, light<i>.shadow,
-        /// light<i>.visibility, light<i>.occluder.
+        /// diffuse, specular, fog, normal, depth, position, object, primitive, material, light<i>,
+        /// light<i>.shadow, light<i>.visibility, light<i>.occluder, light<i>.unshadowed,
+        /// light<i>.ambient (see docs/layers.md).
         #[arg(long = "aov", value_name = "LAYERS")]
         aovs: Vec<String>,
-        /// Write an illustration instead of radiance: `shadows` colours lit, self-shadowed and
-        /// cast-shadowed regions (see README).
+        /// Write an illustration instead of radiance: `shadows` colours each pixel by its shadow
+        /// class, warm yellow = lit, blue = self shadow (the surface faces away from the light),
+        /// crimson = cast shadow (another surface blocks it), grey = no light arrives; each colour
+        /// shaded by 0.55 + 0.45·|n·v| (see docs/shadows.md).
         #[arg(long, value_name = "WHAT")]
         illustrate: Option<IllustrateWhat>,
         /// With --illustrate: the light to illustrate (default: all lights combined).
@@ -193,8 +196,12 @@ pub enum Command {
         /// The shell.
         shell: CompletionShell,
     },
-    /// Print the manual page (roff) to stdout, e.g. `phongrt man > phongrt.1 && man ./phongrt.1`.
-    Man,
+    /// Print the manual page (roff) to stdout, e.g. `phongrt man > phongrt.1 && man ./phongrt.1`;
+    /// with a command's name, that command's page (`phongrt man render > phongrt-render.1`).
+    Man {
+        /// A command (render, batch, explain, …); without it, the page of phongrt itself.
+        command: Option<String>,
+    },
     /// Explain one pixel term by term: the ray through its centre (as a 1-spp render), the hit, and
     /// the lighting equation with every number substituted, light by light (see docs/explain.md). The numbers are the image's own.
     Explain {
@@ -384,7 +391,7 @@ pub fn run(cli: Cli) -> Result<()> {
             })
         }
         Command::Completions { shell } => print_help_file(Some(shell)),
-        Command::Man => print_help_file(None),
+        Command::Man { command } => print_man(command.as_deref()),
         Command::Describe { scene, set } => describe(&scene, &set),
         Command::Explain {
             scene,
@@ -550,6 +557,34 @@ fn print_help_file(what: Option<CompletionShell>) -> Result<()> {
             .render(&mut text)
             .map_err(|e| Error::io("<stdout>", e))?,
     }
+    let mut out = std::io::stdout().lock();
+    out.write_all(&text)
+        .and_then(|()| out.flush())
+        .map_err(|e| Error::io("<stdout>", e))
+}
+
+/// Writes the man page of phongrt, or of its command `name` (titled `phongrt-NAME`, as git's and
+/// cargo's subcommand pages are), to stdout; an unknown name is a usage error listing the commands.
+fn print_man(name: Option<&str>) -> Result<()> {
+    use clap::CommandFactory;
+    use std::io::Write;
+    let Some(name) = name else {
+        return print_help_file(None);
+    };
+    let mut cmd = Cli::command();
+    cmd.build();
+    let Some(sub) = cmd.find_subcommand(name) else {
+        let names: Vec<&str> = cmd.get_subcommands().map(|c| c.get_name()).collect();
+        return Err(Error::Usage(format!(
+            "man: no command '{name}'; commands: {}",
+            names.join(", ")
+        )));
+    };
+    // Built as a subcommand of phongrt, its display name is `phongrt-NAME`: the page's title.
+    let mut text = Vec::new();
+    clap_mangen::Man::new(sub.clone())
+        .render(&mut text)
+        .map_err(|e| Error::io("<stdout>", e))?;
     let mut out = std::io::stdout().lock();
     out.write_all(&text)
         .and_then(|()| out.flush())
