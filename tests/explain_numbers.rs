@@ -435,3 +435,50 @@ fn the_normal_layer_of_a_flat_mesh_is_its_face_normal() {
     }
     assert!(on_sphere > 100, "{on_sphere} sphere pixels");
 }
+
+/// explain names what the scene file names: the hit object (its kind and mesh file), the material
+/// (its `name`), the occluder of a cast shadow; the figure's title carries each light's class.
+#[test]
+fn explain_names_objects_materials_and_the_shadow_class() {
+    let dir = TestDir::new("explain-numbers-names");
+    let sphere = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes/lowpoly_sphere.obj");
+    let path = dir.write(
+        "names.toml",
+        scene_text("phong", LIGHTS[1].1, "blinn", &sphere),
+    );
+    let file = SceneFile::load(&path).unwrap();
+    let kinds = explain::light_kinds(&file);
+    let names = explain::names(&file);
+    let scene = explain::compile_one_sample(file).unwrap();
+    let mut found = 0;
+    for y in 0..36 {
+        for x in 0..48 {
+            let mut e = explain::explain(&scene, &kinds, x, y).unwrap();
+            let Some(sf) = &e.surface else { continue };
+            let cast = sf.lights[0].shadow == phongrt::shadows::ShadowClass::Cast;
+            if sf.object != 0 || !cast || sf.lights[0].occluder != Some(1) {
+                continue;
+            }
+            e.names = Some(names.clone());
+            let text = explain::text(&e, &path);
+            assert!(
+                text.contains("hit: object 0 (plane), material 2 \"floor\""),
+                "{text}"
+            );
+            let mesh = format!("object 1 (mesh {})", sphere.display());
+            assert!(
+                text.contains(&format!("cast: the shadow ray is blocked by {mesh}")),
+                "{text}"
+            );
+            let title = explain::figure::title(&e);
+            assert!(title.contains("light 0: cast (by object 1)"), "{title}");
+            let json = explain::json(&e);
+            assert!(json.contains("\"material_name\": \"floor\""), "{json}");
+            found += 1;
+        }
+    }
+    assert!(
+        found > 5,
+        "{found} floor pixels in the sphere's cast shadow"
+    );
+}

@@ -423,9 +423,11 @@ impl PyScene {
         let (_ov, file, scene) = self.configure(py, size, None, &set, true)?;
         let scene = scene.expect("one sample per pixel is always a recompilation");
         let kinds = phongrt::cmd::explain::light_kinds(&file);
-        let e = py
+        let mut e = py
             .detach(|| phongrt::cmd::explain::explain(&scene, &kinds, x, y))
             .map_err(|e| py_err(py, e))?;
+        // Named as the command names them, so that the JSON is the command's.
+        e.names = Some(phongrt::cmd::explain::names(&file));
         Ok(phongrt::cmd::explain::json(&e))
     }
 

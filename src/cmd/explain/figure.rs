@@ -149,11 +149,31 @@ fn draw_vectors(
         12.0,
         Rgb(200, 200, 200),
     )?;
-    let caption = format!(
-        "pixel ({}, {}): object {} ({}), rgb = ({:.3}, {:.3}, {:.3})",
-        e.x, e.y, sf.object, sf.object_kind, e.rgb.x, e.rgb.y, e.rgb.z
+    canvas.text(&title(e), (8, 6), FONT_SIZE, Rgb::WHITE)
+}
+
+/// The figure's title: the pixel, what it shows, its value, and each light's shadow class (with the
+/// occluder of a cast shadow), so that a figure cut out of the output still says what it shows.
+pub fn title(e: &Explanation) -> String {
+    let Some(sf) = &e.surface else {
+        return format!("pixel ({}, {}): background", e.x, e.y);
+    };
+    let name = e
+        .names
+        .as_ref()
+        .and_then(|n| n.object(sf.object))
+        .unwrap_or(sf.object_kind);
+    let mut t = format!(
+        "pixel ({}, {}): object {} ({name}), rgb = ({:.3}, {:.3}, {:.3})",
+        e.x, e.y, sf.object, e.rgb.x, e.rgb.y, e.rgb.z
     );
-    canvas.text(&caption, (8, 6), FONT_SIZE, Rgb::WHITE)
+    for l in &sf.lights {
+        t += &format!(", light {}: {}", l.light, super::shadow_name(l.shadow));
+        if let Some(o) = l.occluder {
+            t += &format!(" (by object {o})");
+        }
+    }
+    t
 }
 
 /// The size of the figure's labels.

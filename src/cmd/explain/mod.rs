@@ -45,6 +45,55 @@ pub struct Explanation {
     /// `None` without `[fog]`.
     pub fog: Option<FogTerm>,
     pub specular_model: SpecularModel,
+    /// What the scene calls its objects and materials ([`names`]); `None`: numbers only.
+    pub names: Option<Names>,
+}
+
+/// What the scene file calls its objects (their kind, and a mesh's file) and materials (their
+/// `name`; 0 is GL's default material, meshes' own materials follow the file's).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Names {
+    pub objects: Vec<String>,
+    pub materials: Vec<String>,
+}
+
+impl Names {
+    /// Object `i`'s name, e.g. `sphere` or `mesh meshes/torus.obj`.
+    pub fn object(&self, i: u32) -> Option<&str> {
+        self.objects.get(i as usize).map(String::as_str)
+    }
+
+    /// Material `i`'s name; a mesh's MTL or glTF material (after the file's) is named so.
+    pub fn material(&self, i: u32) -> String {
+        match self.materials.get(i as usize) {
+            Some(n) => n.clone(),
+            None => "a material of the mesh's own file".to_string(),
+        }
+    }
+}
+
+/// The objects' and materials' names as the scene file writes them.
+pub fn names(file: &SceneFile) -> Names {
+    use crate::description::ObjectKindDesc;
+    let objects = file
+        .desc
+        .objects
+        .iter()
+        .map(|o| {
+            let o = o.get_ref();
+            let file = o.file.as_deref().unwrap_or("");
+            match o.kind {
+                ObjectKindDesc::Sphere => "sphere".to_string(),
+                ObjectKindDesc::Plane => "plane".to_string(),
+                ObjectKindDesc::Mesh => format!("mesh {file}"),
+                ObjectKindDesc::Gltf => format!("gltf {file}"),
+            }
+        })
+        .collect();
+    let materials = std::iter::once("GL's default".to_string())
+        .chain(file.desc.materials.iter().map(|m| m.get_ref().name.clone()))
+        .collect();
+    Names { objects, materials }
 }
 
 /// `rgb = f·I + color`, with `color = (1 − f)·C_fog`.
@@ -269,6 +318,7 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
         background: scene.image.background,
         fog,
         specular_model: scene.lighting.specular_model,
+        names: None,
     };
     let (Some(sh), Some(closest)) = (hit, scene.intersect(&ray, f32::INFINITY)) else {
         return Ok(e);
@@ -575,12 +625,22 @@ pub fn text(e: &Explanation, scene_path: &Path) -> String {
         ShadingMode::Gouraud => "Gouraud",
         ShadingMode::Phong => "Phong",
     };
+    let object = |i: u32, kind: &str| match e.names.as_ref().and_then(|n| n.object(i)) {
+        Some(name) => format!("object {i} ({name})"),
+        None => format!("object {i} ({kind})"),
+    };
+    let material = match &e.names {
+        Some(n) => format!(
+            "material {} \"{}\"",
+            sf.material_index,
+            n.material(sf.material_index)
+        ),
+        None => format!("material {}", sf.material_index),
+    };
     let _ = writeln!(
         s,
-        "hit: object {} ({}), material {}, t = {}, shading: {method}",
-        sf.object,
-        sf.object_kind,
-        sf.material_index,
+        "hit: {}, {material}, t = {}, shading: {method}",
+        object(sf.object, sf.object_kind),
         num(sf.t)
     );
     let _ = writeln!(s, "  {}", shading_words(sf.shading));
@@ -689,7 +749,10 @@ pub fn text(e: &Explanation, scene_path: &Path) -> String {
             ShadowClass::Lit => "lit: the shadow ray is free".to_string(),
             ShadowClass::SelfShadow => "self: the surface faces away (n·l ≤ 0)".to_string(),
             ShadowClass::Cast => match l.occluder {
-                Some(o) => format!("cast: the shadow ray is blocked by object {o}"),
+                Some(o) => match e.names.as_ref().and_then(|n| n.object(o)) {
+                    Some(name) => format!("cast: the shadow ray is blocked by object {o} ({name})"),
+                    None => format!("cast: the shadow ray is blocked by object {o}"),
+                },
                 None => "cast".to_string(),
             },
             ShadowClass::None => "none: no light arrives (spot·att = 0 or no colour)".to_string(),
@@ -739,6 +802,23 @@ fn jnum(x: f32) -> String {
     }
 }
 
+/// A JSON string: quotes, backslashes and control characters escaped.
+fn jstr(t: &str) -> String {
+    let mut o = String::from("\"");
+    for c in t.chars() {
+        match c {
+            '"' => o.push_str("\\\""),
+            '\\' => o.push_str("\\\\"),
+            c if (c as u32) < 0x20 => {
+                let _ = write!(o, "\\u{:04x}", c as u32);
+            }
+            c => o.push(c),
+        }
+    }
+    o.push('"');
+    o
+}
+
 fn jv3(v: Vec3A) -> String {
     format!("[{}, {}, {}]", jnum(v.x), jnum(v.y), jnum(v.z))
 }
@@ -776,6 +856,18 @@ pub fn json(e: &Explanation) -> String {
         ShadingMode::Phong => "phong",
     };
     let _ = writeln!(s, "  \"object\": {},", sf.object);
+    if let Some(n) = &e.names {
+        let _ = writeln!(
+            s,
+            "  \"object_name\": {},",
+            jstr(n.object(sf.object).unwrap_or(""))
+        );
+        let _ = writeln!(
+            s,
+            "  \"material_name\": {},",
+            jstr(&n.material(sf.material_index))
+        );
+    }
     let _ = writeln!(s, "  \"object_kind\": \"{}\",", sf.object_kind);
     let _ = writeln!(s, "  \"material\": {},", sf.material_index);
     let _ = writeln!(s, "  \"shading\": \"{shading}\",");

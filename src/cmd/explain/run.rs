@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use super::figure;
-use super::{compile_one_sample, explain, json, light_kinds, parse_pixel, text};
+use super::{compile_one_sample, explain, json, light_kinds, names, parse_pixel, text};
 use crate::description::SceneFile;
 use crate::error::{Error, Result};
 use crate::film;
@@ -23,8 +23,10 @@ pub fn run(
     }
     let file = SceneFile::load_with(scene_path, overrides)?;
     let kinds = light_kinds(&file);
+    let scene_names = names(&file);
     let scene = compile_one_sample(file)?;
-    let e = explain(&scene, &kinds, x, y)?;
+    let mut e = explain(&scene, &kinds, x, y)?;
+    e.names = Some(scene_names);
     let staged = match figure_path {
         Some(p) => {
             let (w, h, bytes) = figure::figure(&scene, &e).map_err(|m| Error::input(p, m))?;
