@@ -12,7 +12,7 @@
 //! | `diffuse` | `diffuse.R/G/B` | Σ spot·att·V·kd·Ld·max(n·l, 0) |
 //! | `specular` | `specular.R/G/B` | Σ spot·att·V·ks·Ls·S |
 //! | `fog` | `fog.R/G/B` | (1 − f)·fog colour; the other radiance layers are multiplied by f |
-//! | `normal` | `normal.X/Y/Z` | the shading normal, world space, facing the viewer (mean over covered samples, renormalised) |
+//! | `normal` | `normal.X/Y/Z` | the normal the point was shaded with (a flat-shaded mesh's face normal, else the shading normal), world space, facing the viewer (mean over covered samples, renormalised) |
 //! | `depth` | `depth.Z` | distance along the primary ray to the nearest sample's hit; 0 where nothing was hit |
 //! | `position` | `position.X/Y/Z` | world position of that nearest hit; 0 where nothing was hit |
 //! | `object` | `object.id` | index of the object at that nearest hit, −1 where nothing was hit |

@@ -11,8 +11,11 @@
 //! equation calls. Without fog, `rgb = emission + global_ambient + Σ_i (ambient_i + diffuse_i +
 //! specular_i)`; with fog, `rgb = f·(that sum) + (1 − f)·C_fog`.
 //!
-//! Under flat and Gouraud shading the light terms are interpolated from the faces' or vertices'
-//! values (as in the image); h/r and S are then shown at the pixel's point for reference only.
+//! Under flat shading the terms, and the geometry shown with them (l, att, spot, h/r, S, the face
+//! normal, v), are the face centroid's, where the image evaluated them; the shadow decision's l and
+//! n·l are the pixel's own. Under Gouraud shading each vertex's geometry and terms are shown, and the
+//! pixel's terms are their barycentric blend. Every number is printed exactly (the shortest decimal
+//! that reads back as the same f32), so the printed numbers alone give the pixel.
 
 pub mod figure;
 mod run;
