@@ -1114,3 +1114,94 @@ fn skipped_primitives_are_warned_about() {
         "{err}"
     );
 }
+
+/// Sparse accessors: sparse.gltf and sparse_dense.gltf (make.py) hold the same geometry, once as a
+/// flat base with substituted elements (byte indices; and a POSITION without a buffer view, all of
+/// it from sparse values with short indices), once spelled out. They render to the same bits, the
+/// dense file matches trimesh's triangles (trimesh does not read sparse accessors, so it checks the
+/// dense one), and the sparse values matter: without them the ridge is flat. Bad sparse data is
+/// refused naming the JSON path.
+#[test]
+fn sparse_accessors_substitute_their_elements() {
+    let dir = TestDir::new("gltf-sparse");
+    let (w, h) = (60, 40);
+    let sparse = render(&dir, &data("sparse.gltf"), w, h, "depth,normal", &[]);
+    let dense = render(&dir, &data("sparse_dense.gltf"), w, h, "depth,normal", &[]);
+    assert_eq!(sparse.channels.len(), dense.channels.len());
+    for ((na, a), (nb, b)) in sparse.channels.iter().zip(&dense.channels) {
+        assert_eq!(na, nb);
+        let same = a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+        assert!(
+            same,
+            "channel {na} differs between sparse.gltf and sparse_dense.gltf"
+        );
+    }
+    if let Some(tris) = trimesh_triangles(&data("sparse_dense.gltf")) {
+        let json = gltf_json("sparse_dense.gltf");
+        let node = node_named(&json, "persp");
+        let cam = Cam::from_node(world(&json, node), &json["cameras"][0]);
+        let (n, wd, wn) = compare_layers(&dense, &tris, &cam, &["ridge", "sail"]);
+        eprintln!("sparse_dense.gltf: {n} pixels, worst depth {wd:.2e}, normal {wn:.2e}");
+        assert!(n > (w * h / 4) as usize, "only {n} pixels compared");
+    }
+    // Without its sparse values the grid is flat.
+    let bare = edited_file("sparse.gltf", |v| {
+        v["accessors"][0].as_object_mut().unwrap().remove("sparse");
+    });
+    let file = dir.write("bare.gltf", &bare);
+    let flat = render(&dir, &file, w, h, "depth", &[]);
+    let (a, b) = (
+        flat.channel("depth.Z").unwrap(),
+        sparse.channel("depth.Z").unwrap(),
+    );
+    let changed = a
+        .iter()
+        .zip(b)
+        .filter(|(x, y)| x.to_bits() != y.to_bits())
+        .count();
+    assert!(
+        changed > (w * h / 10) as usize,
+        "the sparse values changed only {changed} depths"
+    );
+    // Bad sparse data.
+    let bad = |name: &str, f: &dyn Fn(&mut Value), expect: &str| {
+        let bytes = edited_file("sparse.gltf", |v| f(v));
+        refused(&dir, name, &bytes, expect, &[]);
+    };
+    bad(
+        "sparse_count.gltf",
+        &|v| v["accessors"][0]["sparse"]["count"] = 17.into(),
+        "/accessors/0/sparse/count: 17 substituted elements for an accessor of 16",
+    );
+    bad(
+        "sparse_past.gltf",
+        &|v| v["accessors"][0]["sparse"]["indices"]["byteOffset"] = 1.into(),
+        "/accessors/0/sparse/indices: 4 elements from byte 1 need 5 bytes of buffer view 1, which has 4",
+    );
+    // Buffer view 3 holds the shorts 0, 1, 2: read as bytes, 0, 0, 1, 0.
+    bad(
+        "sparse_order.gltf",
+        &|v| v["accessors"][0]["sparse"]["indices"]["bufferView"] = 3.into(),
+        "/accessors/0/sparse/indices: index 0 (element 1) does not increase strictly",
+    );
+    bad(
+        "sparse_index.gltf",
+        &|v| {
+            v["accessors"][5]["sparse"]["indices"]["componentType"] = 5121.into();
+            v["accessors"][5]["sparse"]["indices"]["bufferView"] = 2.into();
+        },
+        "/accessors/5/sparse/indices: index",
+    );
+    bad(
+        "sparse_values.gltf",
+        &|v| v["accessors"][0]["sparse"]["values"]["byteOffset"] = 4.into(),
+        "/accessors/0/sparse/values: 4 elements from byte 4 need 52 bytes of buffer view 2, which has 48",
+    );
+}
+
+/// The JSON of test file `name` edited by `f`.
+fn edited_file(name: &str, f: impl FnOnce(&mut Value)) -> Vec<u8> {
+    let mut v = gltf_json(name);
+    f(&mut v);
+    serde_json::to_vec(&v).unwrap()
+}

@@ -262,33 +262,148 @@ pub fn decode_base64(s: &str) -> std::result::Result<Vec<u8>, String> {
 }
 
 /// An accessor's elements as f64 components (`dims` per element), normalised integers mapped as the
-/// specification says; every byte read is checked to lie in the buffer view and the buffer.
+/// specification says; every byte read is checked to lie in the buffer view and the buffer. A sparse
+/// accessor is its base (the buffer view's elements, or zeros without one) with the elements its
+/// `sparse.indices` name replaced by `sparse.values`, in the specification's order.
 fn read_accessor(
     path: &Path,
     buffers: &[Vec<u8>],
     acc: &gltf::Accessor,
     ptr: &str,
 ) -> Result<(Vec<f64>, usize)> {
-    use gltf::accessor::DataType;
     let aptr = format!("/accessors/{}", acc.index());
     let err = |m: String| gltf_error(path, ptr, format!("accessor {}: {m}", acc.index()));
-    if acc.sparse().is_some() {
-        return Err(gltf_error(
-            path,
-            &format!("{aptr}/sparse"),
-            "sparse accessors are not read".into(),
-        ));
-    }
     let dims = acc.dimensions().multiplicity();
     let count = acc.count();
     let ty = acc.data_type();
-    let size = ty.size();
-    let Some(view) = acc.view() else {
-        // No buffer view: all zeros (the specification's rule).
-        return Ok((vec![0.0; count * dims], dims));
+    let norm = acc.normalized();
+    let mut out = match acc.view() {
+        Some(view) => {
+            let stride = view.stride().unwrap_or(ty.size() * dims);
+            let src = Elements {
+                view,
+                offset: acc.offset(),
+                stride,
+                count,
+                dims,
+                ty,
+                norm,
+            };
+            read_elements(path, buffers, &src, err)?
+        }
+        // No buffer view: all zeros (the specification's rule), before any sparse values.
+        None => {
+            let n = count
+                .checked_mul(dims)
+                .filter(|&n| n <= MAX_ZERO_ELEMENTS)
+                .ok_or_else(|| {
+                    err(format!(
+                        "{count} elements without a buffer view are more than phongrt reads"
+                    ))
+                })?;
+            vec![0.0; n]
+        }
     };
+    if let Some(sparse) = acc.sparse() {
+        let sptr = format!("{aptr}/sparse");
+        let serr = |what: &str, m: String| gltf_error(path, &format!("{sptr}{what}"), m);
+        let n = sparse.count();
+        if n == 0 || n > count {
+            return Err(serr(
+                "/count",
+                format!(
+                    "{n} substituted elements for an accessor of {count} (1 to {count} allowed)"
+                ),
+            ));
+        }
+        let ix = sparse.indices();
+        let ity = match ix.index_type() {
+            gltf::accessor::sparse::IndexType::U8 => gltf::accessor::DataType::U8,
+            gltf::accessor::sparse::IndexType::U16 => gltf::accessor::DataType::U16,
+            gltf::accessor::sparse::IndexType::U32 => gltf::accessor::DataType::U32,
+        };
+        let isrc = Elements {
+            view: ix.view(),
+            offset: ix.offset(),
+            stride: ity.size(),
+            count: n,
+            dims: 1,
+            ty: ity,
+            norm: false,
+        };
+        let indices = read_elements(path, buffers, &isrc, |m| serr("/indices", m))?;
+        let vals = sparse.values();
+        let vsrc = Elements {
+            view: vals.view(),
+            offset: vals.offset(),
+            stride: ty.size() * dims,
+            count: n,
+            dims,
+            ty,
+            norm,
+        };
+        let values = read_elements(path, buffers, &vsrc, |m| serr("/values", m))?;
+        let mut previous: Option<f64> = None;
+        for (k, &i) in indices.iter().enumerate() {
+            if i >= count as f64 {
+                return Err(serr(
+                    "/indices",
+                    format!("index {i} (element {k}) is past the accessor's count {count}"),
+                ));
+            }
+            if previous.is_some_and(|p| i <= p) {
+                return Err(serr(
+                    "/indices",
+                    format!(
+                        "index {i} (element {k}) does not increase strictly (the specification requires it)"
+                    ),
+                ));
+            }
+            previous = Some(i);
+            let i = i as usize;
+            out[i * dims..(i + 1) * dims].copy_from_slice(&values[k * dims..(k + 1) * dims]);
+        }
+    }
+    Ok((out, dims))
+}
+
+/// Accessors without a buffer view hold zeros; phongrt allocates at most this many components for
+/// one (a count in the JSON costs no bytes of the file).
+const MAX_ZERO_ELEMENTS: usize = 1 << 26;
+
+/// Where a run of elements lies: a buffer view, a byte offset in it, the stride between elements,
+/// and their layout.
+struct Elements<'a> {
+    view: gltf::buffer::View<'a>,
+    offset: usize,
+    stride: usize,
+    count: usize,
+    dims: usize,
+    ty: gltf::accessor::DataType,
+    norm: bool,
+}
+
+/// The elements of `src` as f64 components. A byte outside the view is an error made by `err` (the
+/// caller knows the JSON path); a view past its buffer's end is an error naming the view.
+fn read_elements(
+    path: &Path,
+    buffers: &[Vec<u8>],
+    src: &Elements,
+    err: impl Fn(String) -> crate::error::Error,
+) -> Result<Vec<f64>> {
+    use gltf::accessor::DataType;
+    let Elements {
+        view,
+        offset,
+        stride,
+        count,
+        dims,
+        ty,
+        norm,
+    } = src;
+    let (offset, stride, count, dims, ty, norm) = (*offset, *stride, *count, *dims, *ty, *norm);
+    let size = ty.size();
     let elem = size * dims;
-    let stride = view.stride().unwrap_or(elem);
     if stride < elem {
         return Err(err(format!(
             "byteStride {stride} is less than the element size {elem}"
@@ -319,22 +434,20 @@ fn read_accessor(
     } else {
         (count - 1)
             .checked_mul(stride)
-            .and_then(|x| x.checked_add(acc.offset()))
+            .and_then(|x| x.checked_add(offset))
             .and_then(|x| x.checked_add(elem))
             .unwrap_or(usize::MAX)
     };
     if needed > data.len() {
         return Err(err(format!(
-            "{count} elements from byte {} need {needed} bytes of buffer view {}, which has {}",
-            acc.offset(),
+            "{count} elements from byte {offset} need {needed} bytes of buffer view {}, which has {}",
             view.index(),
             data.len()
         )));
     }
-    let norm = acc.normalized();
     let mut out = Vec::with_capacity(count * dims);
     for i in 0..count {
-        let base = acc.offset() + i * stride;
+        let base = offset + i * stride;
         for c in 0..dims {
             let o = base + c * size;
             let b = &data[o..o + size];
@@ -361,7 +474,7 @@ fn read_accessor(
             out.push(x);
         }
     }
-    Ok((out, dims))
+    Ok(out)
 }
 
 /// One primitive's triangles (`None` for points and lines, with a warning).

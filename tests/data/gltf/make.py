@@ -9,6 +9,12 @@
   indexed fan, a points primitive beside the slab (skipped), five materials (metallic-roughness with
   KHR_materials_specular, specular-glossiness, unlit, emissive strength), a perspective and an
   orthographic camera, and one light of each KHR_lights_punctual kind.
+- sparse.gltf and sparse_dense.gltf (pygltflib): the same two meshes, written once with sparse
+  accessors and once with the substituted values spelled out: a 4 x 4 vertex grid whose base
+  accessor is flat and whose sparse values (byte indices) lift four vertices into a ridge, and a
+  triangle whose POSITION has no buffer view (zeros) and gets all three vertices from sparse
+  values (short indices). phongrt must render the two files to the same bits, and trimesh (which
+  does not read sparse accessors) checks the dense one.
 - trimesh_scene.glb (trimesh's exporter): an icosphere and a box under two transforms, no camera
   and no light (phongrt frames it and adds a headlight).
 """
@@ -242,6 +248,82 @@ def scene():
     doc.save_json(f"{HERE}/scene.gltf")
 
 
+def sparse_pair():
+    grid = [[x - 1.5, 0.0, z - 1.5] for z in range(4) for x in range(4)]
+    lifted = {5: 0.6, 6: 0.9, 9: 0.4, 10: 0.7}  # vertex -> its height
+    tri = [[-1.0, 0.2, 1.8], [1.0, 0.2, 1.8], [0.0, 1.4, 1.6]]
+    grid_ix = []
+    for z in range(3):
+        for x in range(3):
+            a = 4 * z + x
+            grid_ix += [a, a + 4, a + 1, a + 1, a + 4, a + 5]
+    dense_grid = [[p[0], lifted.get(i, p[1]), p[2]] for i, p in enumerate(grid)]
+
+    def write(sparse, name):
+        b = Blob()
+        bounds = lambda pts: ([min(p[i] for p in pts) for i in range(3)], [max(p[i] for p in pts) for i in range(3)])
+        if sparse:
+            grid_acc = b.positions(grid)
+            b.accessors[grid_acc].min, b.accessors[grid_acc].max = bounds(dense_grid)
+            keys = sorted(lifted)
+            ix = b.add("B", keys, g.UNSIGNED_BYTE, g.SCALAR, len(keys))
+            vals = b.add("f", [c for k in keys for c in [grid[k][0], lifted[k], grid[k][2]]], g.FLOAT, g.VEC3, len(keys))
+            b.accessors[grid_acc].sparse = g.Sparse(
+                count=len(keys),
+                indices=g.AccessorSparseIndices(bufferView=b.accessors[ix].bufferView, componentType=g.UNSIGNED_BYTE),
+                values=g.AccessorSparseValues(bufferView=b.accessors[vals].bufferView),
+            )
+            tix = b.add("H", [0, 1, 2], g.UNSIGNED_SHORT, g.SCALAR, 3)
+            tvals = b.add("f", [c for p in tri for c in p], g.FLOAT, g.VEC3, 3)
+            lo, hi = bounds(tri)
+            b.accessors.append(
+                g.Accessor(
+                    componentType=g.FLOAT,
+                    count=3,
+                    type=g.VEC3,
+                    min=lo,
+                    max=hi,
+                    sparse=g.Sparse(
+                        count=3,
+                        indices=g.AccessorSparseIndices(bufferView=b.accessors[tix].bufferView, componentType=g.UNSIGNED_SHORT),
+                        values=g.AccessorSparseValues(bufferView=b.accessors[tvals].bufferView),
+                    ),
+                )
+            )
+            tri_acc = len(b.accessors) - 1
+        else:
+            grid_acc = b.positions(dense_grid)
+            tri_acc = b.positions(tri)
+        gi = b.indices(grid_ix, "H", g.UNSIGNED_SHORT)
+        ti = b.indices([0, 1, 2], "H", g.UNSIGNED_SHORT)
+        meshes = [
+            g.Mesh(name="ridge", primitives=[g.Primitive(attributes=g.Attributes(POSITION=grid_acc), indices=gi)]),
+            g.Mesh(name="sail", primitives=[g.Primitive(attributes=g.Attributes(POSITION=tri_acc), indices=ti)]),
+        ]
+        nodes = [
+            g.Node(name="ridge", mesh=0),
+            g.Node(name="sail", mesh=1),
+            g.Node(name="persp", camera=0, translation=[0.0, 2.3, 3.4], rotation=quat_axis([1, 0, 0], -36)),
+        ]
+        doc = g.GLTF2(
+            asset=g.Asset(version="2.0", generator="pygltflib (tests/data/gltf/make.py)"),
+            scene=0,
+            scenes=[g.Scene(nodes=list(range(len(nodes))))],
+            nodes=nodes,
+            meshes=meshes,
+            cameras=[g.Camera(type="perspective", perspective=g.Perspective(yfov=0.8, aspectRatio=1.5, znear=0.1))],
+            accessors=b.accessors,
+            bufferViews=b.views,
+            buffers=[g.Buffer(byteLength=len(b.data))],
+        )
+        doc.set_binary_blob(bytes(b.data))
+        doc.convert_buffers(g.BufferFormat.DATAURI)
+        doc.save_json(f"{HERE}/{name}")
+
+    write(True, "sparse.gltf")
+    write(False, "sparse_dense.gltf")
+
+
 def trimesh_scene():
     s = trimesh.Scene()
     ico = trimesh.creation.icosphere(subdivisions=2, radius=0.7)
@@ -255,4 +337,5 @@ def trimesh_scene():
 
 if __name__ == "__main__":
     scene()
+    sparse_pair()
     trimesh_scene()
