@@ -14,16 +14,16 @@
 //! | group | what is timed | throughput |
 //! |---|---|---|
 //! | `bvh_build` | obvhs `build_cwbvh_from_tris` with the renderer's preset, on the scene's triangles | triangles |
-//! | `primary_1t`, `primary_2t` | `Scene::intersect` over one ray per pixel centre, 1 or 2 threads | rays |
-//! | `shadow_1t`, `shadow_2t` | `Scene::shadow_occluder` from those hits toward the point light | rays |
+//! | `primary_1t`, `primary_2t` | `Scene::intersect` on one-ray sets, one ray per pixel centre, 1 or 2 threads | rays |
+//! | `shadow_1t`, `shadow_2t` | `Scene::occluded` on one-ray sets from those hits toward the point light | rays |
 //! | `frame` | `render::render` on 2 threads (primary rays, shading, shadow rays) | primary + shadow rays |
 //! | `frame_pixels` | the 100k frame at 320×240, 640×480, 1280×960 | rays |
 //! | `frame_lights` | the 100k frame with 1, 2, 4 shadowed point lights | rays |
 //! | `frame_threads` | the 100k frame on 1 and 2 threads | rays |
 //! | `bunny_plane` | primary/shadow batches (1 and 2 threads) and the frame of `scenes/bench/bunny-plane.toml` | rays |
 //! | `scenes` | `render::render` of each bundled `scenes/*.toml` as shipped, 2 threads | rays |
-//! | `kernel_primary`, `kernel_shadow` | bunny-plane's packet queries as the render loop issues them (8×8 tiles: `Scene::intersect_all`, then `Scene::occluders` for the hits facing the light), 2 threads, per kernel (`portable`, `sse2`, `avx2`, `avx512`, those this CPU runs) | rays |
-//! | `kernel_incoherent_packets`, `kernel_incoherent_one_ray` | random rays (origins within a unit of the bunny, uniform directions) in calls of 64 to `intersect_all`, and one by one through `Scene::intersect`, 2 threads, per kernel | rays |
+//! | `kernel_primary`, `kernel_shadow` | bunny-plane's packet queries as the render loop issues them (8×8 tiles: `Scene::intersect`, then `Scene::occluded` for the hits facing the light), 2 threads, per kernel (`portable`, `sse2`, `avx2`, `avx512`, those this CPU runs) | rays |
+//! | `kernel_incoherent_packets`, `kernel_incoherent_one_ray` | random rays (origins within a unit of the bunny, uniform directions) in sets of 64 to `Scene::intersect`, and in one-ray sets, 2 threads, per kernel | rays |
 //!
 //! `cargo bench --bench bvh -- kernel_` runs only the per-kernel groups.
 //!
@@ -42,7 +42,42 @@ use phongrt::geometry::SurfacePoint;
 use phongrt::lights::Incident;
 use phongrt::render::{RenderOptions, render};
 use phongrt::scene::mesh::{TriMesh, area_weighted_normals};
-use phongrt::scene::{OccluderScratch, Scene, ShadowQuery};
+use phongrt::scene::{Hits, OccluderScratch, Rays, Scene, ShadowQuery};
+
+/// `rays` as one set, each unbounded.
+fn set_of(rays: &[Ray]) -> Rays {
+    let mut set = Rays::default();
+    for r in rays {
+        set.push(r, f32::INFINITY, None);
+    }
+    set
+}
+
+/// One-ray queries through the two verbs, reusing one set and its buffers.
+#[derive(Default)]
+struct OneRay {
+    set: Rays,
+    hits: Hits,
+    scratch: OccluderScratch,
+}
+
+impl OneRay {
+    fn closest(&mut self, scene: &Scene, ray: &Ray) -> Option<phongrt::geometry::Hit> {
+        self.set.clear();
+        self.set.push(ray, f32::INFINITY, None);
+        scene.intersect(&self.set, &mut self.hits, &mut self.scratch);
+        self.hits.get(0)
+    }
+
+    fn occluder(&mut self, scene: &Scene, q: Option<ShadowQuery>) -> Option<u32> {
+        let q = q?;
+        self.set.clear();
+        self.set.push(&q.ray, q.t_max, q.exits_of);
+        let mut out = [None];
+        scene.occluded(&self.set, &[0], &mut out, &mut self.scratch);
+        out[0]
+    }
+}
 use phongrt::shadows::shadow_query;
 use rayon::prelude::*;
 use std::f32::consts::{PI, TAU};
@@ -198,10 +233,11 @@ impl Fixture {
             .map(|(x, y)| scene.camera().ray(x as f32 + 0.5, y as f32 + 0.5))
             .collect();
         let light = scene.lights()[0];
+        let mut one = OneRay::default();
         let shadow_jobs: Vec<(SurfacePoint, Incident)> = rays
             .iter()
             .filter_map(|ray| {
-                let hit = scene.intersect(ray, f32::INFINITY)?;
+                let hit = one.closest(&scene, ray)?;
                 let mut sp = scene.surface(ray, &hit);
                 // As in `integrator::Frame::prepare`: two-sided lighting turns the normals toward the viewer.
                 if scene.lighting().two_sided && sp.n_geom.dot(ray.dir) > 0.0 {
@@ -224,7 +260,7 @@ impl Fixture {
         let hits = fixture
             .rays
             .iter()
-            .filter(|r| fixture.scene.intersect(r, f32::INFINITY).is_some())
+            .filter(|r| one.closest(&fixture.scene, r).is_some())
             .count();
         let blocked = fixture.count_occluded(&fixture.shadow_jobs);
         let st = &fixture.scene.stats();
@@ -246,23 +282,20 @@ impl Fixture {
 
     /// Casts a batch of shadow rays; the number of occluded ones.
     fn count_occluded(&self, jobs: &[(SurfacePoint, Incident)]) -> usize {
+        let mut one = OneRay::default();
         jobs.iter()
             .filter(|(sp, inc)| {
-                self.scene
-                    .shadow_occluder(shadow_query(
-                        self.scene.terminator_fix(),
-                        sp,
-                        self.light_position,
-                        inc,
-                    ))
-                    .is_some()
+                let fix = self.scene.terminator_fix();
+                let q = shadow_query(fix, sp, self.light_position, inc);
+                one.occluder(&self.scene, q).is_some()
             })
             .count()
     }
 
     fn count_hits(&self, rays: &[Ray]) -> usize {
+        let mut one = OneRay::default();
         rays.iter()
-            .filter(|r| self.scene.intersect(black_box(r), f32::INFINITY).is_some())
+            .filter(|r| one.closest(&self.scene, black_box(r)).is_some())
             .count()
     }
 }
@@ -485,12 +518,12 @@ fn bench_kernels(c: &mut Criterion) {
         .iter()
         .map(|rays| {
             let mut scratch = OccluderScratch::default();
-            let mut hits = Vec::new();
-            scene.intersect_all(rays, &mut hits, &mut scratch);
+            let mut hits = Hits::default();
+            scene.intersect(&set_of(rays), &mut hits, &mut scratch);
             rays.iter()
-                .zip(&hits)
-                .filter_map(|(ray, hit)| {
-                    let sp = scene.surface(ray, hit.as_ref()?);
+                .enumerate()
+                .filter_map(|(k, ray)| {
+                    let sp = scene.surface(ray, &hits.get(k)?);
                     let inc = light.illuminate(sp.p);
                     (sp.n_shade.dot(inc.l) > 0.0)
                         .then(|| shadow_query(scene.terminator_fix(), &sp, light.position(), &inc))
@@ -524,6 +557,12 @@ fn bench_kernels(c: &mut Criterion) {
         .collect();
     let n_primary: usize = tiles.iter().map(Vec::len).sum();
     let n_shadow: usize = queries.iter().map(Vec::len).sum();
+    let tiles: Vec<Rays> = tiles.iter().map(|t| set_of(t)).collect();
+    let queries: Vec<(Rays, Vec<u32>)> = queries
+        .iter()
+        .map(|q| (Rays::of_queries(q), (0..q.len() as u32).collect()))
+        .collect();
+    let chunks: Vec<Rays> = random.chunks(64).map(set_of).collect();
     let two = pool(2);
     let t = Duration::from_secs(2);
     for k in Kernel::available_all() {
@@ -534,8 +573,8 @@ fn bench_kernels(c: &mut Criterion) {
             b.iter(|| {
                 two.install(|| {
                     tiles.par_iter().for_each_init(
-                        || (OccluderScratch::default(), Vec::new()),
-                        |(s, out), rays| scene.intersect_all(rays, out, s),
+                        || (OccluderScratch::default(), Hits::default()),
+                        |(s, out), rays| scene.intersect(rays, out, s),
                     )
                 })
             })
@@ -547,7 +586,11 @@ fn bench_kernels(c: &mut Criterion) {
                 two.install(|| {
                     queries.par_iter().for_each_init(
                         || (OccluderScratch::default(), Vec::new()),
-                        |(s, out), q| scene.occluders(q, out, s),
+                        |(s, out), (rays, which)| {
+                            out.clear();
+                            out.resize(rays.len(), None);
+                            scene.occluded(rays, which, out, s)
+                        },
                     )
                 })
             })
@@ -557,9 +600,9 @@ fn bench_kernels(c: &mut Criterion) {
         g.bench_function(k.name(), |b| {
             b.iter(|| {
                 two.install(|| {
-                    random.par_chunks(64).for_each_init(
-                        || (OccluderScratch::default(), Vec::new()),
-                        |(s, out), rays| scene.intersect_all(rays, out, s),
+                    chunks.par_iter().for_each_init(
+                        || (OccluderScratch::default(), Hits::default()),
+                        |(s, out), rays| scene.intersect(rays, out, s),
                     )
                 })
             })
@@ -572,9 +615,8 @@ fn bench_kernels(c: &mut Criterion) {
                     random
                         .par_chunks(CHUNK)
                         .map(|r| {
-                            r.iter()
-                                .filter(|r| scene.intersect(r, f32::INFINITY).is_some())
-                                .count()
+                            let mut one = OneRay::default();
+                            r.iter().filter(|r| one.closest(scene, r).is_some()).count()
                         })
                         .sum::<usize>()
                 })

@@ -1,9 +1,9 @@
 //! Ray rates of the two packet queries alone, on a scene's own camera and first light, the way the
 //! render loop issues them (8×8 tiles, 64 × spp rays per call, each pixel's samples at the render's
-//! stratified positions): `Scene::intersect_all` for the primary rays and `Scene::occluders` for one
+//! stratified positions): `Scene::intersect` for the primary rays and `Scene::occluded` for one
 //! shadow ray per hit that faces the light; and incoherent rays (random
-//! origins near the scene's centre, random directions) through `intersect_all` in calls of 64 and
-//! through the one-ray `Scene::intersect`. Every kernel this CPU can run, one after another.
+//! origins near the scene's centre, random directions) through `intersect` in sets of 64 and
+//! through `intersect` on one-ray sets. Every kernel this CPU can run, one after another.
 //!
 //!     cargo run --release --example ray_rates -- scenes/bench/bunny-plane.toml [runs] [spp]
 //!
@@ -11,7 +11,16 @@
 //! in brackets; with `PHONGRT_KERNEL` set, for that kernel only.
 
 use phongrt::accel::Kernel;
-use phongrt::scene::{OccluderScratch, Scene, ShadowQuery};
+use phongrt::scene::{Hits, OccluderScratch, Rays, Scene, ShadowQuery};
+
+/// `rays` as one set, each unbounded.
+fn set_of(rays: &[phongrt::geometry::Ray]) -> Rays {
+    let mut set = Rays::default();
+    for r in rays {
+        set.push(r, f32::INFINITY, None);
+    }
+    set
+}
 use phongrt::shadows::shadow_query;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -46,12 +55,12 @@ fn main() {
         .iter()
         .map(|rays| {
             let mut scratch = OccluderScratch::default();
-            let mut hits = Vec::new();
-            scene.intersect_all(rays, &mut hits, &mut scratch);
+            let mut hits = Hits::default();
+            scene.intersect(&set_of(rays), &mut hits, &mut scratch);
             rays.iter()
-                .zip(&hits)
-                .filter_map(|(ray, hit)| {
-                    let mut sp = scene.surface(ray, hit.as_ref()?);
+                .enumerate()
+                .filter_map(|(k, ray)| {
+                    let mut sp = scene.surface(ray, &hits.get(k)?);
                     if sp.n_geom.dot(ray.dir) > 0.0 {
                         sp.n_geom = -sp.n_geom;
                         sp.n_shade = -sp.n_shade;
@@ -148,30 +157,46 @@ fn measure(
         t.sort_by(f64::total_cmp);
         (t[runs / 2], t[0])
     };
+    let tiles: Vec<Rays> = tiles.iter().map(|t| set_of(t)).collect();
+    let queries: Vec<(Rays, Vec<u32>)> = queries
+        .iter()
+        .map(|q| (Rays::of_queries(q), (0..q.len() as u32).collect()))
+        .collect();
+    let chunks: Vec<Rays> = random.chunks(64).map(set_of).collect();
     let primary = || {
         tiles.par_iter().for_each_init(
-            || (OccluderScratch::default(), Vec::new()),
-            |(s, out), rays| scene.intersect_all(rays, out, s),
+            || (OccluderScratch::default(), Hits::default()),
+            |(s, out), rays| scene.intersect(rays, out, s),
         )
     };
     let shadow = || {
         queries.par_iter().for_each_init(
             || (OccluderScratch::default(), Vec::new()),
-            |(s, out), q| scene.occluders(q, out, s),
+            |(s, out), (rays, which)| {
+                out.clear();
+                out.resize(rays.len(), None);
+                scene.occluded(rays, which, out, s)
+            },
         )
     };
     let random_packets = || {
-        random.par_chunks(64).for_each_init(
-            || (OccluderScratch::default(), Vec::new()),
-            |(s, out), rays| scene.intersect_all(rays, out, s),
+        chunks.par_iter().for_each_init(
+            || (OccluderScratch::default(), Hits::default()),
+            |(s, out), rays| scene.intersect(rays, out, s),
         )
     };
     let random_one = || {
-        random.par_chunks(64).for_each(|rays| {
-            for r in rays {
-                std::hint::black_box(scene.intersect(r, f32::INFINITY));
-            }
-        })
+        random.par_chunks(64).for_each_init(
+            || (OccluderScratch::default(), Hits::default(), Rays::default()),
+            |(s, out, one), rays| {
+                for r in rays {
+                    one.clear();
+                    one.push(r, f32::INFINITY, None);
+                    scene.intersect(one, out, s);
+                    std::hint::black_box(out.get(0));
+                }
+            },
+        )
     };
     (
         time(threads, &primary),

@@ -28,7 +28,7 @@ use std::path::Path;
 /// applies, and the viewer direction.
 fn primary(scene: &Scene, fx: f32, fy: f32) -> Option<(Ray, Prim, SurfacePoint, Vec3A)> {
     let ray = scene.camera().ray(fx, fy);
-    let hit = scene.intersect(&ray, f32::INFINITY)?;
+    let hit = closest(&scene, &ray, f32::INFINITY)?;
     let mut sp = scene.surface(&ray, &hit);
     if scene.lighting().two_sided && sp.n_geom.dot(ray.dir) > 0.0 {
         sp.n_geom = -sp.n_geom;
@@ -159,7 +159,7 @@ fn point_light_lying_on_a_lit_surface() {
                     origin: o,
                     dir: to / to.length(),
                 };
-                if scene.occluder(&ray, to.length()).is_some() {
+                if occluder(&scene, &ray, to.length(), None).is_some() {
                     naive_wrong += 1;
                 }
             }
@@ -317,7 +317,7 @@ fn spot_cone_boundary_pixel_is_inside() {
         dir: -Vec3A::Y,
     };
     let (_, _, sp, _) = {
-        let hit = scene.intersect(&ray, f32::INFINITY).unwrap();
+        let hit = closest(&scene, &ray, f32::INFINITY).unwrap();
         (ray, hit.prim, scene.surface(&ray, &hit), -ray.dir)
     };
     assert_eq!(sp.p, Vec3A::new(xb, 0.0, 0.0));
@@ -638,7 +638,7 @@ fn parallel_plates_1e_4_apart_do_not_leak() {
                         origin: sp.p + sp.n_geom * 1e-3,
                         dir: l,
                     };
-                    if scene.occluder(&naive, f32::INFINITY).is_none() {
+                    if occluder(&scene, &naive, f32::INFINITY, None).is_none() {
                         naive_leaks += 1;
                     }
                 }
@@ -749,7 +749,7 @@ fn rays_in_a_triangle_plane_from_the_camera() {
         let ray = scene.camera().ray(16.5, y as f32 + 0.5);
         assert_eq!(ray.dir.z, 0.0);
         in_plane += 1;
-        assert!(scene.intersect(&ray, f32::INFINITY).is_none());
+        assert!(closest(&scene, &ray, f32::INFINITY).is_none());
         assert_eq!(film.pixel(16, y)[3], 0.0);
         let t = tri.intersect(&obvhs::ray::Ray::new(
             ray.origin,
@@ -875,8 +875,7 @@ fn precision(scene: &Scene) -> (usize, usize, f64, String) {
                 v,
                 |i, inc| {
                     let lv = if !scene.lights()[i].shadows
-                        || scene
-                            .shadow_occluder(shadow_query(
+                        || shadow_occluder(&scene, shadow_query(
                                 scene.terminator_fix(),
                                 &sp,
                                 scene.lights()[i].position(),

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::Rng;
+use common::{Rng, closest, occluder};
 use glam::Vec3A;
 use phongrt::accel::Kernel;
 use phongrt::aov::Aov;
@@ -11,7 +11,7 @@ use phongrt::description::SceneFile;
 use phongrt::film::Film;
 use phongrt::geometry::Ray;
 use phongrt::render::{RenderOptions, render};
-use phongrt::scene::{OccluderScratch, Scene, ShadowQuery};
+use phongrt::scene::{Hits, OccluderScratch, Rays, Scene, ShadowQuery};
 use std::path::{Path, PathBuf};
 
 /// Loads a scene file at a reduced size (a multiple of the tile size plus a ragged edge), or `None`
@@ -231,13 +231,33 @@ fn portable_one_ray_answers(
     scene.set_kernel(Kernel::Portable);
     let hits = rays
         .iter()
-        .map(|r| hit_bits(&scene.intersect(r, f32::INFINITY)))
+        .map(|r| hit_bits(&closest(scene, r, f32::INFINITY)))
         .collect();
     let occ = queries
         .iter()
-        .map(|q| scene.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of))
+        .map(|q| occluder(scene, &q.ray, q.t_max, q.exits_of))
         .collect();
     (hits, occ)
+}
+
+/// The two query verbs on whole sets: the closest hit of each of `rays` (unbounded), and the
+/// blocker of each query named in `which` (`None` for the others).
+fn set_answers(
+    scene: &Scene,
+    rays: &[Ray],
+    queries: &[ShadowQuery],
+    which: &[u32],
+    scratch: &mut OccluderScratch,
+) -> (Vec<HitBits>, Vec<Option<u32>>) {
+    let mut set = Rays::default();
+    for r in rays {
+        set.push(r, f32::INFINITY, None);
+    }
+    let mut hits = Hits::default();
+    scene.intersect(&set, &mut hits, scratch);
+    let mut occ = vec![None; queries.len()];
+    scene.occluded(&Rays::of_queries(queries), which, &mut occ, scratch);
+    ((0..rays.len()).map(|k| hit_bits(&hits.get(k))).collect(), occ)
 }
 
 #[test]
@@ -270,18 +290,21 @@ fn packets_equal_one_ray_queries_on_every_kernel() {
     for k in Kernel::available_all() {
         scene.set_kernel(k);
         let mut scratch = OccluderScratch::default();
-        let mut got_hits = Vec::new();
-        scene.intersect_all(&rays, &mut got_hits, &mut scratch);
-        let mut got_occ = Vec::new();
-        scene.occluders(&queries, &mut got_occ, &mut scratch);
+        let all: Vec<u32> = (0..queries.len() as u32).collect();
+        let (got_hits, got_occ) = set_answers(&scene, &rays, &queries, &all, &mut scratch);
+        // Only some named (as a tile names the shadow rays it traces): the others stay unanswered.
+        let odd: Vec<u32> = all.iter().copied().filter(|k| k % 3 != 0).collect();
+        let (_, some_occ) = set_answers(&scene, &rays, &queries, &odd, &mut scratch);
         for i in 0..rays.len() {
-            let one = scene.intersect(&rays[i], f32::INFINITY);
+            let one = closest(&scene, &rays[i], f32::INFINITY);
             assert_eq!(hit_bits(&one), want_hits[i], "{k:?} one-ray hit {i}");
-            assert_eq!(hit_bits(&got_hits[i]), want_hits[i], "{k:?} packet hit {i}");
+            assert_eq!(got_hits[i], want_hits[i], "{k:?} packet hit {i}");
             let q = &queries[i];
-            let one = scene.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of);
+            let one = occluder(&scene, &q.ray, q.t_max, q.exits_of);
             assert_eq!(one, want_occ[i], "{k:?} one-ray occluder {i}");
             assert_eq!(got_occ[i], want_occ[i], "{k:?} packet occluder {i}");
+            let want = if i % 3 != 0 { want_occ[i] } else { None };
+            assert_eq!(some_occ[i], want, "{k:?} named occluder {i}");
         }
     }
 }
@@ -397,27 +420,15 @@ fn tile_shaped_slices_equal_one_ray_queries_on_every_kernel() {
     for k in Kernel::available_all() {
         scene.set_kernel(k);
         let mut scratch = OccluderScratch::default();
-        let (mut got_hits, mut got_occ) = (Vec::new(), Vec::new());
-        let mut got_rows = Vec::new();
         for &(at, len) in &slices {
-            scene.intersect_all(&rays[at..at + len], &mut got_hits, &mut scratch);
-            scene.occluders(&queries[at..at + len], &mut got_occ, &mut scratch);
-            // The same rays as rows from their common origin.
-            let rows: [Vec<f32>; 3] =
-                std::array::from_fn(|c| rays[at..at + len].iter().map(|r| r.dir[c]).collect());
-            let [x, y, z] = rows.each_ref().map(|r| r.as_slice());
-            scene.intersect_rows(eye, [x, y, z], &mut got_rows, &mut scratch);
-            assert_eq!(got_rows.len(), len);
+            let all: Vec<u32> = (0..len as u32).collect();
+            let (rays, queries) = (&rays[at..at + len], &queries[at..at + len]);
+            let (got_hits, got_occ) = set_answers(&scene, rays, queries, &all, &mut scratch);
             for i in 0..len {
                 assert_eq!(
-                    hit_bits(&got_hits[i]),
+                    got_hits[i],
                     want_hits[at + i],
                     "{k:?} slice ({at}, {len}) hit {i}"
-                );
-                assert_eq!(
-                    hit_bits(&got_rows[i]),
-                    want_hits[at + i],
-                    "{k:?} slice ({at}, {len}) hit {i} from rows"
                 );
                 assert_eq!(
                     got_occ[i],
@@ -429,9 +440,9 @@ fn tile_shaped_slices_equal_one_ray_queries_on_every_kernel() {
     }
 }
 
-/// `Scene::intersect_rows` on a scene with spheres and planes beside the triangles: the rows'
-/// triangle hits, then the spheres and planes tested ray by ray, give the one-ray query's hit bit
-/// for bit on every kernel (triangles, spheres, planes and misses all occur).
+/// `Scene::intersect` on a scene with spheres and planes beside the triangles: the rows' triangle
+/// hits, then the spheres and planes tested ray by ray, give the one-ray query's hit bit for bit on
+/// every kernel (triangles, spheres, planes and misses all occur).
 #[test]
 fn rows_with_spheres_and_planes_equal_one_ray_queries_on_every_kernel() {
     // The test scene with an analytic sphere and a plane below its ground quad.
@@ -455,12 +466,11 @@ normal = [0, 1, 0]
             (Vec3A::new(u * 1.5, v * 2.0 + 1.0, 0.0) + jitter - eye).normalize()
         })
         .collect();
-    let rows: [Vec<f32>; 3] = std::array::from_fn(|c| dirs.iter().map(|d| d[c]).collect());
-    let [x, y, z] = rows.each_ref().map(|r| r.as_slice());
+    let rays: Vec<Ray> = dirs.iter().map(|&dir| Ray { origin: eye, dir }).collect();
     let want: Vec<HitBits> = {
         scene.set_kernel(Kernel::Portable);
-        dirs.iter()
-            .map(|&dir| hit_bits(&scene.intersect(&Ray { origin: eye, dir }, f32::INFINITY)))
+        rays.iter()
+            .map(|r| hit_bits(&closest(&scene, r, f32::INFINITY)))
             .collect()
     };
     for kind in ["Triangle", "Sphere", "Plane"] {
@@ -474,11 +484,10 @@ normal = [0, 1, 0]
     for k in Kernel::available_all() {
         scene.set_kernel(k);
         let mut scratch = OccluderScratch::default();
-        let mut got = Vec::new();
-        scene.intersect_rows(eye, [x, y, z], &mut got, &mut scratch);
+        let (got, _) = set_answers(&scene, &rays, &[], &[], &mut scratch);
         assert_eq!(got.len(), dirs.len());
         for (i, (got, want)) in got.iter().zip(&want).enumerate() {
-            assert_eq!(&hit_bits(got), want, "{k:?} ray {i}");
+            assert_eq!(got, want, "{k:?} ray {i}");
         }
     }
 }

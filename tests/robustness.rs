@@ -104,11 +104,10 @@ fn negative_zero_direction_components() {
     );
     // ...phongrt hits it, in both queries.
     let ray = Ray { origin: o, dir: d };
-    let hit = scene
-        .intersect(&ray, f32::INFINITY)
+    let hit = closest(&scene, &ray, f32::INFINITY)
         .expect("closest hit with -0.0 direction");
     assert!((hit.t - 5.0).abs() < 1e-6);
-    assert_eq!(scene.occluder(&ray, 10.0), Some(0));
+    assert_eq!(occluder(&scene, &ray, 10.0, None), Some(0));
 }
 
 /// Pitfall 2: CWBVH ignores hits nearer than 1e-4 (in units of the direction's length).
@@ -128,8 +127,7 @@ fn hits_nearer_than_1e_4() {
             origin: Vec3A::new(1e-4, 2e-4, gap),
             dir: d,
         };
-        let hit = scene
-            .intersect(&ray, f32::INFINITY)
+        let hit = closest(&scene, &ray, f32::INFINITY)
             .unwrap_or_else(|| panic!("missed a surface {gap} away"));
         assert!(
             (hit.t - gap).abs() <= gap * 1e-5,
@@ -137,7 +135,7 @@ fn hits_nearer_than_1e_4() {
             hit.t
         );
         assert!(
-            scene.occluder(&ray, 1.0).is_some(),
+            occluder(&scene, &ray, 1.0, None).is_some(),
             "occluder {gap} away missed"
         );
     }
@@ -172,7 +170,7 @@ fn barycentrics_reproduce_the_hit_point() {
         "compute_barycentric is no longer scaled"
     );
     let ray = Ray { origin: o, dir: d };
-    let hit = scene.intersect(&ray, f32::INFINITY).unwrap();
+    let hit = closest(&scene, &ray, f32::INFINITY).unwrap();
     let sp = scene.surface(&ray, &hit);
     assert!((sp.p - p_true).length() < 1e-5, "{} vs {}", sp.p, p_true);
     // The shading normal is the barycentric blend of the vertex normals, in f64.
@@ -270,10 +268,10 @@ fn watertight_at_shared_edges_and_vertices() {
                     dir: d,
                 };
                 rays += 1;
-                if scene.intersect(&ray, f32::INFINITY).is_none() {
+                if closest(&scene, &ray, f32::INFINITY).is_none() {
                     leaks += 1;
                 }
-                if scene.occluder(&ray, 6.0).is_none() {
+                if occluder(&scene, &ray, 6.0, None).is_none() {
                     leaks += 1;
                 }
                 if !naive.closest(origin, d) {
@@ -379,10 +377,10 @@ fn rays_parallel_to_surfaces() {
             dir: Vec3A::X,
         };
         assert!(
-            scene.intersect(&ray, f32::INFINITY).is_none(),
+            closest(&scene, &ray, f32::INFINITY).is_none(),
             "in-plane ray from {o} hit something"
         );
-        assert!(scene.occluder(&ray, 10.0).is_none());
+        assert!(occluder(&scene, &ray, 10.0, None).is_none());
     }
 }
 

@@ -91,7 +91,7 @@ fn flat_faces_are_exactly_constant() {
     for y in 0..film.height {
         for x in 0..film.width {
             let ray = scene.camera().ray(x as f32 + 0.5, y as f32 + 0.5);
-            let Some(hit) = scene.intersect(&ray, f32::INFINITY) else {
+            let Some(hit) = closest(&scene, &ray, f32::INFINITY) else {
                 continue;
             };
             let Prim::Triangle { index, .. } = hit.prim else {
@@ -186,7 +186,7 @@ fn gouraud_vertex_colours_match_opengl() {
     let film = render_opts(&scene, &[], None);
     let (x, y) = (48, 40);
     let ray = scene.camera().ray(x as f32 + 0.5, y as f32 + 0.5);
-    let hit = scene.intersect(&ray, f32::INFINITY).unwrap();
+    let hit = closest(&scene, &ray, f32::INFINITY).unwrap();
     let Prim::Triangle { index, b } = hit.prim else {
         panic!()
     };

@@ -144,26 +144,28 @@ impl Triangles {
         );
     }
 
-    /// [`Triangles::closest_all`] for rays given as rows: ray `k` leaves `origin` along the unit
-    /// direction `(dir[0][k], dir[1][k], dir[2][k])`. A run of rays is loaded into a packet as
-    /// whole rows (the same values as from [`Ray`]s, so the same hits), and the hits are written
+    /// [`Triangles::closest_all`] for rays given as rows: ray `k` leaves
+    /// `(origin[0][k], origin[1][k], origin[2][k])` along the unit direction
+    /// `(dir[0][k], dir[1][k], dir[2][k])` up to `t_max[k]`. A run of rays is loaded into a packet
+    /// as whole rows (the same values as from [`Ray`]s, so the same hits), and the hits are written
     /// as rows too: `out` holds one entry per ray.
     pub fn closest_rows(
         &self,
-        origin: Vec3A,
+        origin: [&[f32]; 3],
         dir: [&[f32]; 3],
+        t_max: &[f32],
         s: &mut PacketScratch,
         out: &mut HitRows,
     ) {
         let n = dir[0].len();
-        assert!(dir[1].len() == n && dir[2].len() == n);
+        assert!([origin[0], origin[1], origin[2], dir[1], dir[2], t_max].iter().all(|r| r.len() >= n));
         out.clear(n);
         let ray = |k: usize| {
             let ray = Ray {
-                origin,
+                origin: Vec3A::new(origin[0][k], origin[1][k], origin[2][k]),
                 dir: Vec3A::new(dir[0][k], dir[1][k], dir[2][k]),
             };
-            (ray, f32::INFINITY)
+            (ray, t_max[k])
         };
         let load_run = |p: &mut Loaded, tmax: &mut Lanes64, lanes: std::ops::Range<usize>| {
             let m = lanes.len();
@@ -171,10 +173,12 @@ impl Triangles {
                 *i = k as u32;
             }
             for c in 0..3 {
-                p.packet.o[c].0[..m].fill(origin[c]);
+                p.packet.o[c].0[..m].copy_from_slice(&origin[c][lanes.clone()]);
                 p.dir[c].0[..m].copy_from_slice(&dir[c][lanes.clone()]);
             }
-            tmax.0[..m].fill(f32::INFINITY * INV_DIR_SCALE);
+            for (to, t) in tmax.0[..m].iter_mut().zip(&t_max[lanes]) {
+                *to = t * INV_DIR_SCALE;
+            }
             p.packet.n = m;
         };
         for_each_packet(

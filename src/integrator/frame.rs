@@ -2,16 +2,14 @@
 //! space, and the records of one sample and one light.
 
 use glam::Vec3A;
-use smallvec::SmallVec;
 
-use super::hits::{LeanLights, LeanScratch};
+use super::hits::{BatchScratch, PointLights};
 use super::lanes::Wide;
 use super::sampling::SampleGrid;
 use super::variants::Features;
 use super::vertex_shading::VertexShading;
 use crate::aov::{LayerSums, Layout};
-use crate::geometry::{ExactRay, Hit, Ray};
-use crate::scene::{OccluderScratch, Scene, ShadowQuery};
+use crate::scene::{Hits, OccluderScratch, Rays, Scene};
 use crate::shading::{LightTerms, Terms};
 use crate::shadows::{Illustrate, ShadowClass};
 
@@ -25,10 +23,12 @@ pub struct Frame<'a> {
     pub illustrate: Option<Illustrate>,
     /// What of the model this render evaluates; picks the compiled variant of the per-pixel code.
     pub features: Features,
-    /// Where [`Frame::pixels`] runs the lean path (`lean.rs`; a beauty-only render of triangles
-    /// without specular lobes or flat/Gouraud tables): what it reads of the lights.
-    pub(super) lean: Option<LeanLights>,
-    /// The instruction set of the lean path's lanes.
+    /// What the lanes read of the lights without a cone.
+    pub(super) points: PointLights,
+    /// Whether such lights are lit in lanes (else every light goes through the term functions one
+    /// hit at a time: the general path).
+    pub(super) lanes: bool,
+    /// The instruction set of the lanes.
     pub(super) wide: Wide,
 }
 
@@ -83,30 +83,6 @@ pub struct SampleHit {
     pub object: u32,
 }
 
-/// A primary sample shaded up to its shadow rays ([`Frame::prepare`]).
-#[derive(Clone, Copy, Debug)]
-pub(super) struct PendingHit {
-    /// The material's own terms; the lights' are added by [`Frame::finish`].
-    pub(super) terms: Terms,
-    pub(super) t: f32,
-    pub(super) p: Vec3A,
-    pub(super) n: Vec3A,
-    pub(super) v: Vec3A,
-    pub(super) object: u32,
-}
-
-/// One light at a [`PendingHit`].
-#[derive(Clone, Copy, Debug)]
-pub(super) struct PendingLight {
-    pub(super) lt: LightTerms,
-    pub(super) reaches: bool,
-    pub(super) n_dot_l: f32,
-    /// Index of its shadow ray in the queries, or [`NO_QUERY`].
-    pub(super) query: u32,
-}
-
-pub(super) const NO_QUERY: u32 = u32::MAX;
-
 /// Per-thread scratch space of the path, reused from tile to tile, with the rays counted so far and
 /// the last [`Frame::pixels`] call's results.
 pub struct TileScratch {
@@ -118,16 +94,14 @@ pub struct TileScratch {
     pub(super) lights: Vec<LightSample>,
     /// The current pixel's layer sums.
     pub(super) sums: LayerSums,
-    pub(super) pending: Vec<Option<PendingHit>>,
-    pub(super) plights: SmallVec<[PendingLight; 4]>,
-    pub(super) queries: SmallVec<[ShadowQuery; 4]>,
+    /// The primary rays, their hits, the shadow rays (named `(batch · lights + light) · LANES +
+    /// lane`) and the blockers found for them.
+    pub(super) primary: Rays,
+    pub(super) hits: Hits,
+    pub(super) shadow: Rays,
     pub(super) answers: Vec<Option<u32>>,
     pub(super) occluders: OccluderScratch,
-    pub(super) rays: Vec<Ray>,
-    /// Each ray in f64 before rounding ([`Scene::primary_ray_exact`]).
-    pub(super) exact: Vec<ExactRay>,
-    pub(super) hits: Vec<Option<Hit>>,
-    pub(super) lean: LeanScratch,
+    pub(super) batch: BatchScratch,
 }
 
 impl TileScratch {
@@ -149,15 +123,12 @@ impl TileScratch {
             layers: Vec::new(),
             lights: vec![LightSample::default(); lights],
             sums: LayerSums::new(lights),
-            pending: Vec::new(),
-            plights: SmallVec::new(),
-            queries: SmallVec::new(),
+            primary: Rays::default(),
+            hits: Hits::default(),
+            shadow: Rays::default(),
             answers: Vec::new(),
             occluders: OccluderScratch::default(),
-            rays: Vec::new(),
-            exact: Vec::new(),
-            hits: Vec::new(),
-            lean: LeanScratch::default(),
+            batch: BatchScratch::default(),
         }
     }
 }

@@ -1,6 +1,6 @@
-//! The lean path's hits: the primary rays' hits compacted in sample order ([`HitList`]), then
+//! The per-pixel path's hits: the primary rays' hits compacted in sample order ([`HitList`]), then
 //! completed into surface points in batches of [`LANES`] ([`HitBatch`], `Scene::triangle_point`'s
-//! values for each hit).
+//! values for each triangle hit, `Scene::surface`'s for spheres and planes).
 
 use glam::Vec3A;
 
@@ -8,14 +8,16 @@ use super::lanes::{
     BatchTerms, LANES, LightLanes, MaterialLanes, NormalLanes, PointLight, SurfLanes, Wide,
     set_lane3,
 };
-use crate::geometry::Prim;
-use crate::scene::{HitRows, Scene};
+use crate::geometry::{Prim, SurfacePoint};
+use crate::scene::{HitRows, Hits, Scene};
 
-/// A tile's hits in sample order: triangle, barycentrics and ray direction as rows.
+/// A tile's hits in sample order: triangle (or `Hits::OTHER`), barycentrics, ray direction and
+/// the ray's number as rows.
 #[derive(Default)]
 pub(super) struct HitList {
     pub(super) n: usize,
     tri: Vec<u32>,
+    ray: Vec<u32>,
     b: [Vec<f32>; 3],
     dir: [Vec<f32>; 3],
 }
@@ -33,11 +35,12 @@ impl HitList {
         miss: u32,
     ) {
         let ns = rows.tri.len();
-        assert!(rows.b.iter().chain(dirs).all(|r| r.len() == ns));
+        assert!(rows.b.iter().all(|r| r.len() == ns) && dirs.iter().all(|r| r.len() >= ns));
         // Room for a whole group of 16 written at the last hit (each group's or ray's entries are
         // written whether or not they hit, and the next hits overwrite the misses), and for a
         // whole batch read from the last hit (`load`).
         self.tri.resize(ns + LANES, 0);
+        self.ray.resize(ns + LANES, 0);
         for row in self.b.iter_mut().chain(self.dir.iter_mut()) {
             row.resize(ns + LANES, 0.0);
         }
@@ -53,11 +56,13 @@ impl HitList {
         #[cfg(not(target_arch = "x86_64"))]
         let _ = wide;
         let (mut k, mut n) = done;
-        let (tri, [b0, b1, b2], [d0, d1, d2]) = (&mut self.tri, &mut self.b, &mut self.dir);
+        let (tri, ray) = (&mut self.tri, &mut self.ray);
+        let ([b0, b1, b2], [d0, d1, d2]) = (&mut self.b, &mut self.dir);
         while k < ns {
             let t = rows.tri[k];
             let hit = t != HitRows::MISS;
             tri[n] = t;
+            ray[n] = k as u32;
             (b0[n], b1[n], b2[n]) = (rows.b[0][k], rows.b[1][k], rows.b[2][k]);
             (d0[n], d1[n], d2[n]) = (dirs[0][k], dirs[1][k], dirs[2][k]);
             hit_of[k] = if hit { n as u32 } else { miss };
@@ -99,6 +104,9 @@ impl HitList {
                 let hit = _mm512_cmpneq_epi32_mask(t, _mm512_set1_epi32(HitRows::MISS as i32));
                 let at = self.tri.as_mut_ptr().add(n) as *mut __m512i;
                 _mm512_storeu_si512(at, _mm512_maskz_compress_epi32(hit, t));
+                let ks = _mm512_add_epi32(_mm512_set1_epi32(k as i32), rank);
+                let at = self.ray.as_mut_ptr().add(n) as *mut __m512i;
+                _mm512_storeu_si512(at, _mm512_maskz_compress_epi32(hit, ks));
                 for (from, to) in from.iter().zip(to.iter()) {
                     let v = _mm512_loadu_ps(from.as_ptr().add(k));
                     _mm512_storeu_ps(to.add(n), _mm512_maskz_compress_ps(hit, v));
@@ -121,6 +129,7 @@ impl HitList {
         batch.n = (self.n - start).min(LANES);
         let at = start..start + LANES;
         batch.tri.copy_from_slice(&self.tri[at.clone()]);
+        batch.ray.copy_from_slice(&self.ray[at.clone()]);
         for (to, from) in batch.b.iter_mut().zip(&self.b) {
             to.copy_from_slice(&from[at.clone()]);
         }
@@ -138,9 +147,14 @@ pub(super) struct HitBatch {
     pub(super) lanes: SurfLanes,
     pub(super) object: [u32; LANES],
     pub(super) material: [u32; LANES],
-    /// Per lane: the triangle (BVH order) and the barycentrics.
+    /// Per lane: the triangle (BVH order; `Hits::OTHER` for a sphere or plane), the barycentrics
+    /// and the number of the primary ray.
     pub(super) tri: [u32; LANES],
     pub(super) b: [[f32; LANES]; 3],
+    pub(super) ray: [u32; LANES],
+    /// The lanes that hit a sphere or a plane, with their surface points (refined along the f64
+    /// ray, turned toward the viewer where lighting is two-sided).
+    pub(super) others: Vec<(usize, SurfacePoint)>,
 }
 
 impl HitBatch {
@@ -155,10 +169,14 @@ impl HitBatch {
 
 /// Completes the first `batch.n` lanes of `batch` from their triangles and barycentrics: the
 /// points, their error bounds, the interpolated and winding normals, objects and materials (as
-/// `Scene::triangle_point` computes them).
+/// `Scene::triangle_point` computes them); lanes that hit a sphere or a plane are left to the
+/// caller (`batch.others`).
 #[inline(always)]
 pub(super) fn hit_points(scene: &Scene, batch: &mut HitBatch) {
     for j in 0..batch.n {
+        if batch.tri[j] == Hits::OTHER {
+            continue;
+        }
         let b = [batch.b[0][j], batch.b[1][j], batch.b[2][j]];
         let tp = scene.triangle_point(batch.tri[j], b);
         let s = &mut batch.lanes;
@@ -171,25 +189,20 @@ pub(super) fn hit_points(scene: &Scene, batch: &mut HitBatch) {
     }
 }
 
-/// The lean path's buffers, reused from tile to tile. Hits are numbered in sample order and shaded
+/// The per-pixel path's buffers, reused from tile to tile. Hits are numbered in sample order and shaded
 /// in batches of [`LANES`]; what the pixel sums read once the shadow rays are answered stays in the
 /// batches' lanes.
 #[derive(Default)]
-pub(super) struct LeanScratch {
+pub(super) struct BatchScratch {
     /// Per sample: the number of its hit, or [`NO_HIT`].
     pub(super) hit_of: Vec<u32>,
-    /// Per sample: the distance from the eye (only computed with fog).
-    pub(super) t: Vec<f32>,
     /// Per batch of hits.
     pub(super) batches: Vec<BatchTerms>,
     /// Per batch and light, at `batch · lights + light`: the light at the batch's hits.
     pub(super) lights: Vec<LightLanes>,
     /// The shadow rays to trace, each named `(batch · lights + light) · LANES + lane`.
     pub(super) todo: Vec<u32>,
-    /// The primary rays' directions as rows.
-    pub(super) dirs: [Vec<f32>; 3],
-    /// The primary rays' hits, one entry per ray, and the hits in sample order.
-    pub(super) rows: HitRows,
+    /// The hits in sample order.
     pub(super) list: HitList,
     /// (Boxed: taken out for the loop over batches by moving a pointer, not 2.5 KB.)
     pub(super) batch: Option<Box<HitBatch>>,
@@ -197,10 +210,12 @@ pub(super) struct LeanScratch {
     /// batch, so they are kept rather than zeroed).
     pub(super) normals: NormalLanes,
     pub(super) mat: MaterialLanes,
+    /// The batch's surface points one hit at a time, for the lights not lit in lanes.
+    pub(super) surfaces: Vec<SurfacePoint>,
 }
 
-/// What the lean path reads of the lights and materials, fixed for a render ([`LeanLights::new`]).
-pub(super) struct LeanLights {
+/// What the lanes read of the lights and materials, fixed for a render ([`PointLights::new`]).
+pub(super) struct PointLights {
     /// Per light: its constants where it is a point source (lit in lanes), else `None`.
     pub(super) point_lights: Vec<Option<PointLight>>,
     /// Per (material, light), at `material · lights + light`: ka·La and kd·Ld, the products the
@@ -209,9 +224,9 @@ pub(super) struct LeanLights {
     pub(super) kd_ld: Vec<Vec3A>,
 }
 
-impl LeanLights {
+impl PointLights {
     /// The scene's, for a render that casts shadow rays where `shadows` (the features' switch).
-    pub(super) fn new(scene: &Scene, shadows: bool) -> LeanLights {
+    pub(super) fn new(scene: &Scene, shadows: bool) -> PointLights {
         let point_lights = scene
             .lights
             .iter()
@@ -235,7 +250,7 @@ impl LeanLights {
                 .iter()
                 .flat_map(|m| scene.lights.iter().map(move |l| (m, l)))
         };
-        LeanLights {
+        PointLights {
             point_lights,
             ka_la: pairs().map(|(m, l)| m.ambient * l.ambient).collect(),
             kd_ld: pairs().map(|(m, l)| m.diffuse * l.diffuse).collect(),

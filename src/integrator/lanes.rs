@@ -1,15 +1,17 @@
-//! The lean path's lanes: batches of [`LANES`] hits in SoA, and the loops over them (normals,
-//! point lights and their terms, shadow-ray set-up; the primary rays' are in `primary_lanes.rs`), written
-//! operation for operation as the one-sample code and without branches so that they vectorise,
-//! compiled for the baseline, AVX2 and AVX-512 ([`Wide`], chosen once per render). IEEE operations
-//! give the same bits in every lane width, so every choice gives the scalar code's bits.
+//! The per-pixel path's lanes: batches of [`LANES`] hits in SoA, and the loops over them (normals,
+//! point lights and their terms, shadow-ray set-up; the primary rays' are in `primary_lanes.rs`),
+//! written operation for operation as the term functions and without branches so that they
+//! vectorise, compiled for the baseline, AVX2 and AVX-512 ([`Wide`], chosen once per render). IEEE
+//! operations give the same bits in every lane width, so every choice gives the term functions'
+//! bits (tests/lean_path.rs holds them to each other).
 
 use glam::{DVec3, Vec3A};
 
 use crate::geometry::SHADOW_T_MAX_FRACTION;
+use crate::scene::{BlockMut, Rays};
 use crate::util::cpu::Kernel;
 
-/// Hits shaded together on the lean path; their lanes' arithmetic is written so that the compiler
+/// Hits shaded together; their lanes' arithmetic is written so that the compiler
 /// vectorises it (the same IEEE operations in the same order as the one-hit code, so the same bits).
 pub(super) const LANES: usize = 32;
 
@@ -46,11 +48,13 @@ pub(super) struct SurfLanes {
     pub(super) ray_dir: Lanes3,
 }
 
-/// The normals of a batch's lanes, as `Scene::surface` and two-sided lighting make them.
+/// The normals of a batch's lanes, as `Scene::surface` and two-sided lighting make them, and
+/// where two-sided lighting turned them (`back`).
 #[derive(Default)]
 pub(super) struct NormalLanes {
     pub(super) n_shade: Lanes3,
     pub(super) n_geom: Lanes3,
+    pub(super) back: [bool; LANES],
 }
 
 impl NormalLanes {
@@ -79,44 +83,51 @@ pub(super) struct PointLight {
     pub(super) terminator_fix: bool,
 }
 
-/// One point light at a batch's lanes: what `eval_light64` (without the specular lobe) and
-/// `shadow_query` compute there. Aligned to cache lines, as are its rows, for the lanes' stores.
+/// One light at a batch's lanes: its unshadowed terms, what decides its class, and its shadow
+/// rays (written into the tile's shadow [`Rays`](crate::scene::Rays)). Aligned to cache lines, as
+/// are its rows, for the lanes' stores.
 #[derive(Default)]
 #[repr(align(64))]
 pub(super) struct LightLanes {
-    /// spot·att (f64).
+    /// Point lights in lanes: spot·att (f64).
     pub(super) k: [f64; LANES],
-    /// (n·l · spot·att) rounded to f32, with n·l in f64.
+    /// Point lights in lanes: (n·l · spot·att) rounded to f32, with n·l in f64.
     pub(super) diffuse_k: [f32; LANES],
     pub(super) n_dot_l64_positive: [bool; LANES],
+    /// `shadows::classify`'s inputs: whether the light reaches the point, and n·l with the normal
+    /// that decides "self".
+    pub(super) reaches: [bool; LANES],
+    pub(super) n_dot_l: [f32; LANES],
     /// A shadow ray is asked for (the light reaches the point and it does not face away).
     pub(super) ask: [bool; LANES],
-    /// The shadow ray exists (the light does not sit on its origin).
+    /// The shadow ray exists (the light does not sit on its origin) and is traced.
     pub(super) has_ray: [bool; LANES],
-    /// The shadow ray starts in the terminator band: it ignores its own object's exits.
-    pub(super) band: [bool; LANES],
-    pub(super) origin: Lanes3,
-    pub(super) dir: Lanes3,
-    pub(super) t_max: [f32; LANES],
-    /// The unshadowed diffuse term kd·Ld·(n·l · spot·att) (+0 where the light does not reach or
-    /// the point faces away).
+    /// The unshadowed terms ka·La·(spot·att), kd·Ld·max(n·l, 0)·(spot·att) and the specular one
+    /// (read only where `specular_on`; +0 where the light does not reach or the point faces away).
+    pub(super) ambient: Lanes3,
     pub(super) diffuse: Lanes3,
+    pub(super) specular: Lanes3,
+    pub(super) specular_on: bool,
 }
 
-/// What a batch's pixel sums read besides its lights: emission + ambient (every light's ambient
-/// term added in light order), and each hit's object (its shadow rays may ignore its exits).
+/// What a batch's pixel sums read besides its lights: emission and ambient (the global term, then
+/// every light's added in light order), each hit's object, and with layers its point, shading
+/// normal and viewer direction.
 #[derive(Default)]
 #[repr(align(64))]
 pub(super) struct BatchTerms {
-    pub(super) pre: Lanes3,
+    pub(super) emission: Lanes3,
+    pub(super) ambient: Lanes3,
     pub(super) object: [u32; LANES],
+    pub(super) p: Lanes3,
+    pub(super) n: Lanes3,
+    pub(super) v: Lanes3,
 }
 
-/// A batch's material constants in lanes: emission, and for one light ka·La and kd·Ld.
+/// A batch's material constants in lanes: for one light ka·La and kd·Ld.
 #[derive(Default)]
 #[repr(align(64))]
 pub(super) struct MaterialLanes {
-    pub(super) emission: Lanes3,
     pub(super) ka_la: Lanes3,
     pub(super) kd_ld: Lanes3,
 }
@@ -206,21 +217,27 @@ impl Wide {
     );
 
     wide_fn!(
-        /// [`shade_lanes`] compiled for this instruction set.
-        shade_lanes => shade_lanes(
+        /// [`normal_lanes`] compiled for this instruction set.
+        normal_lanes => normal_lanes(s: &SurfLanes, two_sided: bool, normals: &mut NormalLanes)
+    );
+
+    wide_fn!(
+        /// [`point_light_lanes`] compiled for this instruction set.
+        point_light_lanes => point_light_lanes(
             s: &SurfLanes,
-            two_sided: bool,
-            lights: &[Option<PointLight>],
-            normals: &mut NormalLanes,
-            out: &mut [LightLanes],
+            normals: &NormalLanes,
+            pl: &PointLight,
+            object: &[u32; LANES],
+            out: &mut LightLanes,
+            rays: BlockMut<'_>,
         )
     );
 }
 
 /// One point light's terms at every lane from its [`point_light_lanes`] values, as `eval_light64`
 /// (without the specular lobe) makes them: ka·La·(spot·att) added to `ambient`, and the diffuse term
-/// kd·Ld·(n·l · spot·att) into `out.diffuse`, each +0 where spot·att is 0 (the diffuse also where
-/// n·l ≤ 0).
+/// kd·Ld·(n·l · spot·att) into `out.ambient` and `out.diffuse`, each +0 where spot·att is 0 (the
+/// diffuse also where n·l ≤ 0).
 #[inline(always)]
 pub(super) fn point_terms(m: &MaterialLanes, out: &mut LightLanes, ambient: &mut Lanes3) {
     for (c, ambient) in ambient.iter_mut().enumerate() {
@@ -232,6 +249,7 @@ pub(super) fn point_terms(m: &MaterialLanes, out: &mut LightLanes, ambient: &mut
                 0.0
             };
             *sum += a;
+            out.ambient[c][j] = a;
             let lit = on && out.n_dot_l64_positive[j];
             out.diffuse[c][j] = if lit {
                 m.kd_ld[c][j] * out.diffuse_k[j]
@@ -264,19 +282,12 @@ pub(super) fn next_float(x: f32, o: f32) -> f32 {
     if keep { x } else { f32::from_bits(stepped) }
 }
 
-/// The lanes of a batch: the normals of `Scene::surface` turned toward the viewer as
-/// `Frame::prepare` does, then for each point light what `Light::illuminate64`, `eval_light64`
-/// (without the specular lobe), `shadows::classify`'s test and `shadow_query` compute, written
-/// operation for operation as there (glam's dot products are `(x·x' + y·y') + z·z'`), without
-/// branches, so that the loops vectorise.
+/// The normals of `Scene::surface` at a batch's triangle hits, turned toward the viewer as
+/// two-sided lighting turns them (the geometric normal decides), written operation for operation
+/// as there (glam's dot products are `(x·x' + y·y') + z·z'`), without branches, so that the loop
+/// vectorises.
 #[inline(always)]
-pub(super) fn shade_lanes(
-    s: &SurfLanes,
-    two_sided: bool,
-    lights: &[Option<PointLight>],
-    normals: &mut NormalLanes,
-    out: &mut [LightLanes],
-) {
+pub(super) fn normal_lanes(s: &SurfLanes, two_sided: bool, normals: &mut NormalLanes) {
     for j in 0..LANES {
         let [sx, sy, sz] = [s.n_sum[0][j], s.n_sum[1][j], s.n_sum[2][j]];
         let [fx, fy, fz] = [s.n_face[0][j], s.n_face[1][j], s.n_face[2][j]];
@@ -298,6 +309,7 @@ pub(super) fn shade_lanes(
         let [dx, dy, dz] = [s.ray_dir[0][j], s.ray_dir[1][j], s.ray_dir[2][j]];
         let back = two_sided && gx * dx + gy * dy + gz * dz > 0.0;
         let flip = |v: f32| if back { -v } else { v };
+        normals.back[j] = back;
         [
             normals.n_shade[0][j],
             normals.n_shade[1][j],
@@ -309,19 +321,20 @@ pub(super) fn shade_lanes(
             normals.n_geom[2][j],
         ] = [flip(gx), flip(gy), flip(gz)];
     }
-    for (pl, out) in lights.iter().zip(out.iter_mut()) {
-        let Some(pl) = pl else { continue };
-        point_light_lanes(s, normals, pl, out);
-    }
 }
 
-/// One point light at every lane (see [`shade_lanes`]).
+/// One light without a cone at every lane of a batch of triangle hits: what `Light::illuminate64`,
+/// `eval_light64` (without the specular lobe), `shadows::classify`'s test and `shadow_query`
+/// compute, written operation for operation as there, without branches, so that the loop
+/// vectorises; the shadow rays into `rays`.
 #[inline(always)]
 pub(super) fn point_light_lanes(
     s: &SurfLanes,
     normals: &NormalLanes,
     pl: &PointLight,
+    object: &[u32; LANES],
     out: &mut LightLanes,
+    rays: BlockMut<'_>,
 ) {
     // The rows as separate references: stores into rows of different element sizes within one
     // struct would otherwise need run-time overlap checks before the loop vectorises.
@@ -329,47 +342,18 @@ pub(super) fn point_light_lanes(
         k,
         diffuse_k,
         n_dot_l64_positive,
+        reaches,
+        n_dot_l,
         ask,
         has_ray,
-        band,
-        origin,
-        dir,
-        t_max,
-        // Written by `point_terms`.
-        diffuse: _,
+        ..
     } = out;
-    point_light_rows(
-        s,
-        normals,
-        pl,
-        k,
-        diffuse_k,
-        n_dot_l64_positive,
-        ask,
-        has_ray,
-        band,
+    let BlockMut {
         origin,
         dir,
         t_max,
-    )
-}
-
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn point_light_rows(
-    s: &SurfLanes,
-    normals: &NormalLanes,
-    pl: &PointLight,
-    out_k: &mut [f64; LANES],
-    diffuse_k: &mut [f32; LANES],
-    n_dot_l64_positive: &mut [bool; LANES],
-    ask: &mut [bool; LANES],
-    has_ray: &mut [bool; LANES],
-    band: &mut [bool; LANES],
-    origin: &mut Lanes3,
-    dir: &mut Lanes3,
-    t_max: &mut [f32; LANES],
-) {
+        exits_of,
+    } = rays;
     let [c, lin, q] = pl.attenuation;
     for j in 0..LANES {
         let [px, py, pz] = [s.p[0][j], s.p[1][j], s.p[2][j]];
@@ -392,7 +376,7 @@ fn point_light_rows(
         } else {
             0.0
         };
-        let k = 1.0 * att;
+        let kj = 1.0 * att;
         // `eval_light64`: n·l in f64 with the widened shading normal.
         let [nx, ny, nz] = [
             normals.n_shade[0][j],
@@ -400,13 +384,16 @@ fn point_light_rows(
             normals.n_shade[2][j],
         ];
         let n_dot_l64 = nx as f64 * lx + ny as f64 * ly + nz as f64 * lz;
-        out_k[j] = k;
-        diffuse_k[j] = (n_dot_l64 * k) as f32;
+        k[j] = kj;
+        diffuse_k[j] = (n_dot_l64 * kj) as f32;
         n_dot_l64_positive[j] = n_dot_l64 > 0.0;
-        // `classify`'s test with the f32 cosine of the rounded l.
+        // `classify`'s inputs and test with the f32 cosine of the rounded l.
         let [lx, ly, lz] = [lx as f32, ly as f32, lz as f32];
-        let n_dot_l = nx * lx + ny * ly + nz * lz;
-        ask[j] = pl.shadows && k != 0.0 && pl.colour && !(n_dot_l <= 0.0);
+        let cos = nx * lx + ny * ly + nz * lz;
+        let reach = kj != 0.0 && pl.colour;
+        reaches[j] = reach;
+        n_dot_l[j] = cos;
+        ask[j] = pl.shadows && reach && !(cos <= 0.0);
         // `shadow_query`: the band test, `offset_ray_origin`, then `shadow_ray`'s segment.
         let [gx, gy, gz] = [
             normals.n_geom[0][j],
@@ -414,7 +401,7 @@ fn point_light_rows(
             normals.n_geom[2][j],
         ];
         let g_dot_l = gx * lx + gy * ly + gz * lz;
-        band[j] = pl.terminator_fix && g_dot_l <= 0.0;
+        let band = pl.terminator_fix && g_dot_l <= 0.0;
         let [ex, ey, ez] = [s.p_error[0][j], s.p_error[1][j], s.p_error[2][j]];
         let off = gx.abs() * ex + gy.abs() * ey + gz.abs() * ez;
         // `l·n_geom` is `n_geom·l`: the same products, summed in the same order.
@@ -427,10 +414,11 @@ fn point_light_rows(
         ];
         let [tx, ty, tz] = [pl.position.x - ax, pl.position.y - ay, pl.position.z - az];
         let dist = (tx * tx + ty * ty + tz * tz).sqrt();
-        has_ray[j] = dist > 0.0;
+        has_ray[j] = ask[j] && dist > 0.0;
         [origin[0][j], origin[1][j], origin[2][j]] = [ax, ay, az];
         [dir[0][j], dir[1][j], dir[2][j]] = [tx / dist, ty / dist, tz / dist];
         t_max[j] = dist * SHADOW_T_MAX_FRACTION;
+        exits_of[j] = if band { object[j] } else { Rays::NO_OBJECT };
     }
 }
 

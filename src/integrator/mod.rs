@@ -9,44 +9,45 @@
 //!
 //! Sampling: `samples = n` places one sample in each cell of a `rows × cols = n` grid over the pixel
 //! (`rows` the largest divisor of n not above √n; a prime n gives 1 × n strips), jittered within its
-//! cell, and averages them (a box filter). With n = 1 the sample is the pixel centre.
+//! cell, and averages them (a box filter). With n = 1 the sample is the pixel centre. Sample
+//! positions are in `sampling.rs`.
 //!
-//! A sample runs in two halves so that a tile's rays are traced together: [`Frame::prepare`] shades
-//! a hit up to its shadow rays, [`Frame::finish`] completes it once they are answered.
-//!
-//! Beauty-only renders of Phong-shaded triangles without specular lobes take the lean path
-//! (`lean.rs`, its lanes in `lanes.rs`): the same operations in SIMD lanes of hits, holding the
-//! same bits (tests/lean_path.rs). Sample positions are in `sampling.rs`.
+//! A tile runs in passes so that its rays are traced together: the primary rays (as rows, in lanes
+//! where they leave the eye: `primary_lanes.rs`) are traced ([`Scene::intersect`]); their hits are
+//! shaded in batches of [`LANES`] up to their shadow rays (`Frame::shade_batch`: the surface points,
+//! then each light's terms, in lanes for lights without a cone (`lanes.rs`), one hit at a time
+//! through the term functions otherwise); the shadow rays of every light of the tile are traced
+//! together ([`Scene::occluded`]); then each sample is finished with its verdicts and summed per
+//! pixel (`Frame::finish`).
 
-use glam::Vec3A;
-use smallvec::SmallVec;
+use glam::{DVec3, Vec3A};
 
 use crate::aov::{Aov, LayerSums, Layout};
-use crate::geometry::Ray;
-use crate::geometry::{ExactRay, Hit, Prim};
+use crate::geometry::{ExactRay, Ray, SurfacePoint};
 use crate::integrator::variants::{
     F_ALL, F_FOG, F_LAYERS, F_SHADOWS, F_SPEC, F_VERTEX, Features, RenderPath, with_features,
 };
 use crate::integrator::vertex_shading::VertexShading;
 use crate::material::ShadingMode;
-use crate::scene::{Scene, ShadowQuery};
+use crate::scene::{Hits, Rays, Scene};
 use crate::shading::{self, LightTerms, Terms, eval_light64};
-use crate::shadows::{self, ILLUSTRATION_COLOURS, Illustrate, ShadowClass, shadow_query};
+use crate::shadows::{self, ILLUSTRATION_COLOURS, Illustrate, shadow_query};
 
 mod frame;
 mod hits;
 mod lanes;
-mod lean;
 mod primary_lanes;
 mod sampling;
 pub mod variants;
 pub mod vertex_shading;
 
 pub use frame::{Frame, LightSample, RayCounts, SampleHit, TileScratch};
-use frame::{NO_QUERY, PendingHit, PendingLight};
-use hits::LeanLights;
-use lanes::Wide;
+use hits::{BatchScratch, HitBatch, PointLights, hit_points};
+use lanes::{BatchTerms, LANES, LightLanes, Wide, fill3, lane3, set_lane3};
 pub use sampling::SampleGrid;
+
+/// No hit: the sample's primary ray missed.
+const NO_HIT: u32 = u32::MAX;
 
 impl<'a> Frame<'a> {
     /// Prepares a render with the scene's layers and `extra_aovs`, and `illustrate`: evaluates flat
@@ -73,15 +74,6 @@ impl<'a> Frame<'a> {
             RenderPath::General => Features::ALL,
             RenderPath::Specialised => Features::of(scene, &layout, illustrate, &vertex),
         };
-        // The lean path leaves out what such a render cannot use: layers, the illustration, the
-        // viewer direction (only the specular lobe reads it), the f64 primary rays (only spheres,
-        // planes and a local viewer read them) and the flat/Gouraud tables.
-        let lean = (path == RenderPath::Specialised
-            && !features.layers
-            && !features.specular
-            && !features.vertex
-            && scene.triangles_only())
-        .then(|| LeanLights::new(scene, features.shadows));
         Frame {
             scene,
             grid: SampleGrid::new(scene.image.samples),
@@ -89,25 +81,20 @@ impl<'a> Frame<'a> {
             layout,
             illustrate,
             features,
-            lean,
+            points: PointLights::new(scene, features.shadows),
+            lanes: path == RenderPath::Specialised,
             wide: Wide::for_kernel(scene.kernel()),
         }
     }
 
-    /// Whether [`Frame::pixels`] runs the lean path: a beauty-only render of triangles without
-    /// specular lobes or flat/Gouraud tables, specialised (not the general path).
-    pub fn runs_lean_path(&self) -> bool {
-        self.lean.is_some()
-    }
-
-    /// The instruction sets the lean path's lanes can be compiled for on this CPU, narrowest
-    /// first: `base` (the target's baseline), `avx2`, `avx512`.
+    /// The instruction sets the lanes can be compiled for on this CPU, narrowest first: `base` (the
+    /// target's baseline), `avx2`, `avx512`.
     pub fn lane_sets() -> Vec<&'static str> {
         Wide::available().into_iter().map(Wide::name).collect()
     }
 
-    /// Runs the lean path's lanes on the instruction set `name` (one of [`Frame::lane_sets`]);
-    /// false, changing nothing, for any other name. Every choice gives the same bits.
+    /// Runs the lanes on the instruction set `name` (one of [`Frame::lane_sets`]); false, changing
+    /// nothing, for any other name. Every choice gives the same bits.
     pub fn set_lanes(&mut self, name: &str) -> bool {
         match Wide::available().into_iter().find(|w| w.name() == name) {
             Some(w) => {
@@ -119,17 +106,10 @@ impl<'a> Frame<'a> {
     }
 
     /// The pixels `pixels` (x, y), in order, into `ts.rgba()` and `ts.layers()`. Their primary rays
-    /// are traced together ([`Scene::intersect_all`]) and shaded, then their shadow rays are traced
-    /// together ([`Scene::occluders`]), then the samples are finished and summed per pixel in sample
-    /// order.
+    /// are traced together ([`Scene::intersect`]) and shaded in batches, then their shadow rays are
+    /// traced together ([`Scene::occluded`]), then the samples are finished and summed per pixel in
+    /// sample order.
     pub fn pixels(&self, pixels: &[(u32, u32)], ts: &mut TileScratch) {
-        if let Some(lights) = &self.lean {
-            return if self.features.fog {
-                self.pixels_lean::<true>(lights, pixels, ts)
-            } else {
-                self.pixels_lean::<false>(lights, pixels, ts)
-            };
-        }
         let ignore = &mut |_: Option<&SampleHit>, _: &[LightSample]| {};
         with_features!(self.features.bits(), F => self.pixels_with::<F>(pixels, ts, ignore))
     }
@@ -155,64 +135,411 @@ impl<'a> Frame<'a> {
         observe: &mut impl FnMut(Option<&SampleHit>, &[LightSample]),
     ) {
         let scene = self.scene;
-        let nl = scene.lights.len();
-        let nch = self.layout.channels;
         let grid = &self.grid;
-        ts.rays.clear();
-        ts.exact.clear();
-        ts.rgba.resize(pixels.len(), [0.0; 4]);
-        ts.layers.resize(pixels.len() * nch, 0.0);
-        for &(x, y) in pixels {
-            for s in 0..grid.n {
-                let (fx, fy) = grid.position(x, y, s);
-                let (ray, exact) = scene.primary_ray_exact(fx, fy);
-                ts.rays.push(ray);
-                ts.exact.push(exact);
+        let n = grid.n as usize;
+        // 1. The primary rays in sample order: in lanes where they all leave the eye.
+        let rays = &mut ts.primary;
+        if scene.primary_rays_from_eye() {
+            self.wide
+                .primary_rays(scene, grid, pixels, rays.dir_rows());
+            rays.rows_from(scene.camera.exact.eye.as_vec3a(), f32::INFINITY);
+        } else {
+            rays.resize(pixels.len() * n);
+            for (p, &(x, y)) in pixels.iter().enumerate() {
+                for s in 0..grid.n {
+                    let (fx, fy) = grid.position(x, y, s);
+                    let ray = scene.primary_ray(fx, fy);
+                    rays.set(p * n + s as usize, &ray, f32::INFINITY, None);
+                }
             }
         }
-        self.trace::<F>(ts);
+        // The f64 ray of sample `k`, for what needs it (spheres, planes, a local viewer).
+        let exact = |k: usize| {
+            let (x, y) = pixels[k / n];
+            let (fx, fy) = grid.position(x, y, (k % n) as u32);
+            scene.primary_ray_exact(fx, fy).1
+        };
+        // 2. Hits, shading, shadow rays.
+        self.trace::<F>(ts, &exact);
+        // 3. Each pixel: its samples finished and summed in sample order.
+        let nch = self.layout.channels;
+        ts.rgba.resize(pixels.len(), [0.0; 4]);
+        ts.layers.resize(pixels.len() * nch, 0.0);
+        let TileScratch {
+            rgba,
+            layers,
+            lights,
+            sums,
+            batch,
+            hits,
+            primary,
+            answers,
+            ..
+        } = ts;
         let mut k = 0;
-        let mut at = 0;
-        for p in 0..pixels.len() {
-            let out = &mut ts.layers[p * nch..(p + 1) * nch];
-            ts.rgba[p] =
-                self.accumulate_pixel::<F>(grid.n, &mut ts.lights, &mut ts.sums, out, |lights| {
-                    let h = ts.pending[k].as_ref();
-                    k += 1;
-                    let hit = h.map(|h| {
-                        let pl = &ts.plights[at..at + nl];
-                        at += nl;
-                        self.finish::<F>(h, pl, &ts.answers, lights)
-                    });
-                    observe(hit.as_ref(), lights);
-                    hit
-                });
+        for (p, rgba) in rgba[..pixels.len()].iter_mut().enumerate() {
+            let out = &mut layers[p * nch..(p + 1) * nch];
+            *rgba = self.accumulate_pixel::<F>(grid.n, lights, sums, out, |lights| {
+                let hit = self.finish::<F>(k, batch, hits, primary, answers, lights);
+                k += 1;
+                observe(hit.as_ref(), lights);
+                hit
+            });
         }
     }
 
-    /// The rays in `ts.rays` (f64 originals in `ts.exact`): closest hits, each hit prepared, the
-    /// shadow rays answered.
+    /// The rays in `ts.primary` (`exact(k)` the f64 ray of ray `k`): closest hits, the hits shaded
+    /// in batches up to their shadow rays, and the shadow rays answered.
     #[inline(always)]
-    fn trace<const F: u8>(&self, ts: &mut TileScratch) {
+    fn trace<const F: u8>(&self, ts: &mut TileScratch, exact: &impl Fn(usize) -> ExactRay) {
         let scene = self.scene;
-        ts.pending.clear();
-        ts.plights.clear();
-        ts.queries.clear();
-        ts.counts.primary += ts.rays.len() as u64;
-        scene.intersect_all(&ts.rays, &mut ts.hits, &mut ts.occluders);
-        for ((ray, exact), &hit) in ts.rays.iter().zip(&ts.exact).zip(&ts.hits) {
-            let h = self.prepare::<F>(
-                ray,
-                exact,
-                hit,
-                &mut ts.counts,
-                &mut ts.plights,
-                &mut ts.queries,
-            );
-            ts.pending.push(h);
+        let nl = scene.lights.len();
+        let TileScratch {
+            counts,
+            primary,
+            hits,
+            shadow,
+            answers,
+            occluders,
+            batch: bs,
+            ..
+        } = ts;
+        scene.intersect(primary, hits, occluders);
+        counts.primary += primary.len() as u64;
+        bs.list
+            .compact(self.wide, &hits.rows, &primary.dir, &mut bs.hit_of, NO_HIT);
+        let batches = bs.list.n.div_ceil(LANES);
+        if bs.batches.len() < batches {
+            bs.batches.resize_with(batches, BatchTerms::default);
+            bs.lights.resize_with(batches * nl, LightLanes::default);
         }
-        scene.occluders(&ts.queries, &mut ts.answers, &mut ts.occluders);
+        shadow.resize(batches * nl * LANES);
+        bs.todo.clear();
+        let mut batch = bs.batch.take().unwrap_or_default();
+        for b in 0..batches {
+            bs.list.load(b * LANES, &mut batch);
+            self.shade_batch::<F>(&mut batch, b, bs, hits, primary, shadow, counts, exact);
+        }
+        bs.batch = Some(batch);
+        answers.clear();
+        answers.resize(batches * nl * LANES, None);
+        scene.occluded(shadow, &bs.todo, answers, occluders);
     }
+
+    /// Batch `b` of a tile's hits, shaded up to its shadow rays: the surface points and their
+    /// normals, the material's own terms, then each light's unshadowed terms, what decides its
+    /// class and its shadow ray, into `bs.batches[b]` and `bs.lights[b · lights + light]`; the
+    /// shadow rays to trace are named in `bs.todo`. Lights without a cone at batches of triangles
+    /// without specular lobes or flat/Gouraud tables are lit in lanes; every other light one hit at
+    /// a time through the term functions. Without `F_SPEC` no specular lobe, without `F_VERTEX` no
+    /// flat/Gouraud table lookup, without `F_SHADOWS` no shadow rays, without `F_LAYERS` no points,
+    /// normals and viewer directions kept.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn shade_batch<const F: u8>(
+        &self,
+        batch: &mut HitBatch,
+        b: usize,
+        bs: &mut BatchScratch,
+        hits: &Hits,
+        primary: &Rays,
+        shadow: &mut Rays,
+        counts: &mut RayCounts,
+        exact: &impl Fn(usize) -> ExactRay,
+    ) {
+        let spec_on = F & F_SPEC != 0;
+        let vertex_on = F & F_VERTEX != 0;
+        let shadows_on = F & F_SHADOWS != 0;
+        let layers_on = F & F_LAYERS != 0;
+        let scene = self.scene;
+        let lighting = &scene.lighting;
+        let nl = scene.lights.len();
+        // 1. The surface points: triangles' from their barycentrics; spheres' and planes' where the
+        //    f64 ray meets them (the f32 ray's rounding would otherwise shift a sharp highlight or
+        //    a silhouette's shading).
+        hit_points(scene, batch);
+        batch.others.clear();
+        if !scene.triangles_only() {
+            for j in 0..batch.n {
+                if batch.tri[j] != Hits::OTHER {
+                    continue;
+                }
+                let k = batch.ray[j] as usize;
+                let hit = hits.get(k).expect("a sphere or plane hit");
+                let mut sp = scene.surface(&primary.ray(k), &hit);
+                scene.refine_surface(&mut sp, &exact(k));
+                set_lane3(&mut batch.lanes.p, j, sp.p);
+                set_lane3(&mut batch.lanes.p_error, j, sp.p_error);
+                batch.object[j] = sp.object;
+                batch.material[j] = sp.material;
+                batch.others.push((j, sp));
+            }
+        }
+        let BatchScratch {
+            batches,
+            lights,
+            todo,
+            normals,
+            mat,
+            surfaces,
+            ..
+        } = bs;
+        // 2. Two-sided lighting: both normals toward the viewer (the geometric normal decides).
+        self.wide
+            .normal_lanes(&batch.lanes, lighting.two_sided, normals);
+        for (j, sp) in batch.others.iter_mut() {
+            let back = lighting.two_sided && sp.n_geom.dot(lane3(&batch.lanes.ray_dir, *j)) > 0.0;
+            if back {
+                sp.n_geom = -sp.n_geom;
+                sp.n_shade = -sp.n_shade;
+                sp.n_shade64 = -sp.n_shade64;
+            }
+            normals.back[*j] = back;
+            set_lane3(&mut normals.n_shade, *j, sp.n_shade);
+            set_lane3(&mut normals.n_geom, *j, sp.n_geom);
+        }
+        let terms = &mut batches[b];
+        let out = &mut lights[b * nl..(b + 1) * nl];
+        terms.object = batch.object;
+        // 3. The material's own terms, broadcast where the batch has one material (nearly always).
+        let m0 = batch.material[0];
+        let uniform = batch.material[..batch.n].iter().all(|&m| m == m0);
+        let material_of = |j: usize| batch.material[j.min(batch.n - 1)] as usize;
+        if uniform {
+            let t = shading::base_terms(lighting, &scene.materials[m0 as usize]);
+            fill3(&mut terms.emission, t.emission);
+            fill3(&mut terms.ambient, t.ambient);
+        } else {
+            for j in 0..LANES {
+                let t = shading::base_terms(lighting, &scene.materials[material_of(j)]);
+                set_lane3(&mut terms.emission, j, t.emission);
+                set_lane3(&mut terms.ambient, j, t.ambient);
+            }
+        }
+        // 4. Viewer direction: the primary ray reversed, or OpenGL's infinite viewer (f64 for the
+        //    equation, from the f64 ray: -ray.dir's rounding would shift a sharp highlight).
+        let mut v64 = [DVec3::ZERO; LANES];
+        if spec_on || layers_on {
+            for (j, v64) in v64[..batch.n].iter_mut().enumerate() {
+                let k = batch.ray[j] as usize;
+                let toward_eye = || (-lane3(&batch.lanes.ray_dir, j), -exact(k).1);
+                let (v, v_exact) = shading::viewer(lighting, &scene.camera, toward_eye);
+                *v64 = v_exact;
+                set_lane3(&mut terms.v, j, v);
+            }
+        }
+        if layers_on {
+            terms.p = batch.lanes.p;
+            terms.n = normals.n_shade;
+        }
+        // 5. Where the light terms come from: the flat/Gouraud tables, or the equation right here.
+        let cached = |j: usize| match batch.tri[j] {
+            index if vertex_on && index != Hits::OTHER && self.vertex.covers(index) => {
+                Some((index, [batch.b[0][j], batch.b[1][j], batch.b[2][j]]))
+            }
+            _ => None,
+        };
+        // The normal the shading method lights this point with decides "self".
+        let n_class = |j: usize| match cached(j) {
+            Some((index, _))
+                if scene.object_shading[batch.object[j] as usize] == ShadingMode::Flat =>
+            {
+                let n = scene.triangle(index).n_face;
+                if normals.back[j] { -n } else { n }
+            }
+            _ => normals.n_shade(j),
+        };
+        let any_cached = vertex_on && (0..batch.n).any(|j| cached(j).is_some());
+        let any_specular =
+            spec_on && (0..batch.n).any(|j| scene.materials[material_of(j)].has_specular());
+        let in_lanes = self.lanes && batch.others.is_empty() && !any_cached && !any_specular;
+        // The surface points one hit at a time, for the lights not lit in lanes.
+        surfaces.clear();
+        if !in_lanes || self.points.point_lights.iter().any(Option::is_none) {
+            surfaces.extend((0..batch.n).map(|j| match batch.others.iter().find(|o| o.0 == j) {
+                Some((_, sp)) => *sp,
+                None => {
+                    let (p, n_shade) = (lane3(&batch.lanes.p, j), normals.n_shade(j));
+                    SurfacePoint {
+                        p,
+                        p64: p.as_dvec3(),
+                        n_shade64: n_shade.as_dvec3(),
+                        p_error: lane3(&batch.lanes.p_error, j),
+                        n_geom: normals.n_geom(j),
+                        n_shade,
+                        object: batch.object[j],
+                        material: batch.material[j],
+                        prim: batch.prim(j),
+                    }
+                }
+            }));
+        }
+        for (i, light) in scene.lights.iter().enumerate() {
+            let ll = &mut out[i];
+            let name = (b * nl + i) * LANES;
+            match &self.points.point_lights[i] {
+                Some(pl) if in_lanes => {
+                    // 6. This light at every lane: its terms, class inputs and shadow rays.
+                    let consts = &self.points;
+                    if uniform {
+                        let mi = m0 as usize * nl + i;
+                        fill3(&mut mat.ka_la, consts.ka_la[mi]);
+                        fill3(&mut mat.kd_ld, consts.kd_ld[mi]);
+                    } else {
+                        for j in 0..LANES {
+                            let mi = material_of(j) * nl + i;
+                            set_lane3(&mut mat.ka_la, j, consts.ka_la[mi]);
+                            set_lane3(&mut mat.kd_ld, j, consts.kd_ld[mi]);
+                        }
+                    }
+                    let rays = shadow.block_mut(name / LANES);
+                    self.wide
+                        .point_light_lanes(&batch.lanes, normals, pl, &batch.object, ll, rays);
+                    self.wide.point_terms(mat, ll, &mut terms.ambient);
+                    ll.specular_on = false;
+                    for j in 0..batch.n {
+                        counts.shadow += ll.ask[j] as u64;
+                        if ll.has_ray[j] {
+                            todo.push((name + j) as u32);
+                        }
+                    }
+                }
+                _ => {
+                    ll.specular_on = spec_on;
+                    for (j, sp) in surfaces.iter().enumerate() {
+                        // 6. This light's unshadowed terms and what reaches the point.
+                        let material = &scene.materials[sp.material as usize];
+                        let (lt, inc, reaches) = match cached(j) {
+                            Some((index, bary)) => {
+                                let inc = light.illuminate64(sp.p, sp.p64).to_f32();
+                                let side = normals.back[j] as usize;
+                                let lt = self.vertex.terms(index, bary, side, i);
+                                (lt, inc, light.reaches((inc.spot * inc.attenuation) as f64))
+                            }
+                            None => {
+                                let (p, p64, n64, v) = (sp.p, sp.p64, sp.n_shade64, v64[j]);
+                                let e = if spec_on {
+                                    eval_light64::<true>(lighting, light, material, p, p64, n64, v)
+                                } else {
+                                    eval_light64::<false>(lighting, light, material, p, p64, n64, v)
+                                };
+                                (e.terms, e.incident, e.reaches)
+                            }
+                        };
+                        // 7. A shadow ray only where light can arrive (the test `finish` repeats
+                        //    with its verdict).
+                        let n_dot_l = n_class(j).dot(inc.l);
+                        let (mut asked, mut traced) = (false, false);
+                        shadows::classify(reaches, n_dot_l, || {
+                            if !shadows_on || !light.shadows {
+                                return false;
+                            }
+                            asked = true;
+                            let position = light.position();
+                            if let Some(q) = shadow_query(scene.terminator_fix(), sp, position, &inc)
+                            {
+                                shadow.set(name + j, &q.ray, q.t_max, q.exits_of);
+                                todo.push((name + j) as u32);
+                                traced = true;
+                            }
+                            false
+                        });
+                        counts.shadow += asked as u64;
+                        (ll.reaches[j], ll.n_dot_l[j]) = (reaches, n_dot_l);
+                        (ll.ask[j], ll.has_ray[j]) = (asked, traced);
+                        set_lane3(&mut ll.ambient, j, lt.ambient);
+                        set_lane3(&mut ll.diffuse, j, lt.diffuse);
+                        set_lane3(&mut ll.specular, j, lt.specular);
+                        // The ambient term is never shadowed: added here, in light order.
+                        let ambient = lane3(&terms.ambient, j) + lt.ambient;
+                        set_lane3(&mut terms.ambient, j, ambient);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Sample `k` of the tile finished: classes, visibility and the sum of the lights' terms (in
+    /// light order), with `answers` the blockers of the shadow rays; `None` on a miss. Without
+    /// `F_LAYERS` no per-light samples in `lights`.
+    #[inline(always)]
+    fn finish<const F: u8>(
+        &self,
+        k: usize,
+        bs: &BatchScratch,
+        hits: &Hits,
+        primary: &Rays,
+        answers: &[Option<u32>],
+        lights: &mut [LightSample],
+    ) -> Option<SampleHit> {
+        let spec_on = F & F_SPEC != 0;
+        let layers_on = F & F_LAYERS != 0;
+        let scene = self.scene;
+        let nl = scene.lights.len();
+        let h = bs.hit_of[k];
+        if h == NO_HIT {
+            return None;
+        }
+        let (b, j) = (h as usize / LANES, h as usize % LANES);
+        let bt = &bs.batches[b];
+        let mut terms = Terms {
+            emission: lane3(&bt.emission, j),
+            ambient: lane3(&bt.ambient, j),
+            diffuse: Vec3A::ZERO,
+            specular: Vec3A::ZERO,
+        };
+        for (i, ll) in bs.lights[b * nl..(b + 1) * nl].iter().enumerate() {
+            // A blocker is found only for a traced ray, which `classify` would have asked for.
+            let occluder = answers[(b * nl + i) * LANES + j];
+            let lt = LightTerms {
+                ambient: lane3(&ll.ambient, j),
+                diffuse: lane3(&ll.diffuse, j),
+                specular: if spec_on && ll.specular_on {
+                    lane3(&ll.specular, j)
+                } else {
+                    Vec3A::ZERO
+                },
+            };
+            // 8. Add the light's share: ambient always (added while shading), diffuse and specular
+            //    where visible.
+            let vis = if occluder.is_some() { 0.0 } else { 1.0 };
+            terms.diffuse += lt.diffuse * vis;
+            if spec_on {
+                terms.specular += lt.specular * vis;
+            }
+            if layers_on {
+                let class = shadows::classify(ll.reaches[j], ll.n_dot_l[j], || occluder.is_some());
+                lights[i] = LightSample {
+                    contribution: lt.with_visibility(vis),
+                    unshadowed: lt.with_visibility(1.0),
+                    class,
+                    occluder,
+                    terms: LightTerms {
+                        ambient: lt.ambient,
+                        diffuse: lt.diffuse * vis,
+                        specular: lt.specular * vis,
+                    },
+                    n_dot_l: ll.n_dot_l[j],
+                };
+            }
+        }
+        // The distance from the eye: the primary ray may start nearer the scene.
+        let t = if F & (F_FOG | F_LAYERS) != 0 {
+            (hits.rows.t[k] as f64 + scene.primary_offset(&primary.ray(k))) as f32
+        } else {
+            0.0
+        };
+        let lane = |v: &lanes::Lanes3| if layers_on { lane3(v, j) } else { Vec3A::ZERO };
+        Some(SampleHit {
+            terms,
+            t,
+            p: lane(&bt.p),
+            n: lane(&bt.n),
+            v: lane(&bt.v),
+            object: bt.object[j],
+        })
+    }
+
 
     /// One pixel from its `n` samples, `sample(lights)` shading the next one: the box-filtered
     /// average, coverage in alpha, and the requested layers written into `out`.
@@ -286,177 +613,26 @@ impl<'a> Frame<'a> {
             covered as f32 * inv,
         ]
     }
-
-    /// The first half of a sample: the closest hit and each light's unshadowed terms, pushed to
-    /// `plights` (one per light, in order), and the shadow rays the sample needs, pushed to
-    /// `queries`; `None` on a miss. [`Frame::finish`] completes the sample once the shadow rays are
-    /// answered. Without `F_SPEC` no specular lobe, without `F_VERTEX` no flat/Gouraud table lookup,
-    /// without `F_SHADOWS` no shadow rays.
-    #[inline(always)]
-    fn prepare<const F: u8>(
-        &self,
-        ray: &Ray,
-        exact: &ExactRay,
-        hit: Option<Hit>,
-        counts: &mut RayCounts,
-        plights: &mut SmallVec<[PendingLight; 4]>,
-        queries: &mut SmallVec<[ShadowQuery; 4]>,
-    ) -> Option<PendingHit> {
-        let spec_on = F & F_SPEC != 0;
-        let vertex_on = F & F_VERTEX != 0;
-        let shadows_on = F & F_SHADOWS != 0;
-        let scene = self.scene;
-        // 1. The closest hit (`scene.intersect(ray, ∞)`).
-        let hit = hit?;
-        let mut sp = scene.surface(ray, &hit);
-        // Spheres and planes: the point and normal where the f64 ray meets them (the f32 ray's
-        // rounding would otherwise shift a sharp highlight or a silhouette's shading).
-        scene.refine_surface(&mut sp, exact);
-        // 2. Two-sided lighting: turn both normals toward the viewer (the geometric normal decides).
-        let back = scene.lighting.two_sided && sp.n_geom.dot(ray.dir) > 0.0;
-        if back {
-            sp.n_geom = -sp.n_geom;
-            sp.n_shade = -sp.n_shade;
-            sp.n_shade64 = -sp.n_shade64;
-        }
-        // 3. Viewer direction: the primary ray reversed, or OpenGL's infinite viewer (f64 for the
-        //    equation, from the f64 ray: -ray.dir's rounding would shift a sharp highlight).
-        let (v, v64) = shading::viewer(&scene.lighting, &scene.camera, || (-ray.dir, -exact.1));
-        // 4. Where the light terms come from: the flat/Gouraud tables, or the equation right here.
-        let cached = match sp.prim {
-            Prim::Triangle { index, b } if vertex_on && self.vertex.covers(index) => {
-                Some((index, b))
-            }
-            _ => None,
-        };
-        // The normal the shading method lights this point with decides "self".
-        let n_class = match cached {
-            Some((index, _)) if scene.object_shading[sp.object as usize] == ShadingMode::Flat => {
-                let n = scene.triangle(index).n_face;
-                if back { -n } else { n }
-            }
-            _ => sp.n_shade,
-        };
-        let material = &scene.materials[sp.material as usize];
-        let terms = shading::base_terms(&scene.lighting, material);
-        for (i, light) in scene.lights.iter().enumerate() {
-            // 5. This light's unshadowed terms and what reaches the point.
-            let (lt, inc, reaches) = match cached {
-                Some((index, b)) => {
-                    let inc = light.illuminate64(sp.p, sp.p64).to_f32();
-                    let lt = self.vertex.terms(index, b, back as usize, i);
-                    (lt, inc, light.reaches((inc.spot * inc.attenuation) as f64))
-                }
-                None => {
-                    let (lighting, p, p64, n64) = (&scene.lighting, sp.p, sp.p64, sp.n_shade64);
-                    let e = if spec_on {
-                        eval_light64::<true>(lighting, light, material, p, p64, n64, v64)
-                    } else {
-                        eval_light64::<false>(lighting, light, material, p, p64, n64, v64)
-                    };
-                    (e.terms, e.incident, e.reaches)
-                }
-            };
-            // 6. A shadow ray only where light can arrive (the test `finish` repeats with its verdict).
-            let n_dot_l = n_class.dot(inc.l);
-            let mut query = NO_QUERY;
-            shadows::classify(reaches, n_dot_l, || {
-                if !shadows_on || !light.shadows {
-                    return false;
-                }
-                counts.shadow += 1;
-                if let Some(q) = shadow_query(scene.terminator_fix(), &sp, light.position(), &inc) {
-                    query = queries.len() as u32;
-                    queries.push(q);
-                }
-                false
-            });
-            plights.push(PendingLight {
-                lt,
-                reaches,
-                n_dot_l,
-                query,
-            });
-        }
-        Some(PendingHit {
-            terms,
-            // The distance from the eye: the primary ray may start nearer the scene.
-            t: (hit.t as f64 + scene.primary_offset(ray)) as f32,
-            p: sp.p,
-            n: sp.n_shade,
-            v,
-            object: sp.object,
-        })
-    }
-
-    /// The second half of a sample: classes, visibility and the sum of the lights' terms (in light
-    /// order), with `answers[q]` the occluder of shadow query `q`; without `F_LAYERS` no per-light
-    /// samples in `lights`.
-    #[inline(always)]
-    fn finish<const F: u8>(
-        &self,
-        h: &PendingHit,
-        plights: &[PendingLight],
-        answers: &[Option<u32>],
-        lights: &mut [LightSample],
-    ) -> SampleHit {
-        let layers_on = F & F_LAYERS != 0;
-        let mut terms = h.terms;
-        for (i, pl) in plights.iter().enumerate() {
-            let mut occluder = None;
-            let class = shadows::classify(pl.reaches, pl.n_dot_l, || {
-                if pl.query == NO_QUERY {
-                    return false;
-                }
-                occluder = answers[pl.query as usize];
-                occluder.is_some()
-            });
-            let vis = if class == ShadowClass::Cast { 0.0 } else { 1.0 };
-            // 7. Add the light's share: ambient always, diffuse and specular where visible.
-            let lt = &pl.lt;
-            terms.ambient += lt.ambient;
-            terms.diffuse += lt.diffuse * vis;
-            terms.specular += lt.specular * vis;
-            if layers_on {
-                lights[i] = LightSample {
-                    contribution: lt.with_visibility(vis),
-                    unshadowed: lt.with_visibility(1.0),
-                    class,
-                    occluder,
-                    terms: LightTerms {
-                        ambient: lt.ambient,
-                        diffuse: lt.diffuse * vis,
-                        specular: lt.specular * vis,
-                    },
-                    n_dot_l: pl.n_dot_l,
-                };
-            }
-        }
-        SampleHit {
-            terms,
-            t: h.t,
-            p: h.p,
-            n: h.n,
-            v: h.v,
-            object: h.object,
-        }
-    }
 }
 
-/// The unfogged terms of the first surface along `ray`, or `None` on a miss: the general path on
+/// The unfogged terms of the first surface along `ray`, or `None` on a miss: the per-pixel path on
 /// a one-ray slice (for tests; it prepares a [`Frame`] per call).
 pub fn shade_ray(scene: &Scene, ray: &Ray, counts: &mut RayCounts) -> Option<Terms> {
     let frame = Frame::new(scene, &[], None);
     let mut ts = TileScratch::new(scene.lights.len());
-    ts.rays.push(*ray);
-    ts.exact.push((ray.origin.as_dvec3(), ray.dir.as_dvec3()));
-    frame.trace::<F_ALL>(&mut ts);
+    ts.primary.push(ray, f32::INFINITY, None);
+    let exact = |_: usize| (ray.origin.as_dvec3(), ray.dir.as_dvec3());
+    frame.trace::<F_ALL>(&mut ts, &exact);
     counts.primary += ts.counts.primary;
     counts.shadow += ts.counts.shadow;
-    let h = ts.pending[0].as_ref()?;
-    Some(
-        frame
-            .finish::<F_ALL>(h, &ts.plights, &ts.answers, &mut ts.lights)
-            .terms,
-    )
+    let TileScratch {
+        batch,
+        hits,
+        primary,
+        answers,
+        lights,
+        ..
+    } = &mut ts;
+    let hit = frame.finish::<F_ALL>(0, batch, hits, primary, answers, lights);
+    hit.map(|h| h.terms)
 }

@@ -1,4 +1,4 @@
-//! The lean path's primary rays in lanes: each batch of [`LANES`] samples' film positions and
+//! The primary rays in lanes: each batch of [`LANES`] samples' film positions and
 //! directions (`SampleGrid::position` and `Camera::perspective_dirs`, the same operations as one
 //! sample at a time), appended to rows, compiled for the baseline, AVX2 and AVX-512 ([`Wide`]).
 

@@ -1,5 +1,5 @@
 //! Where a pixel's samples lie: a stratified grid, one jittered sample per cell
-//! ([`SampleGrid::position`], and [`SampleGrid::positions`] for the lean path's lanes).
+//! ([`SampleGrid::position`], and [`SampleGrid::positions`] for the lanes).
 
 use super::lanes::LANES;
 

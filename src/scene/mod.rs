@@ -2,9 +2,9 @@
 //! `Send + Sync`; its BVHs live in [`crate::accel`]. Every position in it is in render coordinates
 //! ([`Scene::origin`]).
 //!
-//! Two query verbs, as in Embree, each for one ray or a slice of rays: closest hit
-//! ([`Scene::intersect`], [`Scene::intersect_all`]) and occluded ([`Scene::occluder_ignoring_exits`],
-//! [`Scene::occluders`]; bounded, early exit, and they say which object blocked). A hit becomes a
+//! Two query verbs, as in Embree, over one ray-set type ([`Rays`], one ray or many): closest hit
+//! ([`Scene::intersect`]) and occluded ([`Scene::occluded`]; bounded, early exit, and it says which
+//! object blocked). A hit becomes a
 //! shading point through [`Scene::surface`]; primary rays come from [`Scene::primary_ray`]
 //! (`primary.rs`).
 //!
@@ -25,8 +25,7 @@ mod primitives;
 
 use glam::{DVec3, Vec3A};
 
-/// The rows the scene's row queries answer in and read from ([`Scene::triangle_rows`]; the lean
-/// path's shadow rays).
+/// The rows [`Scene::intersect`] answers in ([`Hits`]) and the blocks [`Scene::occluded`] reads.
 pub use crate::accel::{HitRows, RayBlock};
 use crate::accel::{Kernel, PacketScratch, Triangles};
 use crate::aov::Aov;
@@ -39,15 +38,208 @@ use crate::lights::Lighting;
 use crate::material::{Material, ShadingMode};
 use crate::scene::primitives::Primitives;
 
-/// Buffers reused by [`Scene::intersect_all`] and [`Scene::occluders`].
+/// Buffers reused by [`Scene::intersect`] and [`Scene::occluded`].
 #[derive(Default)]
 pub struct OccluderScratch {
     packets: PacketScratch,
-    /// The triangles' hits of [`Scene::intersect_rows`].
-    rows: HitRows,
-    /// Queries left for the triangle packets.
+    /// Rays left for the triangle packets.
     todo: Vec<u32>,
 }
+
+/// A set of rays, the one input of both query verbs (Embree's `RTCRayN`): ray `k` leaves
+/// `origin[..][k]` along the unit direction `dir[..][k]` up to `t_max[k]`; as a shadow ray, it
+/// ignores where it leaves object `exits_of[k]` ([`Scene::occluded`]). Stored as rows, each padded
+/// to whole blocks of 32 rays, so that a packet loads a run of rays or a block's named lanes row by
+/// row.
+#[derive(Clone, Debug, Default)]
+pub struct Rays {
+    n: usize,
+    pub(crate) origin: [Vec<f32>; 3],
+    pub(crate) dir: [Vec<f32>; 3],
+    pub(crate) t_max: Vec<f32>,
+    pub(crate) exits_of: Vec<u32>,
+}
+
+impl Rays {
+    /// An entry of `exits_of`: the ray ignores no object's exits.
+    pub const NO_OBJECT: u32 = u32::MAX;
+
+    /// One ray (`exits_of`: see [`Rays::push`]).
+    pub fn one(ray: &Ray, t_max: f32, exits_of: Option<u32>) -> Rays {
+        let mut rays = Rays::default();
+        rays.push(ray, t_max, exits_of);
+        rays
+    }
+
+    /// The shadow rays of `queries`, in order.
+    pub fn of_queries(queries: &[ShadowQuery]) -> Rays {
+        let mut rays = Rays::default();
+        for q in queries {
+            rays.push(&q.ray, q.t_max, q.exits_of);
+        }
+        rays
+    }
+
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// No rays (the rows keep their room).
+    pub fn clear(&mut self) {
+        self.n = 0;
+    }
+
+    /// `n` rays, each to be written ([`Rays::set`]) before it is traced; the rows are padded to
+    /// whole blocks of 32.
+    pub fn resize(&mut self, n: usize) {
+        let padded = n.div_ceil(32) * 32;
+        for row in self.origin.iter_mut().chain(self.dir.iter_mut()) {
+            row.resize(padded, 0.0);
+        }
+        self.t_max.resize(padded, 0.0);
+        self.exits_of.resize(padded, Rays::NO_OBJECT);
+        self.n = n;
+    }
+
+    /// The direction rows, emptied, for rays to be appended as rows ([`Rays::rows_from`]).
+    pub(crate) fn dir_rows(&mut self) -> &mut [Vec<f32>; 3] {
+        self.n = 0;
+        for row in &mut self.dir {
+            row.clear();
+        }
+        &mut self.dir
+    }
+
+    /// The rays whose directions were appended to [`Rays::dir_rows`], each from `origin` up to
+    /// `t_max`.
+    pub(crate) fn rows_from(&mut self, origin: Vec3A, t_max: f32) {
+        let n = self.dir[0].len();
+        assert!(self.dir.iter().all(|row| row.len() == n));
+        self.resize(n);
+        for (row, o) in self.origin.iter_mut().zip(origin.to_array()) {
+            row[..n].fill(o);
+        }
+        self.t_max[..n].fill(t_max);
+        self.exits_of[..n].fill(Rays::NO_OBJECT);
+    }
+
+    /// Adds `ray` up to `t_max`; as a shadow ray it ignores where it leaves object `exits_of`.
+    pub fn push(&mut self, ray: &Ray, t_max: f32, exits_of: Option<u32>) {
+        let k = self.n;
+        self.resize(k + 1);
+        self.set(k, ray, t_max, exits_of);
+    }
+
+    /// Ray `k` is `ray` up to `t_max`, ignoring the exits of `exits_of`.
+    #[inline]
+    pub fn set(&mut self, k: usize, ray: &Ray, t_max: f32, exits_of: Option<u32>) {
+        for c in 0..3 {
+            self.origin[c][k] = ray.origin[c];
+            self.dir[c][k] = ray.dir[c];
+        }
+        self.t_max[k] = t_max;
+        self.exits_of[k] = exits_of.unwrap_or(Rays::NO_OBJECT);
+    }
+
+    /// Ray `k`.
+    #[inline]
+    pub fn ray(&self, k: usize) -> Ray {
+        Ray {
+            origin: Vec3A::new(self.origin[0][k], self.origin[1][k], self.origin[2][k]),
+            dir: self.dir(k),
+        }
+    }
+
+    #[inline]
+    fn dir(&self, k: usize) -> Vec3A {
+        Vec3A::new(self.dir[0][k], self.dir[1][k], self.dir[2][k])
+    }
+
+    /// The object whose exits ray `k` ignores.
+    #[inline]
+    fn exits_of(&self, k: usize) -> Option<u32> {
+        let o = self.exits_of[k];
+        (o != Rays::NO_OBJECT).then_some(o)
+    }
+
+    /// Rays `32·b .. 32·b + 32` as a block of rows.
+    #[inline(always)]
+    fn block<'a>(&'a self, b: usize) -> RayBlock<'a> {
+        let at = b * 32..b * 32 + 32;
+        fn block<'a>(row: &'a [f32], at: &std::ops::Range<usize>) -> &'a [f32; 32] {
+            row[at.clone()].try_into().unwrap()
+        }
+        let block = |row: &'a [f32]| block(row, &at);
+        RayBlock {
+            origin: [block(&self.origin[0]), block(&self.origin[1]), block(&self.origin[2])],
+            dir: [block(&self.dir[0]), block(&self.dir[1]), block(&self.dir[2])],
+            t_max: block(&self.t_max),
+        }
+    }
+
+    /// Rays `32·b .. 32·b + 32`, to be written in place, for a set filled a block at a time.
+    #[inline(always)]
+    pub(crate) fn block_mut(&mut self, b: usize) -> BlockMut<'_> {
+        let at = b * 32..b * 32 + 32;
+        let [o0, o1, o2] = &mut self.origin;
+        let [d0, d1, d2] = &mut self.dir;
+        fn rows<'a, T>(row: &'a mut [T], at: &std::ops::Range<usize>) -> &'a mut [T; 32] {
+            (&mut row[at.clone()]).try_into().unwrap()
+        }
+        BlockMut {
+            origin: [rows(o0, &at), rows(o1, &at), rows(o2, &at)],
+            dir: [rows(d0, &at), rows(d1, &at), rows(d2, &at)],
+            t_max: rows(&mut self.t_max, &at),
+            exits_of: rows(&mut self.exits_of, &at),
+        }
+    }
+}
+
+/// One block of 32 rays of a [`Rays`], writable ([`Rays::block_mut`]).
+pub(crate) struct BlockMut<'a> {
+    pub(crate) origin: [&'a mut [f32; 32]; 3],
+    pub(crate) dir: [&'a mut [f32; 32]; 3],
+    pub(crate) t_max: &'a mut [f32; 32],
+    pub(crate) exits_of: &'a mut [u32; 32],
+}
+
+/// The answers of [`Scene::intersect`], one per ray: triangles as rows ([`HitRows`]), spheres
+/// and planes apart.
+#[derive(Default)]
+pub struct Hits {
+    pub(crate) rows: HitRows,
+    /// Where the scene has spheres or planes: per ray, the hit where it is one of theirs
+    /// (`rows.tri[k]` is then [`Hits::OTHER`]).
+    other: Vec<Option<Hit>>,
+}
+
+impl Hits {
+    /// `rows.tri[k]` of a ray whose closest hit is a sphere or a plane.
+    pub(crate) const OTHER: u32 = u32::MAX - 1;
+
+    /// The closest hit of ray `k`.
+    #[inline]
+    pub fn get(&self, k: usize) -> Option<Hit> {
+        match self.rows.tri[k] {
+            HitRows::MISS => None,
+            Hits::OTHER => self.other[k],
+            _ => self.rows.get(k).map(triangle_hit),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.rows.tri.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.rows.tri.is_empty()
+    }
+}
+
 
 /// A triangle hit as a scene hit.
 fn triangle_hit(h: crate::accel::TriHit) -> Hit {
@@ -285,102 +477,38 @@ impl Scene {
         )
     }
 
-    /// [`Scene::intersect`] with `t_max = ∞` for each of `rays`, hits in `out` (cleared first, one
-    /// per ray, in order): the same hit for each. The triangles are traced in packets
-    /// ([`Triangles::closest_all`]).
-    pub fn intersect_all(
-        &self,
-        rays: &[Ray],
-        out: &mut Vec<Option<Hit>>,
-        scratch: &mut OccluderScratch,
-    ) {
-        out.clear();
-        out.resize(rays.len(), None);
-        if let Some(tris) = &self.prims.tri_bvh {
-            tris.closest_all(rays, &mut scratch.packets, |k, h| {
-                out[k] = Some(triangle_hit(h))
-            });
-        }
-        for (ray, best) in rays.iter().zip(out.iter_mut()) {
-            self.intersect_rest(ray, f32::INFINITY, best);
-        }
-    }
-
-    /// [`Scene::intersect_all`] for rays that share an origin, given as rows: ray `k` leaves
-    /// `origin` along the unit direction `(dir[0][k], dir[1][k], dir[2][k])` (the rows have one
-    /// length). The same answers; the triangles' packets are loaded row by row
-    /// ([`Triangles::closest_rows`]).
-    pub fn intersect_rows(
-        &self,
-        origin: Vec3A,
-        dir: [&[f32]; 3],
-        out: &mut Vec<Option<Hit>>,
-        scratch: &mut OccluderScratch,
-    ) {
-        out.clear();
-        out.resize(dir[0].len(), None);
-        if let Some(tris) = &self.prims.tri_bvh {
-            let rows = &mut scratch.rows;
-            tris.closest_rows(origin, dir, &mut scratch.packets, rows);
-            for (k, out) in out.iter_mut().enumerate() {
-                *out = rows.get(k).map(triangle_hit);
-            }
-        }
-        if !self.triangles_only() {
-            for (k, best) in out.iter_mut().enumerate() {
-                let ray = Ray {
-                    origin,
-                    dir: Vec3A::new(dir[0][k], dir[1][k], dir[2][k]),
-                };
-                self.intersect_rest(&ray, f32::INFINITY, best);
-            }
-        }
-    }
-
-    /// [`Scene::intersect_rows`] for a scene of triangles only, the hits left as rows (`rows.tri[k]`
-    /// is [`HitRows::MISS`] where ray `k` meets nothing; a hit's `Hit::prim` is
-    /// `Prim::Triangle { index: rows.tri[k], b: [rows.b[0][k], ..] }` and its `Hit::t` is `rows.t[k]`).
-    pub fn triangle_rows(
-        &self,
-        origin: Vec3A,
-        dir: [&[f32]; 3],
-        rows: &mut HitRows,
-        scratch: &mut OccluderScratch,
-    ) {
-        assert!(
-            self.triangles_only(),
-            "triangle_rows needs a scene of triangles only"
-        );
+    /// The closest hit of every ray of `rays` in `(0, t_max)` (unit directions), into `out` (one
+    /// entry per ray): the first of the two query verbs. The triangles are traced in packets of
+    /// consecutive rays loaded row by row ([`Triangles::closest_rows`]; fewer than a few rays, or
+    /// rays too far apart, one at a time), then spheres and planes one ray at a time.
+    pub fn intersect(&self, rays: &Rays, out: &mut Hits, scratch: &mut OccluderScratch) {
+        let n = rays.len();
         match &self.prims.tri_bvh {
-            Some(tris) => tris.closest_rows(origin, dir, &mut scratch.packets, rows),
-            None => rows.clear(dir[0].len()),
+            Some(tris) => {
+                fn rows(r: &[Vec<f32>; 3], n: usize) -> [&[f32]; 3] {
+                    [&r[0][..n], &r[1][..n], &r[2][..n]]
+                }
+                let (o, d) = (rows(&rays.origin, n), rows(&rays.dir, n));
+                tris.closest_rows(o, d, &rays.t_max[..n], &mut scratch.packets, &mut out.rows);
+            }
+            None => out.rows.clear(n),
         }
-    }
-
-    /// [`Scene::intersect_all`] for a scene of triangles only, the hits left as rows (as
-    /// [`Scene::triangle_rows`] leaves them).
-    pub fn triangle_hits(&self, rays: &[Ray], rows: &mut HitRows, scratch: &mut OccluderScratch) {
-        assert!(
-            self.triangles_only(),
-            "triangle_hits needs a scene of triangles only"
-        );
-        rows.clear(rays.len());
-        if let Some(tris) = &self.prims.tri_bvh {
-            tris.closest_all(rays, &mut scratch.packets, |k, h| rows.set(k, h));
+        out.other.clear();
+        if self.triangles_only() {
+            return;
         }
-    }
-
-    /// The closest hit along `ray` (unit direction) in `(0, t_max)`.
-    pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
-        // 1. Triangles (watertight test).
-        let mut best = self
-            .prims
-            .tri_bvh
-            .as_ref()
-            .and_then(|tris| tris.closest(ray, t_max))
-            .map(triangle_hit);
-        self.intersect_rest(ray, t_max, &mut best);
-        best
+        out.other.resize(n, None);
+        for k in 0..n {
+            let mut best = out.rows.get(k).map(triangle_hit);
+            self.intersect_rest(&rays.ray(k), rays.t_max[k], &mut best);
+            if let Some(h) = best
+                && !matches!(h.prim, Prim::Triangle { .. })
+            {
+                out.rows.tri[k] = Hits::OTHER;
+                out.rows.t[k] = h.t;
+                out.other[k] = best;
+            }
+        }
     }
 
     /// Spheres and planes of [`Scene::intersect`], after the triangles found `best` (searching up to
@@ -414,42 +542,64 @@ impl Scene {
         }
     }
 
-    /// Any object that blocks `ray` in `(0, t_max)`: its index in the scene file, or `None` when the
-    /// segment is free. Stops at the first blocker found (which need not be the nearest).
-    pub fn occluder(&self, ray: &Ray, t_max: f32) -> Option<u32> {
-        self.occluder_ignoring_exits(ray, t_max, None)
+    /// Which object blocks each ray `k` of `which` (ascending) in `(0, t_max)`: its index in the
+    /// scene file written to `out[k]` (left as it is where the segment is free): the second query
+    /// verb. Stops at the first blocker found for a ray (which need not be the nearest): planes,
+    /// then spheres, then triangles. Triangles of mesh object `exits_of` (see [`Rays::push`]) count
+    /// only where the ray enters that object (meets a facet from the side its vertex normals point
+    /// to); where it leaves the object they are ignored: shadow rays that start behind their own
+    /// facet (the terminator band of a smooth mesh) would otherwise hit their own object's far
+    /// side. The triangles are traced in packets loaded from the rows a block of 32 at a time
+    /// ([`Triangles::any_blocks`]).
+    pub fn occluded(
+        &self,
+        rays: &Rays,
+        which: &[u32],
+        out: &mut [Option<u32>],
+        scratch: &mut OccluderScratch,
+    ) {
+        let mut todo = std::mem::take(&mut scratch.todo);
+        let ks = if self.triangles_only() {
+            which
+        } else {
+            todo.clear();
+            for &k in which {
+                let (ray, t_max) = (rays.ray(k as usize), rays.t_max[k as usize]);
+                let found = self.plane_occluder(&ray, t_max);
+                match found.or_else(|| self.sphere_occluder(&ray, t_max)) {
+                    Some(o) => out[k as usize] = Some(o),
+                    None => todo.push(k),
+                }
+            }
+            &todo[..]
+        };
+        if let Some(tris) = &self.prims.tri_bvh {
+            tris.any_blocks(
+                ks,
+                |b| rays.block(b),
+                |k, id| self.blocks(id, rays.dir(k), rays.exits_of(k)),
+                out,
+                &mut scratch.packets,
+            );
+        }
+        scratch.todo = todo;
     }
 
-    /// Like [`Scene::occluder`], but triangles of mesh object `exits_of` count only where the ray
-    /// enters that object (meets a facet from the side its vertex normals point to); where it leaves
-    /// the object they are ignored. Used for shadow rays that start behind their own facet (the
-    /// terminator band of a smooth mesh), which would otherwise hit their own object's far side.
-    pub fn occluder_ignoring_exits(
-        &self,
-        ray: &Ray,
-        t_max: f32,
-        exits_of: Option<u32>,
-    ) -> Option<u32> {
-        if let Some(o) = self.plane_occluder(ray, t_max) {
-            return Some(o);
-        }
-        if let Some(bvh) = &self.prims.sphere_bvh {
-            let spheres = &self.prims.spheres;
-            let mut who = None;
-            bvh.any(ray, t_max, |t_max, id| {
-                let s = &spheres[id];
-                let t = geometry::intersect_sphere(ray, s.center, s.radius, t_max);
-                if t.is_some() {
-                    who = Some(s.object);
-                }
-                t
-            });
-            if who.is_some() {
-                return who;
+    /// The first sphere found that blocks `ray` in `(0, t_max)`.
+    #[inline]
+    fn sphere_occluder(&self, ray: &Ray, t_max: f32) -> Option<u32> {
+        let bvh = self.prims.sphere_bvh.as_ref()?;
+        let spheres = &self.prims.spheres;
+        let mut who = None;
+        bvh.any(ray, t_max, |t_max, id| {
+            let s = &spheres[id];
+            let t = geometry::intersect_sphere(ray, s.center, s.radius, t_max);
+            if t.is_some() {
+                who = Some(s.object);
             }
-        }
-        let tris = self.prims.tri_bvh.as_ref()?;
-        tris.any(ray, t_max, |id| self.blocks(id, ray.dir, exits_of))
+            t
+        });
+        who
     }
 
     /// The first plane that blocks `ray` in `(0, t_max)`.
@@ -463,7 +613,7 @@ impl Scene {
     }
 
     /// Whether triangle `id`, met by a ray along `dir`, blocks it: always, except where the ray
-    /// leaves object `exits_of` through it (see [`Scene::occluder_ignoring_exits`]). Names the object.
+    /// leaves object `exits_of` through it (see [`Scene::occluded`]). Names the object.
     #[inline(always)]
     fn blocks(&self, id: usize, dir: Vec3A, exits_of: Option<u32>) -> Option<u32> {
         let i = &self.prims.tri_info[id];
@@ -476,78 +626,6 @@ impl Scene {
             }
         }
         Some(i.object)
-    }
-
-    /// The object blocking `query` ([`shadow_query`](crate::shadows::shadow_query)), if any; `None`
-    /// for no query (a light on the point). One ray at a time, for tests and tools; the render path
-    /// answers a tile's shadow rays together ([`Scene::occluders`]).
-    pub fn shadow_occluder(&self, query: Option<ShadowQuery>) -> Option<u32> {
-        let q = query?;
-        self.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of)
-    }
-
-    /// [`Scene::occluder_ignoring_exits`] for each of `queries`, answers in `out` (cleared first,
-    /// one per query, in order): the same answer for each, including which object blocked. The
-    /// triangles are traced in packets ([`Triangles::any_all`]).
-    pub fn occluders(
-        &self,
-        queries: &[ShadowQuery],
-        out: &mut Vec<Option<u32>>,
-        scratch: &mut OccluderScratch,
-    ) {
-        out.clear();
-        out.resize(queries.len(), None);
-        if self.prims.sphere_bvh.is_some() {
-            for (o, q) in out.iter_mut().zip(queries) {
-                *o = self.occluder_ignoring_exits(&q.ray, q.t_max, q.exits_of);
-            }
-            return;
-        }
-        scratch.todo.clear();
-        for (k, q) in queries.iter().enumerate() {
-            match self.plane_occluder(&q.ray, q.t_max) {
-                Some(o) => out[k] = Some(o),
-                None => scratch.todo.push(k as u32),
-            }
-        }
-        let Some(tris) = &self.prims.tri_bvh else {
-            return;
-        };
-        tris.any_all(
-            &scratch.todo,
-            |k| (queries[k].ray, queries[k].t_max),
-            |k, id| self.blocks(id, queries[k].ray.dir, queries[k].exits_of),
-            out,
-            &mut scratch.packets,
-        );
-    }
-
-    /// [`Scene::occluders`] for a scene of triangles only ([`Scene::triangles_only`]), the queries
-    /// named by index and stored as rows in blocks of 32: query `k` is `query(k)`, whose ray and
-    /// `t_max` are lane `k % 32` of `block(k / 32)`; the answer for each `k` of `ks` (ascending) is
-    /// written to `out[k]`.
-    pub(crate) fn triangle_occluders<'a>(
-        &self,
-        ks: &[u32],
-        block: impl Fn(usize) -> RayBlock<'a>,
-        query: impl Fn(usize) -> ShadowQuery,
-        out: &mut [Option<u32>],
-        scratch: &mut OccluderScratch,
-    ) {
-        debug_assert!(self.triangles_only());
-        let Some(tris) = &self.prims.tri_bvh else {
-            return;
-        };
-        tris.any_blocks(
-            ks,
-            block,
-            |k, id| {
-                let q = query(k);
-                self.blocks(id, q.ray.dir, q.exits_of)
-            },
-            out,
-            &mut scratch.packets,
-        );
     }
 
     /// The surface point of a hit, with its error bound and both normals. The point comes from the

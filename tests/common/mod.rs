@@ -644,3 +644,30 @@ impl Rng {
         z ^ (z >> 31)
     }
 }
+
+/// The closest hit along `ray` in `(0, t_max)`: [`Scene::intersect`] on a one-ray set.
+pub fn closest(scene: &Scene, ray: &phongrt::geometry::Ray, t_max: f32) -> Option<phongrt::geometry::Hit> {
+    let mut hits = phongrt::scene::Hits::default();
+    let one = phongrt::scene::Rays::one(ray, t_max, None);
+    scene.intersect(&one, &mut hits, &mut Default::default());
+    hits.get(0)
+}
+
+/// The object blocking `ray` in `(0, t_max)` (ignoring where it leaves object `exits_of`):
+/// [`Scene::occluded`] on a one-ray set.
+pub fn occluder(
+    scene: &Scene,
+    ray: &phongrt::geometry::Ray,
+    t_max: f32,
+    exits_of: Option<u32>,
+) -> Option<u32> {
+    let mut out = [None];
+    let one = phongrt::scene::Rays::one(ray, t_max, exits_of);
+    scene.occluded(&one, &[0], &mut out, &mut Default::default());
+    out[0]
+}
+
+/// [`occluder`] of a shadow query (`None`: no ray, not blocked).
+pub fn shadow_occluder(scene: &Scene, query: Option<phongrt::geometry::ShadowQuery>) -> Option<u32> {
+    query.and_then(|q| occluder(scene, &q.ray, q.t_max, q.exits_of))
+}

@@ -193,7 +193,10 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
         fog,
         specular_model: scene.lighting.specular_model,
     };
-    let (Some(sh), Some(closest)) = (hit, scene.intersect(&ray, f32::INFINITY)) else {
+    let mut closest = crate::scene::Hits::default();
+    let one = crate::scene::Rays::one(&ray, f32::INFINITY, None);
+    scene.intersect(&one, &mut closest, &mut Default::default());
+    let (Some(sh), Some(closest)) = (hit, closest.get(0)) else {
         return Ok(e);
     };
     // 3. What was hit (the same closest-hit query), and the material's own terms.

@@ -1,7 +1,8 @@
-//! The lean path (beauty-only renders of triangles without specular lobes or flat/Gouraud tables,
-//! shaded in SIMD lanes) gives bit-identical films to the general path on generated scenes: point,
-//! spot, directional and head lights with every attenuation, one-sided and two-sided lighting, fog,
-//! shadows on and off, the terminator fix on and off, 1 to 5 samples, near and far cameras.
+//! The lanes (lights without a cone at batches of triangle hits, shaded in SIMD lanes) give
+//! bit-identical films and layers to the term functions evaluated one hit at a time (the general
+//! path) on generated scenes: point, spot, directional and head lights with every attenuation,
+//! one-sided and two-sided lighting, fog, shadows on and off, the terminator fix on and off, 1 to 5
+//! samples, near and far cameras, with and without layers.
 
 mod common;
 
@@ -135,10 +136,14 @@ fn scene_text(rng: &mut Rng, far: bool) -> String {
     t
 }
 
-fn bits(film: &Film) -> (Vec<[u32; 4]>, usize) {
+/// A film's pixels and layers as bit patterns.
+fn bits(film: &Film) -> (Vec<[u32; 4]>, Vec<(String, Vec<u32>)>) {
     (
         film.rgba.iter().map(|p| p.map(f32::to_bits)).collect(),
-        film.layers().len(),
+        film.layers()
+            .iter()
+            .map(|(n, v)| (n.clone(), v.iter().map(|x| x.to_bits()).collect()))
+            .collect(),
     )
 }
 
@@ -162,7 +167,7 @@ fn pixels_of(frame: &Frame, scene: &Scene) -> Vec<[u32; 4]> {
 }
 
 #[test]
-fn lean_path_matches_the_general_path_bit_for_bit() {
+fn lanes_match_the_term_functions_bit_for_bit() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
     let mut rng = Rng(0x1ea4_5eed);
     let opts = RenderOptions {
@@ -176,14 +181,28 @@ fn lean_path_matches_the_general_path_bit_for_bit() {
             .unwrap_or_else(|e| panic!("{e}\n{text}"));
         let mut scene = Scene::compile(&file).unwrap_or_else(|e| panic!("{e}\n{text}"));
         scene.set_terminator_fix(case % 5 != 4);
-        let frame = Frame::with_path(&scene, &[], None, RenderPath::Specialised);
-        assert!(frame.runs_lean_path(), "case {case} is not lean:\n{text}");
+        // Every third case with layers: depth, normal and each light's terms, class and occluder.
+        let mut opts = opts.clone();
+        if case % 3 == 0 {
+            let lights = scene.lights().len();
+            let mut names = vec!["depth".to_string(), "normal".to_string()];
+            for i in 0..lights {
+                names.extend(["", ".shadow", ".occluder"].map(|s| format!("light{i}{s}")));
+            }
+            opts.aovs = names
+                .iter()
+                .map(|n| phongrt::aov::Aov::parse(n, lights).unwrap())
+                .collect();
+        }
         let (g, gs) = render_with_path(&scene, &opts, RenderPath::General).unwrap();
         let (s, ss) = render_with_path(&scene, &opts, RenderPath::Specialised).unwrap();
         assert!(
             bits(&g) == bits(&s),
-            "case {case}: the lean path differs from the general path\n{text}"
+            "case {case}: the lanes differ from the term functions\n{text}"
         );
+        if case % 3 == 0 {
+            assert!(!g.layers().is_empty(), "case {case}: no layers");
+        }
         // Every instruction set of the lanes, tile by tile through `Frame::pixels`.
         for set in Frame::lane_sets() {
             let mut frame = Frame::with_path(&scene, &[], None, RenderPath::Specialised);
@@ -203,28 +222,14 @@ fn lean_path_matches_the_general_path_bit_for_bit() {
 }
 
 #[test]
-fn lean_path_is_taken_only_where_it_applies() {
-    let load = |name: &str| {
-        let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("scenes")
-            .join(name);
-        Scene::compile(&SceneFile::load(&p).unwrap()).unwrap()
-    };
-    let bunny = load("bench/bunny-plane.toml");
-    assert!(Frame::with_path(&bunny, &[], None, RenderPath::Specialised).runs_lean_path());
-    // The general path, layers, specular lobes, planes and flat/Gouraud meshes run the full path.
-    assert!(!Frame::with_path(&bunny, &[], None, RenderPath::General).runs_lean_path());
+fn lane_sets_are_named() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/bench/bunny-plane.toml");
+    let bunny = Scene::compile(&SceneFile::load(&p).unwrap()).unwrap();
     let sets = Frame::lane_sets();
     assert_eq!(sets[0], "base");
     let mut frame = Frame::with_path(&bunny, &[], None, RenderPath::Specialised);
     assert!(!frame.set_lanes("avx1024"));
-    let depth = [phongrt::aov::Aov::Depth];
-    assert!(!Frame::with_path(&bunny, &depth, None, RenderPath::Specialised).runs_lean_path());
-    for name in ["phong_specular.toml", "point.toml", "shading_flat.toml"] {
-        let s = load(name);
-        assert!(
-            !Frame::with_path(&s, &[], None, RenderPath::Specialised).runs_lean_path(),
-            "{name}"
-        );
+    for set in sets {
+        assert!(frame.set_lanes(set));
     }
 }
