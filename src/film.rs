@@ -358,14 +358,19 @@ pub struct Staged {
     tmp: PathBuf,
     path: PathBuf,
     done: bool,
+    /// The temporary's lock, held until the file is committed or removed (see
+    /// [`crate::util::outputs::create_temp`]).
+    _owner: std::fs::File,
 }
 
 impl Staged {
     fn write(path: &Path, write: impl FnOnce(&Path) -> std::io::Result<()>) -> Result<Staged> {
+        let (tmp, owner) = crate::util::outputs::create_temp(path).map_err(|e| Error::io(path, e))?;
         let staged = Staged {
-            tmp: crate::util::outputs::temp_path(path),
+            tmp,
             path: path.to_path_buf(),
             done: false,
+            _owner: owner,
         };
         write(&staged.tmp)
             .and_then(|()| std::fs::File::open(&staged.tmp)?.sync_all())

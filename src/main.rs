@@ -15,18 +15,22 @@ fn main() -> ExitCode {
     ];
     for check in env_checks {
         if let Err(msg) = check {
-            eprintln!("phongrt: error: {msg}");
+            phongrt::util::ui::print_err(&format!("phongrt: error: {msg}"));
             return ExitCode::from(2);
         }
     }
+    // Messages go through print_err: a closed or full stderr must not panic (exit code 101).
+    use phongrt::util::ui::{print_err, stderr_failed};
     match phongrt::cmd::run(cli) {
+        // The command did its work, but what it had to say was lost.
+        Ok(()) if stderr_failed() => ExitCode::from(1),
         Ok(()) => ExitCode::SUCCESS,
         Err(e @ phongrt::error::Error::Threshold(_)) => {
-            eprintln!("phongrt: {e}");
+            print_err(&format!("phongrt: {e}"));
             ExitCode::from(e.exit_code())
         }
         Err(e) => {
-            eprintln!("phongrt: error: {e}");
+            print_err(&format!("phongrt: error: {e}"));
             ExitCode::from(e.exit_code())
         }
     }

@@ -546,11 +546,7 @@ fn batch_options(
 
 /// The plan without its side effects (for a worker running one item).
 fn plan_quietly(opts: &BatchOptions) -> phongrt::error::Result<Plan> {
-    let jobs = phongrt::cmd::batch::worklist::collect_jobs(&opts.inputs)?;
-    let all = phongrt::cmd::batch::worklist::expand(&jobs, opts.tiles)?;
-    let total = all.len();
-    let items = phongrt::cmd::batch::worklist::select_shard(all, opts.shard);
-    Ok(Plan { jobs, items, total })
+    phongrt::cmd::batch::plan_items(opts)
 }
 
 /// `phongrt batch`'s step 1: checks the inputs, creates OUTDIR, and lists this shard's items as
@@ -674,12 +670,11 @@ fn batch_summary(
         .map(|r| serde_json::from_str(r))
         .collect::<Result<_, _>>()
         .map_err(|e| PyValueError::new_err(format!("records: {e}")))?;
-    let total = py
+    let plan = py
         .detach(|| plan_quietly(&opts))
-        .map_err(|e| py_err(py, e))?
-        .total;
+        .map_err(|e| py_err(py, e))?;
     let summary = py
-        .detach(|| phongrt::cmd::batch::write_summary(&opts, records, total, interrupted))
+        .detach(|| phongrt::cmd::batch::write_summary(&opts, &plan, records, interrupted))
         .map_err(|e| py_err(py, e))?;
     let json = summary
         .json()

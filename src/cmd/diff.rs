@@ -444,7 +444,7 @@ pub fn run(opts: &DiffOptions) -> Result<()> {
         s.commit()?;
     }
 
-    print!(
+    crate::util::ui::print_out(&format!(
         "A = {}, B = {}: {}x{}, {} channels\n{}",
         opts.a.display(),
         opts.b.display(),
@@ -452,19 +452,19 @@ pub fn run(opts: &DiffOptions) -> Result<()> {
         cmp.height,
         cmp.channels.len(),
         table(&cmp)
-    );
+    ))?;
     if let Some(k) = scale_used {
-        println!(
+        crate::util::ui::print_out_line(&format!(
             "png: mean(R,G,B) of A minus of B, scale k = {} (|d| >= {} saturates)",
             fmt_num(k),
             fmt_num(1.0 / k)
-        );
+        ))?;
     }
     if cmp.all.non_finite > 0 {
-        eprintln!(
+        crate::util::ui::print_err(&format!(
             "phongrt: warning: {} sample pairs have a NaN or infinite sample in A or B; they are left out of RMSE, max and PSNR",
             cmp.all.non_finite
-        );
+        ));
     }
     Ok(())
 }

@@ -649,7 +649,7 @@ fn render_command(
     let aovs = Aov::parse_list(aov_args.iter().map(String::as_str), scene.lights.len())
         .map_err(|m| Error::Usage(format!("--aov: {m}")))?;
     for w in crate::scene::lint::warnings(&scene, &aovs) {
-        eprintln!("phongrt: warning: {}: {w}", scene_path.display());
+        crate::util::ui::print_err(&format!("phongrt: warning: {}: {w}", scene_path.display()));
     }
     if let Some(Some(i)) = illustrate
         && i as usize >= scene.lights.len()
@@ -732,11 +732,11 @@ fn render_command(
     // 4. One line of statistics, with a warning when some pixels came out infinite or NaN.
     let nonfinite = film.nonfinite_pixels();
     if nonfinite > 0 {
-        eprintln!(
+        crate::util::ui::print_err(&format!(
             "phongrt: warning: {}: {nonfinite} pixels are infinite or NaN (values beyond f32's range); see {}",
             scene_path.display(),
             output.display()
-        );
+        ));
     }
     let s = &scene.stats;
     let mut skipped = String::new();
@@ -749,7 +749,7 @@ fn render_command(
     if nonfinite > 0 {
         skipped += &format!(", {nonfinite} non-finite pixels");
     }
-    eprintln!(
+    crate::util::ui::print_err(&format!(
         "phongrt: {}x{}, {} spp, {} rays ({} primary, {} shadow), {} triangles{skipped}, load {:.3} s, build {:.3} s, render {:.3} s, {:.2} Mrays/s",
         scene.image.width,
         scene.image.height,
@@ -762,6 +762,6 @@ fn render_command(
         s.build_time.as_secs_f64(),
         stats.render_time.as_secs_f64(),
         stats.mrays_per_s(),
-    );
+    ));
     Ok(())
 }

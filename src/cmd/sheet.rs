@@ -243,11 +243,11 @@ pub fn run(opts: &SheetOptions) -> Result<()> {
     let (w, h, bytes) =
         draw(&tiles, opts.columns, opts.tile_width).map_err(|m| Error::input(&opts.output, m))?;
     film::stage_png_rgb8(&opts.output, w, h, &bytes)?.commit()?;
-    eprintln!(
+    crate::util::ui::print_err(&format!(
         "phongrt: sheet of {} tiles, {w}x{h}, written to {}",
         tiles.len(),
         opts.output.display()
-    );
+    ));
     Ok(())
 }
 

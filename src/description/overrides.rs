@@ -124,6 +124,12 @@ impl Overrides {
         parts.join(" ")
     }
 
+    /// Each override's key path and value text, in order: for hashes that keep every field apart
+    /// (the one-line [`Overrides::canonical`] cannot tell `--set 'a=1 b=2'` from two `--set`s).
+    pub fn pairs(&self) -> impl Iterator<Item = (&str, &str)> {
+        self.list.iter().map(|o| (o.key.as_str(), o.value.as_str()))
+    }
+
     /// Where override number `i` came from, e.g. `--set camera.fov_y=20`.
     pub fn origin(&self, i: usize) -> Option<&str> {
         self.list.get(i).map(|o| o.origin.as_str())

@@ -81,19 +81,19 @@ impl TriMesh {
                 // A usemtl that names no material of the libraries: said once per name.
                 for name in &usemtl_names {
                     if !m.iter().any(|mat| mat.name == *name) {
-                        eprintln!(
+                        crate::util::ui::print_err(&format!(
                             "phongrt: warning: {}: usemtl '{name}': no material of that name in the material libraries; its faces get the default material",
                             path.display()
-                        );
+                        ));
                     }
                 }
                 m.iter().map(material_from_mtl).collect()
             }
             Err(e) => {
-                eprintln!(
+                crate::util::ui::print_err(&format!(
                     "phongrt: warning: {}: material library: {e}; using the default material",
                     path.display()
-                );
+                ));
                 Vec::new()
             }
         };

@@ -2,8 +2,10 @@
 //! own inputs), output folders (batch's OUTDIR, report's DIR), and the hidden temporary files that
 //! [`crate::film::Staged`] writes beside an output.
 //!
-//! Temporary names say which process on which host wrote them ([`temp_path`]), so that a cleanup can
-//! tell a dead writer's files from a live one's ([`temp_is_dead`], [`remove_stale_temps`]).
+//! Temporary names say which process on which host wrote them ([`temp_path`]), and the writer holds a
+//! lock on its temporary while it lives ([`create_temp`]), so that a cleanup can tell a dead writer's
+//! files from a live one's, in any PID namespace ([`temp_is_dead`], [`remove_stale_temps_of`], which
+//! reads each folder once).
 
 use std::path::{Path, PathBuf};
 
@@ -170,27 +172,52 @@ fn start_time(pid: &str) -> Option<u64> {
     after.split_whitespace().nth(19)?.parse().ok()
 }
 
-/// Whether `temp` (a file name in the folder of `target`) is a temporary file that a writer of
-/// `target` left behind and that is provably dead: named as by [`temp_path`], written on this host,
-/// and its process is gone (no /proc/PID) or is another process (another start time). Anything else
-/// (another host, an unknown pattern, a live writer, this process) is not proven dead.
-pub fn temp_is_dead(temp: &str, target: &str) -> bool {
-    let Some(rest) = temp
-        .strip_prefix(&format!(".{target}."))
-        .and_then(|r| r.strip_suffix(".tmp"))
-    else {
-        return false;
-    };
-    let parts: Vec<&str> = rest.split('.').collect();
-    let [host, pid, start, n] = parts.as_slice() else {
-        return false;
-    };
-    let (Ok(pid), Ok(start), Ok(_)) = (pid.parse::<u32>(), start.parse::<u64>(), n.parse::<u64>())
-    else {
-        return false;
-    };
+/// Creates the hidden temporary for writing `path` ([`temp_path`]'s name) and takes an exclusive
+/// lock (`flock`) on it, held for as long as the returned file lives: the writer's proof of life. A
+/// lock is held by an open file, not by a process id, so it means the same in every PID namespace
+/// and container on this kernel, and it goes away with the writer however the writer dies. The file
+/// is created under a name the stale scan never takes (`.lock` instead of `.tmp`), locked, then
+/// renamed: no scan can see it unlocked.
+pub fn create_temp(path: &Path) -> std::io::Result<(PathBuf, std::fs::File)> {
+    let tmp = temp_path(path);
+    let mut fresh = tmp.clone().into_os_string();
+    fresh.push(".lock");
+    let fresh = PathBuf::from(fresh);
+    let file = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&fresh)?;
+    let locked = file.lock().and_then(|()| std::fs::rename(&fresh, &tmp));
+    if let Err(e) = locked {
+        let _ = std::fs::remove_file(&fresh);
+        return Err(e);
+    }
+    Ok((tmp, file))
+}
+
+/// The fields of a temporary's name, `.NAME.HOST.PID.START.N.tmp`: (NAME, HOST, PID, START).
+fn temp_fields(temp: &str) -> Option<(&str, &str, u32, u64)> {
+    let rest = temp.strip_prefix('.')?.strip_suffix(".tmp")?;
+    let mut parts = rest.rsplitn(5, '.');
+    let (n, start, pid, host, name) = (
+        parts.next()?,
+        parts.next()?,
+        parts.next()?,
+        parts.next()?,
+        parts.next()?,
+    );
+    n.parse::<u64>().ok()?;
+    Some((name, host, pid.parse().ok()?, start.parse().ok()?))
+}
+
+/// Whether a temporary's name says its writer is gone: written on this host, and its process is
+/// gone (no /proc/PID) or is another process (another start time). Anything else (another host, an
+/// unknown pattern, a live writer, this process) is not proven dead. A PID means nothing in another
+/// PID namespace (a container's PID 1 is not the host's), so this alone proves nothing there: see
+/// [`temp_is_dead`].
+fn name_says_dead(host: &str, pid: u32, start: u64) -> bool {
     let me = process_id();
-    if *host != me.host || me.start == 0 {
+    if host != me.host || me.start == 0 {
         return false; // another machine, or no /proc to ask
     }
     if pid == me.pid {
@@ -204,20 +231,72 @@ pub fn temp_is_dead(temp: &str, target: &str) -> bool {
     }
 }
 
+/// Whether the file `path` (named `temp`) is a temporary that a writer of `target` left behind and
+/// that is provably dead: its name is [`temp_path`]'s for `target` and says so ([`name_says_dead`]),
+/// and nobody holds its lock ([`create_temp`]): a live writer in another PID namespace, whose PID
+/// may equal one of ours, still holds it. On success the returned file holds the lock, so that no
+/// one takes the temporary while it is removed.
+fn dead_temp(path: &Path, temp: &str, target: Option<&str>) -> Option<std::fs::File> {
+    let (name, host, pid, start) = temp_fields(temp)?;
+    if target.is_some_and(|t| t != name) || !name_says_dead(host, pid, start) {
+        return None;
+    }
+    let file = std::fs::File::open(path).ok()?;
+    file.try_lock().ok()?;
+    Some(file)
+}
+
+/// Whether `temp` (a file name in the folder of `target`) is a dead writer's temporary of `target`
+/// (see [`dead_temp`]).
+pub fn temp_is_dead(folder: &Path, temp: &str, target: &str) -> bool {
+    dead_temp(&folder.join(temp), temp, Some(target)).is_some()
+}
+
 /// Removes the temporary files `.NAME.*.tmp` next to `output` that a killed run left behind, and only
 /// those proven dead ([`temp_is_dead`]): another live run's files are left alone.
-pub fn remove_stale_temps(output: &Path) {
-    let (Some(dir), Some(name)) = (output.parent(), output.file_name()) else {
-        return;
-    };
-    let name = name.to_string_lossy();
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for e in entries.flatten() {
-        let n = e.file_name().to_string_lossy().into_owned();
-        if temp_is_dead(&n, &name) {
-            let _ = std::fs::remove_file(e.path());
+pub fn remove_stale_temps(output: &Path) -> Result<()> {
+    remove_stale_temps_of(std::slice::from_ref(&output.to_path_buf()))
+}
+
+/// [`remove_stale_temps`] for many outputs at once: each folder is read once (its entries looked up
+/// in the set of that folder's output names), so the cost is the number of entries, not outputs ×
+/// entries. SIGINT/SIGTERM/SIGHUP stop it between entries (an [`Error::Interrupted`]).
+pub fn remove_stale_temps_of(outputs: &[PathBuf]) -> Result<()> {
+    use std::collections::{BTreeMap, HashSet};
+    let mut folders: BTreeMap<&Path, HashSet<String>> = BTreeMap::new();
+    for output in outputs {
+        if let Some(name) = output.file_name() {
+            folders
+                .entry(folder_of(output))
+                .or_default()
+                .insert(name.to_string_lossy().into_owned());
         }
     }
+    let interrupted = || Error::Interrupted("interrupted: nothing was written".into());
+    for (dir, names) in folders {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            if crate::util::interrupt::requested() {
+                return Err(interrupted());
+            }
+            let n = e.file_name();
+            let n = n.to_string_lossy();
+            let Some((target, ..)) = temp_fields(&n) else {
+                continue;
+            };
+            if !names.contains(target) {
+                continue;
+            }
+            let path = e.path();
+            if let Some(_held) = dead_temp(&path, &n, None) {
+                let _ = std::fs::remove_file(&path);
+            }
+        }
+    }
+    if crate::util::interrupt::requested() {
+        return Err(interrupted());
+    }
+    Ok(())
 }

@@ -1,11 +1,52 @@
-//! Progress on stderr (the only user of indicatif): the render's row bar, the batch's two bars and
-//! the report's bar. Each draws bars only where asked to (a terminal); otherwise the batch and the
-//! report print plain lines and the render prints nothing.
+//! What the commands print: stdout and stderr written without panicking ([`print_out`],
+//! [`print_err`]), and progress on stderr (the only user of indicatif): the render's row bar, the
+//! batch's two bars and the report's bar. Each draws bars only where asked to (a terminal);
+//! otherwise the batch and the report print plain lines and the render prints nothing.
+//!
+//! `print!`/`eprint!` panic when the write fails (a closed pipe, `> /dev/full`): exit code 101 and a
+//! backtrace. Every command writes through these two functions instead: a failed stdout is an error
+//! (exit code 1, naming standard output), a failed stderr is remembered ([`stderr_failed`]) and
+//! turns a success into exit code 1 at the end (there is nowhere to say more).
 
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
+
+use crate::error::{Error, Result};
+
+/// Writes `text` to stdout and flushes it. A failure (a closed pipe, a full disk) is an
+/// [`Error::Io`] on "standard output" (exit code 1).
+pub fn print_out(text: &str) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .map_err(|e| Error::io("standard output", e))
+}
+
+/// [`print_out`] of `line` and a line break.
+pub fn print_out_line(line: &str) -> Result<()> {
+    print_out(&format!("{line}\n"))
+}
+
+static STDERR_FAILED: AtomicBool = AtomicBool::new(false);
+
+/// Writes `line` and a line break to stderr. A failure is remembered for [`stderr_failed`].
+pub fn print_err(line: &str) {
+    let mut err = std::io::stderr().lock();
+    let ok = err
+        .write_all(line.as_bytes())
+        .and_then(|()| err.write_all(b"\n"))
+        .and_then(|()| err.flush());
+    if ok.is_err() {
+        STDERR_FAILED.store(true, Ordering::Relaxed);
+    }
+}
+
+/// Whether a write to stderr has failed in this process.
+pub fn stderr_failed() -> bool {
+    STDERR_FAILED.load(Ordering::Relaxed)
+}
 
 /// `bar` with the style `template` (a template indicatif rejects leaves its default style).
 fn styled(bar: ProgressBar, template: &str) -> ProgressBar {
@@ -86,7 +127,7 @@ impl BatchProgress {
             Some((multi, _, _)) => {
                 let _ = multi.println(format!("phongrt: {msg}"));
             }
-            None => eprintln!("phongrt: {msg}"),
+            None => print_err(&format!("phongrt: {msg}")),
         }
     }
 
@@ -166,7 +207,7 @@ impl ReportProgress {
     pub fn line(&self, s: String) {
         match &self.bar {
             Some(b) => b.println(s),
-            None => eprintln!("{s}"),
+            None => print_err(&s),
         }
     }
 

@@ -1,9 +1,12 @@
 //! `phongrt summary SHARDS... -o JOINED.json`: joins the summary.json files of a batch's shards
 //! (`summary.shard-K-of-N.json`, or one unsharded `summary.json`) into one summary: every item with its
 //! shard, counts over all of them, and the shards that are missing, have failed items or were
-//! interrupted. The files must be of one batch (same shard count, tiles and phongrt version) and name
-//! each shard once; otherwise it is an input error. The joined file is serde_json's pretty layout,
-//! keys in name order.
+//! interrupted. The files must be of one batch (same batch id, shard count, tiles and phongrt version)
+//! and name each shard once; otherwise it is an input error naming both files. The batch id is a hash
+//! of the whole batch's sorted item list and settings ([`crate::cmd::batch::batch_id`]): shards run
+//! after the scene list changed (even at an equal count), or shards of two batches, do not join. An
+//! output listed twice, or fewer items than the batch has, is incomplete. The joined file is
+//! serde_json's pretty layout, keys in name order.
 
 use std::path::{Path, PathBuf};
 
@@ -25,6 +28,8 @@ pub struct Joined {
     /// Items of the whole batch, as the shards' summaries state it, and items found.
     pub batch_items: Option<u64>,
     pub items: u64,
+    /// Outputs listed by more than one item (sorted, each once).
+    pub duplicated: Vec<String>,
     pub counts: Counts,
     pub json: String,
 }
@@ -35,6 +40,7 @@ impl Joined {
         self.missing.is_empty()
             && self.failed.is_empty()
             && self.interrupted.is_empty()
+            && self.duplicated.is_empty()
             && self.batch_items.is_none_or(|n| n == self.items)
     }
 
@@ -66,6 +72,9 @@ impl Joined {
         if let Some(n) = self.batch_items.filter(|&n| n != self.items) {
             s += &format!("; the batch has {n} items");
         }
+        if !self.duplicated.is_empty() {
+            s += &format!("; outputs listed twice: {}", self.duplicated.join(", "));
+        }
         for (what, v) in [
             ("missing shards", &self.missing),
             ("shards with failed items", &self.failed),
@@ -86,7 +95,9 @@ struct JoinedFile<'a> {
     shards: ShardsFound<'a>,
     tiles: &'a Option<String>,
     batch_items: Option<u64>,
+    batch_id: &'a Option<String>,
     counts: Counts,
+    duplicated: &'a [String],
     items: Vec<JoinedItem<'a>>,
     complete: bool,
 }
@@ -162,6 +173,14 @@ pub fn join_summaries(inputs: &[PathBuf]) -> Result<Joined> {
                 let (a, b) = (json_text(&s.tiles), json_text(&first.tiles));
                 return Err(differs("tiles", a, b));
             }
+            if s.batch_id != first.batch_id {
+                let (a, b) = (json_text(&s.batch_id), json_text(&first.batch_id));
+                return Err(differs(
+                    "batch id (another scene list or other settings)",
+                    a,
+                    b,
+                ));
+            }
             if s.phongrt_version != first.phongrt_version {
                 let (a, b) = (
                     json_text(&s.phongrt_version),
@@ -217,6 +236,12 @@ pub fn join_summaries(inputs: &[PathBuf]) -> Result<Joined> {
         .collect();
     items.sort_by(|a, b| (&a.item.output, a.shard).cmp(&(&b.item.output, b.shard)));
     let counts = Counts::of(items.iter().map(|it| it.item.status));
+    let mut duplicated: Vec<String> = items
+        .windows(2)
+        .filter(|w| w[0].item.output == w[1].item.output)
+        .map(|w| w[0].item.output.clone())
+        .collect();
+    duplicated.dedup();
     let mut joined = Joined {
         shard_count: count,
         present,
@@ -225,6 +250,7 @@ pub fn join_summaries(inputs: &[PathBuf]) -> Result<Joined> {
         interrupted,
         batch_items,
         items: items.len() as u64,
+        duplicated,
         counts,
         json: String::new(),
     };
@@ -239,7 +265,9 @@ pub fn join_summaries(inputs: &[PathBuf]) -> Result<Joined> {
         },
         tiles: &first.tiles,
         batch_items,
+        batch_id: &first.batch_id,
         counts,
+        duplicated: &joined.duplicated,
         items,
         complete: joined.complete(),
     };
@@ -266,7 +294,7 @@ pub fn run_summary(inputs: &[PathBuf], output: &Path) -> Result<()> {
         return Err(interrupted());
     }
     staged.commit()?;
-    println!("{}", joined.describe());
+    crate::util::ui::print_out_line(&joined.describe())?;
     if joined.complete() {
         Ok(())
     } else {

@@ -49,18 +49,32 @@ pub struct BatchOptions {
 
 pub use crate::util::hash::Fnv1a64;
 
+/// Hashes a list of overrides: their count, then each key and value as its own length-prefixed
+/// field, so that no two different lists (`--set 'a=1 b=2'` and `--set a=1 --set b=2`) run together.
+fn hash_overrides(h: &mut Fnv1a64, tag: &[u8], list: &crate::description::Overrides) {
+    h.field(tag);
+    let pairs: Vec<(&str, &str)> = list.pairs().collect();
+    h.field(&(pairs.len() as u64).to_le_bytes());
+    for (key, value) in pairs {
+        h.field(key.as_bytes());
+        h.field(value.as_bytes());
+    }
+}
+
 /// The hash that identifies a scene's output (see the module docs), as 16 hex digits.
-/// `listed` is the job-list line's overrides ([`Job::listed`]), `set` the command line's.
-pub fn job_hash(file: &SceneFile, listed: &str, set: &crate::description::Overrides) -> String {
+/// `listed` is the job-list line's overrides ([`Job::overrides`]), `set` the command line's; every
+/// key and value is a length-prefixed field of its own.
+pub fn job_hash(
+    file: &SceneFile,
+    listed: &crate::description::Overrides,
+    set: &crate::description::Overrides,
+) -> String {
     let mut h = Fnv1a64::default();
-    h.field(b"phongrt-batch-v1");
+    h.field(b"phongrt-batch-v2");
     h.field(env!("CARGO_PKG_VERSION").as_bytes());
     h.field(file.text.as_bytes());
-    h.field(listed.as_bytes());
-    if !set.is_empty() {
-        h.field(b"set");
-        h.field(set.canonical().as_bytes());
-    }
+    hash_overrides(&mut h, b"listed", listed);
+    hash_overrides(&mut h, b"set", set);
     use crate::util::limits::{Kind, read_regular};
     // Whether the file was there to hash.
     let mut hash_file = |tag: &[u8], name: &str, path: &Path, kind: Kind| -> bool {
@@ -107,13 +121,72 @@ pub struct Plan {
     pub items: Vec<Item>,
     /// Items in the whole batch (all shards).
     pub total: usize,
+    /// The whole batch's identity ([`batch_id`]), written into every shard's summary.
+    pub id: String,
 }
 
-/// Step 1: everything that can be checked before rendering (exit code 2 on error); creates OUTDIR
-/// and removes dead runs' temporary files of this shard's outputs and summaries.
-pub fn plan(opts: &BatchOptions) -> Result<Plan> {
-    crate::render::check_threads(opts.threads)?;
-    crate::util::outputs::prepare_outdir(&opts.outdir)?;
+/// A path as it names the same file in every spelling of a plain relative path (`./a/b` and `a/b`).
+fn plain_path(p: &Path) -> String {
+    let parts: Vec<String> = p
+        .components()
+        .filter(|c| !matches!(c, std::path::Component::CurDir))
+        .map(|c| c.as_os_str().to_string_lossy().into_owned())
+        .collect();
+    parts.join("/")
+}
+
+/// The identity of a batch, as 16 hex digits: FNV-1a 64 over length-prefixed fields: the phongrt
+/// version, the shard count, the `--tiles` grid, the command line's overrides, and the whole batch's
+/// items (all shards), sorted, each as its output name, tile, scene path and job-list overrides.
+/// Every shard of one batch computes the same id; a changed scene list (even at an equal count),
+/// other settings or another batch give another one.
+pub fn batch_id(jobs: &[Job], all: &[Item], opts: &BatchOptions) -> String {
+    let mut h = Fnv1a64::default();
+    h.field(b"phongrt-batch-id-v1");
+    h.field(env!("CARGO_PKG_VERSION").as_bytes());
+    h.field(&opts.shard.count.to_le_bytes());
+    h.field(opts.tiles.map(|g| g.to_string()).unwrap_or_default().as_bytes());
+    hash_overrides(&mut h, b"set", &opts.overrides);
+    let mut keys: Vec<(String, Option<(u32, u32)>, usize)> = all
+        .iter()
+        .map(|it| (plain_path(&it.output), it.tile, it.job))
+        .collect();
+    keys.sort();
+    h.field(&(keys.len() as u64).to_le_bytes());
+    for (output, tile, job) in keys {
+        h.field(output.as_bytes());
+        match tile {
+            Some((r, c)) => {
+                h.field(&r.to_le_bytes());
+                h.field(&c.to_le_bytes());
+            }
+            None => h.field(b"whole"),
+        }
+        h.field(plain_path(&jobs[job].scene).as_bytes());
+        hash_overrides(&mut h, b"listed", &jobs[job].overrides);
+    }
+    format!("{:016x}", h.0)
+}
+
+/// An output folder named like a file (`-o out.exr`) is almost always a mistake for `render -o`:
+/// refused unless the folder already exists.
+fn check_outdir_name(outdir: &Path) -> Result<()> {
+    let file_like = outdir.extension().is_some_and(|e| {
+        ["exr", "png", "json", "csv", "toml"]
+            .iter()
+            .any(|x| e.eq_ignore_ascii_case(x))
+    });
+    if file_like && !outdir.is_dir() {
+        return Err(Error::input(
+            outdir,
+            "batch writes a folder of outputs and this looks like a file name; give a folder (e.g. -o out), or create the folder first if that name is meant",
+        ));
+    }
+    Ok(())
+}
+
+/// The jobs and this shard's items, without touching OUTDIR.
+pub fn plan_items(opts: &BatchOptions) -> Result<Plan> {
     let jobs = collect_jobs(&opts.inputs)?;
     if jobs.is_empty() {
         return Err(Error::Usage(
@@ -122,14 +195,32 @@ pub fn plan(opts: &BatchOptions) -> Result<Plan> {
     }
     let all = expand(&jobs, opts.tiles)?;
     let total = all.len();
+    let id = batch_id(&jobs, &all, opts);
     let items = select_shard(all, opts.shard);
-    for item in &items {
-        crate::util::outputs::remove_stale_temps(&opts.outdir.join(&item.output));
-    }
-    for summary in summary_names(opts.shard) {
-        crate::util::outputs::remove_stale_temps(&opts.outdir.join(summary));
-    }
-    Ok(Plan { jobs, items, total })
+    Ok(Plan {
+        jobs,
+        items,
+        total,
+        id,
+    })
+}
+
+/// Step 1: everything that can be checked before rendering (exit code 2 on error); creates OUTDIR
+/// and removes dead runs' temporary files of this shard's outputs and summaries (each folder read
+/// once; a signal stops it, exit code 130).
+pub fn plan(opts: &BatchOptions) -> Result<Plan> {
+    crate::render::check_threads(opts.threads)?;
+    check_outdir_name(&opts.outdir)?;
+    crate::util::outputs::prepare_outdir(&opts.outdir)?;
+    let plan = plan_items(opts)?;
+    let mut outputs: Vec<PathBuf> = plan
+        .items
+        .iter()
+        .map(|item| opts.outdir.join(&item.output))
+        .collect();
+    outputs.extend(summary_names(opts.shard).iter().map(|n| opts.outdir.join(n)));
+    crate::util::outputs::remove_stale_temps_of(&outputs)?;
+    Ok(plan)
 }
 
 /// Step 2 for item `n` of the plan, without progress output: loads, checks, renders and writes it;
@@ -144,24 +235,57 @@ pub fn run_one(plan: &Plan, n: usize, opts: &BatchOptions) -> Record {
 /// summary.json and summary.csv (or their shard names).
 pub fn write_summary(
     opts: &BatchOptions,
+    plan: &Plan,
     records: Vec<Record>,
-    total: usize,
     interrupted: bool,
 ) -> Result<Summary> {
     let [json_name, csv_name] = summary_names(opts.shard);
     let json_path = opts.outdir.join(json_name);
     let csv_path = opts.outdir.join(csv_name);
-    let summary = Summary::new(records, opts.shard, opts.tiles, interrupted, total);
+    let summary = Summary {
+        batch_id: Some(plan.id.clone()),
+        ..Summary::new(records, opts.shard, opts.tiles, interrupted, plan.total)
+    };
     film::atomic_write(&json_path, |tmp| std::fs::write(tmp, summary.json()?))?;
     film::atomic_write(&csv_path, |tmp| std::fs::write(tmp, summary.csv()?))?;
     Ok(summary)
 }
 
+/// A word as a POSIX shell reads it back: as it is when it holds only safe characters, else in
+/// single quotes (a quote inside as `'\''`).
+fn shell_word(w: &str) -> String {
+    let safe = !w.is_empty()
+        && w
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "_-+./=:,@%".contains(c));
+    if safe {
+        w.to_string()
+    } else {
+        format!("'{}'", w.replace('\'', "'\\''"))
+    }
+}
+
+/// The command that resumes this batch: this process's own command line, with `--skip-existing`
+/// added when it is not there.
+fn resume_command() -> String {
+    let mut words: Vec<String> = std::env::args_os()
+        .map(|a| a.to_string_lossy().into_owned())
+        .collect();
+    if !words.iter().any(|w| w == "--skip-existing") {
+        words.push("--skip-existing".into());
+    }
+    let words: Vec<String> = words.iter().map(|w| shell_word(w)).collect();
+    words.join(" ")
+}
+
 /// Runs a batch. `Ok(())` when every item was rendered or skipped.
 pub fn run_batch(opts: &BatchOptions) -> Result<()> {
-    // 1. Everything that can be checked before rendering (exit code 2 on error).
-    let Plan { jobs, items, total } = plan(opts)?;
+    // 1. Everything that can be checked before rendering (exit code 2 on error). A signal during
+    // the stale scan stops it.
     crate::util::interrupt::install();
+    let plan = plan(opts)?;
+    let (jobs, items) = (&plan.jobs, &plan.items);
+    let total = plan.total;
 
     // 2. Render, one item after another.
     let ui = BatchProgress::new(std::io::stderr().is_terminal(), items.len() as u64);
@@ -188,22 +312,30 @@ pub fn run_batch(opts: &BatchOptions) -> Result<()> {
     }
     ui.finish();
     let interrupted = crate::util::interrupt::requested();
-    if interrupted {
-        ui.line("interrupted: stopped cleanly; finished outputs are complete, nothing partial was written");
-    }
 
-    // 3. Summary.
-    print!("{}", table(&records));
-    let summary = write_summary(opts, records, total, interrupted)?;
+    // 3. Summary: the files first (a failing stdout must not lose them), then the table (of the
+    // items that started, when interrupted: the rest are counted).
+    let shown: Vec<Record> = records
+        .iter()
+        .filter(|r| !interrupted || r.status != Status::NotStarted)
+        .cloned()
+        .collect();
+    let summary = write_summary(opts, &plan, records, interrupted)?;
     let csv_path = opts.outdir.join(&summary_names(opts.shard)[1]);
+    let printed = crate::util::ui::print_out(&table(&shown));
 
     let c = &summary.counts;
     let (failed, done, all) = (c.failed, c.rendered + c.skipped, summary.items.len());
     if interrupted {
         return Err(Error::Batch {
             msg: format!(
-                "interrupted: {done} of {all} items finished, {failed} failed; see {}",
-                csv_path.display()
+                "interrupted: stopped cleanly, nothing partial was written; {done} of {all} items finished ({} rendered, {} skipped, {failed} failed), {} interrupted, {} not started; see {}\nphongrt: resume with: {}",
+                c.rendered,
+                c.skipped,
+                c.interrupted,
+                c.not_started,
+                csv_path.display(),
+                resume_command()
             ),
             code: 130,
         });
@@ -214,7 +346,7 @@ pub fn run_batch(opts: &BatchOptions) -> Result<()> {
             code: 1,
         });
     }
-    Ok(())
+    printed
 }
 
 /// Loads, checks, renders and writes one item; every failure ends up in the record.
@@ -249,7 +381,7 @@ fn render_item(
     rec.width = Some(w);
     rec.height = Some(h);
     rec.samples = Some(spp);
-    let hash = job_hash(&file, &job.listed, &opts.overrides);
+    let hash = job_hash(&file, &job.overrides, &opts.overrides);
     rec.hash = Some(hash.clone());
 
     // The region and the header.

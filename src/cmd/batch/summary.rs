@@ -270,6 +270,11 @@ pub struct Summary {
     pub shard: Shard,
     #[serde(default)]
     pub batch_items: Option<u64>,
+    /// Which batch this is: a hash of the whole batch's sorted item list and its settings
+    /// ([`crate::cmd::batch::batch_id`]), the same in every shard of one batch. `phongrt summary`
+    /// refuses to join summaries whose ids differ.
+    #[serde(default)]
+    pub batch_id: Option<String>,
     /// The `--tiles` grid, `RxC`.
     #[serde(default)]
     pub tiles: Option<String>,
@@ -292,6 +297,7 @@ impl Summary {
             phongrt_version: Some(env!("CARGO_PKG_VERSION").to_string()),
             shard,
             batch_items: Some(batch_items as u64),
+            batch_id: None,
             tiles: tiles.map(|g| g.to_string()),
             interrupted,
             counts: Counts::of(items.iter().map(|r| r.status)),
@@ -545,6 +551,7 @@ mod tests {
             "\",\n",
             "  \"shard\": {\"index\": 1, \"count\": 2},\n",
             "  \"batch_items\": 4,\n",
+            "  \"batch_id\": null,\n",
             "  \"tiles\": \"1x2\",\n",
             "  \"interrupted\": true,\n",
             "  \"counts\": {\"rendered\": 1, \"skipped\": 0, \"failed\": 0, \"interrupted\": 0, \"not-started\": 1},\n",

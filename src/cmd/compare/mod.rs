@@ -263,23 +263,23 @@ pub fn run(opts: &CompareOptions) -> Result<()> {
         s.commit()?;
     }
     if opts.json {
-        println!(
+        crate::util::ui::print_out_line(&format!(
             "{}",
             serde_json::to_string_pretty(&report).expect("a report serialises")
-        );
+        ))?;
     } else {
-        print!("{}", text(&report));
+        crate::util::ui::print_out(&text(&report))?;
     }
     for c in report
         .checks
         .iter()
         .filter(|c| c.kind == "warn" && c.triggered)
     {
-        eprintln!(
+        crate::util::ui::print_err(&format!(
             "phongrt: warning: compare: {} (value {})",
             c.check,
             num(c.value)
-        );
+        ));
     }
     if failed {
         let which: Vec<String> = report

@@ -32,13 +32,12 @@ pub fn run(
         }
         None => None,
     };
-    if as_json {
-        print!("{}", json(&e));
-    } else {
-        print!("{}", text(&e, scene_path));
-    }
     if let Some(s) = staged {
         s.commit()?;
     }
-    Ok(())
+    if as_json {
+        crate::util::ui::print_out(&json(&e))
+    } else {
+        crate::util::ui::print_out(&text(&e, scene_path))
+    }
 }

@@ -317,12 +317,12 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
         s.commit()?;
     }
     created.keep();
-    print!("{md}");
-    eprintln!(
+    crate::util::ui::print_out(&md)?;
+    crate::util::ui::print_err(&format!(
         "phongrt report: wrote {}, {} and {}",
         md_path.display(),
         csv_path.display(),
         png_path.display()
-    );
+    ));
     Ok(())
 }

@@ -124,7 +124,7 @@ impl GltfFile {
     /// Prints the file's warnings (`phongrt: warning: FILE: ...`) to stderr.
     pub fn warn(&self) {
         for w in &self.warnings {
-            eprintln!("phongrt: warning: {}: {w}", self.path.display());
+            crate::util::ui::print_err(&format!("phongrt: warning: {}: {w}", self.path.display()));
         }
     }
 
