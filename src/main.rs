@@ -6,7 +6,16 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     exit_1_on_abort();
-    let cli = phongrt::cmd::Cli::parse();
+    let cli = match phongrt::cmd::Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            if let Some(msg) = other_tools_flag(&e) {
+                phongrt::util::ui::print_err(&format!("phongrt: error: {msg}"));
+                return ExitCode::from(2);
+            }
+            e.exit()
+        }
+    };
     // A bad PHONGRT_KERNEL is bad input: say so before any work (the library would panic on it).
     // The same for the developer switch PHONGRT_BVH.
     let env_checks = [
@@ -34,6 +43,32 @@ fn main() -> ExitCode {
             ExitCode::from(e.exit_code())
         }
     }
+}
+
+/// Flags other renderers use, and phongrt's word for them.
+const OTHER_TOOLS_FLAGS: [(&str, &str); 5] = [
+    ("--spp", "--samples"),
+    ("--samples-per-pixel", "--samples"),
+    ("--resolution", "--size"),
+    ("--res", "--size"),
+    ("--out", "--output"),
+];
+
+/// clap's message for an unknown flag that another renderer would take (`--spp`) suggests passing it
+/// as a value (`-- --spp`), which is never what is meant: say phongrt's name for it instead.
+fn other_tools_flag(e: &clap::Error) -> Option<String> {
+    use clap::error::{ContextKind, ContextValue, ErrorKind};
+    if e.kind() != ErrorKind::UnknownArgument {
+        return None;
+    }
+    let Some(ContextValue::String(arg)) = e.get(ContextKind::InvalidArg) else {
+        return None;
+    };
+    let flag = arg.split('=').next().unwrap_or(arg);
+    let (_, ours) = OTHER_TOOLS_FLAGS.iter().find(|(theirs, _)| *theirs == flag)?;
+    Some(format!(
+        "unexpected argument '{arg}'; did you mean {ours}? (see phongrt help)"
+    ))
 }
 
 /// The last line of defence behind the up-front memory estimates (`limits.rs`): an allocation that

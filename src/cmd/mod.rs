@@ -645,6 +645,7 @@ fn render_command(
     // SIGINT, SIGTERM and SIGHUP stop the render between rows and before any output is committed.
     crate::util::interrupt::install();
     // 1. Load and compile (all input errors surface here, before anything is written).
+    crate::cmd::batch::joblist::refuse_job_list_as_scene(scene_path, "render")?;
     let scene = Scene::load_with(scene_path, overrides)?;
     let aovs = Aov::parse_list(aov_args.iter().map(String::as_str), scene.lights.len())
         .map_err(|m| Error::Usage(format!("--aov: {m}")))?;
@@ -665,10 +666,12 @@ fn render_command(
     let output = output
         .or_else(|| scene.image.output.clone())
         .ok_or_else(|| {
-            Error::input(
-                scene_path,
-                "no output file: pass -o OUT.exr or set [image] output",
-            )
+            let why = if png.is_some() {
+                "no output file: the render's output is the HDR float EXR and --png is only an 8-bit preview of it; pass -o OUT.exr as well (or set [image] output)"
+            } else {
+                "no output file: pass -o OUT.exr or set [image] output"
+            };
+            Error::input(scene_path, why)
         })?;
     check_output(&output, "exr")?;
     if let Some((p, _)) = &png {

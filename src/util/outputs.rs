@@ -65,9 +65,20 @@ pub fn check_output(path: &Path, ext: &str) -> Result<()> {
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case(ext));
     if !ok {
+        let preview = ext == "exr"
+            && path.extension().is_some_and(|e| {
+                ["png", "jpg", "jpeg"]
+                    .iter()
+                    .any(|x| e.eq_ignore_ascii_case(x))
+            });
+        let why = if preview {
+            " (the output is HDR float radiance, which an 8-bit image cannot hold; give -o OUT.exr and add --png for a preview)"
+        } else {
+            ""
+        };
         return Err(Error::input(
             path,
-            format!("output file must end in .{ext}"),
+            format!("output file must end in .{ext}{why}"),
         ));
     }
     let dir = folder_of(path);

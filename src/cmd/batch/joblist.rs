@@ -57,6 +57,26 @@ pub fn is_scene_path(p: &Path) -> bool {
     })
 }
 
+/// A job list given where one scene is expected (`phongrt render LIST`): an input error that says
+/// what the file is and which command reads it. A file with a scene's extension, or that does not
+/// read as a job list of at least one scene, passes (the scene reader then says what is wrong).
+pub fn refuse_job_list_as_scene(path: &Path, command: &str) -> Result<()> {
+    if is_scene_path(path) || !path.is_file() {
+        return Ok(());
+    }
+    match read_job_list(path) {
+        Ok(jobs) if !jobs.is_empty() => Err(Error::input(
+            path,
+            format!(
+                "this is a job list ({} scenes), not a scene: use `phongrt batch {} -o OUTDIR` to render it ({command} takes one scene file: .toml, .gltf or .glb)",
+                jobs.len(),
+                path.display()
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
 /// The settings a line may give besides `output`, in the order [`Job::listed`] writes them, with the
 /// description key each stands for.
 const SETTINGS: [(&str, &str); 5] = [
