@@ -122,43 +122,96 @@ fn assert_same_images(
 // Slurm
 // ---------------------------------------------------------------------------------------------------
 
-/// The daemons of the local cluster that are up (`local-cluster.sh --running`).
-fn slurm_daemons_up() -> Vec<String> {
-    Command::new(repo().join("deploy/slurm/local-cluster.sh"))
-        .arg("--running")
-        .output()
-        .map(|o| {
-            String::from_utf8_lossy(&o.stdout)
-                .lines()
-                .map(str::to_string)
-                .collect()
-        })
-        .unwrap_or_default()
+/// The test's private cluster: its state folder (slurm.conf, munge key and socket, pid files, spool,
+/// logs) and ports, so that it never touches the machine's /etc/slurm, /etc/munge or a cluster that
+/// runs there.
+struct Private {
+    dir: PathBuf,
+    ports: String,
 }
 
-/// The daemons [`start_slurm`] started; dropped (at the test's end, or when it panics), it stops
-/// them again, leaving running only what ran before the test.
-struct SlurmStarted(Vec<String>);
+impl Private {
+    /// `local-cluster.sh` for this cluster.
+    fn script(&self) -> Command {
+        let mut c = Command::new(repo().join("deploy/slurm/local-cluster.sh"));
+        c.env("LOCAL_SLURM_DIR", &self.dir)
+            .env("LOCAL_SLURM_PORTS", &self.ports)
+            .env("LOCAL_SLURM_INSTALL", "0");
+        c
+    }
+
+    /// A Slurm client command (sbatch, squeue, scancel) talking to this cluster.
+    fn client(&self, program: &str) -> Command {
+        let mut c = Command::new(program);
+        c.env("SLURM_CONF", self.dir.join("slurm.conf"));
+        c
+    }
+
+    /// The daemons that are up (`local-cluster.sh --running`).
+    fn daemons_up(&self) -> Vec<String> {
+        self.script()
+            .arg("--running")
+            .output()
+            .map(|o| {
+                String::from_utf8_lossy(&o.stdout)
+                    .lines()
+                    .map(str::to_string)
+                    .collect()
+            })
+            .unwrap_or_default()
+    }
+}
+
+/// The private cluster [`start_slurm`] started; dropped (at the test's end, or when it panics), it
+/// stops every daemon of it again.
+struct SlurmStarted(Private);
 
 impl Drop for SlurmStarted {
     fn drop(&mut self) {
-        if self.0.is_empty() {
-            return;
-        }
-        let stopped = Command::new(repo().join("deploy/slurm/local-cluster.sh"))
-            .arg("--stop")
-            .args(&self.0)
-            .output();
-        match stopped {
+        match self.0.script().arg("--stop").output() {
             Ok(o) if o.status.success() => {}
-            other => eprintln!("could not stop {:?}: {other:?}", self.0),
+            other => eprintln!("could not stop the cluster in {}: {other:?}", self.0.dir.display()),
         }
     }
 }
 
-/// Starts the local cluster, or says why it cannot (then the test is skipped, or fails where
-/// PHONGRT_REQUIRE_SLURM is set). The guard stops what it started.
-fn start_slurm() -> Result<SlurmStarted, String> {
+/// Two TCP ports on 127.0.0.1 that nothing listens on now (the kernel's choice).
+fn free_ports() -> (u16, u16) {
+    let a = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let b = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    (a.local_addr().unwrap().port(), b.local_addr().unwrap().port())
+}
+
+/// The machine's Slurm and munge configuration: every file below /etc/slurm and /etc/munge with its
+/// FNV-1a 64 hash, mode and size (absent files are absent).
+fn machine_config() -> BTreeMap<String, (u64, u32, u64)> {
+    use std::os::unix::fs::MetadataExt;
+    let mut out = BTreeMap::new();
+    let mut stack = vec![PathBuf::from("/etc/slurm"), PathBuf::from("/etc/munge")];
+    while let Some(d) = stack.pop() {
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let p = e.path();
+            let Ok(m) = std::fs::symlink_metadata(&p) else {
+                continue;
+            };
+            if m.is_dir() {
+                stack.push(p);
+                continue;
+            }
+            let mut h = phongrt::util::hash::Fnv1a64::default();
+            h.bytes(&std::fs::read(&p).unwrap_or_default());
+            out.insert(p.display().to_string(), (h.0, m.mode(), m.len()));
+        }
+    }
+    out
+}
+
+/// Starts the test's private cluster in `dir`, or says why it cannot (then the test is skipped, or
+/// fails where PHONGRT_REQUIRE_SLURM is set). The guard stops it.
+fn start_slurm(dir: &Path) -> Result<SlurmStarted, String> {
     let uid = Command::new("id")
         .arg("-u")
         .output()
@@ -186,17 +239,16 @@ fn start_slurm() -> Result<SlurmStarted, String> {
             ));
         }
     }
-    let before = slurm_daemons_up();
-    let o = Command::new(repo().join("deploy/slurm/local-cluster.sh"))
-        .env("LOCAL_SLURM_INSTALL", "0")
+    let (a, b) = free_ports();
+    let cluster = Private {
+        dir: dir.to_path_buf(),
+        ports: format!("{a} {b}"),
+    };
+    let o = cluster
+        .script()
         .output()
         .map_err(|e| format!("cannot run local-cluster.sh: {e}"))?;
-    let started = SlurmStarted(
-        slurm_daemons_up()
-            .into_iter()
-            .filter(|d| !before.contains(d))
-            .collect(),
-    );
+    let started = SlurmStarted(cluster);
     if !o.status.success() {
         return Err(format!("local-cluster.sh failed: {}", show(&o)));
     }
@@ -204,8 +256,8 @@ fn start_slurm() -> Result<SlurmStarted, String> {
 }
 
 /// sbatch with the array script's environment; logs go to `dir`.
-fn sbatch(dir: &Path, env: &[(&str, String)], args: &[&str]) -> Command {
-    let mut c = Command::new("sbatch");
+fn sbatch(cluster: &Private, dir: &Path, env: &[(&str, String)], args: &[&str]) -> Command {
+    let mut c = cluster.client("sbatch");
     c.current_dir(dir)
         .env("PHONGRT", bin())
         .envs(env.iter().map(|(k, v)| (*k, v.as_str())))
@@ -215,10 +267,10 @@ fn sbatch(dir: &Path, env: &[(&str, String)], args: &[&str]) -> Command {
 }
 
 /// Waits until squeue lists no job matching `args` (e.g. `-j 12` or `-n name`).
-fn wait_gone(args: &[&str], limit: Duration) {
+fn wait_gone(cluster: &Private, args: &[&str], limit: Duration) {
     let start = Instant::now();
     loop {
-        let o = run(Command::new("squeue").arg("-h").args(args));
+        let o = run(cluster.client("squeue").arg("-h").args(args));
         if o.status.success() && o.stdout.iter().all(u8::is_ascii_whitespace) {
             return;
         }
@@ -253,7 +305,9 @@ fn summary(out: &Path, join: &Path) -> (Output, serde_json::Value) {
 
 #[test]
 fn slurm_array_equals_local_batch_and_resumes_after_scancel() {
-    let _cluster = match start_slurm() {
+    let machine_before = machine_config();
+    let dir = TestDir::new("slurm");
+    let guard = match start_slurm(&dir.join("cluster")) {
         Ok(started) => started,
         Err(why) => {
             assert!(
@@ -264,7 +318,13 @@ fn slurm_array_equals_local_batch_and_resumes_after_scancel() {
             return;
         }
     };
-    let dir = TestDir::new("slurm");
+    let cluster = &guard.0;
+    assert_eq!(
+        cluster.daemons_up(),
+        ["slurmd", "slurmctld", "munged"],
+        "local-cluster.sh --running"
+    );
+    local_cluster_refuses_and_reports(cluster, &dir);
     let name = format!("phongrt-test-{}", std::process::id());
     let scenes = repo().join("scenes");
     // The large tiled scene: bunny-plane (1920x1080, 69k triangles) with 4 samples per pixel.
@@ -296,6 +356,7 @@ fn slurm_array_equals_local_batch_and_resumes_after_scancel() {
         ("OUTDIR", out_scenes.display().to_string()),
     ];
     ok(run(&mut sbatch(
+        cluster,
         &dir.path,
         &env,
         &[
@@ -320,6 +381,7 @@ fn slurm_array_equals_local_batch_and_resumes_after_scancel() {
     ];
     let job = format!("{name}-big");
     let o = ok(run(&mut sbatch(
+        cluster,
         &dir.path,
         &env,
         &["--parsable", "--array=0-2", &format!("--job-name={job}")],
@@ -339,10 +401,10 @@ fn slurm_array_equals_local_batch_and_resumes_after_scancel() {
         );
         std::thread::sleep(Duration::from_millis(20));
     }
-    ok(run(Command::new("scancel").arg(format!("{id}_1"))));
-    wait_gone(&["-j", &id], Duration::from_secs(300));
+    ok(run(cluster.client("scancel").arg(format!("{id}_1"))));
+    wait_gone(cluster, &["-j", &id], Duration::from_secs(300));
     // The merge job depends on every task succeeding: Slurm cancels it (kill-on-invalid-dep).
-    wait_gone(&["-n", &format!("{job}-merge")], Duration::from_secs(60));
+    wait_gone(cluster, &["-n", &format!("{job}-merge")], Duration::from_secs(60));
     assert!(
         !out_big.join("big.exr").exists(),
         "merged despite the cancel"
@@ -380,11 +442,12 @@ fn slurm_array_equals_local_batch_and_resumes_after_scancel() {
 
     // 4. Resubmitted as is: --skip-existing renders only the missing tiles, the merge job joins them.
     ok(run(&mut sbatch(
+        cluster,
         &dir.path,
         &env,
         &["--wait", "--array=0-2", &format!("--job-name={job}")],
     )));
-    wait_gone(&["-n", &format!("{job}-merge")], Duration::from_secs(120));
+    wait_gone(cluster, &["-n", &format!("{job}-merge")], Duration::from_secs(120));
     let (o, joined) = summary(&out_big, &dir.join("big-all.json"));
     assert!(o.status.success(), "{}", show(&o));
     assert_eq!(
@@ -408,6 +471,81 @@ fn slurm_array_equals_local_batch_and_resumes_after_scancel() {
         &merged,
         "tiled array, cancelled and resumed, merged",
     );
+
+    // 5. Stopped, the machine is as it was: no daemon of the test left, /etc/slurm and /etc/munge
+    //    byte for byte (and mode) as before.
+    let state = cluster.dir.clone();
+    let ports = cluster.ports.clone();
+    drop(guard);
+    let after = Private { dir: state, ports };
+    assert!(after.daemons_up().is_empty(), "{:?}", after.daemons_up());
+    assert_eq!(
+        machine_config(),
+        machine_before,
+        "the test changed /etc/slurm or /etc/munge"
+    );
+}
+
+/// local-cluster.sh's own contract, around the running private `cluster`: `--help` is help; a second
+/// cluster on the same ports is refused (a cluster it did not start runs there) and starts nothing;
+/// a daemon that dies at once after its start is reported, not called "up".
+fn local_cluster_refuses_and_reports(cluster: &Private, dir: &TestDir) {
+    let script = repo().join("deploy/slurm/local-cluster.sh");
+    let o = run(Command::new(&script).arg("--help"));
+    assert!(o.status.success(), "{}", show(&o));
+    let help = String::from_utf8_lossy(&o.stdout);
+    assert!(help.contains("--stop") && help.contains("LOCAL_SLURM_DIR"), "{help}");
+    let o = run(Command::new(&script).arg("--start-please"));
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+
+    // Someone else's cluster on the ports: refused, nothing started or written for it.
+    let other = Private {
+        dir: dir.join("other"),
+        ports: cluster.ports.clone(),
+    };
+    let o = run(&mut other.script());
+    assert_eq!(o.status.code(), Some(1), "{}", show(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("refusing to take it over"),
+        "{}",
+        show(&o)
+    );
+    assert!(other.daemons_up().is_empty());
+    assert!(!other.dir.join("slurm.conf").exists());
+    assert_eq!(cluster.daemons_up(), ["slurmd", "slurmctld", "munged"]);
+
+    // A slurmd that registers and dies at once (a wrapper kills it right after its start).
+    let shim = dir.mkdir("shim");
+    let real = String::from_utf8_lossy(&run(Command::new("sh").args(["-c", "command -v slurmd"])).stdout)
+        .trim()
+        .to_string();
+    let wrapper = format!(
+        "#!/bin/sh\nif [ \"$1\" = -C ]; then exec {real} \"$@\"; fi\n{real} \"$@\" || exit $?\nsleep 1\nkill -9 \"$(cat \"$LOCAL_SLURM_DIR/run/slurmd.pid\")\"\n"
+    );
+    let path = dir.write("shim/slurmd", wrapper);
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let (a, b) = free_ports();
+    let dying = Private {
+        dir: dir.join("dying"),
+        ports: format!("{a} {b}"),
+    };
+    let path_var = format!(
+        "{}:{}",
+        shim.display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    let o = run(dying.script().env("PATH", &path_var));
+    let stopped = run(dying.script().arg("--stop"));
+    assert!(stopped.status.success(), "{}", show(&stopped));
+    assert_eq!(o.status.code(), Some(1), "{}", show(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("slurmd is not running") && !err.contains("up: node"),
+        "{}",
+        show(&o)
+    );
+    assert!(dying.daemons_up().is_empty());
 }
 
 // ---------------------------------------------------------------------------------------------------
