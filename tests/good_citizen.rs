@@ -633,3 +633,57 @@ fn docs_install_the_tested_dependency_versions() {
     }
     assert!(found > 0, "the README says how to install");
 }
+
+/// What the README's tour and the docs' examples write (every `-o` / `--png` / `--figure` of a
+/// `$ phongrt` line) and the Slurm array's task logs, at the top of a clone, are ignored by git.
+#[test]
+fn tour_outputs_and_task_logs_are_ignored() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let git = Command::new("git")
+        .args(["rev-parse", "--show-toplevel"])
+        .current_dir(root)
+        .output();
+    match git {
+        Ok(o) if o.status.success() => {}
+        _ => {
+            common::skip("tour_outputs_and_task_logs_are_ignored", "not a git checkout");
+            return;
+        }
+    }
+    let mut names = vec![
+        "phongrt-array-1234_0.out".to_string(),
+        "phongrt-array-merge-1235.out".to_string(),
+    ];
+    let mut docs = vec![root.join("README.md")];
+    for e in std::fs::read_dir(root.join("docs")).unwrap().flatten() {
+        if e.path().extension().is_some_and(|x| x == "md") {
+            docs.push(e.path());
+        }
+    }
+    for f in &docs {
+        for line in std::fs::read_to_string(f).unwrap().lines() {
+            let Some(cmd) = line.strip_prefix("$ phongrt ") else {
+                continue;
+            };
+            let words: Vec<&str> = cmd.split_whitespace().collect();
+            for w in words.windows(2) {
+                if ["-o", "--png", "--figure"].contains(&w[0]) {
+                    names.push(w[1].trim_end_matches('/').to_string());
+                }
+            }
+        }
+    }
+    assert!(names.len() > 10, "{names:?}");
+    for name in &names {
+        let o = Command::new("git")
+            .args(["check-ignore", "-q", "--no-index", name])
+            .current_dir(root)
+            .output()
+            .unwrap();
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{name}, written at the top of a clone, is not in .gitignore"
+        );
+    }
+}
