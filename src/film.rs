@@ -365,7 +365,8 @@ pub struct Staged {
 
 impl Staged {
     fn write(path: &Path, write: impl FnOnce(&Path) -> std::io::Result<()>) -> Result<Staged> {
-        let (tmp, owner) = crate::util::outputs::create_temp(path).map_err(|e| Error::io(path, e))?;
+        let (tmp, owner) =
+            crate::util::outputs::create_temp(path).map_err(|e| Error::io(path, e))?;
         let staged = Staged {
             tmp,
             path: path.to_path_buf(),

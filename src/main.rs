@@ -65,7 +65,9 @@ fn other_tools_flag(e: &clap::Error) -> Option<String> {
         return None;
     };
     let flag = arg.split('=').next().unwrap_or(arg);
-    let (_, ours) = OTHER_TOOLS_FLAGS.iter().find(|(theirs, _)| *theirs == flag)?;
+    let (_, ours) = OTHER_TOOLS_FLAGS
+        .iter()
+        .find(|(theirs, _)| *theirs == flag)?;
     Some(format!(
         "unexpected argument '{arg}'; did you mean {ours}? (see phongrt help)"
     ))

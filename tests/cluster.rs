@@ -170,7 +170,10 @@ impl Drop for SlurmStarted {
     fn drop(&mut self) {
         match self.0.script().arg("--stop").output() {
             Ok(o) if o.status.success() => {}
-            other => eprintln!("could not stop the cluster in {}: {other:?}", self.0.dir.display()),
+            other => eprintln!(
+                "could not stop the cluster in {}: {other:?}",
+                self.0.dir.display()
+            ),
         }
     }
 }
@@ -179,7 +182,10 @@ impl Drop for SlurmStarted {
 fn free_ports() -> (u16, u16) {
     let a = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let b = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-    (a.local_addr().unwrap().port(), b.local_addr().unwrap().port())
+    (
+        a.local_addr().unwrap().port(),
+        b.local_addr().unwrap().port(),
+    )
 }
 
 /// The machine's Slurm and munge configuration: every file below /etc/slurm and /etc/munge with its
@@ -404,7 +410,11 @@ fn slurm_array_equals_local_batch_and_resumes_after_scancel() {
     ok(run(cluster.client("scancel").arg(format!("{id}_1"))));
     wait_gone(cluster, &["-j", &id], Duration::from_secs(300));
     // The merge job depends on every task succeeding: Slurm cancels it (kill-on-invalid-dep).
-    wait_gone(cluster, &["-n", &format!("{job}-merge")], Duration::from_secs(60));
+    wait_gone(
+        cluster,
+        &["-n", &format!("{job}-merge")],
+        Duration::from_secs(60),
+    );
     assert!(
         !out_big.join("big.exr").exists(),
         "merged despite the cancel"
@@ -447,7 +457,11 @@ fn slurm_array_equals_local_batch_and_resumes_after_scancel() {
         &env,
         &["--wait", "--array=0-2", &format!("--job-name={job}")],
     )));
-    wait_gone(cluster, &["-n", &format!("{job}-merge")], Duration::from_secs(120));
+    wait_gone(
+        cluster,
+        &["-n", &format!("{job}-merge")],
+        Duration::from_secs(120),
+    );
     let (o, joined) = summary(&out_big, &dir.join("big-all.json"));
     assert!(o.status.success(), "{}", show(&o));
     assert_eq!(
@@ -494,7 +508,10 @@ fn local_cluster_refuses_and_reports(cluster: &Private, dir: &TestDir) {
     let o = run(Command::new(&script).arg("--help"));
     assert!(o.status.success(), "{}", show(&o));
     let help = String::from_utf8_lossy(&o.stdout);
-    assert!(help.contains("--stop") && help.contains("LOCAL_SLURM_DIR"), "{help}");
+    assert!(
+        help.contains("--stop") && help.contains("LOCAL_SLURM_DIR"),
+        "{help}"
+    );
     let o = run(Command::new(&script).arg("--start-please"));
     assert_eq!(o.status.code(), Some(2), "{}", show(&o));
 
@@ -516,9 +533,10 @@ fn local_cluster_refuses_and_reports(cluster: &Private, dir: &TestDir) {
 
     // A slurmd that registers and dies at once (a wrapper kills it right after its start).
     let shim = dir.mkdir("shim");
-    let real = String::from_utf8_lossy(&run(Command::new("sh").args(["-c", "command -v slurmd"])).stdout)
-        .trim()
-        .to_string();
+    let real =
+        String::from_utf8_lossy(&run(Command::new("sh").args(["-c", "command -v slurmd"])).stdout)
+            .trim()
+            .to_string();
     let wrapper = format!(
         "#!/bin/sh\nif [ \"$1\" = -C ]; then exec {real} \"$@\"; fi\n{real} \"$@\" || exit $?\nsleep 1\nkill -9 \"$(cat \"$LOCAL_SLURM_DIR/run/slurmd.pid\")\"\n"
     );

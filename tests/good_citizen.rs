@@ -134,7 +134,10 @@ fn summary_joins_only_one_batch_with_every_item_once() {
     // The same scenes under other settings.
     shard("sc", "set", 1, &["--samples", "2"]);
     // Legacy summaries (no batch id): one output in both shards, and a short one.
-    dir.write("legacy/dup-0.json", legacy_shard(0, 2, 3, &["a.exr", "c.exr"]));
+    dir.write(
+        "legacy/dup-0.json",
+        legacy_shard(0, 2, 3, &["a.exr", "c.exr"]),
+    );
     dir.write("legacy/dup-1.json", legacy_shard(1, 2, 3, &["a.exr"]));
     dir.write("legacy/short-0.json", legacy_shard(0, 2, 3, &["a.exr"]));
     dir.write("legacy/short-1.json", legacy_shard(1, 2, 3, &["b.exr"]));
@@ -250,12 +253,32 @@ fn write_errors_on_stdout_and_stderr_are_exit_1_not_panics() {
     ok(phongrt(&dir.path, &["batch", "sc", "-o", "done"]));
     // Each command, and the files it must have written even when its stdout fails.
     let commands: [(&str, Vec<&str>, &[&str]); 6] = [
-        ("batch", vec!["batch", "sc", "-o", "out"], &["out/summary.json", "out/summary.csv"]),
+        (
+            "batch",
+            vec!["batch", "sc", "-o", "out"],
+            &["out/summary.json", "out/summary.csv"],
+        ),
         ("diff", vec!["diff", "a.exr", "b.exr"], &[]),
-        ("explain", vec!["explain", "sc/a.toml", "--pixel", "4,4"], &[]),
-        ("summary", vec!["summary", "done/summary.json", "-o", "joined.json"], &["joined.json"]),
-        ("report", vec!["report", "sc/a.toml", "-o", "rep"], &["rep/report.md"]),
-        ("render", vec!["render", "sc/a.toml", "-o", "r.exr"], &["r.exr"]),
+        (
+            "explain",
+            vec!["explain", "sc/a.toml", "--pixel", "4,4"],
+            &[],
+        ),
+        (
+            "summary",
+            vec!["summary", "done/summary.json", "-o", "joined.json"],
+            &["joined.json"],
+        ),
+        (
+            "report",
+            vec!["report", "sc/a.toml", "-o", "rep"],
+            &["rep/report.md"],
+        ),
+        (
+            "render",
+            vec!["render", "sc/a.toml", "-o", "r.exr"],
+            &["r.exr"],
+        ),
     ];
     for (name, args, files) in &commands {
         // A normal run: what it prints where.
@@ -327,12 +350,19 @@ fn skip_existing_tells_one_set_with_a_space_from_two_sets() {
         args.extend_from_slice(second);
         ok(phongrt(&dir.path, &args));
         let summary = dir.join(&out).join("summary.json");
-        assert_eq!(status(&summary, "s.exr"), *want, "case {i}: {first:?} then {second:?}");
+        assert_eq!(
+            status(&summary, "s.exr"),
+            *want,
+            "case {i}: {first:?} then {second:?}"
+        );
         let v = json(&summary);
         assert_eq!(v["items"][0]["samples"], *spp, "case {i}");
         // The file on disk is the render the summary describes.
         let data = phongrt::film::read_exr(&dir.join(&out).join("s.exr")).unwrap();
-        let hash = data.attributes.iter().find(|(k, _)| k == "phongrt.batch.hash");
+        let hash = data
+            .attributes
+            .iter()
+            .find(|(k, _)| k == "phongrt.batch.hash");
         assert_eq!(
             hash.map(|(_, v)| v.as_str()),
             v["items"][0]["hash"].as_str(),
@@ -351,7 +381,13 @@ fn host() -> String {
     let h: String = raw
         .trim()
         .chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
         .collect();
     if h.is_empty() { "localhost".into() } else { h }
 }
@@ -378,7 +414,11 @@ fn a_live_writers_temporary_is_kept_whatever_its_pid_says() {
     // sh opens the file as fd 9, flock(1) locks it, and sh becomes `sleep` keeping fd 9: killing
     // it releases the lock and leaves nothing behind.
     let mut holder = Command::new("sh")
-        .args(["-c", "exec 9<\"$1\" && flock --exclusive 9 && exec sleep 60", "sh"])
+        .args([
+            "-c",
+            "exec 9<\"$1\" && flock --exclusive 9 && exec sleep 60",
+            "sh",
+        ])
         .arg(dir.join(&held))
         .spawn()
         .expect("sh and flock(1) from util-linux");
@@ -387,7 +427,10 @@ fn a_live_writers_temporary_is_kept_whatever_its_pid_says() {
     let t0 = Instant::now();
     while f.try_lock().is_ok() {
         f.unlock().unwrap();
-        assert!(t0.elapsed() < Duration::from_secs(20), "flock never took the lock");
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "flock never took the lock"
+        );
         std::thread::sleep(Duration::from_millis(10));
     }
     // The same name pattern, nobody holding it: dead, removed.
@@ -520,7 +563,10 @@ fn an_interrupted_batch_prints_counts_and_the_command_that_resumes_it() {
         .unwrap();
     let t0 = Instant::now();
     while !out.join("a00.exr").exists() {
-        assert!(t0.elapsed() < Duration::from_secs(60), "a00.exr never appeared");
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "a00.exr never appeared"
+        );
         std::thread::sleep(Duration::from_millis(2));
     }
     unsafe {
@@ -580,7 +626,11 @@ fn mistakes_get_messages_that_say_what_to_do() {
             "this is a job list (1 scenes), not a scene: use `phongrt batch list.txt -o OUTDIR`",
             Some("o.exr"),
         ),
-        (&["render", "s.toml", "--spp", "4", "-o", "o.exr"], "did you mean --samples?", Some("o.exr")),
+        (
+            &["render", "s.toml", "--spp", "4", "-o", "o.exr"],
+            "did you mean --samples?",
+            Some("o.exr"),
+        ),
         (
             &["render", "s.toml", "--png", "o.png"],
             "--png is only an 8-bit preview of it; pass -o OUT.exr as well",
@@ -646,7 +696,10 @@ fn tour_outputs_and_task_logs_are_ignored() {
     match git {
         Ok(o) if o.status.success() => {}
         _ => {
-            common::skip("tour_outputs_and_task_logs_are_ignored", "not a git checkout");
+            common::skip(
+                "tour_outputs_and_task_logs_are_ignored",
+                "not a git checkout",
+            );
             return;
         }
     }

@@ -145,9 +145,16 @@ pub fn batch_id(jobs: &[Job], all: &[Item], opts: &BatchOptions) -> String {
     h.field(b"phongrt-batch-id-v1");
     h.field(env!("CARGO_PKG_VERSION").as_bytes());
     h.field(&opts.shard.count.to_le_bytes());
-    h.field(opts.tiles.map(|g| g.to_string()).unwrap_or_default().as_bytes());
+    h.field(
+        opts.tiles
+            .map(|g| g.to_string())
+            .unwrap_or_default()
+            .as_bytes(),
+    );
     hash_overrides(&mut h, b"set", &opts.overrides);
-    let mut keys: Vec<(String, Option<(u32, u32)>, usize)> = all
+    // (output, tile, job) of every item.
+    type Key = (String, Option<(u32, u32)>, usize);
+    let mut keys: Vec<Key> = all
         .iter()
         .map(|it| (plain_path(&it.output), it.tile, it.job))
         .collect();
@@ -218,7 +225,11 @@ pub fn plan(opts: &BatchOptions) -> Result<Plan> {
         .iter()
         .map(|item| opts.outdir.join(&item.output))
         .collect();
-    outputs.extend(summary_names(opts.shard).iter().map(|n| opts.outdir.join(n)));
+    outputs.extend(
+        summary_names(opts.shard)
+            .iter()
+            .map(|n| opts.outdir.join(n)),
+    );
     crate::util::outputs::remove_stale_temps_of(&outputs)?;
     Ok(plan)
 }
@@ -255,8 +266,7 @@ pub fn write_summary(
 /// single quotes (a quote inside as `'\''`).
 fn shell_word(w: &str) -> String {
     let safe = !w.is_empty()
-        && w
-            .chars()
+        && w.chars()
             .all(|c| c.is_ascii_alphanumeric() || "_-+./=:,@%".contains(c));
     if safe {
         w.to_string()

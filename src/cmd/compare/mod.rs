@@ -263,10 +263,9 @@ pub fn run(opts: &CompareOptions) -> Result<()> {
         s.commit()?;
     }
     if opts.json {
-        crate::util::ui::print_out_line(&format!(
-            "{}",
-            serde_json::to_string_pretty(&report).expect("a report serialises")
-        ))?;
+        crate::util::ui::print_out_line(
+            &serde_json::to_string_pretty(&report).expect("a report serialises"),
+        )?;
     } else {
         crate::util::ui::print_out(&text(&report))?;
     }
