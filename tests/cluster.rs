@@ -1,7 +1,9 @@
 //! The cluster path, run for real where it can be:
 //!
-//! - `slurm_array_equals_local_batch_and_resumes_after_scancel`: starts the one-node Slurm cluster of
-//!   deploy/slurm/local-cluster.sh, submits deploy/slurm/phongrt-array.sbatch over scenes/ and over
+//! - `slurm_array_equals_local_batch_and_resumes_after_scancel`: starts a private one-node Slurm
+//!   cluster with deploy/slurm/local-cluster.sh (a state folder in the test's temporary folder, its own
+//!   munge key and socket, two free ports: the machine's /etc/slurm and /etc/munge, checked before and
+//!   after, are never touched), checks the script's --help, refusal and death reports, submits deploy/slurm/phongrt-array.sbatch over scenes/ and over
 //!   one large tiled scene, and checks every output against a single-machine batch pixel for pixel;
 //!   then cancels one array task mid-render, resubmits, and checks that `--skip-existing` finishes the
 //!   rest (and the merge job the tiles) with identical outputs. It needs root and Debian's slurm-wlm
