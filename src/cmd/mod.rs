@@ -680,11 +680,12 @@ fn render_command(
     // SIGINT, SIGTERM and SIGHUP stop the render between rows and before any output is committed.
     crate::util::interrupt::install();
     // 1. Load and compile (all input errors surface here, before anything is written).
+    crate::cmd::batch::joblist::refuse_job_list_as_scene(scene_path, "render")?;
     let scene = Scene::load_with(scene_path, overrides)?;
     let aovs = Aov::parse_list(aov_args.iter().map(String::as_str), scene.lights.len())
         .map_err(|m| Error::Usage(format!("--aov: {m}")))?;
     for w in crate::scene::lint::warnings(&scene, &aovs) {
-        eprintln!("phongrt: warning: {}: {w}", scene_path.display());
+        crate::util::ui::print_err(&format!("phongrt: warning: {}: {w}", scene_path.display()));
     }
     if let Some(Some(i)) = illustrate
         && i as usize >= scene.lights.len()
@@ -700,10 +701,12 @@ fn render_command(
     let output = output
         .or_else(|| scene.image.output.clone())
         .ok_or_else(|| {
-            Error::input(
-                scene_path,
-                "no output file: pass -o OUT.exr or set [image] output",
-            )
+            let why = if png.is_some() {
+                "no output file: the render's output is the HDR float EXR and --png is only an 8-bit preview of it; pass -o OUT.exr as well (or set [image] output)"
+            } else {
+                "no output file: pass -o OUT.exr or set [image] output"
+            };
+            Error::input(scene_path, why)
         })?;
     check_output(&output, "exr")?;
     if let Some((p, _)) = &png {
@@ -767,11 +770,11 @@ fn render_command(
     // 4. One line of statistics, with a warning when some pixels came out infinite or NaN.
     let nonfinite = film.nonfinite_pixels();
     if nonfinite > 0 {
-        eprintln!(
+        crate::util::ui::print_err(&format!(
             "phongrt: warning: {}: {nonfinite} pixels are infinite or NaN (values beyond f32's range); see {}",
             scene_path.display(),
             output.display()
-        );
+        ));
     }
     let s = &scene.stats;
     let mut skipped = String::new();
@@ -784,7 +787,7 @@ fn render_command(
     if nonfinite > 0 {
         skipped += &format!(", {nonfinite} non-finite pixels");
     }
-    eprintln!(
+    crate::util::ui::print_err(&format!(
         "phongrt: {}x{}, {} spp, {} rays ({} primary, {} shadow), {} triangles{skipped}, load {:.3} s, build {:.3} s, render {:.3} s, {:.2} Mrays/s",
         scene.image.width,
         scene.image.height,
@@ -797,6 +800,6 @@ fn render_command(
         s.build_time.as_secs_f64(),
         stats.render_time.as_secs_f64(),
         stats.mrays_per_s(),
-    );
+    ));
     Ok(())
 }
