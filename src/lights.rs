@@ -213,19 +213,36 @@ impl Light {
         } else {
             (DVec3::ZERO, 0.0)
         };
-        let spot = match self.inside_cone(|| toward(p, position).0) {
+        Incident64 {
+            l,
+            distance: d,
+            attenuation: self.attenuate64(d),
+            spot: self.spot64(p, position, exponent, l),
+        }
+    }
+
+    /// [`Light::illuminate64`]'s spot factor at `p`, for a light at `position` with spot exponent
+    /// `exponent` ([`Light::source`]) and `l` the f64 unit vector toward it: 1 without a cone, 0
+    /// outside it (decided in f32 from `p`, as [`Light::illuminate`] decides it), else GL's
+    /// `max(−l·s, 0)^e` or glTF's smooth falloff, in f64.
+    #[inline]
+    pub fn spot64(&self, p: Vec3A, position: Vec3A, exponent: f32, l: DVec3) -> f64 {
+        match self.inside_cone(|| toward(p, position).0) {
             None => 1.0,
             Some(true) => match self.smooth() {
                 Some(c) => c.factor(-l.dot(self.exact_axis())),
                 None => (-l.dot(self.exact_axis())).max(0.0).powf(exponent as f64),
             },
             Some(false) => 0.0,
-        };
-        Incident64 {
-            l,
-            distance: d,
-            attenuation: self.attenuate64(d),
-            spot,
+        }
+    }
+
+    /// The spot exponent (0 for lights other than spots).
+    #[inline]
+    pub fn spot_exponent(&self) -> f32 {
+        match self.kind {
+            LightKind::Spot { exponent, .. } => exponent,
+            _ => 0.0,
         }
     }
 

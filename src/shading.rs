@@ -134,8 +134,7 @@ pub fn eval_light64<const SPEC: bool>(
             terms.diffuse = m.diffuse * light.diffuse * ((n_dot_l * k) as f32);
             // 4. The specular lobe, weighted by ks or W(θ).
             if SPEC && m.has_specular() {
-                let s = specular_factor64(lighting.specular_model, n, inc.l, v, m.shininess);
-                terms.specular = m.specular_at(n_dot_l as f32) * light.specular * ((s * k) as f32);
+                terms.specular = specular_term(lighting, light, m, n, inc.l, v, n_dot_l, k);
             }
         }
     }
@@ -145,6 +144,26 @@ pub fn eval_light64<const SPEC: bool>(
         reaches,
         terms,
     }
+}
+
+/// A light's specular term `ks(θ)·Ls·S·(spot·att)` at a point with shading normal `n`, unit `l`
+/// toward the light and `v` toward the viewer, where `n·l` (`n_dot_l`) is positive and
+/// `spot·att = k` is not 0 ([`eval_light64`]'s step 4; the per-pixel path's lanes call it for the
+/// lights they light).
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn specular_term(
+    lighting: &Lighting,
+    light: &Light,
+    m: &Material,
+    n: DVec3,
+    l: DVec3,
+    v: DVec3,
+    n_dot_l: f64,
+    k: f64,
+) -> Vec3A {
+    let s = specular_factor64(lighting.specular_model, n, l, v, m.shininess);
+    m.specular_at(n_dot_l as f32) * light.specular * ((s * k) as f32)
 }
 
 /// The light-independent terms: emission `ke` and the global ambient `ka·Lag`.

@@ -2,7 +2,8 @@
 //! bit-identical films and layers to the term functions evaluated one hit at a time (the general
 //! path) on generated scenes: point, spot, directional and head lights with every attenuation,
 //! one-sided and two-sided lighting, fog, shadows on and off, the terminator fix on and off, 1 to 5
-//! samples, near and far cameras, with and without layers.
+//! samples, near and far cameras, Blinn and Phong lobes with constant and Schlick weights, local and
+//! infinite viewers, with and without layers.
 
 mod common;
 
@@ -35,7 +36,7 @@ impl Rng {
     }
 }
 
-/// A scene of meshes only, diffuse materials only, with random lights, lighting and fog.
+/// A scene of meshes only, with random materials (half of them specular), lights, lighting and fog.
 fn scene_text(rng: &mut Rng, far: bool) -> String {
     let samples = 1 + rng.next() % 5;
     let eye = if far {
@@ -58,9 +59,12 @@ fn scene_text(rng: &mut Rng, far: bool) -> String {
     let mut t = format!(
         "[image]\nwidth = 40\nheight = 30\nsamples = {samples}\nbackground = {}\n\n\
          [camera]\neye = {eye}\nlook_at = [0, 0.6, 0]\nfov_y = {fov}\n\n\
-         [lighting]\nglobal_ambient = {}\ntwo_sided = {}\n\n",
+         [lighting]\nglobal_ambient = {}\ntwo_sided = {}\nspecular_model = \"{}\"\n\
+         local_viewer = {}\n\n",
         rng.v3(0.0, 0.3),
         rng.v3(0.0, 0.2),
+        rng.next().is_multiple_of(2),
+        rng.pick(&["blinn", "phong"]),
         rng.next().is_multiple_of(2)
     );
     if rng.next().is_multiple_of(3) {
@@ -76,9 +80,10 @@ fn scene_text(rng: &mut Rng, far: bool) -> String {
     for _ in 0..1 + rng.next() % 3 {
         let kind = rng.pick(&["point", "point", "spot", "directional", "headlight"]);
         t += &format!(
-            "[[light]]\nkind = \"{kind}\"\nambient = {}\ndiffuse = {}\nspecular = [0, 0, 0]\nshadows = {}\n",
+            "[[light]]\nkind = \"{kind}\"\nambient = {}\ndiffuse = {}\nspecular = {}\nshadows = {}\n",
             rng.v3(0.0, 0.2),
             rng.v3(0.3, 1.5),
+            rng.v3(0.0, 1.0),
             !rng.next().is_multiple_of(4)
         );
         if kind == "point" || kind == "spot" {
@@ -113,9 +118,17 @@ fn scene_text(rng: &mut Rng, far: bool) -> String {
     }
     for m in ["a", "b", "floor"] {
         t += &format!(
-            "[[material]]\nname = \"{m}\"\nambient = {}\ndiffuse = {}\nspecular = [0, 0, 0]\nemission = {}\n\n",
+            "[[material]]\nname = \"{m}\"\nambient = {}\ndiffuse = {}\nspecular = {}\nshininess = {}\n\
+             specular_weight = \"{}\"\nemission = {}\n\n",
             rng.v3(0.0, 0.5),
             rng.v3(0.0, 1.0),
+            if rng.next().is_multiple_of(2) {
+                rng.v3(0.0, 0.8)
+            } else {
+                "[0, 0, 0]".into()
+            },
+            rng.f(0.0, 80.0),
+            rng.pick(&["constant", "constant", "schlick"]),
             if rng.next().is_multiple_of(4) {
                 rng.v3(0.0, 0.2)
             } else {

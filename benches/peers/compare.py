@@ -7,6 +7,14 @@ integrator with one emitter sample and no BSDF sample), and alternates the two r
 render (`mi.render` + `dr.eval`, after one untimed warm-up that includes its JIT) then a phongrt
 process (its own `render N s` line, which excludes loading), N times per sample count. Prints
 medians and the ratio phongrt / Mitsuba. Run through benches/peers/run.sh.
+
+Cases (`--cases`), each against its Mitsuba counterpart:
+  diffuse   the scene as it is, against Mitsuba's `diffuse` BSDFs;
+  specular  the first material Blinn-Phong (ks 0.5, shininess 50, the light's specular colour its
+            diffuse one), against `roughplastic` (GGX, alpha 0.1, diffuse_reflectance its kd) on the
+            meshes of that material;
+  layers    phongrt with `--aov depth,normal`, against Mitsuba's `aov` integrator
+            (`dd.y:depth,nn:sh_normal`) around `direct`.
 """
 
 import argparse
@@ -26,8 +34,18 @@ import mitsuba as mi
 import numpy as np
 
 
-def load_scene(path, spp, tmp):
-    """The Mitsuba scene dict for the phongrt scene at `path`, rendering `spp` samples per pixel."""
+# phongrt's arguments for each case (the same as benches/peers/cases.sh's).
+CASE_ARGS = {
+    "diffuse": [],
+    "specular": ["--set", "material[0].specular=[0.5,0.5,0.5]", "--set", "material[0].shininess=50",
+                 "--set", "light[0].specular=[19.0986,19.0986,19.0986]"],
+    "layers": ["--aov", "depth,normal"],
+}
+
+
+def load_scene(path, spp, tmp, case="diffuse"):
+    """The Mitsuba scene dict for the phongrt scene at `path`, rendering `spp` samples per pixel,
+    for `case` (see the module's text)."""
     with open(path, "rb") as f:
         desc = tomllib.load(f)
     base = os.path.dirname(os.path.abspath(path))
@@ -41,7 +59,13 @@ def load_scene(path, spp, tmp):
     materials = {m["name"]: m for m in desc.get("material", [])}
     scene = {
         "type": "scene",
-        "integrator": {"type": "direct", "emitter_samples": 1, "bsdf_samples": 0},
+        "integrator": {"type": "direct", "emitter_samples": 1, "bsdf_samples": 0}
+        if case != "layers"
+        else {
+            "type": "aov",
+            "aovs": "dd.y:depth,nn:sh_normal",
+            "integrator": {"type": "direct", "emitter_samples": 1, "bsdf_samples": 0},
+        },
         "sensor": {
             "type": "perspective",
             "fov": cam["fov_y"],
@@ -87,12 +111,18 @@ def load_scene(path, spp, tmp):
             .scale(s)
         )
         kd = materials[o["material"]]["diffuse"] if "material" in o else [0.8, 0.8, 0.8]
+        first = desc.get("material", [{}])[0].get("name")
+        if case == "specular" and o.get("material") == first:
+            bsdf = {"type": "roughplastic", "distribution": "ggx", "alpha": 0.1,
+                    "diffuse_reflectance": {"type": "rgb", "value": kd}}
+        else:
+            bsdf = {"type": "diffuse", "reflectance": {"type": "rgb", "value": kd}}
         scene[f"object{i}"] = {
             "type": "obj",
             "filename": obj,
             "face_normals": False,
             "to_world": xf,
-            "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": kd}},
+            "bsdf": bsdf,
         }
     return scene
 
@@ -120,14 +150,15 @@ def main():
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--spp", type=int, nargs="+", default=[1, 16])
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--cases", nargs="+", default=["diffuse"], choices=sorted(CASE_ARGS))
     args = ap.parse_args()
     mi.set_variant("llvm_ad_rgb")
     dr.set_thread_count(args.threads)
     rows = []
-    for path in args.scenes:
+    for path, case in [(p, c) for p in args.scenes for c in args.cases]:
         for spp in args.spp:
             with tempfile.TemporaryDirectory() as tmp:
-                scene = mi.load_dict(load_scene(path, spp, tmp))
+                scene = mi.load_dict(load_scene(path, spp, tmp, case))
                 toml = phongrt_toml(path, spp, tmp)
                 dr.eval(mi.render(scene, spp=spp))  # warm-up: JIT compilation
                 mts, pts = [], []
@@ -139,13 +170,14 @@ def main():
                     mts.append(time.perf_counter() - t0)
                     out = subprocess.run(
                         [args.phongrt, "render", toml, "-o", os.path.join(tmp, "p.exr"),
-                         "--threads", str(args.threads)],
+                         "--threads", str(args.threads)] + CASE_ARGS[case],
                         capture_output=True, text=True, check=True,
                     )
                     m = re.search(r"render ([0-9.]+) s", out.stderr + out.stdout)
                     pts.append(float(m.group(1)))
                 mt, pt = statistics.median(mts), statistics.median(pts)
                 name = os.path.splitext(os.path.basename(path))[0]
+                name = name if case == "diffuse" else f"{name} {case}"
                 rows.append((name, spp, pt, mt))
                 # The same picture? Mean RGB of both images (they differ only by sampling noise).
                 mean_m = np.array(img)[..., :3].mean(axis=(0, 1))

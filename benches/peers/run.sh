@@ -5,7 +5,10 @@
 # on `fminimum`) or DRJIT_LIBLLVM_PATH. Makes a Python venv with mitsuba and numpy under
 # target/peers-venv (PEERS_VENV to use another).
 #
-#   benches/peers/run.sh [--runs N] [--spp 1 16] [scene.toml ...]
+#   benches/peers/run.sh [--runs N] [--spp 1 16] [--cases diffuse specular layers] [scene.toml ...]
+#
+# (--cases: see compare.py; phongrt's own feature table, against its diffuse frame:
+# benches/peers/cases.sh.)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$root"

@@ -231,17 +231,19 @@ impl PointLights {
             .lights
             .iter()
             .map(|light| {
-                light
-                    .point_source()
-                    .map(|(position, position64)| PointLight {
-                        position,
-                        position64,
-                        attenuation: light.attenuation.map(|a| a as f64),
-                        unattenuated: light.attenuation == [1.0, 0.0, 0.0],
-                        shadows: shadows && light.shadows,
-                        colour: light.has_colour(),
-                        terminator_fix: scene.terminator_fix,
-                    })
+                // Point and spot lights without a range window.
+                let position = light.range.is_none().then(|| light.position()).flatten()?;
+                let position64 = light.exact.map_or(position.as_dvec3(), |e| e.position);
+                Some(PointLight {
+                    position,
+                    position64,
+                    attenuation: light.attenuation.map(|a| a as f64),
+                    unattenuated: light.attenuation == [1.0, 0.0, 0.0],
+                    shadows: shadows && light.shadows,
+                    colour: light.has_colour(),
+                    terminator_fix: scene.terminator_fix,
+                    cone: light.point_source().is_none(),
+                })
             })
             .collect();
         let pairs = || {

@@ -67,7 +67,7 @@ impl NormalLanes {
     }
 }
 
-/// A light without a cone at a position, as the lanes read it.
+/// A light at a position (point or spot, without a range window), as the lanes read it.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct PointLight {
     pub(super) position: Vec3A,
@@ -81,6 +81,8 @@ pub(super) struct PointLight {
     /// `Light::has_colour`.
     pub(super) colour: bool,
     pub(super) terminator_fix: bool,
+    /// A spot with a cone: its factor is applied after the lanes ([`apply_spot`]).
+    pub(super) cone: bool,
 }
 
 /// One light at a batch's lanes: its unshadowed terms, what decides its class, and its shadow
@@ -94,14 +96,19 @@ pub(super) struct LightLanes {
     /// Point lights in lanes: (n·l · spot·att) rounded to f32, with n·l in f64.
     pub(super) diffuse_k: [f32; LANES],
     pub(super) n_dot_l64_positive: [bool; LANES],
+    /// Point lights in lanes: the f64 unit vector toward the light and n·l, for the specular lobe.
+    pub(super) l64: [[f64; LANES]; 3],
+    pub(super) n_dot_l64: [f64; LANES],
     /// `shadows::classify`'s inputs: whether the light reaches the point, and n·l with the normal
     /// that decides "self".
     pub(super) reaches: [bool; LANES],
     pub(super) n_dot_l: [f32; LANES],
     /// A shadow ray is asked for (the light reaches the point and it does not face away).
     pub(super) ask: [bool; LANES],
-    /// The shadow ray exists (the light does not sit on its origin) and is traced.
+    /// The shadow ray exists (the light does not sit on its origin); traced where asked for.
     pub(super) has_ray: [bool; LANES],
+    /// Point lights in lanes: the shadow ray starts in the terminator band.
+    pub(super) band: [bool; LANES],
     /// The unshadowed terms ka·La·(spot·att), kd·Ld·max(n·l, 0)·(spot·att) and the specular one
     /// (read only where `specular_on`; +0 where the light does not reach or the point faces away).
     pub(super) ambient: Lanes3,
@@ -323,6 +330,21 @@ pub(super) fn normal_lanes(s: &SurfLanes, two_sided: bool, normals: &mut NormalL
     }
 }
 
+/// A spot's cone at the first `n` lanes of [`point_light_lanes`]' values: its factor
+/// (`spot(j)`, `Light::spot64`) times the attenuation, and what follows from spot·att (the
+/// diffuse factor, the reach, whether a shadow ray is asked for), as `eval_light64` combines them.
+#[inline(always)]
+pub(super) fn apply_spot(pl: &PointLight, out: &mut LightLanes, n: usize, spot: impl Fn(usize) -> f64) {
+    for j in 0..n {
+        let k = spot(j) * out.k[j];
+        out.k[j] = k;
+        out.diffuse_k[j] = (out.n_dot_l64[j] * k) as f32;
+        let reach = k != 0.0 && pl.colour;
+        out.reaches[j] = reach;
+        out.ask[j] = pl.shadows && reach && !(out.n_dot_l[j] <= 0.0);
+    }
+}
+
 /// One light without a cone at every lane of a batch of triangle hits: what `Light::illuminate64`,
 /// `eval_light64` (without the specular lobe), `shadows::classify`'s test and `shadow_query`
 /// compute, written operation for operation as there, without branches, so that the loop
@@ -336,24 +358,71 @@ pub(super) fn point_light_lanes(
     out: &mut LightLanes,
     rays: BlockMut<'_>,
 ) {
-    // The rows as separate references: stores into rows of different element sizes within one
-    // struct would otherwise need run-time overlap checks before the loop vectorises.
+    // The rows as separate references (each a parameter of its own, so known not to overlap):
+    // stores through rows reached from one struct would otherwise need run-time overlap checks
+    // before the loop vectorises.
     let LightLanes {
         k,
         diffuse_k,
         n_dot_l64_positive,
+        l64: [l0, l1, l2],
+        n_dot_l64,
         reaches,
         n_dot_l,
         ask,
         has_ray,
+        band,
         ..
     } = out;
     let BlockMut {
-        origin,
-        dir,
+        origin: [o0, o1, o2],
+        dir: [d0, d1, d2],
         t_max,
         exits_of,
     } = rays;
+    point_light_rows(
+        s, normals, pl, k, diffuse_k, n_dot_l64_positive, l0, l1, l2, n_dot_l64, ask, has_ray, band,
+        o0, o1, o2, d0, d1, d2, t_max,
+    );
+    // `classify`'s inputs, in a loop of their own (in the one above they stop it vectorising): the
+    // reach, and the f32 cosine of the rounded l.
+    for j in 0..LANES {
+        reaches[j] = k[j] != 0.0 && pl.colour;
+        let [lx, ly, lz] = [l0[j] as f32, l1[j] as f32, l2[j] as f32];
+        let n = &normals.n_shade;
+        n_dot_l[j] = n[0][j] * lx + n[1][j] * ly + n[2][j] * lz;
+    }
+    // Apart from the loop above: its rows of five element sizes are as many as it vectorises with.
+    for j in 0..LANES {
+        exits_of[j] = if band[j] { object[j] } else { Rays::NO_OBJECT };
+    }
+}
+
+/// [`point_light_lanes`] with every row it writes a parameter of its own.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn point_light_rows(
+    s: &SurfLanes,
+    normals: &NormalLanes,
+    pl: &PointLight,
+    k: &mut [f64; LANES],
+    diffuse_k: &mut [f32; LANES],
+    n_dot_l64_positive: &mut [bool; LANES],
+    l0: &mut [f64; LANES],
+    l1: &mut [f64; LANES],
+    l2: &mut [f64; LANES],
+    cos64: &mut [f64; LANES],
+    ask: &mut [bool; LANES],
+    has_ray: &mut [bool; LANES],
+    band: &mut [bool; LANES],
+    o0: &mut [f32; LANES],
+    o1: &mut [f32; LANES],
+    o2: &mut [f32; LANES],
+    d0: &mut [f32; LANES],
+    d1: &mut [f32; LANES],
+    d2: &mut [f32; LANES],
+    t_max: &mut [f32; LANES],
+) {
     let [c, lin, q] = pl.attenuation;
     for j in 0..LANES {
         let [px, py, pz] = [s.p[0][j], s.p[1][j], s.p[2][j]];
@@ -385,15 +454,14 @@ pub(super) fn point_light_lanes(
         ];
         let n_dot_l64 = nx as f64 * lx + ny as f64 * ly + nz as f64 * lz;
         k[j] = kj;
+        [l0[j], l1[j], l2[j]] = [lx, ly, lz];
+        cos64[j] = n_dot_l64;
         diffuse_k[j] = (n_dot_l64 * kj) as f32;
         n_dot_l64_positive[j] = n_dot_l64 > 0.0;
         // `classify`'s inputs and test with the f32 cosine of the rounded l.
         let [lx, ly, lz] = [lx as f32, ly as f32, lz as f32];
         let cos = nx * lx + ny * ly + nz * lz;
-        let reach = kj != 0.0 && pl.colour;
-        reaches[j] = reach;
-        n_dot_l[j] = cos;
-        ask[j] = pl.shadows && reach && !(cos <= 0.0);
+        ask[j] = pl.shadows && kj != 0.0 && pl.colour && !(cos <= 0.0);
         // `shadow_query`: the band test, `offset_ray_origin`, then `shadow_ray`'s segment.
         let [gx, gy, gz] = [
             normals.n_geom[0][j],
@@ -401,7 +469,7 @@ pub(super) fn point_light_lanes(
             normals.n_geom[2][j],
         ];
         let g_dot_l = gx * lx + gy * ly + gz * lz;
-        let band = pl.terminator_fix && g_dot_l <= 0.0;
+        band[j] = pl.terminator_fix && g_dot_l <= 0.0;
         let [ex, ey, ez] = [s.p_error[0][j], s.p_error[1][j], s.p_error[2][j]];
         let off = gx.abs() * ex + gy.abs() * ey + gz.abs() * ez;
         // `l·n_geom` is `n_geom·l`: the same products, summed in the same order.
@@ -414,11 +482,10 @@ pub(super) fn point_light_lanes(
         ];
         let [tx, ty, tz] = [pl.position.x - ax, pl.position.y - ay, pl.position.z - az];
         let dist = (tx * tx + ty * ty + tz * tz).sqrt();
-        has_ray[j] = ask[j] && dist > 0.0;
-        [origin[0][j], origin[1][j], origin[2][j]] = [ax, ay, az];
-        [dir[0][j], dir[1][j], dir[2][j]] = [tx / dist, ty / dist, tz / dist];
+        has_ray[j] = dist > 0.0;
+        [o0[j], o1[j], o2[j]] = [ax, ay, az];
+        [d0[j], d1[j], d2[j]] = [tx / dist, ty / dist, tz / dist];
         t_max[j] = dist * SHADOW_T_MAX_FRACTION;
-        exits_of[j] = if band { object[j] } else { Rays::NO_OBJECT };
     }
 }
 

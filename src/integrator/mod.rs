@@ -43,7 +43,7 @@ pub mod vertex_shading;
 
 pub use frame::{Frame, LightSample, RayCounts, SampleHit, TileScratch};
 use hits::{BatchScratch, HitBatch, PointLights, hit_points};
-use lanes::{BatchTerms, LANES, LightLanes, Wide, fill3, lane3, set_lane3};
+use lanes::{BatchTerms, LANES, LightLanes, Wide, apply_spot, fill3, lane3, set_lane3};
 pub use sampling::SampleGrid;
 
 /// No hit: the sample's primary ray missed.
@@ -111,7 +111,7 @@ impl<'a> Frame<'a> {
     /// sample order.
     pub fn pixels(&self, pixels: &[(u32, u32)], ts: &mut TileScratch) {
         let ignore = &mut |_: Option<&SampleHit>, _: &[LightSample]| {};
-        with_features!(self.features.bits(), F => self.pixels_with::<F>(pixels, ts, ignore))
+        with_features!(self.features.bits(), F => self.pixels_with::<F>(pixels, ts, false, ignore))
     }
 
     /// Pixel (x, y) through the general path (every part of the model evaluated), calling
@@ -123,15 +123,17 @@ impl<'a> Frame<'a> {
         mut observe: impl FnMut(Option<&SampleHit>, &[LightSample]),
     ) -> [f32; 4] {
         let mut ts = TileScratch::new(self.scene.lights.len());
-        self.pixels_with::<F_ALL>(&[(x, y)], &mut ts, &mut observe);
+        self.pixels_with::<F_ALL>(&[(x, y)], &mut ts, true, &mut observe);
         ts.rgba[0]
     }
 
+    /// [`Frame::pixels`] in variant `F`; `observing`: `observe` reads the per-light samples.
     #[inline(always)]
     fn pixels_with<const F: u8>(
         &self,
         pixels: &[(u32, u32)],
         ts: &mut TileScratch,
+        observing: bool,
         observe: &mut impl FnMut(Option<&SampleHit>, &[LightSample]),
     ) {
         let scene = self.scene;
@@ -176,11 +178,13 @@ impl<'a> Frame<'a> {
             answers,
             ..
         } = ts;
+        // Who reads the per-light samples: the per-light layers, the illustration, `observe`.
+        let per_light = self.layout.per_light || self.illustrate.is_some() || observing;
         let mut k = 0;
         for (p, rgba) in rgba[..pixels.len()].iter_mut().enumerate() {
             let out = &mut layers[p * nch..(p + 1) * nch];
             *rgba = self.accumulate_pixel::<F>(grid.n, lights, sums, out, |lights| {
-                let hit = self.finish::<F>(k, batch, hits, primary, answers, lights);
+                let hit = self.finish::<F>(k, per_light, batch, hits, primary, answers, lights);
                 k += 1;
                 observe(hit.as_ref(), lights);
                 hit
@@ -230,8 +234,8 @@ impl<'a> Frame<'a> {
     /// normals, the material's own terms, then each light's unshadowed terms, what decides its
     /// class and its shadow ray, into `bs.batches[b]` and `bs.lights[b · lights + light]`; the
     /// shadow rays to trace are named in `bs.todo`. Lights without a cone at batches of triangles
-    /// without specular lobes or flat/Gouraud tables are lit in lanes; every other light one hit at
-    /// a time through the term functions. Without `F_SPEC` no specular lobe, without `F_VERTEX` no
+    /// without flat/Gouraud tables are lit in lanes (their specular lobes one hit at a time); every
+    /// other light one hit at a time through the term functions. Without `F_SPEC` no specular lobe, without `F_VERTEX` no
     /// flat/Gouraud table lookup, without `F_SHADOWS` no shadow rays, without `F_LAYERS` no points,
     /// normals and viewer directions kept.
     #[inline(always)]
@@ -319,7 +323,7 @@ impl<'a> Frame<'a> {
         // 4. Viewer direction: the primary ray reversed, or OpenGL's infinite viewer (f64 for the
         //    equation, from the f64 ray: -ray.dir's rounding would shift a sharp highlight).
         let mut v64 = [DVec3::ZERO; LANES];
-        if spec_on || layers_on {
+        if spec_on || (layers_on && self.illustrate.is_some()) {
             for (j, v64) in v64[..batch.n].iter_mut().enumerate() {
                 let k = batch.ray[j] as usize;
                 let toward_eye = || (-lane3(&batch.lanes.ray_dir, j), -exact(k).1);
@@ -352,7 +356,7 @@ impl<'a> Frame<'a> {
         let any_cached = vertex_on && (0..batch.n).any(|j| cached(j).is_some());
         let any_specular =
             spec_on && (0..batch.n).any(|j| scene.materials[material_of(j)].has_specular());
-        let in_lanes = self.lanes && batch.others.is_empty() && !any_cached && !any_specular;
+        let in_lanes = self.lanes && batch.others.is_empty() && !any_cached;
         // The surface points one hit at a time, for the lights not lit in lanes.
         surfaces.clear();
         if !in_lanes || self.points.point_lights.iter().any(Option::is_none) {
@@ -395,10 +399,33 @@ impl<'a> Frame<'a> {
                     let rays = shadow.block_mut(name / LANES);
                     self.wide
                         .point_light_lanes(&batch.lanes, normals, pl, &batch.object, ll, rays);
+                    if pl.cone {
+                        let (exponent, l64) = (light.spot_exponent(), ll.l64);
+                        apply_spot(pl, ll, batch.n, |j| {
+                            let l = DVec3::new(l64[0][j], l64[1][j], l64[2][j]);
+                            light.spot64(lane3(&batch.lanes.p, j), pl.position, exponent, l)
+                        });
+                    }
                     self.wide.point_terms(mat, ll, &mut terms.ambient);
-                    ll.specular_on = false;
+                    // The specular lobe one hit at a time (a power and three f64 normalisations).
+                    ll.specular_on = any_specular;
+                    if any_specular {
+                        for j in 0..batch.n {
+                            let m = &scene.materials[batch.material[j] as usize];
+                            let (k, cos) = (ll.k[j], ll.n_dot_l64[j]);
+                            let s = if k != 0.0 && cos > 0.0 && m.has_specular() {
+                                let l = DVec3::new(ll.l64[0][j], ll.l64[1][j], ll.l64[2][j]);
+                                let n = normals.n_shade(j).as_dvec3();
+                                shading::specular_term(lighting, light, m, n, l, v64[j], cos, k)
+                            } else {
+                                Vec3A::ZERO
+                            };
+                            set_lane3(&mut ll.specular, j, s);
+                        }
+                    }
                     for j in 0..batch.n {
                         counts.shadow += ll.ask[j] as u64;
+                        ll.has_ray[j] &= ll.ask[j];
                         if ll.has_ray[j] {
                             todo.push((name + j) as u32);
                         }
@@ -460,12 +487,14 @@ impl<'a> Frame<'a> {
     }
 
     /// Sample `k` of the tile finished: classes, visibility and the sum of the lights' terms (in
-    /// light order), with `answers` the blockers of the shadow rays; `None` on a miss. Without
-    /// `F_LAYERS` no per-light samples in `lights`.
+    /// light order), with `answers` the blockers of the shadow rays; `None` on a miss. Per-light
+    /// samples in `lights` only with `F_LAYERS` and `per_light`.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn finish<const F: u8>(
         &self,
         k: usize,
+        per_light: bool,
         bs: &BatchScratch,
         hits: &Hits,
         primary: &Rays,
@@ -507,7 +536,7 @@ impl<'a> Frame<'a> {
             if spec_on {
                 terms.specular += lt.specular * vis;
             }
-            if layers_on {
+            if layers_on && per_light {
                 let class = shadows::classify(ll.reaches[j], ll.n_dot_l[j], || occluder.is_some());
                 lights[i] = LightSample {
                     contribution: lt.with_visibility(vis),
@@ -535,7 +564,12 @@ impl<'a> Frame<'a> {
             t,
             p: lane(&bt.p),
             n: lane(&bt.n),
-            v: lane(&bt.v),
+            // (Computed only where the specular lobe or the illustration reads it.)
+            v: if spec_on || self.illustrate.is_some() {
+                lane(&bt.v)
+            } else {
+                Vec3A::ZERO
+            },
             object: bt.object[j],
         })
     }
@@ -633,6 +667,6 @@ pub fn shade_ray(scene: &Scene, ray: &Ray, counts: &mut RayCounts) -> Option<Ter
         lights,
         ..
     } = &mut ts;
-    let hit = frame.finish::<F_ALL>(0, batch, hits, primary, answers, lights);
+    let hit = frame.finish::<F_ALL>(0, true, batch, hits, primary, answers, lights);
     hit.map(|h| h.terms)
 }
