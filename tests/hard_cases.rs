@@ -875,13 +875,16 @@ fn precision(scene: &Scene) -> (usize, usize, f64, String) {
                 v,
                 |i, inc| {
                     let lv = if !scene.lights()[i].shadows
-                        || shadow_occluder(&scene, shadow_query(
+                        || shadow_occluder(
+                            &scene,
+                            shadow_query(
                                 scene.terminator_fix(),
                                 &sp,
                                 scene.lights()[i].position(),
                                 inc,
-                            ))
-                            .is_none()
+                            ),
+                        )
+                        .is_none()
                     {
                         1.0
                     } else {

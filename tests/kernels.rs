@@ -257,7 +257,10 @@ fn set_answers(
     scene.intersect(&set, &mut hits, scratch);
     let mut occ = vec![None; queries.len()];
     scene.occluded(&Rays::of_queries(queries), which, &mut occ, scratch);
-    ((0..rays.len()).map(|k| hit_bits(&hits.get(k))).collect(), occ)
+    (
+        (0..rays.len()).map(|k| hit_bits(&hits.get(k))).collect(),
+        occ,
+    )
 }
 
 #[test]

@@ -104,8 +104,7 @@ fn negative_zero_direction_components() {
     );
     // ...phongrt hits it, in both queries.
     let ray = Ray { origin: o, dir: d };
-    let hit = closest(&scene, &ray, f32::INFINITY)
-        .expect("closest hit with -0.0 direction");
+    let hit = closest(&scene, &ray, f32::INFINITY).expect("closest hit with -0.0 direction");
     assert!((hit.t - 5.0).abs() < 1e-6);
     assert_eq!(occluder(&scene, &ray, 10.0, None), Some(0));
 }

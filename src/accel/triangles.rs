@@ -158,7 +158,11 @@ impl Triangles {
         out: &mut HitRows,
     ) {
         let n = dir[0].len();
-        assert!([origin[0], origin[1], origin[2], dir[1], dir[2], t_max].iter().all(|r| r.len() >= n));
+        assert!(
+            [origin[0], origin[1], origin[2], dir[1], dir[2], t_max]
+                .iter()
+                .all(|r| r.len() >= n)
+        );
         out.clear(n);
         let ray = |k: usize| {
             let ray = Ray {
@@ -344,7 +348,7 @@ impl Triangles {
 }
 
 /// The fewest rays traced as a packet: fewer are traced one at a time. (Rays from the eye toward
-/// the bunny, 1 thread, `Scene::intersect_all` in calls of `n`: packets of 2 ran at 0.68× the
+/// the bunny, 1 thread, the packet queries in calls of `n`: packets of 2 ran at 0.68× the
 /// one-ray queries, of 4 at 1.3×, of 8 at 2.4×.)
 const MIN_PACKET: usize = 4;
 

@@ -3,7 +3,7 @@
 //! written operation for operation as the term functions and without branches so that they
 //! vectorise, compiled for the baseline, AVX2 and AVX-512 ([`Wide`], chosen once per render). IEEE
 //! operations give the same bits in every lane width, so every choice gives the term functions'
-//! bits (tests/lean_path.rs holds them to each other).
+//! bits (tests/lanes.rs holds them to each other).
 
 use glam::{DVec3, Vec3A};
 
@@ -334,7 +334,12 @@ pub(super) fn normal_lanes(s: &SurfLanes, two_sided: bool, normals: &mut NormalL
 /// (`spot(j)`, `Light::spot64`) times the attenuation, and what follows from spot·att (the
 /// diffuse factor, the reach, whether a shadow ray is asked for), as `eval_light64` combines them.
 #[inline(always)]
-pub(super) fn apply_spot(pl: &PointLight, out: &mut LightLanes, n: usize, spot: impl Fn(usize) -> f64) {
+pub(super) fn apply_spot(
+    pl: &PointLight,
+    out: &mut LightLanes,
+    n: usize,
+    spot: impl Fn(usize) -> f64,
+) {
     for j in 0..n {
         let k = spot(j) * out.k[j];
         out.k[j] = k;
@@ -381,8 +386,26 @@ pub(super) fn point_light_lanes(
         exits_of,
     } = rays;
     point_light_rows(
-        s, normals, pl, k, diffuse_k, n_dot_l64_positive, l0, l1, l2, n_dot_l64, ask, has_ray, band,
-        o0, o1, o2, d0, d1, d2, t_max,
+        s,
+        normals,
+        pl,
+        k,
+        diffuse_k,
+        n_dot_l64_positive,
+        l0,
+        l1,
+        l2,
+        n_dot_l64,
+        ask,
+        has_ray,
+        band,
+        o0,
+        o1,
+        o2,
+        d0,
+        d1,
+        d2,
+        t_max,
     );
     // `classify`'s inputs, in a loop of their own (in the one above they stop it vectorising): the
     // reach, and the f32 cosine of the rounded l.

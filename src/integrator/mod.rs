@@ -142,8 +142,7 @@ impl<'a> Frame<'a> {
         // 1. The primary rays in sample order: in lanes where they all leave the eye.
         let rays = &mut ts.primary;
         if scene.primary_rays_from_eye() {
-            self.wide
-                .primary_rays(scene, grid, pixels, rays.dir_rows());
+            self.wide.primary_rays(scene, grid, pixels, rays.dir_rows());
             rays.rows_from(scene.camera.exact.eye.as_vec3a(), f32::INFINITY);
         } else {
             rays.resize(pixels.len() * n);
@@ -360,23 +359,25 @@ impl<'a> Frame<'a> {
         // The surface points one hit at a time, for the lights not lit in lanes.
         surfaces.clear();
         if !in_lanes || self.points.point_lights.iter().any(Option::is_none) {
-            surfaces.extend((0..batch.n).map(|j| match batch.others.iter().find(|o| o.0 == j) {
-                Some((_, sp)) => *sp,
-                None => {
-                    let (p, n_shade) = (lane3(&batch.lanes.p, j), normals.n_shade(j));
-                    SurfacePoint {
-                        p,
-                        p64: p.as_dvec3(),
-                        n_shade64: n_shade.as_dvec3(),
-                        p_error: lane3(&batch.lanes.p_error, j),
-                        n_geom: normals.n_geom(j),
-                        n_shade,
-                        object: batch.object[j],
-                        material: batch.material[j],
-                        prim: batch.prim(j),
+            surfaces.extend(
+                (0..batch.n).map(|j| match batch.others.iter().find(|o| o.0 == j) {
+                    Some((_, sp)) => *sp,
+                    None => {
+                        let (p, n_shade) = (lane3(&batch.lanes.p, j), normals.n_shade(j));
+                        SurfacePoint {
+                            p,
+                            p64: p.as_dvec3(),
+                            n_shade64: n_shade.as_dvec3(),
+                            p_error: lane3(&batch.lanes.p_error, j),
+                            n_geom: normals.n_geom(j),
+                            n_shade,
+                            object: batch.object[j],
+                            material: batch.material[j],
+                            prim: batch.prim(j),
+                        }
                     }
-                }
-            }));
+                }),
+            );
         }
         for (i, light) in scene.lights.iter().enumerate() {
             let ll = &mut out[i];
@@ -463,7 +464,8 @@ impl<'a> Frame<'a> {
                             }
                             asked = true;
                             let position = light.position();
-                            if let Some(q) = shadow_query(scene.terminator_fix(), sp, position, &inc)
+                            if let Some(q) =
+                                shadow_query(scene.terminator_fix(), sp, position, &inc)
                             {
                                 shadow.set(name + j, &q.ray, q.t_max, q.exits_of);
                                 todo.push((name + j) as u32);
@@ -573,7 +575,6 @@ impl<'a> Frame<'a> {
             object: bt.object[j],
         })
     }
-
 
     /// One pixel from its `n` samples, `sample(lights)` shading the next one: the box-filtered
     /// average, coverage in alpha, and the requested layers written into `out`.

@@ -175,8 +175,16 @@ impl Rays {
         }
         let block = |row: &'a [f32]| block(row, &at);
         RayBlock {
-            origin: [block(&self.origin[0]), block(&self.origin[1]), block(&self.origin[2])],
-            dir: [block(&self.dir[0]), block(&self.dir[1]), block(&self.dir[2])],
+            origin: [
+                block(&self.origin[0]),
+                block(&self.origin[1]),
+                block(&self.origin[2]),
+            ],
+            dir: [
+                block(&self.dir[0]),
+                block(&self.dir[1]),
+                block(&self.dir[2]),
+            ],
             t_max: block(&self.t_max),
         }
     }
@@ -239,7 +247,6 @@ impl Hits {
         self.rows.tri.is_empty()
     }
 }
-
 
 /// A triangle hit as a scene hit.
 fn triangle_hit(h: crate::accel::TriHit) -> Hit {

@@ -646,7 +646,11 @@ impl Rng {
 }
 
 /// The closest hit along `ray` in `(0, t_max)`: [`Scene::intersect`] on a one-ray set.
-pub fn closest(scene: &Scene, ray: &phongrt::geometry::Ray, t_max: f32) -> Option<phongrt::geometry::Hit> {
+pub fn closest(
+    scene: &Scene,
+    ray: &phongrt::geometry::Ray,
+    t_max: f32,
+) -> Option<phongrt::geometry::Hit> {
     let mut hits = phongrt::scene::Hits::default();
     let one = phongrt::scene::Rays::one(ray, t_max, None);
     scene.intersect(&one, &mut hits, &mut Default::default());
@@ -668,6 +672,9 @@ pub fn occluder(
 }
 
 /// [`occluder`] of a shadow query (`None`: no ray, not blocked).
-pub fn shadow_occluder(scene: &Scene, query: Option<phongrt::geometry::ShadowQuery>) -> Option<u32> {
+pub fn shadow_occluder(
+    scene: &Scene,
+    query: Option<phongrt::geometry::ShadowQuery>,
+) -> Option<u32> {
     query.and_then(|q| occluder(scene, &q.ray, q.t_max, q.exits_of))
 }
