@@ -122,6 +122,31 @@ pub fn header(scene: Option<&Path>, samples: Option<u32>) -> Header {
     h
 }
 
+/// The largest EXR header phongrt writes (and reads back whole to put its attributes in order).
+pub const MAX_HEADER_BYTES: usize = 1 << 20;
+
+/// Room kept in a header for the attributes every EXR has (channels, windows, compression) and a
+/// tile's placement.
+const HEADER_RESERVE: usize = 64 << 10;
+
+/// Whether `header`'s text attributes fit an EXR header of [`MAX_HEADER_BYTES`] (checked before a
+/// render, so that 30,000 `--set` flags fail at once, not after the pixels are computed). The
+/// message is for [`Error::Usage`].
+pub fn check_header(header: &Header) -> std::result::Result<(), String> {
+    // Each attribute: name NUL, type name NUL ("string"), a 4-byte size, the value.
+    let bytes: usize = header
+        .iter()
+        .map(|(k, v)| k.len() + 1 + "string".len() + 1 + 4 + v.len())
+        .sum();
+    if bytes + HEADER_RESERVE > MAX_HEADER_BYTES {
+        return Err(format!(
+            "the EXR header would hold {bytes} bytes of text attributes, more than the {} an EXR header of phongrt's may have (fewer or shorter --set overrides?)",
+            MAX_HEADER_BYTES - HEADER_RESERVE
+        ));
+    }
+    Ok(())
+}
+
 /// Writes `film` as a float32 EXR with channels R, G, B, A, plus the header strings.
 pub fn write_exr(path: &Path, film: &Film, header: &Header) -> Result<()> {
     stage_exr(path, film, header)?.commit()
@@ -373,12 +398,91 @@ impl Staged {
         Ok(staged)
     }
 
-    /// Moves the file into place (atomically on one file system).
+    /// Moves the file into place (atomically on one file system). A file it replaces passes on its
+    /// permission bits (a 0600 output stays 0600); one that was read-only is replaced all the same,
+    /// stays read-only, and a warning says so.
     pub fn commit(mut self) -> Result<()> {
+        self.keep_mode()?;
         std::fs::rename(&self.tmp, &self.path).map_err(|e| Error::io(&self.path, e))?;
         self.done = true;
         Ok(())
     }
+
+    /// Gives the temporary file the permission bits of the file it will replace, if any.
+    fn keep_mode(&self) -> Result<()> {
+        let Ok(old) = std::fs::metadata(&self.path) else {
+            return Ok(());
+        };
+        if !old.is_file() {
+            return Ok(());
+        }
+        std::fs::set_permissions(&self.tmp, old.permissions()).map_err(|e| Error::io(&self.path, e))?;
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let mode = old.permissions().mode() & 0o7777;
+            if mode & 0o222 == 0 {
+                eprintln!(
+                    "phongrt: warning: {}: the file was read-only (mode {mode:04o}); replaced, and kept read-only",
+                    self.path.display()
+                );
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Commits the outputs of one run together: either every file is moved into place, or (when a move
+/// fails) the ones already moved are put back as they were, the rest removed, and the error
+/// returned. Files being replaced are first hard-linked to hidden backups beside them, so putting one
+/// back is a rename too. (Only a crash in the middle of the commit can leave some files new and
+/// others old.)
+pub fn commit_all(staged: Vec<Staged>) -> Result<()> {
+    if staged.len() <= 1 {
+        return staged.into_iter().try_for_each(Staged::commit);
+    }
+    // The backups of existing targets (None: there was no file).
+    let mut backups: Vec<Option<PathBuf>> = Vec::with_capacity(staged.len());
+    let remove_backups = |backups: &[Option<PathBuf>]| {
+        for b in backups.iter().flatten() {
+            let _ = std::fs::remove_file(b);
+        }
+    };
+    for s in &staged {
+        let backup = if std::fs::symlink_metadata(&s.path).is_ok_and(|m| m.is_file()) {
+            let b = crate::util::outputs::temp_path(&s.path);
+            if let Err(e) = std::fs::hard_link(&s.path, &b) {
+                remove_backups(&backups);
+                return Err(Error::io(&s.path, e));
+            }
+            Some(b)
+        } else {
+            None
+        };
+        backups.push(backup);
+    }
+    let mut moved: Vec<(PathBuf, Option<PathBuf>)> = Vec::new();
+    for (s, backup) in staged.into_iter().zip(backups.iter()) {
+        let path = s.path.clone();
+        if let Err(e) = s.commit() {
+            // Put back what this run replaced, newest first; remove what it added.
+            for (p, b) in moved.iter().rev() {
+                match b {
+                    Some(b) => {
+                        let _ = std::fs::rename(b, p);
+                    }
+                    None => {
+                        let _ = std::fs::remove_file(p);
+                    }
+                }
+            }
+            remove_backups(&backups);
+            return Err(e);
+        }
+        moved.push((path, backup.clone()));
+    }
+    remove_backups(&backups);
+    Ok(())
 }
 
 impl Drop for Staged {

@@ -288,7 +288,7 @@ const TILE: usize = 8;
 
 /// The most worker threads a command accepts: far beyond any machine's cores, low enough that a typo
 /// (`--threads 20000`) cannot spend minutes starting threads that have no rows to render.
-pub const MAX_THREADS: usize = 1024;
+pub const MAX_THREADS: usize = parallel::MAX_THREADS;
 
 /// `--threads` must be in 1..=[`MAX_THREADS`].
 pub fn check_threads(threads: Option<usize>) -> crate::error::Result<()> {

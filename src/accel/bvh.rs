@@ -55,14 +55,20 @@ pub(super) fn bvh_ray(ray: &Ray, t_max: f32) -> BvhRay {
 /// `fast`, `medium`, `slow`, `very_slow`; unset or empty: `medium`), for measuring build quality
 /// against traversal speed; an unknown name is a message (the binary checks it at start, exit 2).
 pub fn build_params_from_env() -> Result<BvhBuildParams, String> {
-    Ok(match std::env::var("PHONGRT_BVH").as_deref() {
-        Err(_) | Ok("") | Ok("medium") => BvhBuildParams::medium_build(),
-        Ok("fastest") => BvhBuildParams::fastest_build(),
-        Ok("very_fast") => BvhBuildParams::very_fast_build(),
-        Ok("fast") => BvhBuildParams::fast_build(),
-        Ok("slow") => BvhBuildParams::slow_build(),
-        Ok("very_slow") => BvhBuildParams::very_slow_build(),
-        Ok(other) => {
+    let name = match std::env::var("PHONGRT_BVH") {
+        Err(std::env::VarError::NotPresent) => String::new(),
+        // Not UTF-8 is no preset's name: refused like any unknown name, not taken as the default.
+        Err(std::env::VarError::NotUnicode(v)) => v.to_string_lossy().into_owned(),
+        Ok(v) => v,
+    };
+    Ok(match name.as_str() {
+        "" | "medium" => BvhBuildParams::medium_build(),
+        "fastest" => BvhBuildParams::fastest_build(),
+        "very_fast" => BvhBuildParams::very_fast_build(),
+        "fast" => BvhBuildParams::fast_build(),
+        "slow" => BvhBuildParams::slow_build(),
+        "very_slow" => BvhBuildParams::very_slow_build(),
+        other => {
             return Err(format!(
                 "PHONGRT_BVH={other}: unknown preset; one of fastest, very_fast, fast, medium, slow, very_slow"
             ));
@@ -89,29 +95,48 @@ impl Tree {
         (Tree { bvh, kernel }, order)
     }
 
-    /// The CWBVH over triangles `tris`.
+    /// The CWBVH over triangles `tris`. The build runs while the stop flag is polled (see
+    /// [`Tree::stoppable`]).
     pub(super) fn triangles(tris: &[[Vec3A; 3]]) -> (Tree, Vec<u32>) {
         let ob: Vec<obvhs::triangle::Triangle> = tris
             .iter()
             .map(|&[v0, v1, v2]| obvhs::triangle::Triangle { v0, v1, v2 })
             .collect();
-        let mut time = Duration::default();
-        Tree::new(obvhs::cwbvh::builder::build_cwbvh_from_tris(
-            &ob,
-            build_params(),
-            &mut time,
-        ))
+        let params = build_params();
+        Tree::stoppable(move || {
+            let mut time = Duration::default();
+            obvhs::cwbvh::builder::build_cwbvh_from_tris(&ob, params, &mut time)
+        })
     }
 
     /// The CWBVH over boxes `[min, max]`.
     pub(super) fn boxes(boxes: &[(Vec3A, Vec3A)]) -> (Tree, Vec<u32>) {
         let prims: Vec<BoxPrim> = boxes.iter().map(|&(lo, hi)| BoxPrim(lo, hi)).collect();
-        let mut time = Duration::default();
-        Tree::new(obvhs::cwbvh::builder::build_cwbvh(
-            &prims,
-            build_params(),
-            &mut time,
-        ))
+        let params = build_params();
+        Tree::stoppable(move || {
+            let mut time = Duration::default();
+            obvhs::cwbvh::builder::build_cwbvh(&prims, params, &mut time)
+        })
+    }
+
+    /// Runs an obvhs build (which cannot be stopped from outside) on a helper thread while this
+    /// thread polls the stop flag ([`crate::util::interrupt`]) every 50 ms. When a signal arrives
+    /// first, the build is abandoned (its thread finishes unseen while the command winds up) and the
+    /// tree returned is empty, with no primitives: the scene's compilation, which checks the flag
+    /// after its build step, then returns the interruption instead of a scene.
+    fn stoppable(build: impl FnOnce() -> CwBvh + Send + 'static) -> (Tree, Vec<u32>) {
+        match crate::util::interrupt::unless_stopped(build) {
+            Some(bvh) => Tree::new(bvh),
+            None => {
+                let mut time = Duration::default();
+                let empty: [BoxPrim; 0] = [];
+                Tree::new(obvhs::cwbvh::builder::build_cwbvh(
+                    &empty,
+                    BvhBuildParams::fastest_build(),
+                    &mut time,
+                ))
+            }
+        }
     }
 
     pub(super) fn set_kernel(&mut self, kernel: Kernel) {

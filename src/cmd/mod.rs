@@ -74,7 +74,8 @@ pub enum Command {
             value_name = "EV",
             default_value_t = 0.0,
             allow_negative_numbers = true,
-            requires = "png"
+            requires = "png",
+            value_parser = parse_exposure
         )]
         exposure: f32,
     },
@@ -316,6 +317,17 @@ pub enum Command {
 
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
+    // Before any thread exists: every pool bounded by --threads (whatever RAYON_NUM_THREADS says),
+    // and a write past `ulimit -f` an I/O error instead of death by SIGXFSZ.
+    let threads = match &cli.command {
+        Command::Render { threads, .. }
+        | Command::Batch { threads, .. }
+        | Command::Report { threads, .. }
+        | Command::Compare { threads, .. } => *threads,
+        _ => None,
+    };
+    crate::util::parallel::bound_pools(threads);
+    crate::util::interrupt::ignore_file_size_signal();
     match cli.command {
         Command::Render {
             scene,
@@ -620,6 +632,24 @@ impl OverrideArgs {
     }
 }
 
+/// The most stops `--exposure` takes either way: 2^±64 keeps every preview value inside f32.
+pub const MAX_EXPOSURE: f32 = 64.0;
+
+/// `--exposure EV`: a finite number of stops within ±[`MAX_EXPOSURE`] (`nan`, `inf` and `1e39`
+/// would make the preview all black or all white).
+fn parse_exposure(s: &str) -> std::result::Result<f32, String> {
+    let ev: f32 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}`: expected a number of stops, e.g. 1 or -0.5"))?;
+    if !ev.is_finite() || ev.abs() > MAX_EXPOSURE {
+        return Err(format!(
+            "`{s}`: the exposure must be a finite number of stops in [-{MAX_EXPOSURE}, {MAX_EXPOSURE}]"
+        ));
+    }
+    Ok(ev)
+}
+
 /// `64x48` → (64, 48).
 fn parse_size(s: &str) -> std::result::Result<(u32, u32), String> {
     let (w, h) = s
@@ -645,7 +675,18 @@ fn render_command(
     // SIGINT, SIGTERM and SIGHUP stop the render between rows and before any output is committed.
     crate::util::interrupt::install();
     // 1. Load and compile (all input errors surface here, before anything is written).
-    let scene = Scene::load_with(scene_path, overrides)?;
+    let t0 = std::time::Instant::now();
+    let file = SceneFile::load_with(scene_path, overrides)?;
+    let mut scene = Scene::compile(&file)?;
+    scene.stats.load_time = t0.elapsed().saturating_sub(scene.stats.build_time);
+    // What the render reads: the scene file and its objects' files (OBJ, glTF).
+    let mut inputs = vec![scene_path.to_path_buf()];
+    inputs.extend(
+        file.desc
+            .objects
+            .iter()
+            .filter_map(|o| o.get_ref().file.as_ref().map(|rel| file.resolve(rel))),
+    );
     let aovs = Aov::parse_list(aov_args.iter().map(String::as_str), scene.lights.len())
         .map_err(|m| Error::Usage(format!("--aov: {m}")))?;
     for w in crate::scene::lint::warnings(&scene, &aovs) {
@@ -673,8 +714,20 @@ fn render_command(
     check_output(&output, "exr")?;
     if let Some((p, _)) = &png {
         check_output(p, "png")?;
+        if crate::util::outputs::same_file(p, &output) || p == &output {
+            return Err(Error::input(p, "--png names the same file as the EXR output"));
+        }
+    }
+    for out in std::iter::once(&output).chain(png.as_ref().map(|(p, _)| p)) {
+        refuse_input_as_output(out, &inputs)?;
     }
     check_threads(threads)?;
+    let mut header = film::header(Some(scene_path), Some(scene.image.samples));
+    header.extend(scene.provenance().iter().cloned());
+    if !overrides.is_empty() {
+        header.push(("phongrt.overrides".to_string(), overrides.canonical()));
+    }
+    film::check_header(&header).map_err(|m| Error::input(scene_path, m))?;
     let layer_channels: usize = scene
         .image
         .aovs
@@ -712,23 +765,15 @@ fn render_command(
         .map_err(|e| Error::Usage(format!("cannot start worker threads: {e}")))?
         .ok_or_else(interrupted)?;
     // 3. Write: both files are staged; a signal until then removes them (dropping a Staged does).
-    let mut header = film::header(Some(scene_path), Some(scene.image.samples));
-    header.extend(scene.provenance().iter().cloned());
-    if !overrides.is_empty() {
-        header.push(("phongrt.overrides".to_string(), overrides.canonical()));
+    // They are committed together: a PNG that cannot be moved into place puts the old EXR back.
+    let mut staged = vec![film::stage_exr(&output, &film, &header)?];
+    if let Some((p, ev)) = &png {
+        staged.push(film::stage_png_exposed(p, &film, *ev)?);
     }
-    let staged_exr = film::stage_exr(&output, &film, &header)?;
-    let staged_png = png
-        .as_ref()
-        .map(|(p, ev)| film::stage_png_exposed(p, &film, *ev))
-        .transpose()?;
     if crate::util::interrupt::requested() {
         return Err(interrupted());
     }
-    staged_exr.commit()?;
-    if let Some(p) = staged_png {
-        p.commit()?;
-    }
+    film::commit_all(staged)?;
     // 4. One line of statistics, with a warning when some pixels came out infinite or NaN.
     let nonfinite = film.nonfinite_pixels();
     if nonfinite > 0 {

@@ -34,26 +34,66 @@ struct Tile {
     rgb: Vec<u8>,
 }
 
+/// The widest cell `--tile-width` may ask for (a 4K image shown whole); a larger width would
+/// overflow the sheet's pixel arithmetic long before it is useful.
+pub const MAX_TILE_WIDTH: u32 = 4096;
+
+/// The most pixels a sheet may have (the memory for them is also checked).
+const MAX_SHEET_PIXELS: u64 = 1 << 30;
+
 /// Height of the label strip under each tile, in pixels.
 const LABEL_H: u32 = 22;
 const GAP: u32 = 6;
 
 /// Every `.exr` below `dir` (hidden entries skipped), as (name relative to `dir` without `.exr`, path).
+/// Symbolic links are followed, but every folder is entered once and every file listed once (by
+/// device and inode), so a link to a folder above it (a cycle) or a second link to one file adds
+/// nothing; entries are visited in name order, so which name a file gets does not vary.
 fn find_exrs(dir: &Path) -> Result<Vec<(String, PathBuf)>> {
-    fn walk(root: &Path, dir: &Path, out: &mut Vec<(String, PathBuf)>) -> Result<()> {
+    struct Walk<'a> {
+        root: &'a Path,
+        seen: std::collections::HashSet<(u64, u64)>,
+        out: Vec<(String, PathBuf)>,
+    }
+    fn identity(p: &Path) -> Option<(u64, u64)> {
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::MetadataExt;
+            std::fs::metadata(p).ok().map(|m| (m.dev(), m.ino()))
+        }
+        #[cfg(not(unix))]
+        {
+            let _ = p;
+            None
+        }
+    }
+    fn walk(w: &mut Walk, dir: &Path) -> Result<()> {
+        if let Some(id) = identity(dir)
+            && !w.seen.insert(id)
+        {
+            return Ok(()); // entered already (a cycle, or a second link to it)
+        }
         let entries = std::fs::read_dir(dir)
             .map_err(|e| Error::input(dir, format!("cannot read folder: {e}")))?;
+        let mut paths = Vec::new();
         for e in entries {
             let e = e.map_err(|e| Error::input(dir, format!("cannot read folder: {e}")))?;
-            let p = e.path();
-            if e.file_name().to_string_lossy().starts_with('.') {
-                continue;
+            if !e.file_name().to_string_lossy().starts_with('.') {
+                paths.push(e.path());
             }
+        }
+        paths.sort();
+        for p in paths {
             if p.is_dir() {
-                walk(root, &p, out)?;
+                walk(w, &p)?;
             } else if p.extension().is_some_and(|x| x.eq_ignore_ascii_case("exr")) {
-                let rel = p.strip_prefix(root).unwrap_or(&p).with_extension("");
-                out.push((rel.to_string_lossy().replace('\\', "/"), p));
+                if let Some(id) = identity(&p)
+                    && !w.seen.insert(id)
+                {
+                    continue;
+                }
+                let rel = p.strip_prefix(w.root).unwrap_or(&p).with_extension("");
+                w.out.push((rel.to_string_lossy().replace('\\', "/"), p));
             }
         }
         Ok(())
@@ -61,8 +101,13 @@ fn find_exrs(dir: &Path) -> Result<Vec<(String, PathBuf)>> {
     if !dir.is_dir() {
         return Err(Error::input(dir, "not a folder"));
     }
-    let mut out = Vec::new();
-    walk(dir, dir, &mut out)?;
+    let mut w = Walk {
+        root: dir,
+        seen: std::collections::HashSet::new(),
+        out: Vec::new(),
+    };
+    walk(&mut w, dir)?;
+    let mut out = w.out;
     out.sort();
     Ok(out)
 }
@@ -182,11 +227,16 @@ fn draw(
     let cell_h = tile_width * 3 / 4;
     let columns = columns.clamp(1, tiles.len().max(1) as u32);
     let rows = (tiles.len() as u32).div_ceil(columns);
-    let (w, h) = (
-        GAP + columns * (cell_w + GAP),
-        GAP + rows * (cell_h + LABEL_H + GAP),
-    );
-    let mut buf = vec![32u8; (w * h * 3) as usize];
+    // Sizes in u64 first: --tile-width is bounded, but many tiles still make a tall sheet.
+    let w64 = u64::from(GAP) + u64::from(columns) * u64::from(cell_w + GAP);
+    let h64 = u64::from(GAP) + u64::from(rows) * u64::from(cell_h + LABEL_H + GAP);
+    if w64 * h64 > MAX_SHEET_PIXELS {
+        return Err(format!(
+            "the sheet would be {w64}x{h64} pixels, more than {MAX_SHEET_PIXELS}; use a smaller --tile-width or fewer tiles"
+        ));
+    }
+    let (w, h) = (w64 as u32, h64 as u32);
+    let mut buf = vec![32u8; w as usize * h as usize * 3];
     // The top-left corner of tile i's cell: rows of `columns` cells, each with its label strip below.
     let cell_origin = |i: usize| {
         let (col, row) = (i as u32 % columns, i as u32 / columns);
@@ -210,8 +260,10 @@ fn draw(
             let sy = ((y as f64 + 0.5) / s) as u32;
             for x in 0..tw {
                 let sx = ((x as f64 + 0.5) / s) as u32;
-                let src = ((sy.min(t.height - 1) * t.width + sx.min(t.width - 1)) * 3) as usize;
-                let dst = (((oy + y) * w + ox + x) * 3) as usize;
+                let src = (sy.min(t.height - 1) as usize * t.width as usize
+                    + sx.min(t.width - 1) as usize)
+                    * 3;
+                let dst = ((oy + y) as usize * w as usize + (ox + x) as usize) * 3;
                 buf[dst..dst + 3].copy_from_slice(&t.rgb[src..src + 3]);
             }
         }
@@ -234,10 +286,11 @@ fn draw(
 /// Runs `phongrt sheet`.
 pub fn run(opts: &SheetOptions) -> Result<()> {
     crate::util::outputs::check_output(&opts.output, "png")?;
-    if opts.columns == 0 || opts.tile_width < 16 {
-        return Err(Error::Usage(
-            "--columns must be at least 1 and --tile-width at least 16".into(),
-        ));
+    if opts.columns == 0 || !(16..=MAX_TILE_WIDTH).contains(&opts.tile_width) {
+        return Err(Error::Usage(format!(
+            "--columns must be at least 1 and --tile-width in 16..={MAX_TILE_WIDTH}, got {} and {}",
+            opts.columns, opts.tile_width
+        )));
     }
     let tiles = tiles(opts)?;
     let (w, h, bytes) =

@@ -245,6 +245,10 @@ fn found_words(found: &str) -> String {
         return format!("a string ({v})");
     }
     if let Some(v) = quoted("integer ") {
+        // serde names integers beyond 64 bits by their Rust type: "integer `1e20-ish` as i128".
+        if let Some((digits, _)) = v.split_once("` as ") {
+            return format!("an integer beyond 64 bits ({digits})");
+        }
         return format!("an integer ({v})");
     }
     if let Some(v) = quoted("floating point ") {
@@ -263,6 +267,17 @@ fn found_words(found: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn integers_beyond_64_bits_are_named_plainly() {
+        assert_eq!(
+            describe(
+                "invalid type: integer `99999999999999999999` as i128, expected u32",
+                Some("image.width")
+            ),
+            "`image.width`: expected a non-negative integer, found an integer beyond 64 bits (99999999999999999999)"
+        );
+    }
 
     #[test]
     fn rust_type_names_become_toml_words() {

@@ -71,7 +71,12 @@ impl Overrides {
     }
 
     fn push(&mut self, origin: String, key: &str, value: &str) -> Result<(), String> {
-        let path = parse_path(key).map_err(|m| format!("{origin}: {m}"))?;
+        let path = parse_path(key).map_err(|m| {
+            // A hostile key can be megabytes long: the message shows its start.
+            let shown: String = origin.chars().take(80).collect();
+            let more = if shown.len() < origin.len() { "…" } else { "" };
+            format!("{shown}{more}: {m}")
+        })?;
         if value.is_empty() {
             return Err(format!("{origin}: the value is empty"));
         }
@@ -142,8 +147,19 @@ impl Overrides {
     }
 }
 
+/// The most levels a `--set` key may have. The description's keys are at most four deep
+/// (`object[0].gltf.camera`); the limit keeps a hostile key of 30,000 levels from building (and
+/// later walking and dropping) a tree that deep, which overflows the stack.
+pub const MAX_KEY_DEPTH: usize = 32;
+
 /// `camera.fov_y`, `light[1].diffuse` → steps.
 fn parse_path(key: &str) -> Result<Vec<Step>, String> {
+    let depth = key.split('.').count();
+    if depth > MAX_KEY_DEPTH {
+        return Err(format!(
+            "the key has {depth} levels; at most {MAX_KEY_DEPTH} are allowed"
+        ));
+    }
     let mut steps = Vec::new();
     for part in key.split('.') {
         let (name, index) = match part.split_once('[') {
@@ -306,11 +322,23 @@ fn child_table<'t, 'i>(
             _ => return Err(format!("`{}`{inside} is not an array", step.name)),
         },
         None => {
-            if matches!(item.get_ref(), DeValue::Array(_)) {
-                return Err(format!(
-                    "`{}` is a list of [[{}]] tables: say which, e.g. `{}[0]`",
-                    step.name, step.name, step.name
-                ));
+            if let DeValue::Array(a) = item.get_ref() {
+                let of_tables = a
+                    .iter()
+                    .next()
+                    .is_some_and(|x| matches!(x.get_ref(), DeValue::Table(_)));
+                return Err(if of_tables {
+                    format!(
+                        "`{}` is a list of [[{}]] tables: say which, e.g. `{}[0]`",
+                        step.name, step.name, step.name
+                    )
+                } else {
+                    format!(
+                        "`{}`{inside} is a value (an array), not a table: set it whole, e.g. `{}=[1, 2, 3]`",
+                        step.name,
+                        step_name(step)
+                    )
+                });
             }
             item
         }

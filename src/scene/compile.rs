@@ -156,6 +156,10 @@ impl Scene {
                 let t_build = Instant::now();
                 let prims = builder.build(&mut stats);
                 stats.build_time = t_build.elapsed();
+                // A stop signal abandons the BVH build (accel::bvh): no scene then.
+                if crate::util::interrupt::requested() {
+                    return Err(Error::Interrupted("interrupted: nothing was written".into()));
+                }
                 let geometry = Geometry {
                     key,
                     mesh_materials: materials[file_materials..].to_vec(),

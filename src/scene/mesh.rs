@@ -21,6 +21,65 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 use crate::material::Material;
+use crate::util::limits;
+
+/// tobj's options: one index per vertex, points and lines dropped, polygons kept as written (and
+/// triangulated by [`polygon_triangles`]). The vertices come out numbered as with tobj's own
+/// triangulation (in order of first use).
+const LOAD_OPTIONS: tobj::LoadOptions = tobj::LoadOptions {
+    single_index: true,
+    triangulate: false,
+    ignore_points: true,
+    ignore_lines: true,
+};
+
+/// Polygons up to this many vertices become a fan from their first vertex, as tobj triangulates;
+/// larger ones are halved ([`polygon_triangles`]).
+pub const FAN_MAX_VERTICES: usize = 16;
+
+/// The triangles of tobj's faces: `indices` holds each face's vertices in turn, `arities` their
+/// counts (empty: all triangles). A face of up to [`FAN_MAX_VERTICES`] vertices becomes the fan
+/// `(v0, v_i, v_i+1)`, exactly as tobj's own triangulation makes it. A larger one is halved: the
+/// triangle (first, middle, last) of its vertex chain, then each half the same way. For a convex
+/// polygon both cover the same area with the winding of the polygon, but a fan of n vertices is n
+/// long slivers that all overlap one another (which makes the BVH build quadratic: 100k vertices
+/// took a minute), while halving gives log2(n) rows of triangles that shrink toward the outline.
+pub fn polygon_triangles(indices: &[u32], arities: &[u32]) -> Vec<[u32; 3]> {
+    if arities.is_empty() {
+        return indices
+            .chunks_exact(3)
+            .map(|t| [t[0], t[1], t[2]])
+            .collect();
+    }
+    let mut out = Vec::with_capacity(indices.len());
+    let mut at = 0usize;
+    for &n in arities {
+        let n = n as usize;
+        let Some(face) = indices.get(at..at + n) else {
+            break;
+        };
+        at += n;
+        if n < 3 {
+            continue;
+        }
+        if n <= FAN_MAX_VERTICES {
+            out.extend((1..n - 1).map(|i| [face[0], face[i], face[i + 1]]));
+        } else {
+            let mut chains = vec![(0usize, n - 1)];
+            while let Some((i, j)) = chains.pop() {
+                let m = (i + j) / 2;
+                out.push([face[i], face[m], face[j]]);
+                if m - i >= 2 {
+                    chains.push((i, m));
+                }
+                if j - m >= 2 {
+                    chains.push((m, j));
+                }
+            }
+        }
+    }
+    out
+}
 
 /// An indexed triangle mesh in object space.
 #[derive(Clone, Debug, Default)]
@@ -43,34 +102,42 @@ pub struct TriMesh {
 pub const NO_MATERIAL: u32 = u32::MAX;
 
 impl TriMesh {
-    /// Loads an OBJ file (and its MTL, if any). Polygons are fan-triangulated.
+    /// Loads an OBJ file (and its MTL, if any). Polygons are triangulated by [`polygon_triangles`].
+    ///
+    /// The text is streamed to tobj through an [`ObjScan`], which stops the parse when a signal
+    /// arrives ([`Error::Interrupted`]), when a gzipped file expands past
+    /// [`MAX_GUNZIPPED_OBJ_BYTES`], or when the memory the text read so far needs (by
+    /// [`limits::obj_bytes`]: its bytes and the models its `o`, `g` and `usemtl` lines start)
+    /// passes what the process can get ([`Error::Limit`]): the estimate is checked again as the real
+    /// size becomes known, not only from the file's size up front.
     pub fn load_obj(path: &Path) -> Result<TriMesh> {
         use std::io::Read;
-        let (file, len) = crate::util::limits::open_regular(path, crate::util::limits::Kind::Obj)?;
+        let (file, len) = limits::open_regular(path, limits::Kind::Obj)?;
         let dir = path.parent().unwrap_or(Path::new("."));
         // A bad value inside an MTL file is an error; tobj's loader callback can only say "parse
         // error", so the message travels beside it.
         let mtl_error: std::cell::RefCell<Option<String>> = std::cell::RefCell::new(None);
         let load_mtl_beside = |mtl: &Path| load_mtl(&dir.join(mtl), &mtl_error);
-        let (parsed, usemtl_names) = if is_gzip_name(path) {
-            let text = gunzip_capped(file, MAX_GUNZIPPED_OBJ_BYTES)
-                .map_err(|msg| Error::input(path, msg))?;
-            let mut reader = UsemtlNames::new(text.as_slice());
-            let parsed = tobj::load_obj_buf(
-                &mut std::io::BufReader::new(&mut reader),
-                &tobj::GPU_LOAD_OPTIONS,
-                |m| load_mtl_beside(m),
-            );
-            (parsed, reader.names)
+        let stream: Box<dyn Read> = if is_gzip_name(path) {
+            Box::new(flate2::read::MultiGzDecoder::new(std::io::BufReader::new(
+                file,
+            )))
         } else {
-            let mut reader = UsemtlNames::new(std::io::BufReader::new(file.take(len)));
-            let parsed = tobj::load_obj_buf(
-                &mut std::io::BufReader::new(&mut reader),
-                &tobj::GPU_LOAD_OPTIONS,
-                |m| load_mtl_beside(m),
-            );
-            (parsed, reader.names)
+            Box::new(std::io::BufReader::new(file.take(len)))
         };
+        let cap = if is_gzip_name(path) {
+            MAX_GUNZIPPED_OBJ_BYTES
+        } else {
+            u64::MAX
+        };
+        let mut scan = ObjScan::new(stream, "usemtl", cap, limits::available_memory());
+        let parsed = tobj::load_obj_buf(
+            &mut std::io::BufReader::new(&mut scan),
+            &LOAD_OPTIONS,
+            |m| load_mtl_beside(m),
+        );
+        scan.check(path)?;
+        let usemtl_names = scan.found;
         let (models, materials) =
             parsed.map_err(|e| Error::input(path, format!("cannot parse OBJ: {e}")))?;
         if let Some(m) = mtl_error.into_inner() {
@@ -135,7 +202,7 @@ impl TriMesh {
                 Some(id) if id < mesh.materials.len() => id as u32,
                 _ => NO_MATERIAL,
             };
-            for tri in m.indices.chunks_exact(3) {
+            for tri in polygon_triangles(&m.indices, &m.face_arities) {
                 if tri.iter().any(|&i| i as usize >= nverts) {
                     return Err(Error::input(
                         path,
@@ -340,22 +407,26 @@ pub struct MtlLibrary {
 /// spaces, which tobj keeps, so both the whole rest of an `mtllib` line and each of its words count:
 /// whichever the loader opens is listed. Errors: the OBJ itself cannot be read.
 pub fn mtl_paths(obj_path: &Path) -> Result<Vec<MtlLibrary>> {
-    let text = if is_gzip_name(obj_path) {
-        let (file, _) =
-            crate::util::limits::open_regular(obj_path, crate::util::limits::Kind::Obj)?;
-        gunzip_capped(file, MAX_GUNZIPPED_OBJ_BYTES).map_err(|m| Error::input(obj_path, m))?
+    use std::io::Read;
+    let (file, len) = limits::open_regular(obj_path, limits::Kind::Obj)?;
+    let (stream, cap): (Box<dyn Read>, u64) = if is_gzip_name(obj_path) {
+        (
+            Box::new(flate2::read::MultiGzDecoder::new(std::io::BufReader::new(
+                file,
+            ))),
+            MAX_GUNZIPPED_OBJ_BYTES,
+        )
     } else {
-        crate::util::limits::read_regular(obj_path, crate::util::limits::Kind::Obj)?
+        (Box::new(std::io::BufReader::new(file.take(len))), u64::MAX)
     };
+    // Streamed: only the `mtllib` lines are kept, whatever the size of the text.
+    let mut scan = ObjScan::new(stream, "mtllib", cap, None);
+    let copied = std::io::copy(&mut scan, &mut std::io::sink());
+    scan.check(obj_path)?;
+    copied.map_err(|e| Error::input(obj_path, format!("cannot read OBJ: {e}")))?;
     let dir = obj_path.parent().unwrap_or(Path::new(""));
     let mut libraries = Vec::new();
-    for line in String::from_utf8_lossy(&text).lines() {
-        let Some(rest) = line.trim_start().strip_prefix("mtllib") else {
-            continue;
-        };
-        if !rest.starts_with(char::is_whitespace) {
-            continue;
-        }
+    for rest in &scan.found {
         let mut names: Vec<&str> = vec![rest.trim()];
         names.extend(rest.split_whitespace());
         names.dedup();
@@ -381,24 +452,6 @@ pub const MAX_GUNZIPPED_OBJ_BYTES: u64 = 2 << 30;
 fn is_gzip_name(path: &Path) -> bool {
     path.extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("gz"))
-}
-
-/// Decompresses a whole gzip stream (all members, as `gzip -d` does) into memory, refusing to go past
-/// `cap` bytes. Errors are messages for [`Error::input`].
-fn gunzip_capped(file: std::fs::File, cap: u64) -> std::result::Result<Vec<u8>, String> {
-    use std::io::Read;
-    let mut text = Vec::new();
-    flate2::read::MultiGzDecoder::new(std::io::BufReader::new(file))
-        .take(cap + 1)
-        .read_to_end(&mut text)
-        .map_err(|e| format!("cannot decompress gzipped OBJ: {e}"))?;
-    if text.len() as u64 > cap {
-        return Err(format!(
-            "gzipped OBJ expands to more than {} MiB; refusing to read it",
-            cap >> 20
-        ));
-    }
-    Ok(text)
 }
 
 /// `tobj::load_mtl` (which `tobj::load_obj` uses) with guards found by tests/fuzz.rs and by hand: only
@@ -457,52 +510,160 @@ fn check_mtl_line(line: &str) -> std::result::Result<(), String> {
     Ok(())
 }
 
-/// Passes an OBJ through to tobj while noting the names its `usemtl` lines ask for (tobj drops a name
-/// it cannot find without a word).
-struct UsemtlNames<R> {
-    inner: R,
-    names: Vec<String>,
-    /// The current line, while it may still be a `usemtl` line (at most 4 KiB of it).
-    line: Vec<u8>,
-    collecting: bool,
+/// Why an [`ObjScan`] stopped the stream.
+#[derive(Debug)]
+enum ScanStop {
+    Signal,
+    /// A gzipped text past its cap.
+    TooLarge(u64),
+    /// The memory the text read so far needs, and what the process can get.
+    Memory(u64, limits::Available),
+    /// The underlying read (or the decompression) failed.
+    Read(String),
 }
 
-impl<R: std::io::Read> UsemtlNames<R> {
-    fn new(inner: R) -> Self {
-        UsemtlNames {
+/// Passes an OBJ's text through (to tobj, or to nowhere) while noting what tobj does not say: the
+/// rest of every line that starts with `keyword` (`usemtl`: the names tobj drops without a word when
+/// it cannot find them; `mtllib`: the libraries), the bytes read and the tobj models the text starts
+/// (each `o`, `g` and `usemtl` line may start one). It ends the stream early (an I/O error for the
+/// reader, the reason kept for [`ObjScan::check`]) when a stop signal arrives, when more than `cap`
+/// bytes come, or when [`limits::obj_bytes`] of what came passes `budget`.
+struct ObjScan<R> {
+    inner: R,
+    keyword: &'static str,
+    found: Vec<String>,
+    /// The current line, while it may still be a `keyword` line (at most 4 KiB of it).
+    line: Vec<u8>,
+    collecting: bool,
+    /// Bytes of the current line after its leading blanks, and its first such byte.
+    column: usize,
+    lead: u8,
+    bytes: u64,
+    models: u64,
+    cap: u64,
+    budget: Option<limits::Available>,
+    stop: Option<ScanStop>,
+}
+
+impl<R: std::io::Read> ObjScan<R> {
+    fn new(inner: R, keyword: &'static str, cap: u64, budget: Option<limits::Available>) -> Self {
+        ObjScan {
             inner,
-            names: Vec::new(),
+            keyword,
+            found: Vec::new(),
             line: Vec::new(),
             collecting: true,
+            column: 0,
+            lead: 0,
+            bytes: 0,
+            models: 0,
+            cap,
+            budget,
+            stop: None,
         }
     }
 
     fn end_line(&mut self) {
         let text = String::from_utf8_lossy(&self.line);
-        if let Some(rest) = text.trim_start().strip_prefix("usemtl")
+        if let Some(rest) = text.trim_start().strip_prefix(self.keyword)
             && rest.starts_with(char::is_whitespace)
         {
-            let name = rest.trim().to_string();
-            if !name.is_empty() && !self.names.contains(&name) {
-                self.names.push(name);
+            if self.keyword == "usemtl" {
+                self.models += 1;
+                let name = rest.trim().to_string();
+                if !name.is_empty() && !self.found.contains(&name) {
+                    self.found.push(name);
+                }
+            } else {
+                self.found.push(rest.to_string());
             }
         }
         self.line.clear();
         self.collecting = true;
+        self.column = 0;
+    }
+
+    /// Counts `o NAME` and `g NAME` lines.
+    fn note_model_line(&mut self, b: u8) {
+        let blank = b == b' ' || b == b'\t';
+        match self.column {
+            0 if blank => return,
+            0 => self.lead = b,
+            1 if blank && (self.lead == b'o' || self.lead == b'g') => self.models += 1,
+            _ => {}
+        }
+        self.column += 1;
+    }
+
+    /// The error for a stream this scan ended, naming `path`.
+    fn check(&self, path: &Path) -> Result<()> {
+        match &self.stop {
+            None => Ok(()),
+            Some(ScanStop::Signal) => Err(Error::Interrupted(
+                "interrupted: nothing was written".into(),
+            )),
+            Some(ScanStop::TooLarge(cap)) => Err(Error::input(
+                path,
+                format!(
+                    "gzipped OBJ expands to more than {} MiB; refusing to read it",
+                    cap >> 20
+                ),
+            )),
+            Some(ScanStop::Memory(need, have)) => Err(Error::Limit {
+                file: path.to_path_buf(),
+                msg: format!(
+                    "the OBJ's first {} of text ({} models) need about {} of memory, more than the {} available ({}); stopped reading",
+                    limits::human(self.bytes),
+                    self.models,
+                    limits::human(*need),
+                    limits::human(have.bytes),
+                    have.source
+                ),
+            }),
+            Some(ScanStop::Read(e)) => Err(Error::input(
+                path,
+                if is_gzip_name(path) {
+                    format!("cannot decompress gzipped OBJ: {e}")
+                } else {
+                    format!("cannot read OBJ: {e}")
+                },
+            )),
+        }
     }
 }
 
-impl<R: std::io::Read> std::io::Read for UsemtlNames<R> {
+impl<R: std::io::Read> std::io::Read for ObjScan<R> {
     fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
-        let n = self.inner.read(buf)?;
+        let stopped = |scan: &mut Self, why: ScanStop| {
+            scan.stop.get_or_insert(why);
+            Err(std::io::Error::other("stopped reading the OBJ"))
+        };
+        if self.stop.is_some() {
+            return stopped(self, ScanStop::Signal);
+        }
+        if crate::util::interrupt::requested() {
+            return stopped(self, ScanStop::Signal);
+        }
+        let n = match self.inner.read(buf) {
+            Ok(n) => n,
+            Err(e) => return stopped(self, ScanStop::Read(e.to_string())),
+        };
+        self.bytes += n as u64;
+        if self.bytes > self.cap {
+            return stopped(self, ScanStop::TooLarge(self.cap));
+        }
         for &b in &buf[..n] {
             if b == b'\n' {
                 self.end_line();
-            } else if self.collecting {
-                // Only lines that can still become "usemtl ..." are kept.
+                continue;
+            }
+            self.note_model_line(b);
+            if self.collecting {
+                // Only lines that can still become "KEYWORD ..." are kept.
+                let k = self.keyword.as_bytes();
                 let keep = self.line.len() < 4096
-                    && (self.line.len() >= 6
-                        || b"usemtl".get(self.line.len()) == Some(&b)
+                    && (self.line.len() >= k.len()
+                        || k.get(self.line.len()) == Some(&b)
                         || (self.line.is_empty() && b.is_ascii_whitespace()));
                 if keep {
                     if !(self.line.is_empty() && b.is_ascii_whitespace()) {
@@ -516,6 +677,13 @@ impl<R: std::io::Read> std::io::Read for UsemtlNames<R> {
         }
         if n == 0 && !self.line.is_empty() {
             self.end_line();
+        }
+        if let Some(have) = &self.budget {
+            let need = limits::obj_bytes(self.bytes, self.models);
+            if need > have.bytes {
+                let have = have.clone();
+                return stopped(self, ScanStop::Memory(need, have));
+            }
         }
         Ok(n)
     }
@@ -557,13 +725,41 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("phongrt-gunzip-cap-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let cap = 3u64 << 20;
-        let exact = vec![b'v'; cap as usize];
-        let text = gunzip_capped(gzip_file(&dir, "exact.gz", &exact), cap).unwrap();
-        assert_eq!(text.len() as u64, cap);
-        let over = vec![b'v'; cap as usize + 1];
-        let err = gunzip_capped(gzip_file(&dir, "over.gz", &over), cap).unwrap_err();
+        let read = |name: &str, len: usize| {
+            let file = gzip_file(&dir, name, &vec![b'v'; len]);
+            let mut scan = ObjScan::new(flate2::read::MultiGzDecoder::new(file), "mtllib", cap, None);
+            let n = std::io::copy(&mut scan, &mut std::io::sink());
+            (n.ok(), scan.check(Path::new("m.obj.gz")).map_err(|e| e.to_string()))
+        };
+        assert_eq!(read("exact.gz", cap as usize), (Some(cap), Ok(())));
+        let (n, err) = read("over.gz", cap as usize + 1);
+        assert_eq!(n, None);
+        let err = err.unwrap_err();
         assert!(err.contains("more than 3 MiB"), "{err}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// The scan counts the models tobj will make (`o`, `g`, `usemtl` lines, not `gx` or `og`) and
+    /// stops the stream once their estimated memory passes the budget, with a Limit error.
+    #[test]
+    fn obj_scan_counts_models_and_keeps_to_its_budget() {
+        let text = b"v 0 0 0\ng a\n  o b\ngx\nog c\nusemtl red\nf 1 1 1\n";
+        let mut scan = ObjScan::new(&text[..], "usemtl", u64::MAX, None);
+        std::io::copy(&mut scan, &mut std::io::sink()).unwrap();
+        assert_eq!((scan.models, scan.found.clone()), (3, vec!["red".to_string()]));
+        let need = limits::obj_bytes(text.len() as u64, 3);
+        let budget = |bytes| {
+            Some(limits::Available {
+                bytes,
+                source: "test".into(),
+            })
+        };
+        let mut ok = ObjScan::new(&text[..], "usemtl", u64::MAX, budget(need));
+        assert!(std::io::copy(&mut ok, &mut std::io::sink()).is_ok());
+        let mut over = ObjScan::new(&text[..], "usemtl", u64::MAX, budget(need - 1));
+        assert!(std::io::copy(&mut over, &mut std::io::sink()).is_err());
+        let err = over.check(Path::new("m.obj")).unwrap_err();
+        assert!(matches!(err, Error::Limit { .. }), "{err}");
     }
 
     /// `mtl_paths` lists the libraries that exist beside the OBJ, in file order, a name with a space

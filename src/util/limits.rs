@@ -7,10 +7,13 @@
 //! at the size `fstat` reported, so a file that grows while it is read cannot make the read endless.
 //!
 //! Memory: the bytes a render will hold at its peak ([`image_bytes`], [`mesh_bytes`]) are compared with
-//! the smallest of: `MemAvailable` (/proc/meminfo), the headroom under the cgroup v2 `memory.max` of
-//! this process's cgroup and of every cgroup above it (`memory.max − memory.current`), and the headroom
+//! the smallest of: `MemAvailable` (/proc/meminfo), the headroom under the cgroup memory limit of
+//! this process's cgroup and of every cgroup above it (v2: `memory.max − memory.current`; v1:
+//! `memory.limit_in_bytes − memory.usage_in_bytes`), and the headroom
 //! under `RLIMIT_AS` and `RLIMIT_DATA` (`ulimit -v`, `ulimit -d`) above what the process already maps.
-//! Too much is an [`Error::Limit`] (exit code 1) before anything is allocated.
+//! Too much is an [`Error::Limit`] (exit code 1) before anything is allocated. Where the real size is
+//! known only later (a gzipped OBJ's text, the models an OBJ's groups make), the loader checks again
+//! as it reads ([`obj_bytes`]).
 
 use std::io::Read;
 use std::path::Path;
@@ -201,6 +204,20 @@ pub fn mesh_bytes(obj_bytes: u64) -> u64 {
     obj_bytes.saturating_mul(10)
 }
 
+/// Bytes each model of tobj's costs besides its text (a model per `o`, `g` or `usemtl` line: its
+/// mesh's arrays, name and allocations). Measured (`/usr/bin/time -v`): 300,000 groups of one
+/// triangle each (5.3 MB of text) peak at 232 MB resident, 2,000,000 (37 MB) at 1.5 GB: 750–770
+/// bytes a group in all, of which [`mesh_bytes`] allows 140 for its 14 bytes of text; 768 more are
+/// allowed for.
+pub const OBJ_MODEL_BYTES: u64 = 768;
+
+/// Bytes a mesh needs for `text` bytes of OBJ text that start `models` tobj models:
+/// [`mesh_bytes`] plus [`OBJ_MODEL_BYTES`] a model (an OBJ of many tiny groups costs some 60 times
+/// its text, not 10).
+pub fn obj_bytes(text: u64, models: u64) -> u64 {
+    mesh_bytes(text).saturating_add(models.saturating_mul(OBJ_MODEL_BYTES))
+}
+
 /// Refuses a job that needs more than the memory this process can get.
 pub fn check_memory(file: &Path, what: &str, need: u64) -> Result<()> {
     let Some(have) = available_memory() else {
@@ -279,18 +296,61 @@ fn meminfo_available() -> Option<u64> {
     Some(kb * 1024)
 }
 
-/// The least `memory.max − memory.current` over this process's cgroup v2 and its ancestors.
+/// The least headroom under a cgroup memory limit over this process's cgroup and its ancestors:
+/// `memory.max − memory.current` (cgroup v2) or `memory.limit_in_bytes − memory.usage_in_bytes`
+/// (cgroup v1's memory controller).
 fn cgroup_headroom() -> Option<(u64, String)> {
     let text = std::fs::read_to_string("/proc/self/cgroup").ok()?;
-    // cgroup v2: the single line "0::/path".
-    let rel = text.lines().find_map(|l| l.strip_prefix("0::"))?.trim();
-    let root = Path::new("/sys/fs/cgroup");
-    let mut dir = root.join(rel.trim_start_matches('/'));
+    cgroup_headroom_in(&text, Path::new("/sys/fs/cgroup"))
+}
+
+/// [`cgroup_headroom`] for the lines of `/proc/self/cgroup` (`text`) under the cgroup mount `root`.
+/// cgroup v2 is the single line `0::/PATH` and its files are under `root/PATH`; a v1 line
+/// `ID:CONTROLLERS:/PATH` whose controllers include `memory` has them under `root/memory/PATH` (or
+/// `root/CONTROLLERS/PATH` where the controllers share one mount).
+fn cgroup_headroom_in(text: &str, root: &Path) -> Option<(u64, String)> {
+    let mut best: Option<(u64, String)> = None;
+    let mut consider = |found: Option<(u64, String)>| {
+        if let Some((room, dir)) = found
+            && best.as_ref().is_none_or(|(b, _)| room < *b)
+        {
+            best = Some((room, dir));
+        }
+    };
+    for line in text.lines() {
+        let mut parts = line.splitn(3, ':');
+        let (Some(_), Some(controllers), Some(rel)) = (parts.next(), parts.next(), parts.next())
+        else {
+            continue;
+        };
+        let rel = rel.trim().trim_start_matches('/');
+        if controllers.is_empty() {
+            consider(walk_up(root, &root.join(rel), "memory.max", "memory.current"));
+        } else if controllers.split(',').any(|c| c == "memory") {
+            let mount = [root.join("memory"), root.join(controllers)]
+                .into_iter()
+                .find(|m| m.join(rel).is_dir());
+            if let Some(mount) = mount {
+                consider(walk_up(
+                    &mount,
+                    &mount.join(rel),
+                    "memory.limit_in_bytes",
+                    "memory.usage_in_bytes",
+                ));
+            }
+        }
+    }
+    best
+}
+
+/// The least `limit − usage` from `dir` up to `top`, reading the two named files of each folder.
+fn walk_up(top: &Path, dir: &Path, limit: &str, usage: &str) -> Option<(u64, String)> {
+    let mut dir = dir.to_path_buf();
     let mut best: Option<(u64, String)> = None;
     loop {
         let read = |f: &str| std::fs::read_to_string(dir.join(f)).ok();
-        if let Some(max) = read("memory.max").and_then(|s| s.trim().parse::<u64>().ok()) {
-            let current = read("memory.current")
+        if let Some(max) = read(limit).and_then(|s| s.trim().parse::<u64>().ok()) {
+            let current = read(usage)
                 .and_then(|s| s.trim().parse::<u64>().ok())
                 .unwrap_or(0);
             let room = max.saturating_sub(current);
@@ -298,7 +358,7 @@ fn cgroup_headroom() -> Option<(u64, String)> {
                 best = Some((room, dir.display().to_string()));
             }
         }
-        if dir == root || !dir.pop() || !dir.starts_with(root) {
+        if dir == top || !dir.pop() || !dir.starts_with(top) {
             break;
         }
     }
@@ -321,4 +381,42 @@ fn rlimit_headroom(resource: Resource, used: u64) -> Option<u64> {
         return None;
     }
     Some(lim.rlim_cur.saturating_sub(used))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// cgroup v2 and v1 (its own mount, or one shared with other controllers) are read, every
+    /// ancestor counts, the least headroom wins, and a line of no memory controller is ignored.
+    #[test]
+    fn cgroup_limits_of_v1_and_v2() {
+        let root = std::env::temp_dir().join(format!("phongrt-cgroup-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let put = |dir: &str, file: &str, value: &str| {
+            let d = root.join(dir);
+            std::fs::create_dir_all(&d).unwrap();
+            std::fs::write(d.join(file), value).unwrap();
+        };
+        put("a/b", "memory.max", "1000\n");
+        put("a/b", "memory.current", "400\n");
+        put("a", "memory.max", "max\n");
+        put("memory/job/step", "memory.limit_in_bytes", "5000\n");
+        put("memory/job/step", "memory.usage_in_bytes", "1000\n");
+        put("memory/job", "memory.limit_in_bytes", "4500\n");
+        put("memory/job", "memory.usage_in_bytes", "1000\n");
+        put("cpu,memory/x", "memory.limit_in_bytes", "300\n");
+        let dir = |d: &str| root.join(d).display().to_string();
+        let cases: [(&str, Option<(u64, String)>); 5] = [
+            ("0::/a/b\n", Some((600, dir("a/b")))),
+            ("4:memory:/job/step\n1:cpu:/\n", Some((3500, dir("memory/job")))),
+            ("4:cpu,memory:/x\n", Some((300, dir("cpu,memory/x")))),
+            ("4:memory:/job/step\n0::/a/b\n", Some((600, dir("a/b")))),
+            ("3:cpu:/job\n", None),
+        ];
+        for (text, want) in cases {
+            assert_eq!(cgroup_headroom_in(text, &root), want, "{text:?}");
+        }
+        std::fs::remove_dir_all(&root).unwrap();
+    }
 }

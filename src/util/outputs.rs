@@ -70,10 +70,12 @@ pub fn check_output(path: &Path, ext: &str) -> Result<()> {
     }
     let dir = folder_of(path);
     if !dir.is_dir() {
-        return Err(Error::input(
-            path,
-            format!("output folder {} does not exist", dir.display()),
-        ));
+        let msg = if dir.exists() {
+            format!("{} is not a folder, so no output can be written in it", dir.display())
+        } else {
+            format!("output folder {} does not exist", dir.display())
+        };
+        return Err(Error::input(path, msg));
     }
     if path.is_dir() {
         return Err(Error::input(path, "output path is a folder"));

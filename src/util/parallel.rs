@@ -1,6 +1,12 @@
 //! Data parallelism (the only user of rayon): the thread pool, built once per render, and the two
 //! parallel loops the renderer runs in it: bands of the image, and the flat/Gouraud tables.
 //!
+//! Every pool is bounded: a render's pool has [`thread_count`] workers, and [`bound_pools`] (called
+//! once at the start of a command) gives rayon's global pool (the BVH build's) the same count and
+//! sets `RAYON_NUM_THREADS` to it, which the pools that libraries build for themselves read (the EXR
+//! reader's and writer's). Nothing the environment says raises a pool past [`MAX_THREADS`]:
+//! `RAYON_NUM_THREADS=8000` lowers nothing and starts no 8000 threads.
+//!
 //! Both loops hand each call its own disjoint chunks of the output, so no result depends on the
 //! thread count or on the order in which chunks run.
 
@@ -9,14 +15,47 @@ use rayon::prelude::*;
 /// Why a thread pool could not be started.
 pub type PoolError = rayon::ThreadPoolBuildError;
 
-/// Runs `f` in a thread pool of `threads` workers (`None`: rayon's default, all cores); the loops
-/// below run in that pool when `f` calls them.
+/// The most workers any thread pool of phongrt's has (`--threads` above it is refused).
+pub const MAX_THREADS: usize = 1024;
+
+/// How many workers a pool for `threads` (`--threads`) gets: that number, or by default the CPUs this
+/// process may run on (its affinity mask and cgroup CPU quota, as `std::thread::available_parallelism`
+/// reports them), lowered by `RAYON_NUM_THREADS` when that is a smaller positive number (it never
+/// raises it); always in `1..=MAX_THREADS`.
+pub fn thread_count(threads: Option<usize>) -> usize {
+    let n = threads.unwrap_or_else(|| {
+        let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let env = std::env::var("RAYON_NUM_THREADS")
+            .ok()
+            .and_then(|v| v.trim().parse::<usize>().ok())
+            .filter(|&n| n > 0);
+        env.map_or(cpus, |e| e.min(cpus))
+    });
+    n.clamp(1, MAX_THREADS)
+}
+
+/// Bounds every thread pool of the process to [`thread_count`]`(threads)` workers: builds rayon's
+/// global pool with that count and sets `RAYON_NUM_THREADS` to it (read by pools that libraries
+/// build themselves). Call it at the start of a command, before any other thread exists; a second
+/// call leaves the global pool as the first built it.
+pub fn bound_pools(threads: Option<usize>) {
+    let n = thread_count(threads);
+    // SAFETY: called at the start of a command, before this process starts any other thread, so
+    // nothing reads the environment concurrently.
+    unsafe { std::env::set_var("RAYON_NUM_THREADS", n.to_string()) };
+    let _ = rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build_global();
+}
+
+/// Runs `f` in a thread pool of [`thread_count`]`(threads)` workers; the loops below run in that
+/// pool when `f` calls them.
 pub fn in_pool<R: Send>(
     threads: Option<usize>,
     f: impl FnOnce() -> R + Send,
 ) -> Result<R, PoolError> {
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.unwrap_or(0))
+        .num_threads(thread_count(threads))
         .build()?;
     Ok(pool.install(f))
 }

@@ -256,6 +256,7 @@ pub fn join_summaries(inputs: &[PathBuf]) -> Result<Joined> {
 pub fn run_summary(inputs: &[PathBuf], output: &Path) -> Result<()> {
     crate::util::interrupt::install();
     crate::util::outputs::check_output(output, "json")?;
+    crate::util::outputs::refuse_input_as_output(output, inputs)?;
     let interrupted = || Error::Interrupted("interrupted: nothing was written".into());
     let joined = join_summaries(inputs)?;
     if crate::util::interrupt::requested() {

@@ -212,6 +212,41 @@ pub fn run_merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result
     merge(tiles, output, png)
 }
 
+/// Before any pixel of the merged image is allocated, from the tiles' headers alone: the tiles must
+/// claim enough pixels to cover the image the first one names (a 400-byte file can claim a 30000²
+/// image), and that image's planes must fit in the memory the process can get.
+fn check_claims(tiles: &[PathBuf], png: bool) -> Result<()> {
+    let Some(first_path) = tiles.first() else {
+        return Ok(());
+    };
+    let mut full = None;
+    let mut claimed = 0u64;
+    for path in tiles {
+        let place = film::read_place(path)?;
+        let tile = tile_of(path, &place)?;
+        let (w, h) = *full.get_or_insert((tile.width, tile.height));
+        if (tile.width, tile.height) == (w, h) {
+            let r = tile.grid.region(tile.row, tile.col, w, h);
+            claimed += u64::from(r.width) * u64::from(r.height);
+        }
+    }
+    let Some((w, h)) = full else {
+        return Ok(());
+    };
+    let pixels = u64::from(w) * u64::from(h);
+    if claimed < pixels {
+        return Err(Error::input(
+            first_path,
+            format!(
+                "the tiles given claim {claimed} of the {w}x{h} image's {pixels} pixels, so they cannot cover it; pass every tile of the image"
+            ),
+        ));
+    }
+    // The film and the owner of every pixel (4 bytes), as the merge holds them.
+    let need = crate::util::limits::image_bytes(w, h, 0, png).saturating_add(pixels * 4);
+    crate::util::limits::check_memory(first_path, &format!("merging a {w}x{h} image"), need)
+}
+
 /// Joins tile EXRs into the full image. The tiles must all belong to one image (same display window,
 /// grid and batch hash), each must be the tile of the grid its header names (data window = that
 /// tile's rectangle), they must not overlap, and together cover every pixel; otherwise nothing is
@@ -220,6 +255,7 @@ pub fn merge(tiles: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<()>
     let first_path = tiles
         .first()
         .ok_or_else(|| Error::Usage("merge: no tile files given".into()))?;
+    check_claims(tiles, png.is_some())?;
     let mut full: Option<(u32, u32, TileGrid, Option<String>)> = None;
     let mut header: Header = Vec::new();
     let mut film = Film::new(0, 0);

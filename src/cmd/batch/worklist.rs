@@ -162,7 +162,7 @@ pub fn expand(jobs: &[Job], tiles: Option<TileGrid>) -> Result<Vec<Item>> {
     }
     let mut seen: HashMap<String, usize> = HashMap::new();
     for item in &items {
-        let key = item.output.to_string_lossy().to_lowercase();
+        let key = name_key(&item.output);
         if let Some(&other) = seen.get(&key) {
             let (a, b) = (&jobs[other], &jobs[item.job]);
             return Err(Error::input(
@@ -177,7 +177,37 @@ pub fn expand(jobs: &[Job], tiles: Option<TileGrid>) -> Result<Vec<Item>> {
         }
         seen.insert(key, item.job);
     }
+    // An output whose folder is another item's output (`x.exr` and `x.exr/y.exr`) cannot be written.
+    for item in &items {
+        for folder in item.output.ancestors().skip(1) {
+            if folder.as_os_str().is_empty() {
+                continue;
+            }
+            if let Some(&other) = seen.get(&name_key(folder)) {
+                let (a, b) = (&jobs[other], &jobs[item.job]);
+                return Err(Error::input(
+                    &b.scene,
+                    format!(
+                        "output name {} needs a folder {}, which is the output of {} (from {}); rename one, or give it output= in a job list",
+                        item.output.display(),
+                        folder.display(),
+                        a.scene.display(),
+                        a.origin
+                    ),
+                ));
+            }
+        }
+    }
     Ok(items)
+}
+
+/// An output name as file systems may compare it: Unicode NFC (macOS stores names decomposed, so
+/// `café` typed as NFC and as NFD is one file there), then lower case (case-insensitive file
+/// systems). The unicode-normalization crate does the normalisation: its tables follow the
+/// Unicode standard, which is not something to copy by hand.
+fn name_key(name: &Path) -> String {
+    use unicode_normalization::UnicodeNormalization;
+    name.to_string_lossy().nfc().collect::<String>().to_lowercase()
 }
 
 /// The items of one shard: item i belongs to shard i mod N.

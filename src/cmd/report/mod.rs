@@ -211,6 +211,19 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
     let existed = outdir.is_dir();
     crate::util::outputs::prepare_outdir(&outdir)?;
     let created = CreatedFolder((!existed).then(|| outdir.clone()));
+    // No output may be one of the inputs (the scene, the reference), however it is spelled.
+    let mut inputs = vec![opts.scene.clone()];
+    inputs.extend(opts.reference.clone());
+    let mut outputs: Vec<PathBuf> = ["report.md", "report.csv", "report.png"]
+        .iter()
+        .map(|n| outdir.join(n))
+        .collect();
+    if opts.keep_images {
+        outputs.extend(sweep().iter().map(|s| outdir.join(format!("{}.exr", s.name()))));
+    }
+    for out in &outputs {
+        crate::util::outputs::refuse_input_as_output(out, &inputs)?;
+    }
 
     // Mesh objects take the run's shading; spheres and planes keep Phong shading.
     let meshes: Vec<usize> = (file.desc.objects.iter().enumerate())
