@@ -2,9 +2,9 @@
 //! parallel loops the renderer runs in it: bands of the image, and the flat/Gouraud tables.
 //!
 //! Every pool is bounded: a render's pool has [`thread_count`] workers, and [`bound_pools`] (called
-//! once at the start of a command) gives rayon's global pool (the BVH build's) the same count and
-//! sets `RAYON_NUM_THREADS` to it, which the pools that libraries build for themselves read (the EXR
-//! reader's and writer's). Nothing the environment says raises a pool past [`MAX_THREADS`]:
+//! once at the start of a command) sets `RAYON_NUM_THREADS` to the same count, which rayon's global
+//! pool (the BVH build's) and the pools that libraries build for themselves (the EXR reader's and
+//! writer's) read. Nothing the environment says raises a pool past [`MAX_THREADS`]:
 //! `RAYON_NUM_THREADS=8000` lowers nothing and starts no 8000 threads.
 //!
 //! Both loops hand each call its own disjoint chunks of the output, so no result depends on the
@@ -34,18 +34,17 @@ pub fn thread_count(threads: Option<usize>) -> usize {
     n.clamp(1, MAX_THREADS)
 }
 
-/// Bounds every thread pool of the process to [`thread_count`]`(threads)` workers: builds rayon's
-/// global pool with that count and sets `RAYON_NUM_THREADS` to it (read by pools that libraries
-/// build themselves). Call it at the start of a command, before any other thread exists; a second
-/// call leaves the global pool as the first built it.
+/// Bounds every thread pool of the process to [`thread_count`]`(threads)` workers by setting
+/// `RAYON_NUM_THREADS` to that count: rayon's global pool (built on first use, by the BVH build) and
+/// the pools that libraries build themselves (the EXR reader's and writer's) read it. A `threads`
+/// outside `1..=MAX_THREADS` counts as none (the command refuses it afterwards). Call it at the start
+/// of a command, before any other thread exists.
 pub fn bound_pools(threads: Option<usize>) {
+    let threads = threads.filter(|n| (1..=MAX_THREADS).contains(n));
     let n = thread_count(threads);
     // SAFETY: called at the start of a command, before this process starts any other thread, so
     // nothing reads the environment concurrently.
     unsafe { std::env::set_var("RAYON_NUM_THREADS", n.to_string()) };
-    let _ = rayon::ThreadPoolBuilder::new()
-        .num_threads(n)
-        .build_global();
 }
 
 /// Runs `f` in a thread pool of [`thread_count`]`(threads)` workers; the loops below run in that

@@ -225,6 +225,11 @@ fn run_item(job: &Job, item: &Item, opts: &BatchOptions, ui: &BatchProgress) -> 
     rec.seconds = t0.elapsed().as_secs_f64();
     match result {
         Ok(status) => rec.status = status,
+        // A signal that stopped the item's loading or BVH build.
+        Err(e @ Error::Interrupted(_)) => {
+            rec.status = Status::Interrupted;
+            rec.error = Some(e.to_string());
+        }
         Err(e) => {
             rec.status = Status::Failed;
             rec.error = Some(e.to_string());
