@@ -221,24 +221,29 @@ fn check_claims(tiles: &[PathBuf], png: bool) -> Result<()> {
     };
     let mut full = None;
     let mut claimed = 0u64;
+    // Tiles of another image or grid than the first: the merge names them (after this check).
+    let mut mixed = false;
     for path in tiles {
         let place = film::read_place(path)?;
         let tile = tile_of(path, &place)?;
-        let (w, h) = *full.get_or_insert((tile.width, tile.height));
-        if (tile.width, tile.height) == (w, h) {
+        let (w, h, grid) = *full.get_or_insert((tile.width, tile.height, tile.grid));
+        if (tile.width, tile.height, tile.grid) == (w, h, grid) {
             let r = tile.grid.region(tile.row, tile.col, w, h);
             claimed += u64::from(r.width) * u64::from(r.height);
+        } else {
+            mixed = true;
         }
     }
-    let Some((w, h)) = full else {
+    let Some((w, h, _)) = full else {
         return Ok(());
     };
     let pixels = u64::from(w) * u64::from(h);
-    if claimed < pixels {
+    if claimed < pixels && !mixed {
         return Err(Error::input(
             first_path,
             format!(
-                "the tiles given claim {claimed} of the {w}x{h} image's {pixels} pixels, so they cannot cover it; pass every tile of the image"
+                "the tiles given claim {claimed} of the {w}x{h} image's {pixels} pixels: {} pixels are missing, so they cannot cover it; pass every tile of the image",
+                pixels - claimed
             ),
         ));
     }
