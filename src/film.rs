@@ -40,6 +40,16 @@ pub struct FilmCamera {
     pub origin: DVec3,
 }
 
+impl FilmCamera {
+    /// The camera `scene` renders with, in its render coordinates.
+    pub fn of(scene: &crate::scene::Scene) -> FilmCamera {
+        FilmCamera {
+            camera: scene.camera,
+            origin: scene.origin,
+        }
+    }
+}
+
 impl Film {
     pub fn new(width: u32, height: u32) -> Film {
         Film {

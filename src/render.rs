@@ -199,10 +199,7 @@ fn render_rows(
     let nch = frame.layout.channels;
     let w = region.width as usize;
     let mut film = Film::new(region.width, region.height);
-    film.camera = Some(crate::film::FilmCamera {
-        camera: scene.camera,
-        origin: scene.origin,
-    });
+    film.camera = Some(crate::film::FilmCamera::of(scene));
     // Interleaved layer samples, one chunk per row (at least one element, so rows zip even without layers).
     let row_stride = (w * nch).max(1);
     let mut aov = vec![0.0f32; row_stride * region.height as usize];

@@ -84,7 +84,7 @@ class Image:
     """
 
     def __init__(self, parts):
-        rgba, layer_data, groups, names, stats, header, notes = parts
+        rgba, layer_data, groups, names, stats, header, notes, camera = parts
         self.rgba = rgba
         self.rgb = rgba[:, :, :3]
         self.alpha = rgba[:, :, 3]
@@ -93,6 +93,7 @@ class Image:
         self.stats = stats
         self.header = dict(header)
         self._header = list(header)
+        self._camera = camera
         self.warnings = list(notes)
         self.layers = {}
         for name, first, count in groups:
@@ -114,7 +115,7 @@ class Image:
     def write_exr(self, path):
         """Writes the float32 EXR (R, G, B, A and the layers' channels, the command's header),
         staged to a temporary file and renamed into place."""
-        _phongrt.write_exr(os.fspath(path), self.rgba, self.layer_data, self.channels, self._header)
+        _phongrt.write_exr(os.fspath(path), self.rgba, self.layer_data, self.channels, self._header, self._camera)
 
     def __repr__(self):
         h, w = self.shape

@@ -406,6 +406,8 @@ impl PyScene {
         out.append(st)?;
         out.append(header)?;
         out.append(warnings)?;
+        // The camera, for the EXR header `Image.write_exr` writes (the command's attributes).
+        out.append(Py::new(py, RenderCamera(film::FilmCamera::of(scene)))?)?;
         Ok(out)
     }
 
@@ -466,10 +468,15 @@ impl PyScene {
     }
 }
 
+/// The camera of a render, opaque to Python: `write_exr` writes it into the header as the command
+/// does (OpenEXR's camera attributes and phongrt's exact camera).
+#[pyclass(frozen, name = "_Camera")]
+struct RenderCamera(film::FilmCamera);
+
 /// Writes the EXR the command line would: `rgba` (H×W×4) and the layer channels `names` of `layers`
-/// (H×W×C) with the header strings, staged and renamed into place.
+/// (H×W×C) with the header strings and the render's camera, staged and renamed into place.
 #[pyfunction]
-#[pyo3(signature = (path, rgba, layers, names, header))]
+#[pyo3(signature = (path, rgba, layers, names, header, camera=None))]
 fn write_exr(
     py: Python<'_>,
     path: PathBuf,
@@ -477,6 +484,7 @@ fn write_exr(
     layers: Option<PyReadonlyArray3<'_, f32>>,
     names: Vec<String>,
     header: Vec<(String, String)>,
+    camera: Option<PyRef<'_, RenderCamera>>,
 ) -> PyResult<()> {
     // Every failure here is of the output path or the disk: OSError (not SceneError).
     let os_err = |e: Error| PyOSError::new_err(e.to_string());
@@ -487,6 +495,7 @@ fn write_exr(
         return Err(PyValueError::new_err("rgba must be H×W×4"));
     }
     let mut film = Film::new(w as u32, h as u32);
+    film.camera = camera.map(|c| c.0);
     for (p, px) in film.rgba.iter_mut().enumerate() {
         let (y, x) = (p / w, p % w);
         *px = [a[[y, x, 0]], a[[y, x, 1]], a[[y, x, 2]], a[[y, x, 3]]];
@@ -707,6 +716,7 @@ fn _phongrt(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SceneError", m.py().get_type::<SceneError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<PyScene>()?;
+    m.add_class::<RenderCamera>()?;
     m.add_function(wrap_pyfunction!(write_exr, m)?)?;
     m.add_function(wrap_pyfunction!(read_exr, m)?)?;
     m.add_function(wrap_pyfunction!(batch_plan, m)?)?;
