@@ -1089,14 +1089,13 @@ fn skipped_primitives_are_warned_about() {
         err.contains("/meshes/4/primitives/1: a points primitive is skipped"),
         "{err}"
     );
-    // What changes only the look is named, and the file still renders: a normal map and a base
-    // colour texture on material 1, a skin on node 2.
+    // What changes only the look is named, and the file still renders: a normal map and an
+    // occlusion map on material 1 (their image is not read: it does not exist).
     let bytes = edited(|v| {
         v["images"] = serde_json::json!([{ "uri": "none.png" }]);
         v["textures"] = serde_json::json!([{ "source": 0 }]);
         v["materials"][1]["normalTexture"] = serde_json::json!({ "index": 0 });
-        v["materials"][1]["pbrMetallicRoughness"]["baseColorTexture"] =
-            serde_json::json!({ "index": 0 });
+        v["materials"][1]["occlusionTexture"] = serde_json::json!({ "index": 0 });
     });
     let file = dir.write("textured.gltf", bytes);
     let o = phongrt(&[
@@ -1110,7 +1109,7 @@ fn skipped_primitives_are_warned_about() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     assert!(
-        err.contains("/materials/1: ignored: normalTexture (a normal map), pbrMetallicRoughness/baseColorTexture"),
+        err.contains("/materials/1: ignored: normalTexture (a normal map), occlusionTexture"),
         "{err}"
     );
 }

@@ -344,6 +344,46 @@ pub struct MaterialDesc {
     pub shininess: Option<Finite>,
     #[serde(default)]
     pub specular_weight: SpecularWeight,
+    /// A texture whose texels multiply ka and kd (GL_MODULATE), sRGB decoded.
+    pub diffuse_texture: Option<TextureRef>,
+    /// A texture whose texels multiply ke, sRGB decoded.
+    pub emission_texture: Option<TextureRef>,
+    /// The textures' wrap mode along u (glTF's `wrapS`), default `REPEAT`.
+    pub wrap_s: Option<WrapDesc>,
+    /// The textures' wrap mode along v (glTF's `wrapT`), default `REPEAT`.
+    pub wrap_t: Option<WrapDesc>,
+    /// The textures' magnification filter (glTF's `magFilter`), default `LINEAR`.
+    pub filter: Option<FilterDesc>,
+}
+
+/// A texture image: a PNG or JPEG file relative to the scene, or image `image` of a glTF file.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum TextureRef {
+    File(String),
+    Gltf { file: String, image: u32 },
+}
+
+/// A texture's wrap mode, in glTF's (and GL's) names.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Deserialize)]
+pub enum WrapDesc {
+    #[default]
+    #[serde(rename = "REPEAT")]
+    Repeat,
+    #[serde(rename = "CLAMP_TO_EDGE")]
+    ClampToEdge,
+    #[serde(rename = "MIRRORED_REPEAT")]
+    MirroredRepeat,
+}
+
+/// A texture's magnification filter, in glTF's (and GL's) names.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Deserialize)]
+pub enum FilterDesc {
+    #[serde(rename = "NEAREST")]
+    Nearest,
+    #[default]
+    #[serde(rename = "LINEAR")]
+    Linear,
 }
 
 /// `kind` of an `[[object]]`.

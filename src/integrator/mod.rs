@@ -532,10 +532,21 @@ impl<'a> Frame<'a> {
             diffuse: Vec3A::ZERO,
             specular: Vec3A::ZERO,
         };
+        // GL_MODULATE: the base-colour texel multiplies the ambient and diffuse terms (they are
+        // linear in ka and kd), the emission texel the emission; specular is left alone (GL's
+        // separate specular colour). Only scenes with a texture take this branch.
+        let texel = match scene.has_textures() {
+            true => self.texel_at(k, hits),
+            false => None,
+        };
+        if let Some((base, emission)) = texel {
+            terms.emission *= emission;
+            terms.ambient *= base;
+        }
         for (i, ll) in bs.lights[b * nl..(b + 1) * nl].iter().enumerate() {
             // A blocker is found only for a traced ray, which `classify` would have asked for.
             let occluder = answers[(b * nl + i) * LANES + j];
-            let lt = LightTerms {
+            let mut lt = LightTerms {
                 ambient: lane3(&ll.ambient, j),
                 diffuse: lane3(&ll.diffuse, j),
                 specular: if spec_on && ll.specular_on {
@@ -544,6 +555,10 @@ impl<'a> Frame<'a> {
                     Vec3A::ZERO
                 },
             };
+            if let Some((base, _)) = texel {
+                lt.ambient *= base;
+                lt.diffuse *= base;
+            }
             // 8. Add the light's share: ambient always (added while shading), diffuse and specular
             //    where visible.
             let vis = if occluder.is_some() { 0.0 } else { 1.0 };
@@ -590,6 +605,19 @@ impl<'a> Frame<'a> {
             primitive: if layers_on { bt.primitive[j] } else { -1 },
             material: bt.material[j],
         })
+    }
+
+    /// The texel factors ([`Scene::texel_factors`]) at sample `k`'s hit, for triangles.
+    #[cold]
+    fn texel_at(&self, k: usize, hits: &Hits) -> Option<(Vec3A, Vec3A)> {
+        let rows = &hits.rows;
+        match rows.tri[k] {
+            crate::scene::HitRows::MISS | Hits::OTHER => None,
+            index => {
+                let b = [rows.b[0][k], rows.b[1][k], rows.b[2][k]];
+                self.scene.texel_factors(index, b)
+            }
+        }
     }
 
     /// One pixel from its `n` samples, `sample(lights)` shading the next one: the box-filtered

@@ -31,6 +31,7 @@ use crate::lights::{Light, LightKind, Lighting};
 use crate::material::{Material, ShadingMode};
 use crate::scene::mesh::{NO_MATERIAL, NormalsMode, TriMesh};
 use crate::scene::primitives::Builder;
+use crate::scene::texture::{ImageCache, MaterialTextures};
 use crate::scene::{FAR_EYE, Geometry, GeometryKey, ImageSettings, Scene, SceneStats};
 use crate::util::limits;
 
@@ -94,13 +95,14 @@ impl Scene {
                     .map_err(|m| table_error(file, f.span().start, "[fog]", m))?,
             ),
         };
-        let (mut materials, by_name) = compile_materials(file)?;
+        let (mut materials, mut textures, by_name) = compile_materials(file)?;
         let key = GeometryKey::of(file);
         // Step 8, unless the base has the same objects: they are then taken as compiled there.
         let file_materials = materials.len();
         let (objects, object_shading) = match base.filter(|b| b.geometry.key == key) {
             Some(base) => {
                 materials.extend_from_slice(&base.geometry.mesh_materials);
+                textures.extend_from_slice(&base.geometry.mesh_textures);
                 let shading = d
                     .objects
                     .iter()
@@ -110,7 +112,7 @@ impl Scene {
             }
             None => {
                 let (world_objects, shading) =
-                    compile_objects(file, &by_name, &mut materials, image.shading)?;
+                    compile_objects(file, &by_name, &mut materials, &mut textures, image.shading)?;
                 let bounds = finite_bounds(&world_objects);
                 (Objects::Fresh(world_objects, bounds), shading)
             }
@@ -164,6 +166,7 @@ impl Scene {
                 let geometry = Geometry {
                     key,
                     mesh_materials: materials[file_materials..].to_vec(),
+                    mesh_textures: textures[file_materials..].to_vec(),
                 };
                 let bounds = bounds.map(|(lo, hi)| (lo - origin, hi - origin));
                 (Arc::new(prims), bounds, stats, Arc::new(geometry))
@@ -176,6 +179,11 @@ impl Scene {
             lighting,
             lights,
             materials,
+            // Kept only where a material has a texture: untextured scenes take no texture branch.
+            textures: match textures.iter().all(MaterialTextures::is_empty) {
+                true => Vec::new(),
+                false => textures,
+            },
             object_count: d.objects.len(),
             stats,
             object_shading,
@@ -277,8 +285,13 @@ fn compile_lights(file: &SceneFile, eye: DVec3) -> Result<Vec<Light>> {
 
 /// Step 7: the `[[material]]` tables after OpenGL's default material (index 0), and their indices by
 /// name. Meshes append their MTL materials in step 8.
-fn compile_materials(file: &SceneFile) -> Result<(Vec<Material>, HashMap<&str, u32>)> {
+#[allow(clippy::type_complexity)]
+fn compile_materials(
+    file: &SceneFile,
+) -> Result<(Vec<Material>, Vec<MaterialTextures>, HashMap<&str, u32>)> {
     let mut materials = vec![Material::default()];
+    let mut textures = vec![MaterialTextures::default()];
+    let mut images = ImageCache::with_gltf(file.gltf.as_ref());
     let mut by_name: HashMap<&str, u32> = HashMap::new();
     for (i, m) in file.desc.materials.iter().enumerate() {
         let what = format!("material[{i}]");
@@ -297,8 +310,9 @@ fn compile_materials(file: &SceneFile) -> Result<(Vec<Material>, HashMap<&str, u
             ));
         }
         materials.push(mat);
+        textures.push(images.material(desc, &|rel| file.resolve(rel))?);
     }
-    Ok((materials, by_name))
+    Ok((materials, textures, by_name))
 }
 
 /// An object in world coordinates (f64), before the render origin is known.
@@ -321,6 +335,8 @@ enum WorldObject {
         material: Option<u32>,
         /// Where the mesh's MTL materials start in the scene's materials.
         first_mtl: u32,
+        /// Whether a material of its triangles has a texture (its texture coordinates are kept).
+        textured: bool,
     },
 }
 
@@ -338,6 +354,7 @@ fn compile_objects(
     file: &SceneFile,
     by_name: &HashMap<&str, u32>,
     materials: &mut Vec<Material>,
+    textures: &mut Vec<MaterialTextures>,
     default_shading: ShadingMode,
 ) -> Result<(Vec<WorldObject>, Vec<ShadingMode>)> {
     let objects = &file.desc.objects;
@@ -366,6 +383,14 @@ fn compile_objects(
             ),
         };
         let xf = transform(desc).map_err(e)?;
+        if !matches!(desc.kind, ObjectKindDesc::Mesh | ObjectKindDesc::Gltf)
+            && material.is_some_and(|m| !textures[m as usize].is_empty())
+        {
+            return Err(e(format!(
+                "material '{}' has a texture: textures apply to meshes with texture coordinates",
+                desc.material.as_deref().unwrap_or_default()
+            )));
+        }
         let is_mesh = matches!(desc.kind, ObjectKindDesc::Mesh | ObjectKindDesc::Gltf);
         if desc.shading.is_some() && !is_mesh {
             return Err(e(
@@ -451,8 +476,9 @@ fn compile_objects(
                             e(m)
                         }
                     })?;
-                let placed = place_mesh(mesh, &xf, material, materials)
+                let placed = place_mesh(mesh, &xf, material, materials, textures)
                     .ok_or_else(|| Error::input(&path, in_mesh(out_of_range())))?;
+                needs_texcoords(&placed).map_err(e)?;
                 world_objects.push(placed);
             }
             ObjectKindDesc::Mesh => {
@@ -467,8 +493,9 @@ fn compile_objects(
                     other => other,
                 })?;
                 mesh.apply_normals(normals, crease);
-                let placed = place_mesh(mesh, &xf, material, materials)
+                let placed = place_mesh(mesh, &xf, material, materials, textures)
                     .ok_or_else(|| Error::input(file.resolve(rel), in_mesh(out_of_range())))?;
+                needs_texcoords(&placed).map_err(e)?;
                 world_objects.push(placed);
             }
         }
@@ -484,6 +511,7 @@ fn place_mesh(
     xf: &Transform,
     material: Option<u32>,
     materials: &mut Vec<Material>,
+    textures: &mut Vec<MaterialTextures>,
 ) -> Option<WorldObject> {
     let world: Vec<DVec3> = mesh
         .exact
@@ -496,14 +524,44 @@ fn place_mesh(
     let first_mtl = materials.len() as u32;
     if material.is_none() {
         materials.extend_from_slice(&mesh.materials);
+        textures.resize(first_mtl as usize, MaterialTextures::default());
+        textures.extend_from_slice(&mesh.textures);
+        textures.resize(materials.len(), MaterialTextures::default());
     }
+    let has_texture = |m: u32| !textures[m as usize].is_empty();
+    let textured = match material {
+        Some(m) => has_texture(m),
+        None => {
+            !mesh.textures.is_empty()
+                && mesh
+                    .material_ids
+                    .iter()
+                    .any(|&id| id != NO_MATERIAL && has_texture(first_mtl + id))
+        }
+    };
     Some(WorldObject::Mesh {
         mesh,
         world,
         normal_matrix: xf.normal_matrix.as_mat3().into(),
         material,
         first_mtl,
+        textured,
     })
+}
+
+/// A textured mesh must carry texture coordinates.
+fn needs_texcoords(placed: &WorldObject) -> std::result::Result<(), String> {
+    match placed {
+        WorldObject::Mesh {
+            mesh,
+            textured: true,
+            ..
+        } if mesh.texcoords.is_empty() => Err(
+            "a material of the mesh has a texture, but the mesh has no texture coordinates (OBJ `vt`, glTF `TEXCOORD_n`)"
+                .into(),
+        ),
+        _ => Ok(()),
+    }
 }
 
 fn out_of_range() -> String {
@@ -713,6 +771,7 @@ fn place(builder: &mut Builder, objects: Vec<WorldObject>, origin: DVec3, stats:
                 normal_matrix,
                 material,
                 first_mtl,
+                textured,
             } => {
                 let pick = |id: u32| match material {
                     Some(m) => m,
@@ -720,7 +779,7 @@ fn place(builder: &mut Builder, objects: Vec<WorldObject>, origin: DVec3, stats:
                     None => first_mtl + id,
                 };
                 let world: Vec<Vec3A> = world.iter().map(|&p| (p - origin).as_vec3a()).collect();
-                builder.add_mesh(&mesh, &world, normal_matrix, object, pick, stats);
+                builder.add_mesh(&mesh, &world, normal_matrix, object, pick, textured, stats);
             }
         }
     }

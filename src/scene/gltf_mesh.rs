@@ -10,7 +10,9 @@ use glam::{DMat3, DMat4, DVec3, Vec3A};
 use crate::description::gltf::{GltfFile, Primitive, describe};
 use crate::description::{Finite, MaterialDesc, SpecularWeight};
 use crate::material::Material;
+use crate::error::Error;
 use crate::scene::mesh::{TriMesh, area_weighted_normals};
+use crate::scene::texture::{Filter, ImageCache, MaterialTextures, Sampler, Texture, Wrap};
 
 /// The triangles of `mesh` (its primitive `primitive`, or all), or of the whole default scene when
 /// `mesh` is `None`. Errors: a message for the object's table, or (starting with `/`) one about a
@@ -71,11 +73,50 @@ pub fn tri_mesh(
                 specular: v(m.specular),
                 shininess: Some(Finite(m.shininess)),
                 specular_weight: SpecularWeight::Constant,
+                diffuse_texture: None,
+                emission_texture: None,
+                wrap_s: None,
+                wrap_t: None,
+                filter: None,
             })
         })
         .collect::<Result<Vec<_>, _>>()?;
+    // The textures, as the printed tables' `diffuse_texture = { file, image }` compile them.
+    let mut cache = ImageCache::default();
+    let mut textures = Vec::new();
+    for t in describe::material_textures(file) {
+        let wrap = |w: &str| match w {
+            "CLAMP_TO_EDGE" => Wrap::ClampToEdge,
+            "MIRRORED_REPEAT" => Wrap::MirroredRepeat,
+            _ => Wrap::Repeat,
+        };
+        let sampler = Sampler {
+            wrap_s: wrap(t.wrap_s),
+            wrap_t: wrap(t.wrap_t),
+            filter: if t.nearest { Filter::Nearest } else { Filter::Linear },
+        };
+        let mut texture = |image: Option<u32>| -> Result<Option<Texture>, String> {
+            image
+                .map(|k| {
+                    let image = cache.gltf_image(file, k).map_err(|e| match e {
+                        Error::Input { msg, .. } => msg,
+                        other => other.to_string(),
+                    })?;
+                    Ok(Texture { image, sampler })
+                })
+                .transpose()
+        };
+        textures.push(MaterialTextures {
+            diffuse: texture(t.diffuse)?,
+            emission: texture(t.emission)?,
+        });
+    }
+    if textures.iter().all(MaterialTextures::is_empty) {
+        textures.clear();
+    }
     let mut out = TriMesh {
         materials,
+        textures,
         ..TriMesh::default()
     };
     let mut given: Vec<bool> = Vec::new();
@@ -84,6 +125,10 @@ pub fn tri_mesh(
         let normal_matrix = world.map(|w| DMat3::from_mat4(w).inverse().transpose());
         let place = |p: DVec3| world.map_or(p, |w| w.transform_point3(p));
         let base = out.exact.len() as u32;
+        // Texture coordinates stay one per vertex: zero for primitives without them.
+        if !prim.texcoords.is_empty() {
+            out.texcoords.resize(out.exact.len(), [0.0; 2]);
+        }
         if prim.normals.is_empty() {
             // Flat: three vertices of its own per triangle, with the face normal.
             for t in &prim.triangles {
@@ -91,7 +136,10 @@ pub fn tri_mesh(
                 let n = (b - a).cross(c - a).normalize_or_zero().as_vec3a();
                 let n = n.try_normalize();
                 let k = out.exact.len() as u32;
-                for p in [a, b, c] {
+                for (corner, p) in [a, b, c].into_iter().enumerate() {
+                    if !prim.texcoords.is_empty() {
+                        out.texcoords.push(prim.texcoords[t[corner] as usize]);
+                    }
                     out.exact.push(p);
                     out.positions.push(p.as_vec3a());
                     out.normals.push(n.unwrap_or(Vec3A::ZERO));
@@ -101,6 +149,9 @@ pub fn tri_mesh(
                 out.material_ids.push(material);
             }
             continue;
+        }
+        if !prim.texcoords.is_empty() {
+            out.texcoords.extend_from_slice(&prim.texcoords);
         }
         for (i, &p) in prim.positions.iter().enumerate() {
             let p = place(p);
@@ -125,6 +176,9 @@ pub fn tri_mesh(
             Some(m) => format!("mesh = {m}: no triangles"),
             None => "the file's default scene has no triangles".into(),
         });
+    }
+    if !out.texcoords.is_empty() {
+        out.texcoords.resize(out.exact.len(), [0.0; 2]);
     }
     if given.iter().any(|g| !g) {
         let smooth = area_weighted_normals(&out.positions, &out.triangles);

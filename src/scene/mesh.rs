@@ -33,6 +33,7 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 use crate::material::Material;
+use crate::scene::texture::{Image, MaterialTextures, Sampler, Texture};
 use crate::util::limits;
 
 /// tobj's options: one index per vertex, points and lines dropped, polygons kept as written (and
@@ -111,6 +112,10 @@ pub struct TriMesh {
     pub material_ids: Vec<u32>,
     /// Materials from the OBJ's MTL file.
     pub materials: Vec<Material>,
+    /// Texture coordinates, one per position (glTF's convention: v down), or none.
+    pub texcoords: Vec<[f32; 2]>,
+    /// Per material of `materials`, its textures; empty when none has any.
+    pub textures: Vec<MaterialTextures>,
 }
 
 /// No material given by the file for this triangle.
@@ -158,6 +163,7 @@ impl TriMesh {
         if let Some(m) = mtl_error.into_inner() {
             return Err(Error::input(path, m));
         }
+        let mut textures = Vec::new();
         let materials = match materials {
             Ok(m) => {
                 // A usemtl that names no material of the libraries: said once per name.
@@ -169,6 +175,7 @@ impl TriMesh {
                         ));
                     }
                 }
+                textures = mtl_textures(path, dir, &m)?;
                 m.iter().map(material_from_mtl).collect()
             }
             Err(e) => {
@@ -183,6 +190,9 @@ impl TriMesh {
             materials,
             ..TriMesh::default()
         };
+        // Texture coordinates only where a material has a texture: `vt` per vertex, v flipped.
+        let want_uv = !textures.is_empty();
+        mesh.textures = textures;
         let mut given_normals: Vec<Option<Vec3A>> = Vec::new();
         for model in &models {
             let m = &model.mesh;
@@ -202,6 +212,13 @@ impl TriMesh {
                 }
                 mesh.positions.push(v);
                 mesh.exact.push(exact);
+            }
+            if want_uv {
+                let has_uv = m.texcoords.len() == 2 * nverts;
+                mesh.texcoords.extend((0..nverts).map(|i| match has_uv {
+                    true => [m.texcoords[2 * i] as f32, (1.0 - m.texcoords[2 * i + 1]) as f32],
+                    false => [0.0; 2],
+                }));
             }
             let has_normals = m.normals.len() == m.positions.len();
             for i in 0..nverts {
@@ -355,6 +372,8 @@ impl TriMesh {
             material_ids,
             materials: Vec::new(),
             file_normals: Vec::new(),
+            texcoords: Vec::new(),
+            textures: Vec::new(),
         }
     }
 
@@ -817,6 +836,57 @@ impl<R: std::io::Read> std::io::Read for ObjScan<R> {
         }
         Ok(n)
     }
+}
+
+/// The MTL materials' `map_Kd` and `map_Ke` images (files relative to the OBJ's folder; no
+/// options), sampled with REPEAT and LINEAR; empty when no material has one.
+fn mtl_textures(
+    obj: &Path,
+    dir: &Path,
+    materials: &[tobj::Material],
+) -> Result<Vec<MaterialTextures>> {
+    let mut images: HashMap<PathBuf, std::sync::Arc<Image>> = HashMap::new();
+    let mut load = |m: &tobj::Material, key: &str, name: Option<&String>| -> Result<Option<Texture>> {
+        let Some(name) = name.map(|n| n.trim()).filter(|n| !n.is_empty()) else {
+            return Ok(None);
+        };
+        if name.starts_with('-') {
+            return Err(Error::input(
+                obj,
+                format!("material '{}': {key} {name}: options of texture maps are not read", m.name),
+            ));
+        }
+        let file = dir.join(name);
+        let image = match images.get(&file) {
+            Some(i) => i.clone(),
+            None => {
+                let i = std::sync::Arc::new(Image::load(&file).map_err(|e| match e {
+                    Error::Input { file, msg } => Error::input(
+                        file,
+                        format!("{msg} ({key} of material '{}' of {})", m.name, obj.display()),
+                    ),
+                    other => other,
+                })?);
+                images.insert(file, i.clone());
+                i
+            }
+        };
+        Ok(Some(Texture {
+            image,
+            sampler: Sampler::default(),
+        }))
+    };
+    let mut out = Vec::with_capacity(materials.len());
+    for m in materials {
+        out.push(MaterialTextures {
+            diffuse: load(m, "map_Kd", m.diffuse_texture.as_ref())?,
+            emission: load(m, "map_Ke", m.unknown_param.get("map_Ke"))?,
+        });
+    }
+    if out.iter().all(MaterialTextures::is_empty) {
+        out.clear();
+    }
+    Ok(out)
 }
 
 fn material_from_mtl(m: &tobj::Material) -> Material {

@@ -22,6 +22,7 @@ pub mod lint;
 pub mod mesh;
 mod primary;
 mod primitives;
+pub mod texture;
 
 use glam::{DVec3, Vec3A};
 
@@ -320,6 +321,8 @@ pub(crate) struct GeometryKey {
 pub(crate) struct Geometry {
     pub(crate) key: GeometryKey,
     pub(crate) mesh_materials: Vec<Material>,
+    /// The meshes' materials' textures, one per mesh material.
+    pub(crate) mesh_textures: Vec<texture::MaterialTextures>,
 }
 
 /// The compiled scene.
@@ -330,6 +333,8 @@ pub struct Scene {
     pub(crate) lights: Vec<Light>,
     /// Index 0 is OpenGL's default material.
     pub(crate) materials: Vec<Material>,
+    /// Per material, its textures; empty when no material has one.
+    pub(crate) textures: Vec<texture::MaterialTextures>,
     /// How many `[[object]]` tables the file has (object ids are their indices).
     pub(crate) object_count: usize,
     pub(crate) stats: SceneStats,
@@ -484,6 +489,33 @@ impl Scene {
             Prim::Triangle { index, .. } => self.prims.tri_info[index as usize].in_mesh as i32,
             _ => -1,
         }
+    }
+
+    /// Whether a material has a texture.
+    #[inline]
+    pub fn has_textures(&self) -> bool {
+        !self.textures.is_empty()
+    }
+
+    /// GL_MODULATE's factors at a point of triangle `index` (barycentrics `b`): the base-colour
+    /// texel (multiplying the ambient and diffuse terms) and the emission texel (multiplying the
+    /// emission), linear RGB; `None` where the triangle's material has no texture. The texture
+    /// coordinates are interpolated in f64.
+    pub fn texel_factors(&self, index: u32, b: [f32; 3]) -> Option<(Vec3A, Vec3A)> {
+        let material = self.prims.tri_info.get(index as usize)?.material;
+        let tex = self.textures.get(material as usize)?;
+        if tex.is_empty() {
+            return None;
+        }
+        let uv = self.prims.tri_uv.get(index as usize)?;
+        let at = |c: usize| {
+            (0..3)
+                .map(|k| b[k] as f64 * uv[k][c] as f64)
+                .sum::<f64>()
+        };
+        let (u, v) = (at(0), at(1));
+        let sample = |t: &Option<texture::Texture>| t.as_ref().map_or(Vec3A::ONE, |t| t.sample(u, v));
+        Some((sample(&tex.diffuse), sample(&tex.emission)))
     }
 
     /// World position and unit normal of mesh vertex `i` (indices as in [`TriangleData::vertices`]).

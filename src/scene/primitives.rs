@@ -60,6 +60,9 @@ pub(crate) struct Primitives {
     pub(crate) spheres: Vec<Sphere>,
     pub(crate) sphere_bvh: Option<Boxes>,
     pub(crate) planes: Vec<Plane>,
+    /// Per triangle (BVH order), its corners' texture coordinates; empty unless an object has a
+    /// textured material (then zero for the others).
+    pub(crate) tri_uv: Vec<[[f32; 2]; 3]>,
 }
 
 impl Sphere {
@@ -122,6 +125,7 @@ pub(crate) struct Builder {
     seen: HashSet<[[u32; 3]; 3]>,
     spheres: Vec<Sphere>,
     planes: Vec<Plane>,
+    tri_uv: Vec<[[f32; 2]; 3]>,
 }
 
 impl Builder {
@@ -149,7 +153,9 @@ impl Builder {
         });
     }
 
-    /// Adds `mesh` with its vertices already in render coordinates (`world`, one per position).
+    /// Adds `mesh` with its vertices already in render coordinates (`world`, one per position);
+    /// with `textured`, its texture coordinates go to the triangles' side table.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn add_mesh(
         &mut self,
         mesh: &TriMesh,
@@ -157,8 +163,13 @@ impl Builder {
         normal_matrix: Mat3A,
         object: u32,
         material: impl Fn(u32) -> u32,
+        textured: bool,
         stats: &mut SceneStats,
     ) {
+        let uvs = (textured && mesh.texcoords.len() == mesh.positions.len()).then_some(&mesh.texcoords);
+        if uvs.is_some() && self.tri_uv.len() < self.tri_info.len() {
+            self.tri_uv.resize(self.tri_info.len(), [[0.0; 2]; 3]);
+        }
         self.seen.reserve(mesh.triangles.len());
         let base = self.normals.len() as u32;
         self.normals.extend(
@@ -191,6 +202,11 @@ impl Builder {
                 flipped: n.dot(vn[0] + vn[1] + vn[2]) < 0.0,
                 in_mesh: in_mesh as u32,
             });
+            match uvs {
+                Some(uv) => self.tri_uv.push(t.map(|i| uv[i as usize])),
+                None if !self.tri_uv.is_empty() => self.tri_uv.push([[0.0; 2]; 3]),
+                None => {}
+            }
         }
     }
 
@@ -207,14 +223,22 @@ impl Builder {
             seen,
             spheres: unordered_spheres,
             planes,
+            tri_uv: mut unordered_uv,
         } = self;
+        if !unordered_uv.is_empty() {
+            unordered_uv.resize(unordered_info.len(), [[0.0; 2]; 3]);
+        }
         drop(seen);
-        let (tri_info, tri_bvh) = if unordered.is_empty() {
-            (Vec::new(), None::<Triangles>)
+        let (tri_info, tri_uv, tri_bvh) = if unordered.is_empty() {
+            (Vec::new(), Vec::new(), None::<Triangles>)
         } else {
             let (bvh, order) = Triangles::build(unordered);
             let info = order.iter().map(|&i| unordered_info[i as usize]).collect();
-            (info, Some(bvh))
+            let uv = match unordered_uv.is_empty() {
+                true => Vec::new(),
+                false => order.iter().map(|&i| unordered_uv[i as usize]).collect(),
+            };
+            (info, uv, Some(bvh))
         };
         let (spheres, sphere_bvh) = if unordered_spheres.is_empty() {
             (Vec::new(), None)
@@ -252,6 +276,7 @@ impl Builder {
             spheres,
             sphere_bvh,
             planes,
+            tri_uv,
         }
     }
 }

@@ -6,6 +6,7 @@ use glam::{DMat3, DMat4, DVec3, DVec4};
 use std::fmt::Write;
 
 use super::{GltfFile, gltf_error};
+use gltf::texture::WrappingMode;
 use crate::error::Result;
 
 /// The scale from glTF light intensities (candela for point and spot lights, lux for directional
@@ -144,6 +145,66 @@ pub fn materials(file: &GltfFile) -> Vec<(String, Phong)> {
     out
 }
 
+/// A glTF material's textures as a `[[material]]` table takes them: the images (`/images/N`) of
+/// its base-colour and emissive textures, and one sampler (the base colour's, else the emissive's).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Textures {
+    pub diffuse: Option<u32>,
+    pub emission: Option<u32>,
+    /// `wrapS` and `wrapT` by their glTF names (`REPEAT`, `CLAMP_TO_EDGE`, `MIRRORED_REPEAT`).
+    pub wrap_s: &'static str,
+    pub wrap_t: &'static str,
+    /// `magFilter` NEAREST (else LINEAR: also where the file leaves it to the viewer).
+    pub nearest: bool,
+}
+
+impl Default for Textures {
+    fn default() -> Textures {
+        Textures {
+            diffuse: None,
+            emission: None,
+            wrap_s: "REPEAT",
+            wrap_t: "REPEAT",
+            nearest: false,
+        }
+    }
+}
+
+/// A wrap mode's glTF (and GL) name, as a `[[material]]` table's `wrap_s`/`wrap_t` take it.
+pub fn wrap_name(w: WrappingMode) -> &'static str {
+    match w {
+        WrappingMode::Repeat => "REPEAT",
+        WrappingMode::ClampToEdge => "CLAMP_TO_EDGE",
+        WrappingMode::MirroredRepeat => "MIRRORED_REPEAT",
+    }
+}
+
+/// The textures of glTF material `m` (docs/gltf.md, "Textures").
+pub fn textures(m: &gltf::Material) -> Textures {
+    let base = m.pbr_metallic_roughness().base_color_texture().map(|t| t.texture());
+    let emissive = m.emissive_texture().map(|t| t.texture());
+    let mut out = Textures {
+        diffuse: base.as_ref().map(|t| t.source().index() as u32),
+        emission: emissive.as_ref().map(|t| t.source().index() as u32),
+        ..Textures::default()
+    };
+    if let Some(t) = base.or(emissive) {
+        let s = t.sampler();
+        out.wrap_s = wrap_name(s.wrap_s());
+        out.wrap_t = wrap_name(s.wrap_t());
+        // Without a magFilter the viewer chooses; phongrt takes LINEAR.
+        out.nearest = s.mag_filter() == Some(gltf::texture::MagFilter::Nearest);
+    }
+    out
+}
+
+/// [`textures`] of the file's materials in index order, then none for the default material.
+pub fn material_textures(file: &GltfFile) -> Vec<Textures> {
+    let mut out: Vec<Textures> = file.doc.materials().map(|m| textures(&m)).collect();
+    out.push(Textures::default());
+    out
+}
+
 /// The camera the description uses: where it came from (for the header), the `[camera]` and
 /// `[image]` size.
 struct ChosenCamera {
@@ -180,6 +241,7 @@ pub fn describe(file: &GltfFile, opts: &Options) -> Result<(String, String)> {
     let _ = writeln!(s, "global_ambient = [0.0, 0.0, 0.0]");
     lights(file, &mut s);
     let materials = materials(file);
+    let textures = material_textures(file);
     for (i, (name, m)) in materials.iter().enumerate() {
         let from = if i + 1 == materials.len() {
             "glTF's default material".to_string()
@@ -193,6 +255,20 @@ pub fn describe(file: &GltfFile, opts: &Options) -> Result<(String, String)> {
         let _ = writeln!(s, "diffuse = {}", vec3(m.diffuse));
         let _ = writeln!(s, "specular = {}", vec3(m.specular));
         let _ = writeln!(s, "shininess = {}", num(m.shininess));
+        let t = &textures[i];
+        let image = |k: u32| format!("{{ file = {}, image = {k} }}", quote(&name));
+        if let Some(k) = t.diffuse {
+            let _ = writeln!(s, "diffuse_texture = {}", image(k));
+        }
+        if let Some(k) = t.emission {
+            let _ = writeln!(s, "emission_texture = {}", image(k));
+        }
+        if t.diffuse.is_some() || t.emission.is_some() {
+            let filter = if t.nearest { "NEAREST" } else { "LINEAR" };
+            let (ws, wt) = (t.wrap_s, t.wrap_t);
+            let _ = writeln!(s, "wrap_s = \"{ws}\"\nwrap_t = \"{wt}\"");
+            let _ = writeln!(s, "filter = \"{filter}\"");
+        }
     }
     let nodes: Vec<gltf::Node> = file.doc.nodes().collect();
     for placed in &file.nodes {

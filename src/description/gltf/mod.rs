@@ -54,6 +54,9 @@ pub struct GltfFile {
     pub nodes: Vec<Placed>,
     /// What the file has that phongrt does not render, said once each.
     pub warnings: Vec<String>,
+    /// Per image (`/images/N`): its encoded bytes where a material's base-colour or emissive
+    /// texture uses it (decoded when a scene is compiled).
+    pub images: Vec<Option<Vec<u8>>>,
 }
 
 impl std::fmt::Debug for GltfFile {
@@ -102,6 +105,7 @@ impl GltfFile {
         }
         let nodes = scene_nodes(path, &doc)?;
         collect_warnings(&doc, &nodes, &mut warnings);
+        let images = used_images(path, &doc, &buffers, &mut hash)?;
         Ok(GltfFile {
             path: path.to_path_buf(),
             doc,
@@ -109,7 +113,20 @@ impl GltfFile {
             meshes,
             nodes,
             warnings,
+            images,
         })
+    }
+
+    /// The encoded bytes of image `image`, and the JSON path of its source, when a material's
+    /// texture uses it.
+    pub fn image_bytes(&self, image: u32) -> std::result::Result<(&[u8], String), String> {
+        match self.images.get(image as usize) {
+            None => Err(format!("image = {image}: the file has {} images", self.images.len())),
+            Some(None) => Err(format!(
+                "image = {image}: no material's base-colour or emissive texture uses it"
+            )),
+            Some(Some(b)) => Ok((b, format!("/images/{image}"))),
+        }
     }
 
     /// The mesh (`/meshes/N`) node `node` carries, if any.
@@ -146,6 +163,56 @@ impl GltfFile {
         }
         lo.cmple(hi).all().then_some((lo, hi))
     }
+}
+
+/// The bytes of every image a material's base-colour or emissive texture samples: a `uri` (a file
+/// beside the glTF, hashed, or a `data:` URI) or a `bufferView`.
+fn used_images(
+    path: &Path,
+    doc: &gltf::Document,
+    buffers: &[Vec<u8>],
+    hash: &mut Fnv1a64,
+) -> Result<Vec<Option<Vec<u8>>>> {
+    let mut used = vec![false; doc.images().len()];
+    for m in doc.materials() {
+        let base = m.pbr_metallic_roughness().base_color_texture().map(|t| t.texture());
+        for t in base.into_iter().chain(m.emissive_texture().map(|t| t.texture())) {
+            used[t.source().index()] = true;
+        }
+    }
+    let mut out = Vec::with_capacity(used.len());
+    for (image, used) in doc.images().zip(used) {
+        if !used {
+            out.push(None);
+            continue;
+        }
+        let ptr = format!("/images/{}", image.index());
+        let bytes = match image.source() {
+            gltf::image::Source::Uri { uri, .. } => {
+                read::uri_bytes(path, uri, &format!("{ptr}/uri"), hash)?
+            }
+            gltf::image::Source::View { view, .. } => {
+                let data = &buffers[view.buffer().index()];
+                let (start, len) = (view.offset(), view.length());
+                match start.checked_add(len).filter(|&end| end <= data.len()) {
+                    Some(end) => data[start..end].to_vec(),
+                    None => {
+                        return Err(gltf_error(
+                            path,
+                            &format!("{ptr}/bufferView"),
+                            format!(
+                                "buffer view {} ends past its buffer's {} bytes",
+                                view.index(),
+                                data.len()
+                            ),
+                        ));
+                    }
+                }
+            }
+        };
+        out.push(Some(bytes));
+    }
+    Ok(out)
 }
 
 /// A node's local matrix in f64: its `matrix`, or T·R·S.
@@ -266,17 +333,11 @@ fn collect_warnings(doc: &gltf::Document, nodes: &[Placed], warnings: &mut Vec<S
         if m.occlusion_texture().is_some() {
             ignored.push("occlusionTexture");
         }
-        if m.pbr_metallic_roughness().base_color_texture().is_some() {
-            ignored.push("pbrMetallicRoughness/baseColorTexture");
-        }
         if m.pbr_metallic_roughness()
             .metallic_roughness_texture()
             .is_some()
         {
             ignored.push("pbrMetallicRoughness/metallicRoughnessTexture");
-        }
-        if m.emissive_texture().is_some() {
-            ignored.push("emissiveTexture");
         }
         if m.alpha_mode() != gltf::material::AlphaMode::Opaque {
             ignored.push("alphaMode (rendered opaque)");

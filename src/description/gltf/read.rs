@@ -15,6 +15,9 @@ use gltf::json;
 pub struct Primitive {
     pub positions: Vec<DVec3>,
     pub normals: Vec<Vec3A>,
+    /// `TEXCOORD_n`, one per position, n the set the material's base-colour (else emissive)
+    /// texture names (0 without one); empty where the primitive has no such attribute.
+    pub texcoords: Vec<[f32; 2]>,
     pub triangles: Vec<[u32; 3]>,
     pub material: Option<usize>,
 }
@@ -538,6 +541,37 @@ pub(super) fn primitive(
                 .collect()
         }
     };
+    let material = prim.material();
+    let set = material
+        .pbr_metallic_roughness()
+        .base_color_texture()
+        .map(|t| t.tex_coord())
+        .or_else(|| material.emissive_texture().map(|t| t.tex_coord()))
+        .unwrap_or(0);
+    let texcoords = match prim.get(&gltf::Semantic::TexCoords(set)) {
+        None => Vec::new(),
+        Some(acc) => {
+            let tptr = format!("{ptr}/attributes/TEXCOORD_{set}");
+            let float = acc.data_type() == gltf::accessor::DataType::F32;
+            let normalized = acc.normalized()
+                && matches!(
+                    acc.data_type(),
+                    gltf::accessor::DataType::U8 | gltf::accessor::DataType::U16
+                );
+            let (t, dims) = read_accessor(path, buffers, &acc, &tptr)?;
+            if dims != 2 || t.len() != 2 * nverts || !(float || normalized) {
+                return Err(gltf_error(
+                    path,
+                    &tptr,
+                    "TEXCOORD must be VEC2 floats or normalized unsigned bytes or shorts, one per position".into(),
+                ));
+            }
+            if t.iter().any(|x| !x.is_finite()) {
+                return Err(gltf_error(path, &tptr, "a texture coordinate is not finite".into()));
+            }
+            t.chunks_exact(2).map(|c| [c[0] as f32, c[1] as f32]).collect()
+        }
+    };
     if prim.get(&gltf::Semantic::Colors(0)).is_some() {
         warnings.push(format!(
             "{ptr}/attributes/COLOR_0: vertex colours are ignored (the material's colour is used)"
@@ -608,6 +642,7 @@ pub(super) fn primitive(
     Ok(Some(Primitive {
         positions,
         normals,
+        texcoords,
         triangles,
         material: prim.material().index(),
     }))
