@@ -242,6 +242,7 @@ pub fn describe(file: &GltfFile, opts: &Options) -> Result<(String, String)> {
     lights(file, &mut s);
     let materials = materials(file);
     let textures = material_textures(file);
+    let file_name = name.clone();
     for (i, (name, m)) in materials.iter().enumerate() {
         let from = if i + 1 == materials.len() {
             "glTF's default material".to_string()
@@ -256,7 +257,7 @@ pub fn describe(file: &GltfFile, opts: &Options) -> Result<(String, String)> {
         let _ = writeln!(s, "specular = {}", vec3(m.specular));
         let _ = writeln!(s, "shininess = {}", num(m.shininess));
         let t = &textures[i];
-        let image = |k: u32| format!("{{ file = {}, image = {k} }}", quote(&name));
+        let image = |k: u32| format!("{{ file = {}, image = {k} }}", quote(&file_name));
         if let Some(k) = t.diffuse {
             let _ = writeln!(s, "diffuse_texture = {}", image(k));
         }

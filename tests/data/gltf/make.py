@@ -15,6 +15,12 @@
   triangle whose POSITION has no buffer view (zeros) and gets all three vertices from sparse
   values (short indices). phongrt must render the two files to the same bits, and trimesh (which
   does not read sparse accessors) checks the dense one.
+- textured.gltf and checker.png (pygltflib; the PNGs written here with zlib): three unit quads
+  (z = 0, x and y in [-1, 1], normals +Z): mesh 0 with float TEXCOORD_0 in [-0.5, 1.5] and
+  material 0 (base colour texture checker.png by uri, NEAREST, REPEAT); mesh 1 with a normalized
+  u16 TEXCOORD_0 (unused) and float TEXCOORD_1 in [-0.5, 1.5], material 1 (the same image, LINEAR,
+  CLAMP_TO_EDGE along s, MIRRORED_REPEAT along t, texCoord 1; an emissive texture whose 2 x 2 PNG
+  is in a bufferView); mesh 2 with normalized u8 TEXCOORD_0 in [0, 1] and material 0.
 - trimesh_scene.glb (trimesh's exporter): an icosphere and a box under two transforms, no camera
   and no light (phongrt frames it and adds a headlight).
 """
@@ -335,7 +341,96 @@ def trimesh_scene():
     s.export(f"{HERE}/trimesh_scene.glb")
 
 
+def png(width, height, rows):
+    """An 8-bit RGB PNG: `rows` top to bottom, each a list of (r, g, b)."""
+    import zlib
+
+    raw = b"".join(b"\x00" + bytes(c for px in row for c in px) for row in rows)
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b"")
+
+
+# checker.png: 4 x 3 texels, each a different sRGB colour (the test reads them back from this file).
+CHECKER = [[((37 * (4 * j + i) + 20) % 256, (91 * (4 * j + i) + 200) % 256, (53 * j + 140 * i + 7) % 256) for i in range(4)] for j in range(3)]
+GLOW = [[(255, 0, 128), (64, 255, 0)], [(0, 32, 255), (200, 200, 200)]]
+
+
+def textured():
+    with open(f"{HERE}/checker.png", "wb") as f:
+        f.write(png(4, 3, CHECKER))
+    glow = png(2, 2, GLOW)
+    b = Blob()
+    corners = [[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0]]
+    # u = x + 0.5, v = 0.5 - y: u and v run over [-0.5, 1.5], v down the image as glTF's are.
+    wide = [[p[0] + 0.5, 0.5 - p[1]] for p in corners]
+    unit = [[(p[0] + 1) / 2, (1 - p[1]) / 2] for p in corners]
+    ix = [0, 1, 2, 0, 2, 3]
+    meshes = []
+    pos = b.positions(corners)
+    nor = b.normals([[0.0, 0.0, 1.0]] * 4)
+    ind = b.indices(ix, "H", g.UNSIGNED_SHORT)
+    t_wide = b.add("f", [c for t in wide for c in t], g.FLOAT, g.VEC2, 4, g.ARRAY_BUFFER)
+    meshes.append(g.Mesh(name="nearest", primitives=[g.Primitive(attributes=g.Attributes(POSITION=pos, NORMAL=nor, TEXCOORD_0=t_wide), indices=ind, material=0)]))
+    t_u16 = b.add("H", [round(c * 65535) for t in unit for c in t], g.UNSIGNED_SHORT, g.VEC2, 4, g.ARRAY_BUFFER)
+    b.accessors[t_u16].normalized = True
+    meshes.append(g.Mesh(name="linear", primitives=[g.Primitive(attributes=g.Attributes(POSITION=pos, NORMAL=nor, TEXCOORD_0=t_u16, TEXCOORD_1=t_wide), indices=ind, material=1)]))
+    t_u8 = b.add("B", [round(c * 255) for t in unit for c in t], g.UNSIGNED_BYTE, g.VEC2, 4, g.ARRAY_BUFFER)
+    b.accessors[t_u8].normalized = True
+    meshes.append(g.Mesh(name="bytes", primitives=[g.Primitive(attributes=g.Attributes(POSITION=pos, NORMAL=nor, TEXCOORD_0=t_u8), indices=ind, material=0)]))
+    while len(b.data) % 4:
+        b.data.append(0)
+    off = len(b.data)
+    b.data += glow
+    b.views.append(g.BufferView(buffer=0, byteOffset=off, byteLength=len(glow)))
+    glow_view = len(b.views) - 1
+    materials = [
+        g.Material(
+            name="nearest",
+            pbrMetallicRoughness=g.PbrMetallicRoughness(baseColorFactor=[0.9, 0.8, 0.7, 1.0], metallicFactor=0.0, roughnessFactor=0.5, baseColorTexture=g.TextureInfo(index=0)),
+        ),
+        g.Material(
+            name="linear",
+            pbrMetallicRoughness=g.PbrMetallicRoughness(baseColorFactor=[0.6, 0.9, 0.8, 1.0], metallicFactor=0.0, roughnessFactor=0.5, baseColorTexture=g.TextureInfo(index=1, texCoord=1)),
+            emissiveFactor=[0.5, 0.25, 1.0],
+            emissiveTexture=g.TextureInfo(index=2, texCoord=1),
+        ),
+    ]
+    nodes = [g.Node(name=m.name, mesh=i, translation=[3.0 * i, 0.0, 0.0]) for i, m in enumerate(meshes)]
+    nodes.append(g.Node(name="top", camera=0, translation=[3.0, 0.0, 8.0]))
+    doc = g.GLTF2(
+        asset=g.Asset(version="2.0", generator="pygltflib (tests/data/gltf/make.py)"),
+        scene=0,
+        scenes=[g.Scene(nodes=list(range(len(nodes))))],
+        nodes=nodes,
+        meshes=meshes,
+        materials=materials,
+        cameras=[g.Camera(type="orthographic", orthographic=g.Orthographic(xmag=4.5, ymag=1.5, znear=0.1, zfar=100.0))],
+        extensionsUsed=["KHR_lights_punctual"],
+        extensions={"KHR_lights_punctual": {"lights": [{"type": "directional", "intensity": 3.0}]}},
+        samplers=[
+            g.Sampler(magFilter=g.NEAREST, minFilter=g.NEAREST, wrapS=g.REPEAT, wrapT=g.REPEAT),
+            g.Sampler(magFilter=g.LINEAR, minFilter=g.LINEAR, wrapS=g.CLAMP_TO_EDGE, wrapT=g.MIRRORED_REPEAT),
+        ],
+        images=[g.Image(uri="checker.png"), g.Image(bufferView=glow_view, mimeType="image/png")],
+        textures=[g.Texture(sampler=0, source=0), g.Texture(sampler=1, source=0), g.Texture(sampler=1, source=1)],
+        accessors=b.accessors,
+        bufferViews=b.views,
+        buffers=[g.Buffer(byteLength=len(b.data))],
+    )
+    doc.nodes[-1].extensions = {}
+    doc.nodes.append(g.Node(name="sun", rotation=quat_axis([1, 0, 0], -20), extensions={"KHR_lights_punctual": {"light": 0}}))
+    doc.scenes[0].nodes.append(len(doc.nodes) - 1)
+    doc.set_binary_blob(bytes(b.data))
+    doc.convert_buffers(g.BufferFormat.DATAURI)
+    doc.save_json(f"{HERE}/textured.gltf")
+
+
 if __name__ == "__main__":
+    textured()
     scene()
     sparse_pair()
     trimesh_scene()
