@@ -35,7 +35,10 @@ fn checker(i: usize, j: usize) -> [u8; 3] {
         ((53 * j + 140 * i + 7) % 256) as u8,
     ]
 }
-const GLOW: [[[u8; 3]; 2]; 2] = [[[255, 0, 128], [64, 255, 0]], [[0, 32, 255], [200, 200, 200]]];
+const GLOW: [[[u8; 3]; 2]; 2] = [
+    [[255, 0, 128], [64, 255, 0]],
+    [[0, 32, 255], [200, 200, 200]],
+];
 
 #[derive(Clone, Copy, PartialEq, Debug)]
 enum Wrap {
@@ -54,7 +57,11 @@ struct RefTexture {
 
 fn srgb(c: u8) -> f64 {
     let c = c as f64 / 255.0;
-    if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) }
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
 }
 
 fn wrap(i: i64, n: i64, w: Wrap) -> i64 {
@@ -71,7 +78,10 @@ fn wrap(i: i64, n: i64, w: Wrap) -> i64 {
 
 impl RefTexture {
     fn fetch(&self, i: i64, j: i64) -> DVec3 {
-        let t = (self.texel)(wrap(i, self.w, self.wrap.0) as usize, wrap(j, self.h, self.wrap.1) as usize);
+        let t = (self.texel)(
+            wrap(i, self.w, self.wrap.0) as usize,
+            wrap(j, self.h, self.wrap.1) as usize,
+        );
         DVec3::new(srgb(t[0]), srgb(t[1]), srgb(t[2]))
     }
 
@@ -172,8 +182,14 @@ fn check(dir: &TestDir, toml: &str, m: &RefMaterial, uv: impl Fn(f64, f64) -> (f
                 continue;
             }
             let (u, v) = uv(px, py);
-            let (t, edge_t) = m.diffuse_tex.as_ref().map_or((DVec3::ONE, 1.0), |t| t.sample(u, v));
-            let (e, edge_e) = m.emission_tex.as_ref().map_or((DVec3::ONE, 1.0), |t| t.sample(u, v));
+            let (t, edge_t) = m
+                .diffuse_tex
+                .as_ref()
+                .map_or((DVec3::ONE, 1.0), |t| t.sample(u, v));
+            let (e, edge_e) = m
+                .emission_tex
+                .as_ref()
+                .map_or((DVec3::ONE, 1.0), |t| t.sample(u, v));
             if edge_t.min(edge_e) < 1e-4 {
                 continue; // a NEAREST lookup on a texel edge: either side is right
             }
@@ -182,7 +198,11 @@ fn check(dir: &TestDir, toml: &str, m: &RefMaterial, uv: impl Fn(f64, f64) -> (f
             let l = (DVec3::from(LIGHT_POS) - p).normalize();
             let ndl = n.dot(l).max(0.0);
             let h = (l + DVec3::Z).normalize();
-            let s = if ndl > 0.0 { n.dot(h).max(0.0).powf(m.shininess) } else { 0.0 };
+            let s = if ndl > 0.0 {
+                n.dot(h).max(0.0).powf(m.shininess)
+            } else {
+                0.0
+            };
             let want = m.ke * e
                 + t * (m.ka * DVec3::from(LAG) + m.kd * DVec3::from(LD) * ndl)
                 + m.ks * DVec3::from(LS) * s;
@@ -235,7 +255,9 @@ fn gltf_nearest_repeat_modulates_ambient_and_diffuse() {
         "[[object]]\nkind = \"gltf\"\nfile = {:?}\nmesh = 2\n",
         file.to_str().unwrap()
     ));
-    check(&dir, &toml, &m, |px, py| ((px + 1.0) / 2.0, (1.0 - py) / 2.0));
+    check(&dir, &toml, &m, |px, py| {
+        ((px + 1.0) / 2.0, (1.0 - py) / 2.0)
+    });
 }
 
 /// glTF mesh 1: material 1's base-colour texture through TEXCOORD_1, LINEAR, CLAMP_TO_EDGE along s
@@ -409,13 +431,24 @@ fn bad_images_are_refused() {
     let dir = TestDir::new("tex-bad");
     let out = dir.join("out.exr");
     let render = |scene: &Path| {
-        phongrt(&["render", scene.to_str().unwrap(), "--size", "8x8", "-o", out.to_str().unwrap()])
+        phongrt(&[
+            "render",
+            scene.to_str().unwrap(),
+            "--size",
+            "8x8",
+            "-o",
+            out.to_str().unwrap(),
+        ])
     };
     // checker.png is not a PNG.
     std::fs::copy(data("textured.gltf"), dir.join("textured.gltf")).unwrap();
     dir.write("checker.png", "not an image");
     let gltf = dir.join("textured.gltf");
-    refused(&render(&gltf), &out, &["textured.gltf", "/images/0", "neither PNG nor JPEG"]);
+    refused(
+        &render(&gltf),
+        &out,
+        &["textured.gltf", "/images/0", "neither PNG nor JPEG"],
+    );
     // The bufferView image cut short: a truncated PNG.
     let mut json: serde_json::Value =
         serde_json::from_slice(&std::fs::read(data("textured.gltf")).unwrap()).unwrap();
@@ -424,7 +457,11 @@ fn bad_images_are_refused() {
     let len = json["bufferViews"][view]["byteLength"].as_u64().unwrap();
     json["bufferViews"][view]["byteLength"] = serde_json::json!(len / 2);
     let cut = dir.write("cut.gltf", serde_json::to_vec(&json).unwrap());
-    refused(&render(&cut), &out, &["cut.gltf", "/images/1", "does not decode"]);
+    refused(
+        &render(&cut),
+        &out,
+        &["cut.gltf", "/images/1", "does not decode"],
+    );
     // An MTL's map_Kd that is not an image.
     dir.write("bad.txt", "plain text");
     dir.write("q.mtl", "newmtl q\nKd 1 1 1\nmap_Kd bad.txt\n");
@@ -433,22 +470,33 @@ fn bad_images_are_refused() {
         "mtllib q.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl q\nf 1/1 2/2 3/3\n",
     );
     let base = "[image]\nwidth = 8\nheight = 8\n[camera]\neye = [0, 0, 3]\nlook_at = [0, 0, 0]\nfov_y = 40\n[[light]]\nkind = \"headlight\"\n";
-    let obj = dir.write("obj.toml", format!("{base}[[object]]\nkind = \"mesh\"\nfile = \"q.obj\"\n"));
+    let obj = dir.write(
+        "obj.toml",
+        format!("{base}[[object]]\nkind = \"mesh\"\nfile = \"q.obj\"\n"),
+    );
     refused(&render(&obj), &out, &["bad.txt", "map_Kd", "material 'q'"]);
     // A table's texture file that is not an image; a texture on a sphere.
     let table = |tex: &str, object: &str| {
-        format!("{base}[[material]]\nname = \"t\"\ndiffuse_texture = {tex:?}\n[[object]]\n{object}material = \"t\"\n")
+        format!(
+            "{base}[[material]]\nname = \"t\"\ndiffuse_texture = {tex:?}\n[[object]]\n{object}material = \"t\"\n"
+        )
     };
     let tri = "kind = \"mesh\"\nfile = \"q.obj\"\n";
     let t = dir.write("table.toml", table("bad.txt", tri));
     refused(&render(&t), &out, &["bad.txt", "neither PNG nor JPEG"]);
     let s = dir.write(
         "sphere.toml",
-        table("checker.png", "kind = \"sphere\"\ncenter = [0, 0, 0]\nradius = 1\n"),
+        table(
+            "checker.png",
+            "kind = \"sphere\"\ncenter = [0, 0, 0]\nradius = 1\n",
+        ),
     );
     refused(&render(&s), &out, &["textures apply to meshes"]);
     // A textured mesh without texture coordinates.
     dir.write("bare.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
-    let b = dir.write("bare.toml", table("checker.png", "kind = \"mesh\"\nfile = \"bare.obj\"\n"));
+    let b = dir.write(
+        "bare.toml",
+        table("checker.png", "kind = \"mesh\"\nfile = \"bare.obj\"\n"),
+    );
     refused(&render(&b), &out, &["no texture coordinates"]);
 }

@@ -316,6 +316,7 @@ fn compile_materials(
 }
 
 /// An object in world coordinates (f64), before the render origin is known.
+#[allow(clippy::large_enum_variant)] // a few per scene, moved once
 enum WorldObject {
     Sphere {
         center: DVec3,

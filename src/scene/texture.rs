@@ -142,8 +142,12 @@ impl Texture {
                 let i1 = wrap_index(x0.saturating_add(1), w, s.wrap_s);
                 let j0 = wrap_index(y0, h, s.wrap_t);
                 let j1 = wrap_index(y0.saturating_add(1), h, s.wrap_t);
-                let (t00, t10, t01, t11) =
-                    (im.texel(i0, j0), im.texel(i1, j0), im.texel(i0, j1), im.texel(i1, j1));
+                let (t00, t10, t01, t11) = (
+                    im.texel(i0, j0),
+                    im.texel(i1, j0),
+                    im.texel(i0, j1),
+                    im.texel(i1, j1),
+                );
                 let mut c = [0.0; 3];
                 for k in 0..3 {
                     let top = t00[k] * (1.0 - a) + t10[k] * a;
@@ -267,7 +271,16 @@ mod tests {
     fn wrap_modes_by_their_definitions() {
         for i in -9..9i64 {
             assert_eq!(wrap_index(i, 3, Wrap::Repeat), ((i % 3) + 3) % 3);
-            assert_eq!(wrap_index(i, 3, Wrap::ClampToEdge), i.max(0).min(2));
+            assert_eq!(
+                wrap_index(i, 3, Wrap::ClampToEdge),
+                if i < 0 {
+                    0
+                } else if i > 2 {
+                    2
+                } else {
+                    i
+                }
+            );
             // Mirrored: 0 1 2 2 1 0 0 1 2 ... from 0, and the mirror image below 0.
             let period = [0, 1, 2, 2, 1, 0];
             assert_eq!(
