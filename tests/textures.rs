@@ -132,6 +132,7 @@ const SIZE: u32 = 48;
 const VIEW_HEIGHT: f64 = 2.4;
 const LAG: [f64; 3] = [0.2, 0.15, 0.1];
 const LIGHT_POS: [f64; 3] = [0.4, 0.3, 1.5];
+const LA: [f64; 3] = [0.1, 0.05, 0.02];
 const LD: [f64; 3] = [1.0, 0.9, 0.8];
 const LS: [f64; 3] = [0.7, 0.7, 0.7];
 
@@ -144,6 +145,7 @@ fn scene_toml(objects: &str) -> String {
 width = {SIZE}
 height = {SIZE}
 samples = 1
+aovs = ["emission", "ambient", "diffuse", "specular", "light0", "light0.ambient"]
 
 [camera]
 eye = [0, 0, 5]
@@ -158,6 +160,7 @@ local_viewer = false
 [[light]]
 kind = "point"
 position = {LIGHT_POS:?}
+ambient = {LA:?}
 diffuse = {LD:?}
 specular = {LS:?}
 {objects}
@@ -203,19 +206,37 @@ fn check(dir: &TestDir, toml: &str, m: &RefMaterial, uv: impl Fn(f64, f64) -> (f
             } else {
                 0.0
             };
-            let want = m.ke * e
-                + t * (m.ka * DVec3::from(LAG) + m.kd * DVec3::from(LD) * ndl)
-                + m.ks * DVec3::from(LS) * s;
-            let got = film.rgb(x, y).as_dvec3();
-            for c in 0..3 {
-                let rel = (got[c] - want[c]).abs() / want[c].abs().max(1e-2);
-                worst = worst.max(rel);
-                assert!(
-                    rel < 1e-5,
-                    "pixel ({x}, {y}) channel {c}: got {}, want {} (uv {u}, {v})\n{toml}",
-                    got[c],
-                    want[c]
-                );
+            // The terms (the layers), then the pixel: T multiplies ambient and diffuse, E the
+            // emission; specular alone.
+            let emission = m.ke * e;
+            let light_ambient = t * m.ka * DVec3::from(LA);
+            let ambient = t * m.ka * DVec3::from(LAG) + light_ambient;
+            let diffuse = t * m.kd * DVec3::from(LD) * ndl;
+            let specular = m.ks * DVec3::from(LS) * s;
+            let layers = [
+                ("", emission + ambient + diffuse + specular),
+                ("emission", emission),
+                ("ambient", ambient),
+                ("diffuse", diffuse),
+                ("specular", specular),
+                ("light0", light_ambient + diffuse + specular),
+                ("light0.ambient", light_ambient),
+            ];
+            let at = (y * SIZE + x) as usize;
+            for (layer, want) in layers {
+                for (c, ch) in ["R", "G", "B"].iter().enumerate() {
+                    let got = match layer {
+                        "" => film.rgb(x, y)[c] as f64,
+                        _ => film.layer(&format!("{layer}.{ch}")).expect("the layer")[at] as f64,
+                    };
+                    let rel = (got - want[c]).abs() / want[c].abs().max(1e-2);
+                    worst = worst.max(rel);
+                    assert!(
+                        rel < 1e-5,
+                        "pixel ({x}, {y}) {layer}.{ch}: got {got}, want {} (uv {u}, {v})\n{toml}",
+                        want[c]
+                    );
+                }
             }
             compared += 1;
         }
