@@ -469,6 +469,9 @@ impl TriMesh {
                             if !self.file_normals.is_empty() {
                                 self.file_normals.push(false);
                             }
+                            if !self.texcoords.is_empty() {
+                                self.texcoords.push(self.texcoords[i]);
+                            }
                         }
                         *corner = v;
                     }
