@@ -271,16 +271,9 @@ mod tests {
     fn wrap_modes_by_their_definitions() {
         for i in -9..9i64 {
             assert_eq!(wrap_index(i, 3, Wrap::Repeat), ((i % 3) + 3) % 3);
-            assert_eq!(
-                wrap_index(i, 3, Wrap::ClampToEdge),
-                if i < 0 {
-                    0
-                } else if i > 2 {
-                    2
-                } else {
-                    i
-                }
-            );
+            // Clamp: the edge texel beyond either end.
+            let edge = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 2, 2, 2, 2, 2, 2, 2];
+            assert_eq!(wrap_index(i, 3, Wrap::ClampToEdge), edge[(i + 9) as usize]);
             // Mirrored: 0 1 2 2 1 0 0 1 2 ... from 0, and the mirror image below 0.
             let period = [0, 1, 2, 2, 1, 0];
             assert_eq!(
