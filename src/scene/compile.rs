@@ -118,7 +118,11 @@ impl Scene {
         // The render origin, and everything moved to render coordinates (in f64, then rounded).
         let origin = match &objects {
             Objects::Reused(base) => base.origin,
-            Objects::Fresh(_, bounds) => render_origin(*bounds),
+            Objects::Fresh(_, Some(bounds)) => render_origin(*bounds, 1.0),
+            // Planes only: moved only where the view lies far away for its size, so that a
+            // scene of planes around the world origin keeps the coordinates it was written in.
+            Objects::Fresh(world_objects, None) => infinite_bounds(world_objects, camera.exact.eye)
+                .map_or(DVec3::ZERO, |b| render_origin(b, FAR_EYE)),
         };
         camera.rebase(origin);
         for light in &mut lights {
@@ -622,17 +626,30 @@ fn finite_bounds(objects: &[WorldObject]) -> Option<(DVec3, DVec3)> {
     (lo.cmple(hi).all()).then_some((lo, hi))
 }
 
-/// Step 9: the render origin: the centre of the finite geometry's bounds where that centre lies
-/// farther from the world origin than the bounds' half extent (a scene placed away from the origin,
-/// say in survey coordinates), else the world origin itself (then nothing moves, and a scene built
-/// around the origin renders in the coordinates it was written in).
-fn render_origin(bounds: Option<(DVec3, DVec3)>) -> DVec3 {
-    let Some((lo, hi)) = bounds else {
-        return DVec3::ZERO;
-    };
+/// Without finite geometry, what the image shows of the planes: the bounds (f64, world coordinates)
+/// of the eye and its feet on each plane, where the primary rays meet the planes nearest. `None`
+/// without planes (nothing is hit, nothing to place).
+fn infinite_bounds(objects: &[WorldObject], eye: DVec3) -> Option<(DVec3, DVec3)> {
+    let feet = objects.iter().filter_map(|o| match o {
+        WorldObject::Plane { point, normal, .. } => Some(eye - *normal * normal.dot(eye - *point)),
+        _ => None,
+    });
+    let (mut lo, mut hi, mut any) = (eye, eye, false);
+    for f in feet {
+        (lo, hi, any) = (lo.min(f), hi.max(f), true);
+    }
+    any.then_some((lo, hi))
+}
+
+/// Step 9: the render origin: the centre of the bounds of the finite geometry (or, without any,
+/// of the eye and its feet on the planes) where that centre lies farther from the world origin than
+/// `far` times the bounds' half extent (a scene placed away from the origin, say in survey
+/// coordinates), else the world origin itself (then nothing moves, and a scene built around the
+/// origin renders in the coordinates it was written in).
+fn render_origin((lo, hi): (DVec3, DVec3), far: f64) -> DVec3 {
     let centre = (lo + hi) * 0.5;
     let half = ((hi - lo) * 0.5).max_element();
-    if centre.abs().max_element() <= half {
+    if centre.abs().max_element() <= half * far {
         DVec3::ZERO
     } else {
         centre
@@ -671,7 +688,9 @@ fn place(builder: &mut Builder, objects: Vec<WorldObject>, origin: DVec3, stats:
                 normal,
                 material,
             } => {
-                builder.add_plane(point - origin, normal, object, material);
+                // Stored by the foot of the origin on it: its f32 point is then as near the
+                // render origin as the plane itself, whatever point the file named.
+                builder.add_plane(normal * normal.dot(point - origin), normal, object, material);
             }
             WorldObject::Mesh {
                 mesh,
