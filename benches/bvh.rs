@@ -195,7 +195,7 @@ struct Fixture {
     rays: Vec<Ray>,
     /// The renderer's shadow rays: surface points with the incident light of light 0.
     shadow_jobs: Vec<(SurfacePoint, Incident)>,
-    light_position: Option<Vec3A>,
+    light_position: Option<glam::DVec3>,
 }
 
 impl Fixture {
@@ -244,7 +244,7 @@ impl Fixture {
                     sp.n_geom = -sp.n_geom;
                     sp.n_shade = -sp.n_shade;
                 }
-                let inc = light.illuminate(sp.p);
+                let inc = light.illuminate64(sp.p.as_dvec3()).to_f32();
                 (inc.spot * inc.attenuation != 0.0 && sp.n_shade.dot(inc.l) > 0.0)
                     .then_some((sp, inc))
             })
@@ -255,7 +255,7 @@ impl Fixture {
             tris,
             rays,
             shadow_jobs,
-            light_position: light.position(),
+            light_position: light.position64(),
         };
         let hits = fixture
             .rays
@@ -524,9 +524,11 @@ fn bench_kernels(c: &mut Criterion) {
                 .enumerate()
                 .filter_map(|(k, ray)| {
                     let sp = scene.surface(ray, &hits.get(k)?);
-                    let inc = light.illuminate(sp.p);
+                    let inc = light.illuminate64(sp.p.as_dvec3()).to_f32();
                     (sp.n_shade.dot(inc.l) > 0.0)
-                        .then(|| shadow_query(scene.terminator_fix(), &sp, light.position(), &inc))
+                        .then(|| {
+                            shadow_query(scene.terminator_fix(), &sp, light.position64(), &inc)
+                        })
                         .flatten()
                 })
                 .collect()

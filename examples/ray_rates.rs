@@ -65,9 +65,11 @@ fn main() {
                         sp.n_geom = -sp.n_geom;
                         sp.n_shade = -sp.n_shade;
                     }
-                    let inc = light.illuminate(sp.p);
+                    let inc = light.illuminate64(sp.p.as_dvec3()).to_f32();
                     (sp.n_shade.dot(inc.l) > 0.0)
-                        .then(|| shadow_query(scene.terminator_fix(), &sp, light.position(), &inc))
+                        .then(|| {
+                            shadow_query(scene.terminator_fix(), &sp, light.position64(), &inc)
+                        })
                         .flatten()
                 })
                 .collect()

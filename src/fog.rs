@@ -13,8 +13,13 @@
 //! The fogged colour is `f·C + (1 − f)·fog_color` (GL 1.x spec §3.10). `start` and `end` are for linear
 //! fog only, `density` for exp and exp2 only: a key that the chosen mode ignores is an error, since it
 //! means the file does not do what its writer thought.
+//!
+//! In f64 throughout: the parameters as written, the distance `z` (the f64 hit's), the factor, `1 − f`
+//! and the blend, rounded to f32 once ([`Fog::blend`]). A linear band of 1e-6 at z = 1000 or a density
+//! of 1e-9 then shades as written, where f32 made a hard disc of the one and lost half the digits of
+//! `1 − f` in the other.
 
-use glam::Vec3A;
+use glam::{DVec3, Vec3A};
 
 use crate::description::{FogDesc, FogModeDesc};
 
@@ -42,9 +47,9 @@ impl From<FogModeDesc> for FogMode {
 pub struct Fog {
     pub mode: FogMode,
     pub color: Vec3A,
-    pub start: f32,
-    pub end: f32,
-    pub density: f32,
+    pub start: f64,
+    pub end: f64,
+    pub density: f64,
     pub background: bool,
 }
 
@@ -72,9 +77,9 @@ impl Fog {
                 "key `{key}` does not apply to mode = \"{mode_name}\" ({hint})"
             ));
         }
-        let start = desc.start.map_or(0.0, |x| x.f32());
-        let end = desc.end.map_or(1.0, |x| x.f32());
-        let density = desc.density.map_or(1.0, |x| x.f32());
+        let start = desc.start.map_or(0.0, |x| x.0);
+        let end = desc.end.map_or(1.0, |x| x.0);
+        let density = desc.density.map_or(1.0, |x| x.0);
         if desc.mode == FogModeDesc::Linear && end == start {
             return Err("linear fog needs end ≠ start".into());
         }
@@ -97,7 +102,7 @@ impl Fog {
 
     /// The blend factor f ∈ [0, 1] at distance `z` (f = 1: no fog); `z = ∞` gives 0.
     #[inline]
-    pub fn factor(&self, z: f32) -> f32 {
+    pub fn factor(&self, z: f64) -> f64 {
         let f = match self.mode {
             FogMode::Linear => {
                 if z.is_infinite() {
@@ -113,5 +118,17 @@ impl Fog {
             }
         };
         if f.is_nan() { 0.0 } else { f.clamp(0.0, 1.0) }
+    }
+
+    /// `f·c + (1 − f)·color` for a surface colour `c` (f64) and factor `f`, rounded once.
+    #[inline]
+    pub fn blend(&self, c: DVec3, f: f64) -> Vec3A {
+        (c * f + self.color.as_dvec3() * (1.0 - f)).as_vec3a()
+    }
+
+    /// `(1 − f)·color`, the fog's own share (the `fog` layer), rounded once.
+    #[inline]
+    pub fn share(&self, f: f64) -> Vec3A {
+        (self.color.as_dvec3() * (1.0 - f)).as_vec3a()
     }
 }

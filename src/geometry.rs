@@ -164,34 +164,112 @@ pub fn offset_ray_origin(p: Vec3A, p_error: Vec3A, n_geom: Vec3A, toward: Vec3A)
     )
 }
 
-/// Shadow segments toward point lights end this fraction of the way to the light (1 − 2^-16), so that a
-/// light lying on a surface is not blocked by that surface itself.
-pub const SHADOW_T_MAX_FRACTION: f32 = 1.0 - 1.0 / 65_536.0;
+/// How far short of a point light a shadow segment ends, per unit of the light's largest
+/// coordinate plus the segment's length: 8 f32 roundings (2⁻²¹). The f32 segment (its origin, its
+/// rounded direction, the f32 tests along it) cannot tell a surface closer to the light than that
+/// from one through the light itself, so a light lying on a surface is not blocked by it.
+pub const SHADOW_END: f64 = 1.0 / (1u64 << 21) as f64;
+
+/// Where a shadow segment of length `dist` toward a light whose largest coordinate is `light_scale`
+/// ends: `dist − SHADOW_END·(dist + light_scale)` (not positive: no segment, nothing can block).
+#[inline(always)]
+pub fn shadow_t_max(dist: f64, light_scale: f64) -> f64 {
+    dist - SHADOW_END * (dist + light_scale)
+}
 
 /// The shadow ray from surface point `p` (rounding error bound `p_error`, geometric normal `n_geom`)
 /// toward a light in direction `l`, and how far it may go: it starts at [`offset_ray_origin`] on the
 /// light's side; toward a directional light (`light_position` `None`) it runs along `l` without end,
-/// toward a point or spot light it is the segment to [`SHADOW_T_MAX_FRACTION`] of the light's
-/// distance. `None` where the light sits on the origin (no ray, nothing can block it).
+/// toward a point or spot light it aims at the light's f64 position (in f64, rounded once) and ends
+/// [`shadow_t_max`] short of it. `None` where the segment is empty (the light within rounding of
+/// the origin: nothing can block it).
 #[inline]
 pub fn shadow_ray(
     p: Vec3A,
     p_error: Vec3A,
     n_geom: Vec3A,
     l: Vec3A,
-    light_position: Option<Vec3A>,
+    light_position: Option<DVec3>,
 ) -> Option<(Ray, f32)> {
     let origin = offset_ray_origin(p, p_error, n_geom, l);
     let Some(pos) = light_position else {
         return Some((Ray { origin, dir: l }, f32::INFINITY));
     };
-    let to = pos - origin;
+    let to = pos - origin.as_dvec3();
     let dist = to.length();
-    if !(dist > 0.0) {
+    let t_max = shadow_t_max(dist, pos.abs().max_element());
+    if !(t_max > 0.0) {
         return None;
     }
-    let dir = to / dist;
-    Some((Ray { origin, dir }, dist * SHADOW_T_MAX_FRACTION))
+    let dir = (to / dist).as_vec3a();
+    Some((Ray { origin, dir }, t_max as f32))
+}
+
+/// The bound on the rounding of `p64` to f32 (per axis), with the f64 error of a point computed
+/// from values of magnitude `scale` (a sphere's |c| + r, a plane's |p| + |point|): what a point
+/// computed in f64 on the exact surface carries into the f32 shadow ray, however large the
+/// primitive it lies on.
+#[inline]
+pub fn rounding_error(p64: DVec3, scale: f64) -> Vec3A {
+    // 2⁻²⁴ (half an ulp, relative) with a margin for the product's own rounding; 2⁻⁴⁸ for f64.
+    let u = 1.0 / (1u64 << 24) as f64 * (1.0 + 1.0 / 1024.0);
+    (p64.abs() * u + DVec3::splat(scale / (1u64 << 48) as f64)).as_vec3a()
+}
+
+/// The nearest `t` in `(0, t_max)` where the ray `o + t·d` (`d` unit to f32 precision) meets the
+/// sphere, in f64 (as [`intersect_sphere`]); with `own`, the ray starts on this sphere (within
+/// rounding), and only the other root counts, the one away from the origin: a ray leaving a sphere
+/// outward never meets it again, one leaving it inward meets its far side.
+#[inline]
+pub fn intersect_sphere64(
+    o: DVec3,
+    d: DVec3,
+    c: DVec3,
+    r: f64,
+    t_max: f64,
+    own: bool,
+) -> Option<f64> {
+    let a = d.length_squared();
+    let f = o - c;
+    let b = -f.dot(d) / a; // the closest approach
+    let closest = f + d * b;
+    let disc = r * r - closest.length_squared();
+    if !(disc >= 0.0) {
+        return None;
+    }
+    let q = b + (disc / a).sqrt().copysign(b);
+    if own {
+        return (q > 0.0 && q < t_max).then_some(q);
+    }
+    if q == 0.0 {
+        return None;
+    }
+    let r0 = (f.length_squared() - r * r) / a / q;
+    let (t0, t1) = if r0 < q { (r0, q) } else { (q, r0) };
+    if t0 > 0.0 && t0 < t_max {
+        Some(t0)
+    } else if t1 > 0.0 && t1 < t_max {
+        Some(t1)
+    } else {
+        None
+    }
+}
+
+/// [`intersect_plane`] in f64.
+#[inline]
+pub fn intersect_plane64(
+    o: DVec3,
+    d: DVec3,
+    point: DVec3,
+    normal: DVec3,
+    t_max: f64,
+) -> Option<f64> {
+    let denom = normal.dot(d);
+    if denom == 0.0 {
+        return None;
+    }
+    let t = normal.dot(point - o) / denom;
+    (t > 0.0 && t < t_max).then_some(t)
 }
 
 /// The axis order of the watertight test as compile-time constants: `Z` is the direction's dominant
@@ -369,7 +447,8 @@ pub struct SurfacePoint {
 }
 
 /// One shadow ray: the segment toward the light and the object whose exits it ignores (the scene's
-/// occlusion queries take it; see `shadows::shadow_query`).
+/// occlusion queries take it; see `shadows::shadow_query`). A sphere or plane named there is the
+/// one the ray starts on: a plane is never met again, a sphere only at its far side.
 #[derive(Clone, Copy, Debug)]
 pub struct ShadowQuery {
     pub ray: Ray,

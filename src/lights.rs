@@ -14,15 +14,16 @@
 //! shadows = true             # cast shadow rays for this light
 //! ```
 //!
-//! For a point `p`, [`Light::illuminate`] gives `l` (unit, from `p` toward the light), the distance,
+//! For a point `p`, [`Light::illuminate64`] gives `l` (unit, from `p` toward the light), the distance,
 //! `att = 1/(c + l·d + q·d²)` (1 for directional), and `spot = max(−l·s, 0)^e` inside the cone
 //! (`−l·s ≥ cos cutoff`; the boundary counts as inside, as in GL), 0 outside, 1 without a cone.
 //! Where the light sits exactly at `p` (d = 0), `l` is undefined and taken as zero, so only the
 //! light's ambient term remains; if the denominator is 0 there as well, the light contributes nothing.
 //!
-//! [`Light::illuminate64`] gives the same values in f64 from the point's f64 position and the light's
-//! f64 position ([`Light::exact`]): `l` is then exact to f64 rounding even for a light a micrometre
-//! above a surface, and the spot factor's power does not amplify an f32 rounding of its cosine.
+//! All of it in f64, from the point's f64 position and the light's f64 geometry ([`Light::exact`]):
+//! `l` is exact to f64 rounding even for a light a micrometre above a surface, the spot factor's
+//! power does not amplify an f32 rounding of its cosine, and the cone test compares the f64 cosine
+//! with the f64 cos cutoff (an f32 test moved a 0.1° cone's edge by 5 % of its radius).
 //!
 //! [`Light::compile`] checks a `[[light]]` table (which keys its kind takes, the ranges above) and
 //! caches the derived values: unit vectors, `cos cutoff`.
@@ -104,6 +105,8 @@ pub struct LightExact {
     pub position: DVec3,
     /// Spot: the unit cone axis.
     pub axis: DVec3,
+    /// Spot: the cosine of the cutoff angle.
+    pub cos_cutoff: f64,
 }
 
 /// [`Incident`] in f64.
@@ -122,7 +125,8 @@ impl Incident64 {
         Incident {
             l: self.l.as_vec3a(),
             distance: self.distance as f32,
-            attenuation: self.attenuation as f32,
+            // Saturated: a finite factor stays finite.
+            attenuation: self.attenuation.min(f32::MAX as f64) as f32,
             spot: self.spot as f32,
         }
     }
@@ -141,55 +145,10 @@ pub struct Incident {
     pub spot: f32,
 }
 
-impl Incident {
-    /// Light from infinitely far away along `-to_light`: no falloff, no cone.
-    #[inline]
-    fn from_afar(to_light: Vec3A) -> Incident {
-        Incident {
-            l: to_light,
-            distance: f32::INFINITY,
-            attenuation: 1.0,
-            spot: 1.0,
-        }
-    }
-}
-
 impl Light {
-    /// The incident light at `p`.
+    /// The incident light at `p64`, in f64.
     #[inline]
-    pub fn illuminate(&self, p: Vec3A) -> Incident {
-        let (position, exponent) = match self.source() {
-            Ok(s) => s,
-            Err(to_light) => return Incident::from_afar(to_light),
-        };
-        let (l, d) = toward(p, position);
-        let spot = match self.inside_cone(|| l) {
-            None => 1.0,
-            // The value in f64: cos^e amplifies the f32 rounding of cos e-fold (1e-5 relative at
-            // e = 128); the in/out decision stays the f32 one.
-            Some(true) => {
-                let w = (position - p).as_dvec3();
-                let cos64 = -w.dot(self.axis64()) / w.length();
-                match self.smooth() {
-                    Some(c) => c.factor(cos64) as f32,
-                    None => cos64.max(0.0).powf(exponent as f64) as f32,
-                }
-            }
-            Some(false) => 0.0,
-        };
-        Incident {
-            l,
-            distance: d,
-            attenuation: self.attenuate(d),
-            spot,
-        }
-    }
-
-    /// [`Light::illuminate`] in f64 at `p64` (whose f32 rounding is `p`). Whether a point is inside
-    /// a spot's cone is decided as in [`Light::illuminate`], in f32 from `p`, so the two never
-    /// disagree on it; the values are f64.
-    #[inline]
-    pub fn illuminate64(&self, p: Vec3A, p64: DVec3) -> Incident64 {
+    pub fn illuminate64(&self, p64: DVec3) -> Incident64 {
         // The f64 position (or direction) by reference: this runs per light per hit.
         let exact_position = |f: Vec3A| match &self.exact {
             Some(e) => e.position,
@@ -217,23 +176,29 @@ impl Light {
             l,
             distance: d,
             attenuation: self.attenuate64(d),
-            spot: self.spot64(p, position, exponent, l),
+            spot: self.spot64(exponent, l),
         }
     }
 
-    /// [`Light::illuminate64`]'s spot factor at `p`, for a light at `position` with spot exponent
-    /// `exponent` ([`Light::source`]) and `l` the f64 unit vector toward it: 1 without a cone, 0
-    /// outside it (decided in f32 from `p`, as [`Light::illuminate`] decides it), else GL's
-    /// `max(−l·s, 0)^e` or glTF's smooth falloff, in f64.
+    /// [`Light::illuminate64`]'s spot factor for `l`, the f64 unit vector toward the light, and
+    /// `exponent` its spot exponent ([`Light::source`]): 1 without a cone, 0 outside it (decided
+    /// in f64 from `l`; the boundary counts as inside, as in GL), else GL's `max(−l·s, 0)^e` or
+    /// glTF's smooth falloff, in f64.
     #[inline]
-    pub fn spot64(&self, p: Vec3A, position: Vec3A, exponent: f32, l: DVec3) -> f64 {
-        match self.inside_cone(|| toward(p, position).0) {
-            None => 1.0,
-            Some(true) => match self.smooth() {
-                Some(c) => c.factor(-l.dot(self.exact_axis())),
-                None => (-l.dot(self.exact_axis())).max(0.0).powf(exponent as f64),
-            },
-            Some(false) => 0.0,
+    pub fn spot64(&self, exponent: f32, l: DVec3) -> f64 {
+        match self.kind {
+            LightKind::Spot { cone: true, .. } => {
+                let cos = -l.dot(self.exact_axis());
+                if !(cos >= self.exact_cos_cutoff()) {
+                    0.0
+                } else {
+                    match self.smooth() {
+                        Some(c) => c.factor(cos),
+                        None => cos.max(0.0).powf(exponent as f64),
+                    }
+                }
+            }
+            _ => 1.0,
         }
     }
 
@@ -256,21 +221,6 @@ impl Light {
             LightKind::Spot {
                 position, exponent, ..
             } => Ok((position, exponent)),
-        }
-    }
-
-    /// The spot cone test, in f32 from `l()` (unit, from the point toward the light; the boundary
-    /// counts as inside, as in GL): `None` for lights without a cone.
-    #[inline]
-    fn inside_cone(&self, l: impl FnOnce() -> Vec3A) -> Option<bool> {
-        match self.kind {
-            LightKind::Spot {
-                axis,
-                cos_cutoff,
-                cone: true,
-                ..
-            } => Some(-l().dot(axis) >= cos_cutoff),
-            _ => None,
         }
     }
 
@@ -297,7 +247,7 @@ impl Light {
         }
     }
 
-    /// The spot axis widened to f64 (as the f32 spot factor's f64 value uses it).
+    /// The spot axis widened to f64.
     #[inline]
     fn axis64(&self) -> DVec3 {
         match self.kind {
@@ -315,6 +265,16 @@ impl Light {
         }
     }
 
+    /// The f64 cosine of a spot's cutoff ([`Light::exact`]), or the f32 one widened.
+    #[inline]
+    fn exact_cos_cutoff(&self) -> f64 {
+        match (&self.exact, self.kind) {
+            (Some(e), _) => e.cos_cutoff,
+            (None, LightKind::Spot { cos_cutoff, .. }) => cos_cutoff as f64,
+            (None, _) => -1.0,
+        }
+    }
+
     /// Whether the light sends anything to a point where its factor spot·att is `spot_att`: the
     /// factor is non-zero and the light has a diffuse or a specular colour. Where it does not, the
     /// light leaves at most its ambient term, and no shadow ray is cast.
@@ -323,7 +283,8 @@ impl Light {
         spot_att != 0.0 && (self.diffuse != Vec3A::ZERO || self.specular != Vec3A::ZERO)
     }
 
-    /// [`Light::attenuate`] in f64.
+    /// 1/(c + l·d + q·d²) in f64 (with glTF's range window), or 0 where the denominator is 0 (only
+    /// possible at d = 0 with c = 0).
     #[inline]
     fn attenuate64(&self, d: f64) -> f64 {
         let [c, l, q] = self.attenuation;
@@ -339,20 +300,6 @@ impl Light {
             return 1.0;
         }
         let denom = c as f64 + d * (l as f64 + d * q as f64);
-        if denom > 0.0 { 1.0 / denom } else { 0.0 }
-    }
-
-    /// 1/(c + l·d + q·d²), or 0 where the denominator is 0 (only possible at d = 0 with c = 0).
-    #[inline]
-    fn attenuate(&self, d: f32) -> f32 {
-        if self.range.is_some() {
-            return self.attenuate64(d as f64) as f32;
-        }
-        let [c, l, q] = self.attenuation;
-        if c == 1.0 && l == 0.0 && q == 0.0 {
-            return 1.0;
-        }
-        let denom = c + d * (l + d * q);
         if denom > 0.0 { 1.0 / denom } else { 0.0 }
     }
 
@@ -384,24 +331,22 @@ impl Light {
         self.diffuse != Vec3A::ZERO || self.specular != Vec3A::ZERO
     }
 
+    /// The position in f64 (render coordinates) for lights that have one: where shadow rays aim.
+    #[inline]
+    pub fn position64(&self) -> Option<DVec3> {
+        let p = self.position()?;
+        Some(match &self.exact {
+            Some(e) => e.position,
+            None => p.as_dvec3(),
+        })
+    }
+
     /// World position for lights that have one.
     pub fn position(&self) -> Option<Vec3A> {
         match self.kind {
             LightKind::Directional { .. } => None,
             LightKind::Point { position } | LightKind::Spot { position, .. } => Some(position),
         }
-    }
-}
-
-/// Unit vector from `p` to `q` and the distance; zero vector at distance 0.
-#[inline]
-fn toward(p: Vec3A, q: Vec3A) -> (Vec3A, f32) {
-    let v = q - p;
-    let d = v.length();
-    if d > 0.0 {
-        (v / d, d)
-    } else {
-        (Vec3A::ZERO, 0.0)
     }
 }
 
@@ -475,7 +420,7 @@ impl Light {
                     },
                     LightExact {
                         position: to_light,
-                        axis: DVec3::ZERO,
+                        ..LightExact::default()
                     },
                 )
             }
@@ -490,7 +435,7 @@ impl Light {
                     },
                     LightExact {
                         position,
-                        axis: DVec3::ZERO,
+                        ..LightExact::default()
                     },
                 )
             }
@@ -530,7 +475,11 @@ impl Light {
                         cone: cutoff_deg != 180.0,
                         smooth,
                     },
-                    LightExact { position, axis },
+                    LightExact {
+                        position,
+                        axis,
+                        cos_cutoff: cutoff_deg.to_radians().cos(),
+                    },
                 )
             }
         };

@@ -15,7 +15,7 @@
 //! incidence) in Schlick's approximation, per RGB channel, with θ the angle of incidence,
 //! `cos θ = max(n·l, 0)`. With `ks = 0` it still reflects near grazing incidence: W(θ) = (1 − cos θ)^5.
 
-use glam::Vec3A;
+use glam::{DVec3, Vec3A};
 
 pub use crate::description::SpecularWeight;
 use crate::description::{MaterialDesc, vec3a};
@@ -88,6 +88,21 @@ impl Material {
                 let x = 1.0 - cos_theta.clamp(0.0, 1.0);
                 let x2 = x * x;
                 self.specular + (Vec3A::ONE - self.specular) * (x2 * x2 * x)
+            }
+        }
+    }
+
+    /// [`Material::specular_at`] in f64: `1 − cos θ` is formed from the f64 cosine (in f32 it lost
+    /// all but a few digits near normal incidence).
+    #[inline]
+    pub fn specular_at64(&self, cos_theta: f64) -> DVec3 {
+        let ks = self.specular.as_dvec3();
+        match self.specular_weight {
+            SpecularWeight::Constant => ks,
+            SpecularWeight::Schlick => {
+                let x = 1.0 - cos_theta.clamp(0.0, 1.0);
+                let x2 = x * x;
+                ks + (DVec3::ONE - ks) * (x2 * x2 * x)
             }
         }
     }

@@ -36,8 +36,19 @@ pub struct Terms {
 }
 
 impl Terms {
+    /// The sum of the terms, ((emission + ambient) + diffuse) + specular, each partial sum
+    /// saturated at ±`f32::MAX` (finite terms never sum to an infinity).
     pub fn total(&self) -> Vec3A {
-        self.emission + self.ambient + self.diffuse + self.specular
+        saturate(saturate(saturate(self.emission + self.ambient) + self.diffuse) + self.specular)
+    }
+
+    /// Adds light terms `lt` with shadow-ray verdict `vis`: ambient always, diffuse and specular
+    /// weighted by `vis`, each sum saturated.
+    #[inline]
+    pub fn add_light(&mut self, lt: &LightTerms, vis: f32) {
+        self.ambient = saturate(self.ambient + lt.ambient);
+        self.diffuse = saturate(self.diffuse + lt.diffuse * vis);
+        self.specular = saturate(self.specular + lt.specular * vis);
     }
 }
 
@@ -90,20 +101,33 @@ pub fn eval_light(
     n: Vec3A,
     v: Vec3A,
 ) -> LightEval {
-    eval_light64::<true>(
-        lighting,
-        light,
-        m,
-        p,
-        p.as_dvec3(),
-        n.as_dvec3(),
-        v.as_dvec3(),
-    )
+    eval_light64::<true>(lighting, light, m, p.as_dvec3(), n.as_dvec3(), v.as_dvec3())
 }
 
-/// Evaluates one light at the point `p64` (f64; `p` is its f32 rounding) with shading normal `n` and
-/// viewer direction `v` (unit to f32 precision at least; the specular lobe renormalises them),
-/// unshadowed, in f64; the terms are rounded to f32.
+/// `x` rounded to f32, saturated at ±`f32::MAX`: a finite f64 never becomes an infinity (whose
+/// product with a zero colour would be NaN).
+#[inline(always)]
+pub fn to_f32_saturated(x: f64) -> f32 {
+    x.clamp(-(f32::MAX as f64), f32::MAX as f64) as f32
+}
+
+/// A colour product saturated at ±`f32::MAX` per channel (an f32 product of finite values can
+/// overflow to an infinity); NaN stays NaN.
+#[inline(always)]
+pub fn saturate(c: Vec3A) -> Vec3A {
+    Vec3A::new(saturate1(c.x), saturate1(c.y), saturate1(c.z))
+}
+
+/// One channel of [`saturate`].
+#[inline(always)]
+pub fn saturate1(x: f32) -> f32 {
+    x.clamp(-f32::MAX, f32::MAX)
+}
+
+/// Evaluates one light at the point `p64` (f64) with shading normal `n` and viewer direction `v`
+/// (unit to f32 precision at least; the specular lobe renormalises them), unshadowed, in f64; the
+/// terms are rounded to f32, saturated (a light 1e-25 from a surface with 1/d² gives a factor of
+/// 1e50: the largest f32, not an infinity, and never 0·∞).
 ///
 /// `SPEC = false` leaves the specular lobe out of the compiled code: the same values for a material
 /// whose specular colour is zero ([`Material::has_specular`] false), which skips the lobe anyway.
@@ -112,27 +136,26 @@ pub fn eval_light64<const SPEC: bool>(
     lighting: &Lighting,
     light: &Light,
     m: &Material,
-    p: Vec3A,
     p64: DVec3,
     n: DVec3,
     v: DVec3,
 ) -> LightEval {
     debug_assert!(SPEC || !m.has_specular());
     // 1. Direction, distance, attenuation and spot factor of this light at p.
-    let inc = light.illuminate64(p, p64);
+    let inc = light.illuminate64(p64);
     let incident = inc.to_f32();
     let k = inc.spot * inc.attenuation;
     let n_dot_l = n.dot(inc.l);
     let reaches = light.reaches(k);
     let mut terms = LightTerms::default();
     if k != 0.0 {
-        let kf = k as f32;
+        let kf = to_f32_saturated(k);
         // 2. The light's ambient term, never shadowed.
-        terms.ambient = m.ambient * light.ambient * kf;
+        terms.ambient = saturate(m.ambient * light.ambient * kf);
         // 3. Lambert's cosine; facing away: no diffuse, no specular (self shadow).
         if n_dot_l > 0.0 {
-            terms.diffuse = m.diffuse * light.diffuse * ((n_dot_l * k) as f32);
-            // 4. The specular lobe, weighted by ks or W(θ).
+            terms.diffuse = saturate(m.diffuse * light.diffuse * to_f32_saturated(n_dot_l * k));
+            // 4. The specular lobe, weighted by ks or W(θ) (W from the f64 cosine).
             if SPEC && m.has_specular() {
                 terms.specular = specular_term(lighting, light, m, n, inc.l, v, n_dot_l, k);
             }
@@ -148,7 +171,7 @@ pub fn eval_light64<const SPEC: bool>(
 
 /// A light's specular term `ks(θ)·Ls·S·(spot·att)` at a point with shading normal `n`, unit `l`
 /// toward the light and `v` toward the viewer, where `n·l` (`n_dot_l`) is positive and
-/// `spot·att = k` is not 0 ([`eval_light64`]'s step 4; the per-pixel path's lanes call it for the
+/// `spot·att = k` is not 0, saturated ([`eval_light64`]'s step 4, W(θ) from the f64 cosine; the per-pixel path's lanes call it for the
 /// lights they light).
 #[inline]
 #[allow(clippy::too_many_arguments)]
@@ -163,7 +186,8 @@ pub fn specular_term(
     k: f64,
 ) -> Vec3A {
     let s = specular_factor64(lighting.specular_model, n, l, v, m.shininess);
-    m.specular_at(n_dot_l as f32) * light.specular * ((s * k) as f32)
+    let ks = m.specular_at64(n_dot_l).as_vec3a();
+    saturate(ks * light.specular * to_f32_saturated(s * k))
 }
 
 /// The light-independent terms: emission `ke` and the global ambient `ka·Lag`.
@@ -196,21 +220,8 @@ pub fn viewer(
     }
 }
 
-/// `S` for a light with `n·l > 0`: Blinn's `max(n·h, 0)^α` or Phong's `max(r·v, 0)^α`
-/// ([`specular_factor64`] on the widened vectors; `n_dot_l` is recomputed there).
-#[inline]
-pub fn specular_factor(
-    model: SpecularModel,
-    n: Vec3A,
-    l: Vec3A,
-    v: Vec3A,
-    _n_dot_l: f32,
-    shininess: f32,
-) -> f32 {
-    specular_factor64(model, n.as_dvec3(), l.as_dvec3(), v.as_dvec3(), shininess) as f32
-}
-
-/// `S` in f64 from `n`, `l`, `v` unit to f32 precision at least: each is renormalised in f64 first,
+/// `S` for a light with `n·l > 0`, Blinn's `max(n·h, 0)^α` or Phong's `max(r·v, 0)^α`, in f64 from
+/// `n`, `l`, `v` unit to f32 precision at least: each is renormalised in f64 first,
 /// because cos^α multiplies a relative error of the cosine α-fold, and an f32 unit vector's length is
 /// off by up to 6e-8 (4e-3 relative at α = 10000 in Phong's r·v).
 #[inline]

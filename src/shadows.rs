@@ -18,7 +18,7 @@
 //!
 //! `--illustrate shadows` ([`Illustrate`]) paints these classes instead of radiance.
 
-use glam::Vec3A;
+use glam::DVec3;
 
 use crate::geometry::shadow_ray;
 use crate::geometry::{Prim, ShadowQuery, SurfacePoint};
@@ -100,20 +100,27 @@ impl Illustrate {
 /// terminator band of a smooth mesh (the shading normal faces the light, the facet does not) that side
 /// is behind the facet, inside the object; there the object's own facets count only where the ray
 /// enters it, not where it leaves, so a convex object never shadows itself while a torus still shadows
-/// its own far side (`Scene::occluder_ignoring_exits`). `terminator_fix` is the scene's switch
+/// its own far side (`Scene::occluded`). `terminator_fix` is the scene's switch
 /// (`Scene::terminator_fix`; off only in tests that show the band).
 pub fn shadow_query(
     terminator_fix: bool,
     sp: &SurfacePoint,
-    light_position: Option<Vec3A>,
+    light_position: Option<DVec3>,
     inc: &Incident,
 ) -> Option<ShadowQuery> {
-    let band =
-        terminator_fix && matches!(sp.prim, Prim::Triangle { .. }) && sp.n_geom.dot(inc.l) <= 0.0;
+    // A sphere or a plane is convex: the ray leaving it never meets it again where it starts, so
+    // the scene leaves that out of the test (a sphere seen from inside still shadows itself at its
+    // far side), whatever the rounding of the point.
+    let exits_of = match sp.prim {
+        Prim::Triangle { .. } => {
+            (terminator_fix && sp.n_geom.dot(inc.l) <= 0.0).then_some(sp.object)
+        }
+        Prim::Sphere { .. } | Prim::Plane { .. } => Some(sp.object),
+    };
     let (ray, t_max) = shadow_ray(sp.p, sp.p_error, sp.n_geom, inc.l, light_position)?;
     Some(ShadowQuery {
         ray,
         t_max,
-        exits_of: band.then_some(sp.object),
+        exits_of,
     })
 }

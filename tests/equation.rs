@@ -264,7 +264,7 @@ fn spot_cone_boundary_counts_as_inside() {
         for delta_deg in [-0.01f64, 0.01] {
             let a = (cutoff as f64 + delta_deg).to_radians();
             let p = Vec3A::new(a.sin() as f32, -a.cos() as f32, 0.0) * 3.0;
-            let spot = light.illuminate(p).spot;
+            let spot = light.illuminate64(p.as_dvec3()).to_f32().spot;
             if delta_deg < 0.0 {
                 let want = a.cos().max(0.0).powf(exponent as f64);
                 assert!(
@@ -276,7 +276,9 @@ fn spot_cone_boundary_counts_as_inside() {
             }
         }
         // A direction whose cosine equals the cached cosine exactly is inside (GL: angle ≤ cutoff).
-        let inc = light.illuminate(Vec3A::new(0.0, -1.0, 0.0));
+        let inc = light
+            .illuminate64((Vec3A::new(0.0, -1.0, 0.0)).as_dvec3())
+            .to_f32();
         assert!(inc.spot > 0.0 || exponent > 0.0 && cutoff == 90.0);
         let on_edge = Light {
             kind: LightKind::Spot {
@@ -290,7 +292,10 @@ fn spot_cone_boundary_counts_as_inside() {
             ..light
         };
         assert_eq!(
-            on_edge.illuminate(Vec3A::new(0.0, -2.0, 0.0)).spot,
+            on_edge
+                .illuminate64((Vec3A::new(0.0, -2.0, 0.0)).as_dvec3())
+                .to_f32()
+                .spot,
             1.0,
             "cos = cos_cutoff exactly counts as inside"
         );

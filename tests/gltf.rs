@@ -765,7 +765,7 @@ fn spot_falloff_and_range_window_match_the_spec() {
         let p64 = DVec3::new(x, 0.0, 0.3 * x);
         let p = p64.as_vec3a();
         let p64 = p.as_dvec3();
-        let inc = light.illuminate64(p, p64);
+        let inc = light.illuminate64(p64);
         let v = DVec3::new(0.0, 4.0, 0.0) - p64;
         let d = v.length();
         let cd = -(v / d).dot(DVec3::NEG_Y);

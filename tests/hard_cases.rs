@@ -11,7 +11,7 @@ use common::*;
 use glam::{DVec3, Vec3A};
 use phongrt::description::{SceneFile, SpecularModel};
 use phongrt::geometry::{Prim, SurfacePoint};
-use phongrt::geometry::{Ray, SHADOW_T_MAX_FRACTION, intersect_plane, offset_ray_origin};
+use phongrt::geometry::{Ray, SHADOW_END, intersect_plane, offset_ray_origin};
 use phongrt::integrator::{RayCounts, shade_ray};
 use phongrt::lights::Lighting;
 use phongrt::lights::{Light, LightKind};
@@ -81,8 +81,8 @@ fn naive_pow(x: f32, e: f32) -> f32 {
 
 /// A point light lying exactly on a surface lights the scene around it: (a) a light on a wall (plane)
 /// lights a sphere in front of it; (b) a light on a sphere lights a wall, and no segment from the
-/// wall to the light passes through the sphere. The shadow segment ends at (1 − 2⁻¹⁶)·d (render.rs
-/// `SHADOW_T_MAX_FRACTION`), so the surface the light lies on never shadows anything: the image equals
+/// wall to the light passes through the sphere. The shadow segment ends 2⁻²¹·(d + |light|) short of
+/// the light (`geometry::shadow_t_max`), so the surface the light lies on never shadows anything: the image equals
 /// the one rendered with shadows off, pixel for pixel. A naive full-length segment finds that surface at
 /// t ≈ d and darkens receiver pixels. The surface holding the light has n·l ≤ 0 everywhere (it is the
 /// light's tangent plane): ambient only.
@@ -129,7 +129,7 @@ fn point_light_lying_on_a_lit_surface() {
                     continue;
                 };
                 let receiver = matches!(prim, Prim::Sphere { .. }) == sphere_receives;
-                let inc = scene.lights()[0].illuminate(sp.p);
+                let inc = scene.lights()[0].illuminate64(sp.p.as_dvec3()).to_f32();
                 if !receiver {
                     // The surface holding the light: ambient only, 0.3·0.2 + 0.3·0.1·att (att = 1).
                     holder_px += 1;
@@ -165,7 +165,7 @@ fn point_light_lying_on_a_lit_surface() {
             }
         }
         eprintln!(
-            "{name}: {lit_px} lit receiver pixels, {wrong} wrongly shadowed (segment to (1-2^-16)d); \
+            "{name}: {lit_px} lit receiver pixels, {wrong} wrongly shadowed (segment to d - 2^-21 (d + |light|)); \
              naive full-length segment: {naive_wrong} wrongly shadowed; {holder_px} pixels of the holding surface, ambient only"
         );
         assert!(
@@ -175,7 +175,7 @@ fn point_light_lying_on_a_lit_surface() {
         assert_eq!(wrong, 0, "{name}");
         total_naive += naive_wrong;
     }
-    const { assert!(SHADOW_T_MAX_FRACTION < 1.0) };
+    const { assert!(SHADOW_END > 0.0 && SHADOW_END < 1e-6) };
     assert!(
         total_naive > 0,
         "the naive segment no longer hits the holding surface; the case is not hard"
@@ -322,10 +322,16 @@ fn spot_cone_boundary_pixel_is_inside() {
     };
     assert_eq!(sp.p, Vec3A::new(xb, 0.0, 0.0));
     let terms = shade_ray(&scene, &ray, &mut RayCounts::default()).unwrap();
-    let spot = scene.lights()[0].illuminate(sp.p).spot;
+    let spot = scene.lights()[0]
+        .illuminate64(sp.p.as_dvec3())
+        .to_f32()
+        .spot;
     let naive_inside = -((position - sp.p) / (position - sp.p).length()).dot(axis) > cos_cutoff;
     let xo = outside.unwrap();
-    let spot_out = scene.lights()[0].illuminate(Vec3A::new(xo, 0.0, 0.0)).spot;
+    let spot_out = scene.lights()[0]
+        .illuminate64((Vec3A::new(xo, 0.0, 0.0)).as_dvec3())
+        .to_f32()
+        .spot;
     eprintln!(
         "spot cone boundary at x = {xb:?}: spot = {spot} (cos cutoff {cos_cutoff}), diffuse {}; naive strict test inside = {naive_inside}; \
          first point outside x = {xo:?}: spot = {spot_out}",
@@ -355,13 +361,16 @@ fn spot_exponent_0_and_128() {
         ..point_light(Vec3A::ZERO, [1.0, 0.0, 0.0])
     };
     // Exponent 0 on a 90° cone: the rim (l ⟂ s) is inside (cos 90° rounds to −4.4e-8 < 0) and gets 0⁰ = 1.
-    let rim = spot(90.0, 0.0).illuminate(Vec3A::new(2.0, 0.0, 0.0)).spot;
+    let rim = spot(90.0, 0.0)
+        .illuminate64((Vec3A::new(2.0, 0.0, 0.0)).as_dvec3())
+        .to_f32()
+        .spot;
     let naive_rim = naive_pow(0.0f32.max(0.0), 0.0);
     let mut e0_not_one = 0;
     for i in 0..=900 {
         let a = (i as f64 * 0.1).to_radians();
         let p = Vec3A::new(a.sin() as f32, -a.cos() as f32, 0.0) * 3.0;
-        if spot(90.0, 0.0).illuminate(p).spot != 1.0 {
+        if spot(90.0, 0.0).illuminate64(p.as_dvec3()).to_f32().spot != 1.0 {
             e0_not_one += 1;
         }
     }
@@ -377,7 +386,7 @@ fn spot_exponent_0_and_128() {
     for i in 0..3000 {
         let a = (i as f64 * 0.01).to_radians();
         let p = Vec3A::new(a.sin() as f32, -a.cos() as f32, 0.3) * 2.5;
-        let s = spot(30.0, 128.0).illuminate(p).spot;
+        let s = spot(30.0, 128.0).illuminate64(p.as_dvec3()).to_f32().spot;
         assert!(s.is_finite() && s >= 0.0);
         let pd = p.as_dvec3();
         let want = (-(-pd).normalize().dot(DVec3::NEG_Y)).powf(128.0);
@@ -633,7 +642,7 @@ fn parallel_plates_1e_4_apart_do_not_leak() {
                     if film.pixel(x, y)[0] > 0.02 + 1e-4 {
                         leaks += 1;
                     }
-                    let l = scene.lights()[0].illuminate(sp.p).l;
+                    let l = scene.lights()[0].illuminate64(sp.p.as_dvec3()).to_f32().l;
                     let naive = Ray {
                         origin: sp.p + sp.n_geom * 1e-3,
                         dir: l,
@@ -790,7 +799,7 @@ fn equation_f64(
     let blinn = scene.lighting().specular_model == SpecularModel::Blinn;
     let mut c = w(m.emission) + w(m.ambient) * w(scene.lighting().global_ambient);
     for (i, light) in scene.lights().iter().enumerate() {
-        let inc32 = light.illuminate(p32);
+        let inc32 = light.illuminate64(p32.as_dvec3()).to_f32();
         let (l, att, spot) = match light.kind {
             LightKind::Directional { to_light } => (w(to_light).normalize(), 1.0, 1.0),
             LightKind::Point { position } | LightKind::Spot { position, .. } => {
@@ -880,7 +889,7 @@ fn precision(scene: &Scene) -> (usize, usize, f64, String) {
                             shadow_query(
                                 scene.terminator_fix(),
                                 &sp,
-                                scene.lights()[i].position(),
+                                scene.lights()[i].position64(),
                                 inc,
                             ),
                         )

@@ -73,8 +73,8 @@ impl Default for LightSample {
 pub struct SampleHit {
     /// The equation's terms, unfogged.
     pub terms: Terms,
-    /// The distance from the eye (from the film plane for orthographic cameras).
-    pub t: f32,
+    /// The distance from the eye (from the film plane for orthographic cameras), in f64.
+    pub t: f64,
     pub p: Vec3A,
     /// The shading normal, facing the viewer when lighting is two-sided.
     pub n: Vec3A,

@@ -235,8 +235,8 @@ impl PointLights {
                 let position = light.range.is_none().then(|| light.position()).flatten()?;
                 let position64 = light.exact.map_or(position.as_dvec3(), |e| e.position);
                 Some(PointLight {
-                    position,
                     position64,
+                    scale64: position64.abs().max_element(),
                     attenuation: light.attenuation.map(|a| a as f64),
                     unattenuated: light.attenuation == [1.0, 0.0, 0.0],
                     shadows: shadows && light.shadows,

@@ -7,8 +7,9 @@
 
 use glam::{DVec3, Vec3A};
 
-use crate::geometry::SHADOW_T_MAX_FRACTION;
+use crate::geometry::shadow_t_max;
 use crate::scene::{BlockMut, Rays};
+use crate::shading::{saturate1, to_f32_saturated};
 use crate::util::cpu::Kernel;
 
 /// Hits shaded together; their lanes' arithmetic is written so that the compiler
@@ -70,8 +71,9 @@ impl NormalLanes {
 /// A light at a position (point or spot, without a range window), as the lanes read it.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct PointLight {
-    pub(super) position: Vec3A,
     pub(super) position64: DVec3,
+    /// The largest coordinate of `position64` (where `shadow_t_max` ends the segments).
+    pub(super) scale64: f64,
     /// [constant, linear, quadratic] widened.
     pub(super) attenuation: [f64; 3],
     /// Attenuation [1, 0, 0]: the factor is 1 without arithmetic.
@@ -119,7 +121,7 @@ pub(super) struct LightLanes {
 
 /// What a batch's pixel sums read besides its lights: emission and ambient (the global term, then
 /// every light's added in light order), each hit's object, and with layers its point, shading
-/// normal and viewer direction.
+/// normal and viewer direction, with fog or layers its distance from the eye.
 #[derive(Default)]
 #[repr(align(64))]
 pub(super) struct BatchTerms {
@@ -129,6 +131,8 @@ pub(super) struct BatchTerms {
     pub(super) p: Lanes3,
     pub(super) n: Lanes3,
     pub(super) v: Lanes3,
+    /// The distance from the eye (f64; only with fog or layers).
+    pub(super) t: [f64; LANES],
 }
 
 /// A batch's material constants in lanes: for one light ka·La and kd·Ld.
@@ -250,16 +254,17 @@ pub(super) fn point_terms(m: &MaterialLanes, out: &mut LightLanes, ambient: &mut
     for (c, ambient) in ambient.iter_mut().enumerate() {
         for (j, sum) in ambient.iter_mut().enumerate() {
             let on = out.k[j] != 0.0;
+            // Saturated as `eval_light64` saturates them.
             let a = if on {
-                m.ka_la[c][j] * (out.k[j] as f32)
+                saturate1(m.ka_la[c][j] * to_f32_saturated(out.k[j]))
             } else {
                 0.0
             };
-            *sum += a;
+            *sum = saturate1(*sum + a);
             out.ambient[c][j] = a;
             let lit = on && out.n_dot_l64_positive[j];
             out.diffuse[c][j] = if lit {
-                m.kd_ld[c][j] * out.diffuse_k[j]
+                saturate1(m.kd_ld[c][j] * out.diffuse_k[j])
             } else {
                 0.0
             };
@@ -343,7 +348,7 @@ pub(super) fn apply_spot(
     for j in 0..n {
         let k = spot(j) * out.k[j];
         out.k[j] = k;
-        out.diffuse_k[j] = (out.n_dot_l64[j] * k) as f32;
+        out.diffuse_k[j] = to_f32_saturated(out.n_dot_l64[j] * k);
         let reach = k != 0.0 && pl.colour;
         out.reaches[j] = reach;
         out.ask[j] = pl.shadows && reach && !(out.n_dot_l[j] <= 0.0);
@@ -479,7 +484,7 @@ fn point_light_rows(
         k[j] = kj;
         [l0[j], l1[j], l2[j]] = [lx, ly, lz];
         cos64[j] = n_dot_l64;
-        diffuse_k[j] = (n_dot_l64 * kj) as f32;
+        diffuse_k[j] = to_f32_saturated(n_dot_l64 * kj);
         n_dot_l64_positive[j] = n_dot_l64 > 0.0;
         // `classify`'s inputs and test with the f32 cosine of the rounded l.
         let [lx, ly, lz] = [lx as f32, ly as f32, lz as f32];
@@ -503,12 +508,18 @@ fn point_light_rows(
             next_float(py + oy, oy),
             next_float(pz + oz, oz),
         ];
-        let [tx, ty, tz] = [pl.position.x - ax, pl.position.y - ay, pl.position.z - az];
+        // Toward the f64 light, ending `shadow_t_max` short of it.
+        let [tx, ty, tz] = [
+            pl.position64.x - ax as f64,
+            pl.position64.y - ay as f64,
+            pl.position64.z - az as f64,
+        ];
         let dist = (tx * tx + ty * ty + tz * tz).sqrt();
-        has_ray[j] = dist > 0.0;
+        let end = shadow_t_max(dist, pl.scale64);
+        has_ray[j] = end > 0.0;
         [o0[j], o1[j], o2[j]] = [ax, ay, az];
-        [d0[j], d1[j], d2[j]] = [tx / dist, ty / dist, tz / dist];
-        t_max[j] = dist * SHADOW_T_MAX_FRACTION;
+        [d0[j], d1[j], d2[j]] = [(tx / dist) as f32, (ty / dist) as f32, (tz / dist) as f32];
+        t_max[j] = end as f32;
     }
 }
 

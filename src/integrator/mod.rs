@@ -172,8 +172,6 @@ impl<'a> Frame<'a> {
             lights,
             sums,
             batch,
-            hits,
-            primary,
             answers,
             ..
         } = ts;
@@ -183,7 +181,7 @@ impl<'a> Frame<'a> {
         for (p, rgba) in rgba[..pixels.len()].iter_mut().enumerate() {
             let out = &mut layers[p * nch..(p + 1) * nch];
             *rgba = self.accumulate_pixel::<F>(grid.n, lights, sums, out, |lights| {
-                let hit = self.finish::<F>(k, per_light, batch, hits, primary, answers, lights);
+                let hit = self.finish::<F>(k, per_light, batch, answers, lights);
                 k += 1;
                 observe(hit.as_ref(), lights);
                 hit
@@ -276,6 +274,18 @@ impl<'a> Frame<'a> {
                 batch.object[j] = sp.object;
                 batch.material[j] = sp.material;
                 batch.others.push((j, sp));
+            }
+        }
+        // The distance from the eye for the fog and the depth layer (f64): the refined point's for
+        // spheres and planes, else `t` plus the primary ray's offset from the eye.
+        if F & (F_FOG | F_LAYERS) != 0 {
+            for j in 0..batch.n {
+                let k = batch.ray[j] as usize;
+                let ray = primary.ray(k);
+                bs.batches[b].t[j] = match batch.others.iter().find(|o| o.0 == j) {
+                    Some((_, sp)) => scene.hit_distance(sp, hits.rows.t[k], &ray),
+                    None => hits.rows.t[k] as f64 + scene.primary_offset(&ray),
+                };
             }
         }
         let BatchScratch {
@@ -404,7 +414,7 @@ impl<'a> Frame<'a> {
                         let (exponent, l64) = (light.spot_exponent(), ll.l64);
                         apply_spot(pl, ll, batch.n, |j| {
                             let l = DVec3::new(l64[0][j], l64[1][j], l64[2][j]);
-                            light.spot64(lane3(&batch.lanes.p, j), pl.position, exponent, l)
+                            light.spot64(exponent, l)
                         });
                     }
                     self.wide.point_terms(mat, ll, &mut terms.ambient);
@@ -439,17 +449,17 @@ impl<'a> Frame<'a> {
                         let material = &scene.materials[sp.material as usize];
                         let (lt, inc, reaches) = match cached(j) {
                             Some((index, bary)) => {
-                                let inc = light.illuminate64(sp.p, sp.p64).to_f32();
+                                let inc = light.illuminate64(sp.p64).to_f32();
                                 let side = normals.back[j] as usize;
                                 let lt = self.vertex.terms(index, bary, side, i);
                                 (lt, inc, light.reaches((inc.spot * inc.attenuation) as f64))
                             }
                             None => {
-                                let (p, p64, n64, v) = (sp.p, sp.p64, sp.n_shade64, v64[j]);
+                                let (p64, n64, v) = (sp.p64, sp.n_shade64, v64[j]);
                                 let e = if spec_on {
-                                    eval_light64::<true>(lighting, light, material, p, p64, n64, v)
+                                    eval_light64::<true>(lighting, light, material, p64, n64, v)
                                 } else {
-                                    eval_light64::<false>(lighting, light, material, p, p64, n64, v)
+                                    eval_light64::<false>(lighting, light, material, p64, n64, v)
                                 };
                                 (e.terms, e.incident, e.reaches)
                             }
@@ -463,7 +473,7 @@ impl<'a> Frame<'a> {
                                 return false;
                             }
                             asked = true;
-                            let position = light.position();
+                            let position = light.position64();
                             if let Some(q) =
                                 shadow_query(scene.terminator_fix(), sp, position, &inc)
                             {
@@ -480,7 +490,7 @@ impl<'a> Frame<'a> {
                         set_lane3(&mut ll.diffuse, j, lt.diffuse);
                         set_lane3(&mut ll.specular, j, lt.specular);
                         // The ambient term is never shadowed: added here, in light order.
-                        let ambient = lane3(&terms.ambient, j) + lt.ambient;
+                        let ambient = shading::saturate(lane3(&terms.ambient, j) + lt.ambient);
                         set_lane3(&mut terms.ambient, j, ambient);
                     }
                 }
@@ -498,8 +508,6 @@ impl<'a> Frame<'a> {
         k: usize,
         per_light: bool,
         bs: &BatchScratch,
-        hits: &Hits,
-        primary: &Rays,
         answers: &[Option<u32>],
         lights: &mut [LightSample],
     ) -> Option<SampleHit> {
@@ -534,9 +542,10 @@ impl<'a> Frame<'a> {
             // 8. Add the light's share: ambient always (added while shading), diffuse and specular
             //    where visible.
             let vis = if occluder.is_some() { 0.0 } else { 1.0 };
-            terms.diffuse += lt.diffuse * vis;
+            // (`Terms::add_light`'s saturated sums; the ambient one is summed while shading.)
+            terms.diffuse = shading::saturate(terms.diffuse + lt.diffuse * vis);
             if spec_on {
-                terms.specular += lt.specular * vis;
+                terms.specular = shading::saturate(terms.specular + lt.specular * vis);
             }
             if layers_on && per_light {
                 let class = shadows::classify(ll.reaches[j], ll.n_dot_l[j], || occluder.is_some());
@@ -554,9 +563,9 @@ impl<'a> Frame<'a> {
                 };
             }
         }
-        // The distance from the eye: the primary ray may start nearer the scene.
+        // The distance from the eye (`Scene::hit_distance`, written while shading).
         let t = if F & (F_FOG | F_LAYERS) != 0 {
-            (hits.rows.t[k] as f64 + scene.primary_offset(&primary.ray(k))) as f32
+            bt.t[j]
         } else {
             0.0
         };
@@ -615,11 +624,18 @@ impl<'a> Frame<'a> {
                 continue;
             };
             covered += 1;
-            // Fog by the distance along the primary ray.
-            let f = fog.map_or(1.0, |fg| fg.factor(hit.t));
-            let fog_part = fog.map_or(Vec3A::ZERO, |fg| fg.color * (1.0 - f));
+            // Fog by the distance along the primary ray (f64, blended and rounded once).
+            let f64_ = fog.map_or(1.0, |fg| fg.factor(hit.t));
+            let f = f64_ as f32;
+            let fog_part = fog.map_or(Vec3A::ZERO, |fg| fg.share(f64_));
             match illustrate {
-                None => beauty += hit.terms.total() * f + fog_part,
+                None => {
+                    let c = match fog {
+                        None => hit.terms.total(),
+                        Some(fg) => fg.blend(hit.terms.total().as_dvec3(), f64_),
+                    };
+                    beauty = shading::saturate(beauty + c);
+                }
                 Some(ill) => {
                     let class = ill.class_at(lights.len(), |i| lights[i].class);
                     let shade = 0.55 + 0.45 * hit.n.dot(hit.v).abs();
@@ -629,7 +645,15 @@ impl<'a> Frame<'a> {
             if !layers {
                 continue;
             }
-            sums.add_hit(&hit.terms, f, fog_part, hit.t, hit.p, hit.n, hit.object);
+            sums.add_hit(
+                &hit.terms,
+                f,
+                fog_part,
+                hit.t as f32,
+                hit.p,
+                hit.n,
+                hit.object,
+            );
             if self.layout.per_light {
                 for (i, ls) in lights.iter().enumerate() {
                     let parts = [ls.contribution, ls.unshadowed, ls.terms.ambient].map(|c| c * f);
@@ -662,12 +686,10 @@ pub fn shade_ray(scene: &Scene, ray: &Ray, counts: &mut RayCounts) -> Option<Ter
     counts.shadow += ts.counts.shadow;
     let TileScratch {
         batch,
-        hits,
-        primary,
         answers,
         lights,
         ..
     } = &mut ts;
-    let hit = frame.finish::<F_ALL>(0, true, batch, hits, primary, answers, lights);
+    let hit = frame.finish::<F_ALL>(0, true, batch, answers, lights);
     hit.map(|h| h.terms)
 }

@@ -38,7 +38,7 @@ impl Features {
     };
 
     /// What `scene` rendered with these layers and illustration needs.
-    /// Attenuation `[1, 0, 0]` and lights without a spot cone need no flag: `Light::illuminate`
+    /// Attenuation `[1, 0, 0]` and lights without a spot cone need no flag: `Light::illuminate64`
     /// already skips both per light.
     pub fn of(
         scene: &Scene,

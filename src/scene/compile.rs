@@ -690,7 +690,12 @@ fn place(builder: &mut Builder, objects: Vec<WorldObject>, origin: DVec3, stats:
             } => {
                 // Stored by the foot of the origin on it: its f32 point is then as near the
                 // render origin as the plane itself, whatever point the file named.
-                builder.add_plane(normal * normal.dot(point - origin), normal, object, material);
+                builder.add_plane(
+                    normal * normal.dot(point - origin),
+                    normal,
+                    object,
+                    material,
+                );
             }
             WorldObject::Mesh {
                 mesh,

@@ -572,8 +572,9 @@ impl Scene {
             todo.clear();
             for &k in which {
                 let (ray, t_max) = (rays.ray(k as usize), rays.t_max[k as usize]);
-                let found = self.plane_occluder(&ray, t_max);
-                match found.or_else(|| self.sphere_occluder(&ray, t_max)) {
+                let own = rays.exits_of(k as usize);
+                let found = self.plane_occluder(&ray, t_max, own);
+                match found.or_else(|| self.sphere_occluder(&ray, t_max, own)) {
                     Some(o) => out[k as usize] = Some(o),
                     None => todo.push(k),
                 }
@@ -592,15 +593,21 @@ impl Scene {
         scratch.todo = todo;
     }
 
-    /// The first sphere found that blocks `ray` in `(0, t_max)`.
+    /// The first sphere found that blocks `ray` in `(0, t_max)`, in f64 along the f32 ray (the
+    /// ray's own rounding is then all the error there is, not a few ulps of the sphere's centre,
+    /// however large the sphere beside it); the sphere of object `own` (the ray starts on it) only
+    /// at its far side.
     #[inline]
-    fn sphere_occluder(&self, ray: &Ray, t_max: f32) -> Option<u32> {
+    fn sphere_occluder(&self, ray: &Ray, t_max: f32, own: Option<u32>) -> Option<u32> {
         let bvh = self.prims.sphere_bvh.as_ref()?;
         let spheres = &self.prims.spheres;
+        let (o, d) = (ray.origin.as_dvec3(), ray.dir.as_dvec3());
         let mut who = None;
         bvh.any(ray, t_max, |t_max, id| {
             let s = &spheres[id];
-            let t = geometry::intersect_sphere(ray, s.center, s.radius, t_max);
+            let own = own == Some(s.object);
+            let t = geometry::intersect_sphere64(o, d, s.center64, s.radius64, t_max as f64, own)
+                .map(|_| 0.0); // any hit blocks: 0 is below every t_max
             if t.is_some() {
                 who = Some(s.object);
             }
@@ -609,13 +616,21 @@ impl Scene {
         who
     }
 
-    /// The first plane that blocks `ray` in `(0, t_max)`.
+    /// The first plane that blocks `ray` in `(0, t_max)`, in f64 along the f32 ray; the plane of
+    /// object `own` (the ray starts on it) never does.
     #[inline]
-    fn plane_occluder(&self, ray: &Ray, t_max: f32) -> Option<u32> {
+    fn plane_occluder(&self, ray: &Ray, t_max: f32, own: Option<u32>) -> Option<u32> {
+        if self.prims.planes.is_empty() {
+            return None;
+        }
+        let (o, d, t_max) = (ray.origin.as_dvec3(), ray.dir.as_dvec3(), t_max as f64);
         self.prims
             .planes
             .iter()
-            .find(|pl| geometry::intersect_plane(ray, pl.point, pl.normal, t_max).is_some())
+            .find(|pl| {
+                own != Some(pl.object)
+                    && geometry::intersect_plane64(o, d, pl.point64, pl.normal64, t_max).is_some()
+            })
             .map(|pl| pl.object)
     }
 
@@ -678,11 +693,11 @@ impl Scene {
                 let s = &self.prims.spheres[index as usize];
                 let (o, d) = (ray.origin.as_dvec3(), ray.dir.as_dvec3());
                 let n64 = s.normal64_at(o, d, hit.t as f64).unwrap_or(DVec3::Y);
-                // On the f64 sphere; the f32 sphere the shadow rays meet is a few ulps of |c| + r
-                // away from it, which the bound covers.
+                // On the f64 sphere, which shadow rays meet in f64 (their own only at its far
+                // side): the bound is the point's own rounding.
                 let n = n64.as_vec3a();
-                let p_error = (s.center.abs() + (n * s.radius).abs()) * (2.0 * gamma(6));
-                analytic(s.point64(n64), n64, n, p_error, s.object, s.material)
+                let p64 = s.point64(n64);
+                analytic(p64, n64, n, s.rounding_error(p64), s.object, s.material)
             }
             Prim::Plane { index } => {
                 let pl = &self.prims.planes[index as usize];
@@ -690,7 +705,7 @@ impl Scene {
                 let t = pl.t64(o, d).unwrap_or(hit.t as f64);
                 // Projected onto the f64 plane (drops what is left of the error along the normal).
                 let p64 = pl.project64(o + d * t);
-                let p_error = (p64.as_vec3a().abs() + pl.point.abs()) * (2.0 * gamma(6));
+                let p_error = pl.rounding_error(p64);
                 analytic(p64, pl.normal64, pl.normal, p_error, pl.object, pl.material)
             }
         }

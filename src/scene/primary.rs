@@ -53,6 +53,7 @@ impl Scene {
                 };
                 sp.p64 = s.point64(n64);
                 sp.p = sp.p64.as_vec3a();
+                sp.p_error = s.rounding_error(sp.p64);
                 sp.n_shade64 = n64;
                 sp.n_geom = n64.as_vec3a();
                 sp.n_shade = sp.n_geom;
@@ -64,6 +65,25 @@ impl Scene {
                 };
                 sp.p64 = pl.project64(o + d * t);
                 sp.p = sp.p64.as_vec3a();
+                sp.p_error = pl.rounding_error(sp.p64);
+            }
+        }
+    }
+
+    /// The distance from the camera (the eye, or the film plane of an orthographic camera) to the
+    /// surface point `sp` that the primary ray `ray` hit at `t` (f64, for the fog and the `depth`
+    /// layer): for spheres and planes the refined point's ([`Scene::refine_surface`]), for
+    /// triangles `t` plus [`Scene::primary_offset`].
+    #[inline]
+    pub fn hit_distance(&self, sp: &SurfacePoint, t: f32, ray: &Ray) -> f64 {
+        match sp.prim {
+            Prim::Triangle { .. } => t as f64 + self.primary_offset(ray),
+            Prim::Sphere { .. } | Prim::Plane { .. } => {
+                let e = &self.camera.exact;
+                match self.camera.projection {
+                    Projection::Perspective { .. } => (sp.p64 - e.eye).length(),
+                    Projection::Orthographic { .. } => (sp.p64 - e.eye).dot(e.forward),
+                }
             }
         }
     }

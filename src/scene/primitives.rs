@@ -10,6 +10,7 @@ use std::collections::HashSet;
 use std::time::Duration;
 
 use crate::accel::{Boxes, Kernel, Triangles};
+use crate::geometry;
 use crate::scene::mesh::TriMesh;
 
 /// What the shader needs of a triangle besides its vertices.
@@ -73,6 +74,14 @@ impl Sphere {
     pub(crate) fn point64(&self, n64: DVec3) -> DVec3 {
         self.center64 + n64 * self.radius64
     }
+
+    /// The rounding bound of a point of this sphere computed in f64 ([`geometry::rounding_error`]):
+    /// the point's own f32 rounding, not the sphere's size (shadow rays meet spheres in f64, and
+    /// their own sphere only at its far side).
+    #[inline]
+    pub(crate) fn rounding_error(&self, p64: DVec3) -> Vec3A {
+        geometry::rounding_error(p64, self.center64.abs().max_element() + self.radius64)
+    }
 }
 
 impl Plane {
@@ -81,6 +90,16 @@ impl Plane {
     pub(crate) fn t64(&self, o: DVec3, d: DVec3) -> Option<f64> {
         let den = self.normal64.dot(d);
         (den != 0.0).then(|| self.normal64.dot(self.point64 - o) / den)
+    }
+
+    /// The rounding bound of a point of this plane computed in f64 ([`geometry::rounding_error`]):
+    /// the point's own f32 rounding (shadow rays meet planes in f64, never their own).
+    #[inline]
+    pub(crate) fn rounding_error(&self, p64: DVec3) -> Vec3A {
+        geometry::rounding_error(
+            p64,
+            p64.abs().max_element() + self.point64.abs().max_element(),
+        )
     }
 
     /// `q` projected onto the f64 plane.

@@ -473,6 +473,15 @@ impl RScene {
         (best, ambiguous)
     }
 
+    /// The distance from the camera (the eye, or the film plane of an orthographic camera) to the
+    /// nearest surface through film position (fx, fy), if any (what fog is a function of).
+    pub fn hit_distance(&self, fx: f64, fy: f64) -> Option<f64> {
+        let (o, d) = self.ray(fx, fy);
+        self.nearest(o, d, 0.0, f64::INFINITY, None)
+            .0
+            .map(|(t, _)| t)
+    }
+
     /// The reference value of the pixel whose single sample goes through film position (fx, fy).
     pub fn shade(&self, fx: f64, fy: f64) -> RPixel {
         let (o, d) = self.ray(fx, fy);
@@ -528,7 +537,12 @@ impl RScene {
                 } => {
                     let cos = (-l).dot(direction.normalize());
                     let cos_cut = cutoff_deg.to_radians().cos();
-                    if (cos - cos_cut).abs() < 1e-5 {
+                    // Within `margin` of the cutoff angle, relative (a 0.1° cone is 1.5e-6 wide
+                    // in its cosine).
+                    let angle = cos.clamp(-1.0, 1.0).acos();
+                    if (angle - cutoff_deg.to_radians()).abs()
+                        < self.margin * cutoff_deg.to_radians()
+                    {
                         return RPixel::Ambiguous;
                     }
                     if cos >= cos_cut {

@@ -6,9 +6,9 @@
 //! [`Frame::inspect_pixel`], a one-pixel slice of the per-pixel path the image is rendered with
 //! (its general variant, which also fills the per-light results): nothing here evaluates the
 //! lighting equation a second time. The geometric quantities shown with the terms (l, d, att, spot from
-//! [`Light::illuminate`](crate::lights::Light::illuminate), h or r and S from
-//! [`shading::specular_factor`], W(θ) from [`Material::specular_at`]) are the same functions the
-//! equation calls. Without fog, `rgb = emission + global_ambient + Σ_i (ambient_i + diffuse_i +
+//! [`Light::illuminate64`](crate::lights::Light::illuminate64), h or r and S from
+//! [`shading::specular_factor64`], W(θ) from [`Material::specular_at64`]) are the same f64 functions
+//! the equation calls, at the same f64 point, normal and viewer (rounded to f32 for display). Without fog, `rgb = emission + global_ambient + Σ_i (ambient_i + diffuse_i +
 //! specular_i)`; with fog, `rgb = f·(that sum) + (1 − f)·C_fog`.
 //!
 //! Under flat and Gouraud shading the light terms are interpolated from the faces' or vertices'
@@ -169,7 +169,7 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
     let rgb = Vec3A::new(px[0], px[1], px[2]);
     // 2. The same primary ray (the pixel centre), for what it hits.
     let (fx, fy) = frame.grid.position(x, y, 0);
-    let (ray, _) = scene.primary_ray_exact(fx, fy);
+    let (ray, exact) = scene.primary_ray_exact(fx, fy);
     let fog = scene.fog.map(|f| {
         let factor = hit.map_or(0.0, |h| f.factor(h.t));
         if hit.is_none() && !f.background {
@@ -179,8 +179,8 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
             }
         } else {
             FogTerm {
-                factor,
-                color: f.color * (1.0 - factor),
+                factor: factor as f32,
+                color: f.share(factor),
             }
         }
     });
@@ -200,7 +200,15 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
         return Ok(e);
     };
     // 3. What was hit (the same closest-hit query), and the material's own terms.
-    let sp = scene.surface(&ray, &closest);
+    let mut sp = scene.surface(&ray, &closest);
+    scene.refine_surface(&mut sp, &exact);
+    // The f64 normal and viewer the equation used (the normal turned as the sample's was).
+    let n64 = if sh.n.dot(sp.n_shade) < 0.0 {
+        -sp.n_shade64
+    } else {
+        sp.n_shade64
+    };
+    let (_, v64) = shading::viewer(&scene.lighting, &scene.camera, || (-ray.dir, -exact.1));
     let object_kind = match sp.prim {
         Prim::Triangle { .. } => "mesh",
         Prim::Sphere { .. } => "sphere",
@@ -215,22 +223,24 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
         .zip(&samples)
         .enumerate()
         .map(|(i, (light, s))| {
-            let inc = light.illuminate(sh.p);
+            let inc64 = light.illuminate64(sp.p64);
+            let inc = inc64.to_f32();
             let n_dot_l = s.n_dot_l;
+            let l64 = inc64.l;
             let h_or_r = match scene.lighting.specular_model {
-                SpecularModel::Blinn => (inc.l + sh.v).normalize_or_zero(),
-                SpecularModel::Phong => sh.n * (2.0 * sh.n.dot(inc.l)) - inc.l,
-            };
-            let n_dot_l_shade = sh.n.dot(inc.l);
+                SpecularModel::Blinn => (l64 + v64).normalize_or_zero(),
+                SpecularModel::Phong => n64 * (2.0 * n64.dot(l64)) - l64,
+            }
+            .as_vec3a();
+            let n_dot_l_shade = n64.dot(l64);
             let specular_base = if n_dot_l_shade > 0.0 {
-                shading::specular_factor(
+                shading::specular_factor64(
                     scene.lighting.specular_model,
-                    sh.n,
-                    inc.l,
-                    sh.v,
-                    n_dot_l_shade,
+                    n64,
+                    l64,
+                    v64,
                     m.shininess,
-                )
+                ) as f32
             } else {
                 0.0
             };
@@ -244,7 +254,7 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
                 n_dot_l,
                 h_or_r,
                 specular_base,
-                ks: m.specular_at(n_dot_l_shade),
+                ks: m.specular_at64(n_dot_l_shade).as_vec3a(),
                 visibility: if s.class == ShadowClass::Cast {
                     0.0
                 } else {
@@ -264,7 +274,7 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
         material_index: sp.material,
         material: m,
         shading: scene.object_shading[sp.object as usize],
-        t: sh.t,
+        t: sh.t as f32,
         // World coordinates: the render origin added back.
         point: (sh.p.as_dvec3() + scene.origin).as_vec3a(),
         normal: sh.n,
