@@ -112,10 +112,11 @@ pub fn to_f32_saturated(x: f64) -> f32 {
 }
 
 /// A colour product saturated at ±`f32::MAX` per channel (an f32 product of finite values can
-/// overflow to an infinity); NaN stays NaN.
+/// overflow to an infinity). On finite values and infinities the same as [`saturate1`] per channel
+/// (no NaN reaches it: every input is finite, and saturated sums never meet an ∞ − ∞).
 #[inline(always)]
 pub fn saturate(c: Vec3A) -> Vec3A {
-    Vec3A::new(saturate1(c.x), saturate1(c.y), saturate1(c.z))
+    c.clamp(Vec3A::splat(-f32::MAX), Vec3A::splat(f32::MAX))
 }
 
 /// One channel of [`saturate`].
