@@ -512,7 +512,8 @@ impl Staged {
         if !old.is_file() {
             return Ok(());
         }
-        std::fs::set_permissions(&self.tmp, old.permissions()).map_err(|e| Error::io(&self.path, e))?;
+        std::fs::set_permissions(&self.tmp, old.permissions())
+            .map_err(|e| Error::io(&self.path, e))?;
         #[cfg(unix)]
         {
             use std::os::unix::fs::PermissionsExt;

@@ -160,13 +160,23 @@ fn one_huge_polygon_builds_like_a_normal_mesh() {
     let mut grid = String::new();
     for j in 0..=gy {
         for i in 0..=gx {
-            grid.push_str(&format!("v {} {} 0\n", i as f64 / gx as f64, j as f64 / gy as f64));
+            grid.push_str(&format!(
+                "v {} {} 0\n",
+                i as f64 / gx as f64,
+                j as f64 / gy as f64
+            ));
         }
     }
     for j in 0..gy {
         for i in 0..gx {
             let a = j * (gx + 1) + i + 1;
-            grid.push_str(&format!("f {} {} {} {}\n", a, a + 1, a + gx + 2, a + gx + 1));
+            grid.push_str(&format!(
+                "f {} {} {} {}\n",
+                a,
+                a + 1,
+                a + gx + 2,
+                a + gx + 1
+            ));
         }
     }
     dir.write("grid.obj", grid);
@@ -182,7 +192,10 @@ fn one_huge_polygon_builds_like_a_normal_mesh() {
         area += 0.5 * cross.z;
     }
     let want = n as f64 / 2.0 * (std::f64::consts::TAU / n as f64).sin();
-    assert!((area - want).abs() < 1e-9 * want, "area {area}, polygon {want}");
+    assert!(
+        (area - want).abs() < 1e-9 * want,
+        "area {area}, polygon {want}"
+    );
 
     // Both renders through the binary; the polygon within 5× the grid's time (+2 s for noise).
     let mut seconds = Vec::new();
@@ -190,7 +203,10 @@ fn one_huge_polygon_builds_like_a_normal_mesh() {
         let scene = dir.write(&format!("{obj}.toml"), mesh_scene(obj));
         let t0 = Instant::now();
         let o = run_bounded(
-            cmd(&dir.path, &[os("render"), scene.as_os_str(), os("-o"), os("out.exr")]),
+            cmd(
+                &dir.path,
+                &[os("render"), scene.as_os_str(), os("-o"), os("out.exr")],
+            ),
             Duration::from_secs(120),
             obj,
         );
@@ -212,7 +228,11 @@ fn one_huge_polygon_builds_like_a_normal_mesh() {
 fn stop_signals_end_loading_and_building_promptly() {
     let dir = TestDir::new("stop-long-phases");
     // 100 MB of vertex lines, gzipped: decompressing and parsing them takes seconds.
-    gzip(&dir.join("long.obj.gz"), &b"v 0.5 0.25 0.125\n".repeat(1 << 16), 96);
+    gzip(
+        &dir.join("long.obj.gz"),
+        &b"v 0.5 0.25 0.125\n".repeat(1 << 16),
+        96,
+    );
     let n = 100_000usize;
     let mut slivers = ngon_vertices(n);
     for i in 2..n {
@@ -226,7 +246,10 @@ fn stop_signals_end_loading_and_building_promptly() {
     ];
     for (case, obj, delay) in cases {
         let scene = dir.write("scene.toml", mesh_scene(obj));
-        let child = spawn(cmd(&dir.path, &[os("render"), scene.as_os_str(), os("-o"), os("stop.exr")]));
+        let child = spawn(cmd(
+            &dir.path,
+            &[os("render"), scene.as_os_str(), os("-o"), os("stop.exr")],
+        ));
         std::thread::sleep(Duration::from_millis(delay));
         let pid = child.id() as libc::pid_t;
         // SAFETY: kill(2) on the child this test started.
@@ -235,9 +258,15 @@ fn stop_signals_end_loading_and_building_promptly() {
         let o = wait_bounded(child, Duration::from_secs(20), case);
         let took = t0.elapsed();
         assert_eq!(o.status.code(), Some(130), "{case}: {}", stderr(&o));
-        assert!(took < Duration::from_millis(1500), "{case}: exited {took:?} after SIGTERM");
+        assert!(
+            took < Duration::from_millis(1500),
+            "{case}: exited {took:?} after SIGTERM"
+        );
         assert!(stderr(&o).contains("interrupted"), "{case}: {}", stderr(&o));
-        assert!(!dir.join("stop.exr").exists() && temps(&dir.path).is_empty(), "{case}");
+        assert!(
+            !dir.join("stop.exr").exists() && temps(&dir.path).is_empty(),
+            "{case}"
+        );
     }
 }
 
@@ -318,7 +347,10 @@ fn memory_estimates_follow_the_real_size() {
             !err.contains("memory allocation") && !err.contains("internal failure"),
             "{case}: {err}"
         );
-        assert!(!dir.join("out.exr").exists() && temps(&dir.path).is_empty(), "{case}");
+        assert!(
+            !dir.join("out.exr").exists() && temps(&dir.path).is_empty(),
+            "{case}"
+        );
     }
 }
 
@@ -332,16 +364,29 @@ fn memory_estimates_follow_the_real_size() {
 #[test]
 fn a_file_size_quota_is_an_ordinary_error() {
     let dir = TestDir::new("fsize");
-    let scene = dir.write("s.toml", SCENE.replace("width = 16\nheight = 12", "width = 64\nheight = 48"));
+    let scene = dir.write(
+        "s.toml",
+        SCENE.replace("width = 16\nheight = 12", "width = 64\nheight = 48"),
+    );
     let old = dir.write("out.exr", "old bytes");
-    let c = cmd(&dir.path, &[os("render"), scene.as_os_str(), os("-o"), os("out.exr")]);
-    let o = run_bounded(with_rlimit(c, libc::RLIMIT_FSIZE, 4096), Duration::from_secs(60), "fsize");
+    let c = cmd(
+        &dir.path,
+        &[os("render"), scene.as_os_str(), os("-o"), os("out.exr")],
+    );
+    let o = run_bounded(
+        with_rlimit(c, libc::RLIMIT_FSIZE, 4096),
+        Duration::from_secs(60),
+        "fsize",
+    );
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err} (signal {:?})", {
         use std::os::unix::process::ExitStatusExt;
         o.status.signal()
     });
-    assert!(err.contains("out.exr") && err.contains("too large"), "{err}");
+    assert!(
+        err.contains("out.exr") && err.contains("too large"),
+        "{err}"
+    );
     assert_eq!(std::fs::read(&old).unwrap(), b"old bytes");
     assert!(temps(&dir.path).is_empty(), "{:?}", temps(&dir.path));
 }
@@ -396,7 +441,17 @@ fn thread_pools_are_bounded_whatever_the_environment_says() {
     }
     // A small render under the same environment completes.
     let scene = dir.write("s.toml", SCENE);
-    let mut c = cmd(&dir.path, &[os("render"), scene.as_os_str(), os("-o"), os("s.exr"), os("--threads"), os("1")]);
+    let mut c = cmd(
+        &dir.path,
+        &[
+            os("render"),
+            scene.as_os_str(),
+            os("-o"),
+            os("s.exr"),
+            os("--threads"),
+            os("1"),
+        ],
+    );
     c.env("RAYON_NUM_THREADS", "8000");
     let o = run_bounded(c, Duration::from_secs(30), "small render");
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
@@ -415,7 +470,10 @@ fn sheet_bounds_its_width_and_lists_each_file_once() {
     let scene = dir.write("s.toml", SCENE);
     std::fs::create_dir_all(dir.join("deck/sub")).unwrap();
     for out in ["deck/a.exr", "deck/sub/b.exr"] {
-        let o = run(&dir.path, &[os("render"), scene.as_os_str(), os("-o"), os(out)]);
+        let o = run(
+            &dir.path,
+            &[os("render"), scene.as_os_str(), os("-o"), os(out)],
+        );
         assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     }
     std::os::unix::fs::symlink(".", dir.join("deck/loop")).unwrap();
@@ -423,9 +481,24 @@ fn sheet_bounds_its_width_and_lists_each_file_once() {
     std::os::unix::fs::symlink("a.exr", dir.join("deck/again.exr")).unwrap();
     // (case, extra arguments, exit code, words of the message)
     let cases: [(&str, &[&str], i32, &str); 3] = [
-        ("--tile-width 4294967295", &["--tile-width", "4294967295"], 2, "--tile-width"),
-        ("--tile-width 100000", &["--tile-width", "100000"], 2, "--tile-width"),
-        ("links to folders above and to a file", &[], 0, "sheet of 2 tiles"),
+        (
+            "--tile-width 4294967295",
+            &["--tile-width", "4294967295"],
+            2,
+            "--tile-width",
+        ),
+        (
+            "--tile-width 100000",
+            &["--tile-width", "100000"],
+            2,
+            "--tile-width",
+        ),
+        (
+            "links to folders above and to a file",
+            &[],
+            0,
+            "sheet of 2 tiles",
+        ),
     ];
     for (case, extra, code, words) in cases {
         let mut args = vec![os("sheet"), os("deck"), os("-o"), os("sheet.png")];
@@ -433,7 +506,10 @@ fn sheet_bounds_its_width_and_lists_each_file_once() {
         let o = run_bounded(cmd(&dir.path, &args), Duration::from_secs(30), case);
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(code), "{case}: {err}");
-        assert!(err.contains(words) && !err.contains("panicked"), "{case}: {err}");
+        assert!(
+            err.contains(words) && !err.contains("panicked"),
+            "{case}: {err}"
+        );
     }
 }
 
@@ -445,10 +521,24 @@ fn deep_set_keys_are_refused() {
     let scene = dir.write("s.toml", SCENE);
     let key = vec!["a"; 30_000].join(".");
     let set = format!("{key}=1");
-    let o = run(&dir.path, &[os("render"), scene.as_os_str(), os("--set"), os(&set), os("-o"), os("d.exr")]);
+    let o = run(
+        &dir.path,
+        &[
+            os("render"),
+            scene.as_os_str(),
+            os("--set"),
+            os(&set),
+            os("-o"),
+            os("d.exr"),
+        ],
+    );
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{}", &err[..err.len().min(400)]);
-    assert!(err.contains("30000 levels") && err.len() < 2000, "{}", &err[..err.len().min(400)]);
+    assert!(
+        err.contains("30000 levels") && err.len() < 2000,
+        "{}",
+        &err[..err.len().min(400)]
+    );
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -468,9 +558,27 @@ fn commands_refuse_to_overwrite_their_inputs() {
     dir.write("mesh.toml", mesh_scene("m.exr"));
     dir.write("r.toml", SCENE);
     std::fs::create_dir(dir.join("rep")).unwrap();
-    let o = run(&dir.path, &[os("render"), os("r.toml"), os("-o"), os("rep/phong-1spp.exr")]);
+    let o = run(
+        &dir.path,
+        &[
+            os("render"),
+            os("r.toml"),
+            os("-o"),
+            os("rep/phong-1spp.exr"),
+        ],
+    );
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let o = run(&dir.path, &[os("batch"), os("r.toml"), os("-o"), os("b"), os("--shard"), os("0/1")]);
+    let o = run(
+        &dir.path,
+        &[
+            os("batch"),
+            os("r.toml"),
+            os("-o"),
+            os("b"),
+            os("--shard"),
+            os("0/1"),
+        ],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let shard = std::fs::read_dir(dir.join("b"))
         .unwrap()
@@ -478,19 +586,52 @@ fn commands_refuse_to_overwrite_their_inputs() {
         .map(|e| e.path())
         .find(|p| p.extension().is_some_and(|e| e == "json"))
         .expect("a shard summary");
-    let shard = shard.strip_prefix(&dir.path).unwrap().to_str().unwrap().to_string();
+    let shard = shard
+        .strip_prefix(&dir.path)
+        .unwrap()
+        .to_str()
+        .unwrap()
+        .to_string();
     // (case, arguments, the input that must stay as it was)
     let cases: [(&str, Vec<&str>, &str); 6] = [
-        ("render s.exr -o s.exr", vec!["render", "s.exr", "-o", "s.exr"], "s.exr"),
-        ("render s.exr -o via a symlink", vec!["render", "s.exr", "-o", "soft.exr"], "s.exr"),
-        ("render s.exr -o via a hard link", vec!["render", "s.exr", "-o", "hard.exr"], "s.exr"),
-        ("render with the mesh as the output", vec!["render", "mesh.toml", "-o", "m.exr"], "m.exr"),
+        (
+            "render s.exr -o s.exr",
+            vec!["render", "s.exr", "-o", "s.exr"],
+            "s.exr",
+        ),
+        (
+            "render s.exr -o via a symlink",
+            vec!["render", "s.exr", "-o", "soft.exr"],
+            "s.exr",
+        ),
+        (
+            "render s.exr -o via a hard link",
+            vec!["render", "s.exr", "-o", "hard.exr"],
+            "s.exr",
+        ),
+        (
+            "render with the mesh as the output",
+            vec!["render", "mesh.toml", "-o", "m.exr"],
+            "m.exr",
+        ),
         (
             "report --keep-images over --reference",
-            vec!["report", "r.toml", "-o", "rep", "--keep-images", "--reference", "rep/phong-1spp.exr"],
+            vec![
+                "report",
+                "r.toml",
+                "-o",
+                "rep",
+                "--keep-images",
+                "--reference",
+                "rep/phong-1spp.exr",
+            ],
             "rep/phong-1spp.exr",
         ),
-        ("summary -o one of its shards", vec!["summary", &shard, "-o", &shard], &shard),
+        (
+            "summary -o one of its shards",
+            vec!["summary", &shard, "-o", &shard],
+            &shard,
+        ),
     ];
     for (case, args, input) in &cases {
         let before = std::fs::read(dir.join(input)).unwrap();
@@ -499,7 +640,11 @@ fn commands_refuse_to_overwrite_their_inputs() {
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{case}: {err}");
         assert!(err.contains("also an input"), "{case}: {err}");
-        assert_eq!(std::fs::read(dir.join(input)).unwrap(), before, "{case}: the input changed");
+        assert_eq!(
+            std::fs::read(dir.join(input)).unwrap(),
+            before,
+            "{case}: the input changed"
+        );
     }
 }
 
@@ -523,7 +668,17 @@ fn outputs_of_one_run_are_committed_together() {
         eprintln!("skipped: chattr +i is not available here");
         return;
     }
-    let o = run(&dir.path, &[os("render"), scene.as_os_str(), os("-o"), os("o.exr"), os("--png"), os("p.png")]);
+    let o = run(
+        &dir.path,
+        &[
+            os("render"),
+            scene.as_os_str(),
+            os("-o"),
+            os("o.exr"),
+            os("--png"),
+            os("p.png"),
+        ],
+    );
     immutable(false);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
@@ -543,10 +698,17 @@ fn replaced_outputs_keep_their_mode() {
     for (mode, warned) in [(0o600u32, false), (0o640, false), (0o444, true)] {
         let out = dir.write("o.exr", "old");
         std::fs::set_permissions(&out, std::fs::Permissions::from_mode(mode)).unwrap();
-        let o = run(&dir.path, &[os("render"), scene.as_os_str(), os("-o"), os("o.exr")]);
+        let o = run(
+            &dir.path,
+            &[os("render"), scene.as_os_str(), os("-o"), os("o.exr")],
+        );
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(0), "{mode:o}: {err}");
-        assert_ne!(std::fs::read(&out).unwrap(), b"old", "{mode:o}: not replaced");
+        assert_ne!(
+            std::fs::read(&out).unwrap(),
+            b"old",
+            "{mode:o}: not replaced"
+        );
         let now = std::fs::metadata(&out).unwrap().permissions().mode() & 0o7777;
         assert_eq!(now, mode, "{mode:o} became {now:o}");
         assert_eq!(err.contains("read-only"), warned, "{mode:o}: {err}");
@@ -568,8 +730,14 @@ fn small_input_checks() {
     let dir = TestDir::new("small-checks");
     dir.write("s.toml", SCENE);
     dir.write("afile", "not a folder");
-    dir.write("list.txt", "s.toml output=x.exr\ns.toml output=x.exr/y.exr\n");
-    dir.write("nfc.txt", "s.toml output=caf\u{e9}.exr\ns.toml output=cafe\u{301}.exr\n");
+    dir.write(
+        "list.txt",
+        "s.toml output=x.exr\ns.toml output=x.exr/y.exr\n",
+    );
+    dir.write(
+        "nfc.txt",
+        "s.toml output=caf\u{e9}.exr\ns.toml output=cafe\u{301}.exr\n",
+    );
     let many: Vec<String> = (0..30_000)
         .map(|i| format!("camera.fov_y={}.0000000000000000000000000000", 30 + i % 7))
         .collect();
@@ -585,16 +753,110 @@ fn small_input_checks() {
     // (case, arguments, PHONGRT_BVH, words of the message, words it must not hold)
     type Case<'a> = (&'a str, Vec<&'a str>, Option<&'a OsStr>, &'a str, &'a str);
     let cases: Vec<Case> = vec![
-        ("a header over 1 MiB", header_args.clone(), None, "EXR header", "Mrays"),
-        ("--exposure nan", vec!["render", "s.toml", "-o", "e.exr", "--png", "e.png", "--exposure", "nan"], None, "finite", "Mrays"),
-        ("--exposure 1e39", vec!["render", "s.toml", "-o", "e.exr", "--png", "e.png", "--exposure", "1e39"], None, "finite", "Mrays"),
-        ("--exposure inf", vec!["render", "s.toml", "-o", "e.exr", "--png", "e.png", "--exposure", "inf"], None, "finite", "Mrays"),
-        ("PHONGRT_BVH=\\xff", vec!["render", "s.toml", "-o", "b.exr"], Some(bad_utf8), "PHONGRT_BVH", "Mrays"),
-        ("job list x.exr and x.exr/y.exr", vec!["batch", "list.txt", "-o", "out"], None, "needs a folder x.exr", "rendered"),
-        ("job list café NFC and NFD", vec!["batch", "nfc.txt", "-o", "out"], None, "collides", "rendered"),
-        ("a 20-digit integer", vec!["render", "s.toml", "--set", "image.width=99999999999999999999", "-o", "i.exr"], None, "beyond 64 bits", "i128"),
-        ("--set into an array value", vec!["render", "s.toml", "--set", "camera.eye.x=1", "-o", "a.exr"], None, "is a value (an array), not a table", "[[eye]]"),
-        ("an output folder that is a file", vec!["render", "s.toml", "-o", "afile/x.exr"], None, "afile is not a folder", "does not exist"),
+        (
+            "a header over 1 MiB",
+            header_args.clone(),
+            None,
+            "EXR header",
+            "Mrays",
+        ),
+        (
+            "--exposure nan",
+            vec![
+                "render",
+                "s.toml",
+                "-o",
+                "e.exr",
+                "--png",
+                "e.png",
+                "--exposure",
+                "nan",
+            ],
+            None,
+            "finite",
+            "Mrays",
+        ),
+        (
+            "--exposure 1e39",
+            vec![
+                "render",
+                "s.toml",
+                "-o",
+                "e.exr",
+                "--png",
+                "e.png",
+                "--exposure",
+                "1e39",
+            ],
+            None,
+            "finite",
+            "Mrays",
+        ),
+        (
+            "--exposure inf",
+            vec![
+                "render",
+                "s.toml",
+                "-o",
+                "e.exr",
+                "--png",
+                "e.png",
+                "--exposure",
+                "inf",
+            ],
+            None,
+            "finite",
+            "Mrays",
+        ),
+        (
+            "PHONGRT_BVH=\\xff",
+            vec!["render", "s.toml", "-o", "b.exr"],
+            Some(bad_utf8),
+            "PHONGRT_BVH",
+            "Mrays",
+        ),
+        (
+            "job list x.exr and x.exr/y.exr",
+            vec!["batch", "list.txt", "-o", "out"],
+            None,
+            "needs a folder x.exr",
+            "rendered",
+        ),
+        (
+            "job list café NFC and NFD",
+            vec!["batch", "nfc.txt", "-o", "out"],
+            None,
+            "collides",
+            "rendered",
+        ),
+        (
+            "a 20-digit integer",
+            vec![
+                "render",
+                "s.toml",
+                "--set",
+                "image.width=99999999999999999999",
+                "-o",
+                "i.exr",
+            ],
+            None,
+            "beyond 64 bits",
+            "i128",
+        ),
+        (
+            "--set into an array value",
+            vec!["render", "s.toml", "--set", "camera.eye.x=1", "-o", "a.exr"],
+            None,
+            "is a value (an array), not a table",
+            "[[eye]]",
+        ),
+        (
+            "an output folder that is a file",
+            vec!["render", "s.toml", "-o", "afile/x.exr"],
+            None,
+            "afile is not a folder",
+            "does not exist",
+        ),
     ];
     for (case, args, bvh, words, not) in cases {
         let args: Vec<&OsStr> = args.iter().map(|a| os(a)).collect();
@@ -608,7 +870,16 @@ fn small_input_checks() {
         assert_eq!(o.status.code(), Some(2), "{case}: {short}");
         assert!(err.contains(words), "{case}: no `{words}` in {short}");
         assert!(!err.contains(not), "{case}: `{not}` in {short}");
-        for f in ["h.exr", "e.exr", "e.png", "b.exr", "i.exr", "a.exr", "out/x.exr", "out/café.exr"] {
+        for f in [
+            "h.exr",
+            "e.exr",
+            "e.png",
+            "b.exr",
+            "i.exr",
+            "a.exr",
+            "out/x.exr",
+            "out/café.exr",
+        ] {
             assert!(!dir.join(f).exists(), "{case}: {f} was written");
         }
     }

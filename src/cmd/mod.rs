@@ -753,7 +753,10 @@ fn render_command(
     if let Some((p, _)) = &png {
         check_output(p, "png")?;
         if crate::util::outputs::same_file(p, &output) || p == &output {
-            return Err(Error::input(p, "--png names the same file as the EXR output"));
+            return Err(Error::input(
+                p,
+                "--png names the same file as the EXR output",
+            ));
         }
     }
     for out in std::iter::once(&output).chain(png.as_ref().map(|(p, _)| p)) {

@@ -74,7 +74,11 @@ impl Overrides {
         let path = parse_path(key).map_err(|m| {
             // A hostile key can be megabytes long: the message shows its start.
             let shown: String = origin.chars().take(80).collect();
-            let more = if shown.len() < origin.len() { "…" } else { "" };
+            let more = if shown.len() < origin.len() {
+                "…"
+            } else {
+                ""
+            };
             format!("{shown}{more}: {m}")
         })?;
         if value.is_empty() {

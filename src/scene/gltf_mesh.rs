@@ -9,8 +9,8 @@ use glam::{DMat3, DMat4, DVec3, Vec3A};
 
 use crate::description::gltf::{GltfFile, Primitive, describe};
 use crate::description::{Finite, MaterialDesc, SpecularWeight};
-use crate::material::Material;
 use crate::error::Error;
+use crate::material::Material;
 use crate::scene::mesh::{TriMesh, area_weighted_normals};
 use crate::scene::texture::{Filter, ImageCache, MaterialTextures, Sampler, Texture, Wrap};
 
@@ -93,7 +93,11 @@ pub fn tri_mesh(
         let sampler = Sampler {
             wrap_s: wrap(t.wrap_s),
             wrap_t: wrap(t.wrap_t),
-            filter: if t.nearest { Filter::Nearest } else { Filter::Linear },
+            filter: if t.nearest {
+                Filter::Nearest
+            } else {
+                Filter::Linear
+            },
         };
         let mut texture = |image: Option<u32>| -> Result<Option<Texture>, String> {
             image

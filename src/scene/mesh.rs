@@ -216,7 +216,10 @@ impl TriMesh {
             if want_uv {
                 let has_uv = m.texcoords.len() == 2 * nverts;
                 mesh.texcoords.extend((0..nverts).map(|i| match has_uv {
-                    true => [m.texcoords[2 * i] as f32, (1.0 - m.texcoords[2 * i + 1]) as f32],
+                    true => [
+                        m.texcoords[2 * i] as f32,
+                        (1.0 - m.texcoords[2 * i + 1]) as f32,
+                    ],
                     false => [0.0; 2],
                 }));
             }
@@ -849,36 +852,44 @@ fn mtl_textures(
     materials: &[tobj::Material],
 ) -> Result<Vec<MaterialTextures>> {
     let mut images: HashMap<PathBuf, std::sync::Arc<Image>> = HashMap::new();
-    let mut load = |m: &tobj::Material, key: &str, name: Option<&String>| -> Result<Option<Texture>> {
-        let Some(name) = name.map(|n| n.trim()).filter(|n| !n.is_empty()) else {
-            return Ok(None);
-        };
-        if name.starts_with('-') {
-            return Err(Error::input(
-                obj,
-                format!("material '{}': {key} {name}: options of texture maps are not read", m.name),
-            ));
-        }
-        let file = dir.join(name);
-        let image = match images.get(&file) {
-            Some(i) => i.clone(),
-            None => {
-                let i = std::sync::Arc::new(Image::load(&file).map_err(|e| match e {
-                    Error::Input { file, msg } => Error::input(
-                        file,
-                        format!("{msg} ({key} of material '{}' of {})", m.name, obj.display()),
+    let mut load =
+        |m: &tobj::Material, key: &str, name: Option<&String>| -> Result<Option<Texture>> {
+            let Some(name) = name.map(|n| n.trim()).filter(|n| !n.is_empty()) else {
+                return Ok(None);
+            };
+            if name.starts_with('-') {
+                return Err(Error::input(
+                    obj,
+                    format!(
+                        "material '{}': {key} {name}: options of texture maps are not read",
+                        m.name
                     ),
-                    other => other,
-                })?);
-                images.insert(file, i.clone());
-                i
+                ));
             }
+            let file = dir.join(name);
+            let image = match images.get(&file) {
+                Some(i) => i.clone(),
+                None => {
+                    let i = std::sync::Arc::new(Image::load(&file).map_err(|e| match e {
+                        Error::Input { file, msg } => Error::input(
+                            file,
+                            format!(
+                                "{msg} ({key} of material '{}' of {})",
+                                m.name,
+                                obj.display()
+                            ),
+                        ),
+                        other => other,
+                    })?);
+                    images.insert(file, i.clone());
+                    i
+                }
+            };
+            Ok(Some(Texture {
+                image,
+                sampler: Sampler::default(),
+            }))
         };
-        Ok(Some(Texture {
-            image,
-            sampler: Sampler::default(),
-        }))
-    };
     let mut out = Vec::with_capacity(materials.len());
     for m in materials {
         out.push(MaterialTextures {
@@ -930,9 +941,13 @@ mod tests {
         let cap = 3u64 << 20;
         let read = |name: &str, len: usize| {
             let file = gzip_file(&dir, name, &vec![b'v'; len]);
-            let mut scan = ObjScan::new(flate2::read::MultiGzDecoder::new(file), "mtllib", cap, None);
+            let mut scan =
+                ObjScan::new(flate2::read::MultiGzDecoder::new(file), "mtllib", cap, None);
             let n = std::io::copy(&mut scan, &mut std::io::sink());
-            (n.ok(), scan.check(Path::new("m.obj.gz")).map_err(|e| e.to_string()))
+            (
+                n.ok(),
+                scan.check(Path::new("m.obj.gz")).map_err(|e| e.to_string()),
+            )
         };
         assert_eq!(read("exact.gz", cap as usize), (Some(cap), Ok(())));
         let (n, err) = read("over.gz", cap as usize + 1);
@@ -949,7 +964,10 @@ mod tests {
         let text = b"v 0 0 0\ng a\n  o b\ngx\nog c\nusemtl red\nf 1 1 1\n";
         let mut scan = ObjScan::new(&text[..], "usemtl", u64::MAX, None);
         std::io::copy(&mut scan, &mut std::io::sink()).unwrap();
-        assert_eq!((scan.models, scan.found.clone()), (3, vec!["red".to_string()]));
+        assert_eq!(
+            (scan.models, scan.found.clone()),
+            (3, vec!["red".to_string()])
+        );
         let need = limits::obj_bytes(text.len() as u64, 3);
         let budget = |bytes| {
             Some(limits::Available {

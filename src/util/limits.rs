@@ -325,7 +325,12 @@ fn cgroup_headroom_in(text: &str, root: &Path) -> Option<(u64, String)> {
         };
         let rel = rel.trim().trim_start_matches('/');
         if controllers.is_empty() {
-            consider(walk_up(root, &root.join(rel), "memory.max", "memory.current"));
+            consider(walk_up(
+                root,
+                &root.join(rel),
+                "memory.max",
+                "memory.current",
+            ));
         } else if controllers.split(',').any(|c| c == "memory") {
             let mount = [root.join("memory"), root.join(controllers)]
                 .into_iter()
@@ -409,7 +414,10 @@ mod tests {
         let dir = |d: &str| root.join(d).display().to_string();
         let cases: [(&str, Option<(u64, String)>); 5] = [
             ("0::/a/b\n", Some((600, dir("a/b")))),
-            ("4:memory:/job/step\n1:cpu:/\n", Some((3500, dir("memory/job")))),
+            (
+                "4:memory:/job/step\n1:cpu:/\n",
+                Some((3500, dir("memory/job"))),
+            ),
             ("4:cpu,memory:/x\n", Some((300, dir("cpu,memory/x")))),
             ("4:memory:/job/step\n0::/a/b\n", Some((600, dir("a/b")))),
             ("3:cpu:/job\n", None),

@@ -84,7 +84,10 @@ pub fn check_output(path: &Path, ext: &str) -> Result<()> {
     let dir = folder_of(path);
     if !dir.is_dir() {
         let msg = if dir.exists() {
-            format!("{} is not a folder, so no output can be written in it", dir.display())
+            format!(
+                "{} is not a folder, so no output can be written in it",
+                dir.display()
+            )
         } else {
             format!("output folder {} does not exist", dir.display())
         };

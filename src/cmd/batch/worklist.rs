@@ -207,7 +207,10 @@ pub fn expand(jobs: &[Job], tiles: Option<TileGrid>) -> Result<Vec<Item>> {
 /// Unicode standard, which is not something to copy by hand.
 fn name_key(name: &Path) -> String {
     use unicode_normalization::UnicodeNormalization;
-    name.to_string_lossy().nfc().collect::<String>().to_lowercase()
+    name.to_string_lossy()
+        .nfc()
+        .collect::<String>()
+        .to_lowercase()
 }
 
 /// The items of one shard: item i belongs to shard i mod N.

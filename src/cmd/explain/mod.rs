@@ -6,9 +6,9 @@
 //! [`Frame::inspect_pixel`], a one-pixel slice of the per-pixel path the image is rendered with
 //! (its general variant, which also fills the per-light results): nothing here evaluates the
 //! lighting equation a second time. The geometric quantities shown with the terms (l, d, att, spot from
-//! [`Light::illuminate`](crate::lights::Light::illuminate), h or r and S from
-//! [`shading::specular_factor`], W(θ) from [`Material::specular_at`]) are the same functions the
-//! equation calls. Without fog, `rgb = emission + global_ambient + Σ_i (ambient_i + diffuse_i +
+//! [`Light::illuminate64`](crate::lights::Light::illuminate64), h or r and S from
+//! [`shading::specular_factor64`], W(θ) from [`Material::specular_at64`]) are the same f64 functions
+//! the equation calls, at the same f64 point, normal and viewer (rounded to f32 for display). Without fog, `rgb = emission + global_ambient + Σ_i (ambient_i + diffuse_i +
 //! specular_i)`; with fog, `rgb = f·(that sum) + (1 − f)·C_fog`.
 //!
 //! Under flat shading the terms, and the geometry shown with them (l, att, spot, h/r, S, the face
@@ -308,8 +308,8 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
             }
         } else {
             FogTerm {
-                factor,
-                color: f.color * (1.0 - factor),
+                factor: factor as f32,
+                color: f.share(factor),
             }
         }
     });
@@ -382,8 +382,8 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
     // One light's geometry at a point (f64, as `eval_light64` forms it) and its unshadowed specular
     // base; `p64`, `n64`, `v64` as the image used them.
     let model = scene.lighting.specular_model;
-    let light_at = |light: &crate::lights::Light, p: Vec3A, p64: DVec3, n64: DVec3, v64: DVec3| {
-        let inc = light.illuminate64(p, p64);
+    let light_at = |light: &crate::lights::Light, p64: DVec3, n64: DVec3, v64: DVec3| {
+        let inc = light.illuminate64(p64);
         let n_dot_l = n64.dot(inc.l);
         let h_or_r = match model {
             SpecularModel::Blinn => (inc.l + v64).normalize_or_zero(),
@@ -414,7 +414,7 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
             h_or_r: h_or_r.as_vec3a(),
             cos_specular,
             specular_base,
-            ks: m.specular_at(n_dot_l as f32),
+            ks: m.specular_at64(n_dot_l).as_vec3a(),
         }
     };
     // 5. Per light: what arrives where the terms were evaluated, the specular base, the shadow
@@ -425,15 +425,11 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
         .zip(&samples)
         .enumerate()
         .map(|(i, (light, s))| {
-            let at_p = light_at(light, sp.p, sp.p64, sp.n_shade64, v64);
+            let at_p = light_at(light, sp.p64, sp.n_shade64, v64);
             let main = match evaluated {
-                Evaluated::Face { centroid } => light_at(
-                    light,
-                    centroid,
-                    centroid.as_dvec3(),
-                    normal.as_dvec3(),
-                    v.as_dvec3(),
-                ),
+                Evaluated::Face { centroid } => {
+                    light_at(light, centroid.as_dvec3(), normal.as_dvec3(), v.as_dvec3())
+                }
                 _ => at_p,
             };
             let vertices = match (evaluated, cached) {
@@ -444,7 +440,6 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
                         VertexLight {
                             at: light_at(
                                 light,
-                                c.point,
                                 c.point.as_dvec3(),
                                 c.normal.as_dvec3(),
                                 c.v.as_dvec3(),
@@ -457,7 +452,7 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
                 }
                 _ => None,
             };
-            let self_l = light.illuminate64(sp.p, sp.p64).to_f32().l;
+            let self_l = light.illuminate64(sp.p64).to_f32().l;
             LightTerm {
                 light: i as u32,
                 kind: kinds.get(i).copied().unwrap_or("point"),
@@ -493,7 +488,7 @@ pub fn explain(scene: &Scene, kinds: &[&'static str], x: u32, y: u32) -> Result<
         material_index: sp.material,
         material: m,
         shading: shading_mode,
-        t: sh.t,
+        t: sh.t as f32,
         // World coordinates: the render origin added back.
         point: (sh.p.as_dvec3() + scene.origin).as_vec3a(),
         normal,

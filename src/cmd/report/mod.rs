@@ -219,7 +219,11 @@ pub fn run(opts: &ReportOptions) -> Result<()> {
         .map(|n| outdir.join(n))
         .collect();
     if opts.keep_images {
-        outputs.extend(sweep().iter().map(|s| outdir.join(format!("{}.exr", s.name()))));
+        outputs.extend(
+            sweep()
+                .iter()
+                .map(|s| outdir.join(format!("{}.exr", s.name()))),
+        );
     }
     for out in &outputs {
         crate::util::outputs::refuse_input_as_output(out, &inputs)?;

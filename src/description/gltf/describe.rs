@@ -6,8 +6,8 @@ use glam::{DMat3, DMat4, DVec3, DVec4};
 use std::fmt::Write;
 
 use super::{GltfFile, gltf_error};
-use gltf::texture::WrappingMode;
 use crate::error::Result;
+use gltf::texture::WrappingMode;
 
 /// The scale from glTF light intensities (candela for point and spot lights, lux for directional
 /// ones) to the equation's light colours: with it, GL's diffuse term kd·Ld·max(n·l, 0)·att equals the
@@ -181,7 +181,10 @@ pub fn wrap_name(w: WrappingMode) -> &'static str {
 
 /// The textures of glTF material `m` (docs/gltf.md, "Textures").
 pub fn textures(m: &gltf::Material) -> Textures {
-    let base = m.pbr_metallic_roughness().base_color_texture().map(|t| t.texture());
+    let base = m
+        .pbr_metallic_roughness()
+        .base_color_texture()
+        .map(|t| t.texture());
     let emissive = m.emissive_texture().map(|t| t.texture());
     let mut out = Textures {
         diffuse: base.as_ref().map(|t| t.source().index() as u32),

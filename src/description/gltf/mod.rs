@@ -121,7 +121,10 @@ impl GltfFile {
     /// texture uses it.
     pub fn image_bytes(&self, image: u32) -> std::result::Result<(&[u8], String), String> {
         match self.images.get(image as usize) {
-            None => Err(format!("image = {image}: the file has {} images", self.images.len())),
+            None => Err(format!(
+                "image = {image}: the file has {} images",
+                self.images.len()
+            )),
             Some(None) => Err(format!(
                 "image = {image}: no material's base-colour or emissive texture uses it"
             )),
@@ -175,8 +178,14 @@ fn used_images(
 ) -> Result<Vec<Option<Vec<u8>>>> {
     let mut used = vec![false; doc.images().len()];
     for m in doc.materials() {
-        let base = m.pbr_metallic_roughness().base_color_texture().map(|t| t.texture());
-        for t in base.into_iter().chain(m.emissive_texture().map(|t| t.texture())) {
+        let base = m
+            .pbr_metallic_roughness()
+            .base_color_texture()
+            .map(|t| t.texture());
+        for t in base
+            .into_iter()
+            .chain(m.emissive_texture().map(|t| t.texture()))
+        {
             used[t.source().index()] = true;
         }
     }

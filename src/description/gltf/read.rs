@@ -567,9 +567,15 @@ pub(super) fn primitive(
                 ));
             }
             if t.iter().any(|x| !x.is_finite()) {
-                return Err(gltf_error(path, &tptr, "a texture coordinate is not finite".into()));
+                return Err(gltf_error(
+                    path,
+                    &tptr,
+                    "a texture coordinate is not finite".into(),
+                ));
             }
-            t.chunks_exact(2).map(|c| [c[0] as f32, c[1] as f32]).collect()
+            t.chunks_exact(2)
+                .map(|c| [c[0] as f32, c[1] as f32])
+                .collect()
         }
     };
     if prim.get(&gltf::Semantic::Colors(0)).is_some() {
