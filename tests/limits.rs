@@ -706,7 +706,9 @@ fn non_finite_results_are_refused_or_reported() {
         assert!(!dir.join("bad.exr").exists());
     }
     // Quadratic attenuation 1e-30 with no constant term: 1/(1e-30·d²) ≈ 1e29 near the light, times a
-    // diffuse of 1e10: beyond f32 on the lit side, not predictable from the values alone.
+    // diffuse of 1e10: beyond f32 on the lit side, not predictable from the values alone. The terms
+    // and their sums saturate at the largest f32 (docs/precision.md), so no pixel is inf or NaN:
+    // the lit side reads f32::MAX, and the non-finite count (stderr, summary) stays 0.
     let text = SCENE.replace(
         "position = [2, 4, 3]\n",
         "position = [2, 4, 3]\nattenuation = [0, 0, 1e-30]\ndiffuse = [1e10, 1e10, 1e10]\n",
@@ -720,37 +722,31 @@ fn non_finite_results_are_refused_or_reported() {
     assert_eq!(o.status.code(), Some(0), "{err}");
     let data = read_exr(&dir.join("inf.exr")).unwrap();
     let n = data.width * data.height;
-    let count = (0..n)
+    let channel = |c: &str| data.channel(c).unwrap();
+    let nonfinite = (0..n)
         .filter(|&i| {
             ["R", "G", "B", "A"]
                 .iter()
-                .any(|c| !data.channel(c).unwrap()[i].is_finite())
+                .any(|c| !channel(c)[i].is_finite())
         })
         .count();
-    assert!(count > 0, "the scene was meant to overflow");
-    assert!(
-        err.contains(&format!("{count} non-finite pixels")),
-        "{count}: {err}"
-    );
+    let saturated = (0..n).filter(|&i| channel("R")[i] == f32::MAX).count();
+    assert_eq!(nonfinite, 0, "{err}");
+    assert!(saturated > 0, "the scene was meant to overflow f32");
+    assert!(!err.contains("non-finite"), "{err}");
     let o = run(
         &dir.path,
         &[os("batch"), scene.as_os_str(), os("-o"), os("bout")],
     );
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let json = std::fs::read_to_string(dir.join("bout/summary.json")).unwrap();
-    assert!(
-        json.contains(&format!("\"nonfinite_pixels\": {count}")),
-        "{json}"
-    );
+    assert!(json.contains("\"nonfinite_pixels\": 0"), "{json}");
     let csv = std::fs::read_to_string(dir.join("bout/summary.csv")).unwrap();
     assert!(
         csv.lines().next().unwrap().ends_with(",nonfinite_pixels"),
         "{csv}"
     );
-    assert!(
-        csv.lines().nth(1).unwrap().ends_with(&format!(",{count}")),
-        "{csv}"
-    );
+    assert!(csv.lines().nth(1).unwrap().ends_with(",0"), "{csv}");
 }
 
 // ---------------------------------------------------------------------------------------------------
